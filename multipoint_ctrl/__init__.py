@@ -1,0 +1,74 @@
+"""multipoint_ctrl: multi-point compliance control of redundant arms.
+
+Set the compliance of the end-point and of virtual end-points on the links, get the joint
+compliance (and stiffness) that achieves it as closely as the arm allows (Tsuji-style multi-point
+compliance control: concatenated Jacobian, maximum rank decomposition, weighted least squares,
+general solution with a null-space term), and run it in a Drake simulation.
+
+Layers: ``compliance`` (numpy only) <- ``points`` <- ``kinematics`` (Pinocchio) <- ``controller``
+<- ``drake`` (the only package importing pydrake). The names below are loaded lazily, so that
+``import multipoint_ctrl.compliance`` loads neither Pinocchio nor pydrake.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from .compliance import ComplianceSolution, ConstraintCase, solve_joint_compliance
+from .errors import (
+    DuplicateNameError,
+    FrameNotFound,
+    InputError,
+    MultipointCtrlError,
+    NotFiniteError,
+    NotPositiveDefiniteError,
+    NotSymmetricError,
+    ShapeError,
+    SingularWeightError,
+    UnknownRobotError,
+)
+from .points import CompliancePoint
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "RobotModel": ("kinematics", "RobotModel"),
+    "MultiPointCompliance": ("controller", "MultiPointCompliance"),
+    "impedance_torque": ("controller", "impedance_torque"),
+    "modal_damping": ("controller", "modal_damping"),
+    "robots": ("robots", None),
+    "experiments": ("experiments", None),
+    "plotting": ("plotting", None),
+}
+
+__all__ = [
+    "solve_joint_compliance",
+    "ComplianceSolution",
+    "ConstraintCase",
+    "CompliancePoint",
+    "MultipointCtrlError",
+    "InputError",
+    "ShapeError",
+    "NotFiniteError",
+    "NotSymmetricError",
+    "NotPositiveDefiniteError",
+    "SingularWeightError",
+    "FrameNotFound",
+    "DuplicateNameError",
+    "UnknownRobotError",
+    *_LAZY,
+]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        module, attr = _LAZY[name]
+        mod = importlib.import_module(f".{module}", __name__)
+        value = mod if attr is None else getattr(mod, attr)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'multipoint_ctrl' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

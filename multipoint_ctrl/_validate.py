@@ -1,0 +1,99 @@
+"""Argument checks shared by the numpy-only layers (numpy and the standard library only).
+
+Each helper takes the argument's public name so that the error it raises says which argument was
+wrong, what was expected and what came.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import (
+    InputError,
+    NotFiniteError,
+    NotPositiveDefiniteError,
+    NotSymmetricError,
+    ShapeError,
+)
+
+#: Relative tolerance of the symmetry check: max |A - A^T| <= SYM_RTOL * max(1, max |A|).
+SYM_RTOL = 1e-9
+
+
+def as_float_array(value, name: str) -> np.ndarray:
+    """``value`` as a float64 array; a clear error if it cannot be one."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: expected an array of numbers, got {type(value).__name__}") from exc
+    return arr
+
+
+def check_finite(arr: np.ndarray, name: str) -> None:
+    if not np.isfinite(arr).all():
+        raise NotFiniteError(name, int(np.count_nonzero(~np.isfinite(arr))))
+
+
+def vector(value, name: str, size: int | None = None) -> np.ndarray:
+    """A finite 1-D float vector (of ``size`` entries when given)."""
+    arr = as_float_array(value, name)
+    if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
+        raise ShapeError(name, f"({size if size is not None else 'n'},)", arr.shape)
+    check_finite(arr, name)
+    return arr
+
+
+def matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
+    """A finite 2-D float matrix; ``None`` in ``shape`` leaves that dimension free."""
+    arr = as_float_array(value, name)
+    if arr.ndim != 2 or any(e is not None and e != g for e, g in zip(shape, arr.shape)):
+        expected = "(" + ", ".join("n" if e is None else str(e) for e in shape) + ")"
+        raise ShapeError(name, expected, arr.shape)
+    check_finite(arr, name)
+    return arr
+
+
+def is_diagonal(arr: np.ndarray) -> bool:
+    return np.count_nonzero(arr - np.diag(np.diagonal(arr))) == 0
+
+
+def check_symmetric(arr: np.ndarray, name: str) -> None:
+    asym = float(np.max(np.abs(arr - arr.T))) if arr.size else 0.0
+    scale = max(1.0, float(np.max(np.abs(arr)))) if arr.size else 1.0
+    if asym > SYM_RTOL * scale:
+        raise NotSymmetricError(name, asym)
+
+
+def psd_tolerance(eigenvalues: np.ndarray) -> float:
+    """Round-off allowance for a zero eigenvalue: 100 n eps max |lambda|."""
+    n = max(1, eigenvalues.shape[0])
+    return 100.0 * n * np.finfo(float).eps * max(float(np.max(np.abs(eigenvalues), initial=0.0)), 1e-300)
+
+
+def symmetric_psd(value, name: str, size: int, *, definite: bool) -> np.ndarray:
+    """A symmetric positive semidefinite (or definite) ``size x size`` matrix.
+
+    Diagonal matrices are checked on their diagonal; others by their eigenvalues.
+    """
+    arr = matrix(value, name, (size, size))
+    if is_diagonal(arr):
+        eig = np.diagonal(arr)
+    else:
+        check_symmetric(arr, name)
+        eig = np.linalg.eigvalsh(arr)
+    lo = float(eig.min()) if eig.size else 0.0
+    if definite and not lo > psd_tolerance(eig):
+        raise NotPositiveDefiniteError(name, "a symmetric positive definite matrix", lo)
+    if not definite and lo < -psd_tolerance(eig):
+        raise NotPositiveDefiniteError(name, "a symmetric positive semidefinite matrix", lo)
+    return arr
+
+
+def positive_scalar(value, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: expected a positive number, got {value!r}") from exc
+    if not np.isfinite(x) or x <= 0.0:
+        raise InputError(f"{name}: expected a positive finite number, got {x!r}")
+    return x

@@ -1,0 +1,230 @@
+"""MultiPointCompliance: a robot and its compliance points -> J(q), C*, W -> joint compliance.
+
+This is the framework-free core of the controller: it stacks each point's rows of the concatenated
+Jacobian (eq. 6) in the point's task frame, builds the block-diagonal ``C*`` and the diagonal ``W``
+from the points, solves eq. (14)-(16) at a configuration, and gives the torque law of eq. (19)
+(written as a restoring law) and a modal damping design. The Drake LeafSystem in
+``multipoint_ctrl.drake`` only turns ports into arrays and calls this.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from . import _validate as V
+from .compliance import ComplianceSolution, _solve, _validate_null, _validate_W
+from .errors import DuplicateNameError, InputError
+from .kinematics import RobotModel
+from .points import CompliancePoint, check_rotation
+
+__all__ = [
+    "MultiPointCompliance",
+    "DEFAULT_NULL_COMPLIANCE",
+    "impedance_torque",
+    "modal_damping",
+]
+
+#: Default compliance of the self-motion [rad/(N m)]: a joint-space stiffness of 10 N m/rad in
+#: the directions no compliance point sees. It is invisible at every point (eq. 16) and only keeps
+#: ``K_j`` finite where the arm is redundant for its points.
+DEFAULT_NULL_COMPLIANCE = 0.1
+
+_FRAME_PREFIX = "mpc:"
+
+
+class MultiPointCompliance:
+    """Multi-point compliance of one arm: its compliance points and the solver settings.
+
+    Args:
+        robot: the arm (:class:`RobotModel`); it is copied, and each point is added to the copy as an
+            operational frame named ``"mpc:<point name>"``.
+        points: the compliance points, the actual end-point first by convention (the order of the
+            rows of ``J``, ``C*`` and ``W``).
+        null_compliance: self-motion compliance: positive scalar ``n`` or SPD m x m ``N``
+            [rad/(N m)]; ``None`` with ``Z=None`` is the paper's particular solution ``Z = 0``.
+        W: weighting matrix of eq. (11) (rows x rows, or its diagonal); default: the diagonal of
+            the points' weights.
+        Z: the paper's raw matrix of eq. (16), instead of ``null_compliance``.
+        rank_tol: relative rank tolerance of the SVD (see ``solve_joint_compliance``).
+    """
+
+    def __init__(self, robot: RobotModel, points: Sequence[CompliancePoint], null_compliance=DEFAULT_NULL_COMPLIANCE,
+                 W=None, *, Z=None, rank_tol=None):
+        if not isinstance(robot, RobotModel):
+            raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
+        points = list(points) if not isinstance(points, CompliancePoint) else [points]
+        if not points:
+            raise InputError("points: expected at least one CompliancePoint, got none")
+        for i, p in enumerate(points):
+            if not isinstance(p, CompliancePoint):
+                raise InputError(f"points[{i}]: expected a CompliancePoint, got {type(p).__name__}")
+        names = [p.name for p in points]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise DuplicateNameError(f"points: expected distinct point names, got duplicates {dup}")
+        self.robot = robot.copy()
+        self.points = tuple(points)
+        self._frame_ids = []
+        for p in points:
+            self.robot.frame_id(p.frame, argument=f"points[{p.name!r}].frame")
+            self._frame_ids.append(self.robot.add_point_frame(_FRAME_PREFIX + p.name, p.frame, p.offset))
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for p in points:
+            self.slices[p.name] = slice(start, start + p.n_rows)
+            start += p.n_rows
+        self.n_rows = start
+        self.C_des = scipy.linalg.block_diag(*[p.compliance for p in points])
+        self.C_des.setflags(write=False)
+        self._W = _validate_W(np.concatenate([p.weight for p in points]) if W is None else W, self.n_rows)
+        if self._W is not None and self._W.ndim == 1 and np.all(self._W == 1.0):
+            self._W = None  # identity: the solver's fast path
+        self.null_compliance, self.Z = _validate_null(null_compliance, Z, robot.nv)
+        self.rank_tol = None if rank_tol is None else V.positive_scalar(rank_tol, "rank_tol")
+        # fixed task rotations, resolved once
+        self._fixed_R = [p.task_frame if isinstance(p.task_frame, np.ndarray) else None for p in points]
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def nq(self) -> int:
+        return self.robot.nq
+
+    @property
+    def W(self) -> np.ndarray:
+        """The weighting matrix of eq. (11) (rows x rows)."""
+        if self._W is None:
+            return np.eye(self.n_rows)
+        return np.diag(self._W) if self._W.ndim == 1 else self._W.copy()
+
+    @property
+    def point_names(self) -> list[str]:
+        return [p.name for p in self.points]
+
+    def point(self, name: str) -> CompliancePoint:
+        for p in self.points:
+            if p.name == name:
+                return p
+        raise InputError(f"name: expected one of the points {self.point_names}, got {name!r}")
+
+    def frame_name(self, point_name: str) -> str:
+        """Name of the operational frame that carries a point in ``self.robot``."""
+        self.point(point_name)
+        return _FRAME_PREFIX + point_name
+
+    # ------------------------------------------------------------------ kinematics
+    def _update(self, q) -> np.ndarray:
+        q = self.robot.check_q(q)
+        self.robot.update(q)
+        return q
+
+    def _task_rotation(self, k: int, q: np.ndarray) -> np.ndarray | None:
+        """``R_WT`` of point ``k`` at the last update; None for the world frame."""
+        p = self.points[k]
+        tf = p.task_frame
+        if self._fixed_R[k] is not None:
+            return self._fixed_R[k]
+        if isinstance(tf, str):
+            if tf == "world":
+                return None
+            return self.robot.data.oMf[self._frame_ids[k]].rotation
+        return check_rotation(tf(q.copy()), f"points[{p.name!r}].task_frame(q)")
+
+    def task_rotations(self, q) -> dict[str, np.ndarray]:
+        """``R_WT`` of every point at ``q`` (identity for "world")."""
+        q = self._update(q)
+        out = {}
+        for k, p in enumerate(self.points):
+            R = self._task_rotation(k, q)
+            out[p.name] = np.eye(3) if R is None else np.array(R)
+        return out
+
+    def jacobian(self, q) -> np.ndarray:
+        """The concatenated Jacobian ``J`` (rows x nv) at ``q``, eq. (6).
+
+        Point ``i`` contributes ``S_i blockdiag(R_i, R_i) J_i`` where ``J_i`` is its
+        ``LOCAL_WORLD_ALIGNED`` frame Jacobian, ``R_i = R_WT^T`` and ``S_i`` selects its rows.
+        """
+        q = self._update(q)
+        return self._jacobian(q)
+
+    def _jacobian(self, q: np.ndarray) -> np.ndarray:
+        J = np.empty((self.n_rows, self.robot.nv))
+        for k, p in enumerate(self.points):
+            J6 = self.robot.frame_jacobian(self._frame_ids[k])
+            R = self._task_rotation(k, q)
+            if R is not None:
+                J6 = np.vstack((R.T @ J6[:3], R.T @ J6[3:]))
+            J[self.slices[p.name]] = J6[list(p.rows)]
+        return J
+
+    def point_poses(self, q) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """``{name: (R_WP, p_WP)}``: each point's frame in world at ``q`` [m]."""
+        self._update(q)
+        return {p.name: self.robot.frame_pose(fid) for p, fid in zip(self.points, self._frame_ids)}
+
+    def point_displacements(self, q, q_ref) -> dict[str, np.ndarray]:
+        """Each point's displacement from its pose at ``q_ref``, in its task frame at ``q_ref``.
+
+        Translation rows: ``R_WT^T (p_WP(q) - p_WP(q_ref))`` [m]; rotation rows:
+        ``R_WT^T log(R_WP(q) R_WP(q_ref)^T)`` [rad]; only the point's rows, in its order. To first
+        order this is ``J(q_ref) (q - q_ref)`` restricted to the point.
+        """
+        q_ref = self._update(q_ref)
+        ref = {}
+        for k, p in enumerate(self.points):
+            R = self._task_rotation(k, q_ref)
+            ref[p.name] = (np.eye(3) if R is None else np.array(R), *self.robot.frame_pose(self._frame_ids[k]))
+        now = self.point_poses(q)
+        out = {}
+        for p in self.points:
+            R_WT, R0, p0 = ref[p.name]
+            R1, p1 = now[p.name]
+            d6 = np.concatenate((R_WT.T @ (p1 - p0), R_WT.T @ pin.log3(R1 @ R0.T)))
+            out[p.name] = d6[list(p.rows)]
+        return out
+
+    # ------------------------------------------------------------------ solution
+    def solve(self, q) -> ComplianceSolution:
+        """The joint compliance at ``q`` (eq. 14-16) for the points' ``C*`` and ``W``."""
+        q = self._update(q)
+        return self.solve_jacobian(self._jacobian(q))
+
+    def solve_jacobian(self, J: np.ndarray) -> ComplianceSolution:
+        """The solution for a given concatenated Jacobian (already in the points' task frames)."""
+        J = V.matrix(J, "J", (self.n_rows, self.robot.nv))
+        return _solve(J, self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol)
+
+    def __repr__(self) -> str:
+        pts = ", ".join(f"{p.name}@{p.frame}[{'/'.join(p.row_names)}]" for p in self.points)
+        return (f"MultiPointCompliance({self.robot.name!r}, m={self.nq}, rows={self.n_rows}, "
+                f"points=[{pts}], null_compliance={self.null_compliance if np.ndim(self.null_compliance) == 0 else 'matrix'})")
+
+
+# ---------------------------------------------------------------------- torque law and damping
+
+
+def impedance_torque(K: np.ndarray, B: np.ndarray, q, v, q_c, gravity=None) -> np.ndarray:
+    """Eq. (19) as a restoring law: ``tau = -K (q - q_c) - B v (+ g(q))`` [N m]."""
+    tau = -K @ (np.asarray(q) - np.asarray(q_c)) - B @ np.asarray(v)
+    if gravity is not None:
+        tau = tau + gravity
+    return tau
+
+
+def modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
+    """Damping ``B`` that gives every mode of ``M ddq + B dq + K q = 0`` the damping ratio ``zeta``.
+
+    Double diagonalisation: with ``K Phi = M Phi Lambda`` and ``Phi^T M Phi = I``,
+    ``B = M Phi diag(2 zeta sqrt(lambda_k)) Phi^T M`` (so ``Phi^T B Phi = diag(2 zeta omega_k)``).
+    ``K`` and ``M`` symmetric positive definite (m x m) [N m/rad], [kg m^2].
+    """
+    zeta = V.positive_scalar(zeta, "damping_ratio")
+    lam, Phi = scipy.linalg.eigh(K, M)
+    lam = np.clip(lam, 0.0, None)
+    MPhi = M @ Phi
+    B = (MPhi * (2.0 * zeta * np.sqrt(lam))) @ MPhi.T
+    return 0.5 * (B + B.T)

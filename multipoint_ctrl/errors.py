@@ -1,0 +1,104 @@
+"""Exception hierarchy of multipoint_ctrl.
+
+Every error the toolkit raises for bad input is a :class:`MultipointCtrlError`, and also a
+``ValueError`` (or ``KeyError`` for unknown names) so that callers who catch the built-in
+exceptions keep working. Messages name the argument, what was expected and what came.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+__all__ = [
+    "MultipointCtrlError",
+    "InputError",
+    "ShapeError",
+    "NotFiniteError",
+    "NotSymmetricError",
+    "NotPositiveDefiniteError",
+    "SingularWeightError",
+    "FrameNotFound",
+    "DuplicateNameError",
+    "UnknownRobotError",
+]
+
+
+class MultipointCtrlError(Exception):
+    """Base class of every error raised by multipoint_ctrl."""
+
+
+class InputError(MultipointCtrlError, ValueError):
+    """An argument has a value outside what the function accepts."""
+
+
+class ShapeError(InputError):
+    """An array argument has the wrong shape."""
+
+    def __init__(self, name: str, expected: str, got: tuple[int, ...]):
+        self.name, self.expected, self.got = name, expected, tuple(got)
+        super().__init__(f"{name}: expected shape {expected}, got {self.got}")
+
+
+class NotFiniteError(InputError):
+    """An array argument holds NaN or infinite entries."""
+
+    def __init__(self, name: str, count: int):
+        self.name, self.count = name, count
+        super().__init__(f"{name}: expected finite values, got {count} NaN or infinite entries")
+
+
+class NotSymmetricError(InputError):
+    """A matrix that must be symmetric is not."""
+
+    def __init__(self, name: str, asymmetry: float):
+        self.name, self.asymmetry = name, asymmetry
+        super().__init__(
+            f"{name}: expected a symmetric matrix, got max |A - A^T| = {asymmetry:.3g}"
+        )
+
+
+class NotPositiveDefiniteError(InputError):
+    """A matrix that must be positive (semi)definite is not."""
+
+    def __init__(self, name: str, expected: str, min_eigenvalue: float):
+        self.name, self.min_eigenvalue = name, min_eigenvalue
+        super().__init__(f"{name}: expected {expected}, got smallest eigenvalue {min_eigenvalue:.6g}")
+
+
+class SingularWeightError(InputError):
+    """The weighting matrix W of eq. (11) is singular."""
+
+    def __init__(self, name: str, detail: str):
+        self.name = name
+        super().__init__(f"{name}: expected a nonsingular weighting matrix, got {detail}")
+
+
+class FrameNotFound(MultipointCtrlError, KeyError):
+    """A frame name is not in the robot model. Lists the frames that do exist."""
+
+    def __init__(self, name: str, frames: Iterable[str], argument: str = "frame"):
+        self.name, self.frames = name, list(frames)
+        self.message = (
+            f"{argument}: expected one of the model's frames, got {name!r}; "
+            f"frames: {', '.join(self.frames)}"
+        )
+        super().__init__(self.message)
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return self.message
+
+
+class DuplicateNameError(InputError):
+    """Two compliance points share a name."""
+
+
+class UnknownRobotError(MultipointCtrlError, KeyError):
+    """``robots.load`` was given a name it does not know."""
+
+    def __init__(self, name: str, known: Iterable[str]):
+        self.name, self.known = name, list(known)
+        self.message = f"name: expected one of {', '.join(self.known)}, got {name!r}"
+        super().__init__(self.message)
+
+    def __str__(self) -> str:
+        return self.message

@@ -1,0 +1,147 @@
+"""CompliancePoint: the validated specification of one controlled point (numpy only).
+
+A compliance point is the actual end-point or a virtual end-point on a link (the paper's "virtual
+arm"): a point fixed on a robot frame at an offset, the task rows it controls, the task frame those
+rows are expressed in, its desired compliance ``C*_i`` in that frame and its weight in eq. (11).
+``MultiPointCompliance`` stacks the points' rows into ``J`` and their blocks into ``C*`` and ``W``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _validate as V
+from .errors import InputError
+
+__all__ = ["CompliancePoint", "AXES", "AXIS_NAMES", "parse_axes", "check_rotation"]
+
+#: Rows of the 6-D twist (vx, vy, vz, wx, wy, wz) selected by each named ``axes`` value.
+AXES: dict[str, tuple[int, ...]] = {
+    "planar": (0, 1, 5),
+    "spatial": (0, 1, 2, 3, 4, 5),
+    "translation": (0, 1, 2),
+    "rotation": (3, 4, 5),
+}
+AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+_TASK_FRAMES = ("world", "local")
+
+
+def parse_axes(axes) -> tuple[int, ...]:
+    """The twist rows of an ``axes`` value: a name of :data:`AXES` or a sequence of indices 0..5."""
+    if isinstance(axes, str):
+        if axes not in AXES:
+            raise InputError(f"axes: expected one of {', '.join(map(repr, AXES))} or indices into "
+                             f"(vx, vy, vz, wx, wy, wz), got {axes!r}")
+        return AXES[axes]
+    try:
+        rows = tuple(int(a) for a in axes)
+        ok = all(float(a) == int(a) for a in axes)
+    except (TypeError, ValueError):
+        rows, ok = (), False
+    if not ok or not rows or any(r < 0 or r > 5 for r in rows) or len(set(rows)) != len(rows):
+        raise InputError(f"axes: expected a name ({', '.join(AXES)}) or distinct indices in 0..5, got {axes!r}")
+    return rows
+
+
+def check_rotation(R, name: str, atol: float = 1e-6) -> np.ndarray:
+    """``R`` as a 3 x 3 rotation matrix (orthonormal, determinant +1)."""
+    R = V.matrix(R, name, (3, 3))
+    err = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    if err > atol or np.linalg.det(R) < 0:
+        raise InputError(f"{name}: expected a rotation matrix (R^T R = I, det R = +1), got "
+                         f"max |R^T R - I| = {err:.3g}, det R = {np.linalg.det(R):.3g}")
+    return R
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class CompliancePoint:
+    """One controlled point: where it is, which rows it controls and how compliant it should be.
+
+    Args:
+        name: unique name of the point (e.g. "end", "v1").
+        frame: name of the robot frame the point is fixed on (e.g. "link3", "tip").
+        offset: position of the point in that frame ``p_FP`` [m].
+        axes: controlled rows: "planar" (vx, vy, wz), "spatial", "translation", "rotation", or a
+            sequence of indices into (vx, vy, vz, wx, wy, wz).
+        compliance: desired compliance ``C*_i`` in the task frame [m/N, rad/(N m)]: a vector (its
+            diagonal, one entry per row, all positive) or a symmetric positive definite matrix.
+        weight: weight in eq. (11): a positive scalar or one positive value per row.
+        task_frame: the frame the rows are expressed in: "world", "local" (the point frame as it
+            moves), a 3 x 3 rotation ``R_WT`` (columns: task axes in world coordinates), or a
+            callable ``q -> R_WT``.
+    """
+
+    name: str
+    frame: str
+    offset: np.ndarray = field(default=(0.0, 0.0, 0.0))
+    axes: str | Sequence[int] = "spatial"
+    compliance: np.ndarray = field(default=None)
+    weight: np.ndarray | float = 1.0
+    task_frame: str | np.ndarray | Callable = "world"
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise InputError(f"name: expected a non-empty string, got {self.name!r}")
+        if not isinstance(self.frame, str) or not self.frame:
+            raise InputError(f"frame: expected a frame name (non-empty string), got {self.frame!r}")
+        set_ = object.__setattr__
+        set_(self, "offset", _readonly(V.vector(self.offset, "offset", 3)))
+        rows = parse_axes(self.axes)
+        set_(self, "rows", rows)
+        l = len(rows)
+        if self.compliance is None:
+            raise InputError(f"compliance: expected {l} positive values or a {l} x {l} SPD matrix, got None")
+        c = V.as_float_array(self.compliance, "compliance")
+        if c.ndim == 1:
+            c = V.vector(c, "compliance", l)
+            if np.any(c <= 0):
+                raise InputError(f"compliance: expected positive diagonal entries [m/N, rad/(N m)], got {c.tolist()}")
+            c = np.diag(c)
+        else:
+            c = V.symmetric_psd(c, "compliance", l, definite=True)
+        set_(self, "compliance", _readonly(c))
+        w = V.as_float_array(self.weight, "weight")
+        if w.ndim == 0:
+            w = np.full(l, float(w))
+        w = V.vector(w, "weight", l)
+        if np.any(w <= 0):
+            raise InputError(f"weight: expected positive values, got {w.tolist()}")
+        set_(self, "weight", _readonly(w))
+        tf = self.task_frame
+        if isinstance(tf, str):
+            if tf not in _TASK_FRAMES:
+                raise InputError(f"task_frame: expected 'world', 'local', a 3 x 3 rotation R_WT or a callable q -> R_WT, got {tf!r}")
+        elif callable(tf):
+            pass
+        else:
+            set_(self, "task_frame", _readonly(check_rotation(tf, "task_frame")))
+
+    rows: tuple[int, ...] = field(init=False, repr=False)
+
+    @property
+    def n_rows(self) -> int:
+        """Number of task rows ``l_i`` this point controls."""
+        return len(self.rows)
+
+    @property
+    def row_names(self) -> tuple[str, ...]:
+        return tuple(AXIS_NAMES[r] for r in self.rows)
+
+    def __repr__(self) -> str:
+        c = self.compliance
+        comp = np.diagonal(c).tolist() if V.is_diagonal(c) else c.tolist()
+        tf = self.task_frame
+        tf = tf if isinstance(tf, str) else ("callable" if callable(tf) else np.round(tf, 4).tolist())
+        w = self.weight
+        w = float(w[0]) if np.all(w == w[0]) else w.tolist()
+        return (f"CompliancePoint({self.name!r}, frame={self.frame!r}, offset={self.offset.tolist()}, "
+                f"axes={'/'.join(self.row_names)}, compliance={comp}, weight={w}, task_frame={tf})")
