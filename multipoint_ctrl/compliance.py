@@ -23,6 +23,11 @@ Method (one SVD, no pseudo-inverse computed twice, no m x m inversion on the usu
     which case ``K_joint`` is None and ``K_joint_reason`` says why;
   - neither: ``Z = 0``, the paper's particular solution, singular in the self-motion directions
     whenever ``p < m``.
+
+  ``K_joint`` is None where ``C_j`` is singular to working precision: ``C*`` only semidefinite in
+  the directions ``J`` reaches (judged on ``U_p^T C* U_p``, resp. ``Q^T W C* W^T Q``, so that an
+  ill-conditioned ``J`` does not count), or with a raw ``Z`` a ``C_j`` that is not positive
+  definite or has ``cond_F(C_j) > 1 / (100 m eps)``.
 """
 
 from __future__ import annotations
@@ -180,6 +185,25 @@ def solve_joint_compliance(
     return _solve(J, C, Wv, null, Zm, rank_tol)
 
 
+def _spd_inverse(A: np.ndarray) -> np.ndarray | None:
+    """``A^-1`` of a symmetric positive definite ``A`` (Cholesky); None where ``A`` is singular to
+    working precision: Cholesky fails, or ``||A||_F ||A^-1||_F > 1 / (100 n eps)`` (the tolerance
+    of the definiteness checks of the inputs). Without the second test a semidefinite ``A`` whose
+    round-off happens to leave a tiny positive pivot would give an "inverse" of size ~ 1/eps."""
+    n = A.shape[0]
+    if n == 0:
+        return np.zeros((0, 0))
+    try:
+        L = np.linalg.cholesky(A)
+    except np.linalg.LinAlgError:
+        return None
+    Linv = np.linalg.inv(L)
+    A_inv = Linv.T @ Linv
+    if np.sqrt(np.vdot(A, A) * np.vdot(A_inv, A_inv)) * (100.0 * n * np.finfo(float).eps) > 1.0:
+        return None
+    return A_inv
+
+
 def _solve(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
     """The solver on validated arrays (the per-step path of the controller)."""
     rows, m = J.shape
@@ -193,13 +217,15 @@ def _solve(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
     if p == rows or Wv is None:
         # (W J_a)^# = S^-1 U^T: with full row rank W J_a is invertible and W cancels; with W = I
         # J_a has orthogonal columns of norms s.
-        A = Up.T / sp[:, None]  # p x rows
-        C_jb = A @ C @ A.T
+        core = Up.T @ C @ Up  # C* in the directions J reaches; C_jb = S^-1 core S^-1
+        C_jb = core / np.outer(sp, sp)
+        R = None
     else:
         WJa = Wv[:, None] * J_a if Wv.ndim == 1 else Wv @ J_a
         WCW = (Wv[:, None] * C * Wv[None, :]) if Wv.ndim == 1 else Wv @ C @ Wv.T
         Q, R = np.linalg.qr(WJa)  # (W J_a)^# = R^-1 Q^T, eq. (15)
-        X = np.linalg.solve(R, Q.T @ WCW @ Q)
+        core = Q.T @ WCW @ Q  # C_jb = R^-1 core R^-T
+        X = np.linalg.solve(R, core)
         C_jb = np.linalg.solve(R, X.T).T
     C_jb = 0.5 * (C_jb + C_jb.T)
 
@@ -217,20 +243,19 @@ def _solve(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
         P = Vp_t.T @ Vp_t
         C_joint = C_joint + Zm - P @ Zm @ P
         C_joint = 0.5 * (C_joint + C_joint.T)
-        try:
-            L = np.linalg.cholesky(C_joint)
-            Linv = np.linalg.inv(L)
-            K_joint = Linv.T @ Linv
-        except np.linalg.LinAlgError:
-            reason = "C_joint with the given Z is not positive definite (eq. 16 with a raw Z may be indefinite)"
+        K_joint = _spd_inverse(C_joint)
+        if K_joint is None:
+            reason = ("C_joint with the given Z is not positive definite to working precision (eq. 16 with "
+                      "a raw Z may be indefinite or singular)")
     else:
-        try:
-            L = np.linalg.cholesky(C_jb) if p else np.zeros((0, 0))
-            Linv = np.linalg.inv(L) if p else L
-            Cjb_inv = Linv.T @ Linv
-        except np.linalg.LinAlgError:
+        # C_jb^-1 from the inverse of ``core`` (C* in the reached directions): C_jb itself carries
+        # cond(J)^2, core does not, so singularity is judged on core and the inverse stays accurate.
+        core_inv = _spd_inverse(core)
+        if core_inv is None:
             Cjb_inv = None
             reason = "C_jb is singular: C_des is only semidefinite in the directions J reaches"
+        else:
+            Cjb_inv = core_inv * np.outer(sp, sp) if R is None else R.T @ core_inv @ R
         if null is None:
             if p < m and reason is None:
                 reason = (

@@ -1,0 +1,155 @@
+"""Shared fixtures: a seeded generator, the paper's six-link set-up (Fig. 3) and Drake plants.
+
+Robots and Drake plants are session-scoped (they are read-only here); anything a test mutates is
+built per test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl import robots
+
+
+#: The paper's configuration and equilibrium of the six-link arm (Fig. 3) [rad].
+PAPER_Q = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
+#: Desired compliance of each point, x / y / rotation [m/N, m/N, rad/(N m)].
+PAPER_COMPLIANCE = (0.05, 0.01, 0.01)
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A fresh, seeded generator per test (results do not depend on test order)."""
+    return np.random.default_rng(20240611)
+
+
+@pytest.fixture(scope="session")
+def planar6() -> mpc.RobotModel:
+    return robots.load("planar_6link")
+
+
+@pytest.fixture(scope="session")
+def planar7() -> mpc.RobotModel:
+    return robots.load("planar_7link")
+
+
+@pytest.fixture(scope="session")
+def panda() -> mpc.RobotModel:
+    return robots.load("panda")
+
+
+@pytest.fixture(scope="session")
+def paper_q() -> np.ndarray:
+    return PAPER_Q.copy()
+
+
+@pytest.fixture(scope="session")
+def paper_end_point() -> mpc.CompliancePoint:
+    """The actual end-point: frame "tip", planar rows, world-aligned task frame."""
+    return mpc.CompliancePoint("end", frame="tip", axes="planar", compliance=PAPER_COMPLIANCE)
+
+
+@pytest.fixture(scope="session")
+def paper_virtual_point() -> mpc.CompliancePoint:
+    """The virtual end-point in the middle of link 3, task frame = link 3's rotation at q_c."""
+    return mpc.CompliancePoint("v1", frame="link3", offset=(0.1, 0.0, 0.0), axes="planar",
+                               compliance=PAPER_COMPLIANCE, task_frame=rot_z(PAPER_Q[:3].sum()))
+
+
+@pytest.fixture
+def paper_mp(planar6, paper_end_point, paper_virtual_point) -> mpc.MultiPointCompliance:
+    """Multi-point compliance of the paper's experiment (end-point + virtual point on link 3)."""
+    return mpc.MultiPointCompliance(planar6, [paper_end_point, paper_virtual_point])
+
+
+# ---------------------------------------------------------------------- Drake (independent library)
+
+
+class DrakeArm:
+    """A Drake ``MultibodyPlant`` of one of our URDFs, and the columns of our joints in it."""
+
+    def __init__(self, name: str):
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import MultibodyPlant
+
+        self.plant = MultibodyPlant(0.0)  # no SceneGraph: geometry (and .stl meshes) is not loaded
+        parser = Parser(self.plant)
+        if name == "panda":
+            parser.package_map().Add("example-robot-data",
+                                     str(robots.example_robot_data_root() / "example-robot-data"))
+            base = "panda_link0"
+        else:
+            base = "base_link"
+        parser.AddModels(str(robots.urdf_path(name)))
+        self.plant.WeldFrames(self.plant.world_frame(), self.plant.GetFrameByName(base))
+        self.plant.Finalize()
+        self.context = self.plant.CreateDefaultContext()
+        ours = robots.load(name).joint_names
+        joints = [self.plant.GetJointByName(j) for j in ours]
+        self.q_index = np.array([j.position_start() for j in joints])
+        self.v_index = np.array([j.velocity_start() for j in joints])
+
+    def set_q(self, q) -> None:
+        """Our joints to ``q``; every other joint (the Panda's fingers) to 0."""
+        full = np.zeros(self.plant.num_positions())
+        full[self.q_index] = q
+        self.plant.SetPositions(self.context, full)
+
+    def jacobian(self, q, body: str, p_BP) -> np.ndarray:
+        """6 x m [v; w] Jacobian of point ``p_BP`` of ``body`` in world, our joint columns."""
+        from pydrake.multibody.tree import JacobianWrtVariable
+
+        self.set_q(q)
+        frame = self.plant.GetBodyByName(body).body_frame()
+        Jwv = self.plant.CalcJacobianSpatialVelocity(
+            self.context, JacobianWrtVariable.kV, frame, np.asarray(p_BP, dtype=float),
+            self.plant.world_frame(), self.plant.world_frame())
+        Jwv = Jwv[:, self.v_index]
+        return np.vstack((Jwv[3:], Jwv[:3]))  # Drake: [w; v]; ours: [v; w]
+
+    def pose(self, q, body: str):
+        self.set_q(q)
+        X = self.plant.EvalBodyPoseInWorld(self.context, self.plant.GetBodyByName(body))
+        return X.rotation().matrix(), X.translation()
+
+    def mass_matrix(self, q) -> np.ndarray:
+        self.set_q(q)
+        M = self.plant.CalcMassMatrix(self.context)
+        return M[np.ix_(self.v_index, self.v_index)]
+
+    def gravity_forces(self, q) -> np.ndarray:
+        """Drake's generalised gravity forces (the force gravity applies, ``-g(q)`` in our sign)."""
+        self.set_q(q)
+        return self.plant.CalcGravityGeneralizedForces(self.context)[self.v_index]
+
+
+@pytest.fixture(scope="session")
+def drake_arm():
+    """``drake_arm(name)``: a cached :class:`DrakeArm` per robot name."""
+    cache: dict[str, DrakeArm] = {}
+
+    def get(name: str) -> DrakeArm:
+        if name not in cache:
+            cache[name] = DrakeArm(name)
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture
+def random_q(rng):
+    """``random_q(robot, count)``: seeded configurations uniform within the joint limits (5 % inside)."""
+
+    def draw(robot: mpc.RobotModel, count: int) -> list[np.ndarray]:
+        lo, hi = robot.q_lower, robot.q_upper
+        margin = 0.05 * (hi - lo)
+        return [rng.uniform(lo + margin, hi - margin) for _ in range(count)]
+
+    return draw

@@ -1,0 +1,229 @@
+"""RobotModel (kinematics.py): frames, poses, Jacobians and dynamics on Pinocchio.
+
+Poses, Jacobians, mass matrices and gravity are compared with Drake's MultibodyPlant loaded from the
+same URDF (an independent implementation), and Jacobians also with central finite differences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl import RobotModel, robots
+
+EPS = np.finfo(float).eps
+H = 1e-5  # central-difference step [rad]: truncation ~ H^2/6 * reach, round-off ~ eps/H * reach
+
+ROBOT_BODIES = {
+    "planar_6link": ["link2", "link4", "link6", "tip"],
+    "planar_7link": ["link1", "link5", "tip"],
+    "panda": ["panda_link3", "panda_link5", "panda_link7", "panda_hand", "panda_hand_tcp"],
+}
+
+
+def fd_tolerance(scale: float) -> float:
+    """Error bound of a central difference of a pose of size ``scale`` [m] (10x margin)."""
+    return 10.0 * (H**2 / 6.0 + EPS / H) * scale
+
+
+def central_difference_jacobian(robot: RobotModel, fid: int, q: np.ndarray) -> np.ndarray:
+    """6 x nv [v; w] of frame ``fid`` from poses: ``dp/dq`` and ``log3(R(q+h) R(q-h)^T) / 2h``."""
+    J = np.empty((6, robot.nv))
+    for k in range(robot.nv):
+        dq = np.zeros(robot.nv)
+        dq[k] = H
+        robot.update(q + dq)
+        Rp, pp = robot.frame_pose(fid)
+        robot.update(q - dq)
+        Rm, pm = robot.frame_pose(fid)
+        J[:3, k] = (pp - pm) / (2 * H)
+        J[3:, k] = pin.log3(Rp @ Rm.T) / (2 * H)
+    return J
+
+
+# ---------------------------------------------------------------------- construction
+
+
+def test_from_urdf(planar6):
+    robot = RobotModel.from_urdf(robots.urdf_path("planar_6link"))
+    assert robot.nq == robot.nv == 6
+    assert robot.joint_names == [f"joint{i}" for i in range(1, 7)]
+    assert {"base_link", "tip", *[f"link{i}" for i in range(1, 7)]} <= set(robot.frame_names)
+    assert robot.urdf_path == robots.urdf_path("planar_6link")
+    assert "planar_6link" in repr(robot)
+
+
+def test_from_urdf_missing_file(tmp_path):
+    with pytest.raises(mpc.InputError, match="^path") as info:
+        RobotModel.from_urdf(tmp_path / "nope.urdf")
+    assert isinstance(info.value, ValueError)
+
+
+def test_frame_not_found_lists_frames(planar6):
+    with pytest.raises(mpc.FrameNotFound) as info:
+        planar6.frame_id("link9")
+    err = info.value
+    assert isinstance(err, KeyError) and isinstance(err, mpc.MultipointCtrlError)
+    assert err.name == "link9"
+    assert err.frames == planar6.frame_names
+    text = str(err)
+    assert text.startswith("frame") and "'link9'" in text
+    for name in ("link3", "tip", "base_link"):
+        assert name in text
+
+
+def test_copy_is_independent(planar6):
+    copy = planar6.copy()
+    copy.add_point_frame("extra", "link2", (0.05, 0.0, 0.0))
+    assert "extra" in copy.frame_names
+    assert "extra" not in planar6.frame_names
+
+
+@pytest.mark.parametrize("name, parent", [("planar_6link", "link4"), ("panda", "panda_hand")])
+def test_add_point_frame(name, parent, rng, random_q):
+    """The point frame sits at ``p_WF + R_WF p_FP`` with the parent's orientation (panda_hand: a
+    parent frame whose placement on its joint is rotated)."""
+    robot = robots.load(name)
+    offset = np.array([0.07, -0.02, 0.01])
+    fid = robot.add_point_frame("p", parent, offset)
+    frame = robot.model.frames[fid]
+    assert frame.type == pin.FrameType.OP_FRAME
+    pid = robot.frame_id(parent)
+    for q in random_q(robot, 3):
+        robot.update(q)
+        R_WF, p_WF = robot.frame_pose(pid)
+        R_WP, p_WP = robot.frame_pose(fid)
+        np.testing.assert_allclose(R_WP, R_WF, rtol=0, atol=10 * EPS)
+        np.testing.assert_allclose(p_WP, p_WF + R_WF @ offset, rtol=0, atol=10 * EPS)
+    with pytest.raises(mpc.InputError, match="^name"):
+        robot.add_point_frame("p", parent)
+    with pytest.raises(mpc.FrameNotFound):
+        robot.add_point_frame("q", "link99")
+
+
+def test_check_q(planar6):
+    with pytest.raises(mpc.ShapeError, match="^q"):
+        planar6.check_q(np.zeros(5))
+    with pytest.raises(mpc.NotFiniteError, match="^q"):
+        planar6.check_q(np.array([0, 0, np.nan, 0, 0, 0]))
+
+
+# ---------------------------------------------------------------------- kinematics
+
+
+def test_planar_forward_kinematics_by_hand(planar6, rng):
+    """Link i's frame sits at sum_{j<i} 0.2 (cos, sin)(q_1 + .. + q_j), rotated by q_1 + .. + q_i."""
+    q = rng.uniform(-np.pi, np.pi, 6)
+    robot = planar6.copy()
+    robot.update(q)
+    angles = np.cumsum(q)
+    joints = np.concatenate(([[0.0, 0.0]], np.cumsum(0.2 * np.c_[np.cos(angles), np.sin(angles)], axis=0)))
+    for i in range(1, 7):
+        R, p = robot.frame_pose(robot.frame_id(f"link{i}"))
+        np.testing.assert_allclose(p[:2], joints[i - 1], rtol=0, atol=10 * EPS)
+        assert p[2] == pytest.approx(0.0, abs=10 * EPS)
+        np.testing.assert_allclose(R, pin.utils.rotate("z", angles[i - 1]), rtol=0, atol=10 * EPS)
+    _, p_tip = robot.frame_pose(robot.frame_id("tip"))
+    np.testing.assert_allclose(p_tip[:2], joints[6], rtol=0, atol=10 * EPS)
+
+
+@pytest.mark.parametrize("name", list(ROBOT_BODIES))
+def test_frame_jacobian_vs_finite_differences(name, random_q):
+    robot = robots.load(name)
+    for q in random_q(robot, 3):
+        for body in ROBOT_BODIES[name]:
+            fid = robot.frame_id(body)
+            robot.update(q)
+            J = robot.frame_jacobian(fid)
+            scale = max(1.0, 2 * np.linalg.norm(robot.frame_pose(fid)[1]))
+            J_fd = central_difference_jacobian(robot, fid, q)
+            np.testing.assert_allclose(J, J_fd, rtol=0, atol=fd_tolerance(scale), err_msg=f"{name}:{body}")
+
+
+@pytest.mark.parametrize("name", list(ROBOT_BODIES))
+def test_frame_pose_and_jacobian_vs_drake(name, random_q, drake_arm):
+    robot = robots.load(name)
+    arm = drake_arm(name)
+    for q in random_q(robot, 3):
+        robot.update(q)
+        for body in ROBOT_BODIES[name]:
+            fid = robot.frame_id(body)
+            R, p = robot.frame_pose(fid)
+            R_d, p_d = arm.pose(q, body)
+            scale = max(1.0, np.linalg.norm(p))
+            tol = 100 * robot.nv * EPS * scale
+            np.testing.assert_allclose(R, R_d, rtol=0, atol=tol, err_msg=f"{name}:{body}")
+            np.testing.assert_allclose(p, p_d, rtol=0, atol=tol, err_msg=f"{name}:{body}")
+            np.testing.assert_allclose(robot.frame_jacobian(fid), arm.jacobian(q, body, np.zeros(3)),
+                                       rtol=0, atol=tol, err_msg=f"{name}:{body}")
+
+
+def test_update_cache_follows_q(planar7, rng):
+    """Forward kinematics are cached per q; a new q (also one changed in place) recomputes."""
+    robot = planar7.copy()
+    fid = robot.frame_id("tip")
+    fresh = pin.Model(robot.model)
+    data = fresh.createData()
+
+    def reference(q):
+        pin.computeJointJacobians(fresh, data, q)
+        pin.updateFramePlacements(fresh, data)
+        return pin.getFrameJacobian(fresh, data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    q1, q2 = rng.uniform(-np.pi, np.pi, (2, robot.nq))
+    q = q1.copy()
+    for target in (q1, q2, q1):
+        q[:] = target  # the same array, changed in place
+        robot.update(q)
+        np.testing.assert_allclose(robot.frame_jacobian(fid), reference(target), rtol=0, atol=10 * EPS)
+
+
+# ---------------------------------------------------------------------- dynamics
+
+
+def test_planar_mass_matrix_table1_by_hand(planar6):
+    """At q = 0 (arm straight along x), from Table 1 (l 0.2, m 1.57, c 0.1, I_zz 10e-3):
+    ``M_ij = sum_{k >= max(i,j)} I + m (x_k - x_i)(x_k - x_j)`` with ``x_k`` the centre of mass of
+    link k and ``x_i`` the position of joint i."""
+    l, mass, c, izz = 0.2, 1.57, 0.1, 10.0e-3
+    joints = l * np.arange(6)
+    coms = joints + c
+    M_hand = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(6):
+            ks = range(max(i, j), 6)
+            M_hand[i, j] = sum(izz + mass * (coms[k] - joints[i]) * (coms[k] - joints[j]) for k in ks)
+    M = planar6.mass_matrix(np.zeros(6))
+    np.testing.assert_allclose(M, M_hand, rtol=100 * EPS, atol=0)
+    assert M[5, 5] == pytest.approx(izz + mass * c**2, rel=100 * EPS)
+
+
+@pytest.mark.parametrize("name", list(ROBOT_BODIES))
+def test_mass_matrix_and_gravity_vs_drake(name, random_q, drake_arm):
+    robot = robots.load(name)
+    arm = drake_arm(name)
+    for q in random_q(robot, 3):
+        M = robot.mass_matrix(q)
+        np.testing.assert_array_equal(M, M.T)
+        M_d = arm.mass_matrix(q)
+        np.testing.assert_allclose(M, M_d, rtol=0, atol=100 * robot.nv * EPS * np.abs(M_d).max())
+        g = robot.gravity(q)
+        g_d = -arm.gravity_forces(q)  # Drake: the force gravity applies; ours: the torque that holds it
+        np.testing.assert_allclose(g, g_d, rtol=0, atol=100 * robot.nv * EPS * max(1.0, np.abs(g_d).max()))
+        if name.startswith("planar"):
+            np.testing.assert_allclose(g, 0.0, atol=100 * EPS)  # gravity (-z) along the joint axes
+        else:
+            assert np.abs(g).max() > 1.0  # the Panda works against gravity
+
+
+def test_dynamics_do_not_disturb_kinematics(planar6, rng):
+    robot = planar6.copy()
+    fid = robot.frame_id("tip")
+    q1, q2 = rng.uniform(-np.pi, np.pi, (2, 6))
+    robot.update(q1)
+    before = robot.frame_jacobian(fid).copy()
+    robot.mass_matrix(q2)
+    robot.gravity(q2)
+    np.testing.assert_array_equal(robot.frame_jacobian(fid), before)

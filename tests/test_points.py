@@ -1,0 +1,200 @@
+"""CompliancePoint (points.py): the validated spec of one controlled point."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl import CompliancePoint
+from multipoint_ctrl.points import AXES, check_rotation, parse_axes
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def point(**kwargs) -> CompliancePoint:
+    args = dict(name="v1", frame="link3", offset=(0.1, 0.0, 0.0), axes="planar", compliance=[0.05, 0.01, 0.01])
+    args.update(kwargs)
+    return CompliancePoint(**args)
+
+
+def _raises(argument: str, **kwargs):
+    with pytest.raises(mpc.InputError) as info:
+        point(**kwargs)
+    assert isinstance(info.value, mpc.MultipointCtrlError) and isinstance(info.value, ValueError)
+    assert str(info.value).startswith(argument), str(info.value)
+    return info.value
+
+
+# ---------------------------------------------------------------------- axes
+
+
+@pytest.mark.parametrize("axes, rows", [
+    ("planar", (0, 1, 5)),
+    ("spatial", (0, 1, 2, 3, 4, 5)),
+    ("translation", (0, 1, 2)),
+    ("rotation", (3, 4, 5)),
+    ((0, 2, 4), (0, 2, 4)),
+    ([5, 0], (5, 0)),
+    (np.array([1, 3]), (1, 3)),
+])
+def test_axes_rows(axes, rows):
+    n = len(rows)
+    p = point(axes=axes, compliance=np.full(n, 0.02))
+    assert p.rows == rows
+    assert p.n_rows == n
+    assert p.row_names == tuple(("x", "y", "z", "rx", "ry", "rz")[r] for r in rows)
+    assert parse_axes(axes) == rows
+
+
+def test_named_axes_table():
+    # (vx, vy, vz, wx, wy, wz): planar is x, y and the rotation about z
+    assert AXES["planar"] == (0, 1, 5)
+    assert set(AXES) == {"planar", "spatial", "translation", "rotation"}
+
+
+@pytest.mark.parametrize("axes", ["plane", "xyz", "", (), (0, 6), (-1, 2), (0, 0), (0.5, 1), ("x", "y"), None, 3])
+def test_bad_axes(axes):
+    _raises("axes", axes=axes, compliance=[0.05, 0.01, 0.01])
+
+
+# ---------------------------------------------------------------------- compliance
+
+
+def test_compliance_vector_becomes_diagonal_matrix():
+    p = point(compliance=[0.05, 0.01, 0.02])
+    np.testing.assert_array_equal(p.compliance, np.diag([0.05, 0.01, 0.02]))
+
+
+def test_compliance_matrix_kept():
+    C = np.array([[0.05, 0.01, 0.0], [0.01, 0.02, 0.0], [0.0, 0.0, 0.01]])
+    np.testing.assert_array_equal(point(compliance=C).compliance, C)
+
+
+@pytest.mark.parametrize("compliance", [[0.05, 0.01], [0.05, 0.01, 0.01, 0.01], np.eye(2), np.eye(4),
+                                        np.ones((3, 3, 1))])
+def test_compliance_size_mismatch(compliance):
+    err = _raises("compliance", compliance=compliance)
+    assert isinstance(err, mpc.ShapeError)
+
+
+@pytest.mark.parametrize("compliance", [[0.05, 0.0, 0.01], [0.05, -0.01, 0.01]])
+def test_compliance_not_positive(compliance):
+    _raises("compliance", compliance=compliance)
+
+
+def test_compliance_matrix_not_spd():
+    indefinite = np.array([[0.05, 0.1, 0.0], [0.1, 0.01, 0.0], [0.0, 0.0, 0.01]])
+    err = _raises("compliance", compliance=indefinite)
+    assert isinstance(err, mpc.NotPositiveDefiniteError) and err.min_eigenvalue < 0
+    semidefinite = np.diag([0.05, 0.0, 0.01])  # a matrix must be definite too
+    assert isinstance(_raises("compliance", compliance=semidefinite), mpc.NotPositiveDefiniteError)
+    nonsym = np.diag([0.05, 0.01, 0.01])
+    nonsym[0, 1] = 0.001
+    assert isinstance(_raises("compliance", compliance=nonsym), mpc.NotSymmetricError)
+
+
+@pytest.mark.parametrize("compliance", [None, "stiff", [0.05, np.nan, 0.01], [0.05, np.inf, 0.01]])
+def test_compliance_missing_or_not_finite(compliance):
+    _raises("compliance", compliance=compliance)
+
+
+# ---------------------------------------------------------------------- weight
+
+
+def test_weight_scalar_and_per_row():
+    np.testing.assert_array_equal(point(weight=2.0).weight, [2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(point(weight=[1.0, 2.0, 3.0]).weight, [1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("weight", [0.0, -1.0, [1.0, 0.0, 1.0], [1.0, -2.0, 1.0], np.nan])
+def test_weight_not_positive(weight):
+    _raises("weight", weight=weight)
+
+
+def test_weight_wrong_size():
+    assert isinstance(_raises("weight", weight=[1.0, 2.0]), mpc.ShapeError)
+
+
+# ---------------------------------------------------------------------- task frame
+
+
+def test_task_frame_forms():
+    assert point().task_frame == "world"
+    assert point(task_frame="local").task_frame == "local"
+    R = rot_z(0.7)
+    np.testing.assert_array_equal(point(task_frame=R).task_frame, R)
+    fn = lambda q: rot_z(q[0])  # noqa: E731
+    assert point(task_frame=fn).task_frame is fn
+
+
+@pytest.mark.parametrize("R", [
+    np.diag([1.0, 1.0, -1.0]),  # a reflection: orthonormal, det -1
+    2.0 * np.eye(3),
+    rot_z(0.3) + 1e-3,
+    np.eye(2),
+    np.full((3, 3), np.nan),
+])
+def test_task_frame_not_a_rotation(R):
+    _raises("task_frame", task_frame=R)
+
+
+@pytest.mark.parametrize("tf", ["World", "base", ""])
+def test_task_frame_unknown_string(tf):
+    _raises("task_frame", task_frame=tf)
+
+
+def test_check_rotation():
+    R = rot_z(1.1)
+    np.testing.assert_array_equal(check_rotation(R, "R"), R)
+    with pytest.raises(mpc.InputError, match="^R_WT"):
+        check_rotation(-R, "R_WT")  # det -1
+
+
+# ---------------------------------------------------------------------- name, frame, offset
+
+
+@pytest.mark.parametrize("kwargs, argument", [
+    ({"name": ""}, "name"),
+    ({"name": 3}, "name"),
+    ({"frame": ""}, "frame"),
+    ({"frame": None}, "frame"),
+    ({"offset": (0.1, 0.0)}, "offset"),
+    ({"offset": (0.1, np.nan, 0.0)}, "offset"),
+])
+def test_bad_name_frame_offset(kwargs, argument):
+    _raises(argument, **kwargs)
+
+
+# ---------------------------------------------------------------------- frozen, readable
+
+
+def test_frozen_and_read_only():
+    p = point()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.frame = "link4"
+    with pytest.raises(ValueError):
+        p.compliance[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        p.offset[0] = 1.0
+
+
+def test_inputs_copied():
+    offset = np.array([0.1, 0.0, 0.0])
+    comp = np.array([0.05, 0.01, 0.01])
+    p = point(offset=offset, compliance=comp)
+    offset[0] = 9.0
+    comp[0] = 9.0
+    assert p.offset[0] == 0.1 and p.compliance[0, 0] == 0.05
+
+
+def test_repr_readable():
+    text = repr(point(weight=2.0, task_frame="local"))
+    for part in ("'v1'", "frame='link3'", "x/y/rz", "0.05", "weight=2.0", "task_frame=local"):
+        assert part in text, text
+    assert "callable" in repr(point(task_frame=lambda q: np.eye(3)))
