@@ -1,0 +1,230 @@
+"""Disturbances: a force (and torque) on a point of the arm, given in a task frame, with a time profile.
+
+:class:`Disturbance` is the plain specification (frame, offset, force, torque, ``R_WT``, profile);
+:class:`DisturbanceSource` is the LeafSystem that turns it into the ``ExternallyAppliedSpatialForce``
+list a MultibodyPlant takes on ``get_applied_spatial_force_input_port()``. Profiles: :class:`Step`
+(on/off times), :class:`Pulse` (start, duration) or any callable ``t -> scale``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.systems.framework import LeafSystem
+
+from .. import _validate as V
+from ..controller import MultiPointCompliance
+from ..errors import InputError
+from ..points import check_rotation
+from .plant import drake_frame
+
+__all__ = ["Step", "Pulse", "Disturbance", "DisturbanceSource"]
+
+
+def _time(value, name: str, *, allow_inf: bool = False) -> float:
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a time [s], got {value!r}") from None
+    if math.isnan(t) or (math.isinf(t) and not allow_inf) or t < 0.0:
+        raise InputError(f"{name}: expected a non-negative {'' if allow_inf else 'finite '}time [s], got {t!r}")
+    return t
+
+
+@dataclass(frozen=True)
+class Step:
+    """On (scale 1) for ``t_on <= t < t_off`` [s], off (0) otherwise; ``t_off`` None or ``inf``: held."""
+
+    t_on: float = 0.0
+    t_off: float | None = math.inf
+
+    def __post_init__(self):
+        object.__setattr__(self, "t_on", _time(self.t_on, "t_on"))
+        t_off = math.inf if self.t_off is None else self.t_off
+        object.__setattr__(self, "t_off", _time(t_off, "t_off", allow_inf=True))
+        if self.t_off <= self.t_on:
+            raise InputError(f"t_off: expected a time after t_on = {self.t_on} s, got {self.t_off}")
+
+    def __call__(self, t: float) -> float:
+        return 1.0 if self.t_on <= t < self.t_off else 0.0
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The times where the profile jumps (the simulator ends a step there)."""
+        return (self.t_on,) if math.isinf(self.t_off) else (self.t_on, self.t_off)
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """A rectangular pulse: on for ``t_on <= t < t_on + duration`` [s]."""
+
+    t_on: float
+    duration: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "t_on", _time(self.t_on, "t_on"))
+        d = _time(self.duration, "duration")
+        if d <= 0.0:
+            raise InputError(f"duration: expected a positive time [s], got {d!r}")
+        object.__setattr__(self, "duration", d)
+
+    @property
+    def t_off(self) -> float:
+        return self.t_on + self.duration
+
+    def __call__(self, t: float) -> float:
+        return 1.0 if self.t_on <= t < self.t_off else 0.0
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return (self.t_on, self.t_off)
+
+
+def _vec3(value, name: str) -> np.ndarray:
+    a = np.array(V.vector(value, name, 3), dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Disturbance:
+    """A force (and torque) on a point fixed to a robot frame, in a task frame, with a profile.
+
+    Args:
+        frame: the robot frame the point is on (a URDF link such as ``"tip"`` or ``"link3"``, or a
+            Pinocchio joint frame, which is its child link's frame).
+        offset: the point in that frame ``p_FQ`` [m].
+        force: the force ``f_T`` in the task frame [N].
+        torque: the torque ``tau_T`` in the task frame [N m] (default zero).
+        R_WT: the task frame's rotation in world (columns: task axes in world); default world.
+        profile: :class:`Step`, :class:`Pulse` or a callable ``t -> scale`` (a finite number, which
+            multiplies force and torque); default a step held from ``t = 0``.
+
+    The applied wrench is ``s(t) R_WT [tau_T; f_T]`` at the point, in world coordinates.
+    """
+
+    frame: str
+    offset: np.ndarray = field(default=(0.0, 0.0, 0.0))
+    force: np.ndarray = field(default=(0.0, 0.0, 0.0))
+    torque: np.ndarray | None = None
+    R_WT: np.ndarray | None = None
+    profile: Step | Pulse | Callable[[float], float] = field(default_factory=Step)
+
+    def __post_init__(self):
+        if not isinstance(self.frame, str) or not self.frame:
+            raise InputError(f"frame: expected a frame name (non-empty string), got {self.frame!r}")
+        set_ = object.__setattr__
+        set_(self, "offset", _vec3(self.offset, "offset"))
+        set_(self, "force", _vec3(self.force, "force"))
+        set_(self, "torque", _vec3(np.zeros(3) if self.torque is None else self.torque, "torque"))
+        R = np.eye(3) if self.R_WT is None else check_rotation(self.R_WT, "R_WT")
+        R = np.array(R, dtype=float)
+        R.setflags(write=False)
+        set_(self, "R_WT", R)
+        p = self.profile
+        if not isinstance(p, (Step, Pulse)):
+            if not callable(p):
+                raise InputError(f"profile: expected Step, Pulse or a callable t -> scale, got {type(p).__name__}")
+            try:
+                s0 = float(p(0.0))
+            except Exception as exc:
+                raise InputError(f"profile: expected a callable t -> scale (a number), calling it at t = 0 "
+                                 f"raised {type(exc).__name__}: {exc}") from None
+            if not math.isfinite(s0):
+                raise InputError(f"profile: expected a finite scale, got {s0!r} at t = 0")
+
+    @classmethod
+    def at_point(cls, mp: MultiPointCompliance, point_name: str, force, torque=None, profile=None, *,
+                 q=None) -> "Disturbance":
+        """A disturbance at a compliance point of ``mp``, in the point's task frame.
+
+        The task frame is the point's: world, its fixed ``R_WT``, or, for "local" and callable task
+        frames, its rotation at ``q`` (required then), e.g. the equilibrium.
+        """
+        p = mp.point(point_name)
+        tf = p.task_frame
+        if isinstance(tf, np.ndarray):
+            R = tf
+        elif isinstance(tf, str) and tf == "world":
+            R = None
+        else:
+            if q is None:
+                raise InputError(f"q: expected the configuration that fixes point {point_name!r}'s task frame "
+                                 f"({tf if isinstance(tf, str) else 'callable'}), got None")
+            R = mp.task_rotations(q)[point_name]
+        return cls(p.frame, p.offset, force, torque, R, Step() if profile is None else profile)
+
+    def scale(self, t: float) -> float:
+        """The profile at ``t`` [s]."""
+        return float(self.profile(t))
+
+    def wrench_W(self, t: float) -> np.ndarray:
+        """``[torque_W; force_W]`` (6,) at ``t`` [N m, N] (Drake's SpatialForce order)."""
+        s = self.scale(t)
+        return np.concatenate((self.R_WT @ self.torque, self.R_WT @ self.force)) * s
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(getattr(self.profile, "breakpoints", ()))
+
+
+class DisturbanceSource(LeafSystem):
+    """A LeafSystem applying a :class:`Disturbance` to a MultibodyPlant.
+
+    Output ports: ``spatial_forces`` (a list of one ``ExternallyAppliedSpatialForce``, for
+    ``plant.get_applied_spatial_force_input_port()``) and ``wrench`` (6,): ``[torque_W; force_W]``
+    applied [N m, N], for logging. A Step or Pulse profile's jumps are declared as (empty) publish
+    events, so that a variable-step integrator ends a step on each jump and cannot step over a
+    short pulse.
+    """
+
+    def __init__(self, plant: MultibodyPlant, disturbance: Disturbance, instance=None):
+        super().__init__()
+        if not isinstance(disturbance, Disturbance):
+            raise InputError(f"disturbance: expected a Disturbance, got {type(disturbance).__name__}")
+        self.disturbance = disturbance
+        F = drake_frame(plant, disturbance.frame, instance, argument="disturbance.frame")
+        body = F.body()
+        self._body_index = body.index()
+        X_BF = F.GetFixedPoseInBodyFrame()
+        self.p_BoBq_B = np.asarray(X_BF.multiply(disturbance.offset), dtype=float).reshape(3)
+        self.body_name = body.name()
+        self._tau = disturbance.R_WT @ disturbance.torque
+        self._f = disturbance.R_WT @ disturbance.force
+        self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: Value[list[ExternallyAppliedSpatialForce]](),
+            self._calc_spatial_forces,
+            {self.time_ticket()},
+        )
+        self.DeclareVectorOutputPort("wrench", 6, self._calc_wrench, {self.time_ticket()})
+        for t in disturbance.breakpoints:
+            if t > 0.0:
+                self.DeclarePeriodicPublishEvent(period_sec=1e9, offset_sec=t, publish=self._noop)
+
+    def _noop(self, context) -> None:
+        return None
+
+    def get_output_port_spatial_forces(self):
+        return self.get_output_port(0)
+
+    def get_output_port_wrench(self):
+        return self.get_output_port(1)
+
+    def _calc_spatial_forces(self, context, output) -> None:
+        s = self.disturbance.scale(context.get_time())
+        f = ExternallyAppliedSpatialForce()
+        f.body_index = self._body_index
+        f.p_BoBq_B = self.p_BoBq_B
+        f.F_Bq_W = SpatialForce(s * self._tau, s * self._f)
+        output.set_value([f])
+
+    def _calc_wrench(self, context, output) -> None:
+        s = self.disturbance.scale(context.get_time())
+        output.SetFromVector(np.concatenate((s * self._tau, s * self._f)))

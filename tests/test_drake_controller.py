@@ -1,0 +1,363 @@
+"""MultiPointComplianceController: ports, the law against numpy, Drake's JointStiffnessController,
+the desired_state port, the cache entry, the fallback and constructor validation.
+
+As Drake tests its controllers: a context, ``FixValue`` on the inputs, ``CalcOutput`` / ``Eval``,
+compared with an independent numpy evaluation of ``tau = -K_j (q - q_c) - B_j v (+ g)``.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.controllers import JointStiffnessController
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl.drake import MultiPointComplianceController, add_arm_plant, urdf_for_drake
+from multipoint_ctrl.drake.controller import DEFAULT_DAMPING
+from multipoint_ctrl.errors import InputError, MultipointCtrlError
+from multipoint_ctrl.robots import PANDA_Q_READY
+
+LOGGER = "multipoint_ctrl.drake.controller"
+
+
+def arm_plant(robot) -> MultibodyPlant:
+    plant = MultibodyPlant(0.0)
+    add_arm_plant(plant, robot)
+    plant.Finalize()
+    return plant
+
+
+def output(ctrl, x, x_d=None) -> np.ndarray:
+    ctx = ctrl.CreateDefaultContext()
+    ctrl.get_input_port_estimated_state().FixValue(ctx, x)
+    if x_d is not None:
+        ctrl.get_input_port_desired_state().FixValue(ctx, x_d)
+    out = ctrl.AllocateOutput()
+    ctrl.CalcOutput(ctx, out)
+    return out.get_vector_data(ctrl.get_output_port_actuation().get_index()).value().copy()
+
+
+def random_states(rng, q_c, count, dq=0.3, dv=1.0):
+    return [np.concatenate((q_c + rng.uniform(-dq, dq, q_c.size), rng.uniform(-dv, dv, q_c.size)))
+            for _ in range(count)]
+
+
+def diagonal_stiffness_mp(robot, q_c, frame, axes, d, m_dep):
+    """A MultiPointCompliance whose K_j at ``q_c`` is exactly ``diag(d)``.
+
+    One point on ``frame``, whose Jacobian involves only the first ``m_dep`` joints, so that the row
+    space of J is spanned by coordinate axes and invariant under any diagonal matrix. Asking for
+    ``C* = J diag(d)^-1 J^T`` (the compliance that joint stiffness ``diag(d)`` gives the point) with
+    the null-space compliance ``N = diag(d)^-1`` makes eq. (16) return ``C_j = diag(d)^-1``.
+    """
+    probe = mpc.MultiPointCompliance(robot, [mpc.CompliancePoint("p", frame, axes=axes, compliance=np.ones(6 if axes == "spatial" else 3))])
+    J = probe.jacobian(q_c)
+    assert np.allclose(J[:, m_dep:], 0.0) and np.linalg.matrix_rank(J) == J.shape[0]
+    C = J @ np.diag(1.0 / d) @ J.T
+    pt = mpc.CompliancePoint("p", frame, axes=axes, compliance=0.5 * (C + C.T))
+    return mpc.MultiPointCompliance(robot, [pt], null_compliance=np.diag(1.0 / d))
+
+
+# ---------------------------------------------------------------------------------- ports
+
+
+def test_ports_and_sizes(paper_mp, paper_q):
+    ctrl = MultiPointComplianceController(paper_mp, paper_q)
+    assert ctrl.get_input_port_estimated_state().get_name() == "estimated_state"
+    assert ctrl.get_input_port_estimated_state().size() == 12
+    assert ctrl.get_output_port_actuation().get_name() == "actuation"
+    assert ctrl.get_output_port_actuation().size() == 6
+    assert ctrl.num_input_ports() == 1
+    with pytest.raises(InputError, match="desired_state_port"):
+        ctrl.get_input_port_desired_state()
+    ctrl2 = MultiPointComplianceController(paper_mp, paper_q, desired_state_port=True)
+    assert ctrl2.get_input_port_desired_state().get_name() == "desired_state"
+    assert ctrl2.get_input_port_desired_state().size() == 12
+    assert "every_step" in repr(ctrl)
+
+
+def test_default_damping_is_documented_constant(paper_mp, paper_q):
+    ctrl = MultiPointComplianceController(paper_mp, paper_q)
+    assert DEFAULT_DAMPING == 1.0
+    np.testing.assert_array_equal(ctrl.damping_matrix, np.eye(6))
+
+
+def test_actuator_order_equals_q_order_for_bundled_arms(planar6, planar7, panda):
+    for robot in (planar6, planar7, panda):
+        plant = arm_plant(robot)
+        ctrl_map = MultiPointComplianceController._plant_map(plant, mpc.MultiPointCompliance(
+            robot, [mpc.CompliancePoint("e", robot.frame_names[-1], axes="translation", compliance=[1, 1, 1])]))
+        assert ctrl_map.identity, robot.name
+        assert plant.num_positions() == robot.nq
+
+
+# ---------------------------------------------------------------------------------- the law
+
+
+@pytest.mark.parametrize("gains", ["every_step", "fixed"])
+@pytest.mark.parametrize("damping", [None, 2.5, "vector", "matrix"])
+def test_output_matches_numpy_law(paper_mp, paper_q, rng, gains, damping):
+    m = 6
+    if damping == "vector":
+        damping = rng.uniform(0.5, 2.0, m)
+        B = np.diag(damping)
+    elif damping == "matrix":
+        A = rng.normal(size=(m, m))
+        damping = A @ A.T + 0.1 * np.eye(m)
+        B = damping
+    else:
+        B = (1.0 if damping is None else damping) * np.eye(m)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping=damping, gains=gains)
+    K_c = paper_mp.solve(paper_q).K_joint
+    for x in random_states(rng, paper_q, 4):
+        q, v = x[:m], x[m:]
+        K = paper_mp.solve(q).K_joint if gains == "every_step" else K_c
+        np.testing.assert_allclose(output(ctrl, x), -K @ (q - paper_q) - B @ v, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("gains", ["every_step", "fixed"])
+def test_damping_ratio_designs_modal_damping(paper_mp, paper_q, rng, gains):
+    zeta = 0.7
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains=gains, damping_ratio=zeta)
+    robot = paper_mp.robot
+    for x in random_states(rng, paper_q, 3):
+        q, v = x[:6], x[6:]
+        q_gain = q if gains == "every_step" else paper_q
+        K = paper_mp.solve(q_gain).K_joint
+        M = robot.mass_matrix(q_gain)
+        B = mpc.modal_damping(K, M, zeta)
+        # independent check of the design: every mode has ratio zeta
+        lam, Phi = np.linalg.eig(np.linalg.solve(M, K))
+        Phi = np.real(Phi)
+        Bm = Phi.T @ B @ Phi
+        Mm = Phi.T @ M @ Phi
+        np.testing.assert_allclose(np.diag(Bm) / (2 * np.sqrt(np.real(lam)) * np.diag(Mm)), zeta, rtol=1e-6)
+        np.testing.assert_allclose(output(ctrl, x), -K @ (q - paper_q) - B @ v, rtol=1e-10, atol=1e-10)
+
+
+def test_gravity_compensation_adds_pinocchio_gravity(panda, rng):
+    pt = mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.01] * 3 + [0.1] * 3)
+    mp = mpc.MultiPointCompliance(panda, [pt])
+    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, gravity_compensation=True, damping=3.0)
+    for x in random_states(rng, PANDA_Q_READY, 3, dq=0.2):
+        q, v = x[:7], x[7:]
+        K = mp.solve(q).K_joint
+        g = panda.gravity(q)
+        assert np.linalg.norm(g) > 1.0  # the Panda has real gravity torques
+        np.testing.assert_allclose(output(ctrl, x), -K @ (q - PANDA_Q_READY) - 3.0 * v + g, rtol=1e-10, atol=1e-10)
+
+
+# ---------------------------------------------------------------------------------- vs Drake's controller
+
+
+def test_fixed_diagonal_gains_equal_joint_stiffness_controller_planar(planar6, paper_q, rng):
+    d = np.array([30.0, 20.0, 12.0, 8.0, 5.0, 3.0])
+    kd = np.array([1.0, 0.9, 0.8, 0.7, 0.6, 0.5])
+    mp = diagonal_stiffness_mp(planar6, paper_q, "link3", "planar", d, m_dep=3)
+    ctrl0 = MultiPointComplianceController(mp, paper_q, gains="fixed", damping=kd)
+    np.testing.assert_allclose(ctrl0.K_equilibrium, np.diag(d), atol=1e-9 * d.max())
+
+    plant = arm_plant(planar6)
+    ctrl = MultiPointComplianceController(mp, paper_q, gains="fixed", damping=kd, plant=plant)
+    jsc = JointStiffnessController(plant, np.diag(ctrl.K_equilibrium).copy(), kd)
+    jctx = jsc.CreateDefaultContext()
+    jsc.get_input_port_desired_state().FixValue(jctx, np.concatenate((paper_q, np.zeros(6))))
+    for x in random_states(rng, paper_q, 5, dq=0.5):
+        jsc.get_input_port_estimated_state().FixValue(jctx, x)
+        expected = jsc.get_output_port_actuation().Eval(jctx)
+        np.testing.assert_allclose(output(ctrl, x), expected, rtol=1e-9, atol=1e-9)
+
+
+def test_fixed_diagonal_gains_equal_joint_stiffness_controller_panda_with_gravity(panda, rng):
+    """On the Panda, Drake's controller compensates Drake's gravity, ours Pinocchio's: they agree."""
+    d = np.array([300.0, 250.0, 200.0, 150.0, 100.0, 60.0, 30.0])
+    mp = diagonal_stiffness_mp(panda, PANDA_Q_READY, "panda_link6", "spatial", d, m_dep=6)
+    plant = arm_plant(panda)
+    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, gains="fixed", damping=2.0, gravity_compensation=True,
+                                          plant=plant)
+    np.testing.assert_allclose(ctrl.K_equilibrium, np.diag(d), atol=1e-8 * d.max())
+    jsc = JointStiffnessController(plant, np.diag(ctrl.K_equilibrium).copy(), np.full(7, 2.0))
+    jctx = jsc.CreateDefaultContext()
+    jsc.get_input_port_desired_state().FixValue(jctx, np.concatenate((PANDA_Q_READY, np.zeros(7))))
+    # v = 0: the URDF's joint damping (0.003 N m s/rad), which Drake models and Pinocchio does not,
+    # is then zero; Drake's controller would cancel it.
+    for x in random_states(rng, PANDA_Q_READY, 4, dq=0.3, dv=0.0):
+        jsc.get_input_port_estimated_state().FixValue(jctx, x)
+        expected = jsc.get_output_port_actuation().Eval(jctx)
+        np.testing.assert_allclose(output(ctrl, x), expected, rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("kwargs", [dict(gains="fixed"), dict(gains="every_step", damping_ratio=0.9)])
+def test_plant_joint_map_reorders_actuators(planar6, paper_mp, paper_q, rng, kwargs):
+    """A plant whose actuators come in reverse joint order: the actuation follows the plant."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(urdf_for_drake(planar6))
+    for tr in root.findall("transmission"):
+        root.remove(tr)
+    plant = MultibodyPlant(0.0)
+    (inst,) = Parser(plant).AddModelsFromString(ET.tostring(root, encoding="unicode"), "urdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", inst))
+    for name in reversed(planar6.joint_names):
+        plant.AddJointActuator(f"{name}_motor", plant.GetJointByName(name))
+    plant.Finalize()
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, plant=plant, **kwargs)
+    assert not ctrl.joint_map.identity
+    plain = MultiPointComplianceController(paper_mp, paper_q, **kwargs)
+    for x in random_states(rng, paper_q, 2):
+        np.testing.assert_allclose(output(ctrl, x), output(plain, x)[::-1], rtol=1e-12, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------- desired state
+
+
+def test_desired_state_moves_the_equilibrium(paper_mp, paper_q, rng):
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping=1.5, desired_state_port=True)
+    for x, xd in zip(random_states(rng, paper_q, 3), random_states(rng, paper_q, 3, dq=0.1)):
+        q, v, qd, vd = x[:6], x[6:], xd[:6], xd[6:]
+        K = paper_mp.solve(q).K_joint
+        np.testing.assert_allclose(output(ctrl, x, xd), -K @ (q - qd) - 1.5 * (v - vd), rtol=1e-12, atol=1e-12)
+        # at the desired state the torque vanishes
+        np.testing.assert_allclose(output(ctrl, xd, xd), 0.0, atol=1e-12)
+
+
+def test_cache_entry_depends_on_estimated_state_only(paper_mp, paper_q, monkeypatch):
+    calls = []
+    solve = paper_mp.solve
+
+    def counting_solve(q):
+        calls.append(np.array(q))
+        return solve(q)
+
+    monkeypatch.setattr(paper_mp, "solve", counting_solve)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, desired_state_port=True)
+    calls.clear()
+    ctx = ctrl.CreateDefaultContext()
+    x = np.concatenate((paper_q + 0.05, np.zeros(6)))
+    ctrl.get_input_port_estimated_state().FixValue(ctx, x)
+    port = ctrl.get_output_port_actuation()
+    for k in range(3):  # a new equilibrium each time: the output changes, the solve is cached
+        ctrl.get_input_port_desired_state().FixValue(ctx, np.concatenate((paper_q + 0.01 * k, np.zeros(6))))
+        port.Eval(ctx)
+    assert len(calls) == 1
+    ctrl.get_input_port_estimated_state().FixValue(ctx, x + 0.01)
+    port.Eval(ctx)
+    assert len(calls) == 2
+
+
+def test_fixed_gains_without_gravity_need_no_solve(paper_mp, paper_q, monkeypatch):
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains="fixed")
+
+    def fail(q):
+        raise AssertionError("solve called per step")
+
+    monkeypatch.setattr(paper_mp, "solve", fail)
+    x = np.concatenate((paper_q + 0.1, np.ones(6)))
+    np.testing.assert_allclose(output(ctrl, x), -ctrl.K_equilibrium @ np.full(6, 0.1) - np.ones(6), rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------------- fallback
+
+
+def test_singular_configuration_falls_back_to_equilibrium_gains(planar6, paper_end_point, paper_virtual_point,
+                                                                paper_q, caplog):
+    """The paper's Z = 0 (no null compliance): at the straight arm J loses rank and K_j does not exist."""
+    mp = mpc.MultiPointCompliance(planar6, [paper_end_point, paper_virtual_point], null_compliance=None)
+    q_straight = np.zeros(6)
+    sol = mp.solve(q_straight)
+    assert sol.K_joint is None and sol.rank < 6
+    ctrl = MultiPointComplianceController(mp, paper_q, damping=2.0)
+    x = np.concatenate((q_straight, np.full(6, 0.1)))
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
+        tau = output(ctrl, x)
+        tau2 = output(ctrl, np.concatenate((q_straight, np.full(6, -0.1))))  # same q, new state
+    assert np.isfinite(tau).all() and np.isfinite(tau2).all()
+    np.testing.assert_allclose(tau, -ctrl.K_equilibrium @ (q_straight - paper_q) - 2.0 * x[6:], rtol=1e-12)
+    warnings = [r for r in caplog.records if r.name == LOGGER and r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and "K_joint" in warnings[0].getMessage()
+    assert ctrl.fallback_count == 2
+
+
+@pytest.mark.parametrize("failure", ["raises", "nan", "none"])
+def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, monkeypatch, caplog, failure):
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping_ratio=0.8)
+    good = paper_mp.solve(paper_q)
+
+    class Broken:
+        K_joint = None if failure == "none" else np.full((6, 6), np.nan)
+        K_joint_reason = "mocked"
+
+    def broken_solve(q):
+        if failure == "raises":
+            raise np.linalg.LinAlgError("mocked SVD failure")
+        return Broken()
+
+    monkeypatch.setattr(paper_mp, "solve", broken_solve)
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
+        for k in range(3):
+            tau = output(ctrl, np.concatenate((paper_q + 0.01 * (k + 1), np.full(6, 0.2))))
+            assert np.isfinite(tau).all()
+    np.testing.assert_allclose(tau, -good.K_joint @ np.full(6, 0.03) - ctrl.damping_matrix @ np.full(6, 0.2),
+                               rtol=1e-10)
+    assert len([r for r in caplog.records if r.name == LOGGER]) == 1
+    assert ctrl.fallback_count == 3
+
+
+def test_non_finite_state_gives_zero_torque(paper_mp, paper_q, caplog):
+    ctrl = MultiPointComplianceController(paper_mp, paper_q)
+    x = np.concatenate((paper_q, np.zeros(6)))
+    x[2] = np.nan
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
+        tau = output(ctrl, x)
+    np.testing.assert_array_equal(tau, np.zeros(6))
+    assert any("non-finite torque" in r.getMessage() for r in caplog.records)
+
+
+# ---------------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(q_equilibrium=np.zeros(5)), "q_equilibrium: expected shape"),
+        (dict(q_equilibrium=[np.nan] * 6), "q_equilibrium: expected finite"),
+        (dict(gains="sometimes"), "gains: expected one of 'every_step', 'fixed', got 'sometimes'"),
+        (dict(damping=-1.0), "damping: expected a non-negative"),
+        (dict(damping=np.ones(5)), r"damping: expected shape \(6,\)"),
+        (dict(damping=-np.ones(6)), "damping: expected non-negative"),
+        (dict(damping=np.triu(np.ones((6, 6)))), "damping: expected a symmetric"),
+        (dict(damping=-np.eye(6)), "damping: expected a symmetric positive semidefinite"),
+        (dict(damping=np.ones((2, 3, 3))), "damping: expected a scalar"),
+        (dict(damping="lots"), "damping: expected an array of numbers"),
+        (dict(damping=1.0, damping_ratio=0.7), "damping, damping_ratio: expected at most one"),
+        (dict(damping_ratio=0.0), "damping_ratio: expected a positive"),
+        (dict(gravity_compensation="yes"), "gravity_compensation: expected True or False"),
+        (dict(desired_state_port=1), "desired_state_port: expected True or False"),
+        (dict(plant="plant"), "plant: expected a pydrake MultibodyPlant"),
+    ],
+)
+def test_constructor_validation(paper_mp, paper_q, kwargs, match):
+    kwargs = dict(kwargs)
+    q = kwargs.pop("q_equilibrium", paper_q)
+    with pytest.raises(InputError, match=match) as info:
+        MultiPointComplianceController(paper_mp, q, **kwargs)
+    assert isinstance(info.value, (MultipointCtrlError, ValueError))
+
+
+def test_constructor_rejects_non_mp_and_unfinalized_plant(paper_mp, paper_q, planar6):
+    with pytest.raises(InputError, match="mp: expected a MultiPointCompliance, got ndarray"):
+        MultiPointComplianceController(np.eye(6), paper_q)
+    plant = MultibodyPlant(0.0)
+    add_arm_plant(plant, planar6)
+    with pytest.raises(InputError, match="plant: expected a finalized"):
+        MultiPointComplianceController(paper_mp, paper_q, plant=plant)
+
+
+def test_constructor_needs_stiffness_at_equilibrium(planar6, paper_end_point):
+    mp = mpc.MultiPointCompliance(planar6, [paper_end_point], null_compliance=None)  # Z = 0, redundant: no K_j
+    with pytest.raises(InputError, match="mp, q_equilibrium: expected a joint stiffness"):
+        MultiPointComplianceController(mp, np.full(6, 0.3))
