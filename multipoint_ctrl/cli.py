@@ -1,6 +1,8 @@
 """The ``multipoint-ctrl`` command: the paper's experiment, the Fig. 2 table and demos.
 
 Subcommands:
+  reproduce   the paper's obstacle experiment (Fig. 3-5) in Drake, with the Fig. 2 table: figures,
+              summary (JSON and text), statics check and an offline Meshcat animation
   cases       print the Fig. 2 table (seven-link arm: under-constrained, over-constrained, singular)
 """
 
@@ -22,9 +24,34 @@ def _cmd_cases(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    import time
+
+    from .experiments.paper import ExperimentConfig, reproduce
+
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}" if "\n" not in msg else msg, flush=True)
+
+    cfg = ExperimentConfig()
+    if args.quick:
+        cfg = ExperimentConfig(dampings=(1.0,), as_null_compliances=(0.1,))
+    paths = reproduce(args.out, cfg=cfg, progress=say, animation=not args.no_animation)
+    print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    for key, path in paths.items():
+        print(f"  {key:<12} {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="multipoint-ctrl", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("reproduce", help="run the paper's obstacle experiment and write figures and a summary")
+    p.add_argument("--out", default="out", help="output folder (default: ./out)")
+    p.add_argument("--quick", action="store_true", help="one damping and one baseline setting instead of the sweep")
+    p.add_argument("--no-animation", action="store_true", help="skip the Meshcat HTML animation")
+    p.set_defaults(func=_cmd_reproduce)
     p = sub.add_parser("cases", help="print the Fig. 2 table of the three constraint cases")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_cases)

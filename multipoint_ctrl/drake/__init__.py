@@ -9,9 +9,11 @@ Drake's kinematics), and ``active_stiffness`` (Salisbury's baseline: the end-poi
 
 from __future__ import annotations
 
+from .animation import write_animation_html
 from .baseline import active_stiffness, bare_robot
 from .controller import DEFAULT_DAMPING, GAINS, MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource, Pulse, Step
+from .obstacles import register_obstacles
 from .plant import JointMap, add_arm_plant, drake_frame, urdf_for_drake
 from .simulation import ArmDiagram, PointObserver, SimulationResult, build_diagram, simulate
 
@@ -34,4 +36,6 @@ __all__ = [
     "urdf_for_drake",
     "drake_frame",
     "JointMap",
+    "write_animation_html",
+    "register_obstacles",
 ]

@@ -1,0 +1,79 @@
+"""The paper's obstacle experiment: setup, linear predictions, statics and the main job (quick)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from multipoint_ctrl import robots
+from multipoint_ctrl.experiments import paper
+from multipoint_ctrl.experiments.paper import PAPER_Q_C, ExperimentConfig
+
+
+def test_virtual_point_task_frame_is_along_link3():
+    robot = robots.load("planar_6link")
+    robot.update(PAPER_Q_C)
+    p3 = robot.frame_pose(robot.frame_id("link3"))[1]
+    p4 = robot.frame_pose(robot.frame_id("link4"))[1]
+    _, v1 = paper.paper_points()
+    x_axis = v1.task_frame[:, 0]
+    np.testing.assert_allclose(x_axis, (p4 - p3) / np.linalg.norm(p4 - p3), atol=1e-12)
+    np.testing.assert_allclose(v1.task_frame[:, 2], [0, 0, 1], atol=1e-15)
+
+
+def test_linear_predictions_zero_for_multipoint_nonzero_for_baseline():
+    pred = paper.linear_predictions()
+    C_e = np.diag([0.05, 0.01, 0.01])
+    for label in pred:  # both controllers give the end-point C*_e
+        np.testing.assert_allclose(pred[label]["end"], C_e @ paper.PAPER_FORCE, atol=1e-12)
+    assert np.max(np.abs(pred["multi-point"]["v1"])) < 1e-12
+    assert np.linalg.norm(pred["active stiffness"]["v1"][:2]) > 0.1  # metres, for 20 N
+    # the baseline's cross-compliance does not depend on its null-space compliance
+    other = paper.linear_predictions(null_compliance_as=2.0)
+    np.testing.assert_allclose(other["active stiffness"]["v1"], pred["active stiffness"]["v1"], rtol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    cfg = ExperimentConfig(dampings=(1.0,), as_null_compliances=(0.1,))
+    messages = []
+    paths = paper.reproduce(out, cfg=cfg, progress=messages.append)
+    return out, paths, messages
+
+
+def test_reproduce_writes_everything(reproduced):
+    out, paths, messages = reproduced
+    for key in ("fig2", "fig_pulse", "fig_step", "sweep", "summary", "summary_txt", "animation"):
+        assert paths[key].is_file() and paths[key].stat().st_size > 0, key
+    assert paths["fig_pulse"].read_bytes()[:4] == b"\x89PNG"
+    html = paths["animation"].read_text()
+    assert "<html" in html.lower() and "meshcat" in html.lower()
+    assert any("[4/4]" in m for m in messages)  # progress was reported per run
+    summary = json.loads(paths["summary"].read_text())
+    assert len(summary["runs"]) == 4 and len(summary["ratios"]) == 2
+    assert {c["case"] for c in summary["fig2"]} == {"under-constrained", "over-constrained", "singular"}
+
+
+def test_multipoint_keeps_virtual_point_closer_than_baseline(reproduced):
+    """The paper's claim (Fig. 4 vs Fig. 5), in every run of the quick sweep."""
+    summary = json.loads(reproduced[1]["summary"].read_text())
+    for r in summary["ratios"]:
+        assert abs(r["peak_y_v1_mp"]) < abs(r["peak_y_v1_as"]), r
+    runs = {(r["profile"], r["controller"]): r for r in summary["runs"]}
+    # with the pulse, only the baseline's arm reaches the obstacles (clearance 35 mm at rest)
+    assert runs[("pulse", "multi-point")]["min_clearance"] > 0.0
+    assert runs[("pulse", "active stiffness")]["min_clearance"] < runs[("pulse", "multi-point")]["min_clearance"]
+    assert summary["clearance_at_rest"] == pytest.approx(0.035, abs=1e-6)
+
+
+def test_statics_match_the_desired_compliance(reproduced):
+    """Small held force, settled: C*_e within 3 %, virtual point still (multi-point) or as predicted."""
+    statics = json.loads(reproduced[1]["summary"].read_text())["statics"]
+    for key, s in statics.items():
+        assert s["compliance_error_rel"] < 0.03, key
+        if key.startswith("multi-point"):
+            assert s["virtual_over_end"] < 0.03, key
+        else:
+            assert s["virtual_over_end"] > 0.1, key  # the baseline's virtual point does move ...
+            assert s["virtual_prediction_error"] < 0.03, key  # ... by (J C_j J^T)[3:, :3] F
