@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import robots
 from ..controller import MultiPointCompliance
+from ..obstacles import PAPER_Q_C
 from ..points import CompliancePoint
 
 __all__ = [
@@ -44,7 +45,6 @@ __all__ = [
     "obstacle_polygons",
 ]
 
-PAPER_Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
 PAPER_FORCE = np.array([-20.0, -20.0, 0.0])
 PAPER_COMPLIANCE_END = (0.05, 0.01, 0.01)
 PAPER_COMPLIANCE_V1 = (0.05, 0.01, 0.01)
@@ -331,7 +331,9 @@ def reproduce(out_dir, *, cfg: ExperimentConfig | None = None, progress: Callabl
     for row, res in zip(result.rows, result.all_runs):
         row["min_clearance"] = float(np.min(_clearance(scene, res.q[:: max(1, len(res.q) // 200)])))
     paths["sweep"] = plot_sweep(out / "damping_sweep.png", result.rows,
-                                title="peak virtual end-point displacement towards the obstacles")
+                                title="peak virtual end-point displacement towards the obstacles",
+                                threshold=float(scene.min_distance(PAPER_Q_C)),
+                                threshold_label="link-obstacle clearance at rest")
     summary = result.summary()
     summary["fig2"] = [c.as_dict() for c in cases]
     summary["obstacles"] = [repr(o) for o in obstacles]
