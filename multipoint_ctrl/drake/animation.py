@@ -46,6 +46,7 @@ def write_animation_html(
     spacing: Sequence[float] = (0.0, 1.4, 0.0),
     add_scene: Callable | None = None,
     frame_rate: float = 30.0,
+    camera: tuple[Sequence[float], Sequence[float]] | None = None,
 ) -> Path:
     """Write an HTML animation of ``trajectories`` (``{label: (t (N,), q (N, m))}``) to ``path``.
 
@@ -57,6 +58,7 @@ def write_animation_html(
             for the copy of the arm whose base is at ``X_WB`` (a ``RigidTransform``); called before
             ``Finalize``.
         frame_rate: samples per second of the recording [Hz].
+        camera: ``(camera position, target position)`` in the world [m]; default: Meshcat's view.
     """
     if not trajectories:
         raise InputError("trajectories: expected at least one (t, q) pair, got none")
@@ -80,6 +82,8 @@ def write_animation_html(
         instances.append(instance)
     plant.Finalize()
     meshcat = get_meshcat()
+    if camera is not None:
+        meshcat.SetCameraPose(np.asarray(camera[0], dtype=float), np.asarray(camera[1], dtype=float))
     MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()

@@ -365,7 +365,8 @@ def reproduce(out_dir, *, cfg: ExperimentConfig | None = None, progress: Callabl
         ref = result.reference_runs["pulse"]
         paths["animation"] = write_animation_html(
             out / "animation.html", robots.urdf_path("planar_6link"),
-            {ctrl: (res.t, res.q) for ctrl, res in ref.items()}, add_scene=add_scene, spacing=(1.4, 0.0, 0.0))
+            {ctrl: (res.t, res.q) for ctrl, res in ref.items()}, add_scene=add_scene, spacing=(1.4, 0.0, 0.0),
+            camera=((0.9, -0.6, 1.6), (0.9, 0.35, 0.0)))
     return paths
 
 
