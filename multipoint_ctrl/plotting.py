@@ -93,18 +93,25 @@ def plot_response(path, runs: Mapping[str, Mapping], *, obstacles: Sequence[np.n
     return _save(fig, path)
 
 
-def plot_sweep(path, rows: Sequence[Mapping], *, key: str = "peak_virtual_y", title: str = "") -> Path:
+def plot_sweep(path, rows: Sequence[Mapping], *, key: str = "peak_virtual_y", title: str = "",
+               threshold: float | None = None, threshold_label: str = "clearance at rest") -> Path:
     """Peak virtual-point displacement towards the obstacles against damping, per controller.
 
-    ``rows``: dicts with "profile", "controller", "damping" and ``key``.
+    ``rows``: dicts with "profile", "controller", "damping", "null_compliance" and ``key``; one line
+    per (controller, null compliance). ``threshold`` [m] draws a horizontal line (e.g. the clearance).
     """
     profiles = sorted({r["profile"] for r in rows})
     fig, axes = plt.subplots(1, len(profiles), figsize=(5.5 * len(profiles), 4), squeeze=False)
     for ax, prof in zip(axes[0], profiles):
         sel = [r for r in rows if r["profile"] == prof]
-        for k, ctrl in enumerate(sorted({r["controller"] for r in sel})):
-            pts = sorted((r["damping"], abs(r[key])) for r in sel if r["controller"] == ctrl)
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", color=_COLORS[k % len(_COLORS)], label=ctrl)
+        series = sorted({(r["controller"], r.get("null_compliance")) for r in sel}, key=str)
+        for k, (ctrl, null) in enumerate(series):
+            pts = sorted((r["damping"], abs(r[key])) for r in sel
+                         if r["controller"] == ctrl and r.get("null_compliance") == null)
+            label = ctrl if null is None else f"{ctrl} (null {null:g})"
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", color=_COLORS[k % len(_COLORS)], label=label)
+        if threshold is not None:
+            ax.axhline(threshold, color="k", ls="--", lw=0.8, label=threshold_label)
         ax.set_xlabel("damping B_j [N m s/rad]")
         ax.set_ylabel("peak |y_v1| [m]")
         ax.set_yscale("log")
