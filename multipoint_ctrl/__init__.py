@@ -39,6 +39,10 @@ _LAZY = {
     "robots": ("robots", None),
     "experiments": ("experiments", None),
     "plotting": ("plotting", None),
+    # issue 4: obstacle-driven virtual end-points, gains that stay continuous
+    "ObstaclePoints": ("obstacle_points", "ObstaclePoints"),
+    "ContinuousSolver": ("continuous", "ContinuousSolver"),
+    "solve_continuous": ("continuous", "solve_continuous"),
 }
 
 __all__ = [

@@ -6,6 +6,8 @@ wrong, what was expected and what came.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import (
@@ -19,9 +21,18 @@ from .errors import (
 #: Relative tolerance of the symmetry check: max |A - A^T| <= SYM_RTOL * max(1, max |A|).
 SYM_RTOL = 1e-9
 
+_F64 = np.dtype(np.float64)
+_EPS = float(np.finfo(float).eps)
+
+# The checks below sit on the per-call path of ``solve_joint_compliance``, so each has a lean path
+# for the common, valid input (a float64 ndarray, finite, the right shape): no conversion, one sum
+# for finiteness. Any failure goes to the exact check, which raises the same error as before.
+
 
 def as_float_array(value, name: str) -> np.ndarray:
     """``value`` as a float64 array; a clear error if it cannot be one."""
+    if type(value) is np.ndarray and value.dtype is _F64:
+        return value  # what np.asarray(value, dtype=float) returns, without the call
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -30,7 +41,9 @@ def as_float_array(value, name: str) -> np.ndarray:
 
 
 def check_finite(arr: np.ndarray, name: str) -> None:
-    if not np.isfinite(arr).all():
+    # one reduction: a finite sum means finite entries; inf, nan (or a sum that overflows) ->
+    # the exact, entrywise check decides
+    if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
         raise NotFiniteError(name, int(np.count_nonzero(~np.isfinite(arr))))
 
 
@@ -46,7 +59,8 @@ def vector(value, name: str, size: int | None = None) -> np.ndarray:
 def matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
     """A finite 2-D float matrix; ``None`` in ``shape`` leaves that dimension free."""
     arr = as_float_array(value, name)
-    if arr.ndim != 2 or any(e is not None and e != g for e, g in zip(shape, arr.shape)):
+    rows, cols = shape
+    if arr.ndim != 2 or (rows is not None and rows != arr.shape[0]) or (cols is not None and cols != arr.shape[1]):
         expected = "(" + ", ".join("n" if e is None else str(e) for e in shape) + ")"
         raise ShapeError(name, expected, arr.shape)
     check_finite(arr, name)
@@ -54,7 +68,8 @@ def matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)
 
 
 def is_diagonal(arr: np.ndarray) -> bool:
-    return np.count_nonzero(arr - np.diag(np.diagonal(arr))) == 0
+    """True where every off-diagonal entry is zero (counted: no ``arr - diag(arr)`` is formed)."""
+    return np.count_nonzero(arr) == np.count_nonzero(arr.diagonal())
 
 
 def check_symmetric(arr: np.ndarray, name: str) -> None:
@@ -77,10 +92,17 @@ def symmetric_psd(value, name: str, size: int, *, definite: bool) -> np.ndarray:
     """
     arr = matrix(value, name, (size, size))
     if is_diagonal(arr):
-        eig = np.diagonal(arr)
-    else:
-        check_symmetric(arr, name)
-        eig = np.linalg.eigvalsh(arr)
+        # the same tests as below on Python floats (same operations, so the same decision and message)
+        d = arr.diagonal().tolist()
+        lo, hi = (min(d), max(d)) if d else (0.0, 0.0)
+        tol = 100.0 * max(1, size) * _EPS * max(max(abs(lo), abs(hi)), 1e-300)
+        if definite and not lo > tol:
+            raise NotPositiveDefiniteError(name, "a symmetric positive definite matrix", lo)
+        if not definite and lo < -tol:
+            raise NotPositiveDefiniteError(name, "a symmetric positive semidefinite matrix", lo)
+        return arr
+    check_symmetric(arr, name)
+    eig = np.linalg.eigvalsh(arr)
     lo = float(eig.min()) if eig.size else 0.0
     if definite and not lo > psd_tolerance(eig):
         raise NotPositiveDefiniteError(name, "a symmetric positive definite matrix", lo)
@@ -90,6 +112,8 @@ def symmetric_psd(value, name: str, size: int, *, definite: bool) -> np.ndarray:
 
 
 def positive_scalar(value, name: str) -> float:
+    if type(value) is float and 0.0 < value < math.inf:
+        return value
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:

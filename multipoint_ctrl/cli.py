@@ -55,7 +55,57 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("cases", help="print the Fig. 2 table of the three constraint cases")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_cases)
+    _add_demo_parser(sub)  # issue 4
     return parser
+
+
+# ---------------------------------------------------------------------- issue 4: demos
+
+DEMOS = {
+    "panda": "the Panda beside a pipe: hand disturbance, multi-point (fixed and obstacle-driven elbow) vs "
+             "active stiffness; clearance figure, summary JSON, Meshcat HTML",
+    "obstacle-scene": "the paper's planar scene with real boxes: fixed vs obstacle-driven virtual points vs "
+                      "active stiffness; clearance and response figures, summary",
+}
+
+
+def _add_demo_parser(sub) -> None:
+    p = sub.add_parser("demo", help="run a demo beyond the paper (obstacle-driven virtual end-points)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="\n".join(f"{k}: {v}" for k, v in DEMOS.items()))
+    p.add_argument("name", choices=list(DEMOS), help="which demo")
+    p.add_argument("--out", default="out", help="output folder (default: ./out)")
+    p.add_argument("--profile", choices=("step", "pulse"), default="step",
+                   help="panda: the hand disturbance held from 0.1 s (default) or a 0.2 s pulse")
+    p.add_argument("--no-animation", action="store_true", help="panda: skip the Meshcat HTML animation")
+    p.set_defaults(func=_cmd_demo)
+
+
+def _cmd_demo(args) -> int:
+    import time
+
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}" if "\n" not in msg else msg, flush=True)
+
+    if args.name == "panda":
+        from .experiments.panda_demo import PandaDemoConfig, panda_demo
+
+        paths = panda_demo(args.out, PandaDemoConfig(profile=args.profile), progress=say,
+                           animation=not args.no_animation)
+    else:
+        from .experiments.obstacle_scene import obstacle_scene
+
+        paths = obstacle_scene(args.out, progress=say)
+    results = paths.pop("results")
+    print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    for key, path in paths.items():
+        print(f"  {key:<18} {path}")
+    if args.name == "panda":
+        print("minimum clearance to the pipe [mm]: " + ", ".join(
+            f"{k} {v * 1e3:.1f}" for k, v in results["min_clearance"].items()))
+    return 0
 
 
 def main(argv=None) -> int:

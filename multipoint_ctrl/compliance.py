@@ -33,7 +33,8 @@ Method (one SVD, no pseudo-inverse computed twice, no m x m inversion on the usu
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,6 +42,8 @@ from . import _validate as V
 from .errors import InputError, SingularWeightError
 
 __all__ = ["ConstraintCase", "ComplianceSolution", "solve_joint_compliance", "classify"]
+
+_EPS = float(np.finfo(float).eps)
 
 
 class ConstraintCase(enum.StrEnum):
@@ -63,6 +66,32 @@ def classify(rows: int, m: int, rank: int) -> ConstraintCase:
     return ConstraintCase.SQUARE
 
 
+class _Deferred:
+    """A :class:`ComplianceSolution` field that a fast path computes on first access.
+
+    A non-data descriptor: once computed (or when given to the constructor) the value is an ordinary
+    instance attribute and the descriptor is no longer consulted. Class-level access raises
+    AttributeError, so that the dataclass sees no default and the field stays required.
+    """
+
+    __slots__ = ("name",)
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            raise AttributeError(self.name)
+        rest = obj.__dict__.get("_rest")
+        if rest is None:
+            raise AttributeError(self.name)
+        rest(obj.__dict__, self.name)
+        return obj.__dict__[self.name]
+
+
+_DEFERRED = ("C_joint", "C_achieved", "cost", "C_jb", "J_a", "J_b", "singular_values")
+
+
 @dataclass(frozen=True, eq=False)
 class ComplianceSolution:
     """The joint compliance that achieves a desired multi-point compliance, and how well it does.
@@ -76,22 +105,41 @@ class ComplianceSolution:
         C_achieved: ``J C_joint J^T`` (rows x rows), eq. (5).
         cost: ``G = ||W (C* - C_achieved) W^T||_F``, eq. (11)-(12).
         C_jb: ``J_b C_j J_b^T`` (p x p), eq. (9), (14).
-        J_a, J_b: the maximum rank decomposition ``J = J_a J_b`` used (eq. 7).
+        J_a, J_b: the maximum rank decomposition ``J = J_a J_b`` used (eq. 7): always the SVD's,
+            ``J_a = U_p S_p``, ``J_b = V_p^T``.
         singular_values: all singular values of ``J``, largest first.
         K_joint_reason: None where ``K_joint`` exists, else why it does not.
+
+    On the fast paths of the solver (full rank, see :func:`solve_joint_compliance`) only
+    ``K_joint``, ``rank``, ``case`` and ``K_joint_reason`` are computed by the solve; ``C_joint``,
+    ``C_achieved``, ``cost`` (from the same factorisation), and ``J_a``, ``J_b``, ``singular_values``,
+    ``C_jb`` (from an SVD of ``J``, so that they are the general path's) are computed on first access
+    and kept. They are the same quantities, to round-off, whichever path ran.
     """
 
-    C_joint: np.ndarray
+    C_joint: np.ndarray = _Deferred()
     K_joint: np.ndarray | None
     rank: int
     case: ConstraintCase
-    C_achieved: np.ndarray
-    cost: float
-    C_jb: np.ndarray = field(repr=False)
-    J_a: np.ndarray = field(repr=False)
-    J_b: np.ndarray = field(repr=False)
-    singular_values: np.ndarray = field(repr=False)
+    C_achieved: np.ndarray = _Deferred()
+    cost: float = _Deferred()
+    C_jb: np.ndarray = _Deferred()
+    J_a: np.ndarray = _Deferred()
+    J_b: np.ndarray = _Deferred()
+    singular_values: np.ndarray = _Deferred()
     K_joint_reason: str | None = None
+
+    @classmethod
+    def _deferred(cls, K_joint, rank: int, case: ConstraintCase, reason: str | None, rest) -> "ComplianceSolution":
+        """A solution whose other fields ``rest(instance_dict, name)`` fills in on first access."""
+        self = object.__new__(cls)
+        self.__dict__.update(K_joint=K_joint, rank=rank, case=case, K_joint_reason=reason, _rest=rest)
+        return self
+
+    def __getstate__(self) -> dict:
+        for name in _DEFERRED:
+            getattr(self, name)
+        return {k: v for k, v in self.__dict__.items() if k != "_rest"}
 
     @property
     def null_projector(self) -> np.ndarray:
@@ -205,7 +253,19 @@ def _spd_inverse(A: np.ndarray) -> np.ndarray | None:
 
 
 def _solve(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
-    """The solver on validated arrays (the per-step path of the controller)."""
+    """The solver on validated arrays: a fast path where one applies, else the general SVD path."""
+    sol = _solve_fast(J, _Problem(C, Wv, null, Zm, rank_tol))
+    return sol if sol is not None else _solve_svd(J, C, Wv, null, Zm, rank_tol)
+
+
+def _solve_problem(J, pb: "_Problem") -> ComplianceSolution:
+    """:func:`_solve` with the J-independent parts prepared once (``MultiPointCompliance``)."""
+    sol = _solve_fast(J, pb)
+    return sol if sol is not None else _solve_svd(J, pb.C, pb.Wv, pb.null, pb.Zm, pb.rank_tol)
+
+
+def _solve_svd(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
+    """The general path, eq. (7)-(16) from one SVD: every case, every rank, W, N and Z."""
     rows, m = J.shape
     full_v = null is not None and np.ndim(null) == 2
     U, s, Vt = np.linalg.svd(J, full_matrices=full_v)
@@ -266,9 +326,11 @@ def _solve(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
                 K_joint = Vp_t.T @ Cjb_inv @ Vp_t
         elif np.ndim(null) == 0:
             P = Vp_t.T @ Vp_t
-            C_joint = C_joint + null * (np.eye(m) - P)
+            C_joint = C_joint - null * P  # + null (I - P), the identity added on the diagonal
+            C_joint.ravel()[:: m + 1] += null
             if Cjb_inv is not None:
-                K_joint = Vp_t.T @ Cjb_inv @ Vp_t + (np.eye(m) - P) / null
+                K_joint = Vp_t.T @ Cjb_inv @ Vp_t - P * (1.0 / null)  # + (I - P) / null
+                K_joint.ravel()[:: m + 1] += 1.0 / null
         else:
             Vperp = Vt[p:].T  # m x (m - p)
             N_perp = Vperp.T @ null @ Vperp
@@ -291,3 +353,257 @@ def _solve(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
         singular_values=s,
         K_joint_reason=reason,
     )
+
+
+# --------------------------------------------------------------------------------------------
+# fast paths: full rank by a factorisation cheaper than the SVD
+#
+# Where J has full rank the general path's answer has closed forms that need no SVD (W cancels where
+# J has full row rank, eq. 14-15; ``P = I`` where J is square; ``N`` and ``Z`` only act in the
+# self-motion, which a full-column-rank J does not have):
+#
+# * square (rows = m):      ``K_j = J^T C*^-1 J``,                  ``C_j = J^-1 C* J^-T``;
+# * under-constrained:      ``K_j = J^T C*^-1 J + (I - P) / n``,     ``C_j = J^+ C* J^+T + n (I - P)``,
+#   with ``G = J J^T``, ``J^+ = J^T G^-1``, ``P = J^T G^-1 J`` (scalar ``n``; ``n = None``: no K_j);
+# * over-constrained:       ``K_j = H S^-1 H``,                      ``C_j = H^-1 S H^-1``,
+#   with ``A = W J``, ``H = A^T A``, ``S = A^T W C* W^T A`` (``W`` None or diagonal).
+#
+# Each path is taken only where its own inverse certifies the rank the SVD would count, with a
+# margin: ``kappa >= cond_2(J)`` from Frobenius norms of the matrix and its computed inverse
+# (``||X||_F ||X^-1||_F >= cond_2(X)``), and ``kappa < min(limit, 0.5 / rank_tol)``. The computed
+# inverse is backward stable (LU), so near a rank deficiency its norm is large and the path declines
+# (and ``np.linalg.inv`` raises on an exactly singular pivot); far below ``1 / eps`` the estimate is
+# accurate. The square path's error is that of one inverse (~ eps cond J); the other two go through
+# normal equations (~ eps cond(J)^2), hence the smaller limit. ``K_joint`` is None on the general path
+# where ``U_p^T C* U_p`` (resp. ``Q^T W C* W^T Q``) is singular to working precision: the fast paths
+# require ``C*`` (resp. ``W C* W^T``) definite with a margin of 100 over that tolerance
+# (``100 p^2 eps cond_2 < 0.01``), which decides the same, and leave the rest (semidefinite ``C*``,
+# a raw ``Z``, a matrix ``N`` in the under-constrained case, a full matrix ``W`` in the
+# over-constrained case) to the general path. ``rank`` and ``case`` therefore always agree with it.
+
+#: Upper bound of ``cond_2(J)`` below which the square path (one LU inverse) is taken.
+FAST_COND_SQUARE = 1e8
+#: Upper bound of ``cond_2(J)`` below which the normal-equation paths (``J J^T``, ``(W J)^T W J``)
+#: are taken: their error is ~ eps cond^2, at most ~ 2e-8 relative there.
+FAST_COND_NORMAL = 1e4
+_DEFINITE_MARGIN = 1e-2
+_UNSET = object()
+_REASON_Z0 = ("C_joint has rank {p} < m = {m}: the particular solution (Z = 0) is singular in the "
+              "self-motion directions; pass null_compliance")
+
+
+def _definite_factor(X: np.ndarray, p: int, inverse: bool):
+    """``(F, diagonal, cond_2)`` with ``F^T F = X^-1`` (``inverse``) or ``X``, ``F`` a column (the
+    diagonal of ``F``) where ``X`` is diagonal; None unless ``X`` is definite with the margin of the
+    fast paths for a ``p x p`` core."""
+    d = X.diagonal()
+    if np.count_nonzero(X) == np.count_nonzero(d):
+        dl = d.tolist()
+        lo, hi = min(dl), max(dl)
+        if not lo > 0.0:
+            return None
+        F, diagonal = (1.0 / np.sqrt(d) if inverse else np.sqrt(d))[:, None], True  # a column
+    else:
+        lam, Q = np.linalg.eigh(0.5 * (X + X.T))
+        lo, hi = float(lam[0]), float(lam[-1])
+        if not lo > 0.0:
+            return None
+        F, diagonal = (Q * (lam ** (-0.5 if inverse else 0.5))).T, False
+    cond = hi / lo
+    if not 100.0 * p * p * _EPS * cond < _DEFINITE_MARGIN:
+        return None
+    return F, diagonal, cond
+
+
+class _Problem:
+    """The J-independent inputs of a solve (validated) and what the fast paths derive from them,
+    computed on first use: per call in ``solve_joint_compliance``, once per ``MultiPointCompliance``."""
+
+    __slots__ = ("C", "Wv", "null", "Zm", "rank_tol", "_c_fac", "_d_fac", "_cond_W", "_limit")
+
+    def __init__(self, C, Wv, null, Zm, rank_tol):
+        self.C, self.Wv, self.null, self.Zm, self.rank_tol = C, Wv, null, Zm, rank_tol
+        self._c_fac = self._d_fac = self._cond_W = _UNSET
+        self._limit = None
+
+    def c_factor(self):
+        """``T`` with ``T^T T = C*^-1`` (row paths), or None."""
+        if self._c_fac is _UNSET:
+            self._c_fac = _definite_factor(self.C, self.C.shape[0], inverse=True)
+        return self._c_fac
+
+    def d_factor(self, m: int):
+        """``F`` with ``F^T F = W C* W^T`` (over-constrained path; W None or diagonal), or None."""
+        if self._d_fac is _UNSET:
+            Wv, C = self.Wv, self.C
+            D = C if Wv is None else Wv[:, None] * C * Wv[None, :]  # (diagonal where C is)
+            self._d_fac = _definite_factor(D, m, inverse=False)
+        return self._d_fac
+
+    def cond_W(self) -> float:
+        if self._cond_W is _UNSET:
+            a = np.abs(self.Wv)
+            self._cond_W = float(a.max() / a.min())
+        return self._cond_W
+
+    def limit(self, rows: int, m: int) -> float:
+        """The fast paths' bound on ``cond_2(J)`` for ``rows x m`` (kept for the last shape)."""
+        lim = self._limit
+        if lim is None or lim[0] != rows or lim[1] != m:
+            tol = self.rank_tol if self.rank_tol is not None else max(rows, m) * _EPS
+            lim = self._limit = (rows, m, min(FAST_COND_SQUARE if rows == m else FAST_COND_NORMAL, 0.5 / tol))
+        return lim[2]
+
+    def prepare(self, rows: int, m: int) -> "_Problem":
+        """Compute now what the fast path for ``rows x m`` Jacobians needs (a controller's setup)."""
+        self.limit(rows, m)
+        if rows <= m:
+            self.c_factor()
+        elif self.Wv is None or self.Wv.ndim == 1:
+            self.d_factor(m)
+            if self.Wv is not None:
+                self.cond_W()
+        return self
+
+
+def _times(F, diagonal: bool, A: np.ndarray) -> np.ndarray:
+    return F * A if diagonal else F @ A
+
+
+def _solve_fast(J, pb: _Problem) -> ComplianceSolution | None:
+    """A fast-path solution, or None where the general path must decide."""
+    if pb.Zm is not None:
+        return None
+    rows, m = J.shape
+    if rows == m:
+        return _fast_square(J, pb, pb.limit(rows, m))
+    if rows < m:
+        if pb.null is not None and np.ndim(pb.null) != 0:
+            return None
+        return _fast_under(J, pb, pb.limit(rows, m))
+    if pb.Wv is not None and pb.Wv.ndim != 1:
+        return None
+    return _fast_over(J, pb, pb.limit(rows, m))
+
+
+def _inverse(A: np.ndarray):
+    """``(A^-1, ||A||_F ||A^-1||_F)``; None where LU meets an exactly singular pivot."""
+    try:
+        Ai = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return None
+    return Ai, math.sqrt(float(np.vdot(A, A)) * float(np.vdot(Ai, Ai)))
+
+
+def _fast_square(J, pb: _Problem, limit: float):
+    fac = pb.c_factor()
+    if fac is None:
+        return None
+    inv = _inverse(J)
+    if inv is None or not inv[1] < limit:  # kappa_F(J) >= cond_2(J); NaN fails too
+        return None
+    T, diagonal, _ = fac
+    Y = _times(T, diagonal, J)
+    K = Y.T @ Y  # J^T C*^-1 J, symmetric by construction (one syrk)
+    m = J.shape[1]
+    return ComplianceSolution._deferred(K, m, ConstraintCase.SQUARE, None, _Rest(J, pb, m, "square", inv[0], None))
+
+
+def _fast_under(J, pb: _Problem, limit: float):
+    fac = pb.c_factor()
+    if fac is None:
+        return None
+    rows, m = J.shape
+    G = J @ J.T
+    inv = _inverse(G)
+    if inv is None or not inv[1] < limit * limit:  # kappa_F(G) >= cond_2(G) = cond_2(J)^2
+        return None
+    X = inv[0] @ J  # J^+T (rows x m)
+    null = pb.null
+    if null is None:
+        K, reason = None, _REASON_Z0.format(p=rows, m=m)
+    else:
+        T, diagonal, _ = fac
+        Y = _times(T, diagonal, J)
+        K = Y.T @ Y
+        K -= (J.T @ X) * (1.0 / null)  # - P / n
+        K.ravel()[:: m + 1] += 1.0 / null  # + I / n
+        K += K.T
+        K *= 0.5
+        reason = None
+    return ComplianceSolution._deferred(K, rows, ConstraintCase.UNDER_CONSTRAINED, reason,
+                                        _Rest(J, pb, rows, "under", X, None))
+
+
+def _fast_over(J, pb: _Problem, limit: float):
+    rows, m = J.shape
+    fac = pb.d_factor(m)
+    if fac is None:
+        return None
+    F, diagonal, cond_D = fac
+    Wv = pb.Wv
+    A = J if Wv is None else Wv[:, None] * J
+    B = _times(F, diagonal, A)  # B^T B = A^T W C* W^T A
+    S = B.T @ B
+    inv = _inverse(S)
+    if Wv is not None:
+        limit = limit / pb.cond_W()  # cond_2(J) <= cond_2(W) cond_2(W J)
+    # cond_2(W J)^2 <= cond_2(S) cond_2(W C* W^T)
+    if inv is None or not inv[1] * cond_D < limit * limit:
+        return None
+    H = A.T @ A
+    K = H @ inv[0] @ H
+    K += K.T
+    K *= 0.5
+    return ComplianceSolution._deferred(K, m, ConstraintCase.OVER_CONSTRAINED, None,
+                                        _Rest(J, pb, m, "over", H, S))
+
+
+class _Rest:
+    """Fills in the deferred fields of a fast-path solution (see :class:`ComplianceSolution`)."""
+
+    __slots__ = ("J", "pb", "p", "kind", "a", "b")
+
+    def __init__(self, J, pb, p, kind, a, b):
+        self.J, self.pb, self.p, self.kind, self.a, self.b = J, pb, p, kind, a, b
+
+    def __call__(self, d: dict, name: str) -> None:
+        if name == "C_joint":
+            d["C_joint"] = self._c_joint()
+        elif name in ("C_achieved", "cost"):
+            C_joint = d["C_joint"] if "C_joint" in d else self._fill(d, "C_joint")
+            J, C, Wv = self.J, self.pb.C, self.pb.Wv
+            C_ach = J @ C_joint @ J.T  # eq. (5)
+            R = C - C_ach
+            if Wv is not None:
+                R = Wv[:, None] * R * Wv[None, :] if Wv.ndim == 1 else Wv @ R @ Wv.T
+            d["C_achieved"], d["cost"] = C_ach, float(np.linalg.norm(R))
+        else:  # the SVD's decomposition, as on the general path
+            U, s, Vt = np.linalg.svd(self.J, full_matrices=False)
+            p = self.p
+            J_b = Vt[:p]
+            C_joint = d["C_joint"] if "C_joint" in d else self._fill(d, "C_joint")
+            C_jb = J_b @ C_joint @ J_b.T  # eq. (9)
+            d.update(singular_values=s, J_a=U[:, :p] * s[:p], J_b=J_b, C_jb=0.5 * (C_jb + C_jb.T))
+
+    def _fill(self, d, name):
+        self(d, name)
+        return d[name]
+
+    def _c_joint(self) -> np.ndarray:
+        kind, C, null = self.kind, self.pb.C, self.pb.null
+        if kind == "square":
+            Ji = self.a
+            Cj = Ji @ C @ Ji.T
+        elif kind == "under":
+            X = self.a  # J^+T
+            Cj = X.T @ C @ X
+            if null is not None:
+                m = Cj.shape[0]
+                Cj -= null * (self.J.T @ X)  # + n (I - P)
+                Cj.ravel()[:: m + 1] += null
+        else:
+            H, S = self.a, self.b
+            Hi = np.linalg.inv(H)
+            Cj = Hi @ S @ Hi
+        return 0.5 * (Cj + Cj.T)

@@ -16,7 +16,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from . import _validate as V
-from .compliance import ComplianceSolution, _solve, _validate_null, _validate_W
+from .compliance import ComplianceSolution, _Problem, _solve_problem, _validate_null, _validate_W
 from .errors import DuplicateNameError, InputError
 from .kinematics import RobotModel
 from .points import CompliancePoint, check_rotation
@@ -50,13 +50,22 @@ class MultiPointCompliance:
             the points' weights.
         Z: the paper's raw matrix of eq. (16), instead of ``null_compliance``.
         rank_tol: relative rank tolerance of the SVD (see ``solve_joint_compliance``).
+        solver: None (the exact solver, eq. 7-16) or a callable ``(J, C, W, null, Z, rank_tol) ->
+            ComplianceSolution`` on validated arrays, e.g. ``continuous.ContinuousSolver()``.
+
+    Point sources (issue 4): ``points`` may also hold point sources such as
+    :class:`~multipoint_ctrl.obstacle_points.ObstaclePoints`, which place their own points at every
+    ``solve(q)``. They are bound to the robot in ``point_sources``; ``points``, ``slices``, ``C_des``,
+    ``W`` and ``jacobian(q)`` are the static points' only, and ``solve(q)`` delegates to
+    :func:`~multipoint_ctrl.obstacle_points.solve_with_sources`.
     """
 
     def __init__(self, robot: RobotModel, points: Sequence[CompliancePoint], null_compliance=DEFAULT_NULL_COMPLIANCE,
-                 W=None, *, Z=None, rank_tol=None):
+                 W=None, *, Z=None, rank_tol=None, solver=None):
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
         points = list(points) if not isinstance(points, CompliancePoint) else [points]
+        points, sources = _split_point_sources(points)  # issue 4: ObstaclePoints & co. (bound at the end)
         if not points:
             raise InputError("points: expected at least one CompliancePoint, got none")
         for i, p in enumerate(points):
@@ -87,6 +96,8 @@ class MultiPointCompliance:
         self.rank_tol = None if rank_tol is None else V.positive_scalar(rank_tol, "rank_tol")
         # fixed task rotations, resolved once
         self._fixed_R = [p.task_frame if isinstance(p.task_frame, np.ndarray) else None for p in points]
+        self._prepare_per_step()  # issue 5: what solve(q) needs at every step, once
+        self._init_extensions(sources, solver)  # issue 4 (see the end of this class)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -148,18 +159,64 @@ class MultiPointCompliance:
         Point ``i`` contributes ``S_i blockdiag(R_i, R_i) J_i`` where ``J_i`` is its
         ``LOCAL_WORLD_ALIGNED`` frame Jacobian, ``R_i = R_WT^T`` and ``S_i`` selects its rows.
         """
-        q = self._update(q)
+        return self._jacobian_at(self.robot.check_q(q))
+
+    def _prepare_per_step(self) -> None:
+        """Precompute the per-step path of :meth:`jacobian` and :meth:`solve`.
+
+        ``J = T [J_0; J_1; ...]``: the stacked 6-row frame Jacobians times one (rows x 6 n) matrix
+        ``T = blockdiag(S_i blockdiag(R_i, R_i))``, fixed where every task frame is ("world" or a
+        rotation), a row selection where all are "world". Points with a moving task frame ("local",
+        a callable) get their block filled in at every step, after a full kinematics update; without
+        them only the joint Jacobians are computed (no frame placements, see
+        ``RobotModel.update_jacobians``). The solver's J-independent parts (``C*^-1``, ``W C* W^T``,
+        their factors) are prepared once in a ``compliance._Problem``.
+        """
+        n = len(self.points)
+        T = np.zeros((self.n_rows, 6 * n))
+        moving = []
+        for k, p in enumerate(self.points):
+            R = self._fixed_R[k]
+            if R is None and not (isinstance(p.task_frame, str) and p.task_frame == "world"):
+                moving.append(k)
+            block = np.zeros((6, 6))
+            block[:3, :3] = block[3:, 3:] = np.eye(3) if R is None else np.asarray(R).T
+            T[self.slices[p.name], 6 * k:6 * k + 6] = block[list(p.rows)]
+        self._J_map = T
+        self._J_moving = tuple(moving)
+        all_world = all(isinstance(p.task_frame, str) and p.task_frame == "world" for p in self.points)
+        self._J_select = (np.concatenate([6 * k + np.asarray(p.rows, dtype=np.intp) for k, p in enumerate(self.points)])
+                          if all_world else None)
+        self._J6 = np.empty((6 * n, self.robot.nv))  # the stacked frame Jacobians, overwritten per step
+        self._J6_rows = [(slice(6 * k, 6 * k + 6), fid) for k, fid in enumerate(self._frame_ids)]
+        self._problem = _Problem(self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol).prepare(
+            self.n_rows, self.robot.nv)
+
+    def _jacobian_at(self, q: np.ndarray) -> np.ndarray:
+        """``J(q)`` for a validated ``q`` (the per-step path of :meth:`solve`)."""
+        if self._J_moving:
+            self.robot.update(q)
+        else:
+            self.robot.update_jacobians(q)
         return self._jacobian(q)
 
     def _jacobian(self, q: np.ndarray) -> np.ndarray:
-        J = np.empty((self.n_rows, self.robot.nv))
-        for k, p in enumerate(self.points):
-            J6 = self.robot.frame_jacobian(self._frame_ids[k])
-            R = self._task_rotation(k, q)
-            if R is not None:
-                J6 = np.vstack((R.T @ J6[:3], R.T @ J6[3:]))
-            J[self.slices[p.name]] = J6[list(p.rows)]
-        return J
+        """``J`` from the kinematics of the last update at ``q`` (see :meth:`_prepare_per_step`)."""
+        robot = self.robot
+        model, data, lwa, J6 = robot.model, robot.data, pin.LOCAL_WORLD_ALIGNED, self._J6
+        for rows, fid in self._J6_rows:
+            J6[rows] = pin.getFrameJacobian(model, data, fid, lwa)
+        if self._J_select is not None:
+            return J6[self._J_select]
+        T = self._J_map
+        if self._J_moving:
+            T = T.copy()
+            for k in self._J_moving:
+                p = self.points[k]
+                block = np.zeros((6, 6))
+                block[:3, :3] = block[3:, 3:] = self._task_rotation(k, q).T
+                T[self.slices[p.name], 6 * k:6 * k + 6] = block[list(p.rows)]
+        return T @ J6
 
     def point_poses(self, q) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``{name: (R_WP, p_WP)}``: each point's frame in world at ``q`` [m]."""
@@ -190,13 +247,46 @@ class MultiPointCompliance:
     # ------------------------------------------------------------------ solution
     def solve(self, q) -> ComplianceSolution:
         """The joint compliance at ``q`` (eq. 14-16) for the points' ``C*`` and ``W``."""
-        q = self._update(q)
-        return self.solve_jacobian(self._jacobian(q))
+        if self._extended_solve is not None:  # issue 4: point sources present
+            return self._extended_solve(q)
+        J = self._jacobian_at(self.robot.check_q(q))  # built here: not validated again
+        if self.solver is not None:  # issue 4: e.g. continuous.ContinuousSolver
+            return self.solver(J, self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol)
+        return _solve_problem(J, self._problem)
 
     def solve_jacobian(self, J: np.ndarray) -> ComplianceSolution:
-        """The solution for a given concatenated Jacobian (already in the points' task frames)."""
+        """The solution for a given concatenated Jacobian (already in the points' task frames).
+
+        With point sources this is the static points' solution alone (their rows are ``J``)."""
         J = V.matrix(J, "J", (self.n_rows, self.robot.nv))
-        return _solve(J, self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol)
+        if self.solver is not None:  # issue 4: e.g. continuous.ContinuousSolver
+            return self.solver(J, self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol)
+        return _solve_problem(J, self._problem)
+
+    # ------------------------------------------------------------------ issue 4: point sources, solver
+    def _init_extensions(self, sources, solver) -> None:
+        """Bind point sources (e.g. :class:`~multipoint_ctrl.obstacle_points.ObstaclePoints`) to the
+        robot and check ``solver``. Without either, ``solve`` is the static path, unchanged."""
+        if solver is not None and not callable(solver):
+            raise InputError(f"solver: expected None (the exact solver) or a callable (J, C, W, null, Z, rank_tol) "
+                             f"-> ComplianceSolution such as continuous.ContinuousSolver(), got {type(solver).__name__}")
+        self.solver = solver
+        names = [p.name for p in self.points] + [s.name for s in sources]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise DuplicateNameError(f"points: expected distinct names of points and point sources, got duplicates {dup}")
+        #: The bound point sources (``ObstaclePointSource``), in the order given.
+        self.point_sources = tuple(s.bind(self.robot) for s in sources)
+        self._extended_solve = None
+        if self.point_sources:
+            from .obstacle_points import solve_with_sources
+
+            def extended(q):
+                q = self.robot.check_q(q)
+                return solve_with_sources(self.point_sources, q, self.jacobian(q), self.C_des, self._W,
+                                          self.null_compliance, self.Z, self.rank_tol, self.solver)
+
+            self._extended_solve = extended
 
     def __repr__(self) -> str:
         pts = ", ".join(f"{p.name}@{p.frame}[{'/'.join(p.row_names)}]" for p in self.points)
@@ -224,7 +314,38 @@ def modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
     """
     zeta = V.positive_scalar(zeta, "damping_ratio")
     lam, Phi = scipy.linalg.eigh(K, M)
-    lam = np.clip(lam, 0.0, None)
+    return _modal_damping_from(lam, Phi, M, zeta)
+
+
+def _modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
+    """:func:`modal_damping` on checked inputs (finite ``K`` and ``M``, ``zeta`` > 0): the per-step
+    path of the Drake controller, without the argument checks."""
+    lam, Phi = scipy.linalg.eigh(K, M, check_finite=False)
+    return _modal_damping_from(lam, Phi, M, zeta)
+
+
+def _modal_damping_from(lam, Phi, M, zeta: float) -> np.ndarray:
     MPhi = M @ Phi
-    B = (MPhi * (2.0 * zeta * np.sqrt(lam))) @ MPhi.T
-    return 0.5 * (B + B.T)
+    B = (MPhi * (2.0 * zeta * np.sqrt(np.maximum(lam, 0.0)))) @ MPhi.T
+    B += B.T
+    B *= 0.5
+    return B
+
+
+# ---------------------------------------------------------------------- issue 4: point sources
+
+
+def _split_point_sources(points: list) -> tuple[list, list]:
+    """``(compliance points, point sources)``: a point source is an object with a true
+    ``is_point_source`` attribute and a ``bind(robot)`` method (``obstacle_points.ObstaclePoints``);
+    anything else must be a :class:`CompliancePoint` (checked here, with the caller's index)."""
+    static, sources = [], []
+    for i, p in enumerate(points):
+        if getattr(p, "is_point_source", False) is True and callable(getattr(p, "bind", None)):
+            sources.append(p)
+        elif isinstance(p, CompliancePoint):
+            static.append(p)
+        else:
+            raise InputError(f"points[{i}]: expected a CompliancePoint or a point source (ObstaclePoints), "
+                             f"got {type(p).__name__}")
+    return static, sources

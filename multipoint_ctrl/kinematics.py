@@ -37,7 +37,9 @@ class RobotModel:
         self.urdf_path = Path(urdf_path) if urdf_path is not None else None
         self.package_dirs = [str(p) for p in (package_dirs or [])]
         self.locked_joints = tuple(locked_joints)
-        self._q_cached: np.ndarray | None = None
+        self._q_cached: np.ndarray | None = None  # q of the last update (Jacobians and frame placements)
+        self._q_jac_key: bytes | None = None  # q.tobytes() of the joint Jacobians in data (placements maybe stale)
+        self._upper = np.triu(np.ones((self.model.nv, self.model.nv), dtype=bool))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -102,6 +104,7 @@ class RobotModel:
         self.data = self.model.createData()
         self._dyn_data = self.model.createData()
         self._q_cached = None
+        self._q_jac_key = None
         return fid
 
     # ------------------------------------------------------------------ per-configuration
@@ -113,9 +116,27 @@ class RobotModel:
         q = np.asarray(q, dtype=float)
         if self._q_cached is not None and np.array_equal(q, self._q_cached):
             return
-        pin.computeJointJacobians(self.model, self.data, q)
+        key = q.tobytes()
+        if key != self._q_jac_key:  # else update_jacobians(q) ran last: the joint placements are at q
+            pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         self._q_cached = q.copy()
+        self._q_jac_key = key
+
+    def update_jacobians(self, q: np.ndarray) -> None:
+        """Joint placements and Jacobians at ``q`` (a validated float vector), not the frame placements.
+
+        Enough for :meth:`frame_jacobian` (``getFrameJacobian`` with ``LOCAL_WORLD_ALIGNED`` composes
+        the joint placement with the frame's fixed placement itself; ``data.oMf`` is not read), not
+        for :meth:`frame_pose`: after it, :meth:`update` recomputes the placements. The per-step
+        path of ``MultiPointCompliance.solve`` where no task frame moves with the arm.
+        """
+        key = q.tobytes()
+        if key == self._q_jac_key:
+            return
+        pin.computeJointJacobians(self.model, self.data, q)
+        self._q_jac_key = key
+        self._q_cached = None  # frame placements are not at q
 
     def frame_jacobian(self, frame_id: int) -> np.ndarray:
         """6 x nv Jacobian (linear; angular), ``LOCAL_WORLD_ALIGNED``, at the last ``update``."""
@@ -128,8 +149,8 @@ class RobotModel:
 
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space inertia ``M(q)`` [kg m^2] (Pinocchio CRBA, symmetrised)."""
-        M = pin.crba(self.model, self._dyn_data, np.asarray(q, dtype=float))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self._dyn_data, np.asarray(q, dtype=float))  # upper triangle filled
+        return np.where(self._upper, M, M.T)
 
     def gravity(self, q) -> np.ndarray:
         """Generalised gravity ``g(q)`` [N m]: the torque that holds the arm still against gravity."""

@@ -47,6 +47,7 @@ def write_animation_html(
     add_scene: Callable | None = None,
     frame_rate: float = 30.0,
     camera: tuple[Sequence[float], Sequence[float]] | None = None,
+    urdf_text: str | None = None,
 ) -> Path:
     """Write an HTML animation of ``trajectories`` (``{label: (t (N,), q (N, m))}``) to ``path``.
 
@@ -59,6 +60,10 @@ def write_animation_html(
             ``Finalize``.
         frame_rate: samples per second of the recording [Hz].
         camera: ``(camera position, target position)`` in the world [m]; default: Meshcat's view.
+        urdf_text: the URDF as text, parsed instead of the file ``urdf_path`` (e.g.
+            ``drake.plant.urdf_for_drake(robot)``, where locked joints such as the Panda's fingers
+            are fixed, so that ``q`` has the robot's ``nq`` entries); package URIs resolve through
+            ``package_map``.
     """
     if not trajectories:
         raise InputError("trajectories: expected at least one (t, q) pair, got none")
@@ -74,7 +79,10 @@ def write_animation_html(
         parser.package_map().Add(name, str(folder))
     instances = []
     for k, label in enumerate(trajectories):
-        (instance,) = parser.AddModels(str(urdf_path))
+        if urdf_text is not None:  # issue 4: locked joints fixed (the Panda's fingers)
+            (instance,) = parser.AddModelsFromString(urdf_text, "urdf")
+        else:
+            (instance,) = parser.AddModels(str(urdf_path))
         X_WB = RigidTransform(np.asarray(spacing, dtype=float) * k)
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base_link, instance), X_WB)
         if add_scene is not None:

@@ -2,9 +2,12 @@
 
 Thin by design: it turns the ``estimated_state`` (and optional ``desired_state``) port into arrays,
 asks the framework-free :class:`~multipoint_ctrl.MultiPointCompliance` for ``K_j(q)`` (and
-Pinocchio for ``M(q)``, ``g(q)``) in a cache entry that depends on ``estimated_state`` only, as
-Drake's own controllers keep their per-state kinematics, and the ``actuation`` output does the
-matrix-vector products of ``tau = -K_j (q - q_c) - B_j (v - v_c) (+ g(q))``.
+Pinocchio for ``M(q)``, ``g(q)``), and does the matrix-vector products of
+``tau = -K_j (q - q_c) - B_j (v - v_c) (+ g(q))``. The per-state part is cached with
+``estimated_state`` as its only prerequisite, as Drake's own controllers keep their per-state
+kinematics: in a cache entry of its own where a ``desired_state`` port exists (a new desired state
+does not solve again), else in the ``actuation`` output's cache entry, which then depends on
+``estimated_state`` alone.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from .. import _validate as V
-from ..controller import MultiPointCompliance, modal_damping
+from ..controller import MultiPointCompliance, _modal_damping, modal_damping
 from ..errors import InputError
 from .plant import JointMap
 
@@ -148,14 +151,21 @@ class MultiPointComplianceController(LeafSystem):
         prereq = {self.input_port_ticket(self._state_port.get_index())}
         if self._desired_port is not None:
             prereq.add(self.input_port_ticket(self._desired_port.get_index()))
+        # The per-state part (K_j(q), B_j(q), g(q)) depends on estimated_state only. With a
+        # desired_state port it sits in its own cache entry, so that a new desired state does not
+        # solve again. Without one the torque is a function of estimated_state alone and the
+        # actuation output's own cache entry, whose only prerequisite is estimated_state, keeps it:
+        # a second cache entry would add a Python callback per state and save nothing.
+        self._per_state = self._per_state_K or self._per_state_B or self._gravity
         self._cache = None
-        if self._per_state_K or self._per_state_B or self._gravity:
+        if self._per_state and self._desired_port is not None:
             self._cache = self.DeclareCacheEntry(
                 "state_gains",
                 ValueProducer(allocate=AbstractValue.Make(_StateGains()).Clone, calc=self._calc_state_gains),
                 {self.input_port_ticket(self._state_port.get_index())},
             )
             prereq.add(self._cache.ticket())
+        self._scratch = _StateGains()
         self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_actuation, prereq)
 
     # ------------------------------------------------------------------ construction helpers
@@ -227,13 +237,12 @@ class MultiPointComplianceController(LeafSystem):
         return self._map
 
     # ------------------------------------------------------------------ per-state (cache entry)
-    def _q_of(self, x: np.ndarray) -> np.ndarray:
-        return x[: self._m] if self._map.identity else x[self._map.q_index]
-
     def _calc_state_gains(self, context, value) -> None:
         x = self._state_port.Eval(context)
-        q = self._q_of(x)
-        s = value.get_mutable_value()
+        self._state_gains(x[: self._m] if self._map.identity else x[self._map.q_index], value.get_mutable_value())
+
+    def _state_gains(self, q: np.ndarray, s: _StateGains) -> None:
+        """Fill ``s`` with ``K_j(q)``, ``B_j(q)``, ``g(q)`` (those that depend on the state)."""
         s.fallback = False
         if self._per_state_K:
             K, reason = None, None
@@ -242,7 +251,7 @@ class MultiPointComplianceController(LeafSystem):
                 K = sol.K_joint
                 if K is None:
                     reason = sol.K_joint_reason or "K_joint is None"
-                elif not np.isfinite(K).all():
+                elif not math.isfinite(K.sum()) and not np.isfinite(K).all():  # one sum: the usual case
                     K, reason = None, "K_joint is not finite"
             except Exception as exc:  # the control loop must not crash; logged once below
                 reason = f"{type(exc).__name__}: {exc}"
@@ -255,7 +264,7 @@ class MultiPointComplianceController(LeafSystem):
             B = None
             if not s.fallback:
                 try:
-                    B = modal_damping(s.K, self._mp.robot.mass_matrix(q), self._zeta)
+                    B = _modal_damping(s.K, self._mp.robot.mass_matrix(q), self._zeta)
                     if not np.isfinite(B).all():
                         B = None
                 except Exception as exc:
@@ -272,6 +281,23 @@ class MultiPointComplianceController(LeafSystem):
                          "q_equilibrium instead (warned once; see fallback_count)", np.array2string(np.asarray(q), precision=4), reason)
 
     # ------------------------------------------------------------------ output
+    def _torque(self, K, B, q, q_d, dv, g) -> np.ndarray:
+        """``-K (q - q_d) - B dv (+ g)`` in the actuator order; zero (warned once) where not finite."""
+        tau = K @ (q_d - q)  # = -(K @ (q - q_d)), exactly
+        if self._b is not None and not self._per_state_B:
+            tau -= self._b * dv
+        else:
+            tau -= B @ dv
+        if g is not None:
+            tau += g
+        if not math.isfinite(tau.sum()):
+            tau = np.zeros(self._m)
+            if not self._warned_nonfinite:
+                self._warned_nonfinite = True
+                _log.warning("MultiPointComplianceController: non-finite torque (state or desired state not "
+                             "finite?); sending zero torque instead (warned once)")
+        return tau if self._map.identity else tau[self._map.u_index]
+
     def _calc_actuation(self, context, output) -> None:
         x = self._state_port.Eval(context)
         m, jm = self._m, self._map
@@ -279,14 +305,21 @@ class MultiPointComplianceController(LeafSystem):
             q, v = x[:m], x[m:]
         else:
             q, v = x[jm.q_index], x[jm.v_index]
+        if self._per_state and self._cache is None:  # no desired_state: see the constructor
+            s = self._scratch
+            self._state_gains(q, s)
+            output.SetFromVector(self._torque(s.K if self._per_state_K else self._K_c,
+                                              s.B if self._per_state_B else self._B_c, q, self._q_c, v,
+                                              s.g if self._gravity else None))
+            return
         if self._desired_port is None:
-            dq, dv = q - self._q_c, v
+            q_d, dv = self._q_c, v
         else:
             xd = self._desired_port.Eval(context)
             if jm.identity:
-                dq, dv = q - xd[:m], v - xd[m:]
+                q_d, dv = xd[:m], v - xd[m:]
             else:
-                dq, dv = q - xd[jm.q_index], v - xd[jm.v_index]
+                q_d, dv = xd[jm.q_index], v - xd[jm.v_index]
         K, B, g = self._K_c, self._B_c, None
         if self._cache is not None:
             s = self._cache.Eval(context)
@@ -295,19 +328,7 @@ class MultiPointComplianceController(LeafSystem):
             if self._per_state_B:
                 B = s.B
             g = s.g
-        if self._b is not None and not self._per_state_B:
-            tau = -(K @ dq) - self._b * dv
-        else:
-            tau = -(K @ dq) - B @ dv
-        if g is not None:
-            tau += g
-        if not math.isfinite(tau.sum()):
-            tau = np.zeros(m)
-            if not self._warned_nonfinite:
-                self._warned_nonfinite = True
-                _log.warning("MultiPointComplianceController: non-finite torque (state or desired state not "
-                             "finite?); sending zero torque instead (warned once)")
-        output.SetFromVector(tau if jm.identity else tau[jm.u_index])
+        output.SetFromVector(self._torque(K, B, q, q_d, dv, g))
 
     def __repr__(self) -> str:
         damping = f"damping_ratio={self._zeta}" if self._zeta is not None else (

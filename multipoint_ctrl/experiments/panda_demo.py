@@ -1,0 +1,248 @@
+"""A spatial arm beside a pipe: the Franka Panda's elbow under multi-point compliance control.
+
+The Panda (example-robot-data, fingers locked, 7 joints) at its ready pose, gravity compensated,
+with a vertical pipe (a cylinder, radius 0.04 m) beside its elbow: 0.025 m from the elbow's
+collision geometry (example-robot-data's ``panda_collision.urdf``: spheres and cylinders) at rest,
+on the side the elbow swings to when the hand is twisted. A held disturbance at the hand (a point
+0.1 m beyond the ``panda_hand`` frame, between the fingers): force (0, 10, 0) N and torque
+(0, 0, 10) N m, world axes, from t = 0.1 s.
+
+Three controllers, the same hand spec (6-D, translation 0.002 m/N, rotation 0.05 rad/(N m), hand
+axes), the same ``B_j = 2 I`` N m s/rad, the same null-space compliance (0.1 rad/(N m)):
+
+* ``active stiffness``: the hand alone (Salisbury's baseline): at the ready pose the elbow moves
+  3 mm per N m of hand torque about z, towards the pipe;
+* ``multi-point (fixed elbow)``: the hand plus a virtual end-point on ``panda_link4`` at the point
+  closest to the pipe at rest, with one translational row along the separating normal, stiff
+  (0.001 m/N): 7 rows for 7 joints, the square case, so that the elbow's normal compliance is met
+  exactly and a hand wrench (statically) does not move it;
+* ``multi-point (obstacle-driven)``: the hand plus
+  :class:`~multipoint_ctrl.obstacle_points.ObstaclePoints` on every moving link (normal rows,
+  activation 0.08 m, full effect 0.03 m, 0.01 -> 0.001 m/N): the points follow whichever link
+  comes close.
+
+Simulated in Drake (discrete plant, ``time_step = 1e-3`` s, no contact: the clearance is measured,
+not enforced). Outputs: the minimum clearance to the pipe over time (Coal, over every link), a
+summary with each controller's minimum clearance, hand displacements, and an offline Meshcat
+animation of the three arms side by side, drawn with their collision shapes (the geometry the
+clearance is measured on; the visual meshes would make the page ~15 MB per arm).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import robots
+from ..controller import MultiPointCompliance
+from ..errors import InputError
+from ..kinematics import RobotModel
+from ..obstacle_points import EPA_TOLERANCE, ObstaclePoints
+from ..obstacles import Cylinder, ObstacleScene, normal_task_frame
+from ..points import CompliancePoint
+
+__all__ = ["PandaDemoConfig", "panda_setup", "run_panda_demo", "panda_demo", "PANDA_CONTROLLERS",
+           "collision_urdf", "primitive_visual_urdf"]
+
+PANDA_CONTROLLERS = ("active stiffness", "multi-point (fixed elbow)", "multi-point (obstacle-driven)")
+
+
+@dataclass
+class PandaDemoConfig:
+    """Settings of the Panda demo (the defaults are what ``multipoint-ctrl demo panda`` runs)."""
+
+    profile: str = "step"  # "step" (held from t_on) or "pulse" (pulse_duration)
+    force: Sequence[float] = (0.0, 10.0, 0.0)  # [N], world axes, at the hand point
+    torque: Sequence[float] = (0.0, 0.0, 10.0)  # [N m]
+    t_on: float = 0.1  # [s]
+    pulse_duration: float = 0.2  # [s]
+    duration: float = 2.0  # [s]
+    damping: float = 2.0  # B_j = b I [N m s/rad]
+    null_compliance: float = 0.1  # [rad/(N m)]
+    hand_compliance: Sequence[float] = (0.002, 0.002, 0.002, 0.05, 0.05, 0.05)
+    elbow_compliance: float = 0.001  # [m/N] along the normal
+    clearance: float = 0.025  # [m], elbow to pipe at rest
+    pipe_radius: float = 0.04  # [m]
+    activation_distance: float = 0.08  # [m]
+    full_distance: float = 0.03  # [m]
+    time_step: float = 1e-3  # [s]
+    sample_dt: float = 0.01  # [s]
+    controllers: Sequence[str] = PANDA_CONTROLLERS
+
+    def as_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+def collision_urdf(robot: RobotModel | None = None) -> Path:
+    """example-robot-data's ``panda_collision.urdf`` (spheres and cylinders; Coal and Drake read it)."""
+    robot = robot or robots.load("panda")
+    return robot.urdf_path.with_name("panda_collision.urdf")
+
+
+def clearance_scene(robot: RobotModel, obstacles) -> ObstacleScene:
+    """The scene the clearance is measured in: every link of ``panda_collision.urdf`` against the
+    obstacles, with the EPA tolerance of :data:`~multipoint_ctrl.obstacle_points.EPA_TOLERANCE`."""
+    scene = ObstacleScene(robot, obstacles, collision_urdf=collision_urdf(robot))
+    for req in scene.geometry_data.distanceRequests:
+        req.epa_tolerance = EPA_TOLERANCE
+    return scene
+
+
+def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = None):
+    """``(robot, q_c, pipe, hand point, fixed elbow point, {label: MultiPointCompliance})``.
+
+    The pipe is placed beside the elbow at ``cfg.clearance`` from ``panda_link4``'s collision
+    geometry, on the -y side (where a hand torque about +z swings the elbow).
+    """
+    cfg = cfg or PandaDemoConfig()
+    robot = robot or robots.load("panda")
+    q_c = robots.PANDA_Q_READY.copy()
+    urdf = collision_urdf(robot)
+    # where the elbow is: the pipe at x of link4's origin, beside it in -y, then moved to the clearance
+    robot.update(q_c)
+    p4 = robot.frame_pose(robot.frame_id("panda_link4"))[1]
+    probe = Cylinder("pipe", radius=cfg.pipe_radius, length=1.0, X_WO=(p4[0], -0.5, 0.5))
+    d0 = ObstacleScene(robot, [probe], links=["panda_link4"], collision_urdf=urdf).min_distance(q_c)
+    pipe = Cylinder("pipe", radius=cfg.pipe_radius, length=1.0, X_WO=(p4[0], -0.5 + d0 - cfg.clearance, 0.5))
+    (c4,) = ObstacleScene(robot, [pipe], links=["panda_link4"], collision_urdf=urdf).closest_points(q_c)
+    hand = CompliancePoint("hand", "panda_hand", offset=(0.0, 0.0, 0.1), axes="spatial",
+                           compliance=list(cfg.hand_compliance), task_frame="local")
+    elbow = CompliancePoint("elbow", "panda_link4", offset=c4.p_LP, axes=(1,), compliance=[cfg.elbow_compliance],
+                            task_frame=normal_task_frame(c4.normal_W))
+    source = ObstaclePoints([pipe], activation_distance=cfg.activation_distance, full_distance=cfg.full_distance,
+                            normal_compliance=cfg.elbow_compliance, far_compliance=10 * cfg.elbow_compliance,
+                            collision_urdf=urdf)
+    make = {"active stiffness": [hand], "multi-point (fixed elbow)": [hand, elbow],
+            "multi-point (obstacle-driven)": [hand, source]}
+    unknown = [c for c in cfg.controllers if c not in make]
+    if unknown:
+        raise InputError(f"controllers: expected names among {list(make)}, got {unknown}")
+    ctrls = {label: MultiPointCompliance(robot, make[label], null_compliance=cfg.null_compliance)
+             for label in cfg.controllers}
+    return robot, q_c, pipe, hand, elbow, ctrls
+
+
+def _disturbance(cfg: PandaDemoConfig):
+    from ..drake import Disturbance, Pulse, Step
+
+    if cfg.profile == "step":
+        profile = Step(cfg.t_on, None)
+    elif cfg.profile == "pulse":
+        profile = Pulse(cfg.t_on, cfg.pulse_duration)
+    else:
+        raise InputError(f"profile: expected 'step' or 'pulse', got {cfg.profile!r}")
+    return Disturbance("panda_hand", offset=(0.0, 0.0, 0.1), force=np.asarray(cfg.force, dtype=float),
+                       torque=np.asarray(cfg.torque, dtype=float), profile=profile)
+
+
+def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[str], None] | None = None) -> dict:
+    """Every controller's run; plain results: ``{"config", "clearance_at_rest", "pipe", "runs": [row],
+    "series": {label: {"t", "q", "clearance", "closest_link"}}}``; each row has "controller",
+    "min_clearance" [m], "t_min_clearance" [s], "closest_link", "final_clearance", "peak_hand",
+    "final_hand" (the hand point's displacement in its rows), "peak_elbow" (along the normal),
+    "wall_time" [s], "fallback_count"."""
+    from ..drake import simulate
+
+    cfg = cfg or PandaDemoConfig()
+    say = progress or (lambda msg: None)
+    robot, q_c, pipe, hand, elbow, ctrls = panda_setup(cfg)
+    scene = clearance_scene(robot, [pipe])
+    rows, series = [], {}
+    for k, (label, mp) in enumerate(ctrls.items(), start=1):
+        t0 = time.perf_counter()
+        res = simulate(mp, q_c, cfg.duration, _disturbance(cfg), observe=[hand, elbow], damping=cfg.damping,
+                       gravity_compensation=True, time_step=cfg.time_step, sample_dt=cfg.sample_dt)
+        wall = time.perf_counter() - t0
+        closest = [scene.closest(q) for q in res.q]
+        d = np.array([c.distance for c in closest])
+        i = int(np.argmin(d))
+        rows.append({"controller": label, "min_clearance": float(d[i]), "t_min_clearance": float(res.t[i]),
+                     "closest_link": closest[i].link, "final_clearance": float(d[-1]),
+                     "peak_hand": res.peak["hand"].tolist(), "final_hand": res.final["hand"].tolist(),
+                     "peak_elbow": float(res.peak["elbow"][0]), "wall_time": wall,
+                     "fallback_count": int(res.meta["fallback_count"])})
+        series[label] = {"t": res.t, "q": res.q, "clearance": d, "closest_link": [c.link for c in closest]}
+        say(f"[{k}/{len(ctrls)}] {label:<30} min clearance {d[i] * 1e3:6.1f} mm ({closest[i].link}, "
+            f"t = {res.t[i]:.2f} s), {wall:.1f} s")
+    return {"config": cfg.as_dict(), "clearance_at_rest": float(scene.min_distance(q_c)), "pipe": repr(pipe),
+            "q_c": q_c.tolist(), "runs": rows, "series": series}
+
+
+def primitive_visual_urdf(robot: RobotModel | None = None) -> str:
+    """``panda_collision.urdf`` for drawing: each link's collision shapes as its visuals (grey), the
+    locked finger joints fixed, no collision elements (Drake's ``urdf_for_drake`` edits)."""
+    from ..drake.plant import urdf_for_drake
+
+    robot = robot or robots.load("panda")
+    proxy = RobotModel(robot.model, robot.name, urdf_path=collision_urdf(robot), package_dirs=robot.package_dirs,
+                       locked_joints=robot.locked_joints)
+    root = ET.fromstring(urdf_for_drake(proxy, collisions=True))
+    for link in root.findall("link"):
+        for v in link.findall("visual"):
+            link.remove(v)
+        for c in link.findall("collision"):
+            c.tag = "visual"
+            mat = ET.SubElement(c, "material", {"name": "panda_grey"})
+            ET.SubElement(mat, "color", {"rgba": "0.85 0.85 0.88 1"})
+    return ET.tostring(root, encoding="unicode")
+
+
+def write_panda_animation(path, results: dict, pipe: Cylinder, spacing=(0.0, 1.0, 0.0)) -> Path:
+    """The runs side by side (``spacing`` apart), each with its pipe, as an offline Meshcat page."""
+    from ..drake import register_obstacles, write_animation_html
+
+    robot = robots.load("panda")
+    copies = []
+
+    def add_scene(plant, X_WB):
+        X = X_WB.GetAsMatrix4()
+        copies.append(X)
+        shifted = Cylinder(f"pipe_{len(copies)}", radius=pipe.radius, length=pipe.length,
+                           X_WO=(X[:3, :3] @ pipe.R_WO, X[:3, :3] @ pipe.p_WO + X[:3, 3]))
+        register_obstacles(plant, None, [shifted], collision=False, color=(0.8, 0.4, 0.1, 0.8))
+
+    trajectories = {label: (s["t"], s["q"]) for label, s in results["series"].items()}
+    return write_animation_html(
+        path, collision_urdf(robot), trajectories, base_link="panda_link0",
+        package_map={"example-robot-data": str(robots.example_robot_data_root() / "example-robot-data")},
+        spacing=spacing, add_scene=add_scene, urdf_text=primitive_visual_urdf(robot))
+
+
+def panda_demo(out_dir, cfg: PandaDemoConfig | None = None, *, progress: Callable[[str], None] | None = None,
+               animation: bool = True) -> dict:
+    """Run the demo and write into ``out_dir``: ``panda_clearance.png`` (minimum clearance to the pipe
+    against time, every controller), ``panda_summary.json``, ``panda_animation.html`` (Meshcat,
+    offline; left to right in the order of the controllers, 1 m apart along y). Returns
+    ``{what: path}`` plus ``"results"`` (the summary). About 10 s on 2 cores."""
+    from ..plotting import plot_clearance
+
+    cfg = cfg or PandaDemoConfig()
+    say = progress or (lambda msg: None)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    results = run_panda_demo(cfg, progress=say)
+    paths: dict = {}
+    what = "held" if cfg.profile == "step" else f"{cfg.pulse_duration:g} s pulse"
+    paths["clearance"] = plot_clearance(
+        out / "panda_clearance.png", {label: (s["t"], s["clearance"]) for label, s in results["series"].items()},
+        title=f"Panda beside a pipe\nhand force {list(cfg.force)} N, torque {list(cfg.torque)} N m, {what}")
+    summary = {k: v for k, v in results.items() if k != "series"}
+    summary["min_clearance"] = {r["controller"]: r["min_clearance"] for r in results["runs"]}
+    paths["summary"] = out / "panda_summary.json"
+    paths["summary"].write_text(json.dumps(summary, indent=2))
+    if animation:
+        say("Meshcat animation (offline HTML)")
+        _, _, pipe, _, _, _ = panda_setup(PandaDemoConfig(controllers=()))
+        paths["animation"] = write_panda_animation(out / "panda_animation.html", results, pipe)
+    for r in results["runs"]:
+        say(f"  {r['controller']:<30} min clearance {r['min_clearance'] * 1e3:6.1f} mm "
+            f"(at rest {results['clearance_at_rest'] * 1e3:.1f} mm), hand moved {np.linalg.norm(r['final_hand'][:3]) * 1e3:.1f} mm "
+            f"and {np.linalg.norm(r['final_hand'][3:]):.3f} rad")
+    paths["results"] = summary
+    return paths

@@ -1,0 +1,328 @@
+"""The solver's fast paths (issue 5) equal its general SVD path.
+
+``solve_joint_compliance`` and ``MultiPointCompliance.solve`` take a full-rank fast path where one
+applies (``compliance._solve_fast``) and the SVD path (``compliance._solve_svd``) otherwise. These
+tests compare the two across the four cases of Fig. 2, with W, with scalar and matrix null
+compliance, raw Z, semidefinite C*, and near singular configurations, to tolerances from the
+conditioning: ``eps cond(J)`` for the square path (one LU inverse), ``eps cond(J)^2`` for the normal
+equations of the under- and over-constrained paths. Rank and case must agree exactly. No timing.
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl import compliance as cm
+from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
+
+EPS = np.finfo(float).eps
+CASES = mpc.ConstraintCase
+
+
+def general(J, C, W=None, null=None, Z=None, rank_tol=None):
+    return cm._solve_svd(*cm.validate_inputs(J, C, W, null, Z, rank_tol))
+
+
+def took_fast_path(J, C, W=None, null=None, Z=None, rank_tol=None) -> bool:
+    J, C, Wv, n, Zm, tol = cm.validate_inputs(J, C, W, null, Z, rank_tol)
+    return cm._solve_fast(J, cm._Problem(C, Wv, n, Zm, tol)) is not None
+
+
+def tolerance(J) -> float:
+    """Relative tolerance of a fast path against the SVD path for this J."""
+    rows, m = J.shape
+    k = np.linalg.cond(J)
+    return 1e3 * max(rows, m) * EPS * (k if rows == m else k * k)
+
+
+def rel(a, b) -> float:
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+def assert_same(sol, ref, J, C, W=None):
+    """Every public field of ``sol`` equals ``ref``'s to the tolerance of J's conditioning."""
+    tol = tolerance(J)
+    assert sol.rank == ref.rank
+    assert sol.case == ref.case
+    assert (sol.K_joint is None) == (ref.K_joint is None), (sol.K_joint_reason, ref.K_joint_reason)
+    assert sol.K_joint_reason == ref.K_joint_reason
+    if ref.K_joint is not None:
+        assert rel(sol.K_joint, ref.K_joint) <= tol
+        np.testing.assert_array_equal(sol.K_joint, sol.K_joint.T)
+    assert rel(sol.C_joint, ref.C_joint) <= tol
+    assert rel(sol.C_achieved, ref.C_achieved) <= tol
+    Wm = np.eye(C.shape[0]) if W is None else (np.diag(W) if np.ndim(W) == 1 else np.asarray(W))
+    scale = np.linalg.norm(Wm @ C @ Wm.T)
+    assert abs(sol.cost - ref.cost) <= tol * scale
+    np.testing.assert_allclose(sol.singular_values, ref.singular_values, rtol=0,
+                               atol=10 * max(J.shape) * EPS * ref.singular_values[0])
+    assert rel(sol.null_projector, ref.null_projector) <= tol
+    assert rel(sol.C_jb, ref.C_jb) <= tol
+    s = ref.singular_values
+    dropped = s[ref.rank] if ref.rank < s.size else 0.0  # J_a J_b = J up to the singular values left out
+    np.testing.assert_allclose(sol.J_a @ sol.J_b, J, rtol=0, atol=10 * max(J.shape) * EPS * s[0] + 1.01 * dropped)
+
+
+def check(J, C, W=None, null=None, Z=None, rank_tol=None, *, fast: bool | None = None):
+    """solve_joint_compliance against the SVD path; ``fast``: whether the fast path must be taken."""
+    ref = general(J, C, W, null, Z, rank_tol)
+    sol = mpc.solve_joint_compliance(J, C, W, null_compliance=null, Z=Z, rank_tol=rank_tol)
+    assert_same(sol, ref, J, C, W)
+    taken = took_fast_path(J, C, W, null, Z, rank_tol)
+    if fast is not None:
+        assert taken == fast
+    if taken:  # a full-rank path: the SVD counts full rank too
+        assert ref.rank == min(J.shape)
+    return sol, ref
+
+
+def fig2_mp(planar7, label, null=0.1, **kw):
+    return mpc.MultiPointCompliance(planar7, fig2_points(label), null_compliance=null, **kw)
+
+
+# ---------------------------------------------------------------------- the four cases
+
+
+def test_paper_case_square(paper_mp, paper_q):
+    J, C = paper_mp.jacobian(paper_q), np.array(paper_mp.C_des)
+    for null in (0.1, None, 2.0 * np.eye(6)):
+        sol, ref = check(J, C, null=null, fast=True)
+        assert sol.case == CASES.SQUARE
+        np.testing.assert_allclose(sol.K_joint @ sol.C_joint, np.eye(6), atol=1e-10)
+
+
+@pytest.mark.parametrize("label, case", [("a", CASES.UNDER_CONSTRAINED), ("b", CASES.OVER_CONSTRAINED),
+                                         ("c", CASES.SINGULAR)])
+def test_fig2_cases(planar7, label, case):
+    mp = fig2_mp(planar7, label)
+    J, C = mp.jacobian(FIG2_Q), np.array(mp.C_des)
+    sol, ref = check(J, C, null=0.1, fast=case != CASES.SINGULAR)
+    assert sol.case == ref.case == case
+    sol, ref = check(J, C, null=None, fast=case != CASES.SINGULAR)
+    if case == CASES.UNDER_CONSTRAINED:
+        assert sol.K_joint is None and "pass null_compliance" in sol.K_joint_reason
+
+
+def test_controller_solve_equals_general_path(planar7, paper_mp, paper_q):
+    for mp, q in [(paper_mp, paper_q)] + [(fig2_mp(planar7, lab), FIG2_Q) for lab in "abc"]:
+        J = mp.jacobian(q)
+        sol = mp.solve(q)
+        assert_same(sol, general(J, np.array(mp.C_des), mp._W, mp.null_compliance, mp.Z, mp.rank_tol),
+                    J, np.array(mp.C_des), mp._W)
+
+
+# ---------------------------------------------------------------------- W, N, Z, semidefinite C*
+
+
+def test_weights(planar7, rng):
+    for label in "ab":
+        mp = fig2_mp(planar7, label)
+        J, C = mp.jacobian(FIG2_Q), np.array(mp.C_des)
+        w = rng.uniform(0.5, 10.0, J.shape[0])
+        check(J, C, W=w, null=0.1, fast=True)  # diagonal W: both full-rank paths
+        A = rng.standard_normal((J.shape[0], J.shape[0]))
+        Wfull = A @ A.T + J.shape[0] * np.eye(J.shape[0])
+        # a full matrix W: the under-constrained path (W cancels) takes it, the over-constrained does not
+        check(J, C, W=Wfull, null=0.1, fast=label == "a")
+    mp = fig2_mp(planar7, "b", W=np.r_[[10.0] * 3, [1.0] * 15])
+    J = mp.jacobian(FIG2_Q)
+    assert_same(mp.solve(FIG2_Q), general(J, np.array(mp.C_des), mp._W, 0.1), J, np.array(mp.C_des), mp._W)
+
+
+def test_matrix_null_compliance_and_raw_Z(planar7, paper_mp, paper_q, rng):
+    A = rng.standard_normal((7, 7))
+    N = A @ A.T + np.eye(7)
+    Z = A + A.T
+    for label, fast_N in (("a", False), ("b", True)):  # N acts only in the self-motion of the under case
+        mp = fig2_mp(planar7, label)
+        J, C = mp.jacobian(FIG2_Q), np.array(mp.C_des)
+        check(J, C, null=N, fast=fast_N)
+        check(J, C, Z=Z, fast=False)  # a raw Z: always the general path
+        check(J, C, Z=np.zeros((7, 7)), fast=False)
+    J, C = paper_mp.jacobian(paper_q), np.array(paper_mp.C_des)
+    check(J, C, Z=np.eye(6), fast=False)
+
+
+def test_semidefinite_desired_compliance(planar7, paper_mp, paper_q):
+    """A zero compliance row: K_joint is None on the general path (judged on U_p^T C* U_p) and the
+    fast paths leave such C* to it."""
+    J = paper_mp.jacobian(paper_q)
+    C = np.diag([0.05, 0.01, 0.01, 0.05, 0.0, 0.01])
+    sol, ref = check(J, C, null=0.1, fast=False)
+    assert sol.K_joint is None and "semidefinite" in sol.K_joint_reason
+    mp = fig2_mp(planar7, "a")
+    Ja = mp.jacobian(FIG2_Q)
+    Ca = np.diag([0.05, 0.01, 0.01, 0.0, 0.01, 0.01])
+    sol, _ = check(Ja, Ca, null=0.1, fast=False)
+    assert sol.K_joint is None
+    mp = fig2_mp(planar7, "b")
+    Jb = mp.jacobian(FIG2_Q)
+    Cb = np.diag([0.05, 0.01, 0.01] + [0.0] * 15)  # over-constrained: only the end-point has compliance
+    check(Jb, Cb, null=0.1, fast=False)
+    # nearly semidefinite, on the general path's side of its tolerance: same decision
+    for tiny in (1e-20, 1e-14, 1e-10, 1e-6):
+        check(J, np.diag([0.05, 0.01, 0.01, 0.05, tiny, 0.01]), null=0.1)
+
+
+def test_non_diagonal_desired_compliance(paper_mp, paper_q, planar7, rng):
+    for J in (paper_mp.jacobian(paper_q), fig2_mp(planar7, "a").jacobian(FIG2_Q),
+              fig2_mp(planar7, "b").jacobian(FIG2_Q)):
+        A = rng.standard_normal((J.shape[0], J.shape[0]))
+        C = 0.01 * (A @ A.T / J.shape[0] + 0.1 * np.eye(J.shape[0]))
+        check(J, C, null=0.1, fast=True)
+
+
+# ---------------------------------------------------------------------- near singular configurations
+
+
+@pytest.mark.parametrize("t", [1.0, 0.3, 0.1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 0.0])
+def test_paper_arm_approaching_straight(paper_mp, paper_q, t):
+    """q = t q_c: at t = 0 the arm is straight and J loses rank; on the way the fast path hands over
+    to the SVD before the rank changes."""
+    J, C = paper_mp.jacobian(t * paper_q), np.array(paper_mp.C_des)
+    sol, ref = check(J, C, null=0.1)
+    if t == 0.0:
+        assert ref.case == CASES.SINGULAR and not took_fast_path(J, C, null=0.1)
+    if np.linalg.cond(J) > cm.FAST_COND_SQUARE:
+        assert not took_fast_path(J, C, null=0.1)
+    assert_same(paper_mp.solve(t * paper_q), ref, J, C)
+
+
+@pytest.mark.parametrize("label", ["a", "b"])
+@pytest.mark.parametrize("t", [1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, 0.0])
+def test_fig2_arm_approaching_straight(planar7, label, t):
+    mp = fig2_mp(planar7, label)
+    J, C = mp.jacobian(t * FIG2_Q), np.array(mp.C_des)
+    sol, ref = check(J, C, null=0.1)
+    if np.linalg.cond(J) > cm.FAST_COND_NORMAL:
+        assert not took_fast_path(J, C, null=0.1)
+
+
+def test_fig2c_virtual_point_on_link_6_is_singular(planar7):
+    mp = fig2_mp(planar7, "c")
+    for q in (FIG2_Q, 0.5 * FIG2_Q, -FIG2_Q):
+        J, C = mp.jacobian(q), np.array(mp.C_des)
+        sol, ref = check(J, C, null=0.1, fast=False)
+        assert sol.case == CASES.SINGULAR and sol.rank == 4
+
+
+def jacobian_with_condition(rows, m, cond, rng):
+    k = min(rows, m)
+    U, _ = np.linalg.qr(rng.standard_normal((rows, k)))
+    V, _ = np.linalg.qr(rng.standard_normal((m, k)))
+    return (U * np.logspace(0, -np.log10(cond), k)) @ V.T
+
+
+@pytest.mark.parametrize("rows, m", [(6, 6), (3, 6), (6, 9), (18, 7), (30, 60), (45, 45), (60, 30)])
+def test_random_jacobians_across_conditioning(rows, m, rng):
+    """Conditions from benign to numerically singular, through both gates (1e4, 1e8)."""
+    for cond in (1e1, 1e3, 3e3, 1e4, 3e4, 1e6, 1e8, 1e9, 1e12, 1e16):
+        J = jacobian_with_condition(rows, m, cond, rng)
+        A = rng.standard_normal((rows, rows))
+        C = A @ A.T / rows + 0.01 * np.eye(rows)
+        sol, ref = check(J, C, null=0.1)
+        if cond >= 1e9:
+            assert not took_fast_path(J, C, null=0.1)
+
+
+def test_rank_tolerance_is_respected(paper_mp, paper_q, rng):
+    """A user rank tolerance above 1 / cond(J): the SVD counts a lower rank, the fast path declines."""
+    for rows, m, cond in ((6, 6, 1e3), (3, 6, 1e2), (18, 7, 1e2)):
+        J = jacobian_with_condition(rows, m, cond, rng)
+        C = np.diag(rng.uniform(0.01, 0.05, rows))
+        for rank_tol in (1e-12, 1e-6, 0.3 / cond, 0.9 / cond, 3.0 / cond, 1e-1):
+            sol, ref = check(J, C, null=0.1, rank_tol=rank_tol)
+
+
+# ---------------------------------------------------------------------- the deferred fields
+
+
+def test_deferred_fields_are_ordinary_fields(paper_mp, paper_q):
+    J, C = paper_mp.jacobian(paper_q), np.array(paper_mp.C_des)
+    sol = mpc.solve_joint_compliance(J, C, null_compliance=0.1)
+    assert "C_joint" not in vars(sol)  # deferred until asked for
+    C_joint = sol.C_joint
+    assert sol.C_joint is C_joint  # computed once
+    with pytest.raises(AttributeError):
+        sol.C_joint = C_joint  # frozen
+    copy = pickle.loads(pickle.dumps(sol))
+    np.testing.assert_array_equal(copy.C_jb, sol.C_jb)
+    assert repr(copy) == repr(sol)
+    import dataclasses
+
+    assert [f.name for f in dataclasses.fields(sol)][:6] == ["C_joint", "K_joint", "rank", "case", "C_achieved",
+                                                             "cost"]
+    again = dataclasses.replace(sol)
+    np.testing.assert_array_equal(again.C_achieved, sol.C_achieved)
+
+
+# ---------------------------------------------------------------------- the controller's kinematics
+
+
+def reference_jacobian(mp, q):
+    """eq. (6) stacked as before issue 5: each point's 6-row Jacobian rotated into its task frame."""
+    mp.robot.update(q)
+    rows = []
+    for k, p in enumerate(mp.points):
+        J6 = mp.robot.frame_jacobian(mp._frame_ids[k])
+        tf = p.task_frame
+        R = (np.eye(3) if isinstance(tf, str) and tf == "world" else
+             mp.robot.data.oMf[mp._frame_ids[k]].rotation if isinstance(tf, str) else
+             tf if isinstance(tf, np.ndarray) else tf(q))
+        rows.append(np.vstack((R.T @ J6[:3], R.T @ J6[3:]))[list(p.rows)])
+    return np.vstack(rows)
+
+
+def test_jacobian_with_moving_and_fixed_task_frames(planar7, rng):
+    pts = [mpc.CompliancePoint("end", "tip", axes="planar", compliance=[0.05, 0.01, 0.01]),
+           mpc.CompliancePoint("v1", "link3", offset=(0.1, 0, 0), axes="planar", compliance=[0.05, 0.01, 0.01],
+                               task_frame="local"),
+           mpc.CompliancePoint("v2", "link5", offset=(0.1, 0, 0), axes=(0, 1), compliance=[0.05, 0.01],
+                               task_frame=lambda q: np.array([[np.cos(q[0]), -np.sin(q[0]), 0],
+                                                              [np.sin(q[0]), np.cos(q[0]), 0], [0, 0, 1.0]])),
+           mpc.CompliancePoint("v3", "link2", axes="translation", compliance=[0.05, 0.01, 0.02],
+                               task_frame=np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]))]
+    for points in (pts, pts[:1], [pts[0], pts[3]], [pts[1]]):
+        mp = mpc.MultiPointCompliance(planar7, points, null_compliance=0.1)
+        for _ in range(3):
+            q = rng.uniform(-1.5, 1.5, 7)
+            np.testing.assert_allclose(mp.jacobian(q), reference_jacobian(mp, q), rtol=0, atol=1e-14)
+            J = mp.jacobian(q)
+            assert_same(mp.solve(q), general(J, np.array(mp.C_des), mp._W, 0.1), J, np.array(mp.C_des))
+
+
+def test_update_jacobians_keeps_the_kinematics_cache_consistent(planar6, rng):
+    robot = planar6.copy()
+    fid = robot.frame_id("tip")
+    q1, q2 = rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)
+    fresh = planar6.copy()
+    fresh.update(q2)
+    robot.update(q1)
+    robot.update_jacobians(q2)  # Jacobians at q2, frame placements still at q1
+    np.testing.assert_array_equal(robot.frame_jacobian(fid), fresh.frame_jacobian(fid))
+    assert robot._q_cached is None
+    robot.update(q2)  # completes the placements
+    np.testing.assert_array_equal(robot.frame_pose(fid)[1], fresh.frame_pose(fid)[1])
+    robot.update_jacobians(q2)  # nothing to do
+    np.testing.assert_array_equal(robot.frame_pose(fid)[1], fresh.frame_pose(fid)[1])
+    robot.update(q1)
+    fresh.update(q1)
+    np.testing.assert_array_equal(robot.frame_pose(fid)[1], fresh.frame_pose(fid)[1])
+    np.testing.assert_array_equal(robot.frame_jacobian(fid), fresh.frame_jacobian(fid))
+
+
+def test_point_poses_after_a_solve(paper_mp, paper_q, rng):
+    """solve(q) skips the frame placements; the pose accessors still see q."""
+    q = paper_q + 0.1 * rng.standard_normal(6)
+    other = paper_mp.point_poses(paper_q)
+    paper_mp.solve(q)
+    fresh = mpc.MultiPointCompliance(paper_mp.robot.copy().__class__.from_urdf(paper_mp.robot.urdf_path),
+                                     list(paper_mp.points))
+    for name, (R, p) in paper_mp.point_poses(q).items():
+        R0, p0 = fresh.point_poses(q)[name]
+        np.testing.assert_allclose(p, p0, atol=1e-15)
+        assert not np.allclose(p, other[name][1])
