@@ -101,18 +101,13 @@ from .obstacles import MESH_MODES, ClosestPoint, Obstacle, ObstacleScene, check_
 from .points import CompliancePoint
 
 __all__ = ["ObstaclePoints", "ObstaclePointSource", "ActivePoint", "BlendInfo", "solve_with_sources",
-           "OBSTACLE_AXES", "BLENDS", "EPA_TOLERANCE", "skew"]
+           "OBSTACLE_AXES", "BLENDS", "skew"]
 
 #: The rows an obstacle point can control, as indices into the task twist (vx, vy, vz, wx, wy, wz);
 #: y (index 1) is the normal.
 OBSTACLE_AXES: dict[str, tuple[int, ...]] = {"normal": (1,), "translation": (0, 1, 2), "planar": (0, 1, 5)}
 BLENDS = ("threshold", "multilinear")
 
-#: EPA tolerance of the source's own scene. ``ObstacleScene`` uses 1e-9 for GJK and EPA; with it,
-#: Coal's EPA on *penetrating* curved shapes (the Panda's collision cylinders) fails now and then,
-#: depending on the warm start of the previous query: ``min_distance = -DBL_MAX`` with garbage
-#: points, or a depth of -0.66 m for a 1 cm overlap. 1e-6 gave no failure on the same 4000 queries.
-EPA_TOLERANCE = 1e-6
 #: A pair whose reported penetration is deeper than this [m] is treated as a failed query and skipped.
 MAX_PENETRATION = 1.0
 
@@ -350,7 +345,7 @@ class ObstaclePointSource:
         last_blend: the :class:`BlendInfo` of the last solve (None where no point was active).
         stats: counters: ``solves`` (subset solves), ``capped`` (multilinear solves beyond
             ``max_fading``), ``invalid`` (pairs skipped: Coal gave no separating direction or an
-            invalid penetration, see :data:`EPA_TOLERANCE`).
+            invalid penetration, see :data:`multipoint_ctrl.obstacles.EPA_TOLERANCE`).
     """
 
     def __init__(self, spec: ObstaclePoints, robot: RobotModel):
@@ -367,8 +362,6 @@ class ObstaclePointSource:
             if not links:
                 raise InputError("links: expected links with collision geometry that move, got none in the robot")
         self.scene = ObstacleScene(robot, spec.obstacles, links, collision_urdf=spec.collision_urdf, meshes=spec.meshes)
-        for req in self.scene.geometry_data.distanceRequests:  # see EPA_TOLERANCE
-            req.epa_tolerance = EPA_TOLERANCE
         model = self.scene.robot.model
         for i, ln in enumerate(self.scene.links):
             if model.frames[model.getFrameId(ln)].parentJoint == 0:

@@ -46,6 +46,8 @@ __all__ = [
     "paper_obstacles",
     "PAPER_Q_C",
     "MESH_MODES",
+    "GJK_TOLERANCE",
+    "EPA_TOLERANCE",
 ]
 
 #: The paper's configuration and equilibrium ``q_c`` of the six-link arm [rad] (DESIGN.md section 2).
@@ -57,9 +59,16 @@ PAPER_Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
 #: triangles that cut the obstacle, not the depth of the solid, and ~10x slower).
 MESH_MODES = ("convex", "mesh")
 
-#: Coal's GJK/EPA tolerance used for every pair. Coal's default (1e-6) leaves errors of ~1e-6 m on
-#: curved shapes (cylinder); 1e-9 costs a few more iterations and nothing on boxes and spheres.
+#: Coal's GJK tolerance used for every pair (separated shapes). Coal's default (1e-6) leaves errors
+#: of ~1e-6 m on curved shapes (cylinder); 1e-9 costs a few more iterations and nothing on boxes and
+#: spheres.
 GJK_TOLERANCE = 1e-9
+
+#: Coal's EPA tolerance (penetrating shapes). At 1e-9, EPA on penetrating curved shapes (the Panda's
+#: collision cylinders) fails now and then, depending on the warm start of the previous query:
+#: ``min_distance = -DBL_MAX`` with garbage points, or a depth of -0.66 m for a 1 cm overlap; 1e-6
+#: gave no failure on the same 4000 queries.
+EPA_TOLERANCE = 1e-6
 
 
 def _readonly(a) -> np.ndarray:
@@ -450,7 +459,7 @@ class ObstacleScene:
         self.geometry_data = pin.GeometryData(gm)
         for req in self.geometry_data.distanceRequests:
             req.gjk_tolerance = GJK_TOLERANCE
-            req.epa_tolerance = GJK_TOLERANCE
+            req.epa_tolerance = EPA_TOLERANCE
         self._q: np.ndarray | None = None
         self._points: list[ClosestPoint] = []
 

@@ -39,6 +39,7 @@ import pytest
 from scipy.optimize import lsq_linear
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.obstacles import EPA_TOLERANCE
 from multipoint_ctrl import robots
 from multipoint_ctrl.errors import DuplicateNameError, FrameNotFound, InputError, NotFiniteError, ShapeError
 from multipoint_ctrl.obstacles import (
@@ -449,10 +450,13 @@ def _assert_matches_drake(scene, drake, q, by_name):
         np.testing.assert_allclose(c.p_WQ - c.p_WP, c.distance * c.normal_W, atol=1e-12)
         if isinstance(o, Cylinder):
             assert c.distance == pytest.approx(d, abs=CYL_TOL), c
-            assert c.distance <= d + 1e-9, c  # GJK bounds from above; ours has the tighter tolerance
+            if c.distance > 0:  # GJK bounds a separation from above; ours has the tighter tolerance
+                assert c.distance <= d + 1e-9, c
+            # a penetration comes from EPA, run at EPA_TOLERANCE (1e-6): no ordering, CYL_TOL above
             if c.distance > 0.01:
                 np.testing.assert_allclose(c.normal_W, n, atol=cylinder_normal_tol(o, c.distance))
-            assert on_cylinder_surface(c.p_WQ, o), c
+            # EPA's witness points (penetration) lie on the surface to its tolerance only
+            assert on_cylinder_surface(c.p_WQ, o, tol=1e-9 if c.distance > 0 else EPA_TOLERANCE), c
         else:
             assert c.distance == pytest.approx(d, abs=TOL), c
             np.testing.assert_allclose(c.normal_W, n, atol=TOL)

@@ -43,7 +43,7 @@ from .. import robots
 from ..controller import MultiPointCompliance
 from ..errors import InputError
 from ..kinematics import RobotModel
-from ..obstacle_points import EPA_TOLERANCE, ObstaclePoints
+from ..obstacle_points import ObstaclePoints
 from ..obstacles import Cylinder, ObstacleScene, normal_task_frame
 from ..points import CompliancePoint
 
@@ -87,11 +87,8 @@ def collision_urdf(robot: RobotModel | None = None) -> Path:
 
 def clearance_scene(robot: RobotModel, obstacles) -> ObstacleScene:
     """The scene the clearance is measured in: every link of ``panda_collision.urdf`` against the
-    obstacles, with the EPA tolerance of :data:`~multipoint_ctrl.obstacle_points.EPA_TOLERANCE`."""
-    scene = ObstacleScene(robot, obstacles, collision_urdf=collision_urdf(robot))
-    for req in scene.geometry_data.distanceRequests:
-        req.epa_tolerance = EPA_TOLERANCE
-    return scene
+    obstacles."""
+    return ObstacleScene(robot, obstacles, collision_urdf=collision_urdf(robot))
 
 
 def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = None):
