@@ -571,9 +571,19 @@ class _Rest:
         if name == "C_joint":
             d["C_joint"] = self._c_joint()
         elif name in ("C_achieved", "cost"):
-            C_joint = d["C_joint"] if "C_joint" in d else self._fill(d, "C_joint")
             J, C, Wv = self.J, self.pb.C, self.pb.Wv
-            C_ach = J @ C_joint @ J.T  # eq. (5)
+            if self.kind == "square":  # J C_j J^T = (J J^-1) C* (J J^-1)^T: no cond(J)^2 from C_j
+                E = J @ self.a
+                C_ach = E @ C @ E.T
+            elif self.kind == "under":  # with E = J J^+ = G G^-1: E C* E^T + n (I - E) G
+                E = J @ self.a.T
+                C_ach = E @ C @ E.T
+                if self.pb.null is not None:
+                    C_ach += self.pb.null * ((np.eye(E.shape[0]) - E) @ (J @ J.T))
+            else:
+                C_joint = d["C_joint"] if "C_joint" in d else self._fill(d, "C_joint")
+                C_ach = J @ C_joint @ J.T  # eq. (5)
+            C_ach = 0.5 * (C_ach + C_ach.T)
             R = C - C_ach
             if Wv is not None:
                 R = Wv[:, None] * R * Wv[None, :] if Wv.ndim == 1 else Wv @ R @ Wv.T

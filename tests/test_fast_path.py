@@ -32,11 +32,15 @@ def took_fast_path(J, C, W=None, null=None, Z=None, rank_tol=None) -> bool:
     return cm._solve_fast(J, cm._Problem(C, Wv, n, Zm, tol)) is not None
 
 
-def tolerance(J) -> float:
-    """Relative tolerance of a fast path against the SVD path for this J."""
+def tolerance(J, C) -> float:
+    """Relative tolerance of a fast path against the SVD path for this J and C*: ``eps cond(J)`` (the
+    square path's LU inverse) or ``eps cond(J)^2`` (normal equations), times ``cond(C*)``, which the
+    general path's inverse of ``U_p^T C* U_p`` carries (C* nearly semidefinite)."""
     rows, m = J.shape
     k = np.linalg.cond(J)
-    return 1e3 * max(rows, m) * EPS * (k if rows == m else k * k)
+    lam = np.linalg.eigvalsh(0.5 * (C + C.T))
+    kc = lam[-1] / lam[0] if lam[0] > 0 else 1.0
+    return 1e3 * max(rows, m) * EPS * (k if rows == m else k * k) * kc
 
 
 def rel(a, b) -> float:
@@ -45,7 +49,7 @@ def rel(a, b) -> float:
 
 def assert_same(sol, ref, J, C, W=None):
     """Every public field of ``sol`` equals ``ref``'s to the tolerance of J's conditioning."""
-    tol = tolerance(J)
+    tol = tolerance(J, C)
     assert sol.rank == ref.rank
     assert sol.case == ref.case
     assert (sol.K_joint is None) == (ref.K_joint is None), (sol.K_joint_reason, ref.K_joint_reason)

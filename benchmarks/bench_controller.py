@@ -1,0 +1,369 @@
+#!/usr/bin/env python
+"""Controller benchmark (issue 5): the Drake LeafSystem against Drake's C++ JointStiffnessController.
+
+Measured side by side in one run (absolute times on a shared 2-core machine are noise; the ratios
+are the result):
+
+* output cost: ``CalcOutput`` of the ``actuation`` port after a new ``estimated_state`` (the
+  per-state cache entry is recomputed every call: two states alternate), for
+  :class:`MultiPointComplianceController` (``gains="every_step"``: Jacobian, solve, ``K_j(q)``,
+  torque) in the paper's configuration and a few variants, against Drake's
+  ``JointStiffnessController`` on the same plant (its gravity term included, as always in Drake). The
+  cost of writing the new state into the context (the same for both) is measured on its own and
+  subtracted: the ratios compare the output calculations alone;
+* closed loop: a 2 s run of the paper's experiment (six-link arm, continuous plant, RK3, the 20 N
+  pulse at the end-point, 5 ms logging), the same diagram once with the multi-point controller
+  (``gains="every_step"``, ``B_j = 1.0 I``) and once with ``JointStiffnessController`` and fixed
+  gains (``kp = diag K_j(q_c)``, ``kd = 1.0``); real-time factors and integrator steps;
+* the same for the Franka Panda (hand, spatial, and a virtual point at the elbow, translation:
+  9 x 7, over-constrained; gravity compensation on, as Drake's controller always has it).
+
+Timing: ``time.perf_counter`` around loops of many calls; every function of a comparison runs once
+per batch, in an order rotated from batch to batch, and the result is the median over batches (the
+ratios are medians of the per-batch ratios). Closed-loop runs alternate between the two diagrams.
+The environment is left as it is (no thread settings: every matrix here is far below OpenBLAS's
+threading threshold); the load average is recorded.
+
+Usage::
+
+    python benchmarks/bench_controller.py           # full run, about a minute
+    python benchmarks/bench_controller.py --quick   # a short run
+
+Writes ``benchmarks/results/bench_controller.json`` (``--quick``: ``bench_controller_quick.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import bench_solver as BS  # noqa: E402  (machine info and the batch timer, shared)
+import pydrake  # noqa: E402
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant  # noqa: E402
+from pydrake.systems.analysis import Simulator  # noqa: E402
+from pydrake.systems.controllers import JointStiffnessController  # noqa: E402
+from pydrake.systems.framework import DiagramBuilder  # noqa: E402
+from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink  # noqa: E402
+
+import multipoint_ctrl as mpc  # noqa: E402
+from multipoint_ctrl import robots  # noqa: E402
+from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse  # noqa: E402
+from multipoint_ctrl.drake.disturbance import DisturbanceSource  # noqa: E402
+from multipoint_ctrl.drake.plant import add_arm_plant  # noqa: E402
+from multipoint_ctrl.drake.simulation import build_diagram  # noqa: E402
+from multipoint_ctrl.experiments.paper import PAPER_FORCE, PAPER_Q_C, paper_controllers  # noqa: E402
+
+RESULTS = HERE / "results"
+
+#: Issue 5 targets.
+TARGET_OUTPUT_RATIO = 3.0  # our output calc / JointStiffnessController's
+TARGET_SIM_SPEED = 0.5  # our closed-loop speed / JointStiffnessController's
+
+DAMPING = 1.0  # B_j = b I [N m s/rad], the paper experiment's reference damping
+DURATION = 2.0  # [s]
+SAMPLE_DT = 5e-3  # [s]
+
+
+# ---------------------------------------------------------------------------------------------
+# the arms
+
+
+def paper_arm() -> dict:
+    mp, _ = paper_controllers()
+    dist = Disturbance("tip", (0.0, 0.0, 0.0), force=PAPER_FORCE, profile=Pulse(0.1, 0.1))
+    return {"label": "paper six-link arm (6 x 6, square)", "mp": mp, "q_c": np.array(PAPER_Q_C),
+            "disturbance": dist, "gravity": False}
+
+
+def panda_arm() -> dict:
+    robot = robots.load("panda")
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.002] * 3 + [0.02] * 3)
+    elbow = mpc.CompliancePoint("elbow", "panda_link4", axes="translation", compliance=[0.005] * 3)
+    mp = mpc.MultiPointCompliance(robot, [hand, elbow], null_compliance=0.1)
+    dist = Disturbance("panda_hand", (0.0, 0.0, 0.0), force=(10.0, 0.0, 0.0), profile=Pulse(0.1, 0.1))
+    return {"label": "Franka Panda (hand spatial + elbow translation: 9 x 7, over-constrained)", "mp": mp,
+            "q_c": robots.PANDA_Q_READY.copy(), "disturbance": dist, "gravity": True}
+
+
+def arm_plant(robot) -> MultibodyPlant:
+    plant = MultibodyPlant(0.0)
+    add_arm_plant(plant, robot)
+    plant.Finalize()
+    return plant
+
+
+# ---------------------------------------------------------------------------------------------
+# output cost
+
+
+class _OutputCall:
+    """``CalcOutput`` after writing one of two alternating states into a fixed input port."""
+
+    def __init__(self, system, x0, x1, *, desired=None, new_state=True, calc=True):
+        self.system = system
+        self.context = system.CreateDefaultContext()
+        self.output = system.AllocateOutput()
+        self.fixed = system.get_input_port_estimated_state().FixValue(self.context, x0)
+        if desired is not None:
+            system.get_input_port_desired_state().FixValue(self.context, desired)
+        self.xs = (np.array(x0), np.array(x1))
+        self.k = 0
+        self.new_state = new_state
+        self.calc = calc
+        system.CalcOutput(self.context, self.output)
+
+    def __call__(self):
+        if self.new_state:
+            self.k ^= 1
+            self.fixed.GetMutableData().get_mutable_value().SetFromVector(self.xs[self.k])
+        if self.calc:
+            self.system.CalcOutput(self.context, self.output)
+
+    def value(self) -> np.ndarray:
+        return np.array(self.output.get_vector_data(0).CopyToVector())
+
+
+def bench_output(arm: dict, args) -> dict:
+    mp, q_c = arm["mp"], arm["q_c"]
+    plant = arm_plant(mp.robot)
+    m = mp.robot.nv
+    rng = np.random.default_rng(7)
+    q0 = q_c + 0.05 * rng.standard_normal(m)
+    x0 = np.concatenate([q0, 0.1 * rng.standard_normal(m)])
+    x1 = x0 + 1e-9  # a different state: the cache entries are recomputed, the arithmetic the same
+    grav = arm["gravity"]
+    ours = {
+        "multi-point (every_step)": dict(gains="every_step", damping=DAMPING, gravity_compensation=grav),
+        "multi-point (every_step, gravity comp.)": dict(gains="every_step", damping=DAMPING, gravity_compensation=True),
+        "multi-point (every_step, damping_ratio 1)": dict(gains="every_step", damping_ratio=1.0,
+                                                          gravity_compensation=grav),
+        "multi-point (fixed gains)": dict(gains="fixed", damping=DAMPING, gravity_compensation=grav),
+    }
+    if grav:
+        del ours["multi-point (every_step, gravity comp.)"]
+    systems = {k: MultiPointComplianceController(mp, q_c, plant=plant, **kw) for k, kw in ours.items()}
+    K_c = systems["multi-point (every_step)"].K_equilibrium
+    jsc = JointStiffnessController(plant, np.diag(K_c).copy(), np.full(m, DAMPING))
+    xd = np.concatenate([q_c, np.zeros(m)])
+    funcs = {"JointStiffnessController": _OutputCall(jsc, x0, x1, desired=xd)}
+    for k, s in systems.items():
+        funcs[k] = _OutputCall(s, x0, x1)
+    # the common part: writing the state into the context (notifies the dependents)
+    funcs["state write alone (ours)"] = _OutputCall(systems["multi-point (every_step)"], x0, x1, calc=False)
+    funcs["state write alone (JSC)"] = _OutputCall(jsc, x0, x1, desired=xd, calc=False)
+    # CalcOutput computes whatever the state: the same state again only hits RobotModel's kinematics cache
+    funcs["multi-point (every_step), same state"] = _OutputCall(systems["multi-point (every_step)"], x0, x1,
+                                                                new_state=False)
+    funcs["MultiPointCompliance.solve(q)"] = (lambda qs=(q0, q0 + 1e-9), k=[0]: (k.__setitem__(0, k[0] ^ 1),
+                                                                                 mp.solve(qs[k[0]])))
+    # correctness: our torque against a numpy reference; JSC's against its law
+    ref = {}
+    f = funcs["multi-point (every_step)"]
+    f.k = 1
+    f()
+    tau = f.value()
+    K = mp.solve(x0[:m]).K_joint
+    tau_ref = -K @ (x0[:m] - q_c) - DAMPING * x0[m:]
+    if grav:
+        tau_ref = tau_ref + mp.robot.gravity(x0[:m])
+    ref["max_abs_tau_diff_vs_numpy"] = float(np.max(np.abs(tau - tau_ref)))
+    t = BS.compare(funcs, ref="JointStiffnessController", batches=args.batches, batch_s=args.batch_s)
+    med = t["median_us"]
+    net = {}
+    base_ours, base_jsc = med["state write alone (ours)"], med["state write alone (JSC)"]
+    jsc_net = med["JointStiffnessController"] - base_jsc
+    for k in funcs:
+        if k.startswith("multi-point") and "same state" not in k:
+            net[k] = (med[k] - base_ours) / jsc_net
+    return {"label": arm["label"], "shape": list(mp.jacobian(q_c).shape), "case": mp.solve(q_c).case.value,
+            "timing": t, "net_output_us": {"JointStiffnessController": jsc_net,
+                                           **{k: med[k] - base_ours for k in net}},
+            "net_ratio_to_JointStiffnessController": net, "check": ref}
+
+
+# ---------------------------------------------------------------------------------------------
+# closed loop
+
+
+def jsc_diagram(arm: dict, kp, kd):
+    """The diagram of ``build_diagram`` with JointStiffnessController (fixed gains) instead of ours."""
+    mp, q_c = arm["mp"], arm["q_c"]
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
+    instance = add_arm_plant(plant, mp.robot)
+    plant.Finalize()
+    m = mp.robot.nv
+    ctrl = builder.AddSystem(JointStiffnessController(plant, kp, kd))
+    xd = builder.AddSystem(ConstantVectorSource(np.concatenate([q_c, np.zeros(m)])))
+    builder.Connect(plant.get_state_output_port(), ctrl.get_input_port_estimated_state())
+    builder.Connect(xd.get_output_port(), ctrl.get_input_port_desired_state())
+    builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port())
+    source = builder.AddSystem(DisturbanceSource(plant, arm["disturbance"], instance))
+    builder.Connect(source.get_output_port_spatial_forces(), plant.get_applied_spatial_force_input_port())
+    for port in (plant.get_state_output_port(), ctrl.get_output_port_actuation(), source.get_output_port_wrench()):
+        sink = builder.AddSystem(VectorLogSink(port.size(), SAMPLE_DT))
+        builder.Connect(port, sink.get_input_port())
+    return builder.Build(), plant
+
+
+def _run(diagram, plant, q_c, m) -> dict:
+    simulator = Simulator(diagram)
+    ctx = simulator.get_mutable_context()
+    pctx = plant.GetMyMutableContextFromRoot(ctx)
+    plant.SetPositions(pctx, q_c)
+    plant.SetVelocities(pctx, np.zeros(m))
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(DURATION)
+    wall = time.perf_counter() - t0
+    integ = simulator.get_integrator()
+    return {"wall_s": wall, "steps": int(integ.get_num_steps_taken()),
+            "derivative_evaluations": int(integ.get_num_derivative_evaluations()),
+            "q_final": np.array(plant.GetPositions(pctx))}
+
+
+def bench_closed_loop(arm: dict, args) -> dict:
+    mp, q_c = arm["mp"], arm["q_c"]
+    m = mp.robot.nv
+    kw = dict(gains="every_step", damping=DAMPING, gravity_compensation=arm["gravity"])
+    ours = build_diagram(mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, **kw)
+    K_c = ours.controller.K_equilibrium
+    jsc, jsc_plant = jsc_diagram(arm, np.diag(K_c).copy(), np.full(m, DAMPING))
+    runs = {"multi-point (every_step)": [], "JointStiffnessController (fixed gains)": []}
+    for r in range(args.sim_reps):
+        order = [("multi-point (every_step)", ours.diagram, ours.plant),
+                 ("JointStiffnessController (fixed gains)", jsc, jsc_plant)]
+        for name, d, p in (order if r % 2 == 0 else order[::-1]):
+            runs[name].append(_run(d, p, q_c, m))
+    out = {}
+    for name, rs in runs.items():
+        walls = np.array([x["wall_s"] for x in rs])
+        out[name] = {"median_wall_s": float(np.median(walls)), "min_wall_s": float(walls.min()),
+                     "real_time_factor": DURATION / float(np.median(walls)),
+                     "steps": rs[0]["steps"], "derivative_evaluations": rs[0]["derivative_evaluations"],
+                     "median_wall_per_derivative_us": float(np.median(walls)) / rs[0]["derivative_evaluations"] * 1e6,
+                     "runs": len(rs)}
+    a, b = out["multi-point (every_step)"], out["JointStiffnessController (fixed gains)"]
+    speed = b["median_wall_s"] / a["median_wall_s"]
+    per_eval = b["median_wall_per_derivative_us"] / a["median_wall_per_derivative_us"]
+    return {"label": arm["label"], "duration_s": DURATION, "results": out, "speed_ratio": speed,
+            "speed_ratio_per_derivative_evaluation": per_eval,
+            "fallback_count": ours.controller.fallback_count}
+
+
+# ---------------------------------------------------------------------------------------------
+# report
+
+
+def print_output(o: dict) -> None:
+    t = o["timing"]
+    print(f"\n{o['label']}: J {o['shape'][0]} x {o['shape'][1]} ({o['case']}); output = CalcOutput after a new state")
+    print(f"  {'function':<46} {'median [us]':>12} {'net [us]':>10} {'net x JSC':>10}")
+    for k, v in t["median_us"].items():
+        net = o["net_output_us"].get(k)
+        r = o["net_ratio_to_JointStiffnessController"].get(k)
+        print(f"  {k:<46} {v:12.2f} {'' if net is None else f'{net:10.2f}'} {'' if r is None else f'{r:10.2f}'}")
+    print(f"  torque vs numpy reference: max |diff| {o['check']['max_abs_tau_diff_vs_numpy']:.2e} N m")
+
+
+def print_sim(s: dict) -> None:
+    print(f"\n{s['label']}: closed loop, {s['duration_s']} s, continuous plant (RK3), 5 ms logging")
+    print(f"  {'diagram':<42} {'wall [s]':>9} {'x real time':>12} {'steps':>7} {'f evals':>8} {'us / f eval':>12}")
+    for k, v in s["results"].items():
+        print(f"  {k:<42} {v['median_wall_s']:9.3f} {v['real_time_factor']:12.1f} {v['steps']:7d} "
+              f"{v['derivative_evaluations']:8d} {v['median_wall_per_derivative_us']:12.1f}")
+    print(f"  speed ours / JSC: {s['speed_ratio']:.2f} (per derivative evaluation {s['speed_ratio_per_derivative_evaluation']:.2f}); "
+          f"fallbacks {s['fallback_count']}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="a short run")
+    ap.add_argument("--out", type=Path, default=None, help="JSON result path")
+    ap.add_argument("--no-panda", action="store_true", help="the six-link arm only")
+    args = ap.parse_args(argv)
+    args.out = args.out or RESULTS / f"bench_controller{'_quick' if args.quick else ''}.json"
+    args.batches, args.batch_s, args.sim_reps = (5, 0.01, 2) if args.quick else (15, 0.04, 5)
+
+    t_start = time.perf_counter()
+    info = BS.machine_info()
+    info["drake"] = getattr(pydrake, "__version__", None)
+    try:
+        from importlib.metadata import version
+
+        info["drake"] = info["drake"] or version("drake")
+    except Exception:  # noqa: BLE001
+        pass
+    info["loadavg_start"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+    print(f"bench_controller: {info['platform']}, {info['cpu_count']} cpus ({info.get('cpu_model')}), python {info['python']}, "
+          f"numpy {info['numpy']}, pinocchio {info['pinocchio']}, drake {info['drake']}, "
+          f"load average {info['loadavg_start'][0]:.2f}")
+
+    arms = [paper_arm()]
+    panda_error = None
+    if not args.no_panda:
+        try:
+            arms.append(panda_arm())
+        except Exception as exc:  # noqa: BLE001  (example-robot-data missing, ...)
+            panda_error = f"{type(exc).__name__}: {exc}"
+            print(f"  Panda skipped: {panda_error}")
+    outputs, sims = [], []
+    for arm in arms:
+        o = bench_output(arm, args)
+        outputs.append(o)
+        print_output(o)
+        s = bench_closed_loop(arm, args)
+        sims.append(s)
+        print_sim(s)
+
+    targets = []
+    for o, s, short in zip(outputs, sims, ("six-link", "Panda")):
+        for key in (("multi-point (every_step)",) + (("multi-point (every_step, gravity comp.)",)
+                                                     if "multi-point (every_step, gravity comp.)" in o["net_ratio_to_JointStiffnessController"] else ())):
+            r = o["net_ratio_to_JointStiffnessController"][key]
+            targets.append({"target": f"{short}: output calc {key[len('multi-point '):]} <= {TARGET_OUTPUT_RATIO} x JSC",
+                            "value": r, "limit": TARGET_OUTPUT_RATIO, "pass": bool(r <= TARGET_OUTPUT_RATIO)})
+        targets.append({"target": f"{short}: 2 s closed loop speed >= {TARGET_SIM_SPEED} x JSC (fixed gains)",
+                        "value": s["speed_ratio"], "limit": TARGET_SIM_SPEED,
+                        "pass": bool(s["speed_ratio"] >= TARGET_SIM_SPEED)})
+    print("\ntargets (issue 5; the Panda rows are beyond the issue's paper-arm targets)")
+    for t in targets:
+        print(f"  {'PASS' if t['pass'] else 'FAIL'}  {t['target']:<70} measured {t['value']:.3g} x")
+
+    elapsed = time.perf_counter() - t_start
+    info["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+    result = {
+        "benchmark": "bench_controller",
+        "command": "python benchmarks/bench_controller.py" + (" --quick" if args.quick else ""),
+        "quick": args.quick,
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "machine": info,
+        "settings": {"batches": args.batches, "batch_s": args.batch_s, "sim_reps": args.sim_reps,
+                     "damping": DAMPING, "duration_s": DURATION, "sample_dt": SAMPLE_DT,
+                     "threads": "left as they are (OPENBLAS_NUM_THREADS not set): no matrix here reaches "
+                                "OpenBLAS's threading threshold",
+                     "timer": "time.perf_counter; median over batches, functions interleaved per batch; "
+                              "net = median minus the state write alone"},
+        "panda_skipped": panda_error,
+        "output": outputs,
+        "closed_loop": sims,
+        "targets": targets,
+        "elapsed_s": elapsed,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
+    print(f"wrote {args.out} ({elapsed:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
