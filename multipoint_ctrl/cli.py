@@ -1,9 +1,10 @@
-"""The ``multipoint-ctrl`` command: the paper's experiment, the Fig. 2 table and demos.
+"""multipoint-ctrl: the paper's experiment, the Fig. 2 table and demos beyond the paper.
 
 Subcommands:
   reproduce   the paper's obstacle experiment (Fig. 3-5) in Drake, with the Fig. 2 table: figures,
               summary (JSON and text), statics check and an offline Meshcat animation
   cases       print the Fig. 2 table (seven-link arm: under-constrained, over-constrained, singular)
+  demo        the Panda beside a pipe, or the paper's scene with obstacle-driven virtual points
 """
 
 from __future__ import annotations
@@ -108,10 +109,32 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _check_out(parser: argparse.ArgumentParser, out) -> None:
+    """Fail early, with a one-line message, where the output folder cannot be made or written."""
+    from pathlib import Path
+
+    path = Path(out)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".multipoint-ctrl-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        parser.error(f"--out: expected a folder that can be created and written, got {str(out)!r} ({exc.strerror})")
+
+
 def main(argv=None) -> int:
+    from .errors import MultipointCtrlError
+
     parser = build_parser()
     args = parser.parse_args(argv)
-    return args.func(args)
+    if getattr(args, "out", None) is not None:
+        _check_out(parser, args.out)
+    try:
+        return args.func(args)
+    except MultipointCtrlError as exc:
+        print(f"multipoint-ctrl: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
