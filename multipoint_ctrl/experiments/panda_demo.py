@@ -208,7 +208,8 @@ def write_panda_animation(path, results: dict, pipe: Cylinder, spacing=(0.0, 1.0
     return write_animation_html(
         path, collision_urdf(robot), trajectories, base_link="panda_link0",
         package_map={"example-robot-data": str(robots.example_robot_data_root() / "example-robot-data")},
-        spacing=spacing, add_scene=add_scene, urdf_text=primitive_visual_urdf(robot))
+        spacing=spacing, add_scene=add_scene, urdf_text=primitive_visual_urdf(robot),
+        camera=(np.array([2.6, -0.4, 1.4]) + np.asarray(spacing), np.array([0.3, 0.0, 0.45]) + np.asarray(spacing)))
 
 
 def panda_demo(out_dir, cfg: PandaDemoConfig | None = None, *, progress: Callable[[str], None] | None = None,
