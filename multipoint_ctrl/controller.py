@@ -9,14 +9,17 @@ from the points, solves eq. (14)-(16) at a configuration, and gives the torque l
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
+from scipy.linalg import blas as _blas
+from scipy.linalg import lapack as _lapack
 
 from . import _validate as V
-from .compliance import ComplianceSolution, _Problem, _solve_problem, _validate_null, _validate_W
+from .compliance import _EPS, ComplianceSolution, _Problem, _solve_problem, _validate_null, _validate_W
 from .errors import DuplicateNameError, InputError
 from .kinematics import RobotModel
 from .points import CompliancePoint, check_rotation
@@ -98,6 +101,8 @@ class MultiPointCompliance:
         self._fixed_R = [p.task_frame if isinstance(p.task_frame, np.ndarray) else None for p in points]
         self._prepare_per_step()  # issue 5: what solve(q) needs at every step, once
         self._init_extensions(sources, solver)  # issue 4 (see the end of this class)
+        self._lean = _lean_stiffness(self)  # issue 5: the controller's per-step K_j(q)
+        self._q_shape = (self.robot.nq,)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -254,6 +259,34 @@ class MultiPointCompliance:
             return self.solver(J, self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol)
         return _solve_problem(J, self._problem)
 
+    def stiffness(self, q) -> tuple[np.ndarray | None, str | None]:
+        """``(K_joint, K_joint_reason)`` of :meth:`solve` at ``q``, without a ``ComplianceSolution``.
+
+        The per-step path of the Drake controller. Where the problem allows it (static points whose
+        task frames do not move with the arm, no custom ``solver``, no raw ``Z``; square, or
+        under-constrained with a scalar ``null_compliance``, or over-constrained with a diagonal
+        ``W``) and a Cholesky factorisation certifies that ``J(q)`` has full rank with a margin,
+        ``K_joint`` comes from that factorisation (see :func:`_lean_stiffness`): the same matrix as
+        ``solve(q).K_joint`` to the round-off of ``solve``'s own fast paths. Everywhere else
+        (rank-deficient or ill-conditioned ``J``, a non-finite ``q``, any other set-up) this is
+        ``solve(q)``'s ``K_joint`` and ``K_joint_reason``, and raises what ``solve(q)`` raises. The
+        ``K_joint`` returned is finite or None (a ``solver`` that returns a non-finite one gives
+        ``(None, "K_joint is not finite")``).
+        """
+        lean = self._lean
+        if lean is not None:
+            if type(q) is not np.ndarray or q.dtype is not _F64 or q.shape != self._q_shape:
+                q = self.robot.check_q(q)
+            if math.isfinite(sum(q.tolist())):  # else solve(q) raises the validation error
+                K = lean(q)
+                if K is not None:
+                    return K, None
+        sol = self.solve(q)
+        K = sol.K_joint
+        if K is not None and not np.isfinite(K).all():
+            return None, "K_joint is not finite"
+        return K, sol.K_joint_reason
+
     def solve_jacobian(self, J: np.ndarray) -> ComplianceSolution:
         """The solution for a given concatenated Jacobian (already in the points' task frames).
 
@@ -292,6 +325,136 @@ class MultiPointCompliance:
         pts = ", ".join(f"{p.name}@{p.frame}[{'/'.join(p.row_names)}]" for p in self.points)
         return (f"MultiPointCompliance({self.robot.name!r}, m={self.nq}, rows={self.n_rows}, "
                 f"points=[{pts}], null_compliance={self.null_compliance if np.ndim(self.null_compliance) == 0 else 'matrix'})")
+
+
+# ---------------------------------------------------------------------- issue 5: lean per-step stiffness
+
+
+_F64 = np.dtype(np.float64)
+_nrm2 = _blas.dnrm2  # ||x||_2 of a 1-D array, a Python float (a third of np.vdot's call overhead)
+
+
+def _lean_stiffness(mp: "MultiPointCompliance"):
+    """``K_j(q)`` from one Cholesky factorisation, certified full rank: :meth:`MultiPointCompliance.stiffness`.
+
+    With ``J = T J6`` (``J6`` the stacked frame Jacobians, ``T`` fixed) and the factors of
+    ``compliance._Problem`` (``F^T F = C*^-1``, resp. ``F^T F = W C* W^T``), every matrix below is
+    one product of a precomputed map with ``J6``:
+
+    * square:           ``Y = F J``: ``K = Y^T Y`` (``= J^T C*^-1 J``), Cholesky of ``K``;
+    * under-constrained (scalar ``n``): ``Y = F J``, ``G = J J^T = R^T R``, ``Z = R^-T J``:
+      ``K = Y^T Y - Z^T Z / n + I / n`` (``Z^T Z = P``);
+    * over-constrained (``W`` None or diagonal): ``A = W J``, ``B = F A``, ``S = B^T B = R^T R``,
+      ``Z = R^-T A^T A``: ``K = Z^T Z`` (``= H S^-1 H``).
+
+    These are ``compliance``'s fast-path formulas. Every product ``X^T X`` is one ``syrk``, so ``K``
+    is exactly symmetric.
+
+    Certificate (the rank the general path's SVD counts, with the fast paths' margin): for the
+    Gram matrix ``Ghat = fl(X^T X)`` (X is r x k) and its computed Cholesky factor ``R``,
+    ``R^T R = X^T X + E`` with ``||E||_2 <= delta ||X||_F^2``, ``delta = 2 (r + k + 1) eps`` (the
+    product's error ``gamma_r ||X||_F^2`` plus Cholesky's ``gamma_{k+1} ||R||_F^2``, Higham
+    Thm 10.3, with a factor 2 for second-order terms). With ``kappa = ||X||_F ||R^-1||_F``
+    (BLAS ``dnrm2``; ``R^-1`` from LAPACK ``dtrtri``, accurate to ``~ k eps cond(R)``, negligible
+    here):
+    ``sigma_min(X)^2 >= 1 / ||R^-1||_F^2 - delta ||X||_F^2``, so ``cond_2(X) <= kappa /
+    sqrt(1 - delta kappa^2) <= 1.2 kappa`` wherever ``delta kappa^2 <= 1/4``. Then ``cond_2(J) <=
+    sqrt(cond_2(C*)) cond_2(Y)`` (square), ``cond_2(J) <= cond_2(W) sqrt(cond_2(W C* W^T))
+    cond_2(B)`` (over-constrained), and ``X = J^T`` directly (under-constrained); the path is taken
+    only where that bound is below the fast paths' limit (``compliance._Problem.limit``), else
+    ``stiffness`` calls ``solve``. NaN or inf anywhere makes ``kappa`` NaN or inf, which fails the
+    test.
+
+    Returns a function ``q -> K_j(q) or None`` (``q`` a finite float vector of the right shape;
+    None: not certified), with attributes ``kind`` ("square", "under", "over"), ``map`` and
+    ``kappa2_max``; or None where ``stiffness`` is ``solve`` alone. A closure over its constants:
+    the per-step path looks up no attributes.
+    """
+    if mp.point_sources or mp.solver is not None or mp._J_moving or mp.Z is not None:
+        return None
+    rows, m = mp.n_rows, mp.robot.nv
+    pb, T, Wv, null = mp._problem, mp._J_map, mp._W, mp.null_compliance
+    limit = pb.limit(rows, m)
+    if rows == m:
+        fac = pb.c_factor()
+        if fac is None:
+            return None
+        F, diagonal, cond_c = fac
+        maps = [F * T if diagonal else F @ T]  # Y
+        r, k = rows, m
+        cond_bound = limit / (1.2 * math.sqrt(cond_c))
+        kind = "square"
+    elif rows < m:
+        if null is None or np.ndim(null) != 0:
+            return None
+        fac = pb.c_factor()
+        if fac is None:
+            return None
+        F, diagonal, _ = fac
+        maps = [T, F * T if diagonal else F @ T]  # J; Y
+        r, k = m, rows
+        cond_bound = limit / 1.2
+        kind = "under"
+    else:
+        if Wv is not None and Wv.ndim != 1:
+            return None
+        fac = pb.d_factor(m)
+        if fac is None:
+            return None
+        F, diagonal, cond_d = fac
+        WT = T if Wv is None else Wv[:, None] * T
+        maps = [WT, F * WT if diagonal else F @ WT]  # A; B
+        r, k = rows, m
+        cond_W = 1.0 if Wv is None else pb.cond_W()
+        cond_bound = limit / (1.2 * cond_W * math.sqrt(cond_d))
+        kind = "over"
+    delta = 2.0 * (r + k + 1) * _EPS
+    kappa2_max = min(cond_bound * cond_bound, 0.25 / delta)
+    Tmap = np.ascontiguousarray(np.vstack(maps))
+    n_inv = None if kind != "under" else 1.0 / float(null)
+    eye_n = None if kind != "under" else np.eye(m) * n_inv
+    robot, J6, J6_rows = mp.robot, mp._J6, tuple(mp._J6_rows)
+    update = robot.update_jacobians
+    get, lwa = pin.getFrameJacobian, pin.LOCAL_WORLD_ALIGNED
+    dpotrf, dtrtri, nrm2 = _lapack.dpotrf, _lapack.dtrtri, _nrm2
+
+    def lean(q):
+        update(q)
+        model, data = robot.model, robot.data  # (add_point_frame makes a new Data)
+        for rows_k, fid in J6_rows:
+            J6[rows_k] = get(model, data, fid, lwa)
+        M = Tmap @ J6
+        if kind == "square":
+            K = G = M.T @ M
+            norm_X = nrm2(M.ravel())  # ||Y||_F: tr(G) = ||Y||_F^2
+        else:
+            X, Y = M[:rows], M[rows:]  # J, F J (under) or A, B (over)
+            if kind == "under":
+                G, norm_X = X @ X.T, nrm2(X.ravel())  # Gram of J^T
+            else:
+                G, norm_X = Y.T @ Y, nrm2(Y.ravel())  # Gram of B
+        R, info = dpotrf(G)
+        if info:
+            return None
+        Ri, info = dtrtri(R)
+        if info:
+            return None
+        kappa = norm_X * nrm2(Ri.ravel("K"))  # ||X||_F ||R^-1||_F
+        if not kappa * kappa < kappa2_max:  # NaN fails too
+            return None
+        if kind == "square":
+            return K
+        if kind == "under":
+            Z = Ri.T @ X  # R^-T J
+            K = Y.T @ Y
+            K -= (Z.T @ Z) * n_inv  # - P / n
+            K += eye_n  # + I / n
+            return K
+        Z = Ri.T @ (X.T @ X)  # R^-T H
+        return Z.T @ Z
+
+    lean.kind, lean.map, lean.kappa2_max = kind, Tmap, kappa2_max
+    return lean
 
 
 # ---------------------------------------------------------------------- torque law and damping

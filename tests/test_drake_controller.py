@@ -227,13 +227,13 @@ def test_desired_state_moves_the_equilibrium(paper_mp, paper_q, rng):
 
 def test_cache_entry_depends_on_estimated_state_only(paper_mp, paper_q, monkeypatch):
     calls = []
-    solve = paper_mp.solve
+    stiffness = paper_mp.stiffness  # the controller's per-step solve (K_joint of solve(q))
 
-    def counting_solve(q):
+    def counting_stiffness(q):
         calls.append(np.array(q))
-        return solve(q)
+        return stiffness(q)
 
-    monkeypatch.setattr(paper_mp, "solve", counting_solve)
+    monkeypatch.setattr(paper_mp, "stiffness", counting_stiffness)
     ctrl = MultiPointComplianceController(paper_mp, paper_q, desired_state_port=True)
     calls.clear()
     ctx = ctrl.CreateDefaultContext()
@@ -256,6 +256,7 @@ def test_fixed_gains_without_gravity_need_no_solve(paper_mp, paper_q, monkeypatc
         raise AssertionError("solve called per step")
 
     monkeypatch.setattr(paper_mp, "solve", fail)
+    monkeypatch.setattr(paper_mp, "stiffness", fail)
     x = np.concatenate((paper_q + 0.1, np.ones(6)))
     np.testing.assert_allclose(output(ctrl, x), -ctrl.K_equilibrium @ np.full(6, 0.1) - np.ones(6), rtol=1e-12)
 
@@ -282,9 +283,12 @@ def test_singular_configuration_falls_back_to_equilibrium_gains(planar6, paper_e
     assert ctrl.fallback_count == 2
 
 
+@pytest.mark.parametrize("kwargs", [dict(damping_ratio=0.8), dict(damping=1.5), dict(damping=np.full(6, 1.5)),
+                                    dict(damping=1.5, gravity_compensation=True)])
 @pytest.mark.parametrize("failure", ["raises", "nan", "none"])
-def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, monkeypatch, caplog, failure):
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping_ratio=0.8)
+def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, monkeypatch, caplog, failure, kwargs):
+    """Both outputs (the general one, and the one of every_step with a constant B_j) fall back."""
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, **kwargs)
     good = paper_mp.solve(paper_q)
 
     class Broken:
@@ -296,12 +300,18 @@ def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, mon
             raise np.linalg.LinAlgError("mocked SVD failure")
         return Broken()
 
+    def broken_stiffness(q):  # the controller's per-step entry point; a broken one, not finite-or-None
+        sol = broken_solve(q)
+        return sol.K_joint, sol.K_joint_reason
+
     monkeypatch.setattr(paper_mp, "solve", broken_solve)
+    monkeypatch.setattr(paper_mp, "stiffness", broken_stiffness)
     with caplog.at_level(logging.WARNING, logger=LOGGER):
         for k in range(3):
             tau = output(ctrl, np.concatenate((paper_q + 0.01 * (k + 1), np.full(6, 0.2))))
             assert np.isfinite(tau).all()
-    np.testing.assert_allclose(tau, -good.K_joint @ np.full(6, 0.03) - ctrl.damping_matrix @ np.full(6, 0.2),
+    g = paper_mp.robot.gravity(paper_q + 0.03) if kwargs.get("gravity_compensation") else 0.0
+    np.testing.assert_allclose(tau, -good.K_joint @ np.full(6, 0.03) - ctrl.damping_matrix @ np.full(6, 0.2) + g,
                                rtol=1e-10)
     assert len([r for r in caplog.records if r.name == LOGGER]) == 1
     assert ctrl.fallback_count == 3

@@ -330,3 +330,134 @@ def test_point_poses_after_a_solve(paper_mp, paper_q, rng):
         R0, p0 = fresh.point_poses(q)[name]
         np.testing.assert_allclose(p, p0, atol=1e-15)
         assert not np.allclose(p, other[name][1])
+
+
+# ---------------------------------------------------------------------- MultiPointCompliance.stiffness
+
+
+def stiffness_cases(planar6, planar7, paper_mp, paper_q, rng):
+    """``(label, mp, q)``: square, under- and over-constrained (with W), singular, Z, moving frame."""
+    from multipoint_ctrl.experiments.paper import paper_points
+
+    end, _ = paper_points(paper_q)
+    out = [("paper square", paper_mp, paper_q),
+           ("active stiffness, under", mpc.MultiPointCompliance(planar6, [end], null_compliance=0.1), paper_q),
+           ("fig2 a, under", fig2_mp(planar7, "a"), FIG2_Q),
+           ("fig2 b, over", fig2_mp(planar7, "b"), FIG2_Q),
+           ("fig2 b, over, W", fig2_mp(planar7, "b", W=rng.uniform(0.5, 2.0, 18)), FIG2_Q),
+           ("fig2 c, singular", fig2_mp(planar7, "c"), FIG2_Q),
+           ("fig2 a, matrix N", fig2_mp(planar7, "a", null=np.diag(rng.uniform(0.1, 1.0, 7))), FIG2_Q),
+           ("paper, Z = 0", mpc.MultiPointCompliance(planar6, list(paper_mp.points), null_compliance=None),
+            paper_q),
+           ("paper, raw Z", mpc.MultiPointCompliance(planar6, list(paper_mp.points), null_compliance=None,
+                                                     Z=0.1 * np.eye(6)), paper_q)]
+    local = mpc.CompliancePoint("end", "link6", offset=(0.2, 0, 0), axes="planar", compliance=[0.05, 0.01, 0.01],
+                                task_frame="local")
+    out.append(("local task frame", mpc.MultiPointCompliance(planar6, [local, paper_mp.points[1]]), paper_q))
+    return out
+
+
+def test_stiffness_equals_solve(planar6, planar7, paper_mp, paper_q, rng):
+    """``stiffness(q)`` is ``(solve(q).K_joint, solve(q).K_joint_reason)`` to the fast paths' tolerance,
+    on and off its lean path, around each configuration."""
+    lean_kinds = set()
+    for label, mp, q0 in stiffness_cases(planar6, planar7, paper_mp, paper_q, rng):
+        for k in range(4):
+            q = q0 + (0.1 * rng.standard_normal(q0.size) if k else 0.0)
+            K, reason = mp.stiffness(q)
+            sol = mp.solve(q)
+            J = mp.jacobian(q)
+            assert reason == sol.K_joint_reason, label
+            if sol.K_joint is None:
+                assert K is None, label
+                continue
+            np.testing.assert_array_equal(K, K.T)
+            assert rel(K, sol.K_joint) <= tolerance(J, np.array(mp.C_des)), label
+            lean = mp._lean
+            if lean is not None and lean(q) is not None:
+                lean_kinds.add(lean.kind)
+                np.testing.assert_array_equal(lean(q), K)
+    assert lean_kinds == {"square", "under", "over"}
+
+
+def test_stiffness_lean_path_applies_where_expected(planar6, planar7, paper_mp, paper_q, rng):
+    cases = dict((label, mp) for label, mp, _ in stiffness_cases(planar6, planar7, paper_mp, paper_q, rng))
+    kinds = {label: (None if mp._lean is None else mp._lean.kind) for label, mp in cases.items()}
+    assert kinds == {"paper square": "square", "active stiffness, under": "under", "fig2 a, under": "under",
+                     "fig2 b, over": "over", "fig2 b, over, W": "over", "fig2 c, singular": "under",
+                     "fig2 a, matrix N": None, "paper, Z = 0": "square", "paper, raw Z": None,
+                     "local task frame": None}
+    # the singular configuration: the certificate declines, the general path decides
+    mp = cases["fig2 c, singular"]
+    assert mp._lean(FIG2_Q) is None
+    assert mp.stiffness(FIG2_Q)[0] is not None and mp.solve(FIG2_Q).rank < 6
+
+
+@pytest.mark.parametrize("t", [0.9, 0.99, 0.999, 0.9999, 0.99999, 1.0])
+def test_stiffness_approaching_straight_arm(paper_mp, paper_q, t):
+    """Near the straight arm cond(J) grows without bound: the certificate must decline before the
+    SVD's rank changes, and the answer stays that of solve."""
+    q = (1.0 - t) * paper_q
+    K, reason = paper_mp.stiffness(q)
+    sol = paper_mp.solve(q)
+    J = paper_mp.jacobian(q)
+    lean_K = paper_mp._lean(q)
+    if lean_K is not None:
+        assert sol.rank == 6
+        assert np.linalg.cond(J) < cm.FAST_COND_SQUARE
+    assert reason == sol.K_joint_reason
+    if sol.K_joint is None:
+        assert K is None
+    else:
+        assert rel(K, sol.K_joint) <= tolerance(J, np.array(paper_mp.C_des))
+    if t == 1.0:
+        assert lean_K is None
+
+
+def test_stiffness_certificate_bounds_the_condition_number(rng):
+    """The lean square path's bound ``1.2 sqrt(cond C*) ||Y||_F ||R^-1||_F`` (``R`` the Cholesky
+    factor of ``Y^T Y``, ``Y = F J``) is an upper bound of cond_2(J) on random Jacobians across
+    conditioning, wherever the path may take it (``delta kappa^2 <= 1/4``)."""
+    for k in (1e0, 1e3, 1e5, 1e6, 3e6):
+        U, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+        V, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+        J = U @ np.diag(np.logspace(0, -np.log10(k), 6)) @ V.T
+        C = np.diag(rng.uniform(0.01, 0.05, 6))
+        sol = mpc.solve_joint_compliance(J, C, null_compliance=0.1)
+        ref = general(J, C, null=0.1)
+        # the certificate, by hand, with the closure's constants (kappa of Y = F J)
+        F = 1.0 / np.sqrt(np.diag(C))[:, None]
+        Y = F * J
+        R = np.linalg.cholesky(Y.T @ Y).T
+        kappa = np.linalg.norm(Y) * np.linalg.norm(np.linalg.inv(R))
+        cond_c = np.diag(C).max() / np.diag(C).min()
+        assert 2 * 13 * EPS * kappa**2 <= 0.25  # the lean path's range for 6 x 6
+        assert np.sqrt(cond_c) * 1.2 * kappa >= np.linalg.cond(J)
+        if sol.K_joint is not None and ref.K_joint is not None:
+            assert rel(sol.K_joint, ref.K_joint) <= tolerance(J, C)
+
+
+def test_stiffness_non_finite_q_raises_as_solve_does(paper_mp, paper_q):
+    q = paper_q.copy()
+    q[3] = np.nan
+    with pytest.raises(mpc.errors.NotFiniteError):
+        paper_mp.solve(q)
+    with pytest.raises(mpc.errors.NotFiniteError):
+        paper_mp.stiffness(q)
+    with pytest.raises(mpc.errors.ShapeError):
+        paper_mp.stiffness(paper_q[:5])
+    K, reason = paper_mp.stiffness(list(paper_q))  # a list is validated, then solved
+    np.testing.assert_array_equal(K, paper_mp.stiffness(paper_q)[0])
+    assert reason is None
+
+
+def test_stiffness_keeps_the_kinematics_cache_consistent(planar6, paper_mp, paper_q, rng):
+    """``stiffness`` updates the joint Jacobians only; the poses after it are those of its q."""
+    q = paper_q + 0.1 * rng.standard_normal(6)
+    paper_mp.stiffness(q)
+    poses = paper_mp.point_poses(q)
+    fresh = mpc.MultiPointCompliance(planar6, list(paper_mp.points)).point_poses(q)
+    for name in poses:
+        np.testing.assert_allclose(poses[name][1], fresh[name][1], rtol=0, atol=1e-14)
+    paper_mp.point_poses(paper_q)
+    np.testing.assert_array_equal(paper_mp.stiffness(q)[0], paper_mp.stiffness(q)[0])

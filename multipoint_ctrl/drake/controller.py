@@ -166,7 +166,10 @@ class MultiPointComplianceController(LeafSystem):
             )
             prereq.add(self._cache.ticket())
         self._scratch = _StateGains()
-        self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_actuation, prereq)
+        # the usual set-up (K_j(q) per state, constant B_j, no desired_state) has an output of its own
+        lean = self._per_state_K and not self._per_state_B and self._desired_port is None
+        calc = self._calc_actuation_every_step if lean else self._calc_actuation
+        self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, calc, prereq)
 
     # ------------------------------------------------------------------ construction helpers
     @staticmethod
@@ -247,10 +250,9 @@ class MultiPointComplianceController(LeafSystem):
         if self._per_state_K:
             K, reason = None, None
             try:
-                sol = self._mp.solve(q)
-                K = sol.K_joint
+                K, reason = self._mp.stiffness(q)  # solve(q)'s K_joint, without a ComplianceSolution
                 if K is None:
-                    reason = sol.K_joint_reason or "K_joint is None"
+                    reason = reason or "K_joint is None"
                 elif not math.isfinite(K.sum()) and not np.isfinite(K).all():  # one sum: the usual case
                     K, reason = None, "K_joint is not finite"
             except Exception as exc:  # the control loop must not crash; logged once below
@@ -329,6 +331,43 @@ class MultiPointComplianceController(LeafSystem):
                 B = s.B
             g = s.g
         output.SetFromVector(self._torque(K, B, q, q_d, dv, g))
+
+    def _calc_actuation_every_step(self, context, output) -> None:
+        """The output of ``gains="every_step"`` with a constant ``B_j`` and no ``desired_state``:
+        :meth:`_calc_actuation` with the per-state part inlined. ``K_j(q)`` from
+        ``MultiPointCompliance.stiffness``, which is finite or None; whether ``K_j`` is finite is
+        asked again only where the torque is not (a replaced ``stiffness`` that breaks that promise
+        still falls back to ``K_j(q_c)`` there, and no torque that is not finite leaves)."""
+        x = self._state_port.Eval(context)
+        jm = self._map
+        if jm.identity:
+            m = self._m
+            q, v = x[:m], x[m:]
+        else:
+            q, v = x[jm.q_index], x[jm.v_index]
+        try:
+            K, reason = self._mp.stiffness(q)
+        except Exception as exc:  # the control loop must not crash; logged once
+            K, reason = None, f"{type(exc).__name__}: {exc}"
+        fallback = K is None
+        if fallback:
+            K = self._K_c
+            self._on_fallback(q, reason or "K_joint is None")
+        tau = K @ (self._q_c - q)  # = -(K @ (q - q_c)), exactly
+        if self._b is not None:
+            tau -= self._b * v
+        else:
+            tau -= self._B_c @ v
+        g = self._mp.robot.gravity(q) if self._gravity else None
+        if g is not None:
+            tau += g
+        if not math.isfinite(sum(tau.tolist())):  # a Python sum: cheaper than tau.sum() for m ~ 10
+            if not fallback and not np.isfinite(K).all():
+                self._on_fallback(q, "K_joint is not finite")
+            tau = self._torque(self._K_c, self._B_c, q, self._q_c, v, g)  # zero where still not finite
+            output.SetFromVector(tau)
+            return
+        output.SetFromVector(tau if jm.identity else tau[jm.u_index])
 
     def __repr__(self) -> str:
         damping = f"damping_ratio={self._zeta}" if self._zeta is not None else (
