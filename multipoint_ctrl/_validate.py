@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from .errors import (
+    DuplicateNameError,
     InputError,
     NotFiniteError,
     NotPositiveDefiniteError,
@@ -121,3 +122,11 @@ def positive_scalar(value, name: str) -> float:
     if not np.isfinite(x) or x <= 0.0:
         raise InputError(f"{name}: expected a positive finite number, got {x!r}")
     return x
+
+
+def distinct_names(names, argument: str, what: str) -> None:
+    """:class:`DuplicateNameError` naming ``argument`` where ``names`` repeat (``what``: "point names")."""
+    names = list(names)
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise DuplicateNameError(f"{argument}: expected distinct {what}, got duplicates {dup}")

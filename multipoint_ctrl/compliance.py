@@ -233,6 +233,22 @@ def solve_joint_compliance(
     return _solve(J, C, Wv, null, Zm, rank_tol)
 
 
+def weighted_cost(C: np.ndarray, C_achieved: np.ndarray, Wv: np.ndarray | None) -> float:
+    """``G = ||W (C* - C_achieved) W^T||_F`` of eq. (11)-(12); ``Wv``: None (identity), diagonal or matrix."""
+    diff = C - C_achieved
+    if Wv is None:
+        return float(np.linalg.norm(diff))
+    if Wv.ndim == 1:
+        return float(np.linalg.norm(Wv[:, None] * diff * Wv[None, :]))
+    return float(np.linalg.norm(Wv @ diff @ Wv.T))
+
+
+def numerical_rank(s: np.ndarray, rows: int, m: int, rank_tol: float | None) -> int:
+    """The number of singular values above ``rank_tol * s_max`` (default ``max(rows, m) * eps``)."""
+    tol = (rank_tol if rank_tol is not None else max(rows, m) * np.finfo(float).eps) * (s[0] if s.size else 0.0)
+    return int(np.count_nonzero(s > tol))
+
+
 def _spd_inverse(A: np.ndarray) -> np.ndarray | None:
     """``A^-1`` of a symmetric positive definite ``A`` (Cholesky); None where ``A`` is singular to
     working precision: Cholesky fails, or ``||A||_F ||A^-1||_F > 1 / (100 n eps)`` (the tolerance
@@ -269,8 +285,7 @@ def _solve_svd(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
     rows, m = J.shape
     full_v = null is not None and np.ndim(null) == 2
     U, s, Vt = np.linalg.svd(J, full_matrices=full_v)
-    tol = (rank_tol if rank_tol is not None else max(rows, m) * np.finfo(float).eps) * (s[0] if s.size else 0.0)
-    p = int(np.count_nonzero(s > tol))
+    p = numerical_rank(s, rows, m, rank_tol)
     Up, sp, Vp_t = U[:, :p], s[:p], Vt[:p]
 
     J_a = Up * sp  # rows x p, eq. (7)
@@ -291,12 +306,7 @@ def _solve_svd(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
 
     C_joint = Vp_t.T @ C_jb @ Vp_t  # J_b^+ C_jb J_b^+T, eq. (16) with J_b^+ = V_p
     C_achieved = J_a @ C_jb @ J_a.T  # = J C_joint J^T, eq. (10)
-    if Wv is None:
-        cost = float(np.linalg.norm(C - C_achieved))
-    elif Wv.ndim == 1:
-        cost = float(np.linalg.norm(Wv[:, None] * (C - C_achieved) * Wv[None, :]))
-    else:
-        cost = float(np.linalg.norm(Wv @ (C - C_achieved) @ Wv.T))
+    cost = weighted_cost(C, C_achieved, Wv)
 
     K_joint, reason = None, None
     if Zm is not None:

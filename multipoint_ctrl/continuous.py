@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compliance import ComplianceSolution, _spd_inverse, classify, validate_inputs
+from .compliance import ComplianceSolution, _spd_inverse, classify, numerical_rank, validate_inputs, weighted_cost
 from .errors import InputError
 
 __all__ = ["ContinuousSolver", "solve_continuous", "retention", "smoothstep", "DEFAULT_BAND"]
@@ -173,18 +173,11 @@ def _solve_continuous(J, C, Wv, null, Zm, rank_tol, band) -> ComplianceSolution:
     if K_joint is not None:
         K_joint = 0.5 * (K_joint + K_joint.T)
 
-    tol = (rank_tol if rank_tol is not None else max(rows, m) * np.finfo(float).eps) * (s[0] if s.size else 0.0)
-    p = int(np.count_nonzero(s > tol))
+    p = numerical_rank(s, rows, m, rank_tol)
     J_b = Vt[:p]
     J_a = J @ J_b.T
     C_achieved = J @ C_joint @ J.T
-    diff = C - C_achieved
-    if Wv is None:
-        cost = float(np.linalg.norm(diff))
-    elif Wv.ndim == 1:
-        cost = float(np.linalg.norm(Wv[:, None] * diff * Wv[None, :]))
-    else:
-        cost = float(np.linalg.norm(Wv @ diff @ Wv.T))
+    cost = weighted_cost(C, C_achieved, Wv)
     s_J = s if Wv is None else np.linalg.svd(J, compute_uv=False)
     return ComplianceSolution(
         C_joint=C_joint,

@@ -20,7 +20,7 @@ from scipy.linalg import lapack as _lapack
 
 from . import _validate as V
 from .compliance import _EPS, ComplianceSolution, _Problem, _solve_problem, _validate_null, _validate_W
-from .errors import DuplicateNameError, InputError
+from .errors import InputError
 from .kinematics import RobotModel
 from .points import CompliancePoint, check_rotation
 
@@ -74,10 +74,7 @@ class MultiPointCompliance:
         for i, p in enumerate(points):
             if not isinstance(p, CompliancePoint):
                 raise InputError(f"points[{i}]: expected a CompliancePoint, got {type(p).__name__}")
-        names = [p.name for p in points]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise DuplicateNameError(f"points: expected distinct point names, got duplicates {dup}")
+        V.distinct_names((p.name for p in points), "points", "point names")
         self.robot = robot.copy()
         self.points = tuple(points)
         self._frame_ids = []
@@ -304,10 +301,8 @@ class MultiPointCompliance:
             raise InputError(f"solver: expected None (the exact solver) or a callable (J, C, W, null, Z, rank_tol) "
                              f"-> ComplianceSolution such as continuous.ContinuousSolver(), got {type(solver).__name__}")
         self.solver = solver
-        names = [p.name for p in self.points] + [s.name for s in sources]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise DuplicateNameError(f"points: expected distinct names of points and point sources, got duplicates {dup}")
+        V.distinct_names([p.name for p in self.points] + [s.name for s in sources], "points",
+                         "names of points and point sources")
         #: The bound point sources (``ObstaclePointSource``), in the order given.
         self.point_sources = tuple(s.bind(self.robot) for s in sources)
         self._extended_solve = None

@@ -94,7 +94,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _validate as V
-from .compliance import ComplianceSolution, _solve, _spd_inverse, classify
+from .compliance import ComplianceSolution, _solve, _spd_inverse, classify, numerical_rank, weighted_cost
 from .errors import InputError
 from .kinematics import RobotModel
 from .obstacles import MESH_MODES, ClosestPoint, Obstacle, ObstacleScene, check_obstacles
@@ -550,17 +550,10 @@ def _describe(J, C, W, C_joint, K, rank_tol) -> ComplianceSolution:
     """A ComplianceSolution for a given ``C_joint`` / ``K_joint`` and the stacked ``J``, ``C*``, ``W``."""
     rows, m = J.shape
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    tol = (rank_tol if rank_tol is not None else max(rows, m) * np.finfo(float).eps) * (s[0] if s.size else 0.0)
-    p = int(np.count_nonzero(s > tol))
+    p = numerical_rank(s, rows, m, rank_tol)
     J_b = Vt[:p]
     C_achieved = J @ C_joint @ J.T
-    diff = C - C_achieved
-    if W is None:
-        cost = float(np.linalg.norm(diff))
-    elif W.ndim == 1:
-        cost = float(np.linalg.norm(W[:, None] * diff * W[None, :]))
-    else:
-        cost = float(np.linalg.norm(W @ diff @ W.T))
+    cost = weighted_cost(C, C_achieved, W)
     return ComplianceSolution(C_joint=C_joint, K_joint=K, rank=p, case=classify(rows, m, p), C_achieved=C_achieved,
                               cost=cost, C_jb=J_b @ C_joint @ J_b.T, J_a=U[:, :p] * s[:p], J_b=J_b,
                               singular_values=s, K_joint_reason=None)

@@ -261,10 +261,7 @@ def check_obstacles(obstacles, name: str = "obstacles") -> tuple[Obstacle, ...]:
     for i, o in enumerate(out):
         if not isinstance(o, Obstacle):
             raise InputError(f"{name}[{i}]: expected a Box, Sphere or Cylinder, got {type(o).__name__}")
-    names = [o.name for o in out]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise DuplicateNameError(f"{name}: expected distinct obstacle names, got duplicates {dup}")
+    V.distinct_names((o.name for o in out), name, "obstacle names")
     return out
 
 

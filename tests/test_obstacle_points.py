@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import CompliancePoint, MultiPointCompliance, robots
+from multipoint_ctrl import MultiPointCompliance, robots
 from multipoint_ctrl.continuous import ContinuousSolver
 from multipoint_ctrl.obstacle_points import ActivePoint, ObstaclePoints, ObstaclePointSource
 from multipoint_ctrl.obstacles import Box, ClosestPoint, ObstacleScene, Sphere

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import cli, robots
+from multipoint_ctrl import cli
 
 pytest.importorskip("pydrake")
 
