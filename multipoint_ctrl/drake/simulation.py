@@ -209,28 +209,29 @@ class PointObserver:
             out.append((X_WF.rotation().matrix(), np.asarray(X_WF.multiply(p.offset)).reshape(3)))
         return out
 
+    @staticmethod
+    def _displacement(point: CompliancePoint, pose, ref) -> np.ndarray:
+        """One point's rows of ``[R_WT^T (p - p0); R_WT^T log(R R0^T)]`` (the log only where needed)."""
+        (R1, p1), (R_WT, R0, p0) = pose, ref
+        d6 = np.zeros(6)
+        d6[:3] = R_WT.T @ (p1 - p0)
+        if any(r >= 3 for r in point.rows):
+            d6[3:] = R_WT.T @ _log_so3(R1 @ R0.T)
+        return d6[list(point.rows)]
+
     def displacements(self, q) -> dict[str, np.ndarray]:
         """Every point's displacement at ``q`` from its pose at ``q_ref``, in its task frame at ``q_ref``."""
-        out = {}
-        for p, (R1, p1), (R_WT, R0, p0) in zip(self.points, self.poses(q), self._ref):
-            d6 = np.concatenate((R_WT.T @ (p1 - p0), R_WT.T @ _log_so3(R1 @ R0.T)))
-            out[p.name] = d6[list(p.rows)]
-        return out
+        return {p.name: self._displacement(p, pose, ref) for p, pose, ref in zip(self.points, self.poses(q), self._ref)}
 
     def trajectory(self, qs: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """``(displacements, positions)`` over samples ``qs`` (N, m): ``{name: (N, l_i)}``, ``{name: (N, 3)}``."""
         N = qs.shape[0]
         disp = {p.name: np.empty((N, p.n_rows)) for p in self.points}
         pos = {p.name: np.empty((N, 3)) for p in self.points}
-        need_rot = [any(r >= 3 for r in p.rows) for p in self.points]
         for k in range(N):
-            for p, (R1, p1), (R_WT, R0, p0), rot in zip(self.points, self.poses(qs[k]), self._ref, need_rot):
-                pos[p.name][k] = p1
-                d6 = np.zeros(6)
-                d6[:3] = R_WT.T @ (p1 - p0)
-                if rot:
-                    d6[3:] = R_WT.T @ _log_so3(R1 @ R0.T)
-                disp[p.name][k] = d6[list(p.rows)]
+            for p, pose, ref in zip(self.points, self.poses(qs[k]), self._ref):
+                pos[p.name][k] = pose[1]
+                disp[p.name][k] = self._displacement(p, pose, ref)
         return disp, pos
 
 
