@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from multipoint_ctrl import MultiPointCompliance, robots
-from multipoint_ctrl.continuous import DEFAULT_BAND, ContinuousSolver
+from multipoint_ctrl.core.continuous import DEFAULT_BAND, ContinuousSolver
 from multipoint_ctrl.experiments.paper import PAPER_Q_C, paper_points
 
 HERE = Path(__file__).resolve().parent

@@ -55,7 +55,7 @@ from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink  # noqa: E402
 
 import multipoint_ctrl as mpc  # noqa: E402
-from multipoint_ctrl import robots  # noqa: E402
+from multipoint_ctrl.kinematics import robots  # noqa: E402
 from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse  # noqa: E402
 from multipoint_ctrl.drake.disturbance import DisturbanceSource  # noqa: E402
 from multipoint_ctrl.drake.plant import add_arm_plant  # noqa: E402

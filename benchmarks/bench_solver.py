@@ -55,12 +55,12 @@ import scipy
 import scipy.optimize
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import robots
-from multipoint_ctrl.compliance import _solve, solve_joint_compliance, validate_inputs
-from multipoint_ctrl.controller import MultiPointCompliance
+from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.core.solver import _solve, solve_joint_compliance, validate_inputs
+from multipoint_ctrl.kinematics.multipoint import MultiPointCompliance
 from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
-from multipoint_ctrl.kinematics import RobotModel
-from multipoint_ctrl.points import CompliancePoint
+from multipoint_ctrl.kinematics.robot_model import RobotModel
+from multipoint_ctrl.core.points import CompliancePoint
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"

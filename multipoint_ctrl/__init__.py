@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import importlib
 
-from .compliance import ComplianceSolution, ConstraintCase, solve_joint_compliance
+from .core.solver import ComplianceSolution, ConstraintCase, solve_joint_compliance
 from .errors import (
     DuplicateNameError,
     FrameNotFound,
@@ -27,22 +27,21 @@ from .errors import (
     SingularWeightError,
     UnknownRobotError,
 )
-from .points import CompliancePoint
+from .core.points import CompliancePoint
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "RobotModel": ("kinematics", "RobotModel"),
-    "MultiPointCompliance": ("controller", "MultiPointCompliance"),
-    "impedance_torque": ("controller", "impedance_torque"),
-    "modal_damping": ("controller", "modal_damping"),
-    "robots": ("robots", None),
+    "RobotModel": ("kinematics.robot_model", "RobotModel"),
+    "MultiPointCompliance": ("kinematics.multipoint", "MultiPointCompliance"),
+    "impedance_torque": ("kinematics.multipoint", "impedance_torque"),
+    "modal_damping": ("kinematics.multipoint", "modal_damping"),
+    "robots": ("kinematics.robots", None),
     "experiments": ("experiments", None),
     "plotting": ("plotting", None),
-    # issue 4: obstacle-driven virtual end-points, gains that stay continuous
-    "ObstaclePoints": ("obstacle_points", "ObstaclePoints"),
-    "ContinuousSolver": ("continuous", "ContinuousSolver"),
-    "solve_continuous": ("continuous", "solve_continuous"),
+    "ObstaclePoints": ("kinematics.obstacle_points", "ObstaclePoints"),
+    "ContinuousSolver": ("core.continuous", "ContinuousSolver"),
+    "solve_continuous": ("core.continuous", "solve_continuous"),
 }
 
 __all__ = [

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import robots
+from multipoint_ctrl.kinematics import robots
 
 
 #: The paper's configuration and equilibrium of the six-link arm (Fig. 3) [rad].

@@ -17,7 +17,7 @@ import pytest
 import multipoint_ctrl
 
 PACKAGE = Path(multipoint_ctrl.__file__).resolve().parent
-NUMPY_LAYER = ["compliance.py", "_validate.py", "errors.py", "points.py"]
+NUMPY_LAYER = ["core/solver.py", "core/validate.py", "errors.py", "core/points.py"]
 HEAVY = ("pinocchio", "pydrake", "scipy", "matplotlib")
 
 
@@ -35,10 +35,10 @@ def loaded_after(statement: str) -> dict[str, bool]:
 
 
 @pytest.mark.parametrize("statement", [
-    "import multipoint_ctrl.compliance",
+    "import multipoint_ctrl.core.solver",
     "import multipoint_ctrl",
     "from multipoint_ctrl import solve_joint_compliance, CompliancePoint, ConstraintCase",
-    "import multipoint_ctrl.points",
+    "import multipoint_ctrl.core.points",
 ])
 def test_numpy_layer_loads_no_pinocchio_or_drake(statement):
     loaded = loaded_after(statement)
@@ -49,9 +49,9 @@ def test_numpy_layer_loads_no_pinocchio_or_drake(statement):
 
 
 @pytest.mark.parametrize("statement", [
-    "import multipoint_ctrl.kinematics",
-    "import multipoint_ctrl.controller",
-    "import multipoint_ctrl.robots",
+    "import multipoint_ctrl.kinematics.robot_model",
+    "import multipoint_ctrl.kinematics.multipoint",
+    "import multipoint_ctrl.kinematics.robots",
     "from multipoint_ctrl import MultiPointCompliance, RobotModel, robots",
 ])
 def test_kinematics_layer_loads_no_drake(statement):
@@ -95,23 +95,23 @@ def test_imports_of_sees_every_form(tmp_path):
 
 @pytest.mark.parametrize("filename", NUMPY_LAYER)
 def test_numpy_layer_imports_only_numpy_stdlib_and_own_modules(filename):
-    allowed_own = {"errors", "_validate"}
+    allowed_own = {"errors", "validate", "core"}
     for level, module in imports_of(PACKAGE / filename):
         top = module.split(".")[0]
         if level:
-            assert level == 1 and top in allowed_own, f"{filename}: from {'.' * level}{module}"
+            assert level <= 2 and top in allowed_own, f"{filename}: from {'.' * level}{module}"
         else:
             assert top == "numpy" or top in sys.stdlib_module_names, f"{filename}: import {module}"
 
 
 def test_compliance_imports_only_errors_and_validate():
-    own = {m.split(".")[0] for level, m in imports_of(PACKAGE / "compliance.py") if level}
-    assert own <= {"errors", "_validate"}
+    own = {m.split(".")[0] for level, m in imports_of(PACKAGE / "core/solver.py") if level}
+    assert own <= {"errors", "validate"}
 
 
 def test_only_drake_package_imports_pydrake():
     files = sorted(PACKAGE.rglob("*.py"))
-    assert PACKAGE / "compliance.py" in files
+    assert PACKAGE / "core/solver.py" in files
     offenders = []
     for path in files:
         rel = path.relative_to(PACKAGE)

@@ -32,7 +32,7 @@ def test_wheel_holds_the_urdfs_and_the_packages(wheel):
 def test_installed_layout_finds_the_urdfs(wheel, tmp_path, monkeypatch):
     """robots.urdf_dir() looks inside the package first, as it is laid out in the wheel."""
     zipfile.ZipFile(wheel).extractall(tmp_path)
-    code = ("import multipoint_ctrl.robots as r, pathlib, sys; d = r.urdf_dir(); "
+    code = ("import multipoint_ctrl.kinematics.robots as r, pathlib, sys; d = r.urdf_dir(); "
             "assert pathlib.Path(sys.argv[1]) in d.parents, d; print(d)")
     proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True,
                           env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"}, cwd=tmp_path, timeout=120)

@@ -7,10 +7,10 @@ same end-point spec, null-space compliance and rank tolerance, and no virtual po
 
 from __future__ import annotations
 
-from .. import robots as _robots
-from ..controller import DEFAULT_NULL_COMPLIANCE, MultiPointCompliance
+from ..kinematics import robots as _robots
+from ..kinematics.multipoint import DEFAULT_NULL_COMPLIANCE, MultiPointCompliance
 from ..errors import InputError
-from ..kinematics import RobotModel
+from ..kinematics.robot_model import RobotModel
 
 __all__ = ["active_stiffness", "bare_robot"]
 

@@ -20,8 +20,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from .. import _validate as V
-from ..controller import MultiPointCompliance, _modal_damping, modal_damping
+from ..core import validate as V
+from ..kinematics.multipoint import MultiPointCompliance, _modal_damping, modal_damping
 from ..errors import InputError
 from .plant import JointMap
 

@@ -18,10 +18,10 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
-from .. import _validate as V
-from ..controller import MultiPointCompliance
+from ..core import validate as V
+from ..kinematics.multipoint import MultiPointCompliance
 from ..errors import InputError
-from ..points import check_rotation
+from ..core.points import check_rotation
 from .plant import drake_frame
 
 __all__ = ["Step", "Pulse", "Disturbance", "DisturbanceSource"]

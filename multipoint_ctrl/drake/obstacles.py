@@ -19,9 +19,9 @@ from pydrake.geometry import Sphere as DrakeSphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 
-from .. import _validate as V
+from ..core import validate as V
 from ..errors import InputError
-from ..obstacles import Box, Cylinder, Obstacle, Sphere, check_obstacles
+from ..kinematics.obstacles import Box, Cylinder, Obstacle, Sphere, check_obstacles
 
 __all__ = ["register_obstacles", "drake_shape", "drake_pose", "DEFAULT_OBSTACLE_COLOR"]
 

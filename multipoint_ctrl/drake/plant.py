@@ -20,7 +20,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
 from ..errors import FrameNotFound, InputError
-from ..kinematics import RobotModel
+from ..kinematics.robot_model import RobotModel
 
 __all__ = ["add_arm_plant", "urdf_for_drake", "root_link", "drake_frame", "JointMap"]
 

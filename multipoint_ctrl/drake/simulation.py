@@ -25,10 +25,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
-from .. import _validate as V
-from ..controller import MultiPointCompliance
+from ..core import validate as V
+from ..kinematics.multipoint import MultiPointCompliance
 from ..errors import InputError
-from ..points import AXIS_NAMES, CompliancePoint, check_rotation
+from ..core.points import AXIS_NAMES, CompliancePoint, check_rotation
 from .controller import DEFAULT_DAMPING, MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource
 from .plant import JointMap, add_arm_plant, drake_frame

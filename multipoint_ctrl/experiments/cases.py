@@ -15,9 +15,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..controller import MultiPointCompliance
-from ..points import CompliancePoint
-from .. import robots
+from ..kinematics.multipoint import MultiPointCompliance
+from ..core.points import CompliancePoint
+from ..kinematics import robots
 
 __all__ = ["FIG2_Q", "FIG2_COMPLIANCE", "Fig2Case", "fig2_points", "fig2_cases", "format_fig2_table"]
 

@@ -42,10 +42,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import robots
-from ..controller import MultiPointCompliance
-from ..obstacle_points import ObstaclePoints
-from ..obstacles import ObstacleScene, paper_obstacles
+from ..kinematics import robots
+from ..kinematics.multipoint import MultiPointCompliance
+from ..kinematics.obstacle_points import ObstaclePoints
+from ..kinematics.obstacles import ObstacleScene, paper_obstacles
 from .paper import PAPER_Q_C, chain_positions, obstacle_polygons, paper_points
 
 __all__ = ["ObstacleSceneConfig", "obstacle_controllers", "run_obstacle_scene", "obstacle_scene",

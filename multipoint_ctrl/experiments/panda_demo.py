@@ -39,13 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import robots
-from ..controller import MultiPointCompliance
+from ..kinematics import robots
+from ..kinematics.multipoint import MultiPointCompliance
 from ..errors import InputError
-from ..kinematics import RobotModel
-from ..obstacle_points import ObstaclePoints
-from ..obstacles import Cylinder, ObstacleScene, normal_task_frame
-from ..points import CompliancePoint
+from ..kinematics.robot_model import RobotModel
+from ..kinematics.obstacle_points import ObstaclePoints
+from ..kinematics.obstacles import Cylinder, ObstacleScene, normal_task_frame
+from ..core.points import CompliancePoint
 
 __all__ = ["PandaDemoConfig", "panda_setup", "run_panda_demo", "panda_demo", "PANDA_CONTROLLERS",
            "collision_urdf", "primitive_visual_urdf"]

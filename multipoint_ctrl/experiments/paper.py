@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import robots
-from ..controller import MultiPointCompliance
-from ..obstacles import PAPER_Q_C
-from ..points import CompliancePoint
+from ..kinematics import robots
+from ..kinematics.multipoint import MultiPointCompliance
+from ..kinematics.obstacles import PAPER_Q_C
+from ..core.points import CompliancePoint
 
 __all__ = [
     "PAPER_Q_C",
@@ -288,7 +288,7 @@ def reproduce(out_dir, *, cfg: ExperimentConfig | None = None, progress: Callabl
     ``fig2_cases.json``, ``runs/*.npz`` (the reference runs) and ``animation.html`` (Meshcat).
     Returns ``{what: path}``.
     """
-    from ..obstacles import ObstacleScene, paper_obstacles
+    from ..kinematics.obstacles import ObstacleScene, paper_obstacles
     from ..plotting import plot_response, plot_sweep
     from .cases import fig2_cases, format_fig2_table
 
@@ -351,7 +351,7 @@ def reproduce(out_dir, *, cfg: ExperimentConfig | None = None, progress: Callabl
     if animation:
         say("Meshcat animation (offline HTML)")
         from ..drake import register_obstacles, write_animation_html
-        from ..obstacles import Box
+        from ..kinematics.obstacles import Box
 
         copies = []
 

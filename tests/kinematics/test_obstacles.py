@@ -39,10 +39,10 @@ import pytest
 from scipy.optimize import lsq_linear
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl.obstacles import EPA_TOLERANCE
-from multipoint_ctrl import robots
+from multipoint_ctrl.kinematics.obstacles import EPA_TOLERANCE
+from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.errors import DuplicateNameError, FrameNotFound, InputError, NotFiniteError, ShapeError
-from multipoint_ctrl.obstacles import (
+from multipoint_ctrl.kinematics.obstacles import (
     PAPER_Q_C,
     Box,
     ClosestPoint,

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import robots
+from multipoint_ctrl.kinematics import robots
 
 # Table 1 of the paper; the moment of inertia read as 10.0e-3 kg m^2 (DESIGN.md section 2).
 LINK_LENGTH, LINK_MASS, LINK_COM, LINK_IZZ = 0.2, 1.57, 0.1, 10.0e-3

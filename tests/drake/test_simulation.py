@@ -14,7 +14,7 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import robots
+from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.drake import (
     Disturbance,
     DisturbanceSource,
@@ -30,7 +30,7 @@ from multipoint_ctrl.drake import (
     simulate,
 )
 from multipoint_ctrl.errors import FrameNotFound, InputError
-from multipoint_ctrl.robots import PANDA_Q_READY
+from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
 Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
 C_END = np.diag([0.05, 0.01, 0.01])

@@ -29,10 +29,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from . import _validate as V
-from .errors import DuplicateNameError, FrameNotFound, InputError, ShapeError
-from .kinematics import RobotModel
-from .points import check_rotation
+from ..core import validate as V
+from ..errors import DuplicateNameError, FrameNotFound, InputError, ShapeError
+from .robot_model import RobotModel
+from ..core.points import check_rotation
 from .robots import load
 
 __all__ = [

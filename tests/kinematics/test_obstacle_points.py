@@ -17,9 +17,9 @@ import pytest
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import MultiPointCompliance, robots
-from multipoint_ctrl.continuous import ContinuousSolver
-from multipoint_ctrl.obstacle_points import ActivePoint, ObstaclePoints, ObstaclePointSource
-from multipoint_ctrl.obstacles import Box, ClosestPoint, ObstacleScene, Sphere
+from multipoint_ctrl.core.continuous import ContinuousSolver
+from multipoint_ctrl.kinematics.obstacle_points import ActivePoint, ObstaclePoints, ObstaclePointSource
+from multipoint_ctrl.kinematics.obstacles import Box, ClosestPoint, ObstacleScene, Sphere
 
 H = 1e-6
 Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
@@ -291,7 +291,7 @@ def test_continuous_solver_composes(planar6, end):
 
 def test_paper_scene_points(planar6, end):
     """paper_obstacles(): at q_c link 3 has a point on each side, 0.035 m from each box, normals opposite."""
-    from multipoint_ctrl.obstacles import paper_obstacles
+    from multipoint_ctrl.kinematics.obstacles import paper_obstacles
 
     mp = MultiPointCompliance(planar6, [end, ObstaclePoints(paper_obstacles(), links=["link3"])])
     mp.solve(Q_C)

@@ -9,7 +9,7 @@ import pytest
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint
-from multipoint_ctrl.points import AXES, check_rotation, parse_axes
+from multipoint_ctrl.core.points import AXES, check_rotation, parse_axes
 
 
 def rot_z(angle: float) -> np.ndarray:

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate as V
-from .errors import InputError
+from . import validate as V
+from ..errors import InputError
 
 __all__ = ["CompliancePoint", "AXES", "AXIS_NAMES", "parse_axes", "check_rotation"]
 

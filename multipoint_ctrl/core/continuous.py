@@ -52,8 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compliance import ComplianceSolution, _spd_inverse, classify, numerical_rank, validate_inputs, weighted_cost
-from .errors import InputError
+from .solver import ComplianceSolution, _spd_inverse, classify, numerical_rank, validate_inputs, weighted_cost
+from ..errors import InputError
 
 __all__ = ["ContinuousSolver", "solve_continuous", "retention", "smoothstep", "DEFAULT_BAND"]
 

@@ -18,7 +18,7 @@ import pytest
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint, MultiPointCompliance, solve_joint_compliance
-from multipoint_ctrl.continuous import DEFAULT_BAND, ContinuousSolver, retention, smoothstep, solve_continuous
+from multipoint_ctrl.core.continuous import DEFAULT_BAND, ContinuousSolver, retention, smoothstep, solve_continuous
 from multipoint_ctrl.experiments.paper import PAPER_Q_C, paper_points
 
 
@@ -217,7 +217,7 @@ def test_semidefinite_C_gives_no_K_with_a_reason(rng):
 
 
 def test_continuous_module_is_numpy_only():
-    code = ("import json, sys; import multipoint_ctrl.continuous; "
+    code = ("import json, sys; import multipoint_ctrl.core.continuous; "
             "print(json.dumps([m for m in ('pinocchio', 'pydrake', 'scipy', 'matplotlib', 'coal') if m in sys.modules]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []

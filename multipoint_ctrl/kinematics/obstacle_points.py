@@ -93,12 +93,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _validate as V
-from .compliance import ComplianceSolution, _solve, _spd_inverse, classify, numerical_rank, weighted_cost
-from .errors import InputError
-from .kinematics import RobotModel
+from ..core import validate as V
+from ..core.solver import ComplianceSolution, _solve, _spd_inverse, classify, numerical_rank, weighted_cost
+from ..errors import InputError
+from .robot_model import RobotModel
 from .obstacles import MESH_MODES, ClosestPoint, Obstacle, ObstacleScene, check_obstacles
-from .points import CompliancePoint
+from ..core.points import CompliancePoint
 
 __all__ = ["ObstaclePoints", "ObstaclePointSource", "ActivePoint", "BlendInfo", "solve_with_sources",
            "OBSTACLE_AXES", "BLENDS", "skew"]

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from . import _validate as V
-from .errors import FrameNotFound, InputError
+from ..core import validate as V
+from ..errors import FrameNotFound, InputError
 
 __all__ = ["RobotModel"]
 

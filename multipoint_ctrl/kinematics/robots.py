@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError, UnknownRobotError
-from .kinematics import RobotModel
+from ..errors import InputError, UnknownRobotError
+from .robot_model import RobotModel
 
 __all__ = ["load", "urdf_path", "urdf_dir", "example_robot_data_root", "NAMES", "PANDA_Q_READY"]
 
@@ -28,7 +28,7 @@ PANDA_FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 def urdf_dir() -> Path:
     """The folder of the bundled URDFs (inside the package once installed, ``urdf/`` in a checkout)."""
     here = Path(__file__).resolve().parent
-    for candidate in (here / "urdf", here.parent / "urdf"):
+    for candidate in (here.parent / "urdf", here.parent.parent / "urdf"):
         if (candidate / "planar_6link.urdf").is_file():
             return candidate
     raise FileNotFoundError(f"bundled URDFs not found next to {here}")

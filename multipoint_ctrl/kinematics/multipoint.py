@@ -18,11 +18,11 @@ import scipy.linalg
 from scipy.linalg import blas as _blas
 from scipy.linalg import lapack as _lapack
 
-from . import _validate as V
-from .compliance import _EPS, ComplianceSolution, _Problem, _solve_problem, _validate_null, _validate_W
-from .errors import InputError
-from .kinematics import RobotModel
-from .points import CompliancePoint, check_rotation
+from ..core import validate as V
+from ..core.solver import _EPS, ComplianceSolution, _Problem, _solve_problem, _validate_null, _validate_W
+from ..errors import InputError
+from .robot_model import RobotModel
+from ..core.points import CompliancePoint, check_rotation
 
 __all__ = [
     "MultiPointCompliance",

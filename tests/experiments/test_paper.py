@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from multipoint_ctrl import robots
+from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.experiments import paper
 from multipoint_ctrl.experiments.paper import PAPER_Q_C, ExperimentConfig
 

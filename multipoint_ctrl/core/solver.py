@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate as V
-from .errors import InputError, SingularWeightError
+from . import validate as V
+from ..errors import InputError, SingularWeightError
 
 __all__ = ["ConstraintCase", "ComplianceSolution", "solve_joint_compliance", "classify"]
 

@@ -21,7 +21,7 @@ import scipy.optimize
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import ConstraintCase, solve_joint_compliance
-from multipoint_ctrl.compliance import classify
+from multipoint_ctrl.core.solver import classify
 
 EPS = np.finfo(float).eps
 

@@ -19,7 +19,7 @@ import multipoint_ctrl as mpc
 from multipoint_ctrl.drake import MultiPointComplianceController, add_arm_plant, urdf_for_drake
 from multipoint_ctrl.drake.controller import DEFAULT_DAMPING
 from multipoint_ctrl.errors import InputError, MultipointCtrlError
-from multipoint_ctrl.robots import PANDA_Q_READY
+from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
 LOGGER = "multipoint_ctrl.drake.controller"
 

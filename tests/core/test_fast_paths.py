@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import compliance as cm
+from multipoint_ctrl.core import solver as cm
 from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
 
 EPS = np.finfo(float).eps

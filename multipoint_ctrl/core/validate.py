@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .errors import (
+from ..errors import (
     DuplicateNameError,
     InputError,
     NotFiniteError,

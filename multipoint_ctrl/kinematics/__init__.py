@@ -1,0 +1,1 @@
+"""Kinematics of compliance points on an arm: Pinocchio models, Jacobians, obstacles (Coal)."""
