@@ -119,11 +119,15 @@ def run(grids):
         prof["K_norm_continuous"] = np.linalg.norm(Kc, axis=(1, 2)).tolist()
         away = s >= DEFAULT_BAND[1]
         rel = np.linalg.norm(Ke[away] - Kc[away], axis=(1, 2)) / np.linalg.norm(Ke[away], axis=(1, 2))
-        rec["equal_away_from_singularity"] = {"samples": int(away.sum()), "max_rel_diff": float(rel.max()),
-                                              "equal_to_1e-9": bool(rel.max() < 1e-9)}
-        rec["K_norm_range"] = {"exact": [float(np.min(prof["K_norm_exact"])), float(np.max(prof["K_norm_exact"]))],
-                               "continuous": [float(np.min(prof["K_norm_continuous"])),
-                                              float(np.max(prof["K_norm_continuous"]))]}
+        rec["equal_away_from_singularity"] = {
+            "samples": int(away.sum()),
+            "max_rel_diff": float(rel.max()),
+            "equal_to_1e-9": bool(rel.max() < 1e-9),
+        }
+        rec["K_norm_range"] = {
+            "exact": [float(np.min(prof["K_norm_exact"])), float(np.max(prof["K_norm_exact"]))],
+            "continuous": [float(np.min(prof["K_norm_continuous"])), float(np.max(prof["K_norm_continuous"]))],
+        }
         rec["null_stiffness"] = 1.0 / float(mps["exact"].null_compliance)
         rec["profile"] = prof
         out[name] = rec
@@ -138,8 +142,12 @@ def plot(results, path):
 
     names = list(results)
     fig, axes = plt.subplots(2, len(names), figsize=(6 * len(names), 8), squeeze=False)
-    styles = {"exact": ("tab:red", "o-"), "exact_offset": ("tab:orange", "s--"),
-              "exact_tol1e-2": ("tab:purple", "^-"), "continuous": ("tab:blue", "o-")}
+    styles = {
+        "exact": ("tab:red", "o-"),
+        "exact_offset": ("tab:orange", "s--"),
+        "exact_tol1e-2": ("tab:purple", "^-"),
+        "continuous": ("tab:blue", "o-"),
+    }
     for c, name in enumerate(names):
         r = results[name]
         ax = axes[0, c]
@@ -180,8 +188,14 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     results = run(grids)
     wall = time.perf_counter() - t0
-    summary = {"band": list(DEFAULT_BAND), "grids": list(grids), "wall_time_s": wall,
-               "python": platform.python_version(), "numpy": np.__version__, "trajectories": results}
+    summary = {
+        "band": list(DEFAULT_BAND),
+        "grids": list(grids),
+        "wall_time_s": wall,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "trajectories": results,
+    }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(summary, indent=1))
     plot(results, args.plot)

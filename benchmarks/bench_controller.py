@@ -55,12 +55,12 @@ from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink  # noqa: E402
 
 import multipoint_ctrl as mpc  # noqa: E402
-from multipoint_ctrl.kinematics import robots  # noqa: E402
 from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse  # noqa: E402
 from multipoint_ctrl.drake.disturbance import DisturbanceSource  # noqa: E402
 from multipoint_ctrl.drake.plant import add_arm_plant  # noqa: E402
 from multipoint_ctrl.drake.simulation import build_diagram  # noqa: E402
 from multipoint_ctrl.experiments.paper import PAPER_FORCE, PAPER_Q_C, paper_controllers  # noqa: E402
+from multipoint_ctrl.kinematics import robots  # noqa: E402
 
 RESULTS = HERE / "results"
 
@@ -80,8 +80,13 @@ SAMPLE_DT = 5e-3  # [s]
 def paper_arm() -> dict:
     mp, _ = paper_controllers()
     dist = Disturbance("tip", (0.0, 0.0, 0.0), force=PAPER_FORCE, profile=Pulse(0.1, 0.1))
-    return {"label": "paper six-link arm (6 x 6, square)", "mp": mp, "q_c": np.array(PAPER_Q_C),
-            "disturbance": dist, "gravity": False}
+    return {
+        "label": "paper six-link arm (6 x 6, square)",
+        "mp": mp,
+        "q_c": np.array(PAPER_Q_C),
+        "disturbance": dist,
+        "gravity": False,
+    }
 
 
 def panda_arm() -> dict:
@@ -90,8 +95,13 @@ def panda_arm() -> dict:
     elbow = mpc.CompliancePoint("elbow", "panda_link4", axes="translation", compliance=[0.005] * 3)
     mp = mpc.MultiPointCompliance(robot, [hand, elbow], null_compliance=0.1)
     dist = Disturbance("panda_hand", (0.0, 0.0, 0.0), force=(10.0, 0.0, 0.0), profile=Pulse(0.1, 0.1))
-    return {"label": "Franka Panda (hand spatial + elbow translation: 9 x 7, over-constrained)", "mp": mp,
-            "q_c": robots.PANDA_Q_READY.copy(), "disturbance": dist, "gravity": True}
+    return {
+        "label": "Franka Panda (hand spatial + elbow translation: 9 x 7, over-constrained)",
+        "mp": mp,
+        "q_c": robots.PANDA_Q_READY.copy(),
+        "disturbance": dist,
+        "gravity": True,
+    }
 
 
 def arm_plant(robot) -> MultibodyPlant:
@@ -144,8 +154,9 @@ def bench_output(arm: dict, args) -> dict:
     ours = {
         "multi-point (every_step)": dict(gains="every_step", damping=DAMPING, gravity_compensation=grav),
         "multi-point (every_step, gravity comp.)": dict(gains="every_step", damping=DAMPING, gravity_compensation=True),
-        "multi-point (every_step, damping_ratio 1)": dict(gains="every_step", damping_ratio=1.0,
-                                                          gravity_compensation=grav),
+        "multi-point (every_step, damping_ratio 1)": dict(
+            gains="every_step", damping_ratio=1.0, gravity_compensation=grav
+        ),
         "multi-point (fixed gains)": dict(gains="fixed", damping=DAMPING, gravity_compensation=grav),
     }
     if grav:
@@ -161,10 +172,13 @@ def bench_output(arm: dict, args) -> dict:
     funcs["state write alone (ours)"] = _OutputCall(systems["multi-point (every_step)"], x0, x1, calc=False)
     funcs["state write alone (JSC)"] = _OutputCall(jsc, x0, x1, desired=xd, calc=False)
     # CalcOutput computes whatever the state: the same state again only hits RobotModel's kinematics cache
-    funcs["multi-point (every_step), same state"] = _OutputCall(systems["multi-point (every_step)"], x0, x1,
-                                                                new_state=False)
-    funcs["MultiPointCompliance.solve(q)"] = (lambda qs=(q0, q0 + 1e-9), k=[0]: (k.__setitem__(0, k[0] ^ 1),
-                                                                                 mp.solve(qs[k[0]])))
+    funcs["multi-point (every_step), same state"] = _OutputCall(
+        systems["multi-point (every_step)"], x0, x1, new_state=False
+    )
+    funcs["MultiPointCompliance.solve(q)"] = lambda qs=(q0, q0 + 1e-9), k=[0]: (
+        k.__setitem__(0, k[0] ^ 1),
+        mp.solve(qs[k[0]]),
+    )
     # correctness: our torque against a numpy reference; JSC's against its law
     ref = {}
     f = funcs["multi-point (every_step)"]
@@ -184,10 +198,15 @@ def bench_output(arm: dict, args) -> dict:
     for k in funcs:
         if k.startswith("multi-point") and "same state" not in k:
             net[k] = (med[k] - base_ours) / jsc_net
-    return {"label": arm["label"], "shape": list(mp.jacobian(q_c).shape), "case": mp.solve(q_c).case.value,
-            "timing": t, "net_output_us": {"JointStiffnessController": jsc_net,
-                                           **{k: med[k] - base_ours for k in net}},
-            "net_ratio_to_JointStiffnessController": net, "check": ref}
+    return {
+        "label": arm["label"],
+        "shape": list(mp.jacobian(q_c).shape),
+        "case": mp.solve(q_c).case.value,
+        "timing": t,
+        "net_output_us": {"JointStiffnessController": jsc_net, **{k: med[k] - base_ours for k in net}},
+        "net_ratio_to_JointStiffnessController": net,
+        "check": ref,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -226,9 +245,12 @@ def _run(diagram, plant, q_c, m) -> dict:
     simulator.AdvanceTo(DURATION)
     wall = time.perf_counter() - t0
     integ = simulator.get_integrator()
-    return {"wall_s": wall, "steps": int(integ.get_num_steps_taken()),
-            "derivative_evaluations": int(integ.get_num_derivative_evaluations()),
-            "q_final": np.array(plant.GetPositions(pctx))}
+    return {
+        "wall_s": wall,
+        "steps": int(integ.get_num_steps_taken()),
+        "derivative_evaluations": int(integ.get_num_derivative_evaluations()),
+        "q_final": np.array(plant.GetPositions(pctx)),
+    }
 
 
 def bench_closed_loop(arm: dict, args) -> dict:
@@ -240,24 +262,35 @@ def bench_closed_loop(arm: dict, args) -> dict:
     jsc, jsc_plant = jsc_diagram(arm, np.diag(K_c).copy(), np.full(m, DAMPING))
     runs = {"multi-point (every_step)": [], "JointStiffnessController (fixed gains)": []}
     for r in range(args.sim_reps):
-        order = [("multi-point (every_step)", ours.diagram, ours.plant),
-                 ("JointStiffnessController (fixed gains)", jsc, jsc_plant)]
-        for name, d, p in (order if r % 2 == 0 else order[::-1]):
+        order = [
+            ("multi-point (every_step)", ours.diagram, ours.plant),
+            ("JointStiffnessController (fixed gains)", jsc, jsc_plant),
+        ]
+        for name, d, p in order if r % 2 == 0 else order[::-1]:
             runs[name].append(_run(d, p, q_c, m))
     out = {}
     for name, rs in runs.items():
         walls = np.array([x["wall_s"] for x in rs])
-        out[name] = {"median_wall_s": float(np.median(walls)), "min_wall_s": float(walls.min()),
-                     "real_time_factor": DURATION / float(np.median(walls)),
-                     "steps": rs[0]["steps"], "derivative_evaluations": rs[0]["derivative_evaluations"],
-                     "median_wall_per_derivative_us": float(np.median(walls)) / rs[0]["derivative_evaluations"] * 1e6,
-                     "runs": len(rs)}
+        out[name] = {
+            "median_wall_s": float(np.median(walls)),
+            "min_wall_s": float(walls.min()),
+            "real_time_factor": DURATION / float(np.median(walls)),
+            "steps": rs[0]["steps"],
+            "derivative_evaluations": rs[0]["derivative_evaluations"],
+            "median_wall_per_derivative_us": float(np.median(walls)) / rs[0]["derivative_evaluations"] * 1e6,
+            "runs": len(rs),
+        }
     a, b = out["multi-point (every_step)"], out["JointStiffnessController (fixed gains)"]
     speed = b["median_wall_s"] / a["median_wall_s"]
     per_eval = b["median_wall_per_derivative_us"] / a["median_wall_per_derivative_us"]
-    return {"label": arm["label"], "duration_s": DURATION, "results": out, "speed_ratio": speed,
-            "speed_ratio_per_derivative_evaluation": per_eval,
-            "fallback_count": ours.controller.fallback_count}
+    return {
+        "label": arm["label"],
+        "duration_s": DURATION,
+        "results": out,
+        "speed_ratio": speed,
+        "speed_ratio_per_derivative_evaluation": per_eval,
+        "fallback_count": ours.controller.fallback_count,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,10 +312,14 @@ def print_sim(s: dict) -> None:
     print(f"\n{s['label']}: closed loop, {s['duration_s']} s, continuous plant (RK3), 5 ms logging")
     print(f"  {'diagram':<42} {'wall [s]':>9} {'x real time':>12} {'steps':>7} {'f evals':>8} {'us / f eval':>12}")
     for k, v in s["results"].items():
-        print(f"  {k:<42} {v['median_wall_s']:9.3f} {v['real_time_factor']:12.1f} {v['steps']:7d} "
-              f"{v['derivative_evaluations']:8d} {v['median_wall_per_derivative_us']:12.1f}")
-    print(f"  speed ours / JSC: {s['speed_ratio']:.2f} (per derivative evaluation {s['speed_ratio_per_derivative_evaluation']:.2f}); "
-          f"fallbacks {s['fallback_count']}")
+        print(
+            f"  {k:<42} {v['median_wall_s']:9.3f} {v['real_time_factor']:12.1f} {v['steps']:7d} "
+            f"{v['derivative_evaluations']:8d} {v['median_wall_per_derivative_us']:12.1f}"
+        )
+    print(
+        f"  speed ours / JSC: {s['speed_ratio']:.2f} (per derivative evaluation {s['speed_ratio_per_derivative_evaluation']:.2f}); "
+        f"fallbacks {s['fallback_count']}"
+    )
 
 
 def main(argv=None) -> int:
@@ -304,9 +341,11 @@ def main(argv=None) -> int:
     except Exception:  # noqa: BLE001
         pass
     info["loadavg_start"] = os.getloadavg() if hasattr(os, "getloadavg") else None
-    print(f"bench_controller: {info['platform']}, {info['cpu_count']} cpus ({info.get('cpu_model')}), python {info['python']}, "
-          f"numpy {info['numpy']}, pinocchio {info['pinocchio']}, drake {info['drake']}, "
-          f"load average {info['loadavg_start'][0]:.2f}")
+    print(
+        f"bench_controller: {info['platform']}, {info['cpu_count']} cpus ({info.get('cpu_model')}), python {info['python']}, "
+        f"numpy {info['numpy']}, pinocchio {info['pinocchio']}, drake {info['drake']}, "
+        f"load average {info['loadavg_start'][0]:.2f}"
+    )
 
     arms = [paper_arm()]
     panda_error = None
@@ -327,14 +366,28 @@ def main(argv=None) -> int:
 
     targets = []
     for o, s, short in zip(outputs, sims, ("six-link", "Panda")):
-        for key in (("multi-point (every_step)",) + (("multi-point (every_step, gravity comp.)",)
-                                                     if "multi-point (every_step, gravity comp.)" in o["net_ratio_to_JointStiffnessController"] else ())):
+        for key in ("multi-point (every_step)",) + (
+            ("multi-point (every_step, gravity comp.)",)
+            if "multi-point (every_step, gravity comp.)" in o["net_ratio_to_JointStiffnessController"]
+            else ()
+        ):
             r = o["net_ratio_to_JointStiffnessController"][key]
-            targets.append({"target": f"{short}: output calc {key[len('multi-point '):]} <= {TARGET_OUTPUT_RATIO} x JSC",
-                            "value": r, "limit": TARGET_OUTPUT_RATIO, "pass": bool(r <= TARGET_OUTPUT_RATIO)})
-        targets.append({"target": f"{short}: 2 s closed loop speed >= {TARGET_SIM_SPEED} x JSC (fixed gains)",
-                        "value": s["speed_ratio"], "limit": TARGET_SIM_SPEED,
-                        "pass": bool(s["speed_ratio"] >= TARGET_SIM_SPEED)})
+            targets.append(
+                {
+                    "target": f"{short}: output calc {key[len('multi-point ') :]} <= {TARGET_OUTPUT_RATIO} x JSC",
+                    "value": r,
+                    "limit": TARGET_OUTPUT_RATIO,
+                    "pass": bool(r <= TARGET_OUTPUT_RATIO),
+                }
+            )
+        targets.append(
+            {
+                "target": f"{short}: 2 s closed loop speed >= {TARGET_SIM_SPEED} x JSC (fixed gains)",
+                "value": s["speed_ratio"],
+                "limit": TARGET_SIM_SPEED,
+                "pass": bool(s["speed_ratio"] >= TARGET_SIM_SPEED),
+            }
+        )
     print("\ntargets (issue 5; the Panda rows are beyond the issue's paper-arm targets)")
     for t in targets:
         print(f"  {'PASS' if t['pass'] else 'FAIL'}  {t['target']:<70} measured {t['value']:.3g} x")
@@ -347,12 +400,18 @@ def main(argv=None) -> int:
         "quick": args.quick,
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "machine": info,
-        "settings": {"batches": args.batches, "batch_s": args.batch_s, "sim_reps": args.sim_reps,
-                     "damping": DAMPING, "duration_s": DURATION, "sample_dt": SAMPLE_DT,
-                     "threads": "left as they are (OPENBLAS_NUM_THREADS not set): no matrix here reaches "
-                                "OpenBLAS's threading threshold",
-                     "timer": "time.perf_counter; median over batches, functions interleaved per batch; "
-                              "net = median minus the state write alone"},
+        "settings": {
+            "batches": args.batches,
+            "batch_s": args.batch_s,
+            "sim_reps": args.sim_reps,
+            "damping": DAMPING,
+            "duration_s": DURATION,
+            "sample_dt": SAMPLE_DT,
+            "threads": "left as they are (OPENBLAS_NUM_THREADS not set): no matrix here reaches "
+            "OpenBLAS's threading threshold",
+            "timer": "time.perf_counter; median over batches, functions interleaved per batch; "
+            "net = median minus the state write alone",
+        },
         "panda_skipped": panda_error,
         "output": outputs,
         "closed_loop": sims,

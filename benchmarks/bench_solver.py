@@ -55,12 +55,12 @@ import scipy
 import scipy.optimize
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl.kinematics import robots
-from multipoint_ctrl.core.solver import _solve, solve_joint_compliance, validate_inputs
-from multipoint_ctrl.kinematics.multipoint import MultiPointCompliance
-from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
-from multipoint_ctrl.kinematics.robot_model import RobotModel
 from multipoint_ctrl.core.points import CompliancePoint
+from multipoint_ctrl.core.solver import _solve, solve_joint_compliance, validate_inputs
+from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
+from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.kinematics.multipoint import MultiPointCompliance
+from multipoint_ctrl.kinematics.robot_model import RobotModel
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -115,8 +115,11 @@ def machine_info() -> dict:
     try:
         cfg = np.show_config(mode="dicts")
         deps = cfg.get("Build Dependencies", {})
-        info["numpy_blas"] = {k: {kk: deps[k].get(kk) for kk in ("name", "version", "openblas configuration")}
-                              for k in ("blas", "lapack") if k in deps}
+        info["numpy_blas"] = {
+            k: {kk: deps[k].get(kk) for kk in ("name", "version", "openblas configuration")}
+            for k in ("blas", "lapack")
+            if k in deps
+        }
         simd = cfg.get("SIMD Extensions", {})
         info["numpy_simd_found"] = simd.get("found")
     except Exception as exc:  # numpy < 1.25 has no mode="dicts"
@@ -124,9 +127,13 @@ def machine_info() -> dict:
     try:
         import threadpoolctl
 
-        info["threadpoolctl"] = [{k: d.get(k) for k in ("user_api", "internal_api", "version", "num_threads",
-                                                         "threading_layer", "architecture")}
-                                 for d in threadpoolctl.threadpool_info()]
+        info["threadpoolctl"] = [
+            {
+                k: d.get(k)
+                for k in ("user_api", "internal_api", "version", "num_threads", "threading_layer", "architecture")
+            }
+            for d in threadpoolctl.threadpool_info()
+        ]
     except ImportError:
         info["threadpoolctl"] = "not installed"
     info["git_head"] = _git("rev-parse", "HEAD")
@@ -254,8 +261,9 @@ def optimise_eq11(J, C_des, W=None, null_compliance=NULL_COMPLIANCE, *, info: di
         grad = (2.0 * g - np.diag(np.diag(g)))[iu] * xs
         return float(np.sum(R * R)) / d2, grad / d2
 
-    res = scipy.optimize.minimize(fun, np.zeros(iu[0].size), jac=True, method="BFGS",
-                                  options={"gtol": 1e-13, "maxiter": 20000})
+    res = scipy.optimize.minimize(
+        fun, np.zeros(iu[0].size), jac=True, method="BFGS", options={"gtol": 1e-13, "maxiter": 20000}
+    )
     if info is not None:
         info.update(nit=int(res.nit), nfev=int(res.nfev), success=bool(res.success), message=str(res.message))
     C_jb = unpack(res.x)
@@ -279,8 +287,14 @@ def paper_case() -> tuple[MultiPointCompliance, np.ndarray]:
     """The obstacle experiment: end-point "tip" and a virtual point mid link 3 in link 3's frame at q_c."""
     points = [
         CompliancePoint("end", "tip", axes="planar", compliance=PLANAR_COMPLIANCE),
-        CompliancePoint("v1", "link3", offset=(0.1, 0.0, 0.0), axes="planar", compliance=PLANAR_COMPLIANCE,
-                        task_frame=rot_z(float(Q_C[:3].sum()))),
+        CompliancePoint(
+            "v1",
+            "link3",
+            offset=(0.1, 0.0, 0.0),
+            axes="planar",
+            compliance=PLANAR_COMPLIANCE,
+            task_frame=rot_z(float(Q_C[:3].sum())),
+        ),
     ]
     return MultiPointCompliance(robots.load("planar_6link"), points, null_compliance=NULL_COMPLIANCE), Q_C
 
@@ -343,9 +357,12 @@ def bench_case(label: str, mp: MultiPointCompliance, q: np.ndarray, args) -> dic
     }
     timing = compare(funcs, ref="numpy svd", batches=args.batches, batch_s=args.batch_s)
     # the optimiser is 3-4 orders slower: its own comparison, with the SVD as its reference
-    t_opt = compare({"numpy svd": funcs["numpy svd"],
-                     "scipy.optimize eq. 11": lambda: optimise_eq11(J, C)},
-                    ref="numpy svd", batches=max(3, args.batches // 2), batch_s=args.batch_s * 2)
+    t_opt = compare(
+        {"numpy svd": funcs["numpy svd"], "scipy.optimize eq. 11": lambda: optimise_eq11(J, C)},
+        ref="numpy svd",
+        batches=max(3, args.batches // 2),
+        batch_s=args.batch_s * 2,
+    )
     for key in ("median_us", "min_us", "iqr_over_median", "ratio_to_numpy svd", "calls_per_batch"):
         timing[key]["scipy.optimize eq. 11"] = t_opt[key]["scipy.optimize eq. 11"]
     return {
@@ -366,10 +383,12 @@ def weighted_check() -> dict:
     sol = solve_joint_compliance(J, C, W, null_compliance=NULL_COMPLIANCE)
     Cj_lit = literal_eq14_16(J, C, W)[0]
     Cj_opt = optimise_eq11(J, C, W)[0]
-    return {"core_vs_literal": float(np.max(np.abs(sol.C_joint - Cj_lit))),
-            "core_vs_optimise": float(np.max(np.abs(sol.C_joint - Cj_opt))),
-            "max_abs_C_joint": float(np.max(np.abs(sol.C_joint))),
-            "cost_weighted": sol.cost}
+    return {
+        "core_vs_literal": float(np.max(np.abs(sol.C_joint - Cj_lit))),
+        "core_vs_optimise": float(np.max(np.abs(sol.C_joint - Cj_opt))),
+        "max_abs_C_joint": float(np.max(np.abs(sol.C_joint))),
+        "cost_weighted": sol.cost,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -379,21 +398,29 @@ def weighted_check() -> dict:
 def chain_urdf(m: int) -> str:
     """A planar chain of ``m`` revolute joints about z, links of 0.2 m, the bundled URDFs' conventions."""
     L = LINK_LENGTH
-    inertial = (f'<inertial><origin xyz="{L / 2} 0 0"/><mass value="1.57"/>'
-                '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>')
-    parts = [f'<?xml version="1.0"?>\n<robot name="planar_chain_{m}">',
-             '<link name="base_link"><inertial><origin xyz="0 0 0"/><mass value="1.0"/>'
-             '<inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial></link>']
+    inertial = (
+        f'<inertial><origin xyz="{L / 2} 0 0"/><mass value="1.57"/>'
+        '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>'
+    )
+    parts = [
+        f'<?xml version="1.0"?>\n<robot name="planar_chain_{m}">',
+        '<link name="base_link"><inertial><origin xyz="0 0 0"/><mass value="1.0"/>'
+        '<inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial></link>',
+    ]
     for k in range(1, m + 1):
         parent = "base_link" if k == 1 else f"link{k - 1}"
         x = 0.0 if k == 1 else L
         parts.append(f'<link name="link{k}">{inertial}</link>')
-        parts.append(f'<joint name="joint{k}" type="revolute"><parent link="{parent}"/><child link="link{k}"/>'
-                     f'<origin xyz="{x} 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
-                     '<limit lower="-3.14159265" upper="3.14159265" effort="1000" velocity="100"/></joint>')
+        parts.append(
+            f'<joint name="joint{k}" type="revolute"><parent link="{parent}"/><child link="link{k}"/>'
+            f'<origin xyz="{x} 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+            '<limit lower="-3.14159265" upper="3.14159265" effort="1000" velocity="100"/></joint>'
+        )
     parts.append('<link name="tip"/>')
-    parts.append(f'<joint name="tip_joint" type="fixed"><parent link="link{m}"/><child link="tip"/>'
-                 f'<origin xyz="{L} 0 0" rpy="0 0 0"/></joint>')
+    parts.append(
+        f'<joint name="tip_joint" type="fixed"><parent link="link{m}"/><child link="tip"/>'
+        f'<origin xyz="{L} 0 0" rpy="0 0 0"/></joint>'
+    )
     parts.append("</robot>\n")
     return "\n".join(parts)
 
@@ -410,8 +437,9 @@ def chain_points(m: int, n: int) -> list[CompliancePoint]:
         s = total * k / n
         link = min(m, max(1, math.ceil(s / LINK_LENGTH - 1e-9)))
         off = s - LINK_LENGTH * (link - 1)
-        pts.append(CompliancePoint(f"v{k}", f"link{link}", offset=(off, 0.0, 0.0), axes="planar",
-                                   compliance=PLANAR_COMPLIANCE))
+        pts.append(
+            CompliancePoint(f"v{k}", f"link{link}", offset=(off, 0.0, 0.0), axes="planar", compliance=PLANAR_COMPLIANCE)
+        )
     return pts
 
 
@@ -441,9 +469,11 @@ def bench_growth(args) -> dict:
                 ranks[i, j], cases[i][j] = sol.rank, sol.case.value
                 conds[i, j] = np.linalg.cond(J)
                 nxt = _q_cycle(q)
-                funcs = {"svd": (lambda J=J: np.linalg.svd(J)),
-                         "sjc": (lambda J=J, C=C: solve_joint_compliance(J, C, null_compliance=NULL_COMPLIANCE)),
-                         "mp": (lambda mp=mp, nxt=nxt: mp.solve(nxt()))}
+                funcs = {
+                    "svd": (lambda J=J: np.linalg.svd(J)),
+                    "sjc": (lambda J=J, C=C: solve_joint_compliance(J, C, null_compliance=NULL_COMPLIANCE)),
+                    "mp": (lambda mp=mp, nxt=nxt: mp.solve(nxt())),
+                }
                 reps = {k: _calibrate(f, args.growth_batch_s) for k, f in funcs.items()}
                 points.append((i, j, funcs, reps, {}))
     for p in range(args.growth_passes):
@@ -457,8 +487,12 @@ def bench_growth(args) -> dict:
         res["mp_solve_us"][i, j] = t["median_us"]["mp"]
         spread[i, j] = t["iqr_over_median"]["sjc"]
     for i, m in enumerate(ms):
-        print(f"  m = {m:>2}: " + "  ".join(f"n={n}: {res['solve_joint_compliance_us'][i, j]:7.1f}"
-                                         for j, n in enumerate(ns)) + "  [us]", flush=True)
+        print(
+            f"  m = {m:>2}: "
+            + "  ".join(f"n={n}: {res['solve_joint_compliance_us'][i, j]:7.1f}" for j, n in enumerate(ns))
+            + "  [us]",
+            flush=True,
+        )
 
     def slope(x, y):
         x, y = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
@@ -470,33 +504,45 @@ def bench_growth(args) -> dict:
     slopes = {}
     for key in res:
         slopes[key] = {
-            "d log t / d log m (m >= 16), per n": {str(n): slope([ms[k] for k in m_hi], res[key][m_hi, j])
-                                                    for j, n in enumerate(ns)},
-            "d log t / d log n (n >= 5), per m": {str(m): slope([ns[k] for k in n_hi], res[key][i, n_hi])
-                                                   for i, m in enumerate(ms)},
+            "d log t / d log m (m >= 16), per n": {
+                str(n): slope([ms[k] for k in m_hi], res[key][m_hi, j]) for j, n in enumerate(ns)
+            },
+            "d log t / d log n (n >= 5), per m": {
+                str(m): slope([ns[k] for k in n_hi], res[key][i, n_hi]) for i, m in enumerate(ms)
+            },
         }
     # flop model of the SVD-based solve: t = t0 + c rows m min(rows, m), fitted on relative error
     X = np.array([[1.0, 3 * n * m * min(3 * n, m)] for m in ms for n in ns])
     y = res["solve_joint_compliance_us"].ravel()
     coef = np.linalg.lstsq(X / y[:, None], np.ones_like(y), rcond=None)[0]
     fit = X @ coef
-    model = {"t0_us": float(coef[0]), "c_us_per_rows_m_min": float(coef[1]),
-             "max_rel_residual": float(np.max(np.abs(fit - y) / y)),
-             "median_rel_residual": float(np.median(np.abs(fit - y) / y))}
+    model = {
+        "t0_us": float(coef[0]),
+        "c_us_per_rows_m_min": float(coef[1]),
+        "max_rel_residual": float(np.max(np.abs(fit - y) / y)),
+        "median_rel_residual": float(np.median(np.abs(fit - y) / y)),
+    }
     out = {
-        "ms": list(ms), "ns": list(ns), "rows": [3 * n for n in ns],
+        "ms": list(ms),
+        "ns": list(ns),
+        "rows": [3 * n for n in ns],
         "flop_model_solve_joint_compliance": model,
         **{k: v.tolist() for k, v in res.items()},
-        "rank": ranks.tolist(), "case": cases, "cond_J": conds.tolist(),
+        "rank": ranks.tolist(),
+        "case": cases,
+        "cond_J": conds.tolist(),
         "iqr_over_median_solve_joint_compliance": spread.tolist(),
         "slopes": slopes,
     }
     if 60 in ms and 20 in ns:
         i, j = ms.index(60), ns.index(20)
-        out["m60_n20"] = {"solve_joint_compliance_ms": res["solve_joint_compliance_us"][i, j] / 1e3,
-                          "mp_solve_ms": res["mp_solve_us"][i, j] / 1e3,
-                          "svd_ms": res["svd_us"][i, j] / 1e3,
-                          "case": cases[i][j], "rank": int(ranks[i, j])}
+        out["m60_n20"] = {
+            "solve_joint_compliance_ms": res["solve_joint_compliance_us"][i, j] / 1e3,
+            "mp_solve_ms": res["mp_solve_us"][i, j] / 1e3,
+            "svd_ms": res["svd_us"][i, j] / 1e3,
+            "case": cases[i][j],
+            "rank": int(ranks[i, j]),
+        }
     return out
 
 
@@ -520,8 +566,10 @@ def plot_growth(g: dict, path: Path) -> None:
         axes[1].loglog(ns, svd[i, :], ":", color=c)
     from matplotlib.ticker import NullFormatter, ScalarFormatter
 
-    for ax, xl, title, ticks in ((axes[0], "joints m", "solve time vs joints", ms),
-                                 (axes[1], "points n", "solve time vs points", ns)):
+    for ax, xl, title, ticks in (
+        (axes[0], "joints m", "solve time vs joints", ms),
+        (axes[1], "points n", "solve time vs points", ns),
+    ):
         ax.set_xticks(ticks)
         ax.xaxis.set_major_formatter(ScalarFormatter())
         ax.xaxis.set_minor_formatter(NullFormatter())
@@ -531,8 +579,11 @@ def plot_growth(g: dict, path: Path) -> None:
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
-    fig.suptitle("solve_joint_compliance (solid, validation included) and one numpy SVD of J (dotted); "
-                 f"red: {TARGET_M60_N20_MS} ms target", fontsize=9)
+    fig.suptitle(
+        "solve_joint_compliance (solid, validation included) and one numpy SVD of J (dotted); "
+        f"red: {TARGET_M60_N20_MS} ms target",
+        fontsize=9,
+    )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -556,17 +607,23 @@ def print_case(c: dict) -> None:
         print(f"  {k:<36} {t['median_us'][k]:12.1f} {r[k]:12.2f}")
     ch = c["check"]
     d = ch["max_abs_diff_C_joint"]
-    print(f"  same C_joint (max |C_joint| = {ch['max_abs_C_joint']:.3g}): core vs literal {d['core_vs_literal']:.2e}, "
-          f"core vs optimise {d['core_vs_optimise']:.2e}, literal vs optimise {d['literal_vs_optimise']:.2e}, "
-          f"core vs MultiPointCompliance.solve {d['core_vs_MultiPointCompliance.solve']:.2e}")
+    print(
+        f"  same C_joint (max |C_joint| = {ch['max_abs_C_joint']:.3g}): core vs literal {d['core_vs_literal']:.2e}, "
+        f"core vs optimise {d['core_vs_optimise']:.2e}, literal vs optimise {d['literal_vs_optimise']:.2e}, "
+        f"core vs MultiPointCompliance.solve {d['core_vs_MultiPointCompliance.solve']:.2e}"
+    )
     dk = ch["max_abs_diff_K_joint"]
     o = ch["optimiser"]
-    print(f"  same K_joint (max |K_joint| = {ch['max_abs_K_joint']:.3g}): core vs literal {dk['core_vs_literal']:.2e}, "
-          f"core vs optimise {dk['core_vs_optimise']:.2e}; BFGS {o.get('nit')} iterations, {o.get('nfev')} evaluations")
+    print(
+        f"  same K_joint (max |K_joint| = {ch['max_abs_K_joint']:.3g}): core vs literal {dk['core_vs_literal']:.2e}, "
+        f"core vs optimise {dk['core_vs_optimise']:.2e}; BFGS {o.get('nit')} iterations, {o.get('nfev')} evaluations"
+    )
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="a short run (fewer batches, a smaller sweep)")
     ap.add_argument("--out", type=Path, default=None, help="JSON result path")
     ap.add_argument("--plot", type=Path, default=None, help="growth plot path (PNG)")
@@ -587,28 +644,40 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     info = machine_info()
     info["loadavg_start"] = os.getloadavg() if hasattr(os, "getloadavg") else None
-    print(f"bench_solver: {info['platform']}, {info['cpu_count']} cpus ({info.get('cpu_model')}), "
-          f"python {info['python']}, numpy {info['numpy']}, scipy {info['scipy']}, pinocchio {info['pinocchio']}, "
-          f"load average {info['loadavg_start'][0]:.2f}" if info["loadavg_start"] else "")
+    print(
+        f"bench_solver: {info['platform']}, {info['cpu_count']} cpus ({info.get('cpu_model')}), "
+        f"python {info['python']}, numpy {info['numpy']}, scipy {info['scipy']}, pinocchio {info['pinocchio']}, "
+        f"load average {info['loadavg_start'][0]:.2f}"
+        if info["loadavg_start"]
+        else ""
+    )
     blas = info.get("numpy_blas")
     if isinstance(blas, dict) and "blas" in blas:
-        print(f"  BLAS: {blas['blas'].get('name')} {blas['blas'].get('version')}; threadpoolctl: "
-              f"{info['threadpoolctl'] if isinstance(info['threadpoolctl'], str) else 'see JSON'}")
+        print(
+            f"  BLAS: {blas['blas'].get('name')} {blas['blas'].get('version')}; threadpoolctl: "
+            f"{info['threadpoolctl'] if isinstance(info['threadpoolctl'], str) else 'see JSON'}"
+        )
     if info["loadavg_start"] and info["loadavg_start"][0] > 1.0:
-        print(f"  note: 1-min load average {info['loadavg_start'][0]:.2f} before the run: other (or just finished) processes; "
-              "timings of the larger sizes (OpenBLAS threads) will be inflated")
+        print(
+            f"  note: 1-min load average {info['loadavg_start'][0]:.2f} before the run: other (or just finished) processes; "
+            "timings of the larger sizes (OpenBLAS threads) will be inflated"
+        )
     if info.get("core_uncommitted_changes"):
         print(f"  note: multipoint_ctrl/ has uncommitted changes: {info['core_uncommitted_changes']}")
 
     cases = []
-    for label, (mp, q) in (("paper 6 x 6 (six-link arm at q_c)", paper_case()),
-                           ("Fig. 2 (b) 18 x 7 (seven-link arm at FIG2_Q)", fig2b_case())):
+    for label, (mp, q) in (
+        ("paper 6 x 6 (six-link arm at q_c)", paper_case()),
+        ("Fig. 2 (b) 18 x 7 (seven-link arm at FIG2_Q)", fig2b_case()),
+    ):
         c = bench_case(label, mp, q, args)
         cases.append(c)
         print_case(c)
     wcheck = weighted_check()
-    print(f"\nFig. 2 (b) with W = 10 on the end-point: core vs literal {wcheck['core_vs_literal']:.2e}, "
-          f"core vs optimise {wcheck['core_vs_optimise']:.2e} (max |C_joint| = {wcheck['max_abs_C_joint']:.3g})")
+    print(
+        f"\nFig. 2 (b) with W = 10 on the end-point: core vs literal {wcheck['core_vs_literal']:.2e}, "
+        f"core vs optimise {wcheck['core_vs_optimise']:.2e} (max |C_joint| = {wcheck['max_abs_C_joint']:.3g})"
+    )
 
     growth = None
     if not args.no_growth:
@@ -616,34 +685,72 @@ def main(argv=None) -> int:
         growth = bench_growth(args)
         plot_growth(growth, args.plot)
         sl = growth["slopes"]["solve_joint_compliance_us"]
-        print("  slope d log t / d log m (m >= 16): " + ", ".join(f"n={n}: {v:.2f}" for n, v in sl["d log t / d log m (m >= 16), per n"].items()))
-        print("  slope d log t / d log n (n >= 5):  " + ", ".join(f"m={m}: {v:.2f}" for m, v in sl["d log t / d log n (n >= 5), per m"].items()))
+        print(
+            "  slope d log t / d log m (m >= 16): "
+            + ", ".join(f"n={n}: {v:.2f}" for n, v in sl["d log t / d log m (m >= 16), per n"].items())
+        )
+        print(
+            "  slope d log t / d log n (n >= 5):  "
+            + ", ".join(f"m={m}: {v:.2f}" for m, v in sl["d log t / d log n (n >= 5), per m"].items())
+        )
         sl = growth["slopes"]["svd_us"]
-        print("  (numpy svd: d log t / d log m per n: " + ", ".join(f"{v:.2f}" for v in sl["d log t / d log m (m >= 16), per n"].values()) + ")")
+        print(
+            "  (numpy svd: d log t / d log m per n: "
+            + ", ".join(f"{v:.2f}" for v in sl["d log t / d log m (m >= 16), per n"].values())
+            + ")"
+        )
         if "m60_n20" in growth:
             g = growth["m60_n20"]
-            print(f"  m = 60, n = 20 ({g['case']}, rank {g['rank']}): solve_joint_compliance {g['solve_joint_compliance_ms']:.3f} ms, "
-                  f"MultiPointCompliance.solve {g['mp_solve_ms']:.3f} ms, numpy svd {g['svd_ms']:.3f} ms")
+            print(
+                f"  m = 60, n = 20 ({g['case']}, rank {g['rank']}): solve_joint_compliance {g['solve_joint_compliance_ms']:.3f} ms, "
+                f"MultiPointCompliance.solve {g['mp_solve_ms']:.3f} ms, numpy svd {g['svd_ms']:.3f} ms"
+            )
         fm = growth["flop_model_solve_joint_compliance"]
-        print(f"  flop model t = t0 + c rows m min(rows, m): t0 = {fm['t0_us']:.1f} us, c = {fm['c_us_per_rows_m_min'] * 1e3:.3g} ns, "
-              f"relative residual median {fm['median_rel_residual']:.2f}, max {fm['max_rel_residual']:.2f}")
+        print(
+            f"  flop model t = t0 + c rows m min(rows, m): t0 = {fm['t0_us']:.1f} us, c = {fm['c_us_per_rows_m_min'] * 1e3:.3g} ns, "
+            f"relative residual median {fm['median_rel_residual']:.2f}, max {fm['max_rel_residual']:.2f}"
+        )
         print(f"  plot: {args.plot}")
 
     targets = []
     for c, short in zip(cases, ("6x6", "18x7")):
         r = c["timing"]["ratio_to_numpy svd"]["solve_joint_compliance"]
-        targets.append({"target": f"solve_joint_compliance {short} <= {TARGET_SJC_RATIO} x numpy svd",
-                        "value": r, "limit": TARGET_SJC_RATIO, "pass": bool(r <= TARGET_SJC_RATIO)})
+        targets.append(
+            {
+                "target": f"solve_joint_compliance {short} <= {TARGET_SJC_RATIO} x numpy svd",
+                "value": r,
+                "limit": TARGET_SJC_RATIO,
+                "pass": bool(r <= TARGET_SJC_RATIO),
+            }
+        )
     r = cases[0]["timing"]["ratio_to_numpy svd"]["MultiPointCompliance.solve(q)"]
-    targets.append({"target": f"MultiPointCompliance.solve(q) 6x6 <= {TARGET_MP_RATIO} x numpy svd",
-                    "value": r, "limit": TARGET_MP_RATIO, "pass": bool(r <= TARGET_MP_RATIO)})
+    targets.append(
+        {
+            "target": f"MultiPointCompliance.solve(q) 6x6 <= {TARGET_MP_RATIO} x numpy svd",
+            "value": r,
+            "limit": TARGET_MP_RATIO,
+            "pass": bool(r <= TARGET_MP_RATIO),
+        }
+    )
     if growth and "m60_n20" in growth:
         v = growth["m60_n20"]["solve_joint_compliance_ms"]
-        targets.append({"target": f"m = 60, 20 points: solve_joint_compliance < {TARGET_M60_N20_MS} ms",
-                        "value": v, "limit": TARGET_M60_N20_MS, "pass": bool(v < TARGET_M60_N20_MS)})
+        targets.append(
+            {
+                "target": f"m = 60, 20 points: solve_joint_compliance < {TARGET_M60_N20_MS} ms",
+                "value": v,
+                "limit": TARGET_M60_N20_MS,
+                "pass": bool(v < TARGET_M60_N20_MS),
+            }
+        )
         v = growth["m60_n20"]["mp_solve_ms"]
-        targets.append({"target": f"m = 60, 20 points: MultiPointCompliance.solve < {TARGET_M60_N20_MS} ms",
-                        "value": v, "limit": TARGET_M60_N20_MS, "pass": bool(v < TARGET_M60_N20_MS)})
+        targets.append(
+            {
+                "target": f"m = 60, 20 points: MultiPointCompliance.solve < {TARGET_M60_N20_MS} ms",
+                "value": v,
+                "limit": TARGET_M60_N20_MS,
+                "pass": bool(v < TARGET_M60_N20_MS),
+            }
+        )
     print("\ntargets (issue 5)")
     for t in targets:
         unit = " ms" if "ms" in t["target"] else " x"
@@ -657,9 +764,15 @@ def main(argv=None) -> int:
         "quick": args.quick,
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "machine": info,
-        "settings": {"batches": args.batches, "batch_s": args.batch_s, "growth_passes": args.growth_passes, "growth_batches": args.growth_batches,
-                     "growth_batch_s": args.growth_batch_s, "null_compliance": NULL_COMPLIANCE,
-                     "timer": "time.perf_counter; median over batches, functions interleaved per batch"},
+        "settings": {
+            "batches": args.batches,
+            "batch_s": args.batch_s,
+            "growth_passes": args.growth_passes,
+            "growth_batches": args.growth_batches,
+            "growth_batch_s": args.growth_batch_s,
+            "null_compliance": NULL_COMPLIANCE,
+            "timer": "time.perf_counter; median over batches, functions interleaved per batch",
+        },
         "cases": cases,
         "weighted_check_fig2b": wcheck,
         "growth": growth,
@@ -669,7 +782,9 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     if info["loadavg_end"]:
-        print(f"\nload average at the end {info['loadavg_end'][0]:.2f} (times on a loaded 2-core machine vary; ratios less so)")
+        print(
+            f"\nload average at the end {info['loadavg_end'][0]:.2f} (times on a loaded 2-core machine vary; ratios less so)"
+        )
     print(f"wrote {args.out} ({elapsed:.0f} s)")
     return 0
 

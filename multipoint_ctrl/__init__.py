@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 
+from .core.points import CompliancePoint
 from .core.solver import ComplianceSolution, ConstraintCase, solve_joint_compliance
 from .errors import (
     DuplicateNameError,
@@ -27,7 +28,6 @@ from .errors import (
     SingularWeightError,
     UnknownRobotError,
 )
-from .core.points import CompliancePoint
 
 __version__ = "0.1.0"
 

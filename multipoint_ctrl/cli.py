@@ -16,6 +16,7 @@ import sys
 
 def _cmd_cases(args) -> int:
     from .experiments import fig2_cases, format_fig2_table
+
     cases = fig2_cases()
     if args.json:
         print(json.dumps([c.as_dict() for c in cases], indent=2))
@@ -64,20 +65,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 DEMOS = {
     "panda": "the Panda beside a pipe: hand disturbance, multi-point (fixed and obstacle-driven elbow) vs "
-             "active stiffness; clearance figure, summary JSON, Meshcat HTML",
+    "active stiffness; clearance figure, summary JSON, Meshcat HTML",
     "obstacle-scene": "the paper's planar scene with real boxes: fixed vs obstacle-driven virtual points vs "
-                      "active stiffness; clearance and response figures, summary",
+    "active stiffness; clearance and response figures, summary",
 }
 
 
 def _add_demo_parser(sub) -> None:
-    p = sub.add_parser("demo", help="run a demo beyond the paper (obstacle-driven virtual end-points)",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
-                       description="\n".join(f"{k}: {v}" for k, v in DEMOS.items()))
+    p = sub.add_parser(
+        "demo",
+        help="run a demo beyond the paper (obstacle-driven virtual end-points)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="\n".join(f"{k}: {v}" for k, v in DEMOS.items()),
+    )
     p.add_argument("name", choices=list(DEMOS), help="which demo")
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
-    p.add_argument("--profile", choices=("step", "pulse"), default="step",
-                   help="panda: the hand disturbance held from 0.1 s (default) or a 0.2 s pulse")
+    p.add_argument(
+        "--profile",
+        choices=("step", "pulse"),
+        default="step",
+        help="panda: the hand disturbance held from 0.1 s (default) or a 0.2 s pulse",
+    )
     p.add_argument("--no-animation", action="store_true", help="panda: skip the Meshcat HTML animation")
     p.set_defaults(func=_cmd_demo)
 
@@ -93,8 +101,9 @@ def _cmd_demo(args) -> int:
     if args.name == "panda":
         from .experiments.panda_demo import PandaDemoConfig, panda_demo
 
-        paths = panda_demo(args.out, PandaDemoConfig(profile=args.profile), progress=say,
-                           animation=not args.no_animation)
+        paths = panda_demo(
+            args.out, PandaDemoConfig(profile=args.profile), progress=say, animation=not args.no_animation
+        )
     else:
         from .experiments.obstacle_scene import obstacle_scene
 
@@ -104,8 +113,10 @@ def _cmd_demo(args) -> int:
     for key, path in paths.items():
         print(f"  {key:<18} {path}")
     if args.name == "panda":
-        print("minimum clearance to the pipe [mm]: " + ", ".join(
-            f"{k} {v * 1e3:.1f}" for k, v in results["min_clearance"].items()))
+        print(
+            "minimum clearance to the pipe [mm]: "
+            + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in results["min_clearance"].items())
+        )
     return 0
 
 

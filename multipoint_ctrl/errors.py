@@ -52,9 +52,7 @@ class NotSymmetricError(InputError):
 
     def __init__(self, name: str, asymmetry: float):
         self.name, self.asymmetry = name, asymmetry
-        super().__init__(
-            f"{name}: expected a symmetric matrix, got max |A - A^T| = {asymmetry:.3g}"
-        )
+        super().__init__(f"{name}: expected a symmetric matrix, got max |A - A^T| = {asymmetry:.3g}")
 
 
 class NotPositiveDefiniteError(InputError):
@@ -78,10 +76,7 @@ class FrameNotFound(MultipointCtrlError, KeyError):
 
     def __init__(self, name: str, frames: Iterable[str], argument: str = "frame"):
         self.name, self.frames = name, list(frames)
-        self.message = (
-            f"{argument}: expected one of the model's frames, got {name!r}; "
-            f"frames: {', '.join(self.frames)}"
-        )
+        self.message = f"{argument}: expected one of the model's frames, got {name!r}; frames: {', '.join(self.frames)}"
         super().__init__(self.message)
 
     def __str__(self) -> str:  # KeyError would quote the message

@@ -31,9 +31,16 @@ def _save(fig, path) -> Path:
     return path
 
 
-def plot_response(path, runs: Mapping[str, Mapping], *, obstacles: Sequence[np.ndarray] = (),
-                  end_name: str = "end", virtual_name: str = "v1", title: str = "",
-                  n_snapshots: int = 8) -> Path:
+def plot_response(
+    path,
+    runs: Mapping[str, Mapping],
+    *,
+    obstacles: Sequence[np.ndarray] = (),
+    end_name: str = "end",
+    virtual_name: str = "v1",
+    title: str = "",
+    n_snapshots: int = 8,
+) -> Path:
     """Fig. 4/5 analogue; one column per controller.
 
     Args:
@@ -43,8 +50,9 @@ def plot_response(path, runs: Mapping[str, Mapping], *, obstacles: Sequence[np.n
         obstacles: polygons (K, 2) in the plane [m].
     """
     labels = list(runs)
-    fig, axes = plt.subplots(3, len(labels), figsize=(5.2 * len(labels), 11), squeeze=False,
-                             gridspec_kw={"height_ratios": [1.5, 1, 1]})
+    fig, axes = plt.subplots(
+        3, len(labels), figsize=(5.2 * len(labels), 11), squeeze=False, gridspec_kw={"height_ratios": [1.5, 1, 1]}
+    )
     for c, label in enumerate(labels):
         run = runs[label]
         t, chain = np.asarray(run["t"]), np.asarray(run["chain_xy"])
@@ -54,8 +62,17 @@ def plot_response(path, runs: Mapping[str, Mapping], *, obstacles: Sequence[np.n
         idx = np.unique(np.linspace(0, len(t) - 1, n_snapshots).astype(int))
         for j, i in enumerate(idx):
             shade = plt.cm.viridis(j / max(1, len(idx) - 1))
-            ax.plot(chain[i, :, 0], chain[i, :, 1], "-o", color=shade, ms=2.5, lw=1.2, alpha=0.85, zorder=2,
-                    label=f"t = {t[i]:.2f} s" if j in (0, len(idx) - 1) else None)
+            ax.plot(
+                chain[i, :, 0],
+                chain[i, :, 1],
+                "-o",
+                color=shade,
+                ms=2.5,
+                lw=1.2,
+                alpha=0.85,
+                zorder=2,
+                label=f"t = {t[i]:.2f} s" if j in (0, len(idx) - 1) else None,
+            )
         if "virtual_xy" in run:
             vxy = np.asarray(run["virtual_xy"])
             ax.plot(vxy[:, 0], vxy[:, 1], "r-", lw=1.0, zorder=3, label="virtual end-point path")
@@ -65,7 +82,9 @@ def plot_response(path, runs: Mapping[str, Mapping], *, obstacles: Sequence[np.n
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.legend(fontsize=7, loc="best")
-        for r, (name, tag) in enumerate(((end_name, "(b) end-point"), (virtual_name, "(c) virtual end-point")), start=1):
+        for r, (name, tag) in enumerate(
+            ((end_name, "(b) end-point"), (virtual_name, "(c) virtual end-point")), start=1
+        ):
             ax = axes[r, c]
             d = np.asarray(run["displacements"][name])
             for k, row in enumerate(run["row_names"][name]):
@@ -93,8 +112,15 @@ def plot_response(path, runs: Mapping[str, Mapping], *, obstacles: Sequence[np.n
     return _save(fig, path)
 
 
-def plot_sweep(path, rows: Sequence[Mapping], *, key: str = "peak_virtual_y", title: str = "",
-               threshold: float | None = None, threshold_label: str = "clearance at rest") -> Path:
+def plot_sweep(
+    path,
+    rows: Sequence[Mapping],
+    *,
+    key: str = "peak_virtual_y",
+    title: str = "",
+    threshold: float | None = None,
+    threshold_label: str = "clearance at rest",
+) -> Path:
     """Peak virtual-point displacement towards the obstacles against damping, per controller.
 
     ``rows``: dicts with "profile", "controller", "damping", "null_compliance" and ``key``; one line
@@ -106,8 +132,9 @@ def plot_sweep(path, rows: Sequence[Mapping], *, key: str = "peak_virtual_y", ti
         sel = [r for r in rows if r["profile"] == prof]
         series = sorted({(r["controller"], r.get("null_compliance")) for r in sel}, key=str)
         for k, (ctrl, null) in enumerate(series):
-            pts = sorted((r["damping"], abs(r[key])) for r in sel
-                         if r["controller"] == ctrl and r.get("null_compliance") == null)
+            pts = sorted(
+                (r["damping"], abs(r[key])) for r in sel if r["controller"] == ctrl and r.get("null_compliance") == null
+            )
             label = ctrl if null is None else f"{ctrl} (null {null:g})"
             ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", color=_COLORS[k % len(_COLORS)], label=label)
         if threshold is not None:

@@ -12,7 +12,6 @@ import pytest
 import multipoint_ctrl as mpc
 from multipoint_ctrl.kinematics import robots
 
-
 #: The paper's configuration and equilibrium of the six-link arm (Fig. 3) [rad].
 PAPER_Q = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
 #: Desired compliance of each point, x / y / rotation [m/N, m/N, rad/(N m)].
@@ -59,8 +58,14 @@ def paper_end_point() -> mpc.CompliancePoint:
 @pytest.fixture(scope="session")
 def paper_virtual_point() -> mpc.CompliancePoint:
     """The virtual end-point in the middle of link 3, task frame = link 3's rotation at q_c."""
-    return mpc.CompliancePoint("v1", frame="link3", offset=(0.1, 0.0, 0.0), axes="planar",
-                               compliance=PAPER_COMPLIANCE, task_frame=rot_z(PAPER_Q[:3].sum()))
+    return mpc.CompliancePoint(
+        "v1",
+        frame="link3",
+        offset=(0.1, 0.0, 0.0),
+        axes="planar",
+        compliance=PAPER_COMPLIANCE,
+        task_frame=rot_z(PAPER_Q[:3].sum()),
+    )
 
 
 @pytest.fixture
@@ -82,8 +87,7 @@ class DrakeArm:
         self.plant = MultibodyPlant(0.0)  # no SceneGraph: geometry (and .stl meshes) is not loaded
         parser = Parser(self.plant)
         if name == "panda":
-            parser.package_map().Add("example-robot-data",
-                                     str(robots.example_robot_data_root() / "example-robot-data"))
+            parser.package_map().Add("example-robot-data", str(robots.example_robot_data_root() / "example-robot-data"))
             base = "panda_link0"
         else:
             base = "base_link"
@@ -109,8 +113,13 @@ class DrakeArm:
         self.set_q(q)
         frame = self.plant.GetBodyByName(body).body_frame()
         Jwv = self.plant.CalcJacobianSpatialVelocity(
-            self.context, JacobianWrtVariable.kV, frame, np.asarray(p_BP, dtype=float),
-            self.plant.world_frame(), self.plant.world_frame())
+            self.context,
+            JacobianWrtVariable.kV,
+            frame,
+            np.asarray(p_BP, dtype=float),
+            self.plant.world_frame(),
+            self.plant.world_frame(),
+        )
         Jwv = Jwv[:, self.v_index]
         return np.vstack((Jwv[3:], Jwv[:3]))  # Drake: [w; v]; ours: [v; w]
 

@@ -29,17 +29,21 @@ def loaded_after(statement: str) -> dict[str, bool]:
         f"print(json.dumps({{name: any(m == name or m.startswith(name + '.') for m in sys.modules) "
         f"for name in {HEAVY!r}}}))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         cwd=PACKAGE.parent, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=PACKAGE.parent, timeout=120
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("statement", [
-    "import multipoint_ctrl.core.solver",
-    "import multipoint_ctrl",
-    "from multipoint_ctrl import solve_joint_compliance, CompliancePoint, ConstraintCase",
-    "import multipoint_ctrl.core.points",
-])
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "import multipoint_ctrl.core.solver",
+        "import multipoint_ctrl",
+        "from multipoint_ctrl import solve_joint_compliance, CompliancePoint, ConstraintCase",
+        "import multipoint_ctrl.core.points",
+    ],
+)
 def test_numpy_layer_loads_no_pinocchio_or_drake(statement):
     loaded = loaded_after(statement)
     assert not loaded["pinocchio"], statement
@@ -48,12 +52,15 @@ def test_numpy_layer_loads_no_pinocchio_or_drake(statement):
     assert not loaded["matplotlib"], statement
 
 
-@pytest.mark.parametrize("statement", [
-    "import multipoint_ctrl.kinematics.robot_model",
-    "import multipoint_ctrl.kinematics.multipoint",
-    "import multipoint_ctrl.kinematics.robots",
-    "from multipoint_ctrl import MultiPointCompliance, RobotModel, robots",
-])
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "import multipoint_ctrl.kinematics.robot_model",
+        "import multipoint_ctrl.kinematics.multipoint",
+        "import multipoint_ctrl.kinematics.robots",
+        "from multipoint_ctrl import MultiPointCompliance, RobotModel, robots",
+    ],
+)
 def test_kinematics_layer_loads_no_drake(statement):
     loaded = loaded_after(statement)
     assert loaded["pinocchio"], statement  # the check above can see a loaded package
@@ -74,8 +81,12 @@ def imports_of(path: Path) -> list[tuple[int, str]]:
                 out.append((node.level, node.module))
             else:
                 out += [(node.level, a.name) for a in node.names]
-        elif isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant) \
-                and isinstance(node.args[0].value, str):
+        elif (
+            isinstance(node, ast.Call)
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
             fn = node.func
             name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", "")
             if name in ("import_module", "__import__"):
@@ -86,11 +97,21 @@ def imports_of(path: Path) -> list[tuple[int, str]]:
 
 def test_imports_of_sees_every_form(tmp_path):
     src = tmp_path / "m.py"
-    src.write_text("import os, numpy as np\nfrom pydrake.systems import framework\nfrom . import errors\n"
-                   "from ._validate import matrix\nimport importlib\nimportlib.import_module('pinocchio')\n"
-                   "def f():\n    import scipy.linalg\n")
-    assert set(imports_of(src)) == {(0, "os"), (0, "numpy"), (0, "pydrake.systems"), (1, "errors"),
-                                    (1, "_validate"), (0, "importlib"), (0, "pinocchio"), (0, "scipy.linalg")}
+    src.write_text(
+        "import os, numpy as np\nfrom pydrake.systems import framework\nfrom . import errors\n"
+        "from ._validate import matrix\nimport importlib\nimportlib.import_module('pinocchio')\n"
+        "def f():\n    import scipy.linalg\n"
+    )
+    assert set(imports_of(src)) == {
+        (0, "os"),
+        (0, "numpy"),
+        (0, "pydrake.systems"),
+        (1, "errors"),
+        (1, "_validate"),
+        (0, "importlib"),
+        (0, "pinocchio"),
+        (0, "scipy.linalg"),
+    }
 
 
 @pytest.mark.parametrize("filename", NUMPY_LAYER)
@@ -133,12 +154,24 @@ def test_pinocchio_only_in_kinematics_layer():
 
 def test_public_api_names():
     """DESIGN.md section 4: these names are fixed."""
-    for name in ("solve_joint_compliance", "ComplianceSolution", "ConstraintCase", "CompliancePoint",
-                 "RobotModel", "MultiPointCompliance", "robots", "MultipointCtrlError"):
+    for name in (
+        "solve_joint_compliance",
+        "ComplianceSolution",
+        "ConstraintCase",
+        "CompliancePoint",
+        "RobotModel",
+        "MultiPointCompliance",
+        "robots",
+        "MultipointCtrlError",
+    ):
         assert name in multipoint_ctrl.__all__
         assert getattr(multipoint_ctrl, name) is not None
     assert {c.value for c in multipoint_ctrl.ConstraintCase} == {
-        "under-constrained", "over-constrained", "square", "singular"}
+        "under-constrained",
+        "over-constrained",
+        "square",
+        "singular",
+    }
     fields = multipoint_ctrl.ComplianceSolution.__dataclass_fields__
     for name in ("C_joint", "K_joint", "rank", "case", "C_achieved", "cost"):
         assert name in fields

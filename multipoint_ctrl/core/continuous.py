@@ -52,8 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .solver import ComplianceSolution, _spd_inverse, classify, numerical_rank, validate_inputs, weighted_cost
 from ..errors import InputError
+from .solver import ComplianceSolution, _spd_inverse, classify, numerical_rank, validate_inputs, weighted_cost
 
 __all__ = ["ContinuousSolver", "solve_continuous", "retention", "smoothstep", "DEFAULT_BAND"]
 
@@ -113,11 +113,13 @@ class ContinuousSolver:
         return _solve_continuous(J, C, Wv, null, Zm, rank_tol, self.band)
 
 
-def solve_continuous(J, C_des, W=None, *, null_compliance=None, Z=None, rank_tol=None,
-                     band=DEFAULT_BAND) -> ComplianceSolution:
+def solve_continuous(
+    J, C_des, W=None, *, null_compliance=None, Z=None, rank_tol=None, band=DEFAULT_BAND
+) -> ComplianceSolution:
     """The continuous counterpart of :func:`~multipoint_ctrl.solve_joint_compliance` (same arguments,
     validated the same way, plus ``band``; see the module docstring). Equal to it wherever every
-    singular value of ``W J`` is at least ``band[1]``."""
+    singular value of ``W J`` is at least ``band[1]``.
+    """
     band = _check_band(band)
     J, C, Wv, null, Zm, rank_tol = validate_inputs(J, C_des, W, null_compliance, Z, rank_tol)
     return _solve_continuous(J, C, Wv, null, Zm, rank_tol, band)
@@ -164,8 +166,10 @@ def _solve_continuous(J, C, Wv, null, Zm, rank_tol, band) -> ComplianceSolution:
         K_joint = _spd_inverse(C_joint)
         if K_joint is None:
             if null is None and Zm is None:
-                reason = ("C_joint is singular: without a null-space term (Z = 0) the filtered solution has "
-                          "no stiffness in the self-motion and filtered directions; pass null_compliance")
+                reason = (
+                    "C_joint is singular: without a null-space term (Z = 0) the filtered solution has "
+                    "no stiffness in the self-motion and filtered directions; pass null_compliance"
+                )
             elif Zm is not None:
                 reason = "C_joint with the given Z is not positive definite to working precision"
             else:

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import validate as V
 from ..errors import InputError
+from . import validate as V
 
 __all__ = ["CompliancePoint", "AXES", "AXIS_NAMES", "parse_axes", "check_rotation"]
 
@@ -33,8 +33,10 @@ def parse_axes(axes) -> tuple[int, ...]:
     """The twist rows of an ``axes`` value: a name of :data:`AXES` or a sequence of indices 0..5."""
     if isinstance(axes, str):
         if axes not in AXES:
-            raise InputError(f"axes: expected one of {', '.join(map(repr, AXES))} or indices into "
-                             f"(vx, vy, vz, wx, wy, wz), got {axes!r}")
+            raise InputError(
+                f"axes: expected one of {', '.join(map(repr, AXES))} or indices into "
+                f"(vx, vy, vz, wx, wy, wz), got {axes!r}"
+            )
         return AXES[axes]
     try:
         rows = tuple(int(a) for a in axes)
@@ -51,8 +53,10 @@ def check_rotation(R, name: str, atol: float = 1e-6) -> np.ndarray:
     R = V.matrix(R, name, (3, 3))
     err = float(np.max(np.abs(R.T @ R - np.eye(3))))
     if err > atol or np.linalg.det(R) < 0:
-        raise InputError(f"{name}: expected a rotation matrix (R^T R = I, det R = +1), got "
-                         f"max |R^T R - I| = {err:.3g}, det R = {np.linalg.det(R):.3g}")
+        raise InputError(
+            f"{name}: expected a rotation matrix (R^T R = I, det R = +1), got "
+            f"max |R^T R - I| = {err:.3g}, det R = {np.linalg.det(R):.3g}"
+        )
     return R
 
 
@@ -119,7 +123,9 @@ class CompliancePoint:
         tf = self.task_frame
         if isinstance(tf, str):
             if tf not in _TASK_FRAMES:
-                raise InputError(f"task_frame: expected 'world', 'local', a 3 x 3 rotation R_WT or a callable q -> R_WT, got {tf!r}")
+                raise InputError(
+                    f"task_frame: expected 'world', 'local', a 3 x 3 rotation R_WT or a callable q -> R_WT, got {tf!r}"
+                )
         elif callable(tf):
             pass
         else:
@@ -143,5 +149,7 @@ class CompliancePoint:
         tf = tf if isinstance(tf, str) else ("callable" if callable(tf) else np.round(tf, 4).tolist())
         w = self.weight
         w = float(w[0]) if np.all(w == w[0]) else w.tolist()
-        return (f"CompliancePoint({self.name!r}, frame={self.frame!r}, offset={self.offset.tolist()}, "
-                f"axes={'/'.join(self.row_names)}, compliance={comp}, weight={w}, task_frame={tf})")
+        return (
+            f"CompliancePoint({self.name!r}, frame={self.frame!r}, offset={self.offset.tolist()}, "
+            f"axes={'/'.join(self.row_names)}, compliance={comp}, weight={w}, task_frame={tf})"
+        )

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import validate as V
 from ..errors import InputError, SingularWeightError
+from . import validate as V
 
 __all__ = ["ConstraintCase", "ComplianceSolution", "solve_joint_compliance", "classify"]
 
@@ -130,7 +130,7 @@ class ComplianceSolution:
     K_joint_reason: str | None = None
 
     @classmethod
-    def _deferred(cls, K_joint, rank: int, case: ConstraintCase, reason: str | None, rest) -> "ComplianceSolution":
+    def _deferred(cls, K_joint, rank: int, case: ConstraintCase, reason: str | None, rest) -> ComplianceSolution:
         """A solution whose other fields ``rest(instance_dict, name)`` fills in on first access."""
         self = object.__new__(cls)
         self.__dict__.update(K_joint=K_joint, rank=rank, case=case, K_joint_reason=reason, _rest=rest)
@@ -209,9 +209,7 @@ def validate_inputs(J, C_des, W=None, null_compliance=None, Z=None, rank_tol=Non
 # solver
 
 
-def solve_joint_compliance(
-    J, C_des, W=None, *, null_compliance=None, Z=None, rank_tol=None
-) -> ComplianceSolution:
+def solve_joint_compliance(J, C_des, W=None, *, null_compliance=None, Z=None, rank_tol=None) -> ComplianceSolution:
     """Joint compliance achieving the desired multi-point compliance, eq. (7)-(16).
 
     Args:
@@ -253,7 +251,8 @@ def _spd_inverse(A: np.ndarray) -> np.ndarray | None:
     """``A^-1`` of a symmetric positive definite ``A`` (Cholesky); None where ``A`` is singular to
     working precision: Cholesky fails, or ``||A||_F ||A^-1||_F > 1 / (100 n eps)`` (the tolerance
     of the definiteness checks of the inputs). Without the second test a semidefinite ``A`` whose
-    round-off happens to leave a tiny positive pivot would give an "inverse" of size ~ 1/eps."""
+    round-off happens to leave a tiny positive pivot would give an "inverse" of size ~ 1/eps.
+    """
     n = A.shape[0]
     if n == 0:
         return np.zeros((0, 0))
@@ -274,7 +273,7 @@ def _solve(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
     return sol if sol is not None else _solve_svd(J, C, Wv, null, Zm, rank_tol)
 
 
-def _solve_problem(J, pb: "_Problem") -> ComplianceSolution:
+def _solve_problem(J, pb: _Problem) -> ComplianceSolution:
     """:func:`_solve` with the J-independent parts prepared once (``MultiPointCompliance``)."""
     sol = _solve_fast(J, pb)
     return sol if sol is not None else _solve_svd(J, pb.C, pb.Wv, pb.null, pb.Zm, pb.rank_tol)
@@ -315,8 +314,10 @@ def _solve_svd(J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
         C_joint = 0.5 * (C_joint + C_joint.T)
         K_joint = _spd_inverse(C_joint)
         if K_joint is None:
-            reason = ("C_joint with the given Z is not positive definite to working precision (eq. 16 with "
-                      "a raw Z may be indefinite or singular)")
+            reason = (
+                "C_joint with the given Z is not positive definite to working precision (eq. 16 with "
+                "a raw Z may be indefinite or singular)"
+            )
     else:
         # C_jb^-1 from the inverse of ``core`` (C* in the reached directions): C_jb itself carries
         # cond(J)^2, core does not, so singularity is judged on core and the inverse stays accurate.
@@ -398,14 +399,17 @@ FAST_COND_SQUARE = 1e8
 FAST_COND_NORMAL = 1e4
 _DEFINITE_MARGIN = 1e-2
 _UNSET = object()
-_REASON_Z0 = ("C_joint has rank {p} < m = {m}: the particular solution (Z = 0) is singular in the "
-              "self-motion directions; pass null_compliance")
+_REASON_Z0 = (
+    "C_joint has rank {p} < m = {m}: the particular solution (Z = 0) is singular in the "
+    "self-motion directions; pass null_compliance"
+)
 
 
 def _definite_factor(X: np.ndarray, p: int, inverse: bool):
     """``(F, diagonal, cond_2)`` with ``F^T F = X^-1`` (``inverse``) or ``X``, ``F`` a column (the
     diagonal of ``F``) where ``X`` is diagonal; None unless ``X`` is definite with the margin of the
-    fast paths for a ``p x p`` core."""
+    fast paths for a ``p x p`` core.
+    """
     d = X.diagonal()
     if np.count_nonzero(X) == np.count_nonzero(d):
         dl = d.tolist()
@@ -427,7 +431,8 @@ def _definite_factor(X: np.ndarray, p: int, inverse: bool):
 
 class _Problem:
     """The J-independent inputs of a solve (validated) and what the fast paths derive from them,
-    computed on first use: per call in ``solve_joint_compliance``, once per ``MultiPointCompliance``."""
+    computed on first use: per call in ``solve_joint_compliance``, once per ``MultiPointCompliance``.
+    """
 
     __slots__ = ("C", "Wv", "null", "Zm", "rank_tol", "_c_fac", "_d_fac", "_cond_W", "_limit")
 
@@ -464,7 +469,7 @@ class _Problem:
             lim = self._limit = (rows, m, min(FAST_COND_SQUARE if rows == m else FAST_COND_NORMAL, 0.5 / tol))
         return lim[2]
 
-    def prepare(self, rows: int, m: int) -> "_Problem":
+    def prepare(self, rows: int, m: int) -> _Problem:
         """Compute now what the fast path for ``rows x m`` Jacobians needs (a controller's setup)."""
         self.limit(rows, m)
         if rows <= m:
@@ -541,8 +546,9 @@ def _fast_under(J, pb: _Problem, limit: float):
         K += K.T
         K *= 0.5
         reason = None
-    return ComplianceSolution._deferred(K, rows, ConstraintCase.UNDER_CONSTRAINED, reason,
-                                        _Rest(J, pb, rows, "under", X, None))
+    return ComplianceSolution._deferred(
+        K, rows, ConstraintCase.UNDER_CONSTRAINED, reason, _Rest(J, pb, rows, "under", X, None)
+    )
 
 
 def _fast_over(J, pb: _Problem, limit: float):
@@ -565,8 +571,7 @@ def _fast_over(J, pb: _Problem, limit: float):
     K = H @ inv[0] @ H
     K += K.T
     K *= 0.5
-    return ComplianceSolution._deferred(K, m, ConstraintCase.OVER_CONSTRAINED, None,
-                                        _Rest(J, pb, m, "over", H, S))
+    return ComplianceSolution._deferred(K, m, ConstraintCase.OVER_CONSTRAINED, None, _Rest(J, pb, m, "over", H, S))
 
 
 class _Rest:

@@ -102,8 +102,10 @@ def write_animation_html(
     for k, (label, (t, q)) in enumerate(trajectories.items()):
         t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
         if q.ndim != 2 or q.shape[0] != t.shape[0] or q.shape[1] != plant.num_positions(instances[k]):
-            raise InputError(f"trajectories[{label!r}]: expected t (N,) and q (N, {plant.num_positions(instances[k])}), "
-                             f"got {t.shape} and {q.shape}")
+            raise InputError(
+                f"trajectories[{label!r}]: expected t (N,) and q (N, {plant.num_positions(instances[k])}), "
+                f"got {t.shape} and {q.shape}"
+            )
     meshcat.StartRecording(frame_rate, False)
     for time in times:
         context.SetTime(float(time))

@@ -7,9 +7,9 @@ same end-point spec, null-space compliance and rank tolerance, and no virtual po
 
 from __future__ import annotations
 
+from ..errors import InputError
 from ..kinematics import robots as _robots
 from ..kinematics.multipoint import DEFAULT_NULL_COMPLIANCE, MultiPointCompliance
-from ..errors import InputError
 from ..kinematics.robot_model import RobotModel
 
 __all__ = ["active_stiffness", "bare_robot"]
@@ -27,8 +27,10 @@ def bare_robot(mp: MultiPointCompliance) -> RobotModel:
     """
     r = mp.robot
     if r.urdf_path is None:
-        raise InputError("mp.robot: expected a robot loaded from a URDF (to rebuild it without the point frames), "
-                         "got one without urdf_path; pass robot=")
+        raise InputError(
+            "mp.robot: expected a robot loaded from a URDF (to rebuild it without the point frames), "
+            "got one without urdf_path; pass robot="
+        )
     if r.name in _robots.NAMES and r.urdf_path.resolve() == _robots.urdf_path(r.name).resolve():
         bare = _robots.load(r.name)
     else:
@@ -39,20 +41,32 @@ def bare_robot(mp: MultiPointCompliance) -> RobotModel:
         if r.locked_joints:
             ids = [full.getJointId(j) for j in r.locked_joints]
             model = pin.buildReducedModel(full, ids, pin.neutral(full))
-        bare = RobotModel(model, r.name, urdf_path=r.urdf_path, package_dirs=r.package_dirs,
-                          locked_joints=r.locked_joints)
+        bare = RobotModel(
+            model, r.name, urdf_path=r.urdf_path, package_dirs=r.package_dirs, locked_joints=r.locked_joints
+        )
     a, b = bare.model, r.model
-    same = (a.njoints == b.njoints and list(a.names) == list(b.names)
-            and all(a.jointPlacements[i] == b.jointPlacements[i] and a.inertias[i] == b.inertias[i]
-                    for i in range(a.njoints)))
+    same = (
+        a.njoints == b.njoints
+        and list(a.names) == list(b.names)
+        and all(
+            a.jointPlacements[i] == b.jointPlacements[i] and a.inertias[i] == b.inertias[i] for i in range(a.njoints)
+        )
+    )
     if not same:
-        raise InputError(f"mp.robot: expected the arm of its URDF {str(r.urdf_path)!r}, got a model that differs "
-                         "from it (built or edited in code?); pass robot=")
+        raise InputError(
+            f"mp.robot: expected the arm of its URDF {str(r.urdf_path)!r}, got a model that differs "
+            "from it (built or edited in code?); pass robot="
+        )
     return bare
 
 
-def active_stiffness(mp: MultiPointCompliance, end_point_name: str | None = None,
-                     null_compliance=_SAME, *, robot: RobotModel | None = None) -> MultiPointCompliance:
+def active_stiffness(
+    mp: MultiPointCompliance,
+    end_point_name: str | None = None,
+    null_compliance=_SAME,
+    *,
+    robot: RobotModel | None = None,
+) -> MultiPointCompliance:
     """Salisbury's active stiffness control: ``mp`` with its end-point alone.
 
     With the end-point's ``l`` rows (``l < m``) the solver is in the under-constrained case and gives

@@ -21,8 +21,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from ..core import validate as V
-from ..kinematics.multipoint import MultiPointCompliance, _modal_damping, modal_damping
 from ..errors import InputError
+from ..kinematics.multipoint import MultiPointCompliance, _modal_damping, modal_damping
 from .plant import JointMap
 
 __all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS"]
@@ -91,16 +91,27 @@ class MultiPointComplianceController(LeafSystem):
     warning. No NaN or infinite torque ever leaves the system.
     """
 
-    def __init__(self, mp: MultiPointCompliance, q_equilibrium, damping=None, gains: str = "every_step",
-                 gravity_compensation: bool = False, *, damping_ratio=None, desired_state_port: bool = False,
-                 plant: MultibodyPlant | None = None):
+    def __init__(
+        self,
+        mp: MultiPointCompliance,
+        q_equilibrium,
+        damping=None,
+        gains: str = "every_step",
+        gravity_compensation: bool = False,
+        *,
+        damping_ratio=None,
+        desired_state_port: bool = False,
+        plant: MultibodyPlant | None = None,
+    ):
         super().__init__()
         if not isinstance(mp, MultiPointCompliance):
             raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
         robot = mp.robot
         if robot.nq != robot.nv:
-            raise InputError(f"mp.robot: expected as many positions as velocities (revolute or prismatic "
-                             f"joints), got nq = {robot.nq}, nv = {robot.nv}")
+            raise InputError(
+                f"mp.robot: expected as many positions as velocities (revolute or prismatic "
+                f"joints), got nq = {robot.nq}, nv = {robot.nv}"
+            )
         m = robot.nv
         if not isinstance(gains, str) or gains not in GAINS:
             raise InputError(f"gains: expected one of {', '.join(map(repr, GAINS))}, got {gains!r}")
@@ -132,7 +143,8 @@ class MultiPointComplianceController(LeafSystem):
             raise InputError(
                 f"mp, q_equilibrium: expected a joint stiffness K_joint at q_equilibrium (it is the gains of "
                 f"gains='fixed' and the fallback of 'every_step'), got none: "
-                f"{sol.K_joint_reason or 'K_joint is not finite'}")
+                f"{sol.K_joint_reason or 'K_joint is not finite'}"
+            )
         self._K_c = np.array(K_c)
         self._K_c.setflags(write=False)
         if zeta is not None:
@@ -204,8 +216,10 @@ class MultiPointComplianceController(LeafSystem):
     def get_input_port_desired_state(self):
         """``[q_d; v_d]``, the moving equilibrium; only with ``desired_state_port=True``."""
         if self._desired_port is None:
-            raise InputError("desired_state_port: expected True for a desired_state input, got False "
-                             "(the controller was built without one)")
+            raise InputError(
+                "desired_state_port: expected True for a desired_state input, got False "
+                "(the controller was built without one)"
+            )
         return self._desired_port
 
     def get_output_port_actuation(self):
@@ -279,8 +293,12 @@ class MultiPointComplianceController(LeafSystem):
         self.fallback_count += 1
         if not self._warned_fallback:
             self._warned_fallback = True
-            _log.warning("MultiPointComplianceController: no usable K_joint at q = %s (%s); using K_joint at "
-                         "q_equilibrium instead (warned once; see fallback_count)", np.array2string(np.asarray(q), precision=4), reason)
+            _log.warning(
+                "MultiPointComplianceController: no usable K_joint at q = %s (%s); using K_joint at "
+                "q_equilibrium instead (warned once; see fallback_count)",
+                np.array2string(np.asarray(q), precision=4),
+                reason,
+            )
 
     # ------------------------------------------------------------------ output
     def _torque(self, K, B, q, q_d, dv, g) -> np.ndarray:
@@ -296,8 +314,10 @@ class MultiPointComplianceController(LeafSystem):
             tau = np.zeros(self._m)
             if not self._warned_nonfinite:
                 self._warned_nonfinite = True
-                _log.warning("MultiPointComplianceController: non-finite torque (state or desired state not "
-                             "finite?); sending zero torque instead (warned once)")
+                _log.warning(
+                    "MultiPointComplianceController: non-finite torque (state or desired state not "
+                    "finite?); sending zero torque instead (warned once)"
+                )
         return tau if self._map.identity else tau[self._map.u_index]
 
     def _calc_actuation(self, context, output) -> None:
@@ -310,9 +330,16 @@ class MultiPointComplianceController(LeafSystem):
         if self._per_state and self._cache is None:  # no desired_state: see the constructor
             s = self._scratch
             self._state_gains(q, s)
-            output.SetFromVector(self._torque(s.K if self._per_state_K else self._K_c,
-                                              s.B if self._per_state_B else self._B_c, q, self._q_c, v,
-                                              s.g if self._gravity else None))
+            output.SetFromVector(
+                self._torque(
+                    s.K if self._per_state_K else self._K_c,
+                    s.B if self._per_state_B else self._B_c,
+                    q,
+                    self._q_c,
+                    v,
+                    s.g if self._gravity else None,
+                )
+            )
             return
         if self._desired_port is None:
             q_d, dv = self._q_c, v
@@ -337,7 +364,8 @@ class MultiPointComplianceController(LeafSystem):
         :meth:`_calc_actuation` with the per-state part inlined. ``K_j(q)`` from
         ``MultiPointCompliance.stiffness``, which is finite or None; whether ``K_j`` is finite is
         asked again only where the torque is not (a replaced ``stiffness`` that breaks that promise
-        still falls back to ``K_j(q_c)`` there, and no torque that is not finite leaves)."""
+        still falls back to ``K_j(q_c)`` there, and no torque that is not finite leaves).
+        """
         x = self._state_port.Eval(context)
         jm = self._map
         if jm.identity:
@@ -370,7 +398,12 @@ class MultiPointComplianceController(LeafSystem):
         output.SetFromVector(tau if jm.identity else tau[jm.u_index])
 
     def __repr__(self) -> str:
-        damping = f"damping_ratio={self._zeta}" if self._zeta is not None else (
-            f"damping={self._b}" if self._b is not None else "damping=matrix")
-        return (f"MultiPointComplianceController(points={self._mp.point_names}, gains={self._gains!r}, {damping}, "
-                f"gravity_compensation={self._gravity}, desired_state_port={self._desired_port is not None})")
+        damping = (
+            f"damping_ratio={self._zeta}"
+            if self._zeta is not None
+            else (f"damping={self._b}" if self._b is not None else "damping=matrix")
+        )
+        return (
+            f"MultiPointComplianceController(points={self._mp.point_names}, gains={self._gains!r}, {damping}, "
+            f"gravity_compensation={self._gravity}, desired_state_port={self._desired_port is not None})"
+        )

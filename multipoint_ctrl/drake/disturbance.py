@@ -19,9 +19,9 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlan
 from pydrake.systems.framework import LeafSystem
 
 from ..core import validate as V
-from ..kinematics.multipoint import MultiPointCompliance
-from ..errors import InputError
 from ..core.points import check_rotation
+from ..errors import InputError
+from ..kinematics.multipoint import MultiPointCompliance
 from .plant import drake_frame
 
 __all__ = ["Step", "Pulse", "Disturbance", "DisturbanceSource"]
@@ -134,14 +134,17 @@ class Disturbance:
             try:
                 s0 = float(p(0.0))
             except Exception as exc:
-                raise InputError(f"profile: expected a callable t -> scale (a number), calling it at t = 0 "
-                                 f"raised {type(exc).__name__}: {exc}") from None
+                raise InputError(
+                    f"profile: expected a callable t -> scale (a number), calling it at t = 0 "
+                    f"raised {type(exc).__name__}: {exc}"
+                ) from None
             if not math.isfinite(s0):
                 raise InputError(f"profile: expected a finite scale, got {s0!r} at t = 0")
 
     @classmethod
-    def at_point(cls, mp: MultiPointCompliance, point_name: str, force, torque=None, profile=None, *,
-                 q=None) -> "Disturbance":
+    def at_point(
+        cls, mp: MultiPointCompliance, point_name: str, force, torque=None, profile=None, *, q=None
+    ) -> Disturbance:
         """A disturbance at a compliance point of ``mp``, in the point's task frame.
 
         The task frame is the point's: world, its fixed ``R_WT``, or, for "local" and callable task
@@ -155,8 +158,10 @@ class Disturbance:
             R = None
         else:
             if q is None:
-                raise InputError(f"q: expected the configuration that fixes point {point_name!r}'s task frame "
-                                 f"({tf if isinstance(tf, str) else 'callable'}), got None")
+                raise InputError(
+                    f"q: expected the configuration that fixes point {point_name!r}'s task frame "
+                    f"({tf if isinstance(tf, str) else 'callable'}), got None"
+                )
             R = mp.task_rotations(q)[point_name]
         return cls(p.frame, p.offset, force, torque, R, Step() if profile is None else profile)
 

@@ -58,14 +58,22 @@ def _color(color) -> np.ndarray:
 def _friction(friction) -> CoulombFriction:
     f = V.vector(friction, "friction", 2)
     if np.any(f < 0) or f[1] > f[0]:
-        raise InputError(f"friction: expected (static, dynamic) coefficients with static >= dynamic >= 0, "
-                         f"got {f.tolist()}")
+        raise InputError(
+            f"friction: expected (static, dynamic) coefficients with static >= dynamic >= 0, got {f.tolist()}"
+        )
     return CoulombFriction(float(f[0]), float(f[1]))
 
 
-def register_obstacles(plant: MultibodyPlant, scene_graph: SceneGraph | None, obstacles: Sequence[Obstacle], *,
-                       collision: bool = True, visual: bool = True, color=DEFAULT_OBSTACLE_COLOR,
-                       friction=(1.0, 1.0)) -> dict[str, dict[str, GeometryId]]:
+def register_obstacles(
+    plant: MultibodyPlant,
+    scene_graph: SceneGraph | None,
+    obstacles: Sequence[Obstacle],
+    *,
+    collision: bool = True,
+    visual: bool = True,
+    color=DEFAULT_OBSTACLE_COLOR,
+    friction=(1.0, 1.0),
+) -> dict[str, dict[str, GeometryId]]:
     """Register obstacles as anchored geometry on the plant's world body, before ``Finalize``.
 
     Args:
@@ -87,8 +95,10 @@ def register_obstacles(plant: MultibodyPlant, scene_graph: SceneGraph | None, ob
     if not isinstance(plant, MultibodyPlant):
         raise InputError(f"plant: expected a pydrake MultibodyPlant (double), got {type(plant).__name__}")
     if plant.is_finalized():
-        raise InputError("plant: expected a MultibodyPlant that is not finalized yet (register obstacles "
-                         "before plant.Finalize()), got a finalized plant")
+        raise InputError(
+            "plant: expected a MultibodyPlant that is not finalized yet (register obstacles "
+            "before plant.Finalize()), got a finalized plant"
+        )
     obstacles = check_obstacles(obstacles)
     if not isinstance(collision, bool) or not isinstance(visual, bool):
         raise InputError(f"collision, visual: expected booleans, got {collision!r}, {visual!r}")
@@ -98,8 +108,9 @@ def register_obstacles(plant: MultibodyPlant, scene_graph: SceneGraph | None, ob
     mu = _friction(friction)
     if not plant.geometry_source_is_registered():
         if scene_graph is None:
-            raise InputError("scene_graph: expected a SceneGraph, since the plant is not registered as a "
-                             "geometry source, got None")
+            raise InputError(
+                "scene_graph: expected a SceneGraph, since the plant is not registered as a geometry source, got None"
+            )
         if not isinstance(scene_graph, SceneGraph):
             raise InputError(f"scene_graph: expected a pydrake SceneGraph or None, got {type(scene_graph).__name__}")
         plant.RegisterAsSourceForSceneGraph(scene_graph)

@@ -112,8 +112,9 @@ def add_arm_plant(plant: MultibodyPlant, robot: RobotModel, *, collisions: bool 
     return instance
 
 
-def drake_frame(plant: MultibodyPlant, name: str, instance: ModelInstanceIndex | None = None,
-                argument: str = "frame") -> Frame:
+def drake_frame(
+    plant: MultibodyPlant, name: str, instance: ModelInstanceIndex | None = None, argument: str = "frame"
+) -> Frame:
     """The Drake frame that carries Pinocchio frame ``name``.
 
     URDF links are frames of the same name in both libraries; a Pinocchio joint frame (``"joint3"``)
@@ -156,12 +157,12 @@ class JointMap:
     identity: bool
 
     @classmethod
-    def trivial(cls, m: int) -> "JointMap":
+    def trivial(cls, m: int) -> JointMap:
         i = np.arange(m)
         return cls(i, m + i, i, 2 * m, m, True)
 
     @classmethod
-    def from_plant(cls, plant: MultibodyPlant, robot: RobotModel) -> "JointMap":
+    def from_plant(cls, plant: MultibodyPlant, robot: RobotModel) -> JointMap:
         if not plant.is_finalized():
             raise InputError("plant: expected a finalized MultibodyPlant, got one that is not finalized")
         nq, nv = plant.num_positions(), plant.num_velocities()
@@ -172,8 +173,10 @@ class JointMap:
                 raise InputError(f"plant: expected a joint named {name!r} (a joint of mp.robot), found none")
             joint = plant.GetJointByName(name)
             if joint.num_positions() != 1 or joint.num_velocities() != 1:
-                raise InputError(f"plant: expected joint {name!r} with one position and one velocity, "
-                                 f"got {joint.num_positions()} and {joint.num_velocities()}")
+                raise InputError(
+                    f"plant: expected joint {name!r} with one position and one velocity, "
+                    f"got {joint.num_positions()} and {joint.num_velocities()}"
+                )
             q_index.append(joint.position_start())
             v_index.append(nq + joint.velocity_start())
         pin_of = {name: k for k, name in enumerate(names)}
@@ -188,6 +191,11 @@ class JointMap:
             raise InputError(f"plant: expected one actuator per joint of mp.robot, got none on {missing}")
         q_index, v_index, u_index = (np.array(a, dtype=int) for a in (q_index, v_index, u_index))
         m = len(names)
-        identity = (nq == m and nv == m and np.array_equal(q_index, np.arange(m))
-                    and np.array_equal(v_index, m + np.arange(m)) and np.array_equal(u_index, np.arange(m)))
+        identity = (
+            nq == m
+            and nv == m
+            and np.array_equal(q_index, np.arange(m))
+            and np.array_equal(v_index, m + np.arange(m))
+            and np.array_equal(u_index, np.arange(m))
+        )
         return cls(q_index, v_index, u_index, nq + nv, plant.num_actuated_dofs(), identity)

@@ -26,9 +26,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
 from ..core import validate as V
-from ..kinematics.multipoint import MultiPointCompliance
-from ..errors import InputError
 from ..core.points import AXIS_NAMES, CompliancePoint, check_rotation
+from ..errors import InputError
+from ..kinematics.multipoint import MultiPointCompliance
 from .controller import DEFAULT_DAMPING, MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource
 from .plant import JointMap, add_arm_plant, drake_frame
@@ -74,9 +74,17 @@ class ArmDiagram:
         self.plant.SetPositionsAndVelocities(ctx, x)
 
 
-def build_diagram(mp: MultiPointCompliance, q_equilibrium, *, time_step: float = 0.0,
-                  disturbance: Disturbance | None = None, collisions: bool = False,
-                  sample_dt: float | None = None, meshcat=None, **controller_kwargs) -> ArmDiagram:
+def build_diagram(
+    mp: MultiPointCompliance,
+    q_equilibrium,
+    *,
+    time_step: float = 0.0,
+    disturbance: Disturbance | None = None,
+    collisions: bool = False,
+    sample_dt: float | None = None,
+    meshcat=None,
+    **controller_kwargs,
+) -> ArmDiagram:
     """The diagram of ``mp``'s arm under multi-point compliance control.
 
     Args:
@@ -118,11 +126,13 @@ def build_diagram(mp: MultiPointCompliance, q_equilibrium, *, time_step: float =
         builder.Connect(source.get_output_port_spatial_forces(), plant.get_applied_spatial_force_input_port())
     loggers: dict[str, VectorLogSink] = {}
     if sample_dt is not None:
+
         def log(port, name):
             sink = builder.AddSystem(VectorLogSink(port.size(), sample_dt))
             sink.set_name(f"log_{name}")
             builder.Connect(port, sink.get_input_port())
             loggers[name] = sink
+
         log(plant.get_state_output_port(), "state")
         log(controller.get_output_port_actuation(), "actuation")
         if source is not None:
@@ -133,8 +143,9 @@ def build_diagram(mp: MultiPointCompliance, q_equilibrium, *, time_step: float =
 
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
     diagram = builder.Build()
-    return ArmDiagram(diagram, plant, scene_graph, instance, controller, source, loggers, visualizer,
-                      controller.joint_map)
+    return ArmDiagram(
+        diagram, plant, scene_graph, instance, controller, source, loggers, visualizer, controller.joint_map
+    )
 
 
 # ------------------------------------------------------------------------------------------ observation
@@ -150,8 +161,9 @@ def _observed_points(observe, mp: MultiPointCompliance) -> list[CompliancePoint]
     try:
         pts = list(observe)
     except TypeError:
-        raise InputError(f"observe: expected a MultiPointCompliance, CompliancePoints or None, got "
-                         f"{type(observe).__name__}") from None
+        raise InputError(
+            f"observe: expected a MultiPointCompliance, CompliancePoints or None, got {type(observe).__name__}"
+        ) from None
     for i, p in enumerate(pts):
         if not isinstance(p, CompliancePoint):
             raise InputError(f"observe[{i}]: expected a CompliancePoint, got {type(p).__name__}")
@@ -176,15 +188,17 @@ class PointObserver:
     [m], rotation rows ``R_WT^T log(R_WP(q) R_WP(q_ref)^T)`` [rad]; only the point's rows.
     """
 
-    def __init__(self, plant: MultibodyPlant, points: Sequence[CompliancePoint], q_ref, joint_map: JointMap,
-                 instance=None):
+    def __init__(
+        self, plant: MultibodyPlant, points: Sequence[CompliancePoint], q_ref, joint_map: JointMap, instance=None
+    ):
         self.plant = plant
         self.points = list(points)
         self.joint_map = joint_map
         self._context = plant.CreateDefaultContext()
         self._q_full = np.array(plant.GetPositions(self._context))
-        self._frames = [drake_frame(plant, p.frame, instance, argument=f"observe[{p.name!r}].frame")
-                        for p in self.points]
+        self._frames = [
+            drake_frame(plant, p.frame, instance, argument=f"observe[{p.name!r}].frame") for p in self.points
+        ]
         self.q_ref = np.array(V.vector(q_ref, "q_ref", joint_map.q_index.size))
         ref = self.poses(self.q_ref)
         self._ref = []
@@ -301,10 +315,18 @@ class SimulationResult:
         return [self._save_npz(path.with_name(path.name + ".npz")), self._save_csv(path.with_name(path.name + ".csv"))]
 
     def _save_npz(self, path: Path) -> Path:
-        arrays = {"t": self.t, "q": self.q, "v": self.v, "tau": self.tau, "force": self.force,
-                  "torque": self.torque, "q_equilibrium": self.q_equilibrium,
-                  "joint_names": np.array(self.joint_names), "point_names": np.array(self.point_names),
-                  "meta": np.array(json.dumps(self.meta))}
+        arrays = {
+            "t": self.t,
+            "q": self.q,
+            "v": self.v,
+            "tau": self.tau,
+            "force": self.force,
+            "torque": self.torque,
+            "q_equilibrium": self.q_equilibrium,
+            "joint_names": np.array(self.joint_names),
+            "point_names": np.array(self.point_names),
+            "meta": np.array(json.dumps(self.meta)),
+        }
         for k, name in enumerate(self.point_names):
             arrays[f"disp_{k}"] = self.displacements[name]
             arrays[f"pos_{k}"] = self.point_positions[name]
@@ -340,16 +362,22 @@ class SimulationResult:
         return path
 
     @classmethod
-    def load(cls, path) -> "SimulationResult":
+    def load(cls, path) -> SimulationResult:
         """Read a result written by ``save`` to ``.npz``."""
         with np.load(Path(path), allow_pickle=False) as z:
             names = [str(n) for n in z["point_names"]]
             return cls(
-                t=z["t"], q=z["q"], v=z["v"], tau=z["tau"], force=z["force"], torque=z["torque"],
+                t=z["t"],
+                q=z["q"],
+                v=z["v"],
+                tau=z["tau"],
+                force=z["force"],
+                torque=z["torque"],
                 displacements={n: z[f"disp_{k}"] for k, n in enumerate(names)},
                 point_positions={n: z[f"pos_{k}"] for k, n in enumerate(names)},
                 row_names={n: tuple(str(r) for r in z[f"rows_{k}"]) for k, n in enumerate(names)},
-                q_equilibrium=z["q_equilibrium"], joint_names=tuple(str(j) for j in z["joint_names"]),
+                q_equilibrium=z["q_equilibrium"],
+                joint_names=tuple(str(j) for j in z["joint_names"]),
                 meta=json.loads(str(z["meta"])),
             )
 
@@ -373,10 +401,22 @@ def _profile_meta(d: Disturbance) -> dict:
     return out
 
 
-def simulate(mp: MultiPointCompliance, q_equilibrium, duration: float, disturbance: Disturbance | None = None, *,
-             observe=None, q0=None, v0=None, sample_dt: float = 5e-3, time_step: float = 0.0,
-             accuracy: float | None = None, collisions: bool = False, meshcat=None,
-             **controller_kwargs) -> SimulationResult:
+def simulate(
+    mp: MultiPointCompliance,
+    q_equilibrium,
+    duration: float,
+    disturbance: Disturbance | None = None,
+    *,
+    observe=None,
+    q0=None,
+    v0=None,
+    sample_dt: float = 5e-3,
+    time_step: float = 0.0,
+    accuracy: float | None = None,
+    collisions: bool = False,
+    meshcat=None,
+    **controller_kwargs,
+) -> SimulationResult:
     """Run the closed loop of ``mp``'s controller for ``duration`` [s] and return its samples.
 
     Args:
@@ -401,12 +441,22 @@ def simulate(mp: MultiPointCompliance, q_equilibrium, duration: float, disturban
     if not math.isfinite(duration) or duration <= 0.0:
         raise InputError(f"duration: expected a positive time [s], got {duration!r}")
     if controller_kwargs.get("desired_state_port", False):
-        raise InputError("desired_state_port: expected False in simulate (use build_diagram and connect a "
-                         "desired_state source), got True")
+        raise InputError(
+            "desired_state_port: expected False in simulate (use build_diagram and connect a "
+            "desired_state source), got True"
+        )
     sample_dt = V.positive_scalar(sample_dt, "sample_dt")
     points = _observed_points(observe, mp)
-    arm = build_diagram(mp, q_equilibrium, time_step=time_step, disturbance=disturbance, collisions=collisions,
-                        sample_dt=sample_dt, meshcat=meshcat, **controller_kwargs)
+    arm = build_diagram(
+        mp,
+        q_equilibrium,
+        time_step=time_step,
+        disturbance=disturbance,
+        collisions=collisions,
+        sample_dt=sample_dt,
+        meshcat=meshcat,
+        **controller_kwargs,
+    )
     q_c = arm.controller.q_equilibrium
     m = q_c.size
     q0 = q_c.copy() if q0 is None else V.vector(q0, "q0", m)
@@ -450,8 +500,11 @@ def simulate(mp: MultiPointCompliance, q_equilibrium, duration: float, disturban
         "robot": mp.robot.name,
         "controller_points": mp.point_names,
         "gains": ctrl.gains,
-        "damping": (DEFAULT_DAMPING if controller_kwargs.get("damping") is None
-                    and controller_kwargs.get("damping_ratio") is None else controller_kwargs.get("damping")),
+        "damping": (
+            DEFAULT_DAMPING
+            if controller_kwargs.get("damping") is None and controller_kwargs.get("damping_ratio") is None
+            else controller_kwargs.get("damping")
+        ),
         "damping_ratio": controller_kwargs.get("damping_ratio"),
         "gravity_compensation": bool(controller_kwargs.get("gravity_compensation", False)),
         "null_compliance": mp.null_compliance if np.ndim(mp.null_compliance) == 0 else "matrix",
@@ -466,13 +519,27 @@ def simulate(mp: MultiPointCompliance, q_equilibrium, duration: float, disturban
     elif meta["damping"] is not None:
         meta["damping"] = float(meta["damping"])
     if disturbance is not None:
-        meta.update({"disturbance_frame": disturbance.frame, "disturbance_offset": disturbance.offset.tolist(),
-                     "disturbance_force_T": disturbance.force.tolist(),
-                     "disturbance_torque_T": disturbance.torque.tolist(),
-                     "disturbance_R_WT": disturbance.R_WT.tolist(), **_profile_meta(disturbance)})
+        meta.update(
+            {
+                "disturbance_frame": disturbance.frame,
+                "disturbance_offset": disturbance.offset.tolist(),
+                "disturbance_force_T": disturbance.force.tolist(),
+                "disturbance_torque_T": disturbance.torque.tolist(),
+                "disturbance_R_WT": disturbance.R_WT.tolist(),
+                **_profile_meta(disturbance),
+            }
+        )
     return SimulationResult(
-        t=t, q=q, v=v, tau=tau, force=np.array(force), torque=np.array(torque),
-        displacements=disp, point_positions=pos,
+        t=t,
+        q=q,
+        v=v,
+        tau=tau,
+        force=np.array(force),
+        torque=np.array(torque),
+        displacements=disp,
+        point_positions=pos,
         row_names={p.name: tuple(AXIS_NAMES[r] for r in p.rows) for p in points},
-        q_equilibrium=q_c.copy(), joint_names=tuple(mp.robot.joint_names), meta=meta,
+        q_equilibrium=q_c.copy(),
+        joint_names=tuple(mp.robot.joint_names),
+        meta=meta,
     )

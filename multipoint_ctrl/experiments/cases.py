@@ -15,9 +15,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..kinematics.multipoint import MultiPointCompliance
 from ..core.points import CompliancePoint
 from ..kinematics import robots
+from ..kinematics.multipoint import MultiPointCompliance
 
 __all__ = ["FIG2_Q", "FIG2_COMPLIANCE", "Fig2Case", "fig2_points", "fig2_cases", "format_fig2_table"]
 
@@ -55,8 +55,10 @@ def fig2_points(label: str, compliance=FIG2_COMPLIANCE) -> list[CompliancePoint]
     if label not in FIG2_LAYOUTS:
         raise KeyError(f"label: expected one of {sorted(FIG2_LAYOUTS)}, got {label!r}")
     pts = [CompliancePoint("end", "tip", axes="planar", compliance=compliance)]
-    pts += [CompliancePoint(f"v{k}", f"link{link}", offset=(0.1, 0.0, 0.0), axes="planar", compliance=compliance)
-            for k, link in enumerate(FIG2_LAYOUTS[label], start=1)]
+    pts += [
+        CompliancePoint(f"v{k}", f"link{link}", offset=(0.1, 0.0, 0.0), axes="planar", compliance=compliance)
+        for k, link in enumerate(FIG2_LAYOUTS[label], start=1)
+    ]
     return pts
 
 
@@ -69,8 +71,19 @@ def fig2_cases(q=FIG2_Q, null_compliance=0.1) -> list[Fig2Case]:
         J = mp.jacobian(q)
         sol = mp.solve(q)
         err = J @ sol.C_joint @ J.T - mp.C_des
-        out.append(Fig2Case(label, links, J.shape[0], J.shape[1], sol.rank, sol.case.value, sol.cost,
-                            float(np.max(np.abs(err))), float(np.linalg.norm(err))))
+        out.append(
+            Fig2Case(
+                label,
+                links,
+                J.shape[0],
+                J.shape[1],
+                sol.rank,
+                sol.case.value,
+                sol.cost,
+                float(np.max(np.abs(err))),
+                float(np.linalg.norm(err)),
+            )
+        )
     return out
 
 
@@ -79,6 +92,8 @@ def format_fig2_table(cases: list[Fig2Case]) -> str:
     lines = [head, "-" * len(head)]
     for c in cases:
         links = ", ".join(map(str, c.virtual_links))
-        lines.append(f"({c.label})  {links:<24} {f'{c.rows}x{c.joints}':>7} {c.rank:>4} {c.case:<17} "
-                     f"{c.cost:>10.3e} {c.error_max:>14.3e}")
+        lines.append(
+            f"({c.label})  {links:<24} {f'{c.rows}x{c.joints}':>7} {c.rank:>4} {c.case:<17} "
+            f"{c.cost:>10.3e} {c.error_max:>14.3e}"
+        )
     return "\n".join(lines)

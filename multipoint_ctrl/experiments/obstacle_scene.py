@@ -48,8 +48,7 @@ from ..kinematics.obstacle_points import ObstaclePoints
 from ..kinematics.obstacles import ObstacleScene, paper_obstacles
 from .paper import PAPER_Q_C, chain_positions, obstacle_polygons, paper_points
 
-__all__ = ["ObstacleSceneConfig", "obstacle_controllers", "run_obstacle_scene", "obstacle_scene",
-           "CONTROLLERS"]
+__all__ = ["ObstacleSceneConfig", "obstacle_controllers", "run_obstacle_scene", "obstacle_scene", "CONTROLLERS"]
 
 CONTROLLERS = ("active stiffness", "fixed v1", "obstacle (planar rows)", "obstacle (normal rows)")
 
@@ -84,13 +83,19 @@ def obstacle_controllers(cfg: ObstacleSceneConfig | None = None, robot=None, obs
     robot = robot or robots.load("planar_6link")
     obstacles = paper_obstacles() if obstacles is None else obstacles
     end, v1 = paper_points()
-    common = dict(activation_distance=cfg.activation_distance, full_distance=cfg.full_distance,
-                  normal_compliance=0.01, far_compliance=0.1)
+    common = dict(
+        activation_distance=cfg.activation_distance,
+        full_distance=cfg.full_distance,
+        normal_compliance=0.01,
+        far_compliance=0.1,
+    )
     make = {
         "active stiffness": lambda: [end],
         "fixed v1": lambda: [end, v1],
-        "obstacle (planar rows)": lambda: [end, ObstaclePoints(obstacles, axes="planar", tangent_compliance=0.05,
-                                                               rotation_compliance=0.01, **common)],
+        "obstacle (planar rows)": lambda: [
+            end,
+            ObstaclePoints(obstacles, axes="planar", tangent_compliance=0.05, rotation_compliance=0.01, **common),
+        ],
         "obstacle (normal rows)": lambda: [end, ObstaclePoints(obstacles, axes="normal", **common)],
     }
     unknown = [c for c in cfg.controllers if c not in make]
@@ -98,16 +103,19 @@ def obstacle_controllers(cfg: ObstacleSceneConfig | None = None, robot=None, obs
         from ..errors import InputError
 
         raise InputError(f"controllers: expected names among {list(make)}, got {unknown}")
-    return {label: MultiPointCompliance(robot, make[label](), null_compliance=cfg.null_compliance)
-            for label in cfg.controllers}
+    return {
+        label: MultiPointCompliance(robot, make[label](), null_compliance=cfg.null_compliance)
+        for label in cfg.controllers
+    }
 
 
 def _disturbance(cfg: ObstacleSceneConfig, profile: str):
     from ..drake import Disturbance, Pulse, Step
 
     if profile == "pulse":
-        return Disturbance("tip", force=np.asarray(cfg.pulse_force, dtype=float),
-                           profile=Pulse(cfg.pulse_start, cfg.pulse_duration))
+        return Disturbance(
+            "tip", force=np.asarray(cfg.pulse_force, dtype=float), profile=Pulse(cfg.pulse_start, cfg.pulse_duration)
+        )
     if profile == "step":
         return Disturbance("tip", force=np.asarray(cfg.step_force, dtype=float), profile=Step(cfg.step_start, None))
     from ..errors import InputError
@@ -118,7 +126,8 @@ def _disturbance(cfg: ObstacleSceneConfig, profile: str):
 def _gain_jumps(mp: MultiPointCompliance, qs: np.ndarray, refine: int = 50) -> dict:
     """Largest change of ``K_j`` between samples, and whether it is a jump: the worst interval is cut
     into ``refine`` straight sub-steps in ``q``; ``max_dK_refined_share`` is the largest sub-step's
-    share of the interval's total (~ 1/refine for a smooth change, ~ 1 for a jump)."""
+    share of the interval's total (~ 1/refine for a smooth change, ~ 1 for a jump).
+    """
     Ks = np.array([mp.solve(q).K_joint for q in qs])
     dK = np.linalg.norm(np.diff(Ks, axis=0), axis=(1, 2))
     dq = np.linalg.norm(np.diff(qs, axis=0), axis=1)
@@ -126,13 +135,17 @@ def _gain_jumps(mp: MultiPointCompliance, qs: np.ndarray, refine: int = 50) -> d
     i = int(np.argmax(dK))
     sub = np.array([mp.solve(qs[i] + (qs[i + 1] - qs[i]) * x).K_joint for x in np.linspace(0.0, 1.0, refine + 1)])
     steps = np.linalg.norm(np.diff(sub, axis=0), axis=(1, 2))
-    return {"max_dK": float(dK[i]), "max_dK_over_dq": float(ratio.max()),
-            "max_dK_refined_share": float(steps.max() / steps.sum()) if steps.sum() > 0 else 0.0,
-            "K_norm_max": float(np.linalg.norm(Ks, axis=(1, 2)).max())}
+    return {
+        "max_dK": float(dK[i]),
+        "max_dK_over_dq": float(ratio.max()),
+        "max_dK_refined_share": float(steps.max() / steps.sum()) if steps.sum() > 0 else 0.0,
+        "K_norm_max": float(np.linalg.norm(Ks, axis=(1, 2)).max()),
+    }
 
 
-def run_obstacle_scene(cfg: ObstacleSceneConfig | None = None, *,
-                       progress: Callable[[str], None] | None = None) -> dict:
+def run_obstacle_scene(
+    cfg: ObstacleSceneConfig | None = None, *, progress: Callable[[str], None] | None = None
+) -> dict:
     """Every (profile, controller) run in Drake; plain results.
 
     Returns ``{"config": dict, "clearance_at_rest": float, "runs": [row, ...], "series": {profile:
@@ -155,42 +168,74 @@ def run_obstacle_scene(cfg: ObstacleSceneConfig | None = None, *,
     for k, (profile, label) in enumerate(jobs, start=1):
         mp = controllers[label]
         t0 = time.perf_counter()
-        res = simulate(mp, PAPER_Q_C, cfg.duration, _disturbance(cfg, profile), observe=[end, v1],
-                       damping=cfg.damping, time_step=cfg.time_step, sample_dt=cfg.sample_dt)
+        res = simulate(
+            mp,
+            PAPER_Q_C,
+            cfg.duration,
+            _disturbance(cfg, profile),
+            observe=[end, v1],
+            damping=cfg.damping,
+            time_step=cfg.time_step,
+            sample_dt=cfg.sample_dt,
+        )
         wall = time.perf_counter() - t0
         clearance = np.array([scene.min_distance(q) for q in res.q])
         i = int(np.argmin(clearance))
-        row = {"profile": profile, "controller": label, "min_clearance": float(clearance[i]),
-               "t_min_clearance": float(res.t[i]), "final_clearance": float(clearance[-1]),
-               "peak_end": res.peak["end"].tolist(), "peak_virtual": res.peak["v1"].tolist(),
-               "wall_time": wall, "fallback_count": int(res.meta["fallback_count"])}
+        row = {
+            "profile": profile,
+            "controller": label,
+            "min_clearance": float(clearance[i]),
+            "t_min_clearance": float(res.t[i]),
+            "final_clearance": float(clearance[-1]),
+            "peak_end": res.peak["end"].tolist(),
+            "peak_virtual": res.peak["v1"].tolist(),
+            "wall_time": wall,
+            "fallback_count": int(res.meta["fallback_count"]),
+        }
         if cfg.gains_jumps:
             row.update(_gain_jumps(mp, res.q))
         rows.append(row)
         series.setdefault(profile, {})[label] = {
-            "t": res.t, "q": res.q, "clearance": clearance, "displacements": res.displacements,
-            "row_names": res.row_names, "virtual_xy": res.point_positions["v1"][:, :2]}
-        say(f"[{k}/{len(jobs)}] {profile:<5} {label:<24} min clearance {clearance[i] * 1e3:7.1f} mm "
-            f"(t = {res.t[i]:.2f} s), {wall:.1f} s")
-    return {"config": cfg.as_dict(), "clearance_at_rest": float(scene.min_distance(PAPER_Q_C)),
-            "obstacles": [repr(o) for o in obstacles], "runs": rows, "series": series}
+            "t": res.t,
+            "q": res.q,
+            "clearance": clearance,
+            "displacements": res.displacements,
+            "row_names": res.row_names,
+            "virtual_xy": res.point_positions["v1"][:, :2],
+        }
+        say(
+            f"[{k}/{len(jobs)}] {profile:<5} {label:<24} min clearance {clearance[i] * 1e3:7.1f} mm "
+            f"(t = {res.t[i]:.2f} s), {wall:.1f} s"
+        )
+    return {
+        "config": cfg.as_dict(),
+        "clearance_at_rest": float(scene.min_distance(PAPER_Q_C)),
+        "obstacles": [repr(o) for o in obstacles],
+        "runs": rows,
+        "series": series,
+    }
 
 
 def summary_table(rows: Sequence[dict]) -> str:
-    head = (f"{'profile':<6} {'controller':<24} {'min clear':>10} {'at t':>6} {'final':>8} {'peak x_e':>9} "
-            f"{'peak y_e':>9} {'peak y_v1':>9} {'peak rz_v1':>10} {'max dK':>8} {'share':>6}")
+    head = (
+        f"{'profile':<6} {'controller':<24} {'min clear':>10} {'at t':>6} {'final':>8} {'peak x_e':>9} "
+        f"{'peak y_e':>9} {'peak y_v1':>9} {'peak rz_v1':>10} {'max dK':>8} {'share':>6}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         dk, share = r.get("max_dK"), r.get("max_dK_refined_share")
-        lines.append(f"{r['profile']:<6} {r['controller']:<24} {r['min_clearance'] * 1e3:>7.1f} mm {r['t_min_clearance']:>6.2f} "
-                     f"{r['final_clearance'] * 1e3:>5.1f} mm {r['peak_end'][0]:>9.4f} {r['peak_end'][1]:>9.4f} "
-                     f"{r['peak_virtual'][1]:>9.4f} {r['peak_virtual'][2]:>10.4f} {'' if dk is None else f'{dk:>8.2f}'} "
-                     f"{'' if share is None else f'{share:>6.3f}'}")
+        lines.append(
+            f"{r['profile']:<6} {r['controller']:<24} {r['min_clearance'] * 1e3:>7.1f} mm {r['t_min_clearance']:>6.2f} "
+            f"{r['final_clearance'] * 1e3:>5.1f} mm {r['peak_end'][0]:>9.4f} {r['peak_end'][1]:>9.4f} "
+            f"{r['peak_virtual'][1]:>9.4f} {r['peak_virtual'][2]:>10.4f} {'' if dk is None else f'{dk:>8.2f}'} "
+            f"{'' if share is None else f'{share:>6.3f}'}"
+        )
     return "\n".join(lines)
 
 
-def obstacle_scene(out_dir, cfg: ObstacleSceneConfig | None = None, *,
-                   progress: Callable[[str], None] | None = None) -> dict:
+def obstacle_scene(
+    out_dir, cfg: ObstacleSceneConfig | None = None, *, progress: Callable[[str], None] | None = None
+) -> dict:
     """Run the comparison and write into ``out_dir``: ``clearance_<profile>.png`` (minimum clearance
     against time, every controller), ``response_<profile>.png`` (stick figures with the boxes,
     end-point and v1 displacements, one column per controller), ``summary.json``, ``summary.txt``.
@@ -209,15 +254,26 @@ def obstacle_scene(out_dir, cfg: ObstacleSceneConfig | None = None, *,
     paths: dict = {}
     for profile, runs in results["series"].items():
         force = cfg.pulse_force if profile == "pulse" else cfg.step_force
-        what = (f"{cfg.pulse_duration:g} s pulse" if profile == "pulse" else "held step")
+        what = f"{cfg.pulse_duration:g} s pulse" if profile == "pulse" else "held step"
         title = f"f = {[float(x) for x in force]} N at the end-point, {what}, B_j = {cfg.damping:g} I"
         paths[f"clearance_{profile}"] = plot_clearance(
-            out / f"clearance_{profile}.png", {label: (r["t"], r["clearance"]) for label, r in runs.items()},
-            title=f"paper's scene: {title}")
-        fig_runs = {label: {"t": r["t"], "chain_xy": chain_positions(robot, r["q"]), "displacements": r["displacements"],
-                            "row_names": r["row_names"], "virtual_xy": r["virtual_xy"]} for label, r in runs.items()}
-        paths[f"response_{profile}"] = plot_response(out / f"response_{profile}.png", fig_runs, obstacles=polys,
-                                                     title=title)
+            out / f"clearance_{profile}.png",
+            {label: (r["t"], r["clearance"]) for label, r in runs.items()},
+            title=f"paper's scene: {title}",
+        )
+        fig_runs = {
+            label: {
+                "t": r["t"],
+                "chain_xy": chain_positions(robot, r["q"]),
+                "displacements": r["displacements"],
+                "row_names": r["row_names"],
+                "virtual_xy": r["virtual_xy"],
+            }
+            for label, r in runs.items()
+        }
+        paths[f"response_{profile}"] = plot_response(
+            out / f"response_{profile}.png", fig_runs, obstacles=polys, title=title
+        )
     summary = {k: v for k, v in results.items() if k != "series"}
     paths["summary"] = out / "summary.json"
     paths["summary"].write_text(json.dumps(summary, indent=2))

@@ -39,16 +39,23 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.points import CompliancePoint
+from ..errors import InputError
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
-from ..errors import InputError
-from ..kinematics.robot_model import RobotModel
 from ..kinematics.obstacle_points import ObstaclePoints
 from ..kinematics.obstacles import Cylinder, ObstacleScene, normal_task_frame
-from ..core.points import CompliancePoint
+from ..kinematics.robot_model import RobotModel
 
-__all__ = ["PandaDemoConfig", "panda_setup", "run_panda_demo", "panda_demo", "PANDA_CONTROLLERS",
-           "collision_urdf", "primitive_visual_urdf"]
+__all__ = [
+    "PandaDemoConfig",
+    "panda_setup",
+    "run_panda_demo",
+    "panda_demo",
+    "PANDA_CONTROLLERS",
+    "collision_urdf",
+    "primitive_visual_urdf",
+]
 
 PANDA_CONTROLLERS = ("active stiffness", "multi-point (fixed elbow)", "multi-point (obstacle-driven)")
 
@@ -87,7 +94,8 @@ def collision_urdf(robot: RobotModel | None = None) -> Path:
 
 def clearance_scene(robot: RobotModel, obstacles) -> ObstacleScene:
     """The scene the clearance is measured in: every link of ``panda_collision.urdf`` against the
-    obstacles."""
+    obstacles.
+    """
     return ObstacleScene(robot, obstacles, collision_urdf=collision_urdf(robot))
 
 
@@ -108,20 +116,42 @@ def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = N
     d0 = ObstacleScene(robot, [probe], links=["panda_link4"], collision_urdf=urdf).min_distance(q_c)
     pipe = Cylinder("pipe", radius=cfg.pipe_radius, length=1.0, X_WO=(p4[0], -0.5 + d0 - cfg.clearance, 0.5))
     (c4,) = ObstacleScene(robot, [pipe], links=["panda_link4"], collision_urdf=urdf).closest_points(q_c)
-    hand = CompliancePoint("hand", "panda_hand", offset=(0.0, 0.0, 0.1), axes="spatial",
-                           compliance=list(cfg.hand_compliance), task_frame="local")
-    elbow = CompliancePoint("elbow", "panda_link4", offset=c4.p_LP, axes=(1,), compliance=[cfg.elbow_compliance],
-                            task_frame=normal_task_frame(c4.normal_W))
-    source = ObstaclePoints([pipe], activation_distance=cfg.activation_distance, full_distance=cfg.full_distance,
-                            normal_compliance=cfg.elbow_compliance, far_compliance=10 * cfg.elbow_compliance,
-                            collision_urdf=urdf)
-    make = {"active stiffness": [hand], "multi-point (fixed elbow)": [hand, elbow],
-            "multi-point (obstacle-driven)": [hand, source]}
+    hand = CompliancePoint(
+        "hand",
+        "panda_hand",
+        offset=(0.0, 0.0, 0.1),
+        axes="spatial",
+        compliance=list(cfg.hand_compliance),
+        task_frame="local",
+    )
+    elbow = CompliancePoint(
+        "elbow",
+        "panda_link4",
+        offset=c4.p_LP,
+        axes=(1,),
+        compliance=[cfg.elbow_compliance],
+        task_frame=normal_task_frame(c4.normal_W),
+    )
+    source = ObstaclePoints(
+        [pipe],
+        activation_distance=cfg.activation_distance,
+        full_distance=cfg.full_distance,
+        normal_compliance=cfg.elbow_compliance,
+        far_compliance=10 * cfg.elbow_compliance,
+        collision_urdf=urdf,
+    )
+    make = {
+        "active stiffness": [hand],
+        "multi-point (fixed elbow)": [hand, elbow],
+        "multi-point (obstacle-driven)": [hand, source],
+    }
     unknown = [c for c in cfg.controllers if c not in make]
     if unknown:
         raise InputError(f"controllers: expected names among {list(make)}, got {unknown}")
-    ctrls = {label: MultiPointCompliance(robot, make[label], null_compliance=cfg.null_compliance)
-             for label in cfg.controllers}
+    ctrls = {
+        label: MultiPointCompliance(robot, make[label], null_compliance=cfg.null_compliance)
+        for label in cfg.controllers
+    }
     return robot, q_c, pipe, hand, elbow, ctrls
 
 
@@ -134,8 +164,13 @@ def _disturbance(cfg: PandaDemoConfig):
         profile = Pulse(cfg.t_on, cfg.pulse_duration)
     else:
         raise InputError(f"profile: expected 'step' or 'pulse', got {cfg.profile!r}")
-    return Disturbance("panda_hand", offset=(0.0, 0.0, 0.1), force=np.asarray(cfg.force, dtype=float),
-                       torque=np.asarray(cfg.torque, dtype=float), profile=profile)
+    return Disturbance(
+        "panda_hand",
+        offset=(0.0, 0.0, 0.1),
+        force=np.asarray(cfg.force, dtype=float),
+        torque=np.asarray(cfg.torque, dtype=float),
+        profile=profile,
+    )
 
 
 def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[str], None] | None = None) -> dict:
@@ -143,7 +178,8 @@ def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[st
     "series": {label: {"t", "q", "clearance", "closest_link"}}}``; each row has "controller",
     "min_clearance" [m], "t_min_clearance" [s], "closest_link", "final_clearance", "peak_hand",
     "final_hand" (the hand point's displacement in its rows), "peak_elbow" (along the normal),
-    "wall_time" [s], "fallback_count"."""
+    "wall_time" [s], "fallback_count".
+    """
     from ..drake import simulate
 
     cfg = cfg or PandaDemoConfig()
@@ -153,32 +189,64 @@ def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[st
     rows, series = [], {}
     for k, (label, mp) in enumerate(ctrls.items(), start=1):
         t0 = time.perf_counter()
-        res = simulate(mp, q_c, cfg.duration, _disturbance(cfg), observe=[hand, elbow], damping=cfg.damping,
-                       gravity_compensation=True, time_step=cfg.time_step, sample_dt=cfg.sample_dt)
+        res = simulate(
+            mp,
+            q_c,
+            cfg.duration,
+            _disturbance(cfg),
+            observe=[hand, elbow],
+            damping=cfg.damping,
+            gravity_compensation=True,
+            time_step=cfg.time_step,
+            sample_dt=cfg.sample_dt,
+        )
         wall = time.perf_counter() - t0
         closest = [scene.closest(q) for q in res.q]
         d = np.array([c.distance for c in closest])
         i = int(np.argmin(d))
-        rows.append({"controller": label, "min_clearance": float(d[i]), "t_min_clearance": float(res.t[i]),
-                     "closest_link": closest[i].link, "final_clearance": float(d[-1]),
-                     "peak_hand": res.peak["hand"].tolist(), "final_hand": res.final["hand"].tolist(),
-                     "peak_elbow": float(res.peak["elbow"][0]), "wall_time": wall,
-                     "fallback_count": int(res.meta["fallback_count"])})
+        rows.append(
+            {
+                "controller": label,
+                "min_clearance": float(d[i]),
+                "t_min_clearance": float(res.t[i]),
+                "closest_link": closest[i].link,
+                "final_clearance": float(d[-1]),
+                "peak_hand": res.peak["hand"].tolist(),
+                "final_hand": res.final["hand"].tolist(),
+                "peak_elbow": float(res.peak["elbow"][0]),
+                "wall_time": wall,
+                "fallback_count": int(res.meta["fallback_count"]),
+            }
+        )
         series[label] = {"t": res.t, "q": res.q, "clearance": d, "closest_link": [c.link for c in closest]}
-        say(f"[{k}/{len(ctrls)}] {label:<30} min clearance {d[i] * 1e3:6.1f} mm ({closest[i].link}, "
-            f"t = {res.t[i]:.2f} s), {wall:.1f} s")
-    return {"config": cfg.as_dict(), "clearance_at_rest": float(scene.min_distance(q_c)), "pipe": repr(pipe),
-            "q_c": q_c.tolist(), "runs": rows, "series": series}
+        say(
+            f"[{k}/{len(ctrls)}] {label:<30} min clearance {d[i] * 1e3:6.1f} mm ({closest[i].link}, "
+            f"t = {res.t[i]:.2f} s), {wall:.1f} s"
+        )
+    return {
+        "config": cfg.as_dict(),
+        "clearance_at_rest": float(scene.min_distance(q_c)),
+        "pipe": repr(pipe),
+        "q_c": q_c.tolist(),
+        "runs": rows,
+        "series": series,
+    }
 
 
 def primitive_visual_urdf(robot: RobotModel | None = None) -> str:
     """``panda_collision.urdf`` for drawing: each link's collision shapes as its visuals (grey), the
-    locked finger joints fixed, no collision elements (Drake's ``urdf_for_drake`` edits)."""
+    locked finger joints fixed, no collision elements (Drake's ``urdf_for_drake`` edits).
+    """
     from ..drake.plant import urdf_for_drake
 
     robot = robot or robots.load("panda")
-    proxy = RobotModel(robot.model, robot.name, urdf_path=collision_urdf(robot), package_dirs=robot.package_dirs,
-                       locked_joints=robot.locked_joints)
+    proxy = RobotModel(
+        robot.model,
+        robot.name,
+        urdf_path=collision_urdf(robot),
+        package_dirs=robot.package_dirs,
+        locked_joints=robot.locked_joints,
+    )
     root = ET.fromstring(urdf_for_drake(proxy, collisions=True))
     for link in root.findall("link"):
         for v in link.findall("visual"):
@@ -200,24 +268,40 @@ def write_panda_animation(path, results: dict, pipe: Cylinder, spacing=(0.0, 1.0
     def add_scene(plant, X_WB):
         X = X_WB.GetAsMatrix4()
         copies.append(X)
-        shifted = Cylinder(f"pipe_{len(copies)}", radius=pipe.radius, length=pipe.length,
-                           X_WO=(X[:3, :3] @ pipe.R_WO, X[:3, :3] @ pipe.p_WO + X[:3, 3]))
+        shifted = Cylinder(
+            f"pipe_{len(copies)}",
+            radius=pipe.radius,
+            length=pipe.length,
+            X_WO=(X[:3, :3] @ pipe.R_WO, X[:3, :3] @ pipe.p_WO + X[:3, 3]),
+        )
         register_obstacles(plant, None, [shifted], collision=False, color=(0.8, 0.4, 0.1, 0.8))
 
     trajectories = {label: (s["t"], s["q"]) for label, s in results["series"].items()}
     return write_animation_html(
-        path, collision_urdf(robot), trajectories, base_link="panda_link0",
+        path,
+        collision_urdf(robot),
+        trajectories,
+        base_link="panda_link0",
         package_map={"example-robot-data": str(robots.example_robot_data_root() / "example-robot-data")},
-        spacing=spacing, add_scene=add_scene, urdf_text=primitive_visual_urdf(robot),
-        camera=(np.array([2.6, -0.4, 1.4]) + np.asarray(spacing), np.array([0.3, 0.0, 0.45]) + np.asarray(spacing)))
+        spacing=spacing,
+        add_scene=add_scene,
+        urdf_text=primitive_visual_urdf(robot),
+        camera=(np.array([2.6, -0.4, 1.4]) + np.asarray(spacing), np.array([0.3, 0.0, 0.45]) + np.asarray(spacing)),
+    )
 
 
-def panda_demo(out_dir, cfg: PandaDemoConfig | None = None, *, progress: Callable[[str], None] | None = None,
-               animation: bool = True) -> dict:
+def panda_demo(
+    out_dir,
+    cfg: PandaDemoConfig | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+    animation: bool = True,
+) -> dict:
     """Run the demo and write into ``out_dir``: ``panda_clearance.png`` (minimum clearance to the pipe
     against time, every controller), ``panda_summary.json``, ``panda_animation.html`` (Meshcat,
     offline; left to right in the order of the controllers, 1 m apart along y). Returns
-    ``{what: path}`` plus ``"results"`` (the summary). About 10 s on 2 cores."""
+    ``{what: path}`` plus ``"results"`` (the summary). About 10 s on 2 cores.
+    """
     from ..plotting import plot_clearance
 
     cfg = cfg or PandaDemoConfig()
@@ -228,8 +312,10 @@ def panda_demo(out_dir, cfg: PandaDemoConfig | None = None, *, progress: Callabl
     paths: dict = {}
     what = "held" if cfg.profile == "step" else f"{cfg.pulse_duration:g} s pulse"
     paths["clearance"] = plot_clearance(
-        out / "panda_clearance.png", {label: (s["t"], s["clearance"]) for label, s in results["series"].items()},
-        title=f"Panda beside a pipe\nhand force {list(cfg.force)} N, torque {list(cfg.torque)} N m, {what}")
+        out / "panda_clearance.png",
+        {label: (s["t"], s["clearance"]) for label, s in results["series"].items()},
+        title=f"Panda beside a pipe\nhand force {list(cfg.force)} N, torque {list(cfg.torque)} N m, {what}",
+    )
     summary = {k: v for k, v in results.items() if k != "series"}
     summary["min_clearance"] = {r["controller"]: r["min_clearance"] for r in results["runs"]}
     paths["summary"] = out / "panda_summary.json"
@@ -239,8 +325,10 @@ def panda_demo(out_dir, cfg: PandaDemoConfig | None = None, *, progress: Callabl
         _, _, pipe, _, _, _ = panda_setup(PandaDemoConfig(controllers=()))
         paths["animation"] = write_panda_animation(out / "panda_animation.html", results, pipe)
     for r in results["runs"]:
-        say(f"  {r['controller']:<30} min clearance {r['min_clearance'] * 1e3:6.1f} mm "
+        say(
+            f"  {r['controller']:<30} min clearance {r['min_clearance'] * 1e3:6.1f} mm "
             f"(at rest {results['clearance_at_rest'] * 1e3:.1f} mm), hand moved {np.linalg.norm(r['final_hand'][:3]) * 1e3:.1f} mm "
-            f"and {np.linalg.norm(r['final_hand'][3:]):.3f} rad")
+            f"and {np.linalg.norm(r['final_hand'][3:]):.3f} rad"
+        )
     paths["results"] = summary
     return paths

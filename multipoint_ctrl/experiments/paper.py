@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.points import CompliancePoint
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
 from ..kinematics.obstacles import PAPER_Q_C
-from ..core.points import CompliancePoint
 
 __all__ = [
     "PAPER_Q_C",
@@ -60,8 +60,14 @@ def link3_rotation(q) -> np.ndarray:
 def paper_points(q_c=PAPER_Q_C) -> tuple[CompliancePoint, CompliancePoint]:
     """The actual end-point "end" and the virtual end-point "v1" of Fig. 3."""
     end = CompliancePoint("end", "tip", axes="planar", compliance=PAPER_COMPLIANCE_END)
-    v1 = CompliancePoint("v1", "link3", offset=(0.1, 0.0, 0.0), axes="planar", compliance=PAPER_COMPLIANCE_V1,
-                         task_frame=link3_rotation(q_c))
+    v1 = CompliancePoint(
+        "v1",
+        "link3",
+        offset=(0.1, 0.0, 0.0),
+        axes="planar",
+        compliance=PAPER_COMPLIANCE_V1,
+        task_frame=link3_rotation(q_c),
+    )
     return end, v1
 
 
@@ -74,8 +80,10 @@ def paper_controllers(robot=None, *, q_c=PAPER_Q_C, null_compliance_mp=0.1, null
     """
     robot = robot or robots.load("planar_6link")
     end, v1 = paper_points(q_c)
-    return (MultiPointCompliance(robot, [end, v1], null_compliance=null_compliance_mp),
-            MultiPointCompliance(robot, [end], null_compliance=null_compliance_as))
+    return (
+        MultiPointCompliance(robot, [end, v1], null_compliance=null_compliance_mp),
+        MultiPointCompliance(robot, [end], null_compliance=null_compliance_as),
+    )
 
 
 def linear_predictions(force=PAPER_FORCE, q_c=PAPER_Q_C, null_compliance_as=0.1) -> dict:
@@ -127,24 +135,33 @@ class ExperimentResult:
     predictions: dict | None = None
 
     def summary(self) -> dict:
-        return {"config": self.config.as_dict(), "runs": self.rows, "statics": self.statics,
-                "linear_predictions": self.predictions, "ratios": ratio_table(self.rows)}
+        return {
+            "config": self.config.as_dict(),
+            "runs": self.rows,
+            "statics": self.statics,
+            "linear_predictions": self.predictions,
+            "ratios": ratio_table(self.rows),
+        }
 
 
 def _disturbance(cfg: ExperimentConfig, profile: str, force):
     from ..drake import Disturbance, Pulse, Step
-    prof = (Pulse(cfg.pulse_start, cfg.pulse_duration) if profile == "pulse"
-            else Step(cfg.step_start, None))
+
+    prof = Pulse(cfg.pulse_start, cfg.pulse_duration) if profile == "pulse" else Step(cfg.step_start, None)
     return Disturbance("tip", (0.0, 0.0, 0.0), force=np.asarray(force, dtype=float), profile=prof)
 
 
 def _row(profile: str, controller: str, damping: float, null_as, res) -> dict:
     pk, fi = res.peak, res.final
     return {
-        "profile": profile, "controller": controller, "damping": float(damping),
+        "profile": profile,
+        "controller": controller,
+        "damping": float(damping),
         "null_compliance": None if null_as is None else float(null_as),
-        "peak_end": np.asarray(pk["end"]).tolist(), "final_end": np.asarray(fi["end"]).tolist(),
-        "peak_virtual": np.asarray(pk["v1"]).tolist(), "final_virtual": np.asarray(fi["v1"]).tolist(),
+        "peak_end": np.asarray(pk["end"]).tolist(),
+        "final_end": np.asarray(fi["end"]).tolist(),
+        "peak_virtual": np.asarray(pk["v1"]).tolist(),
+        "final_virtual": np.asarray(fi["v1"]).tolist(),
         "peak_virtual_y": float(np.asarray(pk["v1"])[1]),
         "max_abs_tau": float(np.max(np.abs(res.tau))),
     }
@@ -156,18 +173,30 @@ def ratio_table(rows: list[dict]) -> list[dict]:
     for r in rows:
         if r["controller"] != "active stiffness":
             continue
-        mp = next(x for x in rows if x["controller"] == "multi-point" and x["profile"] == r["profile"]
-                  and x["damping"] == r["damping"])
-        out.append({"profile": r["profile"], "damping": r["damping"], "null_compliance_as": r["null_compliance"],
-                    "peak_y_v1_mp": mp["peak_virtual_y"], "peak_y_v1_as": r["peak_virtual_y"],
-                    "ratio": mp["peak_virtual_y"] / r["peak_virtual_y"] if r["peak_virtual_y"] else float("nan")})
+        mp = next(
+            x
+            for x in rows
+            if x["controller"] == "multi-point" and x["profile"] == r["profile"] and x["damping"] == r["damping"]
+        )
+        out.append(
+            {
+                "profile": r["profile"],
+                "damping": r["damping"],
+                "null_compliance_as": r["null_compliance"],
+                "peak_y_v1_mp": mp["peak_virtual_y"],
+                "peak_y_v1_as": r["peak_virtual_y"],
+                "ratio": mp["peak_virtual_y"] / r["peak_virtual_y"] if r["peak_virtual_y"] else float("nan"),
+            }
+        )
     return out
 
 
-def run_paper_experiment(cfg: ExperimentConfig | None = None, *,
-                         progress: Callable[[str], None] | None = None) -> ExperimentResult:
+def run_paper_experiment(
+    cfg: ExperimentConfig | None = None, *, progress: Callable[[str], None] | None = None
+) -> ExperimentResult:
     """Run every (profile, damping, controller) of the obstacle experiment in Drake."""
     from ..drake import simulate
+
     cfg = cfg or ExperimentConfig()
     say = progress or (lambda msg: None)
     robot = robots.load("planar_6link")
@@ -182,12 +211,22 @@ def run_paper_experiment(cfg: ExperimentConfig | None = None, *,
     for k, (profile, b, ctrl, n) in enumerate(jobs, start=1):
         controller = mp if ctrl == "multi-point" else MultiPointCompliance(robot, [mp.points[0]], null_compliance=n)
         duration = cfg.pulse_sim_time if profile == "pulse" else cfg.step_sim_time
-        res = simulate(controller, PAPER_Q_C, duration, disturbance=_disturbance(cfg, profile, cfg.force),
-                       damping=b, gains=cfg.gains, observe=mp, sample_dt=cfg.sample_dt)
+        res = simulate(
+            controller,
+            PAPER_Q_C,
+            duration,
+            disturbance=_disturbance(cfg, profile, cfg.force),
+            damping=b,
+            gains=cfg.gains,
+            observe=mp,
+            sample_dt=cfg.sample_dt,
+        )
         rows.append(_row(profile, ctrl, b, n, res))
         runs.append(res)
-        say(f"[{k}/{len(jobs)}] {profile:<5} b={b:<4} {ctrl}{'' if n is None else f' (null {n})'}: "
-            f"peak |y_v1| = {abs(rows[-1]['peak_virtual_y']) * 1e3:.1f} mm")
+        say(
+            f"[{k}/{len(jobs)}] {profile:<5} b={b:<4} {ctrl}{'' if n is None else f' (null {n})'}: "
+            f"peak |y_v1| = {abs(rows[-1]['peak_virtual_y']) * 1e3:.1f} mm"
+        )
         if b == cfg.reference_damping and (n is None or n == cfg.reference_as_null):
             ref.setdefault(profile, {})[ctrl] = res
     return ExperimentResult(cfg, rows, ref, all_runs=runs, predictions=linear_predictions(cfg.force))
@@ -201,6 +240,7 @@ def statics_check(force_magnitude: float = 0.1, settle_time: float = 12.0, dampi
     ``(J C_j J^T)[3:, :3] F`` for the virtual point.
     """
     from ..drake import simulate
+
     robot = robots.load("planar_6link")
     mp, as_ = paper_controllers(robot)
     J = mp.jacobian(PAPER_Q_C)
@@ -208,9 +248,18 @@ def statics_check(force_magnitude: float = 0.1, settle_time: float = 12.0, dampi
     for direction, F in (("x", np.array([force_magnitude, 0.0, 0.0])), ("y", np.array([0.0, force_magnitude, 0.0]))):
         for label, ctrl in (("multi-point", mp), ("active stiffness", as_)):
             from ..drake import Disturbance, Step
+
             dist = Disturbance("tip", (0.0, 0.0, 0.0), force=F, profile=Step(0.0, None))
-            res = simulate(ctrl, PAPER_Q_C, settle_time, disturbance=dist, damping_ratio=damping_ratio,
-                           gains="every_step", observe=mp, sample_dt=0.01)
+            res = simulate(
+                ctrl,
+                PAPER_Q_C,
+                settle_time,
+                disturbance=dist,
+                damping_ratio=damping_ratio,
+                gains="every_step",
+                observe=mp,
+                sample_dt=0.01,
+            )
             C = J @ ctrl.solve(PAPER_Q_C).C_joint @ J.T
             d_end, d_v1 = np.asarray(res.final["end"]), np.asarray(res.final["v1"])
             pred_end, pred_v1 = C[:3, :3] @ F, C[3:, :3] @ F
@@ -240,6 +289,7 @@ def save_summary(result: ExperimentResult, path) -> Path:
 
 # ------------------------------------------------------------------------------ the main job
 
+
 def chain_positions(robot, qs) -> np.ndarray:
     """``(N, k, 2)`` plane positions of the joints and the tip of a planar arm along ``qs``."""
     names = [n for n in robot.frame_names if n.startswith("link")] + ["tip"]
@@ -267,20 +317,29 @@ def _clearance(scene, qs) -> np.ndarray:
 
 
 def _summary_table(rows: list[dict]) -> str:
-    head = (f"{'profile':<6} {'B_j':>4} {'controller':<24} {'peak x_e':>9} {'peak y_e':>9} {'peak x_v1':>9} "
-            f"{'peak y_v1':>9} {'final y_v1':>10} {'min clear':>9}")
+    head = (
+        f"{'profile':<6} {'B_j':>4} {'controller':<24} {'peak x_e':>9} {'peak y_e':>9} {'peak x_v1':>9} "
+        f"{'peak y_v1':>9} {'final y_v1':>10} {'min clear':>9}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         ctrl = r["controller"] + ("" if r["null_compliance"] is None else f" (n={r['null_compliance']:g})")
         clear = r.get("min_clearance")
-        lines.append(f"{r['profile']:<6} {r['damping']:>4g} {ctrl:<24} {r['peak_end'][0]:>9.4f} {r['peak_end'][1]:>9.4f} "
-                     f"{r['peak_virtual'][0]:>9.4f} {r['peak_virtual'][1]:>9.4f} {r['final_virtual'][1]:>10.4f} "
-                     f"{'' if clear is None else f'{clear:>9.4f}'}")
+        lines.append(
+            f"{r['profile']:<6} {r['damping']:>4g} {ctrl:<24} {r['peak_end'][0]:>9.4f} {r['peak_end'][1]:>9.4f} "
+            f"{r['peak_virtual'][0]:>9.4f} {r['peak_virtual'][1]:>9.4f} {r['final_virtual'][1]:>10.4f} "
+            f"{'' if clear is None else f'{clear:>9.4f}'}"
+        )
     return "\n".join(lines)
 
 
-def reproduce(out_dir, *, cfg: ExperimentConfig | None = None, progress: Callable[[str], None] | None = None,
-              animation: bool = True) -> dict:
+def reproduce(
+    out_dir,
+    *,
+    cfg: ExperimentConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+    animation: bool = True,
+) -> dict:
     """The paper's experiment end to end: every run, figures, summary, statics, Fig. 2, animation.
 
     Writes into ``out_dir``: ``fig4_fig5_pulse.png``, ``fig4_fig5_step.png`` (multi-point and active
@@ -319,29 +378,48 @@ def reproduce(out_dir, *, cfg: ExperimentConfig | None = None, progress: Callabl
         for ctrl, res in runs.items():
             name = f"{profile}_{ctrl.replace(' ', '_')}"
             res.save(out / "runs" / f"{name}.npz")
-            fig_runs[ctrl] = {"t": res.t, "chain_xy": chain_positions(robot, res.q),
-                              "displacements": res.displacements, "row_names": res.row_names,
-                              "virtual_xy": res.point_positions["v1"][:, :2]}
+            fig_runs[ctrl] = {
+                "t": res.t,
+                "chain_xy": chain_positions(robot, res.q),
+                "displacements": res.displacements,
+                "row_names": res.row_names,
+                "virtual_xy": res.point_positions["v1"][:, :2],
+            }
         key = f"fig_{profile}"
         paths[key] = plot_response(
-            out / f"fig4_fig5_{profile}.png", fig_runs, obstacles=polys,
-            title=(f"f = {[float(x) for x in cfg.force]} N at the end-point, {profile}"
-                   f"{f' {cfg.pulse_duration:g} s' if profile == 'pulse' else ' held'}, B_j = {cfg.reference_damping:g} I"))
+            out / f"fig4_fig5_{profile}.png",
+            fig_runs,
+            obstacles=polys,
+            title=(
+                f"f = {[float(x) for x in cfg.force]} N at the end-point, {profile}"
+                f"{f' {cfg.pulse_duration:g} s' if profile == 'pulse' else ' held'}, B_j = {cfg.reference_damping:g} I"
+            ),
+        )
     say("clearance to the obstacles of every run")
     for row, res in zip(result.rows, result.all_runs):
         row["min_clearance"] = float(np.min(_clearance(scene, res.q[:: max(1, len(res.q) // 200)])))
-    paths["sweep"] = plot_sweep(out / "damping_sweep.png", result.rows,
-                                title="peak virtual end-point displacement towards the obstacles",
-                                threshold=float(scene.min_distance(PAPER_Q_C)),
-                                threshold_label="link-obstacle clearance at rest")
+    paths["sweep"] = plot_sweep(
+        out / "damping_sweep.png",
+        result.rows,
+        title="peak virtual end-point displacement towards the obstacles",
+        threshold=float(scene.min_distance(PAPER_Q_C)),
+        threshold_label="link-obstacle clearance at rest",
+    )
     summary = result.summary()
     summary["fig2"] = [c.as_dict() for c in cases]
     summary["obstacles"] = [repr(o) for o in obstacles]
     summary["clearance_at_rest"] = float(scene.min_distance(PAPER_Q_C))
     paths["summary"] = out / "summary.json"
     paths["summary"].write_text(json.dumps(summary, indent=2))
-    text = [format_fig2_table(cases), "", _summary_table(result.rows), "", _ratio_text(summary["ratios"]), "",
-            _statics_text(result.statics)]
+    text = [
+        format_fig2_table(cases),
+        "",
+        _summary_table(result.rows),
+        "",
+        _ratio_text(summary["ratios"]),
+        "",
+        _statics_text(result.statics),
+    ]
     paths["summary_txt"] = out / "summary.txt"
     paths["summary_txt"].write_text("\n".join(text) + "\n")
     say(_summary_table(result.rows))
@@ -358,30 +436,40 @@ def reproduce(out_dir, *, cfg: ExperimentConfig | None = None, progress: Callabl
         def add_scene(plant, X_WB):  # the obstacles next to each copy of the arm
             X = X_WB.GetAsMatrix4()
             copies.append(X)
-            shifted = [Box(f"{o.name}_{len(copies)}", size=o.size,
-                           X_WO=(X[:3, :3] @ o.R_WO, X[:3, :3] @ o.p_WO + X[:3, 3])) for o in obstacles]
+            shifted = [
+                Box(f"{o.name}_{len(copies)}", size=o.size, X_WO=(X[:3, :3] @ o.R_WO, X[:3, :3] @ o.p_WO + X[:3, 3]))
+                for o in obstacles
+            ]
             register_obstacles(plant, None, shifted, collision=False)
 
         ref = result.reference_runs["pulse"]
         paths["animation"] = write_animation_html(
-            out / "animation.html", robots.urdf_path("planar_6link"),
-            {ctrl: (res.t, res.q) for ctrl, res in ref.items()}, add_scene=add_scene, spacing=(1.4, 0.0, 0.0),
-            camera=((0.9, -0.6, 1.6), (0.9, 0.35, 0.0)))
+            out / "animation.html",
+            robots.urdf_path("planar_6link"),
+            {ctrl: (res.t, res.q) for ctrl, res in ref.items()},
+            add_scene=add_scene,
+            spacing=(1.4, 0.0, 0.0),
+            camera=((0.9, -0.6, 1.6), (0.9, 0.35, 0.0)),
+        )
     return paths
 
 
 def _ratio_text(ratios: list[dict]) -> str:
     lines = ["peak |y_v1| multi-point / active stiffness (towards the obstacles):"]
     for r in ratios:
-        lines.append(f"  {r['profile']:<5} B_j = {r['damping']:g} I, baseline null compliance {r['null_compliance_as']:g}: "
-                     f"{abs(r['peak_y_v1_mp']) * 1e3:7.1f} mm / {abs(r['peak_y_v1_as']) * 1e3:7.1f} mm = {abs(r['ratio']):.3f}")
+        lines.append(
+            f"  {r['profile']:<5} B_j = {r['damping']:g} I, baseline null compliance {r['null_compliance_as']:g}: "
+            f"{abs(r['peak_y_v1_mp']) * 1e3:7.1f} mm / {abs(r['peak_y_v1_as']) * 1e3:7.1f} mm = {abs(r['ratio']):.3f}"
+        )
     return "\n".join(lines)
 
 
 def _statics_text(statics: dict) -> str:
     lines = ["statics (held small force at the end-point, settled):"]
     for k, s in statics.items():
-        lines.append(f"  {k:<30} compliance {s['measured_compliance']:.5f} (desired {s['desired_compliance']:.5f}, "
-                     f"error {100 * s['compliance_error_rel']:.2f} %), |d_v1| / |d_end| = {s['virtual_over_end']:.2e}, "
-                     f"|d_v1 - (J C_j J^T)_10 F| / |d_end| = {s['virtual_prediction_error']:.1e}")
+        lines.append(
+            f"  {k:<30} compliance {s['measured_compliance']:.5f} (desired {s['desired_compliance']:.5f}, "
+            f"error {100 * s['compliance_error_rel']:.2f} %), |d_v1| / |d_end| = {s['virtual_over_end']:.2e}, "
+            f"|d_v1 - (J C_j J^T)_10 F| / |d_end| = {s['virtual_prediction_error']:.1e}"
+        )
     return "\n".join(lines)

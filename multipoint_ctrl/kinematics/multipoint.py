@@ -19,10 +19,10 @@ from scipy.linalg import blas as _blas
 from scipy.linalg import lapack as _lapack
 
 from ..core import validate as V
+from ..core.points import CompliancePoint, check_rotation
 from ..core.solver import _EPS, ComplianceSolution, _Problem, _solve_problem, _validate_null, _validate_W
 from ..errors import InputError
 from .robot_model import RobotModel
-from ..core.points import CompliancePoint, check_rotation
 
 __all__ = [
     "MultiPointCompliance",
@@ -63,8 +63,17 @@ class MultiPointCompliance:
     :func:`~multipoint_ctrl.obstacle_points.solve_with_sources`.
     """
 
-    def __init__(self, robot: RobotModel, points: Sequence[CompliancePoint], null_compliance=DEFAULT_NULL_COMPLIANCE,
-                 W=None, *, Z=None, rank_tol=None, solver=None):
+    def __init__(
+        self,
+        robot: RobotModel,
+        points: Sequence[CompliancePoint],
+        null_compliance=DEFAULT_NULL_COMPLIANCE,
+        W=None,
+        *,
+        Z=None,
+        rank_tol=None,
+        solver=None,
+    ):
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
         points = list(points) if not isinstance(points, CompliancePoint) else [points]
@@ -183,16 +192,20 @@ class MultiPointCompliance:
                 moving.append(k)
             block = np.zeros((6, 6))
             block[:3, :3] = block[3:, 3:] = np.eye(3) if R is None else np.asarray(R).T
-            T[self.slices[p.name], 6 * k:6 * k + 6] = block[list(p.rows)]
+            T[self.slices[p.name], 6 * k : 6 * k + 6] = block[list(p.rows)]
         self._J_map = T
         self._J_moving = tuple(moving)
         all_world = all(isinstance(p.task_frame, str) and p.task_frame == "world" for p in self.points)
-        self._J_select = (np.concatenate([6 * k + np.asarray(p.rows, dtype=np.intp) for k, p in enumerate(self.points)])
-                          if all_world else None)
+        self._J_select = (
+            np.concatenate([6 * k + np.asarray(p.rows, dtype=np.intp) for k, p in enumerate(self.points)])
+            if all_world
+            else None
+        )
         self._J6 = np.empty((6 * n, self.robot.nv))  # the stacked frame Jacobians, overwritten per step
         self._J6_rows = [(slice(6 * k, 6 * k + 6), fid) for k, fid in enumerate(self._frame_ids)]
         self._problem = _Problem(self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol).prepare(
-            self.n_rows, self.robot.nv)
+            self.n_rows, self.robot.nv
+        )
 
     def _jacobian_at(self, q: np.ndarray) -> np.ndarray:
         """``J(q)`` for a validated ``q`` (the per-step path of :meth:`solve`)."""
@@ -217,7 +230,7 @@ class MultiPointCompliance:
                 p = self.points[k]
                 block = np.zeros((6, 6))
                 block[:3, :3] = block[3:, 3:] = self._task_rotation(k, q).T
-                T[self.slices[p.name], 6 * k:6 * k + 6] = block[list(p.rows)]
+                T[self.slices[p.name], 6 * k : 6 * k + 6] = block[list(p.rows)]
         return T @ J6
 
     def point_poses(self, q) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -287,7 +300,8 @@ class MultiPointCompliance:
     def solve_jacobian(self, J: np.ndarray) -> ComplianceSolution:
         """The solution for a given concatenated Jacobian (already in the points' task frames).
 
-        With point sources this is the static points' solution alone (their rows are ``J``)."""
+        With point sources this is the static points' solution alone (their rows are ``J``).
+        """
         J = V.matrix(J, "J", (self.n_rows, self.robot.nv))
         if self.solver is not None:  # issue 4: e.g. continuous.ContinuousSolver
             return self.solver(J, self.C_des, self._W, self.null_compliance, self.Z, self.rank_tol)
@@ -296,13 +310,17 @@ class MultiPointCompliance:
     # ------------------------------------------------------------------ issue 4: point sources, solver
     def _init_extensions(self, sources, solver) -> None:
         """Bind point sources (e.g. :class:`~multipoint_ctrl.obstacle_points.ObstaclePoints`) to the
-        robot and check ``solver``. Without either, ``solve`` is the static path, unchanged."""
+        robot and check ``solver``. Without either, ``solve`` is the static path, unchanged.
+        """
         if solver is not None and not callable(solver):
-            raise InputError(f"solver: expected None (the exact solver) or a callable (J, C, W, null, Z, rank_tol) "
-                             f"-> ComplianceSolution such as continuous.ContinuousSolver(), got {type(solver).__name__}")
+            raise InputError(
+                f"solver: expected None (the exact solver) or a callable (J, C, W, null, Z, rank_tol) "
+                f"-> ComplianceSolution such as continuous.ContinuousSolver(), got {type(solver).__name__}"
+            )
         self.solver = solver
-        V.distinct_names([p.name for p in self.points] + [s.name for s in sources], "points",
-                         "names of points and point sources")
+        V.distinct_names(
+            [p.name for p in self.points] + [s.name for s in sources], "points", "names of points and point sources"
+        )
         #: The bound point sources (``ObstaclePointSource``), in the order given.
         self.point_sources = tuple(s.bind(self.robot) for s in sources)
         self._extended_solve = None
@@ -311,15 +329,26 @@ class MultiPointCompliance:
 
             def extended(q):
                 q = self.robot.check_q(q)
-                return solve_with_sources(self.point_sources, q, self.jacobian(q), self.C_des, self._W,
-                                          self.null_compliance, self.Z, self.rank_tol, self.solver)
+                return solve_with_sources(
+                    self.point_sources,
+                    q,
+                    self.jacobian(q),
+                    self.C_des,
+                    self._W,
+                    self.null_compliance,
+                    self.Z,
+                    self.rank_tol,
+                    self.solver,
+                )
 
             self._extended_solve = extended
 
     def __repr__(self) -> str:
         pts = ", ".join(f"{p.name}@{p.frame}[{'/'.join(p.row_names)}]" for p in self.points)
-        return (f"MultiPointCompliance({self.robot.name!r}, m={self.nq}, rows={self.n_rows}, "
-                f"points=[{pts}], null_compliance={self.null_compliance if np.ndim(self.null_compliance) == 0 else 'matrix'})")
+        return (
+            f"MultiPointCompliance({self.robot.name!r}, m={self.nq}, rows={self.n_rows}, "
+            f"points=[{pts}], null_compliance={self.null_compliance if np.ndim(self.null_compliance) == 0 else 'matrix'})"
+        )
 
 
 # ---------------------------------------------------------------------- issue 5: lean per-step stiffness
@@ -329,7 +358,7 @@ _F64 = np.dtype(np.float64)
 _nrm2 = _blas.dnrm2  # ||x||_2 of a 1-D array, a Python float (a third of np.vdot's call overhead)
 
 
-def _lean_stiffness(mp: "MultiPointCompliance"):
+def _lean_stiffness(mp: MultiPointCompliance):
     """``K_j(q)`` from one Cholesky factorisation, certified full rank: :meth:`MultiPointCompliance.stiffness`.
 
     With ``J = T J6`` (``J6`` the stacked frame Jacobians, ``T`` fixed) and the factors of
@@ -477,7 +506,8 @@ def modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
 
 def _modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
     """:func:`modal_damping` on checked inputs (finite ``K`` and ``M``, ``zeta`` > 0): the per-step
-    path of the Drake controller, without the argument checks."""
+    path of the Drake controller, without the argument checks.
+    """
     lam, Phi = scipy.linalg.eigh(K, M, check_finite=False)
     return _modal_damping_from(lam, Phi, M, zeta)
 
@@ -496,7 +526,8 @@ def _modal_damping_from(lam, Phi, M, zeta: float) -> np.ndarray:
 def _split_point_sources(points: list) -> tuple[list, list]:
     """``(compliance points, point sources)``: a point source is an object with a true
     ``is_point_source`` attribute and a ``bind(robot)`` method (``obstacle_points.ObstaclePoints``);
-    anything else must be a :class:`CompliancePoint` (checked here, with the caller's index)."""
+    anything else must be a :class:`CompliancePoint` (checked here, with the caller's index).
+    """
     static, sources = [], []
     for i, p in enumerate(points):
         if getattr(p, "is_point_source", False) is True and callable(getattr(p, "bind", None)):
@@ -504,6 +535,7 @@ def _split_point_sources(points: list) -> tuple[list, list]:
         elif isinstance(p, CompliancePoint):
             static.append(p)
         else:
-            raise InputError(f"points[{i}]: expected a CompliancePoint or a point source (ObstaclePoints), "
-                             f"got {type(p).__name__}")
+            raise InputError(
+                f"points[{i}]: expected a CompliancePoint or a point source (ObstaclePoints), got {type(p).__name__}"
+            )
     return static, sources

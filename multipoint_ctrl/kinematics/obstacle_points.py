@@ -94,14 +94,22 @@ from pathlib import Path
 import numpy as np
 
 from ..core import validate as V
+from ..core.points import CompliancePoint
 from ..core.solver import ComplianceSolution, _solve, _spd_inverse, classify, numerical_rank, weighted_cost
 from ..errors import InputError
-from .robot_model import RobotModel
 from .obstacles import MESH_MODES, ClosestPoint, Obstacle, ObstacleScene, check_obstacles
-from ..core.points import CompliancePoint
+from .robot_model import RobotModel
 
-__all__ = ["ObstaclePoints", "ObstaclePointSource", "ActivePoint", "BlendInfo", "solve_with_sources",
-           "OBSTACLE_AXES", "BLENDS", "skew"]
+__all__ = [
+    "ObstaclePoints",
+    "ObstaclePointSource",
+    "ActivePoint",
+    "BlendInfo",
+    "solve_with_sources",
+    "OBSTACLE_AXES",
+    "BLENDS",
+    "skew",
+]
 
 #: The rows an obstacle point can control, as indices into the task twist (vx, vy, vz, wx, wy, wz);
 #: y (index 1) is the normal.
@@ -196,16 +204,21 @@ class ObstaclePoints:
             try:
                 d_full = float(self.full_distance)
             except (TypeError, ValueError):
-                raise InputError(f"full_distance: expected a number [m] in [0, activation_distance), "
-                                 f"got {self.full_distance!r}") from None
+                raise InputError(
+                    f"full_distance: expected a number [m] in [0, activation_distance), got {self.full_distance!r}"
+                ) from None
             if not math.isfinite(d_full) or d_full < 0.0 or d_full >= d_act:
-                raise InputError(f"full_distance: expected a distance [m] in [0, activation_distance = {d_act:g}), "
-                                 f"got {d_full!r}")
+                raise InputError(
+                    f"full_distance: expected a distance [m] in [0, activation_distance = {d_act:g}), got {d_full!r}"
+                )
         set_(self, "full_distance", d_full)
         c_near = _pos(self.normal_compliance, "normal_compliance", "m/N")
         set_(self, "normal_compliance", c_near)
-        set_(self, "far_compliance", 10.0 * c_near if self.far_compliance is None
-             else _pos(self.far_compliance, "far_compliance", "m/N"))
+        set_(
+            self,
+            "far_compliance",
+            10.0 * c_near if self.far_compliance is None else _pos(self.far_compliance, "far_compliance", "m/N"),
+        )
         set_(self, "weight", _pos(self.weight, "weight", "-"))
         set_(self, "far_weight", _pos(self.far_weight, "far_weight", "-"))
         if not isinstance(self.axes, str) or self.axes not in OBSTACLE_AXES:
@@ -214,16 +227,20 @@ class ObstaclePoints:
         set_(self, "rotation_compliance", _pos(self.rotation_compliance, "rotation_compliance", "rad/(N m)"))
         if not isinstance(self.blend, str) or self.blend not in BLENDS:
             raise InputError(f"blend: expected one of {', '.join(map(repr, BLENDS))}, got {self.blend!r}")
-        if isinstance(self.max_fading, bool) or not isinstance(self.max_fading, int | np.integer) \
-                or not 1 <= int(self.max_fading) <= 10:
+        if (
+            isinstance(self.max_fading, bool)
+            or not isinstance(self.max_fading, int | np.integer)
+            or not 1 <= int(self.max_fading) <= 10
+        ):
             raise InputError(f"max_fading: expected an integer in 1..10 (2^max_fading solves), got {self.max_fading!r}")
         set_(self, "max_fading", int(self.max_fading))
         if not isinstance(self.name, str) or not self.name:
             raise InputError(f"name: expected a non-empty string, got {self.name!r}")
         if self.meshes not in MESH_MODES:
             raise InputError(f"meshes: expected one of {', '.join(map(repr, MESH_MODES))}, got {self.meshes!r}")
-        if self.collision_urdf is not None and (not isinstance(self.collision_urdf, str | Path)
-                                                or not Path(self.collision_urdf).is_file()):
+        if self.collision_urdf is not None and (
+            not isinstance(self.collision_urdf, str | Path) or not Path(self.collision_urdf).is_file()
+        ):
             raise InputError(f"collision_urdf: expected an existing URDF file or None, got {self.collision_urdf!r}")
         ref = V.vector(self.reference, "reference", 3)
         if not np.linalg.norm(ref) > 0:
@@ -237,8 +254,12 @@ class ObstaclePoints:
 
     def closeness(self, distance) -> np.ndarray | float:
         """``r(d) = clip((d_act - d) / (d_act - d_full), 0, 1)``."""
-        r = np.clip((self.activation_distance - np.asarray(distance, dtype=float))
-                    / (self.activation_distance - self.full_distance), 0.0, 1.0)
+        r = np.clip(
+            (self.activation_distance - np.asarray(distance, dtype=float))
+            / (self.activation_distance - self.full_distance),
+            0.0,
+            1.0,
+        )
         return float(r) if r.ndim == 0 else r
 
     def fade(self, distance) -> np.ndarray | float:
@@ -250,32 +271,37 @@ class ObstaclePoints:
     def compliance_at(self, distance) -> np.ndarray | float:
         """Normal compliance ``c(d) = c_far^(1 - r) c_near^r`` [m/N]."""
         r = np.asarray(self.closeness(distance))
-        c = self.far_compliance ** (1.0 - r) * self.normal_compliance ** r
+        c = self.far_compliance ** (1.0 - r) * self.normal_compliance**r
         return float(c) if c.ndim == 0 else c
 
     def weight_at(self, distance) -> np.ndarray | float:
         """Weight ``w(d) = w_far^(1 - r) w_near^r`` of the point's rows."""
         r = np.asarray(self.closeness(distance))
-        w = self.far_weight ** (1.0 - r) * self.weight ** r
+        w = self.far_weight ** (1.0 - r) * self.weight**r
         return float(w) if w.ndim == 0 else w
 
     def _law(self, d: float) -> tuple[float, float, float]:
         """``(alpha, c, w)`` at one distance (scalar arithmetic; the per-step path)."""
         r = (self.activation_distance - d) / (self.activation_distance - self.full_distance)
         r = 0.0 if r < 0.0 else (1.0 if r > 1.0 else r)
-        return (r * r * (3.0 - 2.0 * r), self.far_compliance ** (1.0 - r) * self.normal_compliance ** r,
-                self.far_weight ** (1.0 - r) * self.weight ** r)
+        return (
+            r * r * (3.0 - 2.0 * r),
+            self.far_compliance ** (1.0 - r) * self.normal_compliance**r,
+            self.far_weight ** (1.0 - r) * self.weight**r,
+        )
 
-    def bind(self, robot: RobotModel) -> "ObstaclePointSource":
+    def bind(self, robot: RobotModel) -> ObstaclePointSource:
         """The source on ``robot`` (``MultiPointCompliance`` calls this with its copy of the robot)."""
         return ObstaclePointSource(self, robot)
 
     def __repr__(self) -> str:
-        return (f"ObstaclePoints({self.name!r}, obstacles={[o.name for o in self.obstacles]}, "
-                f"links={'all' if self.links is None else list(self.links)}, axes={self.axes!r}, "
-                f"d_act={self.activation_distance:g} m, d_full={self.full_distance:g} m, "
-                f"c={self.far_compliance:g}->{self.normal_compliance:g} m/N, w={self.far_weight:g}->{self.weight:g}, "
-                f"blend={self.blend!r})")
+        return (
+            f"ObstaclePoints({self.name!r}, obstacles={[o.name for o in self.obstacles]}, "
+            f"links={'all' if self.links is None else list(self.links)}, axes={self.axes!r}, "
+            f"d_act={self.activation_distance:g} m, d_full={self.full_distance:g} m, "
+            f"c={self.far_compliance:g}->{self.normal_compliance:g} m/N, w={self.far_weight:g}->{self.weight:g}, "
+            f"blend={self.blend!r})"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -309,14 +335,23 @@ class ActivePoint:
 
     def as_compliance_point(self) -> CompliancePoint:
         """The static :class:`~multipoint_ctrl.CompliancePoint` with the same frame, offset, rows,
-        task frame, compliance and weight (its rows of ``J`` are this point's at this ``q``)."""
-        return CompliancePoint(self.name.replace(":", "_").replace("/", "_"), self.closest.link,
-                               offset=self.closest.p_LP, axes=self.rows, compliance=self.compliance,
-                               weight=self.weight, task_frame=self.R_WT)
+        task frame, compliance and weight (its rows of ``J`` are this point's at this ``q``).
+        """
+        return CompliancePoint(
+            self.name.replace(":", "_").replace("/", "_"),
+            self.closest.link,
+            offset=self.closest.p_LP,
+            axes=self.rows,
+            compliance=self.compliance,
+            weight=self.weight,
+            task_frame=self.R_WT,
+        )
 
     def __repr__(self) -> str:
-        return (f"ActivePoint({self.name!r}, d={self.distance:.4g} m, alpha={self.alpha:.3g}, "
-                f"c={np.diagonal(self.compliance).round(5).tolist()}, w={self.weight.round(4).tolist()})")
+        return (
+            f"ActivePoint({self.name!r}, d={self.distance:.4g} m, alpha={self.alpha:.3g}, "
+            f"c={np.diagonal(self.compliance).round(5).tolist()}, w={self.weight.round(4).tolist()})"
+        )
 
 
 @dataclass(frozen=True)
@@ -365,8 +400,10 @@ class ObstaclePointSource:
         model = self.scene.robot.model
         for i, ln in enumerate(self.scene.links):
             if model.frames[model.getFrameId(ln)].parentJoint == 0:
-                raise InputError(f"links[{i}]: expected a link that moves, got {ln!r}, which is fixed to the base "
-                                 "(its Jacobian is zero)")
+                raise InputError(
+                    f"links[{i}]: expected a link that moves, got {ln!r}, which is fixed to the base "
+                    "(its Jacobian is zero)"
+                )
         self._fid = {ln: model.getFrameId(ln) for ln in self.scene.links}
         self.m = self.scene.robot.nv
         self._rows = list(spec.rows)
@@ -392,8 +429,9 @@ class ObstaclePointSource:
         for c in closest:
             if not c.distance < spec.activation_distance:
                 continue
-            if not (c.distance > -MAX_PENETRATION and np.linalg.norm(c.normal_W) > 0.5
-                    and np.all(np.abs(c.p_WP) < 1e3)):  # Coal's EPA failed, or no separating direction
+            if not (
+                c.distance > -MAX_PENETRATION and np.linalg.norm(c.normal_W) > 0.5 and np.all(np.abs(c.p_WP) < 1e3)
+            ):  # Coal's EPA failed, or no separating direction
                 self.stats["invalid"] += 1
                 continue
             alpha, c_n, w_n = spec._law(c.distance)
@@ -411,11 +449,17 @@ class ObstaclePointSource:
             else:
                 T = np.vstack((R.T @ Jv, R.T @ Jw))
                 rows = T[self._rows]
-                comp = (np.array([spec.tangent_compliance, c_n, spec.tangent_compliance]) if spec.axes == "translation"
-                        else np.array([spec.tangent_compliance, c_n, spec.rotation_compliance]))
+                comp = (
+                    np.array([spec.tangent_compliance, c_n, spec.tangent_compliance])
+                    if spec.axes == "translation"
+                    else np.array([spec.tangent_compliance, c_n, spec.rotation_compliance])
+                )
             w = np.full(len(self._rows), w_n)
-            out.append(ActivePoint(f"{spec.name}:{c.link}/{c.obstacle}", c, float(alpha), R, tuple(self._rows),
-                                   rows, np.diag(comp), w))
+            out.append(
+                ActivePoint(
+                    f"{spec.name}:{c.link}/{c.obstacle}", c, float(alpha), R, tuple(self._rows), rows, np.diag(comp), w
+                )
+            )
         return out
 
     def __repr__(self) -> str:
@@ -424,7 +468,8 @@ class ObstaclePointSource:
 
 def _task_frame(n: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """:func:`~multipoint_ctrl.obstacles.normal_task_frame` of a unit ``n`` and a unit ``ref``, without
-    the argument checks (the per-step path; the same arithmetic and the same fallback)."""
+    the argument checks (the per-step path; the same arithmetic and the same fallback).
+    """
     z = ref - (ref @ n) * n
     nz = math.sqrt(z @ z)
     if nz < 1e-6:
@@ -438,13 +483,14 @@ def _task_frame(n: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------------ the blend
 
+
 def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
     n = sum(b.shape[0] for b in blocks)
     out = np.zeros((n, n))
     i = 0
     for b in blocks:
         k = b.shape[0]
-        out[i:i + k, i:i + k] = b
+        out[i : i + k, i : i + k] = b
         i += k
     return out
 
@@ -497,8 +543,9 @@ def _subsets(points: list[ActivePoint], blend: str, max_fading: int):
     return used, terms, capped
 
 
-def solve_with_sources(sources: Sequence[ObstaclePointSource], q, J0: np.ndarray, C0: np.ndarray, W0,
-                       null, Z, rank_tol, solver=None) -> ComplianceSolution:
+def solve_with_sources(
+    sources: Sequence[ObstaclePointSource], q, J0: np.ndarray, C0: np.ndarray, W0, null, Z, rank_tol, solver=None
+) -> ComplianceSolution:
     """The blended solution at ``q`` of the static rows (``J0``, ``C0``, ``W0`` as the solver takes
     them) and the sources' points (module docstring). ``MultiPointCompliance.solve`` calls this.
 
@@ -518,9 +565,14 @@ def solve_with_sources(sources: Sequence[ObstaclePointSource], q, J0: np.ndarray
     for s in sources:
         s.stats["solves"] += len(terms)
         s.stats["capped"] += int(capped)
-    info = BlendInfo(tuple(points[k].name for k in used), tuple(points[k].alpha for k in used),
-                     tuple(tuple(points[k].name for k in S) for _, S in terms), tuple(w for w, _ in terms),
-                     spec.blend, capped)
+    info = BlendInfo(
+        tuple(points[k].name for k in used),
+        tuple(points[k].alpha for k in used),
+        tuple(tuple(points[k].name for k in S) for _, S in terms),
+        tuple(w for w, _ in terms),
+        spec.blend,
+        capped,
+    )
     for s in sources:
         s.last_blend = info
     if len(terms) == 1 and list(terms[0][1]) == used:  # every used point at full effect
@@ -532,10 +584,21 @@ def solve_with_sources(sources: Sequence[ObstaclePointSource], q, J0: np.ndarray
         if sol.K_joint is None:
             full = solve(*_stack(J0, C0, W0, [points[k] for k in used]), null, Z, rank_tol)
             return ComplianceSolution(
-                C_joint=full.C_joint, K_joint=None, rank=full.rank, case=full.case, C_achieved=full.C_achieved,
-                cost=full.cost, C_jb=full.C_jb, J_a=full.J_a, J_b=full.J_b, singular_values=full.singular_values,
-                K_joint_reason=(f"the blend needs K_joint of the subset {[points[k].name for k in S]}, which has "
-                                f"none: {sol.K_joint_reason}"))
+                C_joint=full.C_joint,
+                K_joint=None,
+                rank=full.rank,
+                case=full.case,
+                C_achieved=full.C_achieved,
+                cost=full.cost,
+                C_jb=full.C_jb,
+                J_a=full.J_a,
+                J_b=full.J_b,
+                singular_values=full.singular_values,
+                K_joint_reason=(
+                    f"the blend needs K_joint of the subset {[points[k].name for k in S]}, which has "
+                    f"none: {sol.K_joint_reason}"
+                ),
+            )
         K = w * sol.K_joint if K is None else K + w * sol.K_joint
     K = 0.5 * (K + K.T)
     C_joint = _spd_inverse(K)
@@ -554,6 +617,16 @@ def _describe(J, C, W, C_joint, K, rank_tol) -> ComplianceSolution:
     J_b = Vt[:p]
     C_achieved = J @ C_joint @ J.T
     cost = weighted_cost(C, C_achieved, W)
-    return ComplianceSolution(C_joint=C_joint, K_joint=K, rank=p, case=classify(rows, m, p), C_achieved=C_achieved,
-                              cost=cost, C_jb=J_b @ C_joint @ J_b.T, J_a=U[:, :p] * s[:p], J_b=J_b,
-                              singular_values=s, K_joint_reason=None)
+    return ComplianceSolution(
+        C_joint=C_joint,
+        K_joint=K,
+        rank=p,
+        case=classify(rows, m, p),
+        C_achieved=C_achieved,
+        cost=cost,
+        C_jb=J_b @ C_joint @ J_b.T,
+        J_a=U[:, :p] * s[:p],
+        J_b=J_b,
+        singular_values=s,
+        K_joint_reason=None,
+    )

@@ -30,9 +30,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import validate as V
+from ..core.points import check_rotation
 from ..errors import DuplicateNameError, FrameNotFound, InputError, ShapeError
 from .robot_model import RobotModel
-from ..core.points import check_rotation
 from .robots import load
 
 __all__ = [
@@ -79,7 +79,8 @@ def _readonly(a) -> np.ndarray:
 
 def _nearest_rotation(R: np.ndarray) -> np.ndarray:
     """The rotation closest to an (almost) rotation matrix ``R`` (SVD), so that every consumer
-    (Pinocchio, Drake's strict ``RotationMatrix``) gets the same exactly orthonormal matrix."""
+    (Pinocchio, Drake's strict ``RotationMatrix``) gets the same exactly orthonormal matrix.
+    """
     U, _, Vt = np.linalg.svd(R)
     return U @ Vt
 
@@ -104,13 +105,13 @@ def parse_pose(X_WO, name: str = "X_WO") -> np.ndarray:
         elif X.shape == (4, 4):
             V.check_finite(X, name)
             if np.max(np.abs(X[3] - [0.0, 0.0, 0.0, 1.0])) > 1e-12:
-                raise InputError(f"{name}: expected a homogeneous matrix with last row [0, 0, 0, 1], "
-                                 f"got {X[3].tolist()}")
+                raise InputError(
+                    f"{name}: expected a homogeneous matrix with last row [0, 0, 0, 1], got {X[3].tolist()}"
+                )
             R = check_rotation(X[:3, :3], f"{name} rotation block")
             p = X[:3, 3]
         else:
-            raise ShapeError(name, "(4, 4) (homogeneous), (3,) (position) or a pair (R_WO (3, 3), p_WO (3,))",
-                             X.shape)
+            raise ShapeError(name, "(4, 4) (homogeneous), (3,) (position) or a pair (R_WO (3, 3), p_WO (3,))", X.shape)
     X = np.eye(4)
     X[:3, :3] = _nearest_rotation(R)
     X[:3, 3] = p
@@ -247,8 +248,7 @@ class Cylinder(Obstacle):
         return coal.Cylinder(self.radius, self.length)
 
     def __repr__(self) -> str:
-        return (f"Cylinder({self.name!r}, radius={self.radius:.4g}, length={self.length:.4g}, "
-                f"{_pose_repr(self.X_WO)})")
+        return f"Cylinder({self.name!r}, radius={self.radius:.4g}, length={self.length:.4g}, {_pose_repr(self.X_WO)})"
 
 
 def check_obstacles(obstacles, name: str = "obstacles") -> tuple[Obstacle, ...]:
@@ -340,8 +340,10 @@ class ClosestPoint:
 
     def __repr__(self) -> str:
         f = lambda a: "(" + ", ".join(f"{v:.4g}" for v in a) + ")"  # noqa: E731
-        return (f"ClosestPoint(link={self.link!r}, obstacle={self.obstacle!r}, distance={self.distance:.6g}, "
-                f"p_LP={f(self.p_LP)}, p_WP={f(self.p_WP)}, p_WQ={f(self.p_WQ)}, normal_W={f(self.normal_W)})")
+        return (
+            f"ClosestPoint(link={self.link!r}, obstacle={self.obstacle!r}, distance={self.distance:.6g}, "
+            f"p_LP={f(self.p_LP)}, p_WP={f(self.p_WP)}, p_WQ={f(self.p_WQ)}, normal_W={f(self.normal_W)})"
+        )
 
 
 class ObstacleScene:
@@ -373,8 +375,15 @@ class ObstacleScene:
     (~100-150 us for the six-link arm and four obstacles).
     """
 
-    def __init__(self, robot: RobotModel, obstacles: Sequence[Obstacle] = (), links: Sequence[str] | None = None,
-                 *, collision_urdf=None, meshes: str = "convex"):
+    def __init__(
+        self,
+        robot: RobotModel,
+        obstacles: Sequence[Obstacle] = (),
+        links: Sequence[str] | None = None,
+        *,
+        collision_urdf=None,
+        meshes: str = "convex",
+    ):
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
         self.obstacles = check_obstacles(obstacles)
@@ -382,8 +391,9 @@ class ObstacleScene:
             raise InputError(f"meshes: expected one of {', '.join(map(repr, MESH_MODES))}, got {meshes!r}")
         path = collision_urdf if collision_urdf is not None else robot.urdf_path
         if path is None:
-            raise InputError("robot: expected a RobotModel loaded from a URDF (robot.urdf_path set) or a "
-                             "collision_urdf, got neither")
+            raise InputError(
+                "robot: expected a RobotModel loaded from a URDF (robot.urdf_path set) or a collision_urdf, got neither"
+            )
         if not isinstance(path, str | Path) or not Path(path).is_file():
             raise InputError(f"collision_urdf: expected an existing URDF file, got {path!r}")
         self.robot = robot.copy()
@@ -391,11 +401,14 @@ class ObstacleScene:
         self.meshes = meshes
         model = self.robot.model
         try:
-            gm = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION,
-                                       package_dirs=list(self.robot.package_dirs))
+            gm = pin.buildGeomFromUrdf(
+                model, str(path), pin.GeometryType.COLLISION, package_dirs=list(self.robot.package_dirs)
+            )
         except (RuntimeError, ValueError, OSError) as exc:
-            raise InputError(f"collision_urdf: expected a URDF whose collision geometry Pinocchio can load "
-                             f"onto the robot's model, got {str(path)!r}: {exc}") from exc
+            raise InputError(
+                f"collision_urdf: expected a URDF whose collision geometry Pinocchio can load "
+                f"onto the robot's model, got {str(path)!r}: {exc}"
+            ) from exc
         if meshes == "convex":
             for g in gm.geometryObjects:
                 if isinstance(g.geometry, coal.BVHModelBase):
@@ -417,20 +430,22 @@ class ObstacleScene:
                 if not isinstance(ln, str) or not model.existFrame(ln):
                     raise FrameNotFound(ln, self.robot.frame_names, f"links[{i}]")
                 if ln not in by_link:
-                    raise InputError(f"links[{i}]: expected a link with collision geometry, got {ln!r}; "
-                                     f"links with collision geometry: {', '.join(available)}")
+                    raise InputError(
+                        f"links[{i}]: expected a link with collision geometry, got {ln!r}; "
+                        f"links with collision geometry: {', '.join(available)}"
+                    )
             dup = sorted({n for n in chosen if chosen.count(n) > 1})
             if dup:
                 raise DuplicateNameError(f"links: expected distinct link names, got duplicates {dup}")
         clash = sorted({o.name for o in self.obstacles} & {g.name for g in gm.geometryObjects})
         if clash:
-            raise DuplicateNameError(f"obstacles: expected names distinct from the robot's geometry names, "
-                                     f"got {clash}")
+            raise DuplicateNameError(f"obstacles: expected names distinct from the robot's geometry names, got {clash}")
         self.links: tuple[str, ...] = tuple(chosen)
         self.available_links: tuple[str, ...] = tuple(available)
 
-        obstacle_ids = [gm.addGeometryObject(pin.GeometryObject(o.name, 0, 0, o.pose, o.coal_geometry()))
-                        for o in self.obstacles]
+        obstacle_ids = [
+            gm.addGeometryObject(pin.GeometryObject(o.name, 0, 0, o.pose, o.coal_geometry())) for o in self.obstacles
+        ]
         # One group of collision pairs per (link, obstacle), each pair (link geometry, obstacle);
         # the pairs of a group are contiguous in the geometry model's list.
         pair_names: list[str] = []
@@ -484,8 +499,7 @@ class ObstacleScene:
         if not self._pairs:
             self._q, self._points = q.copy(), []
             return []
-        raw = [(dr.min_distance, dr.getNearestPoint1(), dr.getNearestPoint2(), dr.normal)
-               for dr in gd.distanceResults]
+        raw = [(dr.min_distance, dr.getNearestPoint1(), dr.getNearestPoint2(), dr.normal) for dr in gd.distanceResults]
         d = np.array([r[0] for r in raw])
         p1 = np.array([r[1] for r in raw])
         p2 = np.array([r[2] for r in raw])
@@ -509,8 +523,10 @@ class ObstacleScene:
         for a in (p_link, p_LP, p_obst, n):
             a.setflags(write=False)
         geometry = self._pair_geometry
-        out = [ClosestPoint(ln, on, float(d[g]), p_link[g], p_LP[g], p_obst[g], n[g], geometry[sel[g]])
-               for g, (ln, on) in enumerate(self._pairs)]
+        out = [
+            ClosestPoint(ln, on, float(d[g]), p_link[g], p_LP[g], p_obst[g], n[g], geometry[sel[g]])
+            for g, (ln, on) in enumerate(self._pairs)
+        ]
         self._q, self._points = q.copy(), out
         return list(out)
 
@@ -523,8 +539,10 @@ class ObstacleScene:
         return min(self.closest_points(q), key=lambda c: c.distance, default=None)
 
     def __repr__(self) -> str:
-        return (f"ObstacleScene({self.robot.name!r}, links={list(self.links)}, "
-                f"obstacles={[o.name for o in self.obstacles]}, meshes={self.meshes!r})")
+        return (
+            f"ObstacleScene({self.robot.name!r}, links={list(self.links)}, "
+            f"obstacles={[o.name for o in self.obstacles]}, meshes={self.meshes!r})"
+        )
 
 
 # ---------------------------------------------------------------------------------- the paper's scene
@@ -553,5 +571,7 @@ def paper_obstacles(*, clearance: float = 0.05, size=(0.1, 0.1, 0.1), q=None) ->
     p_WM = p_WL + R_WL @ np.array([0.1, 0.0, 0.0])
     y_W = R_WL[:, 1]
     offset = clearance + s[1] / 2
-    return (Box("obstacle_left", size=s, X_WO=(R_WL, p_WM + offset * y_W)),
-            Box("obstacle_right", size=s, X_WO=(R_WL, p_WM - offset * y_W)))
+    return (
+        Box("obstacle_left", size=s, X_WO=(R_WL, p_WM + offset * y_W)),
+        Box("obstacle_right", size=s, X_WO=(R_WL, p_WM - offset * y_W)),
+    )

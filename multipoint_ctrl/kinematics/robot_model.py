@@ -28,8 +28,15 @@ class RobotModel:
         package_dirs: the package folders that resolve that URDF's ``package://`` URIs.
     """
 
-    def __init__(self, model: pin.Model, name: str | None = None, *, urdf_path=None,
-                 package_dirs=None, locked_joints: tuple[str, ...] = ()):
+    def __init__(
+        self,
+        model: pin.Model,
+        name: str | None = None,
+        *,
+        urdf_path=None,
+        package_dirs=None,
+        locked_joints: tuple[str, ...] = (),
+    ):
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self._dyn_data = self.model.createData()  # dynamics never disturb the kinematics cache
@@ -43,7 +50,7 @@ class RobotModel:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_urdf(cls, path, package_dirs=None, *, name: str | None = None) -> "RobotModel":
+    def from_urdf(cls, path, package_dirs=None, *, name: str | None = None) -> RobotModel:
         """Load a fixed-base arm from a URDF file (Pinocchio's parser)."""
         path = Path(path)
         if not path.is_file():
@@ -53,9 +60,14 @@ class RobotModel:
         model = pin.buildModelFromUrdf(str(path))
         return cls(model, name or path.stem, urdf_path=path, package_dirs=dirs)
 
-    def copy(self) -> "RobotModel":
-        return RobotModel(self.model, self.name, urdf_path=self.urdf_path,
-                          package_dirs=self.package_dirs, locked_joints=self.locked_joints)
+    def copy(self) -> RobotModel:
+        return RobotModel(
+            self.model,
+            self.name,
+            urdf_path=self.urdf_path,
+            package_dirs=self.package_dirs,
+            locked_joints=self.locked_joints,
+        )
 
     # ------------------------------------------------------------------ sizes and names
     @property

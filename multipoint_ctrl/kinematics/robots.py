@@ -61,5 +61,4 @@ def load(name: str) -> RobotModel:
     full = pin.buildModelFromUrdf(str(path))
     lock = [full.getJointId(j) for j in PANDA_FINGER_JOINTS]
     reduced = pin.buildReducedModel(full, lock, pin.neutral(full))
-    return RobotModel(reduced, "panda", urdf_path=path, package_dirs=[root],
-                      locked_joints=PANDA_FINGER_JOINTS)
+    return RobotModel(reduced, "panda", urdf_path=path, package_dirs=[root], locked_joints=PANDA_FINGER_JOINTS)

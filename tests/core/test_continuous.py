@@ -49,12 +49,19 @@ def rel(a, b) -> float:
 def test_equals_exact_above_the_band(rows, m, W_form, null_form, rng):
     J = random_J(rng, rows, m)
     C = random_spd(rng, rows)
-    W = {"none": None, "vector": rng.uniform(0.5, 3.0, rows),
-         "matrix": np.eye(rows) + 0.1 * rng.normal(size=(rows, rows))}[W_form]
+    W = {
+        "none": None,
+        "vector": rng.uniform(0.5, 3.0, rows),
+        "matrix": np.eye(rows) + 0.1 * rng.normal(size=(rows, rows)),
+    }[W_form]
     if W_form != "none":  # W J must stay above the band too
         assert np.linalg.svd((np.diag(W) if W.ndim == 1 else W) @ J, compute_uv=False)[-1] > DEFAULT_BAND[1]
-    kw = {"scalar": {"null_compliance": 0.3}, "matrix": {"null_compliance": random_spd(rng, m, 1.0)},
-          "none": {}, "Z": {"Z": random_spd(rng, m, 1.0)}}[null_form]
+    kw = {
+        "scalar": {"null_compliance": 0.3},
+        "matrix": {"null_compliance": random_spd(rng, m, 1.0)},
+        "none": {},
+        "Z": {"Z": random_spd(rng, m, 1.0)},
+    }[null_form]
     exact = solve_joint_compliance(J, C, W, **kw)
     cont = solve_continuous(J, C, W, **kw)
     assert rel(cont.C_joint, exact.C_joint) < 1e-10
@@ -127,8 +134,10 @@ def test_solution_continuous_in_J_across_the_rank_change(rng):
     C = random_spd(rng, 6)
     K = {}
     for e in (0.0, 1e-8, 2e-8):
-        K[e] = (solve_continuous(J0 + e * J1, C, null_compliance=0.1).K_joint,
-                solve_joint_compliance(J0 + e * J1, C, null_compliance=0.1).K_joint)
+        K[e] = (
+            solve_continuous(J0 + e * J1, C, null_compliance=0.1).K_joint,
+            solve_joint_compliance(J0 + e * J1, C, null_compliance=0.1).K_joint,
+        )
     d1 = np.linalg.norm(K[1e-8][0] - K[0.0][0])
     d2 = np.linalg.norm(K[2e-8][0] - K[0.0][0])
     assert d1 < 1e-5 and d2 < 1e-5
@@ -177,14 +186,17 @@ def test_mp_with_continuous_solver_is_exact_at_the_paper_configuration(planar6):
 # ---------------------------------------------------------------------- validation and layers
 
 
-@pytest.mark.parametrize("band, match", [
-    ((0.02, 0.01), r"band: expected .*0 <= s_lo < s_hi, got \(0.02, 0.01\)"),
-    ((-0.1, 0.1), "band: expected"),
-    ((0.0, float("nan")), "band: expected"),
-    ((0.1,), "band: expected two numbers"),
-    ("ab", "band: expected two numbers"),
-    (None, "band: expected two numbers"),
-])
+@pytest.mark.parametrize(
+    "band, match",
+    [
+        ((0.02, 0.01), r"band: expected .*0 <= s_lo < s_hi, got \(0.02, 0.01\)"),
+        ((-0.1, 0.1), "band: expected"),
+        ((0.0, float("nan")), "band: expected"),
+        ((0.1,), "band: expected two numbers"),
+        ("ab", "band: expected two numbers"),
+        (None, "band: expected two numbers"),
+    ],
+)
 def test_band_validation(band, match):
     with pytest.raises(mpc.InputError, match=match):
         ContinuousSolver(band)
@@ -217,8 +229,10 @@ def test_semidefinite_C_gives_no_K_with_a_reason(rng):
 
 
 def test_continuous_module_is_numpy_only():
-    code = ("import json, sys; import multipoint_ctrl.core.continuous; "
-            "print(json.dumps([m for m in ('pinocchio', 'pydrake', 'scipy', 'matplotlib', 'coal') if m in sys.modules]))")
+    code = (
+        "import json, sys; import multipoint_ctrl.core.continuous; "
+        "print(json.dumps([m for m in ('pinocchio', 'pydrake', 'scipy', 'matplotlib', 'coal') if m in sys.modules]))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
 

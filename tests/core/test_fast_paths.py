@@ -62,8 +62,9 @@ def assert_same(sol, ref, J, C, W=None):
     Wm = np.eye(C.shape[0]) if W is None else (np.diag(W) if np.ndim(W) == 1 else np.asarray(W))
     scale = np.linalg.norm(Wm @ C @ Wm.T)
     assert abs(sol.cost - ref.cost) <= tol * scale
-    np.testing.assert_allclose(sol.singular_values, ref.singular_values, rtol=0,
-                               atol=10 * max(J.shape) * EPS * ref.singular_values[0])
+    np.testing.assert_allclose(
+        sol.singular_values, ref.singular_values, rtol=0, atol=10 * max(J.shape) * EPS * ref.singular_values[0]
+    )
     assert rel(sol.null_projector, ref.null_projector) <= tol
     assert rel(sol.C_jb, ref.C_jb) <= tol
     s = ref.singular_values
@@ -99,8 +100,9 @@ def test_paper_case_square(paper_mp, paper_q):
         np.testing.assert_allclose(sol.K_joint @ sol.C_joint, np.eye(6), atol=1e-10)
 
 
-@pytest.mark.parametrize("label, case", [("a", CASES.UNDER_CONSTRAINED), ("b", CASES.OVER_CONSTRAINED),
-                                         ("c", CASES.SINGULAR)])
+@pytest.mark.parametrize(
+    "label, case", [("a", CASES.UNDER_CONSTRAINED), ("b", CASES.OVER_CONSTRAINED), ("c", CASES.SINGULAR)]
+)
 def test_fig2_cases(planar7, label, case):
     mp = fig2_mp(planar7, label)
     J, C = mp.jacobian(FIG2_Q), np.array(mp.C_des)
@@ -115,8 +117,13 @@ def test_controller_solve_equals_general_path(planar7, paper_mp, paper_q):
     for mp, q in [(paper_mp, paper_q)] + [(fig2_mp(planar7, lab), FIG2_Q) for lab in "abc"]:
         J = mp.jacobian(q)
         sol = mp.solve(q)
-        assert_same(sol, general(J, np.array(mp.C_des), mp._W, mp.null_compliance, mp.Z, mp.rank_tol),
-                    J, np.array(mp.C_des), mp._W)
+        assert_same(
+            sol,
+            general(J, np.array(mp.C_des), mp._W, mp.null_compliance, mp.Z, mp.rank_tol),
+            J,
+            np.array(mp.C_des),
+            mp._W,
+        )
 
 
 # ---------------------------------------------------------------------- W, N, Z, semidefinite C*
@@ -173,8 +180,11 @@ def test_semidefinite_desired_compliance(planar7, paper_mp, paper_q):
 
 
 def test_non_diagonal_desired_compliance(paper_mp, paper_q, planar7, rng):
-    for J in (paper_mp.jacobian(paper_q), fig2_mp(planar7, "a").jacobian(FIG2_Q),
-              fig2_mp(planar7, "b").jacobian(FIG2_Q)):
+    for J in (
+        paper_mp.jacobian(paper_q),
+        fig2_mp(planar7, "a").jacobian(FIG2_Q),
+        fig2_mp(planar7, "b").jacobian(FIG2_Q),
+    ):
         A = rng.standard_normal((J.shape[0], J.shape[0]))
         C = 0.01 * (A @ A.T / J.shape[0] + 0.1 * np.eye(J.shape[0]))
         check(J, C, null=0.1, fast=True)
@@ -258,8 +268,7 @@ def test_deferred_fields_are_ordinary_fields(paper_mp, paper_q):
     assert repr(copy) == repr(sol)
     import dataclasses
 
-    assert [f.name for f in dataclasses.fields(sol)][:6] == ["C_joint", "K_joint", "rank", "case", "C_achieved",
-                                                             "cost"]
+    assert [f.name for f in dataclasses.fields(sol)][:6] == ["C_joint", "K_joint", "rank", "case", "C_achieved", "cost"]
     again = dataclasses.replace(sol)
     np.testing.assert_array_equal(again.C_achieved, sol.C_achieved)
 
@@ -274,22 +283,43 @@ def reference_jacobian(mp, q):
     for k, p in enumerate(mp.points):
         J6 = mp.robot.frame_jacobian(mp._frame_ids[k])
         tf = p.task_frame
-        R = (np.eye(3) if isinstance(tf, str) and tf == "world" else
-             mp.robot.data.oMf[mp._frame_ids[k]].rotation if isinstance(tf, str) else
-             tf if isinstance(tf, np.ndarray) else tf(q))
+        R = (
+            np.eye(3)
+            if isinstance(tf, str) and tf == "world"
+            else mp.robot.data.oMf[mp._frame_ids[k]].rotation
+            if isinstance(tf, str)
+            else tf
+            if isinstance(tf, np.ndarray)
+            else tf(q)
+        )
         rows.append(np.vstack((R.T @ J6[:3], R.T @ J6[3:]))[list(p.rows)])
     return np.vstack(rows)
 
 
 def test_jacobian_with_moving_and_fixed_task_frames(planar7, rng):
-    pts = [mpc.CompliancePoint("end", "tip", axes="planar", compliance=[0.05, 0.01, 0.01]),
-           mpc.CompliancePoint("v1", "link3", offset=(0.1, 0, 0), axes="planar", compliance=[0.05, 0.01, 0.01],
-                               task_frame="local"),
-           mpc.CompliancePoint("v2", "link5", offset=(0.1, 0, 0), axes=(0, 1), compliance=[0.05, 0.01],
-                               task_frame=lambda q: np.array([[np.cos(q[0]), -np.sin(q[0]), 0],
-                                                              [np.sin(q[0]), np.cos(q[0]), 0], [0, 0, 1.0]])),
-           mpc.CompliancePoint("v3", "link2", axes="translation", compliance=[0.05, 0.01, 0.02],
-                               task_frame=np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]))]
+    pts = [
+        mpc.CompliancePoint("end", "tip", axes="planar", compliance=[0.05, 0.01, 0.01]),
+        mpc.CompliancePoint(
+            "v1", "link3", offset=(0.1, 0, 0), axes="planar", compliance=[0.05, 0.01, 0.01], task_frame="local"
+        ),
+        mpc.CompliancePoint(
+            "v2",
+            "link5",
+            offset=(0.1, 0, 0),
+            axes=(0, 1),
+            compliance=[0.05, 0.01],
+            task_frame=lambda q: np.array(
+                [[np.cos(q[0]), -np.sin(q[0]), 0], [np.sin(q[0]), np.cos(q[0]), 0], [0, 0, 1.0]]
+            ),
+        ),
+        mpc.CompliancePoint(
+            "v3",
+            "link2",
+            axes="translation",
+            compliance=[0.05, 0.01, 0.02],
+            task_frame=np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]),
+        ),
+    ]
     for points in (pts, pts[:1], [pts[0], pts[3]], [pts[1]]):
         mp = mpc.MultiPointCompliance(planar7, points, null_compliance=0.1)
         for _ in range(3):
@@ -324,8 +354,9 @@ def test_point_poses_after_a_solve(paper_mp, paper_q, rng):
     q = paper_q + 0.1 * rng.standard_normal(6)
     other = paper_mp.point_poses(paper_q)
     paper_mp.solve(q)
-    fresh = mpc.MultiPointCompliance(paper_mp.robot.copy().__class__.from_urdf(paper_mp.robot.urdf_path),
-                                     list(paper_mp.points))
+    fresh = mpc.MultiPointCompliance(
+        paper_mp.robot.copy().__class__.from_urdf(paper_mp.robot.urdf_path), list(paper_mp.points)
+    )
     for name, (R, p) in paper_mp.point_poses(q).items():
         R0, p0 = fresh.point_poses(q)[name]
         np.testing.assert_allclose(p, p0, atol=1e-15)
@@ -340,19 +371,24 @@ def stiffness_cases(planar6, planar7, paper_mp, paper_q, rng):
     from multipoint_ctrl.experiments.paper import paper_points
 
     end, _ = paper_points(paper_q)
-    out = [("paper square", paper_mp, paper_q),
-           ("active stiffness, under", mpc.MultiPointCompliance(planar6, [end], null_compliance=0.1), paper_q),
-           ("fig2 a, under", fig2_mp(planar7, "a"), FIG2_Q),
-           ("fig2 b, over", fig2_mp(planar7, "b"), FIG2_Q),
-           ("fig2 b, over, W", fig2_mp(planar7, "b", W=rng.uniform(0.5, 2.0, 18)), FIG2_Q),
-           ("fig2 c, singular", fig2_mp(planar7, "c"), FIG2_Q),
-           ("fig2 a, matrix N", fig2_mp(planar7, "a", null=np.diag(rng.uniform(0.1, 1.0, 7))), FIG2_Q),
-           ("paper, Z = 0", mpc.MultiPointCompliance(planar6, list(paper_mp.points), null_compliance=None),
-            paper_q),
-           ("paper, raw Z", mpc.MultiPointCompliance(planar6, list(paper_mp.points), null_compliance=None,
-                                                     Z=0.1 * np.eye(6)), paper_q)]
-    local = mpc.CompliancePoint("end", "link6", offset=(0.2, 0, 0), axes="planar", compliance=[0.05, 0.01, 0.01],
-                                task_frame="local")
+    out = [
+        ("paper square", paper_mp, paper_q),
+        ("active stiffness, under", mpc.MultiPointCompliance(planar6, [end], null_compliance=0.1), paper_q),
+        ("fig2 a, under", fig2_mp(planar7, "a"), FIG2_Q),
+        ("fig2 b, over", fig2_mp(planar7, "b"), FIG2_Q),
+        ("fig2 b, over, W", fig2_mp(planar7, "b", W=rng.uniform(0.5, 2.0, 18)), FIG2_Q),
+        ("fig2 c, singular", fig2_mp(planar7, "c"), FIG2_Q),
+        ("fig2 a, matrix N", fig2_mp(planar7, "a", null=np.diag(rng.uniform(0.1, 1.0, 7))), FIG2_Q),
+        ("paper, Z = 0", mpc.MultiPointCompliance(planar6, list(paper_mp.points), null_compliance=None), paper_q),
+        (
+            "paper, raw Z",
+            mpc.MultiPointCompliance(planar6, list(paper_mp.points), null_compliance=None, Z=0.1 * np.eye(6)),
+            paper_q,
+        ),
+    ]
+    local = mpc.CompliancePoint(
+        "end", "link6", offset=(0.2, 0, 0), axes="planar", compliance=[0.05, 0.01, 0.01], task_frame="local"
+    )
     out.append(("local task frame", mpc.MultiPointCompliance(planar6, [local, paper_mp.points[1]]), paper_q))
     return out
 
@@ -383,10 +419,18 @@ def test_stiffness_equals_solve(planar6, planar7, paper_mp, paper_q, rng):
 def test_stiffness_lean_path_applies_where_expected(planar6, planar7, paper_mp, paper_q, rng):
     cases = dict((label, mp) for label, mp, _ in stiffness_cases(planar6, planar7, paper_mp, paper_q, rng))
     kinds = {label: (None if mp._lean is None else mp._lean.kind) for label, mp in cases.items()}
-    assert kinds == {"paper square": "square", "active stiffness, under": "under", "fig2 a, under": "under",
-                     "fig2 b, over": "over", "fig2 b, over, W": "over", "fig2 c, singular": "under",
-                     "fig2 a, matrix N": None, "paper, Z = 0": "square", "paper, raw Z": None,
-                     "local task frame": None}
+    assert kinds == {
+        "paper square": "square",
+        "active stiffness, under": "under",
+        "fig2 a, under": "under",
+        "fig2 b, over": "over",
+        "fig2 b, over, W": "over",
+        "fig2 c, singular": "under",
+        "fig2 a, matrix N": None,
+        "paper, Z = 0": "square",
+        "paper, raw Z": None,
+        "local task frame": None,
+    }
     # the singular configuration: the certificate declines, the general path decides
     mp = cases["fig2 c, singular"]
     assert mp._lean(FIG2_Q) is None

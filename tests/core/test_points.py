@@ -34,15 +34,18 @@ def _raises(argument: str, **kwargs):
 # ---------------------------------------------------------------------- axes
 
 
-@pytest.mark.parametrize("axes, rows", [
-    ("planar", (0, 1, 5)),
-    ("spatial", (0, 1, 2, 3, 4, 5)),
-    ("translation", (0, 1, 2)),
-    ("rotation", (3, 4, 5)),
-    ((0, 2, 4), (0, 2, 4)),
-    ([5, 0], (5, 0)),
-    (np.array([1, 3]), (1, 3)),
-])
+@pytest.mark.parametrize(
+    "axes, rows",
+    [
+        ("planar", (0, 1, 5)),
+        ("spatial", (0, 1, 2, 3, 4, 5)),
+        ("translation", (0, 1, 2)),
+        ("rotation", (3, 4, 5)),
+        ((0, 2, 4), (0, 2, 4)),
+        ([5, 0], (5, 0)),
+        (np.array([1, 3]), (1, 3)),
+    ],
+)
 def test_axes_rows(axes, rows):
     n = len(rows)
     p = point(axes=axes, compliance=np.full(n, 0.02))
@@ -76,8 +79,9 @@ def test_compliance_matrix_kept():
     np.testing.assert_array_equal(point(compliance=C).compliance, C)
 
 
-@pytest.mark.parametrize("compliance", [[0.05, 0.01], [0.05, 0.01, 0.01, 0.01], np.eye(2), np.eye(4),
-                                        np.ones((3, 3, 1))])
+@pytest.mark.parametrize(
+    "compliance", [[0.05, 0.01], [0.05, 0.01, 0.01, 0.01], np.eye(2), np.eye(4), np.ones((3, 3, 1))]
+)
 def test_compliance_size_mismatch(compliance):
     err = _raises("compliance", compliance=compliance)
     assert isinstance(err, mpc.ShapeError)
@@ -133,13 +137,16 @@ def test_task_frame_forms():
     assert point(task_frame=fn).task_frame is fn
 
 
-@pytest.mark.parametrize("R", [
-    np.diag([1.0, 1.0, -1.0]),  # a reflection: orthonormal, det -1
-    2.0 * np.eye(3),
-    rot_z(0.3) + 1e-3,
-    np.eye(2),
-    np.full((3, 3), np.nan),
-])
+@pytest.mark.parametrize(
+    "R",
+    [
+        np.diag([1.0, 1.0, -1.0]),  # a reflection: orthonormal, det -1
+        2.0 * np.eye(3),
+        rot_z(0.3) + 1e-3,
+        np.eye(2),
+        np.full((3, 3), np.nan),
+    ],
+)
 def test_task_frame_not_a_rotation(R):
     _raises("task_frame", task_frame=R)
 
@@ -159,14 +166,17 @@ def test_check_rotation():
 # ---------------------------------------------------------------------- name, frame, offset
 
 
-@pytest.mark.parametrize("kwargs, argument", [
-    ({"name": ""}, "name"),
-    ({"name": 3}, "name"),
-    ({"frame": ""}, "frame"),
-    ({"frame": None}, "frame"),
-    ({"offset": (0.1, 0.0)}, "offset"),
-    ({"offset": (0.1, np.nan, 0.0)}, "offset"),
-])
+@pytest.mark.parametrize(
+    "kwargs, argument",
+    [
+        ({"name": ""}, "name"),
+        ({"name": 3}, "name"),
+        ({"frame": ""}, "frame"),
+        ({"frame": None}, "frame"),
+        ({"offset": (0.1, 0.0)}, "offset"),
+        ({"offset": (0.1, np.nan, 0.0)}, "offset"),
+    ],
+)
 def test_bad_name_frame_offset(kwargs, argument):
     _raises(argument, **kwargs)
 

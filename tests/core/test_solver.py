@@ -131,8 +131,9 @@ def scipy_minimum(J, C, W=None) -> float:
     def residual(x):
         return (W @ (C - J_a @ C_jb(x) @ J_a.T) @ W.T).ravel()
 
-    result = scipy.optimize.least_squares(residual, np.zeros(iu[0].size), method="lm",
-                                          xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    result = scipy.optimize.least_squares(
+        residual, np.zeros(iu[0].size), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15
+    )
     assert result.success, result.message
     return float(np.linalg.norm(residual(result.x)))
 
@@ -363,8 +364,9 @@ def test_Z_term_is_invisible_at_the_points(case, rng):
     Pk = withZ.null_projector
     np.testing.assert_allclose(J @ (Z - Pk @ Z @ Pk.T) @ J.T, 0.0, atol=tol)
     np.testing.assert_allclose(withZ.C_joint - base.C_joint, bracket, rtol=0, atol=tol)
-    np.testing.assert_allclose(J @ withZ.C_joint @ J.T, J @ base.C_joint @ J.T, rtol=0,
-                               atol=tol + 10 * EPS * cond(s) ** 2 * np.abs(C).max())
+    np.testing.assert_allclose(
+        J @ withZ.C_joint @ J.T, J @ base.C_joint @ J.T, rtol=0, atol=tol + 10 * EPS * cond(s) ** 2 * np.abs(C).max()
+    )
     if s.size < m:  # there is a null space, and Z shows in it
         assert np.linalg.norm(bracket) > 0.1 * np.linalg.norm(Z)
 
@@ -387,8 +389,9 @@ def test_null_compliance_scalar(case, rng):
     np.testing.assert_allclose(sol.K_joint, sol.K_joint.T, rtol=0, atol=0)
     null_dirs = scipy.linalg.null_space(J)
     if null_dirs.size:
-        np.testing.assert_allclose(null_dirs.T @ sol.C_joint @ null_dirs, n * np.eye(null_dirs.shape[1]),
-                                   rtol=0, atol=tol)
+        np.testing.assert_allclose(
+            null_dirs.T @ sol.C_joint @ null_dirs, n * np.eye(null_dirs.shape[1]), rtol=0, atol=tol
+        )
     np.testing.assert_allclose(sol.C_achieved, base.C_achieved, rtol=0, atol=tol * s.max() ** 2)
 
 
@@ -416,8 +419,9 @@ def test_K_joint_inverts_C_joint(case, form, null, rng):
     """``K_joint C_joint = I`` in every case and for every form of ``W`` (each path of eq. 14)."""
     J, C, s, _ = make(case, rng)
     m = J.shape[1]
-    sol = solve_joint_compliance(J, C, w_form(form, J.shape[0], rng),
-                                 null_compliance=0.3 if null == "scalar" else 0.5 * spd(m, rng))
+    sol = solve_joint_compliance(
+        J, C, w_form(form, J.shape[0], rng), null_compliance=0.3 if null == "scalar" else 0.5 * spd(m, rng)
+    )
     assert sol.K_joint is not None, sol.K_joint_reason
     np.linalg.cholesky(sol.C_joint)
     kappa_C = np.linalg.cond(sol.C_joint)
@@ -465,8 +469,9 @@ def test_particular_solution_has_K_when_full_column_rank(rng):
     sol = solve_joint_compliance(J, C)
     assert sol.K_joint is not None and sol.K_joint_reason is None
     m = J.shape[1]
-    np.testing.assert_allclose(sol.K_joint @ sol.C_joint, np.eye(m), rtol=0,
-                               atol=100 * m * EPS * np.linalg.cond(sol.C_joint))
+    np.testing.assert_allclose(
+        sol.K_joint @ sol.C_joint, np.eye(m), rtol=0, atol=100 * m * EPS * np.linalg.cond(sol.C_joint)
+    )
 
 
 @pytest.mark.parametrize("shape", [(6, 6), (6, 8)], ids=["square", "under"])
@@ -538,8 +543,16 @@ def test_validation_not_finite(argument, bad, rng):
     target = args[argument].copy()
     target[(1, 1) if target.ndim == 2 else 1] = bad
     args[argument] = target
-    err = _raises(mpc.NotFiniteError, argument, solve_joint_compliance, args["J"], args["C_des"], args["W"],
-                  null_compliance=args["null_compliance"], Z=args["Z"])
+    err = _raises(
+        mpc.NotFiniteError,
+        argument,
+        solve_joint_compliance,
+        args["J"],
+        args["C_des"],
+        args["W"],
+        null_compliance=args["null_compliance"],
+        Z=args["Z"],
+    )
     assert err.count == 1
 
 
@@ -583,16 +596,27 @@ def test_validation_null_compliance_and_Z(rng):
     for bad in (0.0, -0.1, "soft"):
         _raises(mpc.InputError, "null_compliance", solve_joint_compliance, J, C, null_compliance=bad)
     v = rng.standard_normal(7)
-    _raises(mpc.NotPositiveDefiniteError, "null_compliance", solve_joint_compliance, J, C,
-            null_compliance=np.eye(7) - 2 * np.outer(v, v) / (v @ v))
-    _raises(mpc.NotPositiveDefiniteError, "null_compliance", solve_joint_compliance, J, C,
-            null_compliance=np.diag([1.0] * 6 + [0.0]))
+    _raises(
+        mpc.NotPositiveDefiniteError,
+        "null_compliance",
+        solve_joint_compliance,
+        J,
+        C,
+        null_compliance=np.eye(7) - 2 * np.outer(v, v) / (v @ v),
+    )
+    _raises(
+        mpc.NotPositiveDefiniteError,
+        "null_compliance",
+        solve_joint_compliance,
+        J,
+        C,
+        null_compliance=np.diag([1.0] * 6 + [0.0]),
+    )
     nonsym = np.eye(7)
     nonsym[0, 3] = 0.5
     _raises(mpc.NotSymmetricError, "null_compliance", solve_joint_compliance, J, C, null_compliance=nonsym)
     _raises(mpc.NotSymmetricError, "Z", solve_joint_compliance, J, C, Z=nonsym)
-    err = _raises(mpc.InputError, "null_compliance", solve_joint_compliance, J, C, null_compliance=0.1,
-                  Z=np.eye(7))
+    err = _raises(mpc.InputError, "null_compliance", solve_joint_compliance, J, C, null_compliance=0.1, Z=np.eye(7))
     assert "Z" in str(err)
 
 

@@ -42,8 +42,9 @@ def output(ctrl, x, x_d=None) -> np.ndarray:
 
 
 def random_states(rng, q_c, count, dq=0.3, dv=1.0):
-    return [np.concatenate((q_c + rng.uniform(-dq, dq, q_c.size), rng.uniform(-dv, dv, q_c.size)))
-            for _ in range(count)]
+    return [
+        np.concatenate((q_c + rng.uniform(-dq, dq, q_c.size), rng.uniform(-dv, dv, q_c.size))) for _ in range(count)
+    ]
 
 
 def diagonal_stiffness_mp(robot, q_c, frame, axes, d, m_dep):
@@ -54,7 +55,9 @@ def diagonal_stiffness_mp(robot, q_c, frame, axes, d, m_dep):
     ``C* = J diag(d)^-1 J^T`` (the compliance that joint stiffness ``diag(d)`` gives the point) with
     the null-space compliance ``N = diag(d)^-1`` makes eq. (16) return ``C_j = diag(d)^-1``.
     """
-    probe = mpc.MultiPointCompliance(robot, [mpc.CompliancePoint("p", frame, axes=axes, compliance=np.ones(6 if axes == "spatial" else 3))])
+    probe = mpc.MultiPointCompliance(
+        robot, [mpc.CompliancePoint("p", frame, axes=axes, compliance=np.ones(6 if axes == "spatial" else 3))]
+    )
     J = probe.jacobian(q_c)
     assert np.allclose(J[:, m_dep:], 0.0) and np.linalg.matrix_rank(J) == J.shape[0]
     C = J @ np.diag(1.0 / d) @ J.T
@@ -89,8 +92,12 @@ def test_default_damping_is_documented_constant(paper_mp, paper_q):
 def test_actuator_order_equals_q_order_for_bundled_arms(planar6, planar7, panda):
     for robot in (planar6, planar7, panda):
         plant = arm_plant(robot)
-        ctrl_map = MultiPointComplianceController._plant_map(plant, mpc.MultiPointCompliance(
-            robot, [mpc.CompliancePoint("e", robot.frame_names[-1], axes="translation", compliance=[1, 1, 1])]))
+        ctrl_map = MultiPointComplianceController._plant_map(
+            plant,
+            mpc.MultiPointCompliance(
+                robot, [mpc.CompliancePoint("e", robot.frame_names[-1], axes="translation", compliance=[1, 1, 1])]
+            ),
+        )
         assert ctrl_map.identity, robot.name
         assert plant.num_positions() == robot.nq
 
@@ -177,8 +184,9 @@ def test_fixed_diagonal_gains_equal_joint_stiffness_controller_panda_with_gravit
     d = np.array([300.0, 250.0, 200.0, 150.0, 100.0, 60.0, 30.0])
     mp = diagonal_stiffness_mp(panda, PANDA_Q_READY, "panda_link6", "spatial", d, m_dep=6)
     plant = arm_plant(panda)
-    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, gains="fixed", damping=2.0, gravity_compensation=True,
-                                          plant=plant)
+    ctrl = MultiPointComplianceController(
+        mp, PANDA_Q_READY, gains="fixed", damping=2.0, gravity_compensation=True, plant=plant
+    )
     np.testing.assert_allclose(ctrl.K_equilibrium, np.diag(d), atol=1e-8 * d.max())
     jsc = JointStiffnessController(plant, np.diag(ctrl.K_equilibrium).copy(), np.full(7, 2.0))
     jctx = jsc.CreateDefaultContext()
@@ -264,8 +272,9 @@ def test_fixed_gains_without_gravity_need_no_solve(paper_mp, paper_q, monkeypatc
 # ---------------------------------------------------------------------------------- fallback
 
 
-def test_singular_configuration_falls_back_to_equilibrium_gains(planar6, paper_end_point, paper_virtual_point,
-                                                                paper_q, caplog):
+def test_singular_configuration_falls_back_to_equilibrium_gains(
+    planar6, paper_end_point, paper_virtual_point, paper_q, caplog
+):
     """The paper's Z = 0 (no null compliance): at the straight arm J loses rank and K_j does not exist."""
     mp = mpc.MultiPointCompliance(planar6, [paper_end_point, paper_virtual_point], null_compliance=None)
     q_straight = np.zeros(6)
@@ -283,8 +292,15 @@ def test_singular_configuration_falls_back_to_equilibrium_gains(planar6, paper_e
     assert ctrl.fallback_count == 2
 
 
-@pytest.mark.parametrize("kwargs", [dict(damping_ratio=0.8), dict(damping=1.5), dict(damping=np.full(6, 1.5)),
-                                    dict(damping=1.5, gravity_compensation=True)])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(damping_ratio=0.8),
+        dict(damping=1.5),
+        dict(damping=np.full(6, 1.5)),
+        dict(damping=1.5, gravity_compensation=True),
+    ],
+)
 @pytest.mark.parametrize("failure", ["raises", "nan", "none"])
 def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, monkeypatch, caplog, failure, kwargs):
     """Both outputs (the general one, and the one of every_step with a constant B_j) fall back."""
@@ -311,8 +327,9 @@ def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, mon
             tau = output(ctrl, np.concatenate((paper_q + 0.01 * (k + 1), np.full(6, 0.2))))
             assert np.isfinite(tau).all()
     g = paper_mp.robot.gravity(paper_q + 0.03) if kwargs.get("gravity_compensation") else 0.0
-    np.testing.assert_allclose(tau, -good.K_joint @ np.full(6, 0.03) - ctrl.damping_matrix @ np.full(6, 0.2) + g,
-                               rtol=1e-10)
+    np.testing.assert_allclose(
+        tau, -good.K_joint @ np.full(6, 0.03) - ctrl.damping_matrix @ np.full(6, 0.2) + g, rtol=1e-10
+    )
     assert len([r for r in caplog.records if r.name == LOGGER]) == 1
     assert ctrl.fallback_count == 3
 

@@ -14,7 +14,6 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.drake import (
     Disturbance,
     DisturbanceSource,
@@ -30,6 +29,7 @@ from multipoint_ctrl.drake import (
     simulate,
 )
 from multipoint_ctrl.errors import FrameNotFound, InputError
+from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
 Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
@@ -45,8 +45,14 @@ def rot_z(a):
 
 def paper_mp() -> mpc.MultiPointCompliance:
     end = mpc.CompliancePoint("end", "tip", axes="planar", compliance=[0.05, 0.01, 0.01])
-    v1 = mpc.CompliancePoint("v1", "link3", offset=(0.1, 0.0, 0.0), axes="planar", compliance=[0.05, 0.01, 0.01],
-                             task_frame=rot_z(Q_C[:3].sum()))
+    v1 = mpc.CompliancePoint(
+        "v1",
+        "link3",
+        offset=(0.1, 0.0, 0.0),
+        axes="planar",
+        compliance=[0.05, 0.01, 0.01],
+        task_frame=rot_z(Q_C[:3].sum()),
+    )
     return mpc.MultiPointCompliance(robots.load("planar_6link"), [end, v1])
 
 
@@ -110,9 +116,10 @@ def test_disturbance_at_point_uses_the_point_task_frame():
     np.testing.assert_allclose(d.R_WT, rot_z(Q_C[:3].sum()))
     assert d.frame == "link3" and np.allclose(d.offset, [0.1, 0, 0])
     assert np.allclose(Disturbance.at_point(mp, "end", [1, 0, 0]).R_WT, np.eye(3))
-    local = mpc.MultiPointCompliance(robots.load("planar_6link"),
-                                     [mpc.CompliancePoint("e", "tip", axes="planar", compliance=[1, 1, 1],
-                                                          task_frame="local")])
+    local = mpc.MultiPointCompliance(
+        robots.load("planar_6link"),
+        [mpc.CompliancePoint("e", "tip", axes="planar", compliance=[1, 1, 1], task_frame="local")],
+    )
     with pytest.raises(InputError, match="q: expected the configuration"):
         Disturbance.at_point(local, "e", [1, 0, 0])
     np.testing.assert_allclose(Disturbance.at_point(local, "e", [1, 0, 0], q=Q_C).R_WT, rot_z(Q_C.sum()), atol=1e-12)
@@ -120,8 +127,9 @@ def test_disturbance_at_point_uses_the_point_task_frame():
 
 def test_disturbance_source_output(planar6):
     plant, inst = plant_of(planar6)
-    d = Disturbance("link3", (0.1, 0.0, 0.0), force=[0, 2.0, 0], torque=[0, 0, 0.3], R_WT=rot_z(0.5),
-                    profile=Pulse(0.1, 0.2))
+    d = Disturbance(
+        "link3", (0.1, 0.0, 0.0), force=[0, 2.0, 0], torque=[0, 0, 0.3], R_WT=rot_z(0.5), profile=Pulse(0.1, 0.2)
+    )
     src = DisturbanceSource(plant, d, inst)
     ctx = src.CreateDefaultContext()
     for t, s in ((0.0, 0.0), (0.15, 1.0), (0.31, 0.0)):
@@ -152,14 +160,16 @@ def test_short_pulse_is_not_stepped_over():
 
 def test_build_diagram_planar(planar6):
     mp = paper_mp()
-    arm = build_diagram(mp, Q_C, disturbance=Disturbance("tip", force=[1, 0, 0]), sample_dt=0.01,
-                        desired_state_port=True, gains="fixed")
+    arm = build_diagram(
+        mp, Q_C, disturbance=Disturbance("tip", force=[1, 0, 0]), sample_dt=0.01, desired_state_port=True, gains="fixed"
+    )
     assert arm.plant.time_step() == 0.0 and arm.plant.num_positions() == 6
     assert arm.plant.num_actuated_dofs() == 6 and arm.joint_map.identity
     assert set(arm.loggers) == {"state", "actuation", "wrench"}
     assert arm.diagram.HasInputPort("desired_state")
     assert arm.plant.GetFrameByName("base_link").body().index() in {
-        b.index() for b in arm.plant.GetBodiesWeldedTo(arm.plant.world_body())}
+        b.index() for b in arm.plant.GetBodiesWeldedTo(arm.plant.world_body())
+    }
     with pytest.raises(InputError, match="time_step: expected a non-negative"):
         build_diagram(mp, Q_C, time_step=-1.0)
     with pytest.raises(InputError, match="plant: expected no plant argument"):
@@ -175,8 +185,9 @@ def test_panda_plant_welds_fingers_and_adds_actuators(panda):
 
 def test_panda_holds_still_with_gravity_compensation(panda):
     """Pinocchio's g(q) cancels Drake's gravity in the loop: the arm stays at q_c."""
-    mp = mpc.MultiPointCompliance(panda, [mpc.CompliancePoint("hand", "panda_hand", axes="spatial",
-                                                              compliance=[0.01] * 3 + [0.1] * 3)])
+    mp = mpc.MultiPointCompliance(
+        panda, [mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.01] * 3 + [0.1] * 3)]
+    )
     res = simulate(mp, PANDA_Q_READY, 0.3, gravity_compensation=True, damping=5.0, sample_dt=0.05)
     assert np.abs(res.q - PANDA_Q_READY).max() < 1e-5
     assert res.q.shape == (7, 7) and res.tau.shape == (7, 7)
@@ -269,8 +280,9 @@ def test_active_stiffness_is_the_end_point_alone():
 
 def test_bare_robot_of_panda():
     r = robots.load("panda")
-    mp = mpc.MultiPointCompliance(r, [mpc.CompliancePoint("hand", "panda_hand", axes="translation",
-                                                          compliance=[1, 1, 1])])
+    mp = mpc.MultiPointCompliance(
+        r, [mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[1, 1, 1])]
+    )
     base = active_stiffness(mp)
     assert base.robot.nq == 7 and base.robot.locked_joints == r.locked_joints
 
@@ -348,9 +360,12 @@ def test_drake_displacements_match_pinocchio(statics_runs):
 
 
 def test_point_observer_local_and_callable_task_frames(planar6, rng):
-    pts = [mpc.CompliancePoint("a", "link4", offset=(0.05, 0.01, 0), axes="spatial", compliance=np.ones(6),
-                               task_frame="local"),
-           mpc.CompliancePoint("b", "joint5", axes=[0, 1, 5], compliance=[1, 1, 1], task_frame=lambda q: rot_z(q[0]))]
+    pts = [
+        mpc.CompliancePoint(
+            "a", "link4", offset=(0.05, 0.01, 0), axes="spatial", compliance=np.ones(6), task_frame="local"
+        ),
+        mpc.CompliancePoint("b", "joint5", axes=[0, 1, 5], compliance=[1, 1, 1], task_frame=lambda q: rot_z(q[0])),
+    ]
     mp = mpc.MultiPointCompliance(planar6, pts)
     plant, inst = plant_of(planar6)
     from multipoint_ctrl.drake import JointMap

@@ -103,8 +103,9 @@ def test_panda_config_validation():
 
 
 def test_obstacle_scene_short_run():
-    cfg = ObstacleSceneConfig(profiles=("pulse",), duration=0.35,
-                              controllers=("active stiffness", "fixed v1", "obstacle (planar rows)"))
+    cfg = ObstacleSceneConfig(
+        profiles=("pulse",), duration=0.35, controllers=("active stiffness", "fixed v1", "obstacle (planar rows)")
+    )
     res = run_obstacle_scene(cfg)
     assert res["clearance_at_rest"] == pytest.approx(0.035, abs=1e-9)
     rows = {r["controller"]: r for r in res["runs"]}

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.experiments import paper
 from multipoint_ctrl.experiments.paper import PAPER_Q_C, ExperimentConfig
+from multipoint_ctrl.kinematics import robots
 
 
 def test_virtual_point_task_frame_is_along_link3():

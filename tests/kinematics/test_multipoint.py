@@ -41,23 +41,59 @@ R_FIXED_PANDA = pin.utils.rpyToMatrix(0.3, -0.5, 1.1)
 def planar_points(n_links: int) -> list[CompliancePoint]:
     return [
         CompliancePoint("end", "tip", axes="planar", compliance=[0.05, 0.01, 0.01]),
-        CompliancePoint("fixed", "link3", offset=(0.1, 0.0, 0.0), axes="planar", compliance=[0.05, 0.01, 0.01],
-                        task_frame=rot_z(0.4)),
-        CompliancePoint("local", f"link{n_links - 1}", offset=(0.05, 0.02, 0.0), axes="planar",
-                        compliance=[0.02, 0.02, 0.01], task_frame="local"),
-        CompliancePoint("callable", "link2", offset=(0.15, -0.01, 0.0), axes=(5, 0), compliance=[0.01, 0.03],
-                        task_frame=lambda q: rot_z(q[0] + 0.3)),
+        CompliancePoint(
+            "fixed",
+            "link3",
+            offset=(0.1, 0.0, 0.0),
+            axes="planar",
+            compliance=[0.05, 0.01, 0.01],
+            task_frame=rot_z(0.4),
+        ),
+        CompliancePoint(
+            "local",
+            f"link{n_links - 1}",
+            offset=(0.05, 0.02, 0.0),
+            axes="planar",
+            compliance=[0.02, 0.02, 0.01],
+            task_frame="local",
+        ),
+        CompliancePoint(
+            "callable",
+            "link2",
+            offset=(0.15, -0.01, 0.0),
+            axes=(5, 0),
+            compliance=[0.01, 0.03],
+            task_frame=lambda q: rot_z(q[0] + 0.3),
+        ),
     ]
 
 
 def panda_points() -> list[CompliancePoint]:
     return [
-        CompliancePoint("end", "panda_hand", offset=(0.02, 0.0, 0.1), axes="spatial",
-                        compliance=[0.01, 0.01, 0.02, 0.1, 0.1, 0.1], task_frame="local"),
-        CompliancePoint("fixed", "panda_link4", offset=(0.05, 0.0, 0.02), axes="translation",
-                        compliance=[0.02, 0.01, 0.01], task_frame=R_FIXED_PANDA),
-        CompliancePoint("callable", "panda_link6", offset=(0.0, 0.03, 0.0), axes=(4, 0, 2),
-                        compliance=[0.1, 0.02, 0.02], task_frame=lambda q: pin.utils.rpyToMatrix(q[0], 0.2, q[2])),
+        CompliancePoint(
+            "end",
+            "panda_hand",
+            offset=(0.02, 0.0, 0.1),
+            axes="spatial",
+            compliance=[0.01, 0.01, 0.02, 0.1, 0.1, 0.1],
+            task_frame="local",
+        ),
+        CompliancePoint(
+            "fixed",
+            "panda_link4",
+            offset=(0.05, 0.0, 0.02),
+            axes="translation",
+            compliance=[0.02, 0.01, 0.01],
+            task_frame=R_FIXED_PANDA,
+        ),
+        CompliancePoint(
+            "callable",
+            "panda_link6",
+            offset=(0.0, 0.03, 0.0),
+            axes=(4, 0, 2),
+            compliance=[0.1, 0.02, 0.02],
+            task_frame=lambda q: pin.utils.rpyToMatrix(q[0], 0.2, q[2]),
+        ),
         CompliancePoint("world", "panda_link2", axes="rotation", compliance=[0.1, 0.1, 0.1]),
     ]
 
@@ -111,8 +147,13 @@ def test_point_jacobians_vs_finite_differences(name, random_q):
         assert J.shape == (mp.n_rows, robot.nv)
         for p in points:
             scale = max(1.0, 2 * np.linalg.norm(reference_pose(robot, p, q)[1]))
-            np.testing.assert_allclose(J[mp.slices[p.name]], fd_point_jacobian(robot, p, q), rtol=0,
-                                       atol=fd_tolerance(scale), err_msg=f"{name}:{p.name}")
+            np.testing.assert_allclose(
+                J[mp.slices[p.name]],
+                fd_point_jacobian(robot, p, q),
+                rtol=0,
+                atol=fd_tolerance(scale),
+                err_msg=f"{name}:{p.name}",
+            )
 
 
 @pytest.mark.parametrize("name", list(POINT_SETS))
@@ -129,8 +170,13 @@ def test_point_jacobians_vs_drake(name, random_q, drake_arm):
             tf = p.task_frame
             R_WT = R_d if isinstance(tf, str) and tf == "local" else reference_task_rotation(robot, p, q)
             scale = max(1.0, np.abs(J6).max())
-            np.testing.assert_allclose(J[mp.slices[p.name]], to_task_rows(p, R_WT, J6), rtol=0,
-                                       atol=100 * robot.nv * EPS * scale, err_msg=f"{name}:{p.name}")
+            np.testing.assert_allclose(
+                J[mp.slices[p.name]],
+                to_task_rows(p, R_WT, J6),
+                rtol=0,
+                atol=100 * robot.nv * EPS * scale,
+                err_msg=f"{name}:{p.name}",
+            )
 
 
 @pytest.mark.parametrize("name", list(POINT_SETS))
@@ -147,8 +193,11 @@ def test_point_poses_vs_drake(name, random_q, drake_arm):
             tol = 100 * EPS * max(1.0, np.linalg.norm(p_d))
             np.testing.assert_allclose(poses[p.name][0], R_d, rtol=0, atol=tol)
             np.testing.assert_allclose(poses[p.name][1], p_d + R_d @ p.offset, rtol=0, atol=tol)
-            R_WT = R_d if isinstance(p.task_frame, str) and p.task_frame == "local" \
+            R_WT = (
+                R_d
+                if isinstance(p.task_frame, str) and p.task_frame == "local"
                 else reference_task_rotation(robot, p, q)
+            )
             np.testing.assert_allclose(rotations[p.name], R_WT, rtol=0, atol=tol)
 
 
@@ -193,13 +242,15 @@ def test_callable_task_frame_gets_q_and_is_checked(planar6, rng):
         seen.append(np.array(q))
         return rot_z(q[1])
 
-    mp = MultiPointCompliance(planar6, [CompliancePoint("e", "tip", axes="planar", compliance=[1, 1, 1],
-                                                        task_frame=frame)])
+    mp = MultiPointCompliance(
+        planar6, [CompliancePoint("e", "tip", axes="planar", compliance=[1, 1, 1], task_frame=frame)]
+    )
     q = rng.uniform(-1, 1, 6)
     mp.jacobian(q)
     np.testing.assert_array_equal(seen[-1], q)
-    bad = MultiPointCompliance(planar6, [CompliancePoint("e", "tip", axes="planar", compliance=[1, 1, 1],
-                                                         task_frame=lambda q: 2 * np.eye(3))])
+    bad = MultiPointCompliance(
+        planar6, [CompliancePoint("e", "tip", axes="planar", compliance=[1, 1, 1], task_frame=lambda q: 2 * np.eye(3))]
+    )
     with pytest.raises(mpc.InputError, match=r"points\['e'\].task_frame"):
         bad.jacobian(q)
 
@@ -211,8 +262,7 @@ def test_C_des_and_W_from_points(planar6):
     C1 = np.array([[0.05, 0.01, 0.0], [0.01, 0.02, 0.0], [0.0, 0.0, 0.01]])
     points = [
         CompliancePoint("end", "tip", axes="planar", compliance=C1, weight=2.0),
-        CompliancePoint("v1", "link3", offset=(0.1, 0, 0), axes=(0, 1), compliance=[0.03, 0.04],
-                        weight=[1.0, 5.0]),
+        CompliancePoint("v1", "link3", offset=(0.1, 0, 0), axes=(0, 1), compliance=[0.03, 0.04], weight=[1.0, 5.0]),
     ]
     mp = MultiPointCompliance(planar6, points)
     expected = np.zeros((5, 5))
@@ -231,8 +281,15 @@ def test_solve_is_the_solver_on_jacobian(name, random_q):
     """``solve(q)`` = ``solve_joint_compliance(jacobian(q), C_des, W, null_compliance)``."""
     robot = robots.load(name)
     points = POINT_SETS[name]()
-    points[1] = CompliancePoint(points[1].name, points[1].frame, points[1].offset, points[1].rows,
-                                points[1].compliance, weight=3.0, task_frame=points[1].task_frame)
+    points[1] = CompliancePoint(
+        points[1].name,
+        points[1].frame,
+        points[1].offset,
+        points[1].rows,
+        points[1].compliance,
+        weight=3.0,
+        task_frame=points[1].task_frame,
+    )
     mp = MultiPointCompliance(robot, points, null_compliance=0.2)
     q = random_q(robot, 1)[0]
     sol = mp.solve(q)
@@ -352,8 +409,11 @@ def test_bad_settings(planar6, paper_end_point):
 @pytest.mark.parametrize("method", ["jacobian", "solve", "point_poses", "task_rotations"])
 def test_bad_q(paper_mp, paper_q, method):
     call = getattr(paper_mp, method)
-    for q, error in ((paper_q[:5], mpc.ShapeError), (np.append(paper_q, 0.0), mpc.ShapeError),
-                     (paper_q.reshape(2, 3), mpc.ShapeError)):
+    for q, error in (
+        (paper_q[:5], mpc.ShapeError),
+        (np.append(paper_q, 0.0), mpc.ShapeError),
+        (paper_q.reshape(2, 3), mpc.ShapeError),
+    ):
         with pytest.raises(error, match="^q"):
             call(q)
     for bad in (np.nan, np.inf):

@@ -55,8 +55,15 @@ def obstacle_mp(planar6, end, obstacles, **kw) -> MultiPointCompliance:
 
 
 def test_law_values_and_monotonicity():
-    spec = ObstaclePoints([Sphere("s", 0.1)], activation_distance=0.1, full_distance=0.04,
-                          normal_compliance=0.01, far_compliance=0.2, weight=8.0, far_weight=2.0)
+    spec = ObstaclePoints(
+        [Sphere("s", 0.1)],
+        activation_distance=0.1,
+        full_distance=0.04,
+        normal_compliance=0.01,
+        far_compliance=0.2,
+        weight=8.0,
+        far_weight=2.0,
+    )
     assert spec.fade(0.1) == 0.0 and spec.fade(0.2) == 0.0 and spec.fade(0.04) == 1.0 and spec.fade(-0.1) == 1.0
     assert spec.compliance_at(0.1) == pytest.approx(0.2) and spec.compliance_at(0.04) == pytest.approx(0.01)
     assert spec.compliance_at(0.0) == pytest.approx(0.01)
@@ -214,8 +221,7 @@ def test_gains_continuous_while_points_appear_tie_and_reach_full_effect(planar6,
         return q
 
     for blend in ("threshold", "multilinear"):
-        mp = obstacle_mp(planar6, end, balls, links=["link3"], activation_distance=0.1, full_distance=0.03,
-                         blend=blend)
+        mp = obstacle_mp(planar6, end, balls, links=["link3"], activation_distance=0.1, full_distance=0.03, blend=blend)
         src = mp.point_sources[0]
         counts, alphas = [], []
         for t in np.linspace(0, 1, 41):
@@ -305,8 +311,9 @@ def test_failed_coal_queries_are_skipped(planar6, end, monkeypatch):
     mp = obstacle_mp(planar6, end, [sphere_at(planar6, 0.03)], links=["link3"])
     src = mp.point_sources[0]
     good = src.scene.closest_points(Q_C)[0]
-    bad = ClosestPoint(good.link, good.obstacle, -1.79e308, good.p_WP * 1e307, good.p_LP, good.p_WQ, good.normal_W,
-                       good.geometry)
+    bad = ClosestPoint(
+        good.link, good.obstacle, -1.79e308, good.p_WP * 1e307, good.p_LP, good.p_WQ, good.normal_W, good.geometry
+    )
     monkeypatch.setattr(src.scene, "closest_points", lambda q: [bad])
     K0 = MultiPointCompliance(planar6, [end]).solve(Q_C).K_joint
     np.testing.assert_array_equal(mp.solve(Q_C).K_joint, K0)
@@ -345,33 +352,42 @@ def test_integration_errors(planar6, end):
 BALL = Sphere("s", 0.1)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"obstacles": []}, "obstacles: expected at least one"),
-    ({"obstacles": ["box"]}, r"obstacles\[0\]: expected a Box, Sphere or Cylinder, got str"),
-    ({"links": "link3"}, "links: expected a sequence of link names or None, got 'link3'"),
-    ({"links": []}, "links: expected at least one link name"),
-    ({"activation_distance": 0.0}, r"activation_distance: expected a positive finite number \[m\], got 0.0"),
-    ({"activation_distance": "far"}, r"activation_distance: expected a positive number \[m\], got 'far'"),
-    ({"full_distance": 0.2}, r"full_distance: expected a distance \[m\] in \[0, activation_distance = 0.1\), got 0.2"),
-    ({"full_distance": -0.01}, "full_distance: expected a distance"),
-    ({"full_distance": "x"}, "full_distance: expected a number"),
-    ({"normal_compliance": -1.0}, r"normal_compliance: expected a positive finite number \[m/N\], got -1.0"),
-    ({"far_compliance": float("inf")}, "far_compliance: expected a positive finite number"),
-    ({"weight": 0}, "weight: expected a positive finite number"),
-    ({"far_weight": -2}, "far_weight: expected a positive finite number"),
-    ({"axes": "spatial"}, "axes: expected one of 'normal', 'translation', 'planar', got 'spatial'"),
-    ({"tangent_compliance": 0}, "tangent_compliance: expected"),
-    ({"rotation_compliance": None}, "rotation_compliance: expected a positive number"),
-    ({"blend": "max"}, "blend: expected one of 'threshold', 'multilinear', got 'max'"),
-    ({"max_fading": 0}, r"max_fading: expected an integer in 1..10 \(2\^max_fading solves\), got 0"),
-    ({"max_fading": 2.0}, "max_fading: expected an integer"),
-    ({"max_fading": True}, "max_fading: expected an integer"),
-    ({"name": ""}, "name: expected a non-empty string, got ''"),
-    ({"meshes": "hull"}, "meshes: expected one of 'convex', 'mesh', got 'hull'"),
-    ({"collision_urdf": "/no/such.urdf"}, "collision_urdf: expected an existing URDF file or None, got '/no/such.urdf'"),
-    ({"reference": (0, 0, 0)}, r"reference: expected a non-zero 3-vector, got \[0, 0, 0\]"),
-    ({"reference": (0, 1)}, r"reference: expected shape \(3,\), got \(2,\)"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"obstacles": []}, "obstacles: expected at least one"),
+        ({"obstacles": ["box"]}, r"obstacles\[0\]: expected a Box, Sphere or Cylinder, got str"),
+        ({"links": "link3"}, "links: expected a sequence of link names or None, got 'link3'"),
+        ({"links": []}, "links: expected at least one link name"),
+        ({"activation_distance": 0.0}, r"activation_distance: expected a positive finite number \[m\], got 0.0"),
+        ({"activation_distance": "far"}, r"activation_distance: expected a positive number \[m\], got 'far'"),
+        (
+            {"full_distance": 0.2},
+            r"full_distance: expected a distance \[m\] in \[0, activation_distance = 0.1\), got 0.2",
+        ),
+        ({"full_distance": -0.01}, "full_distance: expected a distance"),
+        ({"full_distance": "x"}, "full_distance: expected a number"),
+        ({"normal_compliance": -1.0}, r"normal_compliance: expected a positive finite number \[m/N\], got -1.0"),
+        ({"far_compliance": float("inf")}, "far_compliance: expected a positive finite number"),
+        ({"weight": 0}, "weight: expected a positive finite number"),
+        ({"far_weight": -2}, "far_weight: expected a positive finite number"),
+        ({"axes": "spatial"}, "axes: expected one of 'normal', 'translation', 'planar', got 'spatial'"),
+        ({"tangent_compliance": 0}, "tangent_compliance: expected"),
+        ({"rotation_compliance": None}, "rotation_compliance: expected a positive number"),
+        ({"blend": "max"}, "blend: expected one of 'threshold', 'multilinear', got 'max'"),
+        ({"max_fading": 0}, r"max_fading: expected an integer in 1..10 \(2\^max_fading solves\), got 0"),
+        ({"max_fading": 2.0}, "max_fading: expected an integer"),
+        ({"max_fading": True}, "max_fading: expected an integer"),
+        ({"name": ""}, "name: expected a non-empty string, got ''"),
+        ({"meshes": "hull"}, "meshes: expected one of 'convex', 'mesh', got 'hull'"),
+        (
+            {"collision_urdf": "/no/such.urdf"},
+            "collision_urdf: expected an existing URDF file or None, got '/no/such.urdf'",
+        ),
+        ({"reference": (0, 0, 0)}, r"reference: expected a non-zero 3-vector, got \[0, 0, 0\]"),
+        ({"reference": (0, 1)}, r"reference: expected shape \(3,\), got \(2,\)"),
+    ],
+)
 def test_validation(kwargs, match):
     kw = {"obstacles": [BALL], **kwargs}
     with pytest.raises(mpc.InputError, match=match):
@@ -410,8 +426,15 @@ def test_short_closed_loop_run(planar6, end, paper_virtual_point):
     from multipoint_ctrl.drake import Disturbance, Pulse, simulate
 
     mp = obstacle_mp(planar6, end, [sphere_at(planar6, 0.03)])
-    res = simulate(mp, Q_C, 0.3, Disturbance("tip", force=[-5, -5, 0], profile=Pulse(0.05, 0.1)),
-                   observe=[end, paper_virtual_point], time_step=1e-3, sample_dt=0.01)
+    res = simulate(
+        mp,
+        Q_C,
+        0.3,
+        Disturbance("tip", force=[-5, -5, 0], profile=Pulse(0.05, 0.1)),
+        observe=[end, paper_virtual_point],
+        time_step=1e-3,
+        sample_dt=0.01,
+    )
     assert np.isfinite(res.tau).all() and res.meta["fallback_count"] == 0
     assert np.max(np.abs(res.q - Q_C)) > 1e-3  # it moved
     assert mp.point_sources[0].stats["solves"] > 0

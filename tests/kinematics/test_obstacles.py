@@ -39,10 +39,10 @@ import pytest
 from scipy.optimize import lsq_linear
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl.kinematics.obstacles import EPA_TOLERANCE
-from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.errors import DuplicateNameError, FrameNotFound, InputError, NotFiniteError, ShapeError
+from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.obstacles import (
+    EPA_TOLERANCE,
     PAPER_Q_C,
     Box,
     ClosestPoint,
@@ -63,6 +63,8 @@ def cylinder_normal_tol(cylinder, distance: float) -> float:
     witness point along the curved surface by up to ``sqrt(2 r CYL_TOL)``, which turns the normal
     by that over the distance (x2 margin): e.g. 3e-2 at r = 0.03 m, d = 0.05 m."""
     return 2.0 * np.sqrt(2.0 * cylinder.radius * CYL_TOL) / distance
+
+
 LINK_HALF = np.array([0.1, 0.015, 0.015])  # half-extents of the planar links' collision boxes [m]
 LINK_CENTRE = np.array([0.1, 0.0, 0.0])  # centre of that box in the link frame [m]
 
@@ -254,48 +256,97 @@ class TestSpecs:
         c = Cylinder("c", 0.1, 0.4, X_WO=(rotation(1), (0, 0, 0)))
         assert repr(c).startswith("Cylinder('c', radius=0.1, length=0.4, p_WO=(0, 0, 0), R_WO=[[")
 
-    @pytest.mark.parametrize("kwargs, error, match", [
-        (dict(name="", size=(1, 1, 1)), InputError, "name: expected a non-empty string"),
-        (dict(name=3, size=(1, 1, 1)), InputError, "name: expected a non-empty string, got 3"),
-        (dict(name="b", size=(1, 0, 1)), InputError,
-         r"size: expected three positive side lengths .* got \[1.0, 0.0, 1.0\]"),
-        (dict(name="b", size=(1, -1, 1)), InputError, "size: expected three positive"),
-        (dict(name="b", size=(1, 1)), ShapeError, r"size: expected shape \(3,\), got \(2,\)"),
-        (dict(name="b", size=(1, np.nan, 1)), NotFiniteError, "size: expected finite values"),
-        (dict(name="b", size="abc"), InputError, "size: expected an array of numbers"),
-        (dict(name="b", size=(1, 1, 1), X_WO=(0, 0)), InputError, r"X_WO\[0\] \(R_WO\): expected shape \(3, 3\)"),
-        (dict(name="b", size=(1, 1, 1), X_WO=(0, 0, 0, 0)), ShapeError,
-         r"X_WO: expected shape \(4, 4\) \(homogeneous\), \(3,\) \(position\) or a pair"),
-        (dict(name="b", size=(1, 1, 1), X_WO=(np.inf, 0, 0)), NotFiniteError, "X_WO: expected finite values"),
-        (dict(name="b", size=(1, 1, 1), X_WO=(np.diag([1.0, 1.0, -1.0]), (0, 0, 0))), InputError,
-         r"X_WO\[0\] \(R_WO\): expected a rotation matrix .* det R = -1"),
-        (dict(name="b", size=(1, 1, 1), X_WO=(2 * np.eye(3), (0, 0, 0))), InputError,
-         r"X_WO\[0\] \(R_WO\): expected a rotation matrix \(R\^T R = I, det R = \+1\), got max \|R\^T R - I\| = 3"),
-        (dict(name="b", size=(1, 1, 1), X_WO=(np.eye(3), (0, 0))), ShapeError,
-         r"X_WO\[1\] \(p_WO\): expected shape \(3,\)"),
-        (dict(name="b", size=(1, 1, 1), X_WO=np.ones((4, 4))), InputError,
-         r"X_WO: expected a homogeneous matrix with last row \[0, 0, 0, 1\]"),
-        (dict(name="b", size=(1, 1, 1), X_WO=np.diag([1.0, 1.0, -1.0, 1.0])), InputError,
-         "X_WO rotation block: expected a rotation"),
-        (dict(name="b", size=(1, 1, 1), X_WO=np.full((4, 4), np.nan)), NotFiniteError, "X_WO: expected finite values"),
-    ])
+    @pytest.mark.parametrize(
+        "kwargs, error, match",
+        [
+            (dict(name="", size=(1, 1, 1)), InputError, "name: expected a non-empty string"),
+            (dict(name=3, size=(1, 1, 1)), InputError, "name: expected a non-empty string, got 3"),
+            (
+                dict(name="b", size=(1, 0, 1)),
+                InputError,
+                r"size: expected three positive side lengths .* got \[1.0, 0.0, 1.0\]",
+            ),
+            (dict(name="b", size=(1, -1, 1)), InputError, "size: expected three positive"),
+            (dict(name="b", size=(1, 1)), ShapeError, r"size: expected shape \(3,\), got \(2,\)"),
+            (dict(name="b", size=(1, np.nan, 1)), NotFiniteError, "size: expected finite values"),
+            (dict(name="b", size="abc"), InputError, "size: expected an array of numbers"),
+            (dict(name="b", size=(1, 1, 1), X_WO=(0, 0)), InputError, r"X_WO\[0\] \(R_WO\): expected shape \(3, 3\)"),
+            (
+                dict(name="b", size=(1, 1, 1), X_WO=(0, 0, 0, 0)),
+                ShapeError,
+                r"X_WO: expected shape \(4, 4\) \(homogeneous\), \(3,\) \(position\) or a pair",
+            ),
+            (dict(name="b", size=(1, 1, 1), X_WO=(np.inf, 0, 0)), NotFiniteError, "X_WO: expected finite values"),
+            (
+                dict(name="b", size=(1, 1, 1), X_WO=(np.diag([1.0, 1.0, -1.0]), (0, 0, 0))),
+                InputError,
+                r"X_WO\[0\] \(R_WO\): expected a rotation matrix .* det R = -1",
+            ),
+            (
+                dict(name="b", size=(1, 1, 1), X_WO=(2 * np.eye(3), (0, 0, 0))),
+                InputError,
+                r"X_WO\[0\] \(R_WO\): expected a rotation matrix \(R\^T R = I, det R = \+1\), got max \|R\^T R - I\| = 3",
+            ),
+            (
+                dict(name="b", size=(1, 1, 1), X_WO=(np.eye(3), (0, 0))),
+                ShapeError,
+                r"X_WO\[1\] \(p_WO\): expected shape \(3,\)",
+            ),
+            (
+                dict(name="b", size=(1, 1, 1), X_WO=np.ones((4, 4))),
+                InputError,
+                r"X_WO: expected a homogeneous matrix with last row \[0, 0, 0, 1\]",
+            ),
+            (
+                dict(name="b", size=(1, 1, 1), X_WO=np.diag([1.0, 1.0, -1.0, 1.0])),
+                InputError,
+                "X_WO rotation block: expected a rotation",
+            ),
+            (
+                dict(name="b", size=(1, 1, 1), X_WO=np.full((4, 4), np.nan)),
+                NotFiniteError,
+                "X_WO: expected finite values",
+            ),
+        ],
+    )
     def test_box_validation(self, kwargs, error, match):
         with pytest.raises(error, match=match):
             Box(**kwargs)
 
-    @pytest.mark.parametrize("cls, kwargs, error, match", [
-        (Sphere, dict(name="s", radius=0.0), InputError, r"radius: expected a positive finite number, got 0.0 \[m\]"),
-        (Sphere, dict(name="s", radius=-1), InputError, "radius: expected a positive finite number"),
-        (Sphere, dict(name="s", radius=np.inf), InputError, "radius: expected a positive finite number, got inf"),
-        (Sphere, dict(name="s", radius="big"), InputError, "radius: expected a positive number, got 'big'"),
-        (Sphere, dict(name=None, radius=1.0), InputError, "name: expected a non-empty string, got None"),
-        (Cylinder, dict(name="c", radius=0.1, length=0.0), InputError, "length: expected a positive finite number"),
-        (Cylinder, dict(name="c", radius=-0.1, length=1.0), InputError, "radius: expected a positive finite number"),
-        (Cylinder, dict(name="c", radius=0.1, length=np.nan), InputError,
-         "length: expected a positive finite number, got nan"),
-        (Cylinder, dict(name="c", radius=0.1, length=1.0, X_WO=np.eye(3)), ShapeError,
-         r"X_WO: expected shape \(4, 4\)"),
-    ])
+    @pytest.mark.parametrize(
+        "cls, kwargs, error, match",
+        [
+            (
+                Sphere,
+                dict(name="s", radius=0.0),
+                InputError,
+                r"radius: expected a positive finite number, got 0.0 \[m\]",
+            ),
+            (Sphere, dict(name="s", radius=-1), InputError, "radius: expected a positive finite number"),
+            (Sphere, dict(name="s", radius=np.inf), InputError, "radius: expected a positive finite number, got inf"),
+            (Sphere, dict(name="s", radius="big"), InputError, "radius: expected a positive number, got 'big'"),
+            (Sphere, dict(name=None, radius=1.0), InputError, "name: expected a non-empty string, got None"),
+            (Cylinder, dict(name="c", radius=0.1, length=0.0), InputError, "length: expected a positive finite number"),
+            (
+                Cylinder,
+                dict(name="c", radius=-0.1, length=1.0),
+                InputError,
+                "radius: expected a positive finite number",
+            ),
+            (
+                Cylinder,
+                dict(name="c", radius=0.1, length=np.nan),
+                InputError,
+                "length: expected a positive finite number, got nan",
+            ),
+            (
+                Cylinder,
+                dict(name="c", radius=0.1, length=1.0, X_WO=np.eye(3)),
+                ShapeError,
+                r"X_WO: expected shape \(4, 4\)",
+            ),
+        ],
+    )
     def test_sphere_cylinder_validation(self, cls, kwargs, error, match):
         with pytest.raises(error, match=match):
             cls(**kwargs)
@@ -341,13 +392,16 @@ class TestNormalTaskFrame:
         R = normal_task_frame([0, 0, 1.0], reference=[1.0, 0, 0])
         np.testing.assert_allclose(R, np.column_stack([[0, 1, 0], [0, 0, 1], [1, 0, 0]]), atol=1e-15)
 
-    @pytest.mark.parametrize("normal, reference, error, match", [
-        ((0, 0, 0), (0, 0, 1), InputError, r"normal: expected a non-zero 3-vector"),
-        ((1, 0), (0, 0, 1), ShapeError, r"normal: expected shape \(3,\), got \(2,\)"),
-        ((np.nan, 0, 1), (0, 0, 1), NotFiniteError, "normal: expected finite values"),
-        ((1, 0, 0), (0, 0, 0), InputError, "reference: expected a non-zero 3-vector"),
-        ((1, 0, 0), (0, 1), ShapeError, "reference: expected shape"),
-    ])
+    @pytest.mark.parametrize(
+        "normal, reference, error, match",
+        [
+            ((0, 0, 0), (0, 0, 1), InputError, r"normal: expected a non-zero 3-vector"),
+            ((1, 0), (0, 0, 1), ShapeError, r"normal: expected shape \(3,\), got \(2,\)"),
+            ((np.nan, 0, 1), (0, 0, 1), NotFiniteError, "normal: expected finite values"),
+            ((1, 0, 0), (0, 0, 0), InputError, "reference: expected a non-zero 3-vector"),
+            ((1, 0, 0), (0, 1), ShapeError, "reference: expected shape"),
+        ],
+    )
     def test_validation(self, normal, reference, error, match):
         with pytest.raises(error, match=match):
             normal_task_frame(normal, reference)
@@ -399,13 +453,16 @@ class TestPaperObstacles:
         for c in scene.closest_points(PAPER_Q_C):
             assert c.distance == pytest.approx(0.08 - 0.015, abs=ANALYTIC_TOL)
 
-    @pytest.mark.parametrize("kwargs, error, match", [
-        (dict(clearance=0.0), InputError, "clearance: expected a positive finite number"),
-        (dict(clearance=-0.1), InputError, "clearance: expected a positive"),
-        (dict(size=(0.1, 0.0, 0.1)), InputError, "size: expected three positive side lengths"),
-        (dict(size=(0.1, 0.1)), ShapeError, "size: expected shape"),
-        (dict(q=np.zeros(5)), ShapeError, r"q: expected shape \(6,\)"),
-    ])
+    @pytest.mark.parametrize(
+        "kwargs, error, match",
+        [
+            (dict(clearance=0.0), InputError, "clearance: expected a positive finite number"),
+            (dict(clearance=-0.1), InputError, "clearance: expected a positive"),
+            (dict(size=(0.1, 0.0, 0.1)), InputError, "size: expected three positive side lengths"),
+            (dict(size=(0.1, 0.1)), ShapeError, "size: expected shape"),
+            (dict(q=np.zeros(5)), ShapeError, r"q: expected shape \(6,\)"),
+        ],
+    )
     def test_validation(self, kwargs, error, match):
         with pytest.raises(error, match=match):
             paper_obstacles(**kwargs)
@@ -490,8 +547,13 @@ def test_panda_collision_urdf_matches_drake(panda):
     ]
     scene = ObstacleScene(panda, obstacles, collision_urdf=urdf)
     assert "panda_link0" in scene.links and "panda_leftfinger" in scene.links
-    drake = DrakeScene(urdf, "panda_link0", obstacles, panda.joint_names,
-                       package_map=("example-robot-data", str(robots.example_robot_data_root() / "example-robot-data")))
+    drake = DrakeScene(
+        urdf,
+        "panda_link0",
+        obstacles,
+        panda.joint_names,
+        package_map=("example-robot-data", str(robots.example_robot_data_root() / "example-robot-data")),
+    )
     rng = np.random.default_rng(3)
     for q in [robots.PANDA_Q_READY] + [robots.PANDA_Q_READY + rng.uniform(-0.6, 0.6, 7) for _ in range(3)]:
         ours = {(c.link, c.obstacle): c for c in scene.closest_points(q)}
@@ -578,45 +640,91 @@ class TestScene:
         # fully stretched along x: link6 ends at 1.2, the sphere spans 0.9..1.1 -> overlap
         assert scene.min_distance(np.zeros(6)) < 0
 
-    @pytest.mark.parametrize("make, error, match", [
-        (lambda r: ObstacleScene("robot", []), InputError, "robot: expected a RobotModel, got str"),
-        (lambda r: ObstacleScene(r, [1]), InputError, r"obstacles\[0\]: expected a Box, Sphere or Cylinder, got int"),
-        (lambda r: ObstacleScene(r, "box"), InputError,
-         "obstacles: expected a sequence of Box, Sphere or Cylinder, got str"),
-        (lambda r: ObstacleScene(r, 3.0), InputError, "obstacles: expected a sequence"),
-        (lambda r: ObstacleScene(r, [Sphere("s", 1), Box("s", (1, 1, 1))]), DuplicateNameError,
-         r"obstacles: expected distinct obstacle names, got duplicates \['s'\]"),
-        (lambda r: ObstacleScene(r, [Sphere("link3_0", 1)]), DuplicateNameError,
-         r"obstacles: expected names distinct from the robot's geometry names, got \['link3_0'\]"),
-        (lambda r: ObstacleScene(r, [], links=["link9"]), FrameNotFound,
-         r"links\[0\]: expected one of the model's frames, got 'link9'"),
-        (lambda r: ObstacleScene(r, [], links=["base_link"]), InputError,
-         r"links\[0\]: expected a link with collision geometry, got 'base_link'; "
-         r"links with collision geometry: link1, link2"),
-        (lambda r: ObstacleScene(r, [], links=["tip"]), InputError,
-         r"links\[0\]: expected a link with collision geometry"),
-        (lambda r: ObstacleScene(r, [], links="link3"), InputError,
-         "links: expected a sequence of link names, got 'link3'"),
-        (lambda r: ObstacleScene(r, [], links=["link3", "link3"]), DuplicateNameError,
-         r"links: expected distinct link names, got duplicates \['link3'\]"),
-        (lambda r: ObstacleScene(r, [], meshes="hull"), InputError,
-         "meshes: expected one of 'convex', 'mesh', got 'hull'"),
-        (lambda r: ObstacleScene(r, [], collision_urdf="/nonexistent.urdf"), InputError,
-         "collision_urdf: expected an existing URDF file, got '/nonexistent.urdf'"),
-        (lambda r: ObstacleScene(mpc.RobotModel(r.model), []), InputError,
-         r"robot: expected a RobotModel loaded from a URDF \(robot.urdf_path set\) or a collision_urdf"),
-        (lambda r: ObstacleScene(r, [], collision_urdf=robots.urdf_path("planar_7link")), InputError,
-         "collision_urdf: expected a URDF whose collision geometry Pinocchio can load onto the robot's model"),
-    ])
+    @pytest.mark.parametrize(
+        "make, error, match",
+        [
+            (lambda r: ObstacleScene("robot", []), InputError, "robot: expected a RobotModel, got str"),
+            (
+                lambda r: ObstacleScene(r, [1]),
+                InputError,
+                r"obstacles\[0\]: expected a Box, Sphere or Cylinder, got int",
+            ),
+            (
+                lambda r: ObstacleScene(r, "box"),
+                InputError,
+                "obstacles: expected a sequence of Box, Sphere or Cylinder, got str",
+            ),
+            (lambda r: ObstacleScene(r, 3.0), InputError, "obstacles: expected a sequence"),
+            (
+                lambda r: ObstacleScene(r, [Sphere("s", 1), Box("s", (1, 1, 1))]),
+                DuplicateNameError,
+                r"obstacles: expected distinct obstacle names, got duplicates \['s'\]",
+            ),
+            (
+                lambda r: ObstacleScene(r, [Sphere("link3_0", 1)]),
+                DuplicateNameError,
+                r"obstacles: expected names distinct from the robot's geometry names, got \['link3_0'\]",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], links=["link9"]),
+                FrameNotFound,
+                r"links\[0\]: expected one of the model's frames, got 'link9'",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], links=["base_link"]),
+                InputError,
+                r"links\[0\]: expected a link with collision geometry, got 'base_link'; "
+                r"links with collision geometry: link1, link2",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], links=["tip"]),
+                InputError,
+                r"links\[0\]: expected a link with collision geometry",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], links="link3"),
+                InputError,
+                "links: expected a sequence of link names, got 'link3'",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], links=["link3", "link3"]),
+                DuplicateNameError,
+                r"links: expected distinct link names, got duplicates \['link3'\]",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], meshes="hull"),
+                InputError,
+                "meshes: expected one of 'convex', 'mesh', got 'hull'",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], collision_urdf="/nonexistent.urdf"),
+                InputError,
+                "collision_urdf: expected an existing URDF file, got '/nonexistent.urdf'",
+            ),
+            (
+                lambda r: ObstacleScene(mpc.RobotModel(r.model), []),
+                InputError,
+                r"robot: expected a RobotModel loaded from a URDF \(robot.urdf_path set\) or a collision_urdf",
+            ),
+            (
+                lambda r: ObstacleScene(r, [], collision_urdf=robots.urdf_path("planar_7link")),
+                InputError,
+                "collision_urdf: expected a URDF whose collision geometry Pinocchio can load onto the robot's model",
+            ),
+        ],
+    )
     def test_validation(self, planar6, make, error, match):
         with pytest.raises(error, match=match):
             make(planar6)
 
-    @pytest.mark.parametrize("q, error, match", [
-        (np.zeros(5), ShapeError, r"q: expected shape \(6,\), got \(5,\)"),
-        (np.full(6, np.nan), NotFiniteError, "q: expected finite values, got 6 NaN"),
-        ("abc", InputError, "q: expected an array of numbers"),
-    ])
+    @pytest.mark.parametrize(
+        "q, error, match",
+        [
+            (np.zeros(5), ShapeError, r"q: expected shape \(6,\), got \(5,\)"),
+            (np.full(6, np.nan), NotFiniteError, "q: expected finite values, got 6 NaN"),
+            ("abc", InputError, "q: expected an array of numbers"),
+        ],
+    )
     def test_q_validation(self, generic_scene, q, error, match):
         with pytest.raises(error, match=match):
             generic_scene.closest_points(q)
@@ -633,8 +741,19 @@ class TestPandaGeometry:
         meshes = ObstacleScene(panda, self.OBSTACLES)  # panda.urdf: STL meshes -> convex hulls
         raw = ObstacleScene(panda, self.OBSTACLES, meshes="mesh")
         prims = ObstacleScene(panda, self.OBSTACLES, collision_urdf=panda.urdf_path.with_name("panda_collision.urdf"))
-        links = ("panda_link0", "panda_link1", "panda_link2", "panda_link3", "panda_link4", "panda_link5",
-                 "panda_link6", "panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger")
+        links = (
+            "panda_link0",
+            "panda_link1",
+            "panda_link2",
+            "panda_link3",
+            "panda_link4",
+            "panda_link5",
+            "panda_link6",
+            "panda_link7",
+            "panda_hand",
+            "panda_leftfinger",
+            "panda_rightfinger",
+        )
         for scene in (meshes, raw, prims):
             assert scene.links == links
         q = robots.PANDA_Q_READY
@@ -649,15 +768,22 @@ class TestPandaGeometry:
         assert min(dp.values()) < min(dm.values())
 
     def test_points_on_locked_finger_links(self, panda):
-        scene = ObstacleScene(panda, [Sphere("s", 0.05, X_WO=(0.45, 0.0, 0.4))],
-                              links=["panda_leftfinger", "panda_hand"])
+        scene = ObstacleScene(
+            panda, [Sphere("s", 0.05, X_WO=(0.45, 0.0, 0.4))], links=["panda_leftfinger", "panda_hand"]
+        )
         robot = panda.copy()
         for c in scene.closest_points(robots.PANDA_Q_READY):
             X = link_pose(robot, robots.PANDA_Q_READY, c.link)
             np.testing.assert_allclose(X[:3, :3] @ c.p_LP + X[:3, 3], c.p_WP, atol=1e-13)
             # a virtual end-point can be placed there
-            mpc.CompliancePoint(f"v_{c.link}", frame=c.link, offset=c.p_LP, axes="translation",
-                                compliance=[0.01] * 3, task_frame=c.task_frame())
+            mpc.CompliancePoint(
+                f"v_{c.link}",
+                frame=c.link,
+                offset=c.p_LP,
+                axes="translation",
+                compliance=[0.01] * 3,
+                task_frame=c.task_frame(),
+            )
 
 
 # ---------------------------------------------------------------------- Drake registration
@@ -726,18 +852,24 @@ class TestRegisterObstacles:
         register_obstacles(plant, sg, [Sphere("s", 0.1)])
         assert plant.geometry_source_is_registered()
 
-    @pytest.mark.parametrize("kwargs, match", [
-        (dict(obstacles=[1]), r"obstacles\[0\]: expected a Box, Sphere or Cylinder, got int"),
-        (dict(obstacles=[Sphere("s", 1), Sphere("s", 2)]), "obstacles: expected distinct obstacle names"),
-        (dict(collision=False, visual=False), "collision, visual: expected at least one role"),
-        (dict(collision=1), "collision, visual: expected booleans, got 1, True"),
-        (dict(color=(1, 0)), r"color: expected RGB or RGBA values in \[0, 1\], got shape \(2,\)"),
-        (dict(color=(1, 0, 2)), r"color: expected RGB or RGBA values in \[0, 1\], got \[1.0, 0.0, 2.0\]"),
-        (dict(color=(1, 0, np.nan)), "color: expected finite values"),
-        (dict(friction=(0.5, 1.0)), r"friction: expected \(static, dynamic\) coefficients with static >= dynamic >= 0"),
-        (dict(friction=(1.0,)), r"friction: expected shape \(2,\)"),
-        (dict(scene_graph="sg"), "scene_graph: expected a pydrake SceneGraph or None, got str"),
-    ])
+    @pytest.mark.parametrize(
+        "kwargs, match",
+        [
+            (dict(obstacles=[1]), r"obstacles\[0\]: expected a Box, Sphere or Cylinder, got int"),
+            (dict(obstacles=[Sphere("s", 1), Sphere("s", 2)]), "obstacles: expected distinct obstacle names"),
+            (dict(collision=False, visual=False), "collision, visual: expected at least one role"),
+            (dict(collision=1), "collision, visual: expected booleans, got 1, True"),
+            (dict(color=(1, 0)), r"color: expected RGB or RGBA values in \[0, 1\], got shape \(2,\)"),
+            (dict(color=(1, 0, 2)), r"color: expected RGB or RGBA values in \[0, 1\], got \[1.0, 0.0, 2.0\]"),
+            (dict(color=(1, 0, np.nan)), "color: expected finite values"),
+            (
+                dict(friction=(0.5, 1.0)),
+                r"friction: expected \(static, dynamic\) coefficients with static >= dynamic >= 0",
+            ),
+            (dict(friction=(1.0,)), r"friction: expected shape \(2,\)"),
+            (dict(scene_graph="sg"), "scene_graph: expected a pydrake SceneGraph or None, got str"),
+        ],
+    )
     def test_validation(self, plant_and_sg, kwargs, match):
         from multipoint_ctrl.drake.obstacles import register_obstacles
 

@@ -156,8 +156,13 @@ def test_frame_pose_and_jacobian_vs_drake(name, random_q, drake_arm):
             tol = 100 * robot.nv * EPS * scale
             np.testing.assert_allclose(R, R_d, rtol=0, atol=tol, err_msg=f"{name}:{body}")
             np.testing.assert_allclose(p, p_d, rtol=0, atol=tol, err_msg=f"{name}:{body}")
-            np.testing.assert_allclose(robot.frame_jacobian(fid), arm.jacobian(q, body, np.zeros(3)),
-                                       rtol=0, atol=tol, err_msg=f"{name}:{body}")
+            np.testing.assert_allclose(
+                robot.frame_jacobian(fid),
+                arm.jacobian(q, body, np.zeros(3)),
+                rtol=0,
+                atol=tol,
+                err_msg=f"{name}:{body}",
+            )
 
 
 def test_update_cache_follows_q(planar7, rng):
