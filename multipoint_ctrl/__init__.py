@@ -34,8 +34,9 @@ __version__ = "0.1.0"
 _LAZY = {
     "RobotModel": ("kinematics.robot_model", "RobotModel"),
     "MultiPointCompliance": ("kinematics.multipoint", "MultiPointCompliance"),
-    "impedance_torque": ("kinematics.multipoint", "impedance_torque"),
-    "modal_damping": ("kinematics.multipoint", "modal_damping"),
+    "impedance_torque": ("core.law", "impedance_torque"),
+    "modal_damping": ("core.law", "modal_damping"),
+    "active_stiffness": ("kinematics.multipoint", "active_stiffness"),
     "robots": ("kinematics.robots", None),
     "experiments": ("experiments", None),
     "plotting": ("plotting", None),

@@ -22,7 +22,8 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from ..core import validate as V
 from ..errors import InputError
-from ..kinematics.multipoint import MultiPointCompliance, _modal_damping, modal_damping
+from ..core.law import modal_damping, modal_damping_unchecked
+from ..kinematics.multipoint import MultiPointCompliance
 from .plant import JointMap
 
 __all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS"]
@@ -280,7 +281,7 @@ class MultiPointComplianceController(LeafSystem):
             B = None
             if not s.fallback:
                 try:
-                    B = _modal_damping(s.K, self._mp.robot.mass_matrix(q), self._zeta)
+                    B = modal_damping_unchecked(s.K, self._mp.robot.mass_matrix(q), self._zeta)
                     if not np.isfinite(B).all():
                         B = None
                 except Exception as exc:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -27,9 +28,10 @@ from .robot_model import RobotModel
 __all__ = [
     "MultiPointCompliance",
     "DEFAULT_NULL_COMPLIANCE",
-    "impedance_torque",
-    "modal_damping",
+    "active_stiffness",
 ]
+
+_SAME = object()
 
 #: Default compliance of the self-motion [rad/(N m)]: a joint-space stiffness of 10 N m/rad in
 #: the directions no compliance point sees. It is invisible at every point (eq. 16) and only keeps
@@ -84,6 +86,7 @@ class MultiPointCompliance:
             if not isinstance(p, CompliancePoint):
                 raise InputError(f"points[{i}]: expected a CompliancePoint, got {type(p).__name__}")
         V.distinct_names((p.name for p in points), "points", "point names")
+        self.base_robot = robot.copy()
         self.robot = robot.copy()
         self.points = tuple(points)
         self._frame_ids = []
@@ -343,6 +346,28 @@ class MultiPointCompliance:
 
             self._extended_solve = extended
 
+    def subset(self, names: Sequence[str], *, null_compliance: Any = _SAME) -> MultiPointCompliance:
+        """The same arm and settings with only the named static points, in the order given.
+
+        Args:
+            names: names of points of ``self.points``.
+            null_compliance: the subset's self-motion compliance; default the same as ``self``'s.
+
+        The weights, rank tolerance and solver are kept; a full matrix ``W`` is cut to the
+        subset's rows. Point sources are not carried over.
+        """
+        if isinstance(names, str):
+            names = [names]
+        chosen = [self.point(n) for n in names]
+        rows = np.concatenate([np.arange(self.n_rows)[self.slices[p.name]] for p in chosen])
+        W = None
+        if self._W is not None:
+            W = self._W[rows] if self._W.ndim == 1 else self._W[np.ix_(rows, rows)]
+        null = self.null_compliance if null_compliance is _SAME else null_compliance
+        return MultiPointCompliance(self.base_robot, chosen, null_compliance=null, W=W,
+                                    Z=self.Z if null_compliance is _SAME else None,
+                                    rank_tol=self.rank_tol, solver=self.solver)
+
     def __repr__(self) -> str:
         pts = ", ".join(f"{p.name}@{p.frame}[{'/'.join(p.row_names)}]" for p in self.points)
         return (
@@ -481,45 +506,6 @@ def _lean_stiffness(mp: MultiPointCompliance):
     return lean
 
 
-# ---------------------------------------------------------------------- torque law and damping
-
-
-def impedance_torque(K: np.ndarray, B: np.ndarray, q, v, q_c, gravity=None) -> np.ndarray:
-    """Eq. (19) as a restoring law: ``tau = -K (q - q_c) - B v (+ g(q))`` [N m]."""
-    tau = -K @ (np.asarray(q) - np.asarray(q_c)) - B @ np.asarray(v)
-    if gravity is not None:
-        tau = tau + gravity
-    return tau
-
-
-def modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
-    """Damping ``B`` that gives every mode of ``M ddq + B dq + K q = 0`` the damping ratio ``zeta``.
-
-    Double diagonalisation: with ``K Phi = M Phi Lambda`` and ``Phi^T M Phi = I``,
-    ``B = M Phi diag(2 zeta sqrt(lambda_k)) Phi^T M`` (so ``Phi^T B Phi = diag(2 zeta omega_k)``).
-    ``K`` and ``M`` symmetric positive definite (m x m) [N m/rad], [kg m^2].
-    """
-    zeta = V.positive_scalar(zeta, "damping_ratio")
-    lam, Phi = scipy.linalg.eigh(K, M)
-    return _modal_damping_from(lam, Phi, M, zeta)
-
-
-def _modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
-    """:func:`modal_damping` on checked inputs (finite ``K`` and ``M``, ``zeta`` > 0): the per-step
-    path of the Drake controller, without the argument checks.
-    """
-    lam, Phi = scipy.linalg.eigh(K, M, check_finite=False)
-    return _modal_damping_from(lam, Phi, M, zeta)
-
-
-def _modal_damping_from(lam, Phi, M, zeta: float) -> np.ndarray:
-    MPhi = M @ Phi
-    B = (MPhi * (2.0 * zeta * np.sqrt(np.maximum(lam, 0.0)))) @ MPhi.T
-    B += B.T
-    B *= 0.5
-    return B
-
-
 # ---------------------------------------------------------------------- issue 4: point sources
 
 
@@ -539,3 +525,33 @@ def _split_point_sources(points: list) -> tuple[list, list]:
                 f"points[{i}]: expected a CompliancePoint or a point source (ObstaclePoints), got {type(p).__name__}"
             )
     return static, sources
+
+
+def active_stiffness(
+    mp: MultiPointCompliance, end_point_name: str | None = None, null_compliance: Any = _SAME
+) -> MultiPointCompliance:
+    """Salisbury's active stiffness control (1980): ``mp`` with its end-point alone.
+
+    With the end-point's ``l`` rows (``l < m``) the solver is in the under-constrained case and gives
+    ``K_j = J_0^T C*_e^{-1} J_0 + (1/n)(I - P)`` (scalar null compliance ``n``): Salisbury's
+    ``J^T K_e J`` plus a stiffness ``1/n`` of the self-motion, which ``J^T K_e J`` alone leaves
+    unrestrained. The self-motion term does not change the statics of an end-point force
+    (``J_0^T F`` lies in the row space of ``J_0``), so a virtual point's static displacement
+    ``J_i C_j J_0^T F`` does not depend on it; it does change the dynamics.
+
+    Args:
+        mp: the multi-point controller whose baseline this is.
+        end_point_name: the end-point; default the first point of ``mp`` (the convention).
+        null_compliance: self-motion compliance [rad/(N m)]; default the same as ``mp``'s, or
+            :data:`DEFAULT_NULL_COMPLIANCE` where ``mp`` has none (``Z = 0`` gives no ``K_j`` here);
+            ``None`` is the paper's ``Z = 0``.
+
+    Returns:
+        ``mp.subset([end_point_name], null_compliance=...)``.
+    """
+    if not isinstance(mp, MultiPointCompliance):
+        raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
+    name = mp.points[0].name if end_point_name is None else end_point_name
+    if null_compliance is _SAME:
+        null_compliance = mp.null_compliance if mp.null_compliance is not None else DEFAULT_NULL_COMPLIANCE
+    return mp.subset([name], null_compliance=null_compliance)

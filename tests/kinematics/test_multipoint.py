@@ -16,7 +16,8 @@ import pytest
 import scipy.linalg
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import CompliancePoint, MultiPointCompliance, impedance_torque, modal_damping, robots
+from multipoint_ctrl import CompliancePoint, MultiPointCompliance, impedance_torque, modal_damping
+from multipoint_ctrl.kinematics import robots
 
 EPS = np.finfo(float).eps
 H = 1e-5  # central-difference step [rad]

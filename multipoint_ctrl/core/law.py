@@ -1,0 +1,86 @@
+"""The torque law of eq. (19) and its damping design, on plain arrays (numpy and scipy only).
+
+Eq. (19) is written here as a restoring law, ``tau = -K_j (q - q_d) - B_j (v - v_d) (+ g(q))``: the
+paper's sign convention is absorbed into ``dtheta = q_d - q``. :func:`impedance_torque` is the one
+implementation; the Drake controller calls it at every evaluation. :func:`modal_damping` designs
+``B_j`` from ``K_j`` and the joint-space inertia ``M(q)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from . import validate as V
+
+__all__ = ["impedance_torque", "modal_damping", "modal_damping_unchecked"]
+
+
+def impedance_torque(
+    K: np.ndarray,
+    B: np.ndarray | float,
+    q: np.ndarray,
+    v: np.ndarray,
+    q_d: np.ndarray,
+    gravity: np.ndarray | None = None,
+    v_d: np.ndarray | None = None,
+) -> np.ndarray:
+    """Eq. (19) as a restoring law: ``tau = -K (q - q_d) - B (v - v_d) (+ g)`` [N m].
+
+    Args:
+        K: joint stiffness ``K_j`` (m x m) [N m/rad].
+        B: joint damping ``B_j`` (m x m) [N m s/rad], or a float ``b`` for ``b I``.
+        q: measured joint positions (m,) [rad].
+        v: measured joint velocities (m,) [rad/s].
+        q_d: the equilibrium or desired positions (m,) [rad].
+        gravity: ``g(q)`` (m,) [N m] to add, or None.
+        v_d: desired velocities (m,) [rad/s]; None is zero.
+
+    Returns:
+        A new array (m,) [N m]; the inputs are not checked (this is the per-step path).
+    """
+    tau: np.ndarray = np.asarray(K) @ (np.asarray(q_d) - np.asarray(q))  # = -K (q - q_d), exactly
+    dv = np.asarray(v) if v_d is None else np.asarray(v) - np.asarray(v_d)
+    if isinstance(B, float):
+        tau -= B * dv
+    else:
+        tau -= np.asarray(B) @ dv
+    if gravity is not None:
+        tau += gravity
+    return tau
+
+
+def modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
+    """Damping ``B`` that gives every mode of ``M ddq + B dq + K q = 0`` the damping ratio ``zeta``.
+
+    Double diagonalisation: with ``K Phi = M Phi Lambda`` and ``Phi^T M Phi = I``,
+    ``B = M Phi diag(2 zeta sqrt(lambda_k)) Phi^T M`` (so ``Phi^T B Phi = diag(2 zeta omega_k)``).
+
+    Args:
+        K: symmetric positive definite stiffness (m x m) [N m/rad].
+        M: symmetric positive definite inertia (m x m) [kg m^2].
+        zeta: the damping ratio, positive.
+
+    Returns:
+        ``B`` (m x m) [N m s/rad], symmetric.
+    """
+    zeta = V.positive_scalar(zeta, "zeta")
+    lam, Phi = scipy.linalg.eigh(K, M)
+    return _from_modes(lam, Phi, M, zeta)
+
+
+def modal_damping_unchecked(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
+    """:func:`modal_damping` without argument checks (finite ``K``, ``M`` and ``zeta > 0`` assumed).
+
+    The per-step path of a controller that designs ``B_j`` at every evaluation.
+    """
+    lam, Phi = scipy.linalg.eigh(K, M, check_finite=False)
+    return _from_modes(lam, Phi, M, zeta)
+
+
+def _from_modes(lam: np.ndarray, Phi: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
+    MPhi = M @ Phi
+    B: np.ndarray = (MPhi * (2.0 * zeta * np.sqrt(np.maximum(lam, 0.0)))) @ MPhi.T
+    B += B.T
+    B *= 0.5
+    return B
