@@ -10,17 +10,8 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.experiments.scenarios import PAPER_COMPLIANCE, PAPER_Q_C, rot_z
 from multipoint_ctrl.kinematics import robots
-
-#: The paper's configuration and equilibrium of the six-link arm (Fig. 3) [rad].
-PAPER_Q = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
-#: Desired compliance of each point, x / y / rotation [m/N, m/N, rad/(N m)].
-PAPER_COMPLIANCE = (0.05, 0.01, 0.01)
-
-
-def rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @pytest.fixture
@@ -46,7 +37,7 @@ def panda() -> mpc.RobotModel:
 
 @pytest.fixture(scope="session")
 def paper_q() -> np.ndarray:
-    return PAPER_Q.copy()
+    return PAPER_Q_C.copy()
 
 
 @pytest.fixture(scope="session")
@@ -64,7 +55,7 @@ def paper_virtual_point() -> mpc.CompliancePoint:
         offset=(0.1, 0.0, 0.0),
         axes="planar",
         compliance=PAPER_COMPLIANCE,
-        task_frame=rot_z(PAPER_Q[:3].sum()),
+        task_frame=rot_z(PAPER_Q_C[:3].sum()),
     )
 
 

@@ -18,18 +18,9 @@ import numpy as np
 from ..core.points import CompliancePoint
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
+from .scenarios import FIG2_COMPLIANCE, FIG2_LAYOUTS, FIG2_NULL_COMPLIANCE, FIG2_Q
 
 __all__ = ["FIG2_Q", "FIG2_COMPLIANCE", "Fig2Case", "fig2_points", "fig2_cases", "format_fig2_table"]
-
-#: The documented configuration of the seven-link arm for Fig. 2 [rad]: a gently curled arm, away
-#: from the straight (singular) configuration.
-FIG2_Q = np.array([0.6, 0.4, 0.3, 0.5, -0.4, 0.6, 0.3])
-FIG2_COMPLIANCE = (0.05, 0.01, 0.01)
-FIG2_LAYOUTS = {
-    "a": (4,),
-    "b": (2, 3, 4, 5, 6),
-    "c": (6,),
-}
 
 
 @dataclass(frozen=True)
@@ -62,7 +53,7 @@ def fig2_points(label: str, compliance=FIG2_COMPLIANCE) -> list[CompliancePoint]
     return pts
 
 
-def fig2_cases(q=FIG2_Q, null_compliance=0.1) -> list[Fig2Case]:
+def fig2_cases(q=FIG2_Q, null_compliance=FIG2_NULL_COMPLIANCE) -> list[Fig2Case]:
     """Solve the three cases of Fig. 2 at ``q`` and report rows, rank, case, cost and error."""
     robot = robots.load("planar_7link")
     out = []

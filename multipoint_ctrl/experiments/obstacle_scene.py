@@ -1,7 +1,7 @@
 """The paper's planar obstacle scene with real geometry: fixed against obstacle-driven virtual points.
 
 The six-link arm at the paper's ``q_c`` with the two boxes of
-:func:`~multipoint_ctrl.obstacles.paper_obstacles` around link 3 (0.035 m from the link's faces at
+:func:`~multipoint_ctrl.experiments.scenarios.paper_obstacles` around link 3 (0.035 m from the link's faces at
 rest). Four controllers, the same end-point spec (``C*_e = diag(0.05, 0.01, 0.01)``, world axes),
 the same ``B_j = b I`` and the same null-space compliance:
 
@@ -45,8 +45,9 @@ import numpy as np
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
 from ..kinematics.obstacle_points import ObstaclePoints
-from ..kinematics.obstacles import ObstacleScene, paper_obstacles
-from .paper import PAPER_Q_C, chain_positions, obstacle_polygons, paper_points
+from ..kinematics.obstacles import ObstacleScene
+from .paper import chain_positions, obstacle_polygons
+from .scenarios import OBSTACLE_SCENE_PULSE_FORCE, OBSTACLE_SCENE_STEP_FORCE, PAPER_Q_C, paper_obstacles, paper_points
 
 __all__ = ["ObstacleSceneConfig", "obstacle_controllers", "run_obstacle_scene", "obstacle_scene", "CONTROLLERS"]
 
@@ -58,10 +59,10 @@ class ObstacleSceneConfig:
     """Settings of the obstacle-scene comparison (the defaults are what ``obstacle_scene`` runs)."""
 
     profiles: Sequence[str] = ("pulse", "step")
-    pulse_force: Sequence[float] = (-20.0, -20.0, 0.0)  # [N], world axes, at the end-point
+    pulse_force: Sequence[float] = OBSTACLE_SCENE_PULSE_FORCE  # [N], world axes, at the end-point
     pulse_start: float = 0.1  # [s]
     pulse_duration: float = 0.1  # [s]
-    step_force: Sequence[float] = (-5.0, -5.0, 0.0)  # [N]
+    step_force: Sequence[float] = OBSTACLE_SCENE_STEP_FORCE  # [N]
     step_start: float = 0.1  # [s]
     duration: float = 2.0  # [s] per run
     damping: float = 1.0  # B_j = b I [N m s/rad]

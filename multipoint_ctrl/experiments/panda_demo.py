@@ -46,6 +46,21 @@ from ..kinematics.multipoint import MultiPointCompliance
 from ..kinematics.obstacle_points import ObstaclePoints
 from ..kinematics.obstacles import Cylinder, ObstacleScene, normal_task_frame
 from ..kinematics.robot_model import RobotModel
+from .scenarios import (
+    PANDA_CLEARANCE,
+    PANDA_ELBOW_COMPLIANCE,
+    PANDA_ELBOW_LINK,
+    PANDA_FORCE,
+    PANDA_HAND_COMPLIANCE,
+    PANDA_HAND_FRAME,
+    PANDA_HAND_OFFSET,
+    PANDA_PIPE_LENGTH,
+    PANDA_PIPE_PROBE_Y,
+    PANDA_PIPE_RADIUS,
+    PANDA_PIPE_Z,
+    PANDA_Q_C,
+    PANDA_TORQUE,
+)
 
 __all__ = [
     "PandaDemoConfig",
@@ -65,17 +80,17 @@ class PandaDemoConfig:
     """Settings of the Panda demo (the defaults are what ``multipoint-ctrl demo panda`` runs)."""
 
     profile: str = "step"  # "step" (held from t_on) or "pulse" (pulse_duration)
-    force: Sequence[float] = (0.0, 10.0, 0.0)  # [N], world axes, at the hand point
-    torque: Sequence[float] = (0.0, 0.0, 10.0)  # [N m]
+    force: Sequence[float] = PANDA_FORCE  # [N], world axes, at the hand point
+    torque: Sequence[float] = PANDA_TORQUE  # [N m]
     t_on: float = 0.1  # [s]
     pulse_duration: float = 0.2  # [s]
     duration: float = 2.0  # [s]
     damping: float = 2.0  # B_j = b I [N m s/rad]
     null_compliance: float = 0.1  # [rad/(N m)]
-    hand_compliance: Sequence[float] = (0.002, 0.002, 0.002, 0.05, 0.05, 0.05)
-    elbow_compliance: float = 0.001  # [m/N] along the normal
-    clearance: float = 0.025  # [m], elbow to pipe at rest
-    pipe_radius: float = 0.04  # [m]
+    hand_compliance: Sequence[float] = PANDA_HAND_COMPLIANCE
+    elbow_compliance: float = PANDA_ELBOW_COMPLIANCE  # [m/N] along the normal
+    clearance: float = PANDA_CLEARANCE  # [m], elbow to pipe at rest
+    pipe_radius: float = PANDA_PIPE_RADIUS  # [m]
     activation_distance: float = 0.08  # [m]
     full_distance: float = 0.03  # [m]
     time_step: float = 1e-3  # [s]
@@ -107,26 +122,29 @@ def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = N
     """
     cfg = cfg or PandaDemoConfig()
     robot = robot or robots.load("panda")
-    q_c = robots.PANDA_Q_READY.copy()
+    q_c = PANDA_Q_C.copy()
     urdf = collision_urdf(robot)
     # where the elbow is: the pipe at x of link4's origin, beside it in -y, then moved to the clearance
     robot.update(q_c)
-    p4 = robot.frame_pose(robot.frame_id("panda_link4"))[1]
-    probe = Cylinder("pipe", radius=cfg.pipe_radius, length=1.0, X_WO=(p4[0], -0.5, 0.5))
-    d0 = ObstacleScene(robot, [probe], links=["panda_link4"], collision_urdf=urdf).min_distance(q_c)
-    pipe = Cylinder("pipe", radius=cfg.pipe_radius, length=1.0, X_WO=(p4[0], -0.5 + d0 - cfg.clearance, 0.5))
-    (c4,) = ObstacleScene(robot, [pipe], links=["panda_link4"], collision_urdf=urdf).closest_points(q_c)
+    p4 = robot.frame_pose(robot.frame_id(PANDA_ELBOW_LINK))[1]
+    probe = Cylinder(
+        "pipe", radius=cfg.pipe_radius, length=PANDA_PIPE_LENGTH, X_WO=(p4[0], PANDA_PIPE_PROBE_Y, PANDA_PIPE_Z)
+    )
+    d0 = ObstacleScene(robot, [probe], links=[PANDA_ELBOW_LINK], collision_urdf=urdf).min_distance(q_c)
+    y = PANDA_PIPE_PROBE_Y + d0 - cfg.clearance
+    pipe = Cylinder("pipe", radius=cfg.pipe_radius, length=PANDA_PIPE_LENGTH, X_WO=(p4[0], y, PANDA_PIPE_Z))
+    (c4,) = ObstacleScene(robot, [pipe], links=[PANDA_ELBOW_LINK], collision_urdf=urdf).closest_points(q_c)
     hand = CompliancePoint(
         "hand",
-        "panda_hand",
-        offset=(0.0, 0.0, 0.1),
+        PANDA_HAND_FRAME,
+        offset=PANDA_HAND_OFFSET,
         axes="spatial",
         compliance=list(cfg.hand_compliance),
         task_frame="local",
     )
     elbow = CompliancePoint(
         "elbow",
-        "panda_link4",
+        PANDA_ELBOW_LINK,
         offset=c4.p_LP,
         axes=(1,),
         compliance=[cfg.elbow_compliance],
@@ -165,8 +183,8 @@ def _disturbance(cfg: PandaDemoConfig):
     else:
         raise InputError(f"profile: expected 'step' or 'pulse', got {cfg.profile!r}")
     return Disturbance(
-        "panda_hand",
-        offset=(0.0, 0.0, 0.1),
+        PANDA_HAND_FRAME,
+        offset=PANDA_HAND_OFFSET,
         force=np.asarray(cfg.force, dtype=float),
         torque=np.asarray(cfg.torque, dtype=float),
         profile=profile,

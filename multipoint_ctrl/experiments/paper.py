@@ -22,14 +22,25 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.points import CompliancePoint
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
-from ..kinematics.obstacles import PAPER_Q_C
+from ..kinematics.obstacles import Box, ObstacleScene
+from .scenarios import (
+    PAPER_COMPLIANCE_END,
+    PAPER_COMPLIANCE_V1,
+    PAPER_FORCE,
+    PAPER_Q_C,
+    link3_rotation,
+    paper_obstacles,
+    paper_points,
+)
 
 __all__ = [
     "PAPER_Q_C",
     "PAPER_FORCE",
+    "PAPER_COMPLIANCE_END",
+    "PAPER_COMPLIANCE_V1",
+    "paper_obstacles",
     "ExperimentConfig",
     "paper_points",
     "link3_rotation",
@@ -44,31 +55,6 @@ __all__ = [
     "chain_positions",
     "obstacle_polygons",
 ]
-
-PAPER_FORCE = np.array([-20.0, -20.0, 0.0])
-PAPER_COMPLIANCE_END = (0.05, 0.01, 0.01)
-PAPER_COMPLIANCE_V1 = (0.05, 0.01, 0.01)
-
-
-def link3_rotation(q) -> np.ndarray:
-    """``R_WT`` of the virtual point: x along link 3, y perpendicular to it (planar arm)."""
-    th = float(np.sum(np.asarray(q)[:3]))
-    c, s = np.cos(th), np.sin(th)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def paper_points(q_c=PAPER_Q_C) -> tuple[CompliancePoint, CompliancePoint]:
-    """The actual end-point "end" and the virtual end-point "v1" of Fig. 3."""
-    end = CompliancePoint("end", "tip", axes="planar", compliance=PAPER_COMPLIANCE_END)
-    v1 = CompliancePoint(
-        "v1",
-        "link3",
-        offset=(0.1, 0.0, 0.0),
-        axes="planar",
-        compliance=PAPER_COMPLIANCE_V1,
-        task_frame=link3_rotation(q_c),
-    )
-    return end, v1
 
 
 def paper_controllers(robot=None, *, q_c=PAPER_Q_C, null_compliance_mp=0.1, null_compliance_as=0.1):
@@ -347,7 +333,6 @@ def reproduce(
     ``fig2_cases.json``, ``runs/*.npz`` (the reference runs) and ``animation.html`` (Meshcat).
     Returns ``{what: path}``.
     """
-    from ..kinematics.obstacles import ObstacleScene, paper_obstacles
     from ..plotting import plot_response, plot_sweep
     from .cases import fig2_cases, format_fig2_table
 
@@ -429,7 +414,6 @@ def reproduce(
     if animation:
         say("Meshcat animation (offline HTML)")
         from ..drake import register_obstacles, write_animation_html
-        from ..kinematics.obstacles import Box
 
         copies = []
 

@@ -12,8 +12,9 @@ as the point of the arm closest to an obstacle. This module gives
   the signed distance, the closest point on the link (in the world and in the link's frame, where a
   :class:`~multipoint_ctrl.CompliancePoint` can be placed) and on the obstacle, and the separating
   normal;
-- :func:`normal_task_frame`: the task rotation ``R_WT`` whose **y axis** is that normal;
-- :func:`paper_obstacles`: the two boxes around link 3 of the six-link arm (the paper's Fig. 3).
+- :func:`normal_task_frame`: the task rotation ``R_WT`` whose **y axis** is that normal.
+
+The paper's scene (two boxes around link 3) is :func:`multipoint_ctrl.experiments.scenarios.paper_obstacles`.
 
 The same obstacles go into Drake's SceneGraph through
 ``multipoint_ctrl.drake.obstacles.register_obstacles``; nothing here imports pydrake.
@@ -33,7 +34,6 @@ from ..core import validate as V
 from ..core.points import check_rotation
 from ..errors import DuplicateNameError, FrameNotFound, InputError, ShapeError
 from .robot_model import RobotModel
-from .robots import load
 
 __all__ = [
     "Obstacle",
@@ -43,15 +43,13 @@ __all__ = [
     "ClosestPoint",
     "ObstacleScene",
     "normal_task_frame",
-    "paper_obstacles",
-    "PAPER_Q_C",
+    "parse_pose",
+    "check_obstacles",
+    "positive_length",
     "MESH_MODES",
     "GJK_TOLERANCE",
     "EPA_TOLERANCE",
 ]
-
-#: The paper's configuration and equilibrium ``q_c`` of the six-link arm [rad] (DESIGN.md section 2).
-PAPER_Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
 
 #: How :class:`ObstacleScene` treats mesh collision geometry: "convex" replaces each mesh by its
 #: convex hull (what Drake's distance queries use for meshes; GJK/EPA, signed), "mesh" keeps the
@@ -163,7 +161,8 @@ class Obstacle:
         object.__setattr__(self, "X_WO", _readonly(parse_pose(self.X_WO, "X_WO")))
 
 
-def _positive(value, argument: str) -> float:
+def positive_length(value, argument: str) -> float:
+    """``value`` as a positive finite length [m]; :class:`InputError` naming ``argument`` otherwise."""
     try:
         return V.positive_scalar(value, argument)
     except InputError as exc:
@@ -214,7 +213,7 @@ class Sphere(Obstacle):
 
     def __post_init__(self):
         self._set_pose()
-        object.__setattr__(self, "radius", _positive(self.radius, "radius"))
+        object.__setattr__(self, "radius", positive_length(self.radius, "radius"))
 
     def coal_geometry(self) -> coal.Sphere:
         return coal.Sphere(self.radius)
@@ -241,8 +240,8 @@ class Cylinder(Obstacle):
 
     def __post_init__(self):
         self._set_pose()
-        object.__setattr__(self, "radius", _positive(self.radius, "radius"))
-        object.__setattr__(self, "length", _positive(self.length, "length"))
+        object.__setattr__(self, "radius", positive_length(self.radius, "radius"))
+        object.__setattr__(self, "length", positive_length(self.length, "length"))
 
     def coal_geometry(self) -> coal.Cylinder:
         return coal.Cylinder(self.radius, self.length)
@@ -543,35 +542,3 @@ class ObstacleScene:
             f"ObstacleScene({self.robot.name!r}, links={list(self.links)}, "
             f"obstacles={[o.name for o in self.obstacles]}, meshes={self.meshes!r})"
         )
-
-
-# ---------------------------------------------------------------------------------- the paper's scene
-def paper_obstacles(*, clearance: float = 0.05, size=(0.1, 0.1, 0.1), q=None) -> tuple[Box, Box]:
-    """The paper's planar scene: two boxes around the middle of link 3 of the six-link arm.
-
-    At ``q`` (default :data:`PAPER_Q_C`) link 3 runs from joint 3 at angle ``q1 + q2 + q3`` in the
-    plane; its midpoint M is the point (0.1, 0, 0) of frame "link3". One box is placed on each side
-    of the link along its perpendicular, with ``clearance`` [m] from the link's centreline to the
-    near face of each box; the boxes are aligned with link 3, their ``size`` = (along the link,
-    across it, along z) [m], centred on M's perpendicular and at z = 0.
-
-    Returns:
-        ``(Box("obstacle_left"), Box("obstacle_right"))``: left is on the +y side of frame "link3"
-        (counter-clockwise of the link's direction), right on the -y side. The link box (0.03 m
-        thick) is then ``clearance - 0.015`` m from each at ``q_c``.
-    """
-    clearance = _positive(clearance, "clearance")
-    s = V.vector(size, "size", 3)
-    if np.any(s <= 0):
-        raise InputError(f"size: expected three positive side lengths [m], got {s.tolist()}")
-    robot = load("planar_6link")
-    q = PAPER_Q_C if q is None else robot.check_q(q)
-    robot.update(q)
-    R_WL, p_WL = robot.frame_pose(robot.frame_id("link3"))
-    p_WM = p_WL + R_WL @ np.array([0.1, 0.0, 0.0])
-    y_W = R_WL[:, 1]
-    offset = clearance + s[1] / 2
-    return (
-        Box("obstacle_left", size=s, X_WO=(R_WL, p_WM + offset * y_W)),
-        Box("obstacle_right", size=s, X_WO=(R_WL, p_WM - offset * y_W)),
-    )

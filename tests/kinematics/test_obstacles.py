@@ -40,17 +40,16 @@ from scipy.optimize import lsq_linear
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl.errors import DuplicateNameError, FrameNotFound, InputError, NotFiniteError, ShapeError
+from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, paper_obstacles
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.obstacles import (
     EPA_TOLERANCE,
-    PAPER_Q_C,
     Box,
     ClosestPoint,
     Cylinder,
     ObstacleScene,
     Sphere,
     normal_task_frame,
-    paper_obstacles,
 )
 
 TOL = 1e-8  # box-box, box-sphere [m] (see module docstring)
