@@ -65,6 +65,28 @@ def paper_mp(planar6, paper_end_point, paper_virtual_point) -> mpc.MultiPointCom
     return mpc.MultiPointCompliance(planar6, [paper_end_point, paper_virtual_point])
 
 
+#: Fig. 2 as the paper describes it: label -> (virtual points on links, rows of J, rank, case).
+FIG2_PAPER = {
+    "a": ((4,), 6, 6, "under-constrained"),
+    "b": ((2, 3, 4, 5, 6), 18, 7, "over-constrained"),
+    "c": ((6,), 6, 4, "singular"),
+}
+
+
+@pytest.fixture(scope="session")
+def fig2_paper() -> dict:
+    """Fig. 2 as the paper describes it: ``{label: (virtual links, rows, rank, case)}``."""
+    return dict(FIG2_PAPER)
+
+
+@pytest.fixture(scope="session")
+def fig2_results() -> dict:
+    """The three solved cases of Fig. 2 (:func:`~multipoint_ctrl.experiments.fig2_cases`) by label."""
+    from multipoint_ctrl.experiments import fig2_cases
+
+    return {c.label: c for c in fig2_cases()}
+
+
 # ---------------------------------------------------------------------- Drake (independent library)
 
 

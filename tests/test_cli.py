@@ -1,4 +1,8 @@
-"""The multipoint-ctrl command: argument errors are one-line messages, not tracebacks."""
+"""The multipoint-ctrl command (cli.py): its subcommands, and argument errors as one-line messages."""
+
+from __future__ import annotations
+
+import json
 
 import pytest
 
@@ -22,3 +26,58 @@ def test_unknown_subcommand_and_demo(capsys):
     with pytest.raises(SystemExit):
         cli.main(["demo", "ur5"])
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_cli_needs_a_command(capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main([])
+    assert info.value.code != 0
+
+
+# ---------------------------------------------------------------------- cases: the Fig. 2 table
+
+
+def test_cli_cases_table(capsys, fig2_results, fig2_paper):
+    assert cli.main(["cases"]) == 0
+    out = capsys.readouterr().out
+    assert "Fig. 2" in out
+    rows = [line for line in out.splitlines() if line.startswith("(")]
+    assert [r[:3] for r in rows] == ["(a)", "(b)", "(c)"]
+    for row, (label, (_, n_rows, rank, case)) in zip(rows, fig2_paper.items(), strict=True):
+        fields = row.split()
+        assert f"{n_rows}x7" in fields and str(rank) in fields and case in fields
+        assert float(fields[-1]) == pytest.approx(fig2_results[label].error_max, rel=1e-3, abs=1e-300)
+
+
+def test_cli_cases_json(capsys, fig2_results):
+    assert cli.main(["cases", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["label"] for d in data] == ["a", "b", "c"]
+    for d in data:
+        c = fig2_results[d["label"]]
+        assert (d["rows"], d["joints"], d["rank"], d["case"]) == (c.rows, c.joints, c.rank, c.case)
+        assert tuple(d["virtual_links"]) == c.virtual_links
+        assert d["cost"] == pytest.approx(c.cost, rel=1e-12, abs=1e-300)
+
+
+# ---------------------------------------------------------------------- demo
+
+
+def test_cli_demo_parser():
+    args = cli.build_parser().parse_args(["demo", "panda", "--out", "x", "--profile", "pulse", "--no-animation"])
+    assert args.name == "panda" and args.out == "x" and args.profile == "pulse" and args.no_animation
+    assert args.func is cli._cmd_demo
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args(["demo", "kuka"])
+
+
+def test_cli_demo_panda_runs(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("pydrake")
+    import multipoint_ctrl.experiments.panda_demo as demo
+
+    config = demo.PandaDemoConfig
+    monkeypatch.setattr(demo, "PandaDemoConfig", lambda **kw: config(duration=0.1, **kw))
+    assert cli.main(["demo", "panda", "--out", str(tmp_path), "--no-animation"]) == 0
+    out = capsys.readouterr().out
+    assert "minimum clearance to the pipe [mm]" in out and "active stiffness" in out
+    assert (tmp_path / "panda_summary.json").is_file() and not (tmp_path / "panda_animation.html").exists()

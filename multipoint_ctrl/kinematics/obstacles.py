@@ -1,39 +1,39 @@
-"""Obstacles next to the arm and the closest points of its links to them (Pinocchio and Coal only).
+"""The closest points of an arm's links to obstacles: :class:`ObstacleScene` (Coal through Pinocchio).
 
 The geometric ground of obstacle-driven virtual end-points: the paper defines a virtual end-point
 as the point of the arm closest to an obstacle. This module gives
 
-- obstacle specs, frozen validated dataclasses: :class:`Box`, :class:`Sphere`, :class:`Cylinder`,
-  each with a name and a pose ``X_WO`` in the world;
 - :class:`ObstacleScene`: a Pinocchio ``GeometryModel`` of the arm's collision shapes (from its URDF)
   plus the obstacles, attached to the universe, with one collision pair per (link geometry,
   obstacle); :meth:`ObstacleScene.closest_points` runs forward kinematics once per ``q`` and Coal's
   signed distance (``pin.computeDistances``) for every pair, and reports for each (link, obstacle)
   the signed distance, the closest point on the link (in the world and in the link's frame, where a
   :class:`~multipoint_ctrl.CompliancePoint` can be placed) and on the obstacle, and the separating
-  normal;
+  normal (:class:`ClosestPoint`);
 - :func:`normal_task_frame`: the task rotation ``R_WT`` whose **y axis** is that normal.
 
-The paper's scene (two boxes around link 3) is :func:`multipoint_ctrl.experiments.scenarios.paper_obstacles`.
-
-The same obstacles go into Drake's SceneGraph through
-``multipoint_ctrl.drake.obstacles.register_obstacles``; nothing here imports pydrake.
+The obstacle specs (:class:`Box`, :class:`Sphere`, :class:`Cylinder`) live in
+:mod:`multipoint_ctrl.kinematics.shapes` and are importable from here too. The paper's scene (two
+boxes around link 3) is :func:`multipoint_ctrl.experiments.scenarios.paper_obstacles`. The same
+obstacles go into Drake's SceneGraph through ``multipoint_ctrl.drake.obstacles.register_obstacles``;
+nothing here imports pydrake.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import coal
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..core import validate as V
-from ..core.points import check_rotation
-from ..errors import DuplicateNameError, FrameNotFound, InputError, ShapeError
+from ..errors import DuplicateNameError, FrameNotFound, InputError
 from .robot_model import RobotModel
+from .shapes import Box, Cylinder, Obstacle, PoseLike, Sphere, check_obstacles, parse_pose, positive_length
 
 __all__ = [
     "Obstacle",
@@ -46,6 +46,7 @@ __all__ = [
     "parse_pose",
     "check_obstacles",
     "positive_length",
+    "PoseLike",
     "MESH_MODES",
     "GJK_TOLERANCE",
     "EPA_TOLERANCE",
@@ -69,203 +70,8 @@ GJK_TOLERANCE = 1e-9
 EPA_TOLERANCE = 1e-6
 
 
-def _readonly(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
-def _nearest_rotation(R: np.ndarray) -> np.ndarray:
-    """The rotation closest to an (almost) rotation matrix ``R`` (SVD), so that every consumer
-    (Pinocchio, Drake's strict ``RotationMatrix``) gets the same exactly orthonormal matrix.
-    """
-    U, _, Vt = np.linalg.svd(R)
-    return U @ Vt
-
-
-def parse_pose(X_WO, name: str = "X_WO") -> np.ndarray:
-    """A pose as a 4 x 4 homogeneous matrix.
-
-    ``X_WO`` may be a 4 x 4 homogeneous matrix, a pair ``(R_WO, p_WO)`` (3 x 3 rotation, position
-    [m]), a position ``p_WO`` alone (identity rotation), or a ``pinocchio.SE3``. The rotation must
-    be proper (``R^T R = I`` within 1e-6, ``det R = +1``); it is then projected onto the nearest
-    exact rotation.
-    """
-    if isinstance(X_WO, pin.SE3):
-        X_WO = X_WO.homogeneous
-    if isinstance(X_WO, tuple | list) and len(X_WO) == 2:
-        R = check_rotation(X_WO[0], f"{name}[0] (R_WO)")
-        p = V.vector(X_WO[1], f"{name}[1] (p_WO)", 3)
-    else:
-        X = V.as_float_array(X_WO, name)
-        if X.shape == (3,):
-            R, p = np.eye(3), V.vector(X, name, 3)
-        elif X.shape == (4, 4):
-            V.check_finite(X, name)
-            if np.max(np.abs(X[3] - [0.0, 0.0, 0.0, 1.0])) > 1e-12:
-                raise InputError(
-                    f"{name}: expected a homogeneous matrix with last row [0, 0, 0, 1], got {X[3].tolist()}"
-                )
-            R = check_rotation(X[:3, :3], f"{name} rotation block")
-            p = X[:3, 3]
-        else:
-            raise ShapeError(name, "(4, 4) (homogeneous), (3,) (position) or a pair (R_WO (3, 3), p_WO (3,))", X.shape)
-    X = np.eye(4)
-    X[:3, :3] = _nearest_rotation(R)
-    X[:3, 3] = p
-    return X
-
-
-def _name(value, argument: str = "name") -> str:
-    if not isinstance(value, str) or not value:
-        raise InputError(f"{argument}: expected a non-empty string, got {value!r}")
-    return value
-
-
-def _pose_repr(X: np.ndarray) -> str:
-    p = ", ".join(f"{v:.4g}" for v in X[:3, 3])
-    if np.array_equal(X[:3, :3], np.eye(3)):
-        return f"p_WO=({p})"
-    return f"p_WO=({p}), R_WO={np.round(X[:3, :3], 4).tolist()}"
-
-
-class Obstacle:
-    """Base of the obstacle specs: a named shape with a fixed pose ``X_WO`` in the world.
-
-    Subclasses are frozen dataclasses; ``X_WO`` is stored as a read-only 4 x 4 homogeneous matrix.
-    """
-
-    name: str
-    X_WO: np.ndarray
-
-    @property
-    def R_WO(self) -> np.ndarray:
-        """Rotation of the obstacle frame O in the world (3 x 3)."""
-        return self.X_WO[:3, :3]
-
-    @property
-    def p_WO(self) -> np.ndarray:
-        """Position of the obstacle frame's origin in the world [m]."""
-        return self.X_WO[:3, 3]
-
-    @property
-    def pose(self) -> pin.SE3:
-        """``X_WO`` as a ``pinocchio.SE3``."""
-        return pin.SE3(np.array(self.R_WO), np.array(self.p_WO))
-
-    def coal_geometry(self) -> coal.CollisionGeometry:  # pragma: no cover - overridden
-        raise NotImplementedError
-
-    def _set_pose(self) -> None:
-        object.__setattr__(self, "name", _name(self.name))
-        object.__setattr__(self, "X_WO", _readonly(parse_pose(self.X_WO, "X_WO")))
-
-
-def positive_length(value, argument: str) -> float:
-    """``value`` as a positive finite length [m]; :class:`InputError` naming ``argument`` otherwise."""
-    try:
-        return V.positive_scalar(value, argument)
-    except InputError as exc:
-        raise InputError(f"{exc} [m]") from None
-
-
-@dataclass(frozen=True, eq=False)
-class Box(Obstacle):
-    """A box centred at the origin of its frame O.
-
-    Args:
-        name: unique name of the obstacle.
-        size: full side lengths ``(sx, sy, sz)`` along the axes of O [m], all positive.
-        X_WO: pose of O in the world: 4 x 4 homogeneous matrix, ``(R_WO, p_WO)`` or ``p_WO``.
-    """
-
-    name: str
-    size: np.ndarray
-    X_WO: np.ndarray = field(default=(0.0, 0.0, 0.0))
-
-    def __post_init__(self):
-        self._set_pose()
-        s = V.vector(self.size, "size", 3)
-        if np.any(s <= 0):
-            raise InputError(f"size: expected three positive side lengths (sx, sy, sz) [m], got {s.tolist()}")
-        object.__setattr__(self, "size", _readonly(s))
-
-    def coal_geometry(self) -> coal.Box:
-        return coal.Box(*map(float, self.size))
-
-    def __repr__(self) -> str:
-        return f"Box({self.name!r}, size={tuple(float(v) for v in self.size)}, {_pose_repr(self.X_WO)})"
-
-
-@dataclass(frozen=True, eq=False)
-class Sphere(Obstacle):
-    """A sphere centred at the origin of its frame O.
-
-    Args:
-        name: unique name of the obstacle.
-        radius: radius [m], positive.
-        X_WO: pose of O in the world: 4 x 4 homogeneous matrix, ``(R_WO, p_WO)`` or ``p_WO``.
-    """
-
-    name: str
-    radius: float
-    X_WO: np.ndarray = field(default=(0.0, 0.0, 0.0))
-
-    def __post_init__(self):
-        self._set_pose()
-        object.__setattr__(self, "radius", positive_length(self.radius, "radius"))
-
-    def coal_geometry(self) -> coal.Sphere:
-        return coal.Sphere(self.radius)
-
-    def __repr__(self) -> str:
-        return f"Sphere({self.name!r}, radius={self.radius:.4g}, {_pose_repr(self.X_WO)})"
-
-
-@dataclass(frozen=True, eq=False)
-class Cylinder(Obstacle):
-    """A cylinder centred at the origin of its frame O, its axis along O's z axis.
-
-    Args:
-        name: unique name of the obstacle.
-        radius: radius [m], positive.
-        length: full length along z [m], positive.
-        X_WO: pose of O in the world: 4 x 4 homogeneous matrix, ``(R_WO, p_WO)`` or ``p_WO``.
-    """
-
-    name: str
-    radius: float
-    length: float
-    X_WO: np.ndarray = field(default=(0.0, 0.0, 0.0))
-
-    def __post_init__(self):
-        self._set_pose()
-        object.__setattr__(self, "radius", positive_length(self.radius, "radius"))
-        object.__setattr__(self, "length", positive_length(self.length, "length"))
-
-    def coal_geometry(self) -> coal.Cylinder:
-        return coal.Cylinder(self.radius, self.length)
-
-    def __repr__(self) -> str:
-        return f"Cylinder({self.name!r}, radius={self.radius:.4g}, length={self.length:.4g}, {_pose_repr(self.X_WO)})"
-
-
-def check_obstacles(obstacles, name: str = "obstacles") -> tuple[Obstacle, ...]:
-    """``obstacles`` (one spec or a sequence of them) as a tuple of specs with distinct names."""
-    if isinstance(obstacles, Obstacle):
-        obstacles = (obstacles,)
-    if isinstance(obstacles, str) or not isinstance(obstacles, Sequence | tuple | list):
-        raise InputError(f"{name}: expected a sequence of Box, Sphere or Cylinder, got {type(obstacles).__name__}")
-    out = tuple(obstacles)
-    for i, o in enumerate(out):
-        if not isinstance(o, Obstacle):
-            raise InputError(f"{name}[{i}]: expected a Box, Sphere or Cylinder, got {type(o).__name__}")
-    V.distinct_names((o.name for o in out), name, "obstacle names")
-    return out
-
-
 # ---------------------------------------------------------------------------------- task frame
-def normal_task_frame(normal, reference=(0.0, 0.0, 1.0)) -> np.ndarray:
+def normal_task_frame(normal: ArrayLike, reference: ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
     """The task rotation ``R_WT`` whose **y axis** is the separating normal.
 
     Columns of ``R_WT`` are the task axes in world coordinates:
@@ -284,6 +90,12 @@ def normal_task_frame(normal, reference=(0.0, 0.0, 1.0)) -> np.ndarray:
     Args:
         normal: a non-zero 3-vector (need not be unit).
         reference: a non-zero 3-vector, the preferred direction of ``z_T``.
+
+    Returns:
+        ``R_WT`` (3 x 3), columns ``x_T, y_T, z_T``.
+
+    Raises:
+        InputError: a zero ``normal`` or ``reference``.
     """
     n = V.vector(normal, "normal", 3)
     r = V.vector(reference, "reference", 3)
@@ -333,12 +145,21 @@ class ClosestPoint:
     normal_W: np.ndarray
     geometry: str
 
-    def task_frame(self, reference=(0.0, 0.0, 1.0)) -> np.ndarray:
-        """:func:`normal_task_frame` of ``normal_W``: ``R_WT`` with its y axis along the normal."""
+    def task_frame(self, reference: ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
+        """:func:`normal_task_frame` of ``normal_W``: ``R_WT`` with its y axis along the normal.
+
+        Args:
+            reference: the preferred direction of the task z axis (default world z).
+
+        Returns:
+            ``R_WT`` (3 x 3).
+        """
         return normal_task_frame(self.normal_W, reference)
 
     def __repr__(self) -> str:
-        f = lambda a: "(" + ", ".join(f"{v:.4g}" for v in a) + ")"  # noqa: E731
+        def f(a: np.ndarray) -> str:
+            return "(" + ", ".join(f"{v:.4g}" for v in a) + ")"
+
         return (
             f"ClosestPoint(link={self.link!r}, obstacle={self.obstacle!r}, distance={self.distance:.6g}, "
             f"p_LP={f(self.p_LP)}, p_WP={f(self.p_WP)}, p_WQ={f(self.p_WQ)}, normal_W={f(self.normal_W)})"
@@ -370,8 +191,6 @@ class ObstacleScene:
     closed-form reference), cylinder pairs to ~1e-9 m in distance (GJK at :data:`GJK_TOLERANCE`).
     Drake's own box-box distance (FCL) is wrong by up to centimetres for boxes with parallel edges,
     as a planar arm next to upright boxes has: use this scene, not Drake's queries, for clearances.
-    Cost: Coal itself takes ~0.2 us per pair; the Python around it ~4 us per (link, obstacle) pair
-    (~100-150 us for the six-link arm and four obstacles).
     """
 
     def __init__(
@@ -380,9 +199,9 @@ class ObstacleScene:
         obstacles: Sequence[Obstacle] = (),
         links: Sequence[str] | None = None,
         *,
-        collision_urdf=None,
+        collision_urdf: str | Path | None = None,
         meshes: str = "convex",
-    ):
+    ) -> None:
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
         self.obstacles = check_obstacles(obstacles)
@@ -453,7 +272,7 @@ class ObstacleScene:
         self._group_start: list[int] = []
         group_link: list[int] = []
         for li, ln in enumerate(self.links):
-            for o, oid in zip(self.obstacles, obstacle_ids):
+            for o, oid in zip(self.obstacles, obstacle_ids, strict=True):
                 self._group_start.append(len(pair_names))
                 self._pairs.append((ln, o.name))
                 group_link.append(li)
@@ -480,7 +299,7 @@ class ObstacleScene:
         """The (link, obstacle) pairs, in the order of :meth:`closest_points`."""
         return list(self._pairs)
 
-    def closest_points(self, q) -> list[ClosestPoint]:
+    def closest_points(self, q: ArrayLike) -> list[ClosestPoint]:
         """For every (link, obstacle) pair at ``q``, its closest points (see :class:`ClosestPoint`).
 
         Forward kinematics and Coal run once per ``q``; calling again with the same ``q`` returns
@@ -511,7 +330,7 @@ class ObstacleScene:
             sel = np.arange(len(d))
         else:
             bounds = [*self._group_start, len(d)]
-            sel = np.array([a + int(np.argmin(d[a:b])) for a, b in zip(bounds[:-1], bounds[1:])])
+            sel = np.array([a + int(np.argmin(d[a:b])) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
         d, p_link, p_obst, n = d[sel], p_link[sel], p_obst[sel], n[sel]
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         n = np.divide(n, norm, out=n, where=norm > 0)
@@ -529,11 +348,11 @@ class ObstacleScene:
         self._q, self._points = q.copy(), out
         return list(out)
 
-    def min_distance(self, q) -> float:
+    def min_distance(self, q: ArrayLike) -> float:
         """The smallest signed distance [m] over all (link, obstacle) pairs at ``q`` (``inf`` if none)."""
         return min((c.distance for c in self.closest_points(q)), default=float("inf"))
 
-    def closest(self, q) -> ClosestPoint | None:
+    def closest(self, q: ArrayLike) -> ClosestPoint | None:
         """The (link, obstacle) pair of smallest signed distance at ``q`` (``None`` if there are no pairs)."""
         return min(self.closest_points(q), key=lambda c: c.distance, default=None)
 

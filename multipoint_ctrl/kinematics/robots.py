@@ -40,7 +40,7 @@ def example_robot_data_root() -> Path:
         dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError as exc:
         raise InputError("name: 'panda' needs the example-robot-data package (pip install example-robot-data)") from exc
-    return Path(dist.locate_file("cmeel.prefix/share"))
+    return Path(str(dist.locate_file("cmeel.prefix/share")))
 
 
 def urdf_path(name: str) -> Path:

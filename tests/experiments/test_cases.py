@@ -1,4 +1,4 @@
-"""Fig. 2 (experiments/cases.py) and the ``multipoint-ctrl cases`` command (cli.py).
+"""Fig. 2 (experiments/cases.py): the three constraint cases on the seven-link arm.
 
 The paper's Fig. 2: a seven-link planar arm (l = 3 rows per point); (a) a virtual point on link 4:
 J 6 x 7 of full row rank, under-constrained; (b) five virtual points: 18 x 7 of full column rank,
@@ -11,50 +11,41 @@ With ``W = I`` the minimum of eq. (11) has a closed form used here as the refere
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 import scipy.linalg
 
 from multipoint_ctrl import MultiPointCompliance, robots
-from multipoint_ctrl.cli import main
-from multipoint_ctrl.experiments import FIG2_Q, fig2_cases, fig2_points, format_fig2_table
+from multipoint_ctrl.experiments import FIG2_Q, fig2_points, format_fig2_table
 
 EPS = np.finfo(float).eps
 
-PAPER = {  # label: (virtual points on links, rows, rank, case)
-    "a": ((4,), 6, 6, "under-constrained"),
-    "b": ((2, 3, 4, 5, 6), 18, 7, "over-constrained"),
-    "c": ((6,), 6, 4, "singular"),
-}
+
+@pytest.fixture(scope="module")
+def cases(fig2_results):
+    return fig2_results
 
 
 @pytest.fixture(scope="module")
-def cases():
-    return {c.label: c for c in fig2_cases()}
-
-
-@pytest.fixture(scope="module")
-def jacobians():
+def jacobians(fig2_paper):
     robot = robots.load("planar_7link")
     out = {}
-    for label in PAPER:
+    for label in fig2_paper:
         mp = MultiPointCompliance(robot, fig2_points(label))
         out[label] = (mp.jacobian(FIG2_Q), mp.C_des)
     return out
 
 
-def test_rows_rank_case_as_the_paper_says(cases):
+def test_rows_rank_case_as_the_paper_says(cases, fig2_paper):
     assert sorted(cases) == ["a", "b", "c"]
-    for label, (links, rows, rank, case) in PAPER.items():
+    for label, (links, rows, rank, case) in fig2_paper.items():
         c = cases[label]
         assert c.virtual_links == links
         assert (c.rows, c.joints, c.rank, c.case) == (rows, 7, rank, case), label
 
 
-def test_points_of_each_case():
-    for label, (links, rows, _, _) in PAPER.items():
+def test_points_of_each_case(fig2_paper):
+    for label, (links, rows, _, _) in fig2_paper.items():
         points = fig2_points(label)
         assert points[0].frame == "tip"
         assert [p.frame for p in points[1:]] == [f"link{k}" for k in links]
@@ -66,9 +57,9 @@ def test_points_of_each_case():
         fig2_points("d")
 
 
-def test_rank_by_numpy(jacobians):
+def test_rank_by_numpy(jacobians, fig2_paper):
     """The ranks, independently of the solver's SVD tolerance."""
-    for label, (_, rows, rank, _) in PAPER.items():
+    for label, (_, rows, rank, _) in fig2_paper.items():
         J, _ = jacobians[label]
         assert J.shape == (rows, 7)
         assert np.linalg.matrix_rank(J) == rank
@@ -87,9 +78,9 @@ def test_under_constrained_error_is_round_off(cases, jacobians):
 
 
 @pytest.mark.parametrize("label", ["b", "c"])
-def test_least_squares_cases_reach_the_projection_minimum(label, cases, jacobians):
+def test_least_squares_cases_reach_the_projection_minimum(label, cases, jacobians, fig2_paper):
     J, C = jacobians[label]
-    rank = PAPER[label][2]
+    rank = fig2_paper[label][2]
     U = scipy.linalg.orth(J, rcond=1e-10)
     assert U.shape[1] == rank
     Pi = U @ U.T
@@ -102,41 +93,12 @@ def test_least_squares_cases_reach_the_projection_minimum(label, cases, jacobian
     assert cases[label].error_max > 1e-3
 
 
-def test_format_table(cases):
+def test_format_table(cases, fig2_paper):
     text = format_fig2_table(list(cases.values()))
     lines = text.splitlines()
     assert len(lines) == 2 + 3
-    for line, (label, (links, rows, rank, case)) in zip(lines[2:], PAPER.items()):
+    for line, (label, (_links, rows, rank, case)) in zip(lines[2:], fig2_paper.items(), strict=True):
         assert line.startswith(f"({label})")
         fields = line.split()
         assert f"{rows}x7" in fields and str(rank) in fields and case in fields
         assert float(fields[-2]) == pytest.approx(cases[label].cost, rel=1e-3, abs=1e-300)
-
-
-def test_cli_cases_table(capsys, cases):
-    assert main(["cases"]) == 0
-    out = capsys.readouterr().out
-    assert "Fig. 2" in out
-    rows = [line for line in out.splitlines() if line.startswith("(")]
-    assert [r[:3] for r in rows] == ["(a)", "(b)", "(c)"]
-    for row, (label, (_, n_rows, rank, case)) in zip(rows, PAPER.items()):
-        fields = row.split()
-        assert f"{n_rows}x7" in fields and str(rank) in fields and case in fields
-        assert float(fields[-1]) == pytest.approx(cases[label].error_max, rel=1e-3, abs=1e-300)
-
-
-def test_cli_cases_json(capsys, cases):
-    assert main(["cases", "--json"]) == 0
-    data = json.loads(capsys.readouterr().out)
-    assert [d["label"] for d in data] == ["a", "b", "c"]
-    for d in data:
-        c = cases[d["label"]]
-        assert (d["rows"], d["joints"], d["rank"], d["case"]) == (c.rows, c.joints, c.rank, c.case)
-        assert tuple(d["virtual_links"]) == c.virtual_links
-        assert d["cost"] == pytest.approx(c.cost, rel=1e-12, abs=1e-300)
-
-
-def test_cli_needs_a_command(capsys):
-    with pytest.raises(SystemExit) as info:
-        main([])
-    assert info.value.code != 0

@@ -1,5 +1,4 @@
-"""The spatial demo (experiments/panda_demo.py), the planar obstacle scene (experiments/obstacle_scene.py)
-and the ``multipoint-ctrl demo`` command, on short runs.
+"""The Panda beside a pipe (experiments/panda_demo.py), on short runs.
 
 The short runs keep the first swing of the elbow (its closest approach comes at ~0.26 s with the
 multi-point controllers): the hand's compliance is the same under all three controllers, the elbow
@@ -15,17 +14,12 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import cli
 
 pytest.importorskip("pydrake")
 
-from multipoint_ctrl.experiments.obstacle_scene import (  # noqa: E402
-    ObstacleSceneConfig,
-    obstacle_controllers,
-    run_obstacle_scene,
-)
 from multipoint_ctrl.experiments.panda_demo import (  # noqa: E402
     PandaDemoConfig,
+    clearance_scene,
     panda_demo,
     panda_setup,
     primitive_visual_urdf,
@@ -41,8 +35,6 @@ def short_panda():
 def test_setup_geometry_and_controllers():
     robot, q_c, pipe, hand, elbow, ctrls = panda_setup()
     assert robot.nq == 7 and list(ctrls) == list(PandaDemoConfig().controllers)
-    from multipoint_ctrl.experiments.panda_demo import clearance_scene
-
     scene = clearance_scene(robot, [pipe])
     c = scene.closest(q_c)
     assert c.link == "panda_link4" and c.distance == pytest.approx(0.025, abs=1e-6)
@@ -97,49 +89,3 @@ def test_panda_config_validation():
         panda_setup(PandaDemoConfig(controllers=("impedance",)))
     with pytest.raises(mpc.InputError, match="profile: expected 'step' or 'pulse', got 'ramp'"):
         run_panda_demo(PandaDemoConfig(profile="ramp", duration=0.1))
-
-
-# ---------------------------------------------------------------------- the planar obstacle scene
-
-
-def test_obstacle_scene_short_run():
-    cfg = ObstacleSceneConfig(
-        profiles=("pulse",), duration=0.35, controllers=("active stiffness", "fixed v1", "obstacle (planar rows)")
-    )
-    res = run_obstacle_scene(cfg)
-    assert res["clearance_at_rest"] == pytest.approx(0.035, abs=1e-9)
-    rows = {r["controller"]: r for r in res["runs"]}
-    assert rows["active stiffness"]["min_clearance"] < rows["fixed v1"]["min_clearance"] - 0.005
-    assert rows["active stiffness"]["min_clearance"] < rows["obstacle (planar rows)"]["min_clearance"] - 0.005
-    assert all(r["max_dK"] >= 0 and r["max_dK_over_dq"] >= 0 for r in rows.values())
-    s = res["series"]["pulse"]["fixed v1"]
-    assert s["clearance"].shape == s["t"].shape and s["q"].shape == (s["t"].size, 6)
-    json.dumps({k: v for k, v in res.items() if k != "series"})
-
-
-def test_obstacle_scene_controllers_validation():
-    with pytest.raises(mpc.InputError, match="controllers: expected names among"):
-        obstacle_controllers(ObstacleSceneConfig(controllers=("nope",)))
-    with pytest.raises(mpc.InputError, match="profiles: expected 'pulse' or 'step', got 'ramp'"):
-        run_obstacle_scene(ObstacleSceneConfig(profiles=("ramp",), duration=0.05, controllers=("active stiffness",)))
-
-
-# ---------------------------------------------------------------------- the command
-
-
-def test_cli_demo_parser():
-    args = cli.build_parser().parse_args(["demo", "panda", "--out", "x", "--profile", "pulse", "--no-animation"])
-    assert args.name == "panda" and args.out == "x" and args.profile == "pulse" and args.no_animation
-    assert args.func is cli._cmd_demo
-    with pytest.raises(SystemExit):
-        cli.build_parser().parse_args(["demo", "kuka"])
-
-
-def test_cli_demo_panda_runs(tmp_path, capsys, monkeypatch):
-    import multipoint_ctrl.experiments.panda_demo as demo
-
-    monkeypatch.setattr(demo, "PandaDemoConfig", lambda **kw: PandaDemoConfig(duration=0.1, **kw))
-    assert cli.main(["demo", "panda", "--out", str(tmp_path), "--no-animation"]) == 0
-    out = capsys.readouterr().out
-    assert "minimum clearance to the pipe [mm]" in out and "active stiffness" in out
-    assert (tmp_path / "panda_summary.json").is_file() and not (tmp_path / "panda_animation.html").exists()

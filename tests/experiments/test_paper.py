@@ -6,19 +6,7 @@ import numpy as np
 import pytest
 
 from multipoint_ctrl.experiments import paper
-from multipoint_ctrl.experiments.paper import PAPER_Q_C, ExperimentConfig
-from multipoint_ctrl.kinematics import robots
-
-
-def test_virtual_point_task_frame_is_along_link3():
-    robot = robots.load("planar_6link")
-    robot.update(PAPER_Q_C)
-    p3 = robot.frame_pose(robot.frame_id("link3"))[1]
-    p4 = robot.frame_pose(robot.frame_id("link4"))[1]
-    _, v1 = paper.paper_points()
-    x_axis = v1.task_frame[:, 0]
-    np.testing.assert_allclose(x_axis, (p4 - p3) / np.linalg.norm(p4 - p3), atol=1e-12)
-    np.testing.assert_allclose(v1.task_frame[:, 2], [0, 0, 1], atol=1e-15)
+from multipoint_ctrl.experiments.paper import ExperimentConfig
 
 
 def test_linear_predictions_zero_for_multipoint_nonzero_for_baseline():

@@ -284,7 +284,8 @@ class TestSpecs:
             (
                 dict(name="b", size=(1, 1, 1), X_WO=(2 * np.eye(3), (0, 0, 0))),
                 InputError,
-                r"X_WO\[0\] \(R_WO\): expected a rotation matrix \(R\^T R = I, det R = \+1\), got max \|R\^T R - I\| = 3",
+                r"X_WO\[0\] \(R_WO\): expected a rotation matrix \(R\^T R = I, det R = \+1\), "
+                r"got max \|R\^T R - I\| = 3",
             ),
             (
                 dict(name="b", size=(1, 1, 1), X_WO=(np.eye(3), (0, 0))),
@@ -409,20 +410,8 @@ class TestNormalTaskFrame:
 # ---------------------------------------------------------------------- the paper's scene
 
 
-class TestPaperObstacles:
-    def test_geometry_at_q_c(self, planar6):
-        left, right = paper_obstacles()
-        assert (left.name, right.name) == ("obstacle_left", "obstacle_right")
-        X_WL = link_pose(planar6.copy(), PAPER_Q_C, "link3")
-        angle = PAPER_Q_C[:3].sum()
-        np.testing.assert_allclose(X_WL[:2, 0], [np.cos(angle), np.sin(angle)], atol=1e-15)
-        p_WM = X_WL[:3, 3] + X_WL[:3, :3] @ [0.1, 0, 0]
-        for box, side in ((left, 1.0), (right, -1.0)):
-            np.testing.assert_array_equal(box.size, [0.1, 0.1, 0.1])
-            np.testing.assert_allclose(box.R_WO, X_WL[:3, :3], atol=1e-15)
-            # centre: 0.05 clearance + half the 0.1 thickness from the midpoint, across link 3, z = 0
-            np.testing.assert_allclose(box.p_WO, p_WM + side * 0.1 * X_WL[:3, 1], atol=1e-15)
-            assert box.p_WO[2] == 0.0
+class TestSceneOnPaperBoxes:
+    """ObstacleScene on the paper's two boxes around link 3 (their placement: tests/experiments/test_scenarios.py)."""
 
     def test_link3_is_closest_at_q_c(self, planar6):
         scene = ObstacleScene(planar6, paper_obstacles())
@@ -445,26 +434,6 @@ class TestPaperObstacles:
             np.testing.assert_allclose(R_WT[:, 0], side * R_WL[:, 0], atol=ANALYTIC_TOL)
         assert scene.min_distance(PAPER_Q_C) == pytest.approx(0.035, abs=ANALYTIC_TOL)
         assert scene.closest(PAPER_Q_C).link == "link3"
-
-    def test_clearance_and_size(self, planar6):
-        boxes = paper_obstacles(clearance=0.08, size=(0.05, 0.02, 0.3))
-        scene = ObstacleScene(planar6, boxes, links=["link3"])
-        for c in scene.closest_points(PAPER_Q_C):
-            assert c.distance == pytest.approx(0.08 - 0.015, abs=ANALYTIC_TOL)
-
-    @pytest.mark.parametrize(
-        "kwargs, error, match",
-        [
-            (dict(clearance=0.0), InputError, "clearance: expected a positive finite number"),
-            (dict(clearance=-0.1), InputError, "clearance: expected a positive"),
-            (dict(size=(0.1, 0.0, 0.1)), InputError, "size: expected three positive side lengths"),
-            (dict(size=(0.1, 0.1)), ShapeError, "size: expected shape"),
-            (dict(q=np.zeros(5)), ShapeError, r"q: expected shape \(6,\)"),
-        ],
-    )
-    def test_validation(self, kwargs, error, match):
-        with pytest.raises(error, match=match):
-            paper_obstacles(**kwargs)
 
     def test_against_exact_reference(self, planar6):
         """The paper's boxes (parallel edges: Drake's FCL box-box is unreliable here, see the module
@@ -559,7 +528,7 @@ def test_panda_collision_urdf_matches_drake(panda):
         theirs = drake.closest(q)
         # Drake reports no pair between two anchored geometries: panda_link0 is welded to the world
         assert set(ours) - set(theirs) == {("panda_link0", o.name) for o in obstacles}
-        for key, (d, p_WP, p_WQ, n) in theirs.items():
+        for key, (d, p_WP, _p_WQ, n) in theirs.items():
             c = ours[key]
             geometry = scene.geometry_model.geometryObjects[scene.geometry_model.getGeometryId(c.geometry)]
             cylinder = isinstance(geometry.geometry, coal.Cylinder)
@@ -611,9 +580,9 @@ class TestScene:
         scene = ObstacleScene(planar6, generic_obstacles())
         a = scene.closest_points(PAPER_Q_C)
         b = scene.closest_points(PAPER_Q_C.copy())
-        assert all(x is y for x, y in zip(a, b))
+        assert all(x is y for x, y in zip(a, b, strict=True))
         c = scene.closest_points(PAPER_Q_C + 0.1)
-        assert all(x is not y for x, y in zip(a, c))
+        assert all(x is not y for x, y in zip(a, c, strict=True))
         with pytest.raises(ValueError):
             a[0].p_WP[0] = 1.0
         with pytest.raises(dataclasses.FrozenInstanceError):
