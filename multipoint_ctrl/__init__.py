@@ -12,7 +12,7 @@ Layers: ``compliance`` (numpy only) <- ``points`` <- ``kinematics`` (Pinocchio) 
 
 from __future__ import annotations
 
-import importlib
+import importlib.metadata
 
 from .core.points import CompliancePoint
 from .core.solver import ComplianceSolution, ConstraintCase, solve_joint_compliance
@@ -29,7 +29,7 @@ from .errors import (
     UnknownRobotError,
 )
 
-__version__ = "0.1.0"
+__version__ = importlib.metadata.version("multipoint_ctrl")
 
 _LAZY = {
     "RobotModel": ("kinematics.robot_model", "RobotModel"),

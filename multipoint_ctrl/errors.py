@@ -32,49 +32,82 @@ class InputError(MultipointCtrlError, ValueError):
 
 
 class ShapeError(InputError):
-    """An array argument has the wrong shape."""
+    """An array argument has the wrong shape.
 
-    def __init__(self, name: str, expected: str, got: tuple[int, ...]):
+    Args:
+        name: the argument's name.
+        expected: the expected shape, as text (e.g. ``"(6, 6)"``).
+        got: the shape that came.
+    """
+
+    def __init__(self, name: str, expected: str, got: tuple[int, ...]) -> None:
         self.name, self.expected, self.got = name, expected, tuple(got)
         super().__init__(f"{name}: expected shape {expected}, got {self.got}")
 
 
 class NotFiniteError(InputError):
-    """An array argument holds NaN or infinite entries."""
+    """An array argument holds NaN or infinite entries.
 
-    def __init__(self, name: str, count: int):
+    Args:
+        name: the argument's name.
+        count: how many entries are NaN or infinite.
+    """
+
+    def __init__(self, name: str, count: int) -> None:
         self.name, self.count = name, count
         super().__init__(f"{name}: expected finite values, got {count} NaN or infinite entries")
 
 
 class NotSymmetricError(InputError):
-    """A matrix that must be symmetric is not."""
+    """A matrix that must be symmetric is not.
 
-    def __init__(self, name: str, asymmetry: float):
+    Args:
+        name: the argument's name.
+        asymmetry: the largest entry of ``|A - A^T|``.
+    """
+
+    def __init__(self, name: str, asymmetry: float) -> None:
         self.name, self.asymmetry = name, asymmetry
         super().__init__(f"{name}: expected a symmetric matrix, got max |A - A^T| = {asymmetry:.3g}")
 
 
 class NotPositiveDefiniteError(InputError):
-    """A matrix that must be positive (semi)definite is not."""
+    """A matrix that must be positive (semi)definite is not.
 
-    def __init__(self, name: str, expected: str, min_eigenvalue: float):
+    Args:
+        name: the argument's name.
+        expected: what was expected, as text (e.g. ``"a positive definite matrix"``).
+        min_eigenvalue: the matrix's smallest eigenvalue.
+    """
+
+    def __init__(self, name: str, expected: str, min_eigenvalue: float) -> None:
         self.name, self.min_eigenvalue = name, min_eigenvalue
         super().__init__(f"{name}: expected {expected}, got smallest eigenvalue {min_eigenvalue:.6g}")
 
 
 class SingularWeightError(InputError):
-    """The weighting matrix W of eq. (11) is singular."""
+    """The weighting matrix W of eq. (11) is singular.
 
-    def __init__(self, name: str, detail: str):
+    Args:
+        name: the argument's name.
+        detail: what makes it singular (e.g. its smallest eigenvalue).
+    """
+
+    def __init__(self, name: str, detail: str) -> None:
         self.name = name
         super().__init__(f"{name}: expected a nonsingular weighting matrix, got {detail}")
 
 
 class FrameNotFound(MultipointCtrlError, KeyError):
-    """A frame name is not in the robot model. Lists the frames that do exist."""
+    """A frame name is not in the robot model; the message lists the frames that do exist.
 
-    def __init__(self, name: str, frames: Iterable[str], argument: str = "frame"):
+    Args:
+        name: the frame name that came.
+        frames: the model's frame names.
+        argument: the name of the argument that held ``name``.
+    """
+
+    def __init__(self, name: str, frames: Iterable[str], argument: str = "frame") -> None:
         self.name, self.frames = name, list(frames)
         self.message = f"{argument}: expected one of the model's frames, got {name!r}; frames: {', '.join(self.frames)}"
         super().__init__(self.message)
@@ -88,9 +121,14 @@ class DuplicateNameError(InputError):
 
 
 class UnknownRobotError(MultipointCtrlError, KeyError):
-    """``robots.load`` was given a name it does not know."""
+    """``robots.load`` was given a name it does not know.
 
-    def __init__(self, name: str, known: Iterable[str]):
+    Args:
+        name: the robot name that came.
+        known: the names ``robots.load`` knows.
+    """
+
+    def __init__(self, name: str, known: Iterable[str]) -> None:
         self.name, self.known = name, list(known)
         self.message = f"name: expected one of {', '.join(self.known)}, got {name!r}"
         super().__init__(self.message)

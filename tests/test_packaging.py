@@ -1,20 +1,32 @@
-"""The wheel ships what a non-editable install needs: the bundled URDFs and the command."""
+"""The distribution: one version, the wheel ships every module, the URDFs, the command and the licence."""
 
+import ast
+import email
+import importlib.metadata
+import re
 import subprocess
 import sys
+import tomllib
 import zipfile
+from pathlib import Path
 
 import pytest
+
+import multipoint_ctrl
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def pyproject():
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        return tomllib.load(f)
 
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
     out = tmp_path_factory.mktemp("wheel")
     proc = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(root)],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -24,11 +36,28 @@ def wheel(tmp_path_factory):
     return whl
 
 
+def wheel_metadata(whl):
+    z = zipfile.ZipFile(whl)
+    (name,) = [n for n in z.namelist() if n.endswith(".dist-info/METADATA")]
+    return email.message_from_bytes(z.read(name))
+
+
+def test_version_is_the_distributions():
+    assert multipoint_ctrl.__version__ == importlib.metadata.version("multipoint_ctrl")
+
+
+def test_installed_version_is_pyprojects():
+    """The installed metadata is not stale: pyproject.toml is the one place the version is written."""
+    assert multipoint_ctrl.__version__ == pyproject()["project"]["version"], "re-run `pip install -e .`"
+
+
 def test_wheel_holds_the_urdfs_and_the_packages(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for f in (
         "multipoint_ctrl/urdf/planar_6link.urdf",
         "multipoint_ctrl/urdf/planar_7link.urdf",
+        "multipoint_ctrl/core/solver.py",
+        "multipoint_ctrl/kinematics/multipoint.py",
         "multipoint_ctrl/drake/controller.py",
         "multipoint_ctrl/experiments/paper.py",
         "multipoint_ctrl/py.typed",
@@ -36,6 +65,48 @@ def test_wheel_holds_the_urdfs_and_the_packages(wheel):
         assert f in names, f
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "multipoint-ctrl = multipoint_ctrl.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
+
+
+def test_wheel_holds_every_module(wheel):
+    """A subpackage missing from [tool.setuptools] packages would be left out of the wheel silently."""
+    names = set(zipfile.ZipFile(wheel).namelist())
+    source = {p.relative_to(ROOT).as_posix() for p in (ROOT / "multipoint_ctrl").rglob("*.py")}
+    assert source, ROOT
+    assert source <= names, sorted(source - names)
+
+
+def test_wheel_metadata_version_license_and_dependencies(wheel):
+    meta = wheel_metadata(wheel)
+    assert meta["Version"] == pyproject()["project"]["version"] == multipoint_ctrl.__version__
+    assert meta["License-Expression"] == "BSD-3-Clause"
+    assert meta.get_all("License-File") == ["LICENSE"]
+    names = set(zipfile.ZipFile(wheel).namelist())
+    (licence,) = [n for n in names if n.endswith(".dist-info/licenses/LICENSE")]
+    assert "BSD 3-Clause License" in zipfile.ZipFile(wheel).read(licence).decode()
+    required = {re.split(r"[ ;<>=!~\[]", r, maxsplit=1)[0] for r in meta.get_all("Requires-Dist")}
+    assert {"numpy", "scipy", "matplotlib", "pin", "coal", "drake", "example-robot-data"} <= required
+
+
+# the cmeel wheels (pin, coal) install their modules where packages_distributions() does not look
+CMEEL_DISTRIBUTIONS = {"pinocchio": "pin", "coal": "coal"}
+
+
+def test_every_direct_import_is_declared():
+    """Each third-party module the package imports comes from a distribution in [project] dependencies."""
+    declared = {re.split(r"[ ;<>=!~\[]", d, maxsplit=1)[0] for d in pyproject()["project"]["dependencies"]}
+    known = importlib.metadata.packages_distributions()
+    imported = set()
+    for path in (ROOT / "multipoint_ctrl").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split(".")[0])
+    third_party = imported - set(sys.stdlib_module_names) - {"multipoint_ctrl", "__future__"}
+    assert {"numpy", "pinocchio", "pydrake", "coal"} <= third_party, third_party
+    for module in sorted(third_party):
+        dists = CMEEL_DISTRIBUTIONS.get(module) or known.get(module, [None])[0]
+        assert dists in declared, f"{module} (distribution {dists}) is imported but not a dependency"
 
 
 def test_installed_layout_finds_the_urdfs(wheel, tmp_path, monkeypatch):
