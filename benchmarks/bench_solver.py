@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Solver benchmark (issue 5): the multi-point compliance solve against the floor of numpy.
+"""Solver benchmark: the multi-point compliance solve against the floor of numpy.
 
 Measured side by side in one run (absolute times on a shared 2-core machine are noise; the ratios
 are the result):
@@ -13,7 +13,7 @@ are the result):
   (iii) a numerical minimisation of eq. (11) over symmetric ``C_jb`` with ``scipy.optimize``
   followed by eq. (16) (what the closed form saves);
   and a check that the three give the same ``C_joint``;
-* the internal ``_solve`` alone (validated arrays), ``MultiPointCompliance.solve(q)`` (Pinocchio
+* ``core.solver.solve`` alone (on a prepared problem), ``MultiPointCompliance.solve(q)`` (Pinocchio
   kinematics included) and ``MultiPointCompliance.jacobian(q)`` (kinematics alone);
 * a growth sweep on planar chains of m = 6 ... 60 joints (links 0.2 m, URDFs written to a temporary
   folder) with n = 1 ... 20 points (the end-point and n - 1 virtual points spread along the
@@ -56,8 +56,9 @@ import scipy.optimize
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl.core.points import CompliancePoint
-from multipoint_ctrl.core.solver import _solve, solve_joint_compliance, validate_inputs
+from multipoint_ctrl.core.solver import prepare, solve, solve_joint_compliance
 from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
+from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, rot_z
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.multipoint import MultiPointCompliance
 from multipoint_ctrl.kinematics.robot_model import RobotModel
@@ -66,12 +67,12 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 
 #: The paper's experiment (Section 4, Table 1): six-link arm, q_c [rad], null-space compliance.
-Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
+Q_C = PAPER_Q_C
 NULL_COMPLIANCE = 0.1
 PLANAR_COMPLIANCE = (0.05, 0.01, 0.01)
 LINK_LENGTH = 0.2
 
-#: Issue 5 targets: ratio limits (measured / one numpy SVD of the same J) and the growth limit.
+#: Targets: ratio limits (measured / one numpy SVD of the same J) and the growth limit.
 TARGET_SJC_RATIO = 2.5
 TARGET_MP_RATIO = 2.0
 TARGET_M60_N20_MS = 0.5
@@ -278,10 +279,6 @@ def optimise_eq11(J, C_des, W=None, null_compliance=NULL_COMPLIANCE, *, info: di
 # the cases
 
 
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
 
 def paper_case() -> tuple[MultiPointCompliance, np.ndarray]:
     """The obstacle experiment: end-point "tip" and a virtual point mid link 3 in link 3's frame at q_c."""
@@ -344,13 +341,13 @@ def bench_case(label: str, mp: MultiPointCompliance, q: np.ndarray, args) -> dic
     }
 
     # timing
-    validated = validate_inputs(J, C, None, NULL_COMPLIANCE, None, None)
+    validated = prepare(J, C, None, null_compliance=NULL_COMPLIANCE)
     nq_mp, nq_jac = _q_cycle(q), _q_cycle(q)
     funcs = {
         "numpy svd": lambda: np.linalg.svd(J),
         "numpy svd (thin)": lambda: np.linalg.svd(J, full_matrices=False),
         "solve_joint_compliance": lambda: solve_joint_compliance(J, C, null_compliance=NULL_COMPLIANCE),
-        "_solve (validated arrays)": lambda: _solve(*validated),
+        "solve (prepared problem)": lambda: solve(*validated),
         "literal eq. 14-16 (pinv)": lambda: literal_eq14_16(J, C),
         "MultiPointCompliance.solve(q)": lambda: mp.solve(nq_mp()),
         "MultiPointCompliance.jacobian(q)": lambda: mp.jacobian(nq_jac()),
@@ -751,7 +748,7 @@ def main(argv=None) -> int:
                 "pass": bool(v < TARGET_M60_N20_MS),
             }
         )
-    print("\ntargets (issue 5)")
+    print("\ntargets")
     for t in targets:
         unit = " ms" if "ms" in t["target"] else " x"
         print(f"  {_status(t['pass'])}  {t['target']:<62} measured {t['value']:.3g}{unit}")

@@ -1,18 +1,20 @@
-"""multipoint_ctrl: multi-point compliance control of redundant arms.
+"""multipoint_ctrl: multi-point compliance control of redundant arms, the public API.
 
 Set the compliance of the end-point and of virtual end-points on the links, get the joint
-compliance (and stiffness) that achieves it as closely as the arm allows (Tsuji-style multi-point
-compliance control: concatenated Jacobian, maximum rank decomposition, weighted least squares,
-general solution with a null-space term), and run it in a Drake simulation.
+compliance (and stiffness) that achieves it as closely as the arm allows (multi-point compliance
+control: concatenated Jacobian, maximum rank decomposition, weighted least squares, general
+solution with a null-space term), and run it in a Drake simulation.
 
-Layers: ``compliance`` (numpy only) <- ``points`` <- ``kinematics`` (Pinocchio) <- ``controller``
-<- ``drake`` (the only package importing pydrake). The names below are loaded lazily, so that
-``import multipoint_ctrl.compliance`` loads neither Pinocchio nor pydrake.
+Layers, imports one way: ``core`` (numpy and scipy) <- ``kinematics`` (Pinocchio, Coal) <- ``drake``
+(the only package importing pydrake); ``experiments``, ``plotting`` and ``cli`` on top. The names
+below that need Pinocchio are loaded lazily, so that ``import multipoint_ctrl`` loads neither
+Pinocchio nor pydrake.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
+from typing import Any
 
 from .core.points import CompliancePoint
 from .core.solver import ComplianceSolution, ConstraintCase, solve_joint_compliance
@@ -32,6 +34,7 @@ from .errors import (
 __version__ = importlib.metadata.version("multipoint_ctrl")
 
 _LAZY = {
+    "Problem": ("core.problem", "Problem"),
     "RobotModel": ("kinematics.robot_model", "RobotModel"),
     "MultiPointCompliance": ("kinematics.multipoint", "MultiPointCompliance"),
     "impedance_torque": ("core.law", "impedance_torque"),
@@ -41,6 +44,8 @@ _LAZY = {
     "experiments": ("experiments", None),
     "plotting": ("plotting", None),
     "ObstaclePoints": ("kinematics.obstacle_points", "ObstaclePoints"),
+    "PointSource": ("kinematics.sources", "PointSource"),
+    "StaticPoints": ("kinematics.sources", "StaticPoints"),
     "ContinuousSolver": ("core.continuous", "ContinuousSolver"),
     "solve_continuous": ("core.continuous", "solve_continuous"),
 }
@@ -64,7 +69,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         module, attr = _LAZY[name]
         mod = importlib.import_module(f".{module}", __name__)
@@ -74,5 +79,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'multipoint_ctrl' has no attribute {name!r}")
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))

@@ -1,7 +1,7 @@
-"""The layers of DESIGN.md section 3: imports go one way.
+"""The layers of DESIGN.md section 3: imports go one way, and every module says what it is for.
 
-numpy maths (compliance, _validate, errors, points) <- Pinocchio kinematics (kinematics, controller,
-robots) <- Drake systems (drake/, the only package that imports pydrake).
+core (numpy and scipy) <- kinematics (Pinocchio, Coal) <- drake (the only package that imports
+pydrake); experiments, plotting and cli on top. No module imports another module's underscore names.
 """
 
 from __future__ import annotations
@@ -17,8 +17,16 @@ import pytest
 import multipoint_ctrl
 
 PACKAGE = Path(multipoint_ctrl.__file__).resolve().parent
-NUMPY_LAYER = ["core/solver.py", "core/validate.py", "errors.py", "core/points.py"]
-HEAVY = ("pinocchio", "pydrake", "scipy", "matplotlib")
+REPO = PACKAGE.parent
+HEAVY = ("pinocchio", "pydrake", "scipy", "matplotlib", "coal")
+MODULES = sorted(PACKAGE.rglob("*.py"))
+CORE = sorted((PACKAGE / "core").glob("*.py"))
+#: "About 450 lines, small enough to read in one sitting" (pink's largest module), with a margin.
+MAX_LINES = 500
+
+
+def rel(path: Path) -> str:
+    return str(path.relative_to(PACKAGE))
 
 
 def loaded_after(statement: str) -> dict[str, bool]:
@@ -30,7 +38,7 @@ def loaded_after(statement: str) -> dict[str, bool]:
         f"for name in {HEAVY!r}}}))\n"
     )
     out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=PACKAGE.parent, timeout=120
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO, timeout=120
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -38,18 +46,22 @@ def loaded_after(statement: str) -> dict[str, bool]:
 @pytest.mark.parametrize(
     "statement",
     [
-        "import multipoint_ctrl.core.solver",
         "import multipoint_ctrl",
         "from multipoint_ctrl import solve_joint_compliance, CompliancePoint, ConstraintCase",
+        "import multipoint_ctrl.core.solver",
         "import multipoint_ctrl.core.points",
     ],
 )
-def test_numpy_layer_loads_no_pinocchio_or_drake(statement):
+def test_the_solver_loads_numpy_alone(statement):
     loaded = loaded_after(statement)
-    assert not loaded["pinocchio"], statement
-    assert not loaded["pydrake"], statement
-    assert not loaded["scipy"], statement  # the solver is numpy only
-    assert not loaded["matplotlib"], statement
+    assert not any(loaded.values()), (statement, loaded)
+
+
+@pytest.mark.parametrize("module", [p.stem for p in CORE if p.stem != "__init__"])
+def test_core_loads_no_pinocchio_or_drake(module):
+    loaded = loaded_after(f"import multipoint_ctrl.core.{module}")
+    assert not loaded["pinocchio"] and not loaded["pydrake"] and not loaded["coal"], module
+    assert not loaded["matplotlib"], module
 
 
 @pytest.mark.parametrize(
@@ -57,7 +69,7 @@ def test_numpy_layer_loads_no_pinocchio_or_drake(statement):
     [
         "import multipoint_ctrl.kinematics.robot_model",
         "import multipoint_ctrl.kinematics.multipoint",
-        "import multipoint_ctrl.kinematics.robots",
+        "import multipoint_ctrl.kinematics.obstacle_points",
         "from multipoint_ctrl import MultiPointCompliance, RobotModel, robots",
     ],
 )
@@ -67,20 +79,21 @@ def test_kinematics_layer_loads_no_drake(statement):
     assert not loaded["pydrake"], statement
 
 
-def imports_of(path: Path) -> list[tuple[int, str]]:
-    """``(level, module)`` for every import in a file; ``level`` > 0 for relative imports; names
-    imported from a relative package (``from . import x``) appear as ``x``. String arguments of
-    ``importlib.import_module`` / ``__import__`` count too."""
+def imports_of(path: Path) -> list[tuple[int, str, list[str]]]:
+    """``(level, module, names)`` for every import in a file; ``level`` > 0 for relative imports;
+    a module imported from a relative package (``from . import x``) appears as module ``x``. String
+    arguments of ``importlib.import_module`` / ``__import__`` count too."""
     tree = ast.parse(path.read_text(), filename=str(path))
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            out += [(0, a.name) for a in node.names]
+            out += [(0, a.name, []) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
+            names = [a.name for a in node.names]
             if node.module:
-                out.append((node.level, node.module))
+                out.append((node.level, node.module, names))
             else:
-                out += [(node.level, a.name) for a in node.names]
+                out += [(node.level, n, []) for n in names]
         elif (
             isinstance(node, ast.Call)
             and node.args
@@ -91,7 +104,7 @@ def imports_of(path: Path) -> list[tuple[int, str]]:
             name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", "")
             if name in ("import_module", "__import__"):
                 module = node.args[0].value
-                out.append((1 if module.startswith(".") else 0, module.lstrip(".")))
+                out.append((1 if module.startswith(".") else 0, module.lstrip("."), []))
     return out
 
 
@@ -99,57 +112,83 @@ def test_imports_of_sees_every_form(tmp_path):
     src = tmp_path / "m.py"
     src.write_text(
         "import os, numpy as np\nfrom pydrake.systems import framework\nfrom . import errors\n"
-        "from ._validate import matrix\nimport importlib\nimportlib.import_module('pinocchio')\n"
+        "from .validate import matrix, _x\nimport importlib\nimportlib.import_module('pinocchio')\n"
         "def f():\n    import scipy.linalg\n"
     )
-    assert set(imports_of(src)) == {
+    assert set(map(lambda t: (t[0], t[1]), imports_of(src))) == {
         (0, "os"),
         (0, "numpy"),
         (0, "pydrake.systems"),
         (1, "errors"),
-        (1, "_validate"),
+        (1, "validate"),
         (0, "importlib"),
         (0, "pinocchio"),
         (0, "scipy.linalg"),
     }
+    assert (1, "validate", ["matrix", "_x"]) in imports_of(src)
 
 
-@pytest.mark.parametrize("filename", NUMPY_LAYER)
-def test_numpy_layer_imports_only_numpy_stdlib_and_own_modules(filename):
-    allowed_own = {"errors", "validate", "core"}
-    for level, module in imports_of(PACKAGE / filename):
+@pytest.mark.parametrize("path", CORE, ids=rel)
+def test_core_imports_only_numpy_scipy_stdlib_and_core(path):
+    for level, module, _ in imports_of(path):
         top = module.split(".")[0]
-        if level:
-            assert level <= 2 and top in allowed_own, f"{filename}: from {'.' * level}{module}"
+        if level == 1:
+            continue  # another core module
+        if level == 2:
+            assert top == "errors", f"{rel(path)}: from ..{module}"
         else:
-            assert top == "numpy" or top in sys.stdlib_module_names, f"{filename}: import {module}"
-
-
-def test_compliance_imports_only_errors_and_validate():
-    own = {m.split(".")[0] for level, m in imports_of(PACKAGE / "core/solver.py") if level}
-    assert own <= {"errors", "validate"}
+            assert level == 0, f"{rel(path)}: from {'.' * level}{module}"
+            assert top in ("numpy", "scipy") or top in sys.stdlib_module_names, f"{rel(path)}: import {module}"
 
 
 def test_only_drake_package_imports_pydrake():
-    files = sorted(PACKAGE.rglob("*.py"))
-    assert PACKAGE / "core/solver.py" in files
     offenders = []
-    for path in files:
-        rel = path.relative_to(PACKAGE)
-        if rel.parts[0] == "drake":
+    for path in MODULES:
+        if path.relative_to(PACKAGE).parts[0] == "drake":
             continue
-        for _, module in imports_of(path):
-            if module.split(".")[0] == "pydrake":
-                offenders.append(f"{rel}: {module}")
+        offenders += [f"{rel(path)}: {m}" for _, m, _ in imports_of(path) if m.split(".")[0] == "pydrake"]
+    assert PACKAGE / "core" / "solver.py" in MODULES
     assert not offenders, offenders
 
 
-def test_pinocchio_only_in_kinematics_layer():
-    for path in sorted(PACKAGE.rglob("*.py")):
-        rel = path.relative_to(PACKAGE)
-        if str(rel) in NUMPY_LAYER:
-            modules = {m.split(".")[0] for level, m in imports_of(path) if not level}
-            assert "pinocchio" not in modules, rel
+def test_pinocchio_and_coal_only_in_kinematics():
+    offenders = []
+    for path in MODULES:
+        if path.relative_to(PACKAGE).parts[0] == "kinematics":
+            continue
+        offenders += [
+            f"{rel(path)}: {m}"
+            for lvl, m, _ in imports_of(path)
+            if not lvl and m.split(".")[0] in ("pinocchio", "coal")
+        ]
+    assert not offenders, offenders
+
+
+def test_no_module_imports_another_modules_underscore_names():
+    files = MODULES + sorted((REPO / "benchmarks").glob("*.py"))
+    offenders = []
+    for path in files:
+        for level, module, names in imports_of(path):
+            first_party = level > 0 or module.split(".")[0] == "multipoint_ctrl"
+            if not first_party:
+                continue
+            private = [n for n in names if n.startswith("_") and not n.startswith("__")]
+            if any(part.startswith("_") and not part.startswith("__") for part in module.split(".")):
+                private.append(module)
+            offenders += [f"{path.relative_to(REPO)}: {module}.{n}" for n in private]
+    assert not offenders, offenders
+
+
+@pytest.mark.parametrize("path", MODULES, ids=rel)
+def test_every_module_opens_with_its_job(path):
+    doc = ast.get_docstring(ast.parse(path.read_text()))
+    assert doc and doc.strip().splitlines()[0].strip(), f"{rel(path)}: no opening docstring line"
+
+
+@pytest.mark.parametrize("path", MODULES, ids=rel)
+def test_modules_stay_readable_in_one_sitting(path):
+    n = len(path.read_text().splitlines())
+    assert n <= MAX_LINES, f"{rel(path)}: {n} lines"
 
 
 def test_public_api_names():

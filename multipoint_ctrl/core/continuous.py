@@ -49,11 +49,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
-from .solver import ComplianceSolution, _spd_inverse, classify, numerical_rank, validate_inputs, weighted_cost
+from .problem import Problem
+from .solution import ComplianceSolution, classify, numerical_rank, spd_inverse, weighted_cost
+from .solver import prepare
 
 __all__ = ["ContinuousSolver", "solve_continuous", "retention", "smoothstep", "DEFAULT_BAND"]
 
@@ -64,19 +67,19 @@ __all__ = ["ContinuousSolver", "solve_continuous", "retention", "smoothstep", "D
 DEFAULT_BAND = (0.005, 0.02)
 
 
-def smoothstep(x) -> np.ndarray:
+def smoothstep(x: Any) -> np.ndarray:
     """``3 x^2 - 2 x^3`` of ``x`` clipped to [0, 1]: 0 -> 0, 1 -> 1, zero slope at both ends."""
     x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 
 
-def retention(s, band=DEFAULT_BAND) -> np.ndarray:
+def retention(s: Any, band: tuple[float, float] = DEFAULT_BAND) -> np.ndarray:
     """The retained fraction ``psi(s)`` of each singular value: 1 above ``band``, 0 below, smooth between."""
     s_lo, s_hi = band
     return smoothstep((np.asarray(s, dtype=float) - s_lo) / (s_hi - s_lo))
 
 
-def _check_band(band) -> tuple[float, float]:
+def _check_band(band: Any) -> tuple[float, float]:
     try:
         lo, hi = (float(b) for b in band)
     except (TypeError, ValueError):
@@ -95,37 +98,47 @@ class ContinuousSolver:
             from the task compliance (above ``s_hi``: the paper's solution exactly) to the
             null-space compliance (below ``s_lo``); ``0 <= s_lo < s_hi`` [m/rad for translation rows].
 
-    ``solver(J, C, W, null, Z, rank_tol)`` takes the arrays ``compliance.validate_inputs`` returns
-    (``W`` None, a diagonal vector or a matrix; ``null`` None, a float or an SPD matrix) and returns
-    a ``ComplianceSolution``. ``MultiPointCompliance(..., solver=ContinuousSolver())`` uses it.
+    ``solver(J, problem)`` takes a checked ``J`` and a prepared
+    :class:`~multipoint_ctrl.core.problem.Problem`, as the exact solver
+    :func:`~multipoint_ctrl.core.solver.solve` does, and returns a ``ComplianceSolution``.
+    ``MultiPointCompliance(..., solver=ContinuousSolver())`` uses it.
     """
 
     band: tuple[float, float] = DEFAULT_BAND
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "band", _check_band(self.band))
 
-    def retention(self, s) -> np.ndarray:
+    def retention(self, s: Any) -> np.ndarray:
         """``psi(s)`` for this band."""
         return retention(s, self.band)
 
-    def __call__(self, J, C, Wv, null, Zm, rank_tol) -> ComplianceSolution:
-        return _solve_continuous(J, C, Wv, null, Zm, rank_tol, self.band)
+    def __call__(self, J: np.ndarray, pb: Problem) -> ComplianceSolution:
+        """The continuous solution of ``J`` (checked, ``pb.rows`` x m) and ``pb``."""
+        return _solve_continuous(J, pb, self.band)
 
 
 def solve_continuous(
-    J, C_des, W=None, *, null_compliance=None, Z=None, rank_tol=None, band=DEFAULT_BAND
+    J: Any,
+    C_des: Any,
+    W: Any = None,
+    *,
+    null_compliance: Any = None,
+    Z: Any = None,
+    rank_tol: Any = None,
+    band: Any = DEFAULT_BAND,
 ) -> ComplianceSolution:
     """The continuous counterpart of :func:`~multipoint_ctrl.solve_joint_compliance` (same arguments,
     validated the same way, plus ``band``; see the module docstring). Equal to it wherever every
     singular value of ``W J`` is at least ``band[1]``.
     """
     band = _check_band(band)
-    J, C, Wv, null, Zm, rank_tol = validate_inputs(J, C_des, W, null_compliance, Z, rank_tol)
-    return _solve_continuous(J, C, Wv, null, Zm, rank_tol, band)
+    J, pb = prepare(J, C_des, W, null_compliance=null_compliance, Z=Z, rank_tol=rank_tol)
+    return _solve_continuous(J, pb, band)
 
 
-def _solve_continuous(J, C, Wv, null, Zm, rank_tol, band) -> ComplianceSolution:
+def _solve_continuous(J: np.ndarray, pb: Problem, band: tuple[float, float]) -> ComplianceSolution:
+    C, Wv, null, Zm, rank_tol = pb.C, pb.Wv, pb.null, pb.Zm, pb.rank_tol
     rows, m = J.shape
     if Wv is None:
         WJ, WCW = J, C
@@ -149,7 +162,7 @@ def _solve_continuous(J, C, Wv, null, Zm, rank_tol, band) -> ComplianceSolution:
         Ck = A + np.diag(null * (1.0 - psi))
         Ck = 0.5 * (Ck + Ck.T)
         C_joint = V @ Ck @ Vt + null * outside
-        Kk = _spd_inverse(Ck)
+        Kk = spd_inverse(Ck)
         if Kk is not None:
             K_joint = V @ Kk @ Vt + outside / null
         else:
@@ -163,7 +176,7 @@ def _solve_continuous(J, C, Wv, null, Zm, rank_tol, band) -> ComplianceSolution:
             P = (V * psi) @ Vt
             C_joint = C_joint + Zm - P @ Zm @ P
         C_joint = 0.5 * (C_joint + C_joint.T)
-        K_joint = _spd_inverse(C_joint)
+        K_joint = spd_inverse(C_joint)
         if K_joint is None:
             if null is None and Zm is None:
                 reason = (

@@ -42,33 +42,12 @@ below the full-effect distance, and in contact) sets
 * the fade factor ``alpha(d) = 3 r^2 - 2 r^3`` in [0, 1] (smoothstep: zero value and slope at
   activation, one with zero slope at full effect).
 
-**Fading in and out: the blend.** A point cannot enter ``J`` gradually, so the joint stiffness is
-blended over subsets of the active points, each ``K(S)`` from the solver (exact by default, or the
-``solver`` of the MultiPointCompliance) with the static points plus the points of S:
-
-* ``blend="threshold"`` (default): sort the active points by ``alpha`` (``alpha_(1) >= ... >=
-  alpha_(f)``, ``alpha_(0) = 1``, ``alpha_(f+1) = 0``) and take
-  ``K = sum_j (alpha_(j) - alpha_(j+1)) K({(1), ..., (j)})``: the expectation of ``K(S)`` when the
-  points with ``alpha_k >= u`` are included, ``u`` uniform on [0, 1] (the Lovasz extension);
-  at most ``f + 1`` solves (one when every point is at full effect);
-* ``blend="multilinear"``: ``K = sum_S prod_{k in S} alpha_k prod_{k not in S} (1 - alpha_k) K(S)``,
-  the expectation when each point is included independently with probability ``alpha_k``;
-  ``2^f`` solves over the ``f`` fading points (``0 < alpha < 1``; points at full effect are in
-  every S). At most ``max_fading`` points fade at once: beyond that, the fading points of smallest
-  ``alpha`` count as fully present where ``alpha >= 1/2`` and as absent otherwise (then gains can
-  jump; ``stats["capped"]`` counts such solves).
-
-Continuity (both blends): (i) the weights are continuous in the ``alpha`` s, non-negative and sum
-to 1, so ``K`` is a convex combination of symmetric positive definite ``K(S)``, itself SPD with its
-eigenvalues between theirs; (ii) a point that appears has ``alpha = 0``: in the threshold blend it
-is last and its only term has weight ``alpha_(f) - 0 = 0``; in the multilinear blend every S that
-contains it has a factor ``alpha = 0`` and the others a factor ``1 - alpha = 1``; in both the
-remaining terms are exactly the blend without it, so ``K`` equals the gains without the point (the
-same solver calls on the same arrays: to the last bit); a point reaching ``alpha = 1`` likewise;
-(iii) in the threshold blend, where two ``alpha`` s tie, swapping them only changes a subset whose
-weight ``alpha_(j) - alpha_(j+1)`` is 0. Each ``K(S)`` is continuous in ``q`` where the solver is
-(the exact one away from rank changes, :class:`~multipoint_ctrl.continuous.ContinuousSolver`
-everywhere) and the closest point moves continuously. Hence ``K(q)`` is continuous there.
+**Fading in and out.** A point cannot enter ``J`` gradually: ``MultiPointCompliance`` blends the
+joint stiffness over subsets of the active points (:mod:`~multipoint_ctrl.core.blend`, ``blend`` and
+``max_fading`` here choose how). A point that appears has ``alpha = 0`` and changes nothing, to the
+last bit. Each ``K(S)`` is continuous in ``q`` where the solver is (the exact one away from rank
+changes, :class:`~multipoint_ctrl.core.continuous.ContinuousSolver` everywhere) and the closest
+point moves continuously; the blend is then continuous too.
 
 What does *not* stay continuous: the closest point of two parallel faces (a planar link beside a
 box aligned with it, as in the paper's scene) is not unique; Coal returns one of them, and it can
@@ -76,7 +55,7 @@ switch from one end of the overlap to the other when the link turns through para
 row (its lever arm), not its fade, then jumps. The fade does not smooth that; the measured size of
 such jumps is reported by ``experiments.obstacle_scene``.
 
-The returned :class:`~multipoint_ctrl.compliance.ComplianceSolution` is truthful: ``K_joint`` is the
+The returned :class:`~multipoint_ctrl.core.solution.ComplianceSolution` is truthful: ``K_joint`` is the
 blend, ``C_joint`` its inverse; ``C_achieved = J C_joint J^T``, ``rank``, ``case``, ``J_a``, ``J_b``,
 ``singular_values`` and ``cost`` are those of the stacked ``J`` (static rows, then the points used, in
 the scene's pair order) against their ``C*`` and ``W`` at full weight. The points of the last solve
@@ -85,7 +64,6 @@ are in ``source.last_points`` and the blend in ``source.last_blend``.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -95,34 +73,27 @@ import numpy as np
 
 from ..core import validate as V
 from ..core.points import CompliancePoint
-from ..core.solver import ComplianceSolution, _solve, _spd_inverse, classify, numerical_rank, weighted_cost
+from ..core.blend import BLENDS, BlendInfo
 from ..errors import InputError
 from .obstacles import MESH_MODES, ClosestPoint, Obstacle, ObstacleScene, check_obstacles
 from .robot_model import RobotModel
+from .sources import BoundPointSource, PointSource
 
 __all__ = [
     "ObstaclePoints",
     "ObstaclePointSource",
     "ActivePoint",
     "BlendInfo",
-    "solve_with_sources",
     "OBSTACLE_AXES",
     "BLENDS",
-    "skew",
 ]
 
 #: The rows an obstacle point can control, as indices into the task twist (vx, vy, vz, wx, wy, wz);
 #: y (index 1) is the normal.
 OBSTACLE_AXES: dict[str, tuple[int, ...]] = {"normal": (1,), "translation": (0, 1, 2), "planar": (0, 1, 5)}
-BLENDS = ("threshold", "multilinear")
 
 #: A pair whose reported penetration is deeper than this [m] is treated as a failed query and skipped.
 MAX_PENETRATION = 1.0
-
-
-def skew(r: np.ndarray) -> np.ndarray:
-    """``[r]x``: ``skew(r) @ w = r x w``."""
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
 
 
 def _pos(value, name: str, unit: str) -> float:
@@ -136,7 +107,7 @@ def _pos(value, name: str, unit: str) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class ObstaclePoints:
+class ObstaclePoints(PointSource):
     """A source of virtual end-points at the links' closest points to obstacles (module docstring).
 
     Args:
@@ -181,9 +152,6 @@ class ObstaclePoints:
     collision_urdf: str | Path | None = None
     meshes: str = "convex"
     reference: Sequence[float] = (0.0, 0.0, 1.0)
-
-    #: Marks a point source for ``MultiPointCompliance`` (which binds it to its robot).
-    is_point_source = True
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -280,7 +248,7 @@ class ObstaclePoints:
         w = self.far_weight ** (1.0 - r) * self.weight**r
         return float(w) if w.ndim == 0 else w
 
-    def _law(self, d: float) -> tuple[float, float, float]:
+    def law(self, d: float) -> tuple[float, float, float]:
         """``(alpha, c, w)`` at one distance (scalar arithmetic; the per-step path)."""
         r = (self.activation_distance - d) / (self.activation_distance - self.full_distance)
         r = 0.0 if r < 0.0 else (1.0 if r > 1.0 else r)
@@ -354,23 +322,7 @@ class ActivePoint:
         )
 
 
-@dataclass(frozen=True)
-class BlendInfo:
-    """How the last solve blended: the points used, their fades, the subsets and their weights."""
-
-    points: tuple[str, ...]
-    alphas: tuple[float, ...]
-    subsets: tuple[tuple[str, ...], ...]
-    weights: tuple[float, ...]
-    blend: str
-    capped: bool = False
-
-    @property
-    def n_solves(self) -> int:
-        return len(self.subsets)
-
-
-class ObstaclePointSource:
+class ObstaclePointSource(BoundPointSource):
     """An :class:`ObstaclePoints` bound to a robot: its :class:`ObstacleScene` and per-``q`` points.
 
     Attributes:
@@ -413,12 +365,26 @@ class ObstaclePointSource:
         self.stats = {"solves": 0, "capped": 0, "invalid": 0}
 
     @property
-    def name(self) -> str:
+    def name(self) -> str:  # type: ignore[override]
+        """The spec's name (the prefix of its points' names)."""
         return self.spec.name
 
     @property
-    def blend(self) -> str:
+    def blend(self) -> str:  # type: ignore[override]
+        """The spec's blend."""
         return self.spec.blend
+
+    @property
+    def max_fading(self) -> int:  # type: ignore[override]
+        """The spec's cap of the multilinear blend."""
+        return self.spec.max_fading
+
+    def observe_blend(self, info: BlendInfo | None) -> None:
+        """Keep how the last solve blended (``last_blend``) and count its solves."""
+        self.last_blend = info
+        if info is not None:
+            self.stats["solves"] += info.n_solves
+            self.stats["capped"] += int(info.capped)
 
     def active_points(self, q) -> list[ActivePoint]:
         """The points at ``q``: one per (link, obstacle) pair closer than the activation distance."""
@@ -434,14 +400,11 @@ class ObstaclePointSource:
             ):  # Coal's EPA failed, or no separating direction
                 self.stats["invalid"] += 1
                 continue
-            alpha, c_n, w_n = spec._law(c.distance)
+            alpha, c_n, w_n = spec.law(c.distance)
             if alpha <= 0.0:
                 continue
-            fid = self._fid[c.link]
-            J6 = robot.frame_jacobian(fid)
-            p_WL = robot.data.oMf[fid].translation
-            Jw = J6[3:]
-            Jv = J6[:3] - skew(c.p_WP - p_WL) @ Jw
+            J6 = robot.point_jacobian(self._fid[c.link], c.p_WP)
+            Jv, Jw = J6[:3], J6[3:]
             R = _task_frame(c.normal_W, self._reference)
             if spec.axes == "normal":
                 rows = (c.normal_W @ Jv)[None, :]
@@ -460,6 +423,7 @@ class ObstaclePointSource:
                     f"{spec.name}:{c.link}/{c.obstacle}", c, float(alpha), R, tuple(self._rows), rows, np.diag(comp), w
                 )
             )
+        self.last_points = out
         return out
 
     def __repr__(self) -> str:
@@ -479,154 +443,3 @@ def _task_frame(n: np.ndarray, ref: np.ndarray) -> np.ndarray:
     z = z / nz
     x = np.array([n[1] * z[2] - n[2] * z[1], n[2] * z[0] - n[0] * z[2], n[0] * z[1] - n[1] * z[0]])
     return np.column_stack([x, n, z])
-
-
-# ------------------------------------------------------------------------------------------ the blend
-
-
-def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
-    n = sum(b.shape[0] for b in blocks)
-    out = np.zeros((n, n))
-    i = 0
-    for b in blocks:
-        k = b.shape[0]
-        out[i : i + k, i : i + k] = b
-        i += k
-    return out
-
-
-def _stack(J0, C0, W0, pts: Sequence[ActivePoint]):
-    """``J``, ``C*`` and ``W`` (None, vector or matrix, as the solver takes it) of the static rows plus ``pts``."""
-    if not pts:
-        return J0, C0, W0
-    J = np.vstack([J0] + [p.jacobian for p in pts])
-    C = _block_diag([C0] + [p.compliance for p in pts])
-    w = np.concatenate([p.weight for p in pts])
-    if W0 is None:
-        W = None if np.all(w == 1.0) else np.concatenate((np.ones(J0.shape[0]), w))
-    elif W0.ndim == 1:
-        W = np.concatenate((W0, w))
-    else:
-        W = _block_diag([W0, np.diag(w)])
-    return J, C, W
-
-
-def _subsets(points: list[ActivePoint], blend: str, max_fading: int):
-    """``(used, [(weight, indices into used)], capped)``: the subsets of the blend with non-zero weight."""
-    n = len(points)
-    alphas = np.array([p.alpha for p in points])
-    if blend == "threshold":
-        order = np.argsort(-alphas, kind="stable")
-        a = np.concatenate(([1.0], alphas[order], [0.0]))
-        terms = []
-        for j in range(n + 1):
-            w = a[j] - a[j + 1]
-            if w > 0.0:
-                terms.append((float(w), tuple(sorted(order[:j].tolist()))))
-        return list(range(n)), terms, False
-    full = [k for k in range(n) if alphas[k] >= 1.0]
-    fading = [k for k in range(n) if alphas[k] < 1.0]
-    capped = len(fading) > max_fading
-    if capped:
-        fading = sorted(fading, key=lambda k: -alphas[k])
-        rest = fading[max_fading:]
-        fading = fading[:max_fading]
-        full = full + [k for k in rest if alphas[k] >= 0.5]
-    used = sorted(full + fading)
-    terms = []
-    for bits in itertools.product((0, 1), repeat=len(fading)):
-        w = 1.0
-        for b, k in zip(bits, fading):
-            w *= alphas[k] if b else 1.0 - alphas[k]
-        if w > 0.0:
-            terms.append((float(w), tuple(sorted(full + [k for b, k in zip(bits, fading) if b]))))
-    return used, terms, capped
-
-
-def solve_with_sources(
-    sources: Sequence[ObstaclePointSource], q, J0: np.ndarray, C0: np.ndarray, W0, null, Z, rank_tol, solver=None
-) -> ComplianceSolution:
-    """The blended solution at ``q`` of the static rows (``J0``, ``C0``, ``W0`` as the solver takes
-    them) and the sources' points (module docstring). ``MultiPointCompliance.solve`` calls this.
-
-    ``solver(J, C, W, null, Z, rank_tol)`` solves one subset (default the exact ``compliance._solve``).
-    The blend and ``max_fading`` are the first source's.
-    """
-    solve = _solve if solver is None else solver
-    points = []
-    for s in sources:
-        s.last_points = s.active_points(q)
-        s.last_blend = None
-        points += s.last_points
-    if not points:
-        return solve(J0, C0, W0, null, Z, rank_tol)
-    spec = sources[0].spec
-    used, terms, capped = _subsets(points, spec.blend, spec.max_fading)
-    for s in sources:
-        s.stats["solves"] += len(terms)
-        s.stats["capped"] += int(capped)
-    info = BlendInfo(
-        tuple(points[k].name for k in used),
-        tuple(points[k].alpha for k in used),
-        tuple(tuple(points[k].name for k in S) for _, S in terms),
-        tuple(w for w, _ in terms),
-        spec.blend,
-        capped,
-    )
-    for s in sources:
-        s.last_blend = info
-    if len(terms) == 1 and list(terms[0][1]) == used:  # every used point at full effect
-        return solve(*_stack(J0, C0, W0, [points[k] for k in used]), null, Z, rank_tol)
-
-    K = None
-    for w, S in terms:
-        sol = solve(*_stack(J0, C0, W0, [points[k] for k in S]), null, Z, rank_tol)
-        if sol.K_joint is None:
-            full = solve(*_stack(J0, C0, W0, [points[k] for k in used]), null, Z, rank_tol)
-            return ComplianceSolution(
-                C_joint=full.C_joint,
-                K_joint=None,
-                rank=full.rank,
-                case=full.case,
-                C_achieved=full.C_achieved,
-                cost=full.cost,
-                C_jb=full.C_jb,
-                J_a=full.J_a,
-                J_b=full.J_b,
-                singular_values=full.singular_values,
-                K_joint_reason=(
-                    f"the blend needs K_joint of the subset {[points[k].name for k in S]}, which has "
-                    f"none: {sol.K_joint_reason}"
-                ),
-            )
-        K = w * sol.K_joint if K is None else K + w * sol.K_joint
-    K = 0.5 * (K + K.T)
-    C_joint = _spd_inverse(K)
-    if C_joint is None:
-        C_joint = np.linalg.inv(K)
-    C_joint = 0.5 * (C_joint + C_joint.T)
-    J, C, W = _stack(J0, C0, W0, [points[k] for k in used])
-    return _describe(J, C, W, C_joint, K, rank_tol)
-
-
-def _describe(J, C, W, C_joint, K, rank_tol) -> ComplianceSolution:
-    """A ComplianceSolution for a given ``C_joint`` / ``K_joint`` and the stacked ``J``, ``C*``, ``W``."""
-    rows, m = J.shape
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    p = numerical_rank(s, rows, m, rank_tol)
-    J_b = Vt[:p]
-    C_achieved = J @ C_joint @ J.T
-    cost = weighted_cost(C, C_achieved, W)
-    return ComplianceSolution(
-        C_joint=C_joint,
-        K_joint=K,
-        rank=p,
-        case=classify(rows, m, p),
-        C_achieved=C_achieved,
-        cost=cost,
-        C_jb=J_b @ C_joint @ J_b.T,
-        J_a=U[:, :p] * s[:p],
-        J_b=J_b,
-        singular_values=s,
-        K_joint_reason=None,
-    )

@@ -7,6 +7,7 @@ configuration and serves every frame's pose and ``LOCAL_WORLD_ALIGNED`` Jacobian
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -153,6 +154,24 @@ class RobotModel:
     def frame_jacobian(self, frame_id: int) -> np.ndarray:
         """6 x nv Jacobian (linear; angular), ``LOCAL_WORLD_ALIGNED``, at the last ``update``."""
         return pin.getFrameJacobian(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+
+    def stack_frame_jacobians(self, frame_ids: Sequence[int], out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (6 n x nv) with the frames' 6-row Jacobians (:meth:`frame_jacobian`), stacked.
+
+        After :meth:`update` or :meth:`update_jacobians`; returns ``out``.
+        """
+        model, data, lwa = self.model, self.data, pin.LOCAL_WORLD_ALIGNED
+        for k, fid in enumerate(frame_ids):
+            out[6 * k : 6 * k + 6] = pin.getFrameJacobian(model, data, fid, lwa)
+        return out
+
+    def point_jacobian(self, frame_id: int, p_WP: np.ndarray) -> np.ndarray:
+        """6 x nv Jacobian of the point P of frame ``frame_id``'s body at ``p_WP`` [m] (world), at the
+        last :meth:`update`: the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian shifted to P,
+        ``Jv_P = Jv_F - [p_WP - p_WF]x Jw_F`` (the angular rows are the frame's)."""
+        J = self.frame_jacobian(frame_id)
+        J[:3] -= pin.skew(np.asarray(p_WP, dtype=float) - self.data.oMf[frame_id].translation) @ J[3:]
+        return J
 
     def frame_pose(self, frame_id: int) -> tuple[np.ndarray, np.ndarray]:
         """``(R_WF, p_WF)`` of the frame at the last ``update``."""

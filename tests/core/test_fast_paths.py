@@ -1,7 +1,8 @@
-"""The solver's fast paths (issue 5) equal its general SVD path.
+"""The solver's fast paths (core/fast_paths.py) equal its general SVD path.
 
 ``solve_joint_compliance`` and ``MultiPointCompliance.solve`` take a full-rank fast path where one
-applies (``compliance._solve_fast``) and the SVD path (``compliance._solve_svd``) otherwise. These
+applies (``fast_paths.solve_fast``) and the SVD path (``solver.solve_svd``) otherwise;
+``MultiPointCompliance.stiffness`` takes the certified ``StiffnessKernel``. These
 tests compare the two across the four cases of Fig. 2, with W, with scalar and matrix null
 compliance, raw Z, semidefinite C*, and near singular configurations, to tolerances from the
 conditioning: ``eps cond(J)`` for the square path (one LU inverse), ``eps cond(J)^2`` for the normal
@@ -17,6 +18,8 @@ import pytest
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl.core import solver as cm
+from multipoint_ctrl.core.fast_paths import solve_fast
+from multipoint_ctrl.core.problem import FAST_COND_NORMAL, FAST_COND_SQUARE
 from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
 
 EPS = np.finfo(float).eps
@@ -24,12 +27,11 @@ CASES = mpc.ConstraintCase
 
 
 def general(J, C, W=None, null=None, Z=None, rank_tol=None):
-    return cm._solve_svd(*cm.validate_inputs(J, C, W, null, Z, rank_tol))
+    return cm.solve_svd(*cm.prepare(J, C, W, null_compliance=null, Z=Z, rank_tol=rank_tol))
 
 
 def took_fast_path(J, C, W=None, null=None, Z=None, rank_tol=None) -> bool:
-    J, C, Wv, n, Zm, tol = cm.validate_inputs(J, C, W, null, Z, rank_tol)
-    return cm._solve_fast(J, cm._Problem(C, Wv, n, Zm, tol)) is not None
+    return solve_fast(*cm.prepare(J, C, W, null_compliance=null, Z=Z, rank_tol=rank_tol)) is not None
 
 
 def tolerance(J, C) -> float:
@@ -119,10 +121,10 @@ def test_controller_solve_equals_general_path(planar7, paper_mp, paper_q):
         sol = mp.solve(q)
         assert_same(
             sol,
-            general(J, np.array(mp.C_des), mp._W, mp.null_compliance, mp.Z, mp.rank_tol),
+            general(J, np.array(mp.C_des), mp.problem.Wv, mp.null_compliance, mp.Z, mp.rank_tol),
             J,
             np.array(mp.C_des),
-            mp._W,
+            mp.problem.Wv,
         )
 
 
@@ -141,7 +143,7 @@ def test_weights(planar7, rng):
         check(J, C, W=Wfull, null=0.1, fast=label == "a")
     mp = fig2_mp(planar7, "b", W=np.r_[[10.0] * 3, [1.0] * 15])
     J = mp.jacobian(FIG2_Q)
-    assert_same(mp.solve(FIG2_Q), general(J, np.array(mp.C_des), mp._W, 0.1), J, np.array(mp.C_des), mp._W)
+    assert_same(mp.solve(FIG2_Q), general(J, np.array(mp.C_des), mp.problem.Wv, 0.1), J, np.array(mp.C_des), mp.problem.Wv)
 
 
 def test_matrix_null_compliance_and_raw_Z(planar7, paper_mp, paper_q, rng):
@@ -201,7 +203,7 @@ def test_paper_arm_approaching_straight(paper_mp, paper_q, t):
     sol, ref = check(J, C, null=0.1)
     if t == 0.0:
         assert ref.case == CASES.SINGULAR and not took_fast_path(J, C, null=0.1)
-    if np.linalg.cond(J) > cm.FAST_COND_SQUARE:
+    if np.linalg.cond(J) > FAST_COND_SQUARE:
         assert not took_fast_path(J, C, null=0.1)
     assert_same(paper_mp.solve(t * paper_q), ref, J, C)
 
@@ -212,7 +214,7 @@ def test_fig2_arm_approaching_straight(planar7, label, t):
     mp = fig2_mp(planar7, label)
     J, C = mp.jacobian(t * FIG2_Q), np.array(mp.C_des)
     sol, ref = check(J, C, null=0.1)
-    if np.linalg.cond(J) > cm.FAST_COND_NORMAL:
+    if np.linalg.cond(J) > FAST_COND_NORMAL:
         assert not took_fast_path(J, C, null=0.1)
 
 
@@ -281,12 +283,12 @@ def reference_jacobian(mp, q):
     mp.robot.update(q)
     rows = []
     for k, p in enumerate(mp.points):
-        J6 = mp.robot.frame_jacobian(mp._frame_ids[k])
+        J6 = mp.robot.frame_jacobian(mp.static.frame_ids[k])
         tf = p.task_frame
         R = (
             np.eye(3)
             if isinstance(tf, str) and tf == "world"
-            else mp.robot.data.oMf[mp._frame_ids[k]].rotation
+            else mp.robot.data.oMf[mp.static.frame_ids[k]].rotation
             if isinstance(tf, str)
             else tf
             if isinstance(tf, np.ndarray)
@@ -326,7 +328,7 @@ def test_jacobian_with_moving_and_fixed_task_frames(planar7, rng):
             q = rng.uniform(-1.5, 1.5, 7)
             np.testing.assert_allclose(mp.jacobian(q), reference_jacobian(mp, q), rtol=0, atol=1e-14)
             J = mp.jacobian(q)
-            assert_same(mp.solve(q), general(J, np.array(mp.C_des), mp._W, 0.1), J, np.array(mp.C_des))
+            assert_same(mp.solve(q), general(J, np.array(mp.C_des), mp.problem.Wv, 0.1), J, np.array(mp.C_des))
 
 
 def test_update_jacobians_keeps_the_kinematics_cache_consistent(planar6, rng):
@@ -409,16 +411,16 @@ def test_stiffness_equals_solve(planar6, planar7, paper_mp, paper_q, rng):
                 continue
             np.testing.assert_array_equal(K, K.T)
             assert rel(K, sol.K_joint) <= tolerance(J, np.array(mp.C_des)), label
-            lean = mp._lean
-            if lean is not None and lean(q) is not None:
-                lean_kinds.add(lean.kind)
-                np.testing.assert_array_equal(lean(q), K)
+            kernel = mp.kernel
+            if kernel is not None and kernel.evaluate(mp.static.update(q)) is not None:
+                lean_kinds.add(kernel.kind)
+                np.testing.assert_array_equal(kernel.evaluate(mp.static.update(q)), K)
     assert lean_kinds == {"square", "under", "over"}
 
 
 def test_stiffness_lean_path_applies_where_expected(planar6, planar7, paper_mp, paper_q, rng):
     cases = dict((label, mp) for label, mp, _ in stiffness_cases(planar6, planar7, paper_mp, paper_q, rng))
-    kinds = {label: (None if mp._lean is None else mp._lean.kind) for label, mp in cases.items()}
+    kinds = {label: (None if mp.kernel is None else mp.kernel.kind) for label, mp in cases.items()}
     assert kinds == {
         "paper square": "square",
         "active stiffness, under": "under",
@@ -433,7 +435,7 @@ def test_stiffness_lean_path_applies_where_expected(planar6, planar7, paper_mp, 
     }
     # the singular configuration: the certificate declines, the general path decides
     mp = cases["fig2 c, singular"]
-    assert mp._lean(FIG2_Q) is None
+    assert mp.kernel.evaluate(mp.static.update(FIG2_Q)) is None
     assert mp.stiffness(FIG2_Q)[0] is not None and mp.solve(FIG2_Q).rank < 6
 
 
@@ -445,10 +447,10 @@ def test_stiffness_approaching_straight_arm(paper_mp, paper_q, t):
     K, reason = paper_mp.stiffness(q)
     sol = paper_mp.solve(q)
     J = paper_mp.jacobian(q)
-    lean_K = paper_mp._lean(q)
+    lean_K = paper_mp.kernel.evaluate(paper_mp.static.update(q))
     if lean_K is not None:
         assert sol.rank == 6
-        assert np.linalg.cond(J) < cm.FAST_COND_SQUARE
+        assert np.linalg.cond(J) < FAST_COND_SQUARE
     assert reason == sol.K_joint_reason
     if sol.K_joint is None:
         assert K is None

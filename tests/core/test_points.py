@@ -10,11 +10,7 @@ import pytest
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint
 from multipoint_ctrl.core.points import AXES, check_rotation, parse_axes
-
-
-def rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+from multipoint_ctrl.experiments.scenarios import rot_z
 
 
 def point(**kwargs) -> CompliancePoint:

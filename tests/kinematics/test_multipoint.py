@@ -17,15 +17,12 @@ import scipy.linalg
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint, MultiPointCompliance, impedance_torque, modal_damping
+from multipoint_ctrl.experiments.scenarios import rot_z
 from multipoint_ctrl.kinematics import robots
 
 EPS = np.finfo(float).eps
 H = 1e-5  # central-difference step [rad]
 
-
-def rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def fd_tolerance(scale: float) -> float:

@@ -18,11 +18,12 @@ import pytest
 import multipoint_ctrl as mpc
 from multipoint_ctrl import MultiPointCompliance, robots
 from multipoint_ctrl.core.continuous import ContinuousSolver
+from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, paper_obstacles
 from multipoint_ctrl.kinematics.obstacle_points import ActivePoint, ObstaclePoints, ObstaclePointSource
 from multipoint_ctrl.kinematics.obstacles import Box, ClosestPoint, ObstacleScene, Sphere
 
 H = 1e-6
-Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
+Q_C = PAPER_Q_C
 HALF_THICKNESS = 0.015  # the planar links are 0.03 m boxes
 RADIUS = 0.03
 
@@ -79,7 +80,7 @@ def test_law_values_and_monotonicity():
     h = 1e-7
     assert spec.fade(0.1 - h) < 1e-9 and 1.0 - spec.fade(0.04 + h) < 1e-9
     for dd in (0.02, 0.07, 0.12):  # the scalar per-step law equals the array law
-        a, c, w = spec._law(dd)
+        a, c, w = spec.law(dd)
         assert (a, c, w) == pytest.approx((spec.fade(dd), spec.compliance_at(dd), spec.weight_at(dd)), rel=1e-14)
 
 
@@ -297,7 +298,6 @@ def test_continuous_solver_composes(planar6, end):
 
 def test_paper_scene_points(planar6, end):
     """paper_obstacles(): at q_c link 3 has a point on each side, 0.035 m from each box, normals opposite."""
-    from multipoint_ctrl.kinematics.obstacles import paper_obstacles
 
     mp = MultiPointCompliance(planar6, [end, ObstaclePoints(paper_obstacles(), links=["link3"])])
     mp.solve(Q_C)
