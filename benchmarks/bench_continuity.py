@@ -1,6 +1,8 @@
 #!/usr/bin/env python
-"""Continuity benchmark (issue 4): how much the joint stiffness ``K_j`` jumps per step along a
-trajectory through a singular configuration, the exact paper solution against the continuous one.
+"""Continuity benchmark: how much the joint stiffness ``K_j`` jumps per step through a singularity.
+
+Along a trajectory through a singular configuration, the exact paper solution against the
+continuous one.
 
 Trajectories (``t`` in [0, 1], singular at ``t = 1/2``):
 
@@ -25,7 +27,7 @@ the exact one (to 1e-9 relative) wherever ``s_min >= band[1]``.
 
 Usage::
 
-    python benchmarks/bench_continuity.py            # about 5 s
+    python benchmarks/bench_continuity.py
     python benchmarks/bench_continuity.py --quick    # two grids
 
 Writes ``benchmarks/results/bench_continuity.json`` and ``benchmarks/results/bench_continuity.png``.
@@ -43,7 +45,7 @@ import numpy as np
 
 from multipoint_ctrl import MultiPointCompliance, robots
 from multipoint_ctrl.core.continuous import DEFAULT_BAND, ContinuousSolver
-from multipoint_ctrl.experiments.paper import PAPER_Q_C, paper_points
+from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, paper_points
 
 HERE = Path(__file__).resolve().parent
 Q_DIR = np.array([0.3, 0.5, -0.4, 0.6, -0.3, 0.4])  # straighten: q(t) = (2t - 1) Q_DIR

@@ -12,9 +12,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from .errors import MultipointCtrlError
 
 
-def _cmd_cases(args) -> int:
+def _cmd_cases(args: argparse.Namespace) -> int:
     from .experiments import fig2_cases, format_fig2_table
 
     cases = fig2_cases()
@@ -26,10 +31,9 @@ def _cmd_cases(args) -> int:
     return 0
 
 
-def _cmd_reproduce(args) -> int:
-    import time
-
-    from .experiments.paper import ExperimentConfig, reproduce
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments.paper import ExperimentConfig
+    from .experiments.reproduce import reproduce
 
     t0 = time.perf_counter()
 
@@ -47,6 +51,11 @@ def _cmd_reproduce(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command's argument parser: the subcommands reproduce, cases and demo.
+
+    Returns:
+        The parser; each subcommand sets ``args.func``, the function that runs it.
+    """
     parser = argparse.ArgumentParser(prog="multipoint-ctrl", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("reproduce", help="run the paper's obstacle experiment and write figures and a summary")
@@ -57,11 +66,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("cases", help="print the Fig. 2 table of the three constraint cases")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_cases)
-    _add_demo_parser(sub)  # issue 4
+    _add_demo_parser(sub)
     return parser
 
 
-# ---------------------------------------------------------------------- issue 4: demos
+# ---------------------------------------------------------------------- demos beyond the paper
 
 DEMOS = {
     "panda": "the Panda beside a pipe: hand disturbance, multi-point (fixed and obstacle-driven elbow) vs "
@@ -71,7 +80,7 @@ DEMOS = {
 }
 
 
-def _add_demo_parser(sub) -> None:
+def _add_demo_parser(sub: Any) -> None:
     p = sub.add_parser(
         "demo",
         help="run a demo beyond the paper (obstacle-driven virtual end-points)",
@@ -90,9 +99,7 @@ def _add_demo_parser(sub) -> None:
     p.set_defaults(func=_cmd_demo)
 
 
-def _cmd_demo(args) -> int:
-    import time
-
+def _cmd_demo(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
 
     def say(msg: str) -> None:
@@ -120,10 +127,8 @@ def _cmd_demo(args) -> int:
     return 0
 
 
-def _check_out(parser: argparse.ArgumentParser, out) -> None:
+def _check_out(parser: argparse.ArgumentParser, out: str) -> None:
     """Fail early, with a one-line message, where the output folder cannot be made or written."""
-    from pathlib import Path
-
     path = Path(out)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -134,15 +139,23 @@ def _check_out(parser: argparse.ArgumentParser, out) -> None:
         parser.error(f"--out: expected a folder that can be created and written, got {str(out)!r} ({exc.strerror})")
 
 
-def main(argv=None) -> int:
-    from .errors import MultipointCtrlError
+def main(argv: list[str] | None = None) -> int:
+    """Run the command.
 
+    Args:
+        argv: the arguments after the program's name (default: ``sys.argv[1:]``).
+
+    Returns:
+        The exit status: 0 on success, 2 for an error of the arguments or of the library (reported
+        in one line on stderr).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "out", None) is not None:
         _check_out(parser, args.out)
     try:
-        return args.func(args)
+        status: int = args.func(args)
+        return status
     except MultipointCtrlError as exc:
         print(f"multipoint-ctrl: error: {exc}", file=sys.stderr)
         return 2

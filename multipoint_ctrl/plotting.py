@@ -1,4 +1,4 @@
-"""Matplotlib figures from experiment results (plain arrays in, PNG files out).
+"""Matplotlib figures of the experiments' results (plain arrays in, PNG files out).
 
 ``plot_response``: the analogue of the paper's Fig. 4 / Fig. 5, controllers side by side on the same
 axes: (a) stick-figure snapshots with the obstacles, (b) end-point displacement, (c) virtual
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -23,7 +24,7 @@ _ROW_LABELS = {"x": "x [m]", "y": "y [m]", "z": "z [m]", "rx": "rot x [rad]", "r
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
-def _save(fig, path) -> Path:
+def _save(fig: Any, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -32,8 +33,8 @@ def _save(fig, path) -> Path:
 
 
 def plot_response(
-    path,
-    runs: Mapping[str, Mapping],
+    path: str | Path,
+    runs: Mapping[str, Mapping[str, Any]],
     *,
     obstacles: Sequence[np.ndarray] = (),
     end_name: str = "end",
@@ -44,10 +45,18 @@ def plot_response(
     """Fig. 4/5 analogue; one column per controller.
 
     Args:
+        path: the PNG file to write (its folder is created).
         runs: ``{label: run}`` with ``run["t"]`` (N,), ``run["chain_xy"]`` (N, k, 2) positions of the
             joints and the tip, ``run["displacements"][name]`` (N, l) and ``run["row_names"][name]``;
             optional ``run["force"]`` (N, 3) applied end-point force [N].
         obstacles: polygons (K, 2) in the plane [m].
+        end_name: the name of the end-point in ``run["displacements"]``.
+        virtual_name: the name of the virtual end-point in ``run["displacements"]``.
+        title: the figure's title (none if empty).
+        n_snapshots: how many stick figures row (a) draws per controller.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
     """
     labels = list(runs)
     fig, axes = plt.subplots(
@@ -113,8 +122,8 @@ def plot_response(
 
 
 def plot_sweep(
-    path,
-    rows: Sequence[Mapping],
+    path: str | Path,
+    rows: Sequence[Mapping[str, Any]],
     *,
     key: str = "peak_virtual_y",
     title: str = "",
@@ -123,12 +132,22 @@ def plot_sweep(
 ) -> Path:
     """Peak virtual-point displacement towards the obstacles against damping, per controller.
 
-    ``rows``: dicts with "profile", "controller", "damping", "null_compliance" and ``key``; one line
-    per (controller, null compliance). ``threshold`` [m] draws a horizontal line (e.g. the clearance).
+    One panel per profile, one line per (controller, null compliance).
+
+    Args:
+        path: the PNG file to write (its folder is created).
+        rows: dicts with "profile", "controller", "damping", "null_compliance" and ``key``.
+        key: the row's entry drawn (its absolute value) [m].
+        title: the figure's title (none if empty).
+        threshold: where to draw a horizontal line [m] (e.g. the clearance), or ``None``.
+        threshold_label: the legend entry of that line.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
     """
     profiles = sorted({r["profile"] for r in rows})
     fig, axes = plt.subplots(1, len(profiles), figsize=(5.5 * len(profiles), 4), squeeze=False)
-    for ax, prof in zip(axes[0], profiles):
+    for ax, prof in zip(axes[0], profiles, strict=True):
         sel = [r for r in rows if r["profile"] == prof]
         series = sorted({(r["controller"], r.get("null_compliance")) for r in sel}, key=str)
         for k, (ctrl, null) in enumerate(series):
@@ -151,8 +170,17 @@ def plot_sweep(
     return _save(fig, path)
 
 
-def plot_clearance(path, series: Mapping[str, tuple[np.ndarray, np.ndarray]], *, title: str = "") -> Path:
-    """Minimum distance to the obstacles against time, ``{label: (t, d)}`` [s], [m]."""
+def plot_clearance(path: str | Path, series: Mapping[str, tuple[np.ndarray, np.ndarray]], *, title: str = "") -> Path:
+    """Minimum distance to the obstacles against time, one line per controller.
+
+    Args:
+        path: the PNG file to write (its folder is created).
+        series: ``{label: (t, d)}``, times [s] and minimum clearances [m].
+        title: the axes' title (none if empty).
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+    """
     fig, ax = plt.subplots(figsize=(7, 4))
     for k, (label, (t, d)) in enumerate(series.items()):
         ax.plot(t, d, color=_COLORS[k % len(_COLORS)], label=f"{label} (min {np.min(d) * 1e3:.1f} mm)")

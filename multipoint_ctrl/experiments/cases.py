@@ -12,15 +12,19 @@ Every point controls the planar rows (x, y, phi) in world axes with ``C*_i = dia
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..core.points import CompliancePoint
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
 from .scenarios import FIG2_COMPLIANCE, FIG2_LAYOUTS, FIG2_NULL_COMPLIANCE, FIG2_Q
 
-__all__ = ["FIG2_Q", "FIG2_COMPLIANCE", "Fig2Case", "fig2_points", "fig2_cases", "format_fig2_table"]
+__all__ = ["FIG2_Q", "FIG2_COMPLIANCE", "FIG2_LAYOUTS", "Fig2Case", "fig2_points", "fig2_cases", "format_fig2_table"]
+
+_MIDDLE = (0.1, 0.0, 0.0)  # the middle of a 0.2 m link, in its frame [m]
 
 
 @dataclass(frozen=True)
@@ -37,24 +41,45 @@ class Fig2Case:
     error_max: float  # max |J C_j J^T - C*|
     error_fro: float  # ||J C_j J^T - C*||_F
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
+        """The row as a plain dict (for JSON)."""
         return asdict(self)
 
 
-def fig2_points(label: str, compliance=FIG2_COMPLIANCE) -> list[CompliancePoint]:
-    """The end-point and the virtual points of case ``label`` ("a", "b" or "c")."""
+def fig2_points(label: str, compliance: ArrayLike = FIG2_COMPLIANCE) -> list[CompliancePoint]:
+    """The end-point and the virtual points of a case of Fig. 2.
+
+    Args:
+        label: the case, "a", "b" or "c".
+        compliance: ``C*_i`` of every point, in world axes [m/N, m/N, rad/(N m)].
+
+    Returns:
+        The end-point "end" on "tip", then "v1", "v2", ... at the middle of the case's links.
+
+    Raises:
+        KeyError: an unknown label.
+    """
     if label not in FIG2_LAYOUTS:
         raise KeyError(f"label: expected one of {sorted(FIG2_LAYOUTS)}, got {label!r}")
-    pts = [CompliancePoint("end", "tip", axes="planar", compliance=compliance)]
+    C = np.asarray(compliance, dtype=float)
+    pts = [CompliancePoint("end", "tip", axes="planar", compliance=C)]
     pts += [
-        CompliancePoint(f"v{k}", f"link{link}", offset=(0.1, 0.0, 0.0), axes="planar", compliance=compliance)
+        CompliancePoint(f"v{k}", f"link{link}", offset=np.array(_MIDDLE), axes="planar", compliance=C)
         for k, link in enumerate(FIG2_LAYOUTS[label], start=1)
     ]
     return pts
 
 
-def fig2_cases(q=FIG2_Q, null_compliance=FIG2_NULL_COMPLIANCE) -> list[Fig2Case]:
-    """Solve the three cases of Fig. 2 at ``q`` and report rows, rank, case, cost and error."""
+def fig2_cases(q: ArrayLike = FIG2_Q, null_compliance: float = FIG2_NULL_COMPLIANCE) -> list[Fig2Case]:
+    """Solve the three cases of Fig. 2 and report rows, rank, case, cost and error.
+
+    Args:
+        q: the configuration of the seven-link arm [rad].
+        null_compliance: the null-space compliance of the solutions [rad/(N m)].
+
+    Returns:
+        One :class:`Fig2Case` per case, in the order (a), (b), (c).
+    """
     robot = robots.load("planar_7link")
     out = []
     for label, links in FIG2_LAYOUTS.items():
@@ -79,7 +104,18 @@ def fig2_cases(q=FIG2_Q, null_compliance=FIG2_NULL_COMPLIANCE) -> list[Fig2Case]
 
 
 def format_fig2_table(cases: list[Fig2Case]) -> str:
-    head = f"{'case':<5} {'virtual points on links':<24} {'J':>7} {'rank':>4} {'solution':<17} {'cost G':>10} {'max|JCJ^T-C*|':>14}"
+    """The Fig. 2 table as text: one line per case under a header.
+
+    Args:
+        cases: the rows, as :func:`fig2_cases` gives them.
+
+    Returns:
+        The table (no trailing newline).
+    """
+    head = (
+        f"{'case':<5} {'virtual points on links':<24} {'J':>7} {'rank':>4} {'solution':<17} {'cost G':>10} "
+        f"{'max|JCJ^T-C*|':>14}"
+    )
     lines = [head, "-" * len(head)]
     for c in cases:
         links = ", ".join(map(str, c.virtual_links))

@@ -21,8 +21,8 @@ boxes to the obstacles (Coal), the minimum over all (link, obstacle) pairs, at e
 The plant is discrete (``time_step = 1e-3`` s, the controller evaluated once per step, as a real
 one at 1 kHz): the gains of obstacle-driven points are continuous where the closest points are
 unique, but where links pass *through* the boxes (no contact is simulated) the penetration normals
-and the closest points of parallel faces switch, and an error-controlled integrator then cuts its
-step at every switch (one 2 s run took a minute). Also recorded per run: ``max_dK``, the largest
+and the closest points of parallel faces switch, and an error-controlled integrator would cut its
+step at every switch. Also recorded per run: ``max_dK``, the largest
 change of ``K_j`` between logged samples [N m/rad], and ``max_dK_over_dq`` (over
 ``||q_{k+1} - q_k||``), the static controllers' values being the reference for how fast
 ``K_j(q)`` varies on a moving arm anyway; and ``max_dK_refined_share``: the worst interval cut into
@@ -39,15 +39,23 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..core.points import CompliancePoint
+from ..errors import InputError
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
 from ..kinematics.obstacle_points import ObstaclePoints
 from ..kinematics.obstacles import ObstacleScene
+from ..kinematics.robot_model import RobotModel
+from ..kinematics.shapes import Obstacle
 from .paper import chain_positions, obstacle_polygons
 from .scenarios import OBSTACLE_SCENE_PULSE_FORCE, OBSTACLE_SCENE_STEP_FORCE, PAPER_Q_C, paper_obstacles, paper_points
+
+if TYPE_CHECKING:
+    from ..drake import Disturbance
 
 __all__ = ["ObstacleSceneConfig", "obstacle_controllers", "run_obstacle_scene", "obstacle_scene", "CONTROLLERS"]
 
@@ -74,35 +82,67 @@ class ObstacleSceneConfig:
     controllers: Sequence[str] = CONTROLLERS
     gains_jumps: bool = True  # compute max_dK along each run (one extra solve per logged sample)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as a plain dict (tuples as lists, for JSON)."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
 
-def obstacle_controllers(cfg: ObstacleSceneConfig | None = None, robot=None, obstacles=None) -> dict:
-    """``{label: MultiPointCompliance}`` of the comparison (``CONTROLLERS``, those in ``cfg.controllers``)."""
+def obstacle_controllers(
+    cfg: ObstacleSceneConfig | None = None,
+    robot: RobotModel | None = None,
+    obstacles: Sequence[Obstacle] | None = None,
+) -> dict[str, MultiPointCompliance]:
+    """The controllers of the comparison (those of :data:`CONTROLLERS` in ``cfg.controllers``).
+
+    Args:
+        cfg: the settings (default :class:`ObstacleSceneConfig`).
+        robot: the six-link arm (default: loaded).
+        obstacles: the obstacles of the obstacle-driven points (default: the paper's boxes).
+
+    Returns:
+        ``{label: MultiPointCompliance}`` in the order of ``cfg.controllers``.
+
+    Raises:
+        InputError: an unknown controller name.
+    """
     cfg = cfg or ObstacleSceneConfig()
     robot = robot or robots.load("planar_6link")
     obstacles = paper_obstacles() if obstacles is None else obstacles
     end, v1 = paper_points()
-    common = dict(
-        activation_distance=cfg.activation_distance,
-        full_distance=cfg.full_distance,
-        normal_compliance=0.01,
-        far_compliance=0.1,
-    )
-    make = {
+    scene_obstacles = obstacles
+    # normal compliance 0.1 -> 0.01 m/N as a link closes in
+    a, f = cfg.activation_distance, cfg.full_distance
+
+    def planar_rows() -> ObstaclePoints:
+        return ObstaclePoints(
+            scene_obstacles,
+            axes="planar",
+            tangent_compliance=0.05,
+            rotation_compliance=0.01,
+            activation_distance=a,
+            full_distance=f,
+            normal_compliance=0.01,
+            far_compliance=0.1,
+        )
+
+    def normal_rows() -> ObstaclePoints:
+        return ObstaclePoints(
+            scene_obstacles,
+            axes="normal",
+            activation_distance=a,
+            full_distance=f,
+            normal_compliance=0.01,
+            far_compliance=0.1,
+        )
+
+    make: dict[str, Callable[[], list[CompliancePoint | ObstaclePoints]]] = {
         "active stiffness": lambda: [end],
         "fixed v1": lambda: [end, v1],
-        "obstacle (planar rows)": lambda: [
-            end,
-            ObstaclePoints(obstacles, axes="planar", tangent_compliance=0.05, rotation_compliance=0.01, **common),
-        ],
-        "obstacle (normal rows)": lambda: [end, ObstaclePoints(obstacles, axes="normal", **common)],
+        "obstacle (planar rows)": lambda: [end, planar_rows()],
+        "obstacle (normal rows)": lambda: [end, normal_rows()],
     }
     unknown = [c for c in cfg.controllers if c not in make]
     if unknown:
-        from ..errors import InputError
-
         raise InputError(f"controllers: expected names among {list(make)}, got {unknown}")
     return {
         label: MultiPointCompliance(robot, make[label](), null_compliance=cfg.null_compliance)
@@ -110,7 +150,7 @@ def obstacle_controllers(cfg: ObstacleSceneConfig | None = None, robot=None, obs
     }
 
 
-def _disturbance(cfg: ObstacleSceneConfig, profile: str):
+def _disturbance(cfg: ObstacleSceneConfig, profile: str) -> Disturbance:
     from ..drake import Disturbance, Pulse, Step
 
     if profile == "pulse":
@@ -119,15 +159,15 @@ def _disturbance(cfg: ObstacleSceneConfig, profile: str):
         )
     if profile == "step":
         return Disturbance("tip", force=np.asarray(cfg.step_force, dtype=float), profile=Step(cfg.step_start, None))
-    from ..errors import InputError
-
     raise InputError(f"profiles: expected 'pulse' or 'step', got {profile!r}")
 
 
-def _gain_jumps(mp: MultiPointCompliance, qs: np.ndarray, refine: int = 50) -> dict:
-    """Largest change of ``K_j`` between samples, and whether it is a jump: the worst interval is cut
-    into ``refine`` straight sub-steps in ``q``; ``max_dK_refined_share`` is the largest sub-step's
-    share of the interval's total (~ 1/refine for a smooth change, ~ 1 for a jump).
+def _gain_jumps(mp: MultiPointCompliance, qs: np.ndarray, refine: int = 50) -> dict[str, float]:
+    """Largest change of ``K_j`` between samples, and whether it is a jump.
+
+    The worst interval is cut into ``refine`` straight sub-steps in ``q``; ``max_dK_refined_share``
+    is the largest sub-step's share of the interval's total (~ 1/refine for a smooth change, ~ 1 for
+    a jump).
     """
     Ks = np.array([mp.solve(q).K_joint for q in qs])
     dK = np.linalg.norm(np.diff(Ks, axis=0), axis=(1, 2))
@@ -146,14 +186,23 @@ def _gain_jumps(mp: MultiPointCompliance, qs: np.ndarray, refine: int = 50) -> d
 
 def run_obstacle_scene(
     cfg: ObstacleSceneConfig | None = None, *, progress: Callable[[str], None] | None = None
-) -> dict:
+) -> dict[str, Any]:
     """Every (profile, controller) run in Drake; plain results.
 
-    Returns ``{"config": dict, "clearance_at_rest": float, "runs": [row, ...], "series": {profile:
-    {controller: {"t", "q", "clearance", "displacements", "row_names", "virtual_xy"}}}}``: each row
-    has "profile", "controller", "min_clearance" [m], "t_min_clearance" [s], "final_clearance",
-    "peak_end", "peak_virtual" (the paper's v1, observed for every controller), "wall_time" [s],
-    "fallback_count", and where computed "max_dK", "max_dK_over_dq" (see the module docstring).
+    Args:
+        cfg: the settings (default :class:`ObstacleSceneConfig`).
+        progress: called with one line of text per run.
+
+    Returns:
+        ``{"config": dict, "clearance_at_rest": float, "runs": [row, ...], "series": {profile:
+        {controller: {"t", "q", "clearance", "displacements", "row_names", "virtual_xy"}}}}``: each
+        row has "profile", "controller", "min_clearance" [m], "t_min_clearance" [s],
+        "final_clearance", "peak_end", "peak_virtual" (the paper's v1, observed for every
+        controller), "wall_time" [s], "fallback_count", and where computed "max_dK",
+        "max_dK_over_dq" (see the module docstring).
+
+    Raises:
+        InputError: an unknown profile or controller name.
     """
     from ..drake import simulate
 
@@ -164,7 +213,8 @@ def run_obstacle_scene(
     scene = ObstacleScene(robot, obstacles)
     controllers = obstacle_controllers(cfg, robot, obstacles)
     end, v1 = paper_points()
-    rows, series = [], {}
+    rows: list[dict[str, Any]] = []
+    series: dict[str, dict[str, dict[str, Any]]] = {}
     jobs = [(p, c) for p in cfg.profiles for c in controllers]
     for k, (profile, label) in enumerate(jobs, start=1):
         mp = controllers[label]
@@ -182,7 +232,7 @@ def run_obstacle_scene(
         wall = time.perf_counter() - t0
         clearance = np.array([scene.min_distance(q) for q in res.q])
         i = int(np.argmin(clearance))
-        row = {
+        row: dict[str, Any] = {
             "profile": profile,
             "controller": label,
             "min_clearance": float(clearance[i]),
@@ -217,7 +267,15 @@ def run_obstacle_scene(
     }
 
 
-def summary_table(rows: Sequence[dict]) -> str:
+def summary_table(rows: Sequence[dict[str, Any]]) -> str:
+    """One line per run: clearance, displacements and the largest gain change.
+
+    Args:
+        rows: the rows of :func:`run_obstacle_scene`.
+
+    Returns:
+        The table under a header (no trailing newline).
+    """
     head = (
         f"{'profile':<6} {'controller':<24} {'min clear':>10} {'at t':>6} {'final':>8} {'peak x_e':>9} "
         f"{'peak y_e':>9} {'peak y_v1':>9} {'peak rz_v1':>10} {'max dK':>8} {'share':>6}"
@@ -235,14 +293,22 @@ def summary_table(rows: Sequence[dict]) -> str:
 
 
 def obstacle_scene(
-    out_dir, cfg: ObstacleSceneConfig | None = None, *, progress: Callable[[str], None] | None = None
-) -> dict:
-    """Run the comparison and write into ``out_dir``: ``clearance_<profile>.png`` (minimum clearance
-    against time, every controller), ``response_<profile>.png`` (stick figures with the boxes,
-    end-point and v1 displacements, one column per controller), ``summary.json``, ``summary.txt``.
+    out_dir: str | Path, cfg: ObstacleSceneConfig | None = None, *, progress: Callable[[str], None] | None = None
+) -> dict[str, Any]:
+    """Run the comparison and write its figures and summary.
 
-    Returns ``{what: path}`` plus ``"results"``: the plain results of :func:`run_obstacle_scene`
-    (without the time series). About 15 s on 2 cores with the defaults (8 runs of 2 s).
+    Writes into ``out_dir``: ``clearance_<profile>.png`` (minimum clearance against time, every
+    controller), ``response_<profile>.png`` (stick figures with the boxes, end-point and v1
+    displacements, one column per controller), ``summary.json``, ``summary.txt``.
+
+    Args:
+        out_dir: the output folder (created).
+        cfg: the settings (default :class:`ObstacleSceneConfig`).
+        progress: called with one line of text per run, then the table.
+
+    Returns:
+        ``{what: path}`` plus ``"results"``: the plain results of :func:`run_obstacle_scene`
+        (without the time series).
     """
     from ..plotting import plot_clearance, plot_response
 
@@ -252,7 +318,7 @@ def obstacle_scene(
     results = run_obstacle_scene(cfg, progress=progress)
     robot = robots.load("planar_6link")
     polys = obstacle_polygons(paper_obstacles())
-    paths: dict = {}
+    paths: dict[str, Any] = {}
     for profile, runs in results["series"].items():
         force = cfg.pulse_force if profile == "pulse" else cfg.step_force
         what = f"{cfg.pulse_duration:g} s pulse" if profile == "pulse" else "held step"

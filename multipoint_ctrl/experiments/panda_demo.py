@@ -25,7 +25,7 @@ Simulated in Drake (discrete plant, ``time_step = 1e-3`` s, no contact: the clea
 not enforced). Outputs: the minimum clearance to the pipe over time (Coal, over every link), a
 summary with each controller's minimum clearance, hand displacements, and an offline Meshcat
 animation of the three arms side by side, drawn with their collision shapes (the geometry the
-clearance is measured on; the visual meshes would make the page ~15 MB per arm).
+clearance is measured on; the visual meshes would make the page much larger).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ from ..errors import InputError
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
 from ..kinematics.obstacle_points import ObstaclePoints
-from ..kinematics.obstacles import Cylinder, ObstacleScene, normal_task_frame
+from ..kinematics.obstacles import ClosestPoint, Cylinder, Obstacle, ObstacleScene, normal_task_frame
 from ..kinematics.robot_model import RobotModel
 from .scenarios import (
     PANDA_CLEARANCE,
@@ -61,6 +62,9 @@ from .scenarios import (
     PANDA_Q_C,
     PANDA_TORQUE,
 )
+
+if TYPE_CHECKING:
+    from ..drake import Disturbance
 
 __all__ = [
     "PandaDemoConfig",
@@ -97,28 +101,59 @@ class PandaDemoConfig:
     sample_dt: float = 0.01  # [s]
     controllers: Sequence[str] = PANDA_CONTROLLERS
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as a plain dict (tuples as lists, for JSON)."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
 
 def collision_urdf(robot: RobotModel | None = None) -> Path:
-    """example-robot-data's ``panda_collision.urdf`` (spheres and cylinders; Coal and Drake read it)."""
+    """example-robot-data's ``panda_collision.urdf`` (spheres and cylinders; Coal and Drake read it).
+
+    Args:
+        robot: the Panda (default: loaded); its ``urdf_path`` locates the file.
+
+    Returns:
+        The path of ``panda_collision.urdf`` next to the Panda's URDF.
+
+    Raises:
+        InputError: a robot not loaded from a URDF.
+    """
     robot = robot or robots.load("panda")
+    if robot.urdf_path is None:
+        raise InputError("robot: expected a RobotModel loaded from a URDF (robot.urdf_path set), got None")
     return robot.urdf_path.with_name("panda_collision.urdf")
 
 
-def clearance_scene(robot: RobotModel, obstacles) -> ObstacleScene:
-    """The scene the clearance is measured in: every link of ``panda_collision.urdf`` against the
-    obstacles.
+def clearance_scene(robot: RobotModel, obstacles: Sequence[Obstacle]) -> ObstacleScene:
+    """The scene the clearance is measured in: every link of ``panda_collision.urdf`` and the obstacles.
+
+    Args:
+        robot: the Panda.
+        obstacles: the obstacles (the pipe).
+
+    Returns:
+        The :class:`ObstacleScene` of every link with collision geometry against the obstacles.
     """
     return ObstacleScene(robot, obstacles, collision_urdf=collision_urdf(robot))
 
 
-def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = None):
-    """``(robot, q_c, pipe, hand point, fixed elbow point, {label: MultiPointCompliance})``.
+def panda_setup(
+    cfg: PandaDemoConfig | None = None, robot: RobotModel | None = None
+) -> tuple[RobotModel, np.ndarray, Cylinder, CompliancePoint, CompliancePoint, dict[str, MultiPointCompliance]]:
+    """The demo's arm, pipe, points and controllers.
 
     The pipe is placed beside the elbow at ``cfg.clearance`` from ``panda_link4``'s collision
     geometry, on the -y side (where a hand torque about +z swings the elbow).
+
+    Args:
+        cfg: the settings (default :class:`PandaDemoConfig`).
+        robot: the Panda (default: loaded).
+
+    Returns:
+        ``(robot, q_c, pipe, hand point, fixed elbow point, {label: MultiPointCompliance})``.
+
+    Raises:
+        InputError: an unknown controller name in ``cfg.controllers``.
     """
     cfg = cfg or PandaDemoConfig()
     robot = robot or robots.load("panda")
@@ -137,9 +172,9 @@ def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = N
     hand = CompliancePoint(
         "hand",
         PANDA_HAND_FRAME,
-        offset=PANDA_HAND_OFFSET,
+        offset=np.array(PANDA_HAND_OFFSET),
         axes="spatial",
-        compliance=list(cfg.hand_compliance),
+        compliance=np.array(cfg.hand_compliance, dtype=float),
         task_frame="local",
     )
     elbow = CompliancePoint(
@@ -147,7 +182,7 @@ def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = N
         PANDA_ELBOW_LINK,
         offset=c4.p_LP,
         axes=(1,),
-        compliance=[cfg.elbow_compliance],
+        compliance=np.array([cfg.elbow_compliance]),
         task_frame=normal_task_frame(c4.normal_W),
     )
     source = ObstaclePoints(
@@ -158,7 +193,7 @@ def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = N
         far_compliance=10 * cfg.elbow_compliance,
         collision_urdf=urdf,
     )
-    make = {
+    make: dict[str, list[CompliancePoint | ObstaclePoints]] = {
         "active stiffness": [hand],
         "multi-point (fixed elbow)": [hand, elbow],
         "multi-point (obstacle-driven)": [hand, source],
@@ -173,9 +208,10 @@ def panda_setup(cfg: PandaDemoConfig | None = None, robot: RobotModel | None = N
     return robot, q_c, pipe, hand, elbow, ctrls
 
 
-def _disturbance(cfg: PandaDemoConfig):
+def _disturbance(cfg: PandaDemoConfig) -> Disturbance:
     from ..drake import Disturbance, Pulse, Step
 
+    profile: Step | Pulse
     if cfg.profile == "step":
         profile = Step(cfg.t_on, None)
     elif cfg.profile == "pulse":
@@ -184,19 +220,31 @@ def _disturbance(cfg: PandaDemoConfig):
         raise InputError(f"profile: expected 'step' or 'pulse', got {cfg.profile!r}")
     return Disturbance(
         PANDA_HAND_FRAME,
-        offset=PANDA_HAND_OFFSET,
+        offset=np.array(PANDA_HAND_OFFSET),
         force=np.asarray(cfg.force, dtype=float),
         torque=np.asarray(cfg.torque, dtype=float),
         profile=profile,
     )
 
 
-def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[str], None] | None = None) -> dict:
-    """Every controller's run; plain results: ``{"config", "clearance_at_rest", "pipe", "runs": [row],
-    "series": {label: {"t", "q", "clearance", "closest_link"}}}``; each row has "controller",
-    "min_clearance" [m], "t_min_clearance" [s], "closest_link", "final_clearance", "peak_hand",
-    "final_hand" (the hand point's displacement in its rows), "peak_elbow" (along the normal),
-    "wall_time" [s], "fallback_count".
+def run_panda_demo(
+    cfg: PandaDemoConfig | None = None, *, progress: Callable[[str], None] | None = None
+) -> dict[str, Any]:
+    """Every controller's run in Drake; plain results.
+
+    Args:
+        cfg: the settings (default :class:`PandaDemoConfig`).
+        progress: called with one line of text per run.
+
+    Returns:
+        ``{"config", "clearance_at_rest", "pipe", "q_c", "runs": [row], "series": {label: {"t", "q",
+        "clearance", "closest_link"}}}``; each row has "controller", "min_clearance" [m],
+        "t_min_clearance" [s], "closest_link", "final_clearance", "peak_hand", "final_hand" (the
+        hand point's displacement in its rows), "peak_elbow" (along the normal), "wall_time" [s],
+        "fallback_count".
+
+    Raises:
+        InputError: an unknown profile or controller name.
     """
     from ..drake import simulate
 
@@ -204,7 +252,8 @@ def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[st
     say = progress or (lambda msg: None)
     robot, q_c, pipe, hand, elbow, ctrls = panda_setup(cfg)
     scene = clearance_scene(robot, [pipe])
-    rows, series = [], {}
+    rows: list[dict[str, Any]] = []
+    series: dict[str, dict[str, Any]] = {}
     for k, (label, mp) in enumerate(ctrls.items(), start=1):
         t0 = time.perf_counter()
         res = simulate(
@@ -219,7 +268,7 @@ def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[st
             sample_dt=cfg.sample_dt,
         )
         wall = time.perf_counter() - t0
-        closest = [scene.closest(q) for q in res.q]
+        closest = [_closest(scene, q) for q in res.q]
         d = np.array([c.distance for c in closest])
         i = int(np.argmin(d))
         rows.append(
@@ -251,9 +300,24 @@ def run_panda_demo(cfg: PandaDemoConfig | None = None, *, progress: Callable[[st
     }
 
 
+def _closest(scene: ObstacleScene, q: np.ndarray) -> ClosestPoint:
+    c = scene.closest(q)
+    if c is None:  # pragma: no cover - the scene has the pipe, so pairs
+        raise InputError("obstacles: expected at least one (link, obstacle) pair, got none")
+    return c
+
+
 def primitive_visual_urdf(robot: RobotModel | None = None) -> str:
-    """``panda_collision.urdf`` for drawing: each link's collision shapes as its visuals (grey), the
-    locked finger joints fixed, no collision elements (Drake's ``urdf_for_drake`` edits).
+    """``panda_collision.urdf`` for drawing: each link's collision shapes as its visuals (grey).
+
+    The locked finger joints become fixed and the collision elements go (Drake's ``urdf_for_drake``
+    edits).
+
+    Args:
+        robot: the Panda (default: loaded).
+
+    Returns:
+        The URDF text.
     """
     from ..drake.plant import urdf_for_drake
 
@@ -276,14 +340,26 @@ def primitive_visual_urdf(robot: RobotModel | None = None) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def write_panda_animation(path, results: dict, pipe: Cylinder, spacing=(0.0, 1.0, 0.0)) -> Path:
-    """The runs side by side (``spacing`` apart), each with its pipe, as an offline Meshcat page."""
+def write_panda_animation(
+    path: str | Path, results: dict[str, Any], pipe: Cylinder, spacing: Sequence[float] = (0.0, 1.0, 0.0)
+) -> Path:
+    """The runs side by side, each with its pipe, as an offline Meshcat page.
+
+    Args:
+        path: the HTML file to write.
+        results: the results of :func:`run_panda_demo` (its "series").
+        pipe: the pipe, drawn next to each copy of the arm.
+        spacing: the offset between two copies of the arm [m].
+
+    Returns:
+        The path of the page.
+    """
     from ..drake import register_obstacles, write_animation_html
 
     robot = robots.load("panda")
     copies = []
 
-    def add_scene(plant, X_WB):
+    def add_scene(plant: Any, X_WB: Any) -> None:
         X = X_WB.GetAsMatrix4()
         copies.append(X)
         shifted = Cylinder(
@@ -309,16 +385,26 @@ def write_panda_animation(path, results: dict, pipe: Cylinder, spacing=(0.0, 1.0
 
 
 def panda_demo(
-    out_dir,
+    out_dir: str | Path,
     cfg: PandaDemoConfig | None = None,
     *,
     progress: Callable[[str], None] | None = None,
     animation: bool = True,
-) -> dict:
-    """Run the demo and write into ``out_dir``: ``panda_clearance.png`` (minimum clearance to the pipe
-    against time, every controller), ``panda_summary.json``, ``panda_animation.html`` (Meshcat,
-    offline; left to right in the order of the controllers, 1 m apart along y). Returns
-    ``{what: path}`` plus ``"results"`` (the summary). About 10 s on 2 cores.
+) -> dict[str, Any]:
+    """Run the demo and write its figure, summary and animation.
+
+    Writes into ``out_dir``: ``panda_clearance.png`` (minimum clearance to the pipe against time,
+    every controller), ``panda_summary.json``, ``panda_animation.html`` (Meshcat, offline; left to
+    right in the order of the controllers, 1 m apart along y).
+
+    Args:
+        out_dir: the output folder (created).
+        cfg: the settings (default :class:`PandaDemoConfig`).
+        progress: called with one line of text per run and per controller's summary.
+        animation: write the Meshcat animation.
+
+    Returns:
+        ``{what: path}`` plus ``"results"`` (the summary).
     """
     from ..plotting import plot_clearance
 
@@ -327,7 +413,7 @@ def panda_demo(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = run_panda_demo(cfg, progress=say)
-    paths: dict = {}
+    paths: dict[str, Any] = {}
     what = "held" if cfg.profile == "step" else f"{cfg.pulse_duration:g} s pulse"
     paths["clearance"] = plot_clearance(
         out / "panda_clearance.png",
@@ -345,7 +431,8 @@ def panda_demo(
     for r in results["runs"]:
         say(
             f"  {r['controller']:<30} min clearance {r['min_clearance'] * 1e3:6.1f} mm "
-            f"(at rest {results['clearance_at_rest'] * 1e3:.1f} mm), hand moved {np.linalg.norm(r['final_hand'][:3]) * 1e3:.1f} mm "
+            f"(at rest {results['clearance_at_rest'] * 1e3:.1f} mm), "
+            f"hand moved {np.linalg.norm(r['final_hand'][:3]) * 1e3:.1f} mm "
             f"and {np.linalg.norm(r['final_hand'][3:]):.3f} rad"
         )
     paths["results"] = summary

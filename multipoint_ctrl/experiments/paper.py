@@ -19,12 +19,15 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance
-from ..kinematics.obstacles import Box, ObstacleScene
+from ..kinematics.robot_model import RobotModel
+from .planar import chain_positions, obstacle_polygons
 from .scenarios import (
     PAPER_COMPLIANCE_END,
     PAPER_COMPLIANCE_V1,
@@ -34,6 +37,9 @@ from .scenarios import (
     paper_obstacles,
     paper_points,
 )
+
+if TYPE_CHECKING:
+    from ..drake import Disturbance, SimulationResult
 
 __all__ = [
     "PAPER_Q_C",
@@ -51,18 +57,31 @@ __all__ = [
     "ratio_table",
     "save_summary",
     "ExperimentResult",
-    "reproduce",
     "chain_positions",
     "obstacle_polygons",
 ]
 
 
-def paper_controllers(robot=None, *, q_c=PAPER_Q_C, null_compliance_mp=0.1, null_compliance_as=0.1):
-    """``(multi_point, active_stiffness)``: the two MultiPointCompliance of the comparison.
+def paper_controllers(
+    robot: RobotModel | None = None,
+    *,
+    q_c: ArrayLike = PAPER_Q_C,
+    null_compliance_mp: float = 0.1,
+    null_compliance_as: float = 0.1,
+) -> tuple[MultiPointCompliance, MultiPointCompliance]:
+    """The two controllers of the comparison, multi-point and active stiffness.
 
     The multi-point problem is square, so its null-space compliance has no effect; the active
-    stiffness baseline (end-point only) is redundant by 3 and its self-motion compliance is
-    ``null_compliance_as`` [rad/(N m)].
+    stiffness baseline (end-point only) is redundant by 3.
+
+    Args:
+        robot: the six-link arm (default: loaded).
+        q_c: the configuration that sets the virtual point's task frame [rad].
+        null_compliance_mp: the multi-point controller's null-space compliance [rad/(N m)].
+        null_compliance_as: the baseline's self-motion compliance [rad/(N m)].
+
+    Returns:
+        ``(multi_point, active_stiffness)``.
     """
     robot = robot or robots.load("planar_6link")
     end, v1 = paper_points(q_c)
@@ -72,15 +91,25 @@ def paper_controllers(robot=None, *, q_c=PAPER_Q_C, null_compliance_mp=0.1, null
     )
 
 
-def linear_predictions(force=PAPER_FORCE, q_c=PAPER_Q_C, null_compliance_as=0.1) -> dict:
+def linear_predictions(
+    force: ArrayLike = PAPER_FORCE, q_c: ArrayLike = PAPER_Q_C, null_compliance_as: float = 0.1
+) -> dict[str, dict[str, list[float]]]:
     """Static displacements of both points under an end-point force, to first order at ``q_c``.
 
     Point ``i`` moves ``(J C_j J^T)_{i0} F``: block (i, 0) of the achieved compliance.
+
+    Args:
+        force: the end-point force in its task coordinates [N, N, N m].
+        q_c: the equilibrium [rad].
+        null_compliance_as: the baseline's self-motion compliance [rad/(N m)].
+
+    Returns:
+        ``{controller: {"end": d_end, "v1": d_v1}}``, displacements in the points' task coordinates.
     """
     mp, as_ = paper_controllers(q_c=q_c, null_compliance_as=null_compliance_as)
     J = mp.jacobian(q_c)
     F = np.asarray(force, dtype=float)
-    out = {}
+    out: dict[str, dict[str, list[float]]] = {}
     for label, ctrl in (("multi-point", mp), ("active stiffness", as_)):
         C = J @ ctrl.solve(q_c).C_joint @ J.T
         out[label] = {"end": (C[:3, :3] @ F).tolist(), "v1": (C[3:, :3] @ F).tolist()}
@@ -104,7 +133,8 @@ class ExperimentConfig:
     sample_dt: float = 0.005  # [s]
     gains: str = "every_step"
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as a plain dict (tuples as lists, for JSON)."""
         d = asdict(self)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
@@ -114,13 +144,14 @@ class ExperimentResult:
     """Everything the experiment produced: the summary rows and the runs drawn in the figures."""
 
     config: ExperimentConfig
-    rows: list[dict]
-    reference_runs: dict = field(default_factory=dict)  # {profile: {controller: SimulationResult}}
-    all_runs: list = field(default_factory=list, repr=False)  # SimulationResult of every row
-    statics: dict | None = None
-    predictions: dict | None = None
+    rows: list[dict[str, Any]]
+    reference_runs: dict[str, dict[str, SimulationResult]] = field(default_factory=dict)  # {profile: {controller: run}}
+    all_runs: list[SimulationResult] = field(default_factory=list, repr=False)  # the run of every row
+    statics: dict[str, dict[str, Any]] | None = None
+    predictions: dict[str, dict[str, list[float]]] | None = None
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
+        """Settings, rows, statics, linear predictions and ratios, as plain data (for JSON)."""
         return {
             "config": self.config.as_dict(),
             "runs": self.rows,
@@ -130,14 +161,14 @@ class ExperimentResult:
         }
 
 
-def _disturbance(cfg: ExperimentConfig, profile: str, force):
+def _disturbance(cfg: ExperimentConfig, profile: str, force: ArrayLike) -> Disturbance:
     from ..drake import Disturbance, Pulse, Step
 
     prof = Pulse(cfg.pulse_start, cfg.pulse_duration) if profile == "pulse" else Step(cfg.step_start, None)
-    return Disturbance("tip", (0.0, 0.0, 0.0), force=np.asarray(force, dtype=float), profile=prof)
+    return Disturbance("tip", np.zeros(3), force=np.asarray(force, dtype=float), profile=prof)
 
 
-def _row(profile: str, controller: str, damping: float, null_as, res) -> dict:
+def _row(profile: str, controller: str, damping: float, null_as: float | None, res: SimulationResult) -> dict[str, Any]:
     pk, fi = res.peak, res.final
     return {
         "profile": profile,
@@ -153,8 +184,16 @@ def _row(profile: str, controller: str, damping: float, null_as, res) -> dict:
     }
 
 
-def ratio_table(rows: list[dict]) -> list[dict]:
-    """Peak |y_v1| multi-point / active stiffness for every (profile, damping, baseline null)."""
+def ratio_table(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Peak |y_v1| multi-point / active stiffness for every (profile, damping, baseline null).
+
+    Args:
+        rows: the runs' rows (:attr:`ExperimentResult.rows`).
+
+    Returns:
+        One dict per baseline row: "profile", "damping", "null_compliance_as", "peak_y_v1_mp",
+        "peak_y_v1_as" [m] and "ratio".
+    """
     out = []
     for r in rows:
         if r["controller"] != "active stiffness":
@@ -180,22 +219,32 @@ def ratio_table(rows: list[dict]) -> list[dict]:
 def run_paper_experiment(
     cfg: ExperimentConfig | None = None, *, progress: Callable[[str], None] | None = None
 ) -> ExperimentResult:
-    """Run every (profile, damping, controller) of the obstacle experiment in Drake."""
+    """Run every (profile, damping, controller) of the obstacle experiment in Drake.
+
+    Args:
+        cfg: the settings (default :class:`ExperimentConfig`).
+        progress: called with one line of text per run.
+
+    Returns:
+        The rows of every run, the reference runs and the linear predictions.
+    """
     from ..drake import simulate
 
     cfg = cfg or ExperimentConfig()
     say = progress or (lambda msg: None)
     robot = robots.load("planar_6link")
     mp, _ = paper_controllers(robot)
-    rows, ref, runs = [], {}, []
-    jobs = []
+    rows: list[dict[str, Any]] = []
+    ref: dict[str, dict[str, SimulationResult]] = {}
+    runs: list[SimulationResult] = []
+    jobs: list[tuple[str, float, str, float | None]] = []
     for profile in ("pulse", "step"):
         for b in cfg.dampings:
             jobs.append((profile, b, "multi-point", None))
-            for n in cfg.as_null_compliances:
-                jobs.append((profile, b, "active stiffness", n))
+            for null in cfg.as_null_compliances:
+                jobs.append((profile, b, "active stiffness", null))
     for k, (profile, b, ctrl, n) in enumerate(jobs, start=1):
-        controller = mp if ctrl == "multi-point" else MultiPointCompliance(robot, [mp.points[0]], null_compliance=n)
+        controller = mp if n is None else MultiPointCompliance(robot, [mp.points[0]], null_compliance=n)
         duration = cfg.pulse_sim_time if profile == "pulse" else cfg.step_sim_time
         res = simulate(
             controller,
@@ -218,24 +267,30 @@ def run_paper_experiment(
     return ExperimentResult(cfg, rows, ref, all_runs=runs, predictions=linear_predictions(cfg.force))
 
 
-def statics_check(force_magnitude: float = 0.1, settle_time: float = 12.0, damping_ratio: float = 1.0) -> dict:
+def statics_check(
+    force_magnitude: float = 0.1, settle_time: float = 12.0, damping_ratio: float = 1.0
+) -> dict[str, dict[str, Any]]:
     """A small held end-point force, settled: measured compliance vs ``C*`` and the linear prediction.
 
-    Returns per controller the measured end-point displacement per newton along the force, the
-    virtual point's displacement relative to the end-point's, and the prediction of
-    ``(J C_j J^T)[3:, :3] F`` for the virtual point.
+    Args:
+        force_magnitude: the held force, along x and then along y [N].
+        settle_time: how long each run lasts [s].
+        damping_ratio: the damping ratio of the modal damping design.
+
+    Returns:
+        Per controller and force direction: the measured end-point displacement per newton along the
+        force, the virtual point's displacement relative to the end-point's, and the prediction of
+        ``(J C_j J^T)[3:, :3] F`` for the virtual point.
     """
-    from ..drake import simulate
+    from ..drake import Disturbance, Step, simulate
 
     robot = robots.load("planar_6link")
     mp, as_ = paper_controllers(robot)
     J = mp.jacobian(PAPER_Q_C)
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for direction, F in (("x", np.array([force_magnitude, 0.0, 0.0])), ("y", np.array([0.0, force_magnitude, 0.0]))):
         for label, ctrl in (("multi-point", mp), ("active stiffness", as_)):
-            from ..drake import Disturbance, Step
-
-            dist = Disturbance("tip", (0.0, 0.0, 0.0), force=F, profile=Step(0.0, None))
+            dist = Disturbance("tip", np.zeros(3), force=F, profile=Step(0.0, None))
             res = simulate(
                 ctrl,
                 PAPER_Q_C,
@@ -266,194 +321,26 @@ def statics_check(force_magnitude: float = 0.1, settle_time: float = 12.0, dampi
     return out
 
 
-def save_summary(result: ExperimentResult, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result.summary(), indent=2))
-    return path
+def save_summary(result: ExperimentResult, path: str | Path) -> Path:
+    """Write the result's :meth:`~ExperimentResult.summary` as JSON.
 
+    Args:
+        result: the experiment's result.
+        path: the file to write (its folder is created).
 
-# ------------------------------------------------------------------------------ the main job
-
-
-def chain_positions(robot, qs) -> np.ndarray:
-    """``(N, k, 2)`` plane positions of the joints and the tip of a planar arm along ``qs``."""
-    names = [n for n in robot.frame_names if n.startswith("link")] + ["tip"]
-    ids = [robot.frame_id(n) for n in names]
-    out = np.empty((len(qs), len(ids), 2))
-    for i, q in enumerate(np.asarray(qs)):
-        robot.update(q)
-        for j, fid in enumerate(ids):
-            out[i, j] = robot.frame_pose(fid)[1][:2]
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result.summary(), indent=2))
     return out
 
 
-def obstacle_polygons(obstacles) -> list[np.ndarray]:
-    """The boxes' outlines in the plane z = 0, ``(4, 2)`` each [m]."""
-    polys = []
-    for ob in obstacles:
-        sx, sy = ob.size[0] / 2, ob.size[1] / 2
-        corners = np.array([[-sx, -sy, 0], [sx, -sy, 0], [sx, sy, 0], [-sx, sy, 0]])
-        polys.append((corners @ ob.R_WO.T + ob.p_WO)[:, :2])
-    return polys
+def __getattr__(name: str) -> Any:
+    # ``paper.reproduce`` lives in reproduce.py, which imports this module: loaded on first use.
+    if name == "reproduce":
+        from .reproduce import reproduce
 
-
-def _clearance(scene, qs) -> np.ndarray:
-    return np.array([scene.min_distance(q) for q in qs])
-
-
-def _summary_table(rows: list[dict]) -> str:
-    head = (
-        f"{'profile':<6} {'B_j':>4} {'controller':<24} {'peak x_e':>9} {'peak y_e':>9} {'peak x_v1':>9} "
-        f"{'peak y_v1':>9} {'final y_v1':>10} {'min clear':>9}"
-    )
-    lines = [head, "-" * len(head)]
-    for r in rows:
-        ctrl = r["controller"] + ("" if r["null_compliance"] is None else f" (n={r['null_compliance']:g})")
-        clear = r.get("min_clearance")
-        lines.append(
-            f"{r['profile']:<6} {r['damping']:>4g} {ctrl:<24} {r['peak_end'][0]:>9.4f} {r['peak_end'][1]:>9.4f} "
-            f"{r['peak_virtual'][0]:>9.4f} {r['peak_virtual'][1]:>9.4f} {r['final_virtual'][1]:>10.4f} "
-            f"{'' if clear is None else f'{clear:>9.4f}'}"
-        )
-    return "\n".join(lines)
-
-
-def reproduce(
-    out_dir,
-    *,
-    cfg: ExperimentConfig | None = None,
-    progress: Callable[[str], None] | None = None,
-    animation: bool = True,
-) -> dict:
-    """The paper's experiment end to end: every run, figures, summary, statics, Fig. 2, animation.
-
-    Writes into ``out_dir``: ``fig4_fig5_pulse.png``, ``fig4_fig5_step.png`` (multi-point and active
-    stiffness side by side), ``damping_sweep.png``, ``summary.json``, ``summary.txt``,
-    ``fig2_cases.json``, ``runs/*.npz`` (the reference runs) and ``animation.html`` (Meshcat).
-    Returns ``{what: path}``.
-    """
-    from ..plotting import plot_response, plot_sweep
-    from .cases import fig2_cases, format_fig2_table
-
-    say = progress or (lambda msg: None)
-    cfg = cfg or ExperimentConfig()
-    out = Path(out_dir)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    paths: dict[str, Path] = {}
-
-    say("Fig. 2: the three cases on the seven-link arm")
-    cases = fig2_cases()
-    say(format_fig2_table(cases))
-    paths["fig2"] = out / "fig2_cases.json"
-    paths["fig2"].write_text(json.dumps([c.as_dict() for c in cases], indent=2))
-
-    say(f"Obstacle experiment: {2 * len(cfg.dampings) * (1 + len(cfg.as_null_compliances))} closed-loop runs in Drake")
-    result = run_paper_experiment(cfg, progress=say)
-    obstacles = paper_obstacles()
-    robot = robots.load("planar_6link")
-    scene = ObstacleScene(robot, obstacles)
-    say("statics check (small held force, settled)")
-    result.statics = statics_check()
-
-    # clearance of the reference runs and of every run (Coal, through Pinocchio)
-    polys = obstacle_polygons(obstacles)
-    for profile, runs in result.reference_runs.items():
-        fig_runs = {}
-        for ctrl, res in runs.items():
-            name = f"{profile}_{ctrl.replace(' ', '_')}"
-            res.save(out / "runs" / f"{name}.npz")
-            fig_runs[ctrl] = {
-                "t": res.t,
-                "chain_xy": chain_positions(robot, res.q),
-                "displacements": res.displacements,
-                "row_names": res.row_names,
-                "virtual_xy": res.point_positions["v1"][:, :2],
-            }
-        key = f"fig_{profile}"
-        paths[key] = plot_response(
-            out / f"fig4_fig5_{profile}.png",
-            fig_runs,
-            obstacles=polys,
-            title=(
-                f"f = {[float(x) for x in cfg.force]} N at the end-point, {profile}"
-                f"{f' {cfg.pulse_duration:g} s' if profile == 'pulse' else ' held'}, B_j = {cfg.reference_damping:g} I"
-            ),
-        )
-    say("clearance to the obstacles of every run")
-    for row, res in zip(result.rows, result.all_runs):
-        row["min_clearance"] = float(np.min(_clearance(scene, res.q[:: max(1, len(res.q) // 200)])))
-    paths["sweep"] = plot_sweep(
-        out / "damping_sweep.png",
-        result.rows,
-        title="peak virtual end-point displacement towards the obstacles",
-        threshold=float(scene.min_distance(PAPER_Q_C)),
-        threshold_label="link-obstacle clearance at rest",
-    )
-    summary = result.summary()
-    summary["fig2"] = [c.as_dict() for c in cases]
-    summary["obstacles"] = [repr(o) for o in obstacles]
-    summary["clearance_at_rest"] = float(scene.min_distance(PAPER_Q_C))
-    paths["summary"] = out / "summary.json"
-    paths["summary"].write_text(json.dumps(summary, indent=2))
-    text = [
-        format_fig2_table(cases),
-        "",
-        _summary_table(result.rows),
-        "",
-        _ratio_text(summary["ratios"]),
-        "",
-        _statics_text(result.statics),
-    ]
-    paths["summary_txt"] = out / "summary.txt"
-    paths["summary_txt"].write_text("\n".join(text) + "\n")
-    say(_summary_table(result.rows))
-    say(_ratio_text(summary["ratios"]))
-    say(_statics_text(result.statics))
-
-    if animation:
-        say("Meshcat animation (offline HTML)")
-        from ..drake import register_obstacles, write_animation_html
-
-        copies = []
-
-        def add_scene(plant, X_WB):  # the obstacles next to each copy of the arm
-            X = X_WB.GetAsMatrix4()
-            copies.append(X)
-            shifted = [
-                Box(f"{o.name}_{len(copies)}", size=o.size, X_WO=(X[:3, :3] @ o.R_WO, X[:3, :3] @ o.p_WO + X[:3, 3]))
-                for o in obstacles
-            ]
-            register_obstacles(plant, None, shifted, collision=False)
-
-        ref = result.reference_runs["pulse"]
-        paths["animation"] = write_animation_html(
-            out / "animation.html",
-            robots.urdf_path("planar_6link"),
-            {ctrl: (res.t, res.q) for ctrl, res in ref.items()},
-            add_scene=add_scene,
-            spacing=(1.4, 0.0, 0.0),
-            camera=((0.9, -0.6, 1.6), (0.9, 0.35, 0.0)),
-        )
-    return paths
-
-
-def _ratio_text(ratios: list[dict]) -> str:
-    lines = ["peak |y_v1| multi-point / active stiffness (towards the obstacles):"]
-    for r in ratios:
-        lines.append(
-            f"  {r['profile']:<5} B_j = {r['damping']:g} I, baseline null compliance {r['null_compliance_as']:g}: "
-            f"{abs(r['peak_y_v1_mp']) * 1e3:7.1f} mm / {abs(r['peak_y_v1_as']) * 1e3:7.1f} mm = {abs(r['ratio']):.3f}"
-        )
-    return "\n".join(lines)
-
-
-def _statics_text(statics: dict) -> str:
-    lines = ["statics (held small force at the end-point, settled):"]
-    for k, s in statics.items():
-        lines.append(
-            f"  {k:<30} compliance {s['measured_compliance']:.5f} (desired {s['desired_compliance']:.5f}, "
-            f"error {100 * s['compliance_error_rel']:.2f} %), |d_v1| / |d_end| = {s['virtual_over_end']:.2e}, "
-            f"|d_v1 - (J C_j J^T)_10 F| / |d_end| = {s['virtual_prediction_error']:.1e}"
-        )
-    return "\n".join(lines)
+        return reproduce
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -125,13 +125,13 @@ def paper_points(q_c: ArrayLike = PAPER_Q_C) -> tuple[CompliancePoint, Complianc
     Returns:
         ``(end, v1)``: planar rows, ``C*_e`` in world axes and ``C*_v1`` in link 3's frame at ``q_c``.
     """
-    end = CompliancePoint("end", PAPER_END_FRAME, axes="planar", compliance=PAPER_COMPLIANCE_END)
+    end = CompliancePoint("end", PAPER_END_FRAME, axes="planar", compliance=np.array(PAPER_COMPLIANCE_END))
     v1 = CompliancePoint(
         "v1",
         PAPER_V1_FRAME,
-        offset=PAPER_V1_OFFSET,
+        offset=np.array(PAPER_V1_OFFSET),
         axes="planar",
-        compliance=PAPER_COMPLIANCE_V1,
+        compliance=np.array(PAPER_COMPLIANCE_V1),
         task_frame=link3_rotation(q_c),
     )
     return end, v1
