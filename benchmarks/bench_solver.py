@@ -279,7 +279,6 @@ def optimise_eq11(J, C_des, W=None, null_compliance=NULL_COMPLIANCE, *, info: di
 # the cases
 
 
-
 def paper_case() -> tuple[MultiPointCompliance, np.ndarray]:
     """The obstacle experiment: end-point "tip" and a virtual point mid link 3 in link 3's frame at q_c."""
     points = [
@@ -474,10 +473,10 @@ def bench_growth(args) -> dict:
                 reps = {k: _calibrate(f, args.growth_batch_s) for k, f in funcs.items()}
                 points.append((i, j, funcs, reps, {}))
     for p in range(args.growth_passes):
-        for i, j, funcs, reps, store in points:
+        for _i, _j, funcs, reps, store in points:
             run_batches(funcs, reps, args.growth_batches, store, offset=p)
         print(f"  pass {p + 1}/{args.growth_passes} done", flush=True)
-    for i, j, funcs, reps, store in points:
+    for i, j, _funcs, reps, store in points:
         t = summarise(store, "svd", reps)
         res["svd_us"][i, j] = t["median_us"]["svd"]
         res["solve_joint_compliance_us"][i, j] = t["median_us"]["sjc"]
@@ -656,8 +655,8 @@ def main(argv=None) -> int:
         )
     if info["loadavg_start"] and info["loadavg_start"][0] > 1.0:
         print(
-            f"  note: 1-min load average {info['loadavg_start'][0]:.2f} before the run: other (or just finished) processes; "
-            "timings of the larger sizes (OpenBLAS threads) will be inflated"
+            f"  note: 1-min load average {info['loadavg_start'][0]:.2f} before the run: "
+            "other (or just finished) processes; timings of the larger sizes (OpenBLAS threads) will be inflated"
         )
     if info.get("core_uncommitted_changes"):
         print(f"  note: multipoint_ctrl/ has uncommitted changes: {info['core_uncommitted_changes']}")
@@ -699,18 +698,20 @@ def main(argv=None) -> int:
         if "m60_n20" in growth:
             g = growth["m60_n20"]
             print(
-                f"  m = 60, n = 20 ({g['case']}, rank {g['rank']}): solve_joint_compliance {g['solve_joint_compliance_ms']:.3f} ms, "
+                f"  m = 60, n = 20 ({g['case']}, rank {g['rank']}): "
+                f"solve_joint_compliance {g['solve_joint_compliance_ms']:.3f} ms, "
                 f"MultiPointCompliance.solve {g['mp_solve_ms']:.3f} ms, numpy svd {g['svd_ms']:.3f} ms"
             )
         fm = growth["flop_model_solve_joint_compliance"]
         print(
-            f"  flop model t = t0 + c rows m min(rows, m): t0 = {fm['t0_us']:.1f} us, c = {fm['c_us_per_rows_m_min'] * 1e3:.3g} ns, "
+            f"  flop model t = t0 + c rows m min(rows, m): t0 = {fm['t0_us']:.1f} us, "
+            f"c = {fm['c_us_per_rows_m_min'] * 1e3:.3g} ns, "
             f"relative residual median {fm['median_rel_residual']:.2f}, max {fm['max_rel_residual']:.2f}"
         )
         print(f"  plot: {args.plot}")
 
     targets = []
-    for c, short in zip(cases, ("6x6", "18x7")):
+    for c, short in zip(cases, ("6x6", "18x7"), strict=True):
         r = c["timing"]["ratio_to_numpy svd"]["solve_joint_compliance"]
         targets.append(
             {
@@ -780,7 +781,8 @@ def main(argv=None) -> int:
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     if info["loadavg_end"]:
         print(
-            f"\nload average at the end {info['loadavg_end'][0]:.2f} (times on a loaded 2-core machine vary; ratios less so)"
+            f"\nload average at the end {info['loadavg_end'][0]:.2f} "
+            "(times on a loaded 2-core machine vary; ratios less so)"
         )
     print(f"wrote {args.out} ({elapsed:.0f} s)")
     return 0

@@ -31,15 +31,15 @@ h((W J)(W J)^T)`` and ``V psi(S) V^T = g((W J)^T (W J))`` with ``h(mu) = psi(sqr
 ``g(mu) = psi(sqrt mu)``, both C1 on [0, inf) and zero near 0 (below the band), so ``C_j`` is a C1
 function of ``J`` whatever the ordering, multiplicity or rank of the singular values; it is
 symmetric positive definite (where ``C*`` is definite and ``n > 0``: every direction has
-``phi_i > 0`` or ``psi_i < 1``), so ``K_j`` is C1 too. It is also bounded: ``phi(s) <= 1.125 / s_hi`` for every band (``psi``
-only shrinks as ``s_lo`` grows, and ``max psi(s)/s = 1.125/s_hi`` for ``s_lo = 0``), so
-``||C_j||_2 <= (1.125 / s_hi)^2 ||W C* W^T||_2 + ||N||_2``, a cap on the compliance an
-ill-conditioned ``J`` would otherwise ask for. The price: inside the band the points'
+``phi_i > 0`` or ``psi_i < 1``), so ``K_j`` is C1 too. It is also bounded: ``phi(s) <= 1.125 / s_hi``
+for every band (``psi`` only shrinks as ``s_lo`` grows, and ``max psi(s)/s = 1.125/s_hi`` for
+``s_lo = 0``), so ``||C_j||_2 <= (1.125 / s_hi)^2 ||W C* W^T||_2 + ||N||_2``, a cap on the
+compliance an ill-conditioned ``J`` would otherwise ask for. The price: inside the band the points'
 compliance is not the one asked for (``C_achieved`` and ``cost`` say by how much), and the band has
 the units of the singular values of ``W J`` (m/rad for translation rows with ``W = I``; rad/rad for
 rotation rows).
 
-The solution is returned as a :class:`~multipoint_ctrl.compliance.ComplianceSolution` whose fields
+The solution is returned as a :class:`~multipoint_ctrl.core.solution.ComplianceSolution` whose fields
 are those of ``C_j`` above (``rank`` and ``case`` as the exact solver counts them, ``J_a = J V_p``,
 ``J_b = V_p^T``). ``MultiPointCompliance(..., solver=ContinuousSolver(band))`` uses it at every
 solve; the exact solver stays the default.
@@ -70,7 +70,8 @@ DEFAULT_BAND = (0.005, 0.02)
 def smoothstep(x: Any) -> np.ndarray:
     """``3 x^2 - 2 x^3`` of ``x`` clipped to [0, 1]: 0 -> 0, 1 -> 1, zero slope at both ends."""
     x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
+    out: np.ndarray = x * x * (3.0 - 2.0 * x)
+    return out
 
 
 def retention(s: Any, band: tuple[float, float] = DEFAULT_BAND) -> np.ndarray:
@@ -128,8 +129,9 @@ def solve_continuous(
     rank_tol: Any = None,
     band: Any = DEFAULT_BAND,
 ) -> ComplianceSolution:
-    """The continuous counterpart of :func:`~multipoint_ctrl.solve_joint_compliance` (same arguments,
-    validated the same way, plus ``band``; see the module docstring). Equal to it wherever every
+    """The continuous counterpart of :func:`~multipoint_ctrl.solve_joint_compliance`, plus ``band``.
+
+    Same arguments, validated the same way (see the module docstring). Equal to it wherever every
     singular value of ``W J`` is at least ``band[1]``.
     """
     band = _check_band(band)

@@ -224,9 +224,11 @@ class StiffnessKernel:
 
 
 def stiffness_kernel(pb: Problem, T: np.ndarray, m: int) -> StiffnessKernel | None:
-    """The :class:`StiffnessKernel` of ``pb`` for ``J = T J6`` with ``m`` joints, or None where no
-    fast path applies (``Z`` given; a matrix ``N`` or no ``N`` when under-constrained; a full ``W``
-    when over-constrained; ``C*`` not definite with the margin)."""
+    """The :class:`StiffnessKernel` of ``pb`` for ``J = T J6`` with ``m`` joints, or None where no fast path applies.
+
+    No fast path applies where ``Z`` is given, where ``N`` is a matrix or absent when under-constrained,
+    where ``W`` is a full matrix when over-constrained, or where ``C*`` is not definite with the margin.
+    """
     if pb.Zm is not None:
         return None
     rows = T.shape[0]
@@ -241,6 +243,7 @@ def stiffness_kernel(pb: Problem, T: np.ndarray, m: int) -> StiffnessKernel | No
         r, k = rows, m
         cond_bound = limit / (1.2 * math.sqrt(fac.cond))
         kind = "square"
+        n_inv = 0.0
     elif rows < m:
         fac = pb.c_factor
         if null is None or isinstance(null, np.ndarray) or fac is None:
@@ -249,6 +252,7 @@ def stiffness_kernel(pb: Problem, T: np.ndarray, m: int) -> StiffnessKernel | No
         r, k = m, rows
         cond_bound = limit / 1.2
         kind = "under"
+        n_inv = 1.0 / float(null)
     else:
         if Wv is not None and Wv.ndim != 1:
             return None
@@ -260,16 +264,17 @@ def stiffness_kernel(pb: Problem, T: np.ndarray, m: int) -> StiffnessKernel | No
         r, k = rows, m
         cond_bound = limit / (1.2 * pb.cond_W * math.sqrt(fac.cond))
         kind = "over"
+        n_inv = 0.0
     from scipy.linalg import blas, lapack  # here: a solve alone needs numpy only
 
     delta = 2.0 * (r + k + 1) * _EPS
     kappa2_max = min(cond_bound * cond_bound, 0.25 / delta)
     Tmap = np.ascontiguousarray(np.vstack(maps))
-    n_inv = 0.0 if kind != "under" else 1.0 / float(null)  # type: ignore[arg-type]
     eye_n = np.eye(m) * n_inv
     dpotrf, dtrtri, nrm2 = lapack.dpotrf, lapack.dtrtri, blas.dnrm2
 
     def evaluate(J6: np.ndarray) -> np.ndarray | None:
+        K: np.ndarray
         M = Tmap @ J6
         if kind == "square":
             K = G = M.T @ M

@@ -8,10 +8,12 @@ rows are expressed in, its desired compliance ``C*_i`` in that frame and its wei
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import InputError
 from . import validate as V
@@ -29,7 +31,7 @@ AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 _TASK_FRAMES = ("world", "local")
 
 
-def parse_axes(axes) -> tuple[int, ...]:
+def parse_axes(axes: str | Iterable[Any]) -> tuple[int, ...]:
     """The twist rows of an ``axes`` value: a name of :data:`AXES` or a sequence of indices 0..5."""
     if isinstance(axes, str):
         if axes not in AXES:
@@ -48,7 +50,7 @@ def parse_axes(axes) -> tuple[int, ...]:
     return rows
 
 
-def check_rotation(R, name: str, atol: float = 1e-6) -> np.ndarray:
+def check_rotation(R: npt.ArrayLike, name: str, atol: float = 1e-6) -> np.ndarray:
     """``R`` as a 3 x 3 rotation matrix (orthonormal, determinant +1)."""
     R = V.matrix(R, name, (3, 3))
     err = float(np.max(np.abs(R.T @ R - np.eye(3))))
@@ -66,7 +68,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class CompliancePoint:
     """One controlled point: where it is, which rows it controls and how compliant it should be.
 
@@ -82,29 +84,45 @@ class CompliancePoint:
         task_frame: the frame the rows are expressed in: "world", "local" (the point frame as it
             moves), a 3 x 3 rotation ``R_WT`` (columns: task axes in world coordinates), or a
             callable ``q -> R_WT``.
+
+    The attributes hold the validated values: ``offset`` (3,), ``compliance`` (l x l) and ``weight``
+    (l,) as read-only float arrays, a fixed ``task_frame`` rotation as a read-only 3 x 3 array.
     """
 
     name: str
     frame: str
-    offset: np.ndarray = field(default=(0.0, 0.0, 0.0))
-    axes: str | Sequence[int] = "spatial"
-    compliance: np.ndarray = field(default=None)
-    weight: np.ndarray | float = 1.0
-    task_frame: str | np.ndarray | Callable = "world"
+    offset: np.ndarray
+    axes: str | Sequence[int]
+    compliance: np.ndarray
+    weight: np.ndarray
+    task_frame: str | np.ndarray | Callable[[np.ndarray], npt.ArrayLike]
+    rows: tuple[int, ...] = field(init=False, repr=False)
 
-    def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name:
-            raise InputError(f"name: expected a non-empty string, got {self.name!r}")
-        if not isinstance(self.frame, str) or not self.frame:
-            raise InputError(f"frame: expected a frame name (non-empty string), got {self.frame!r}")
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        offset: npt.ArrayLike = (0.0, 0.0, 0.0),
+        axes: str | Sequence[int] = "spatial",
+        compliance: npt.ArrayLike | None = None,
+        weight: npt.ArrayLike = 1.0,
+        task_frame: str | npt.ArrayLike | Callable[[np.ndarray], npt.ArrayLike] = "world",
+    ) -> None:
+        if not isinstance(name, str) or not name:
+            raise InputError(f"name: expected a non-empty string, got {name!r}")
+        if not isinstance(frame, str) or not frame:
+            raise InputError(f"frame: expected a frame name (non-empty string), got {frame!r}")
         set_ = object.__setattr__
-        set_(self, "offset", _readonly(V.vector(self.offset, "offset", 3)))
-        rows = parse_axes(self.axes)
+        set_(self, "name", name)
+        set_(self, "frame", frame)
+        set_(self, "offset", _readonly(V.vector(offset, "offset", 3)))
+        set_(self, "axes", axes)
+        rows = parse_axes(axes)
         set_(self, "rows", rows)
         l = len(rows)
-        if self.compliance is None:
+        if compliance is None:
             raise InputError(f"compliance: expected {l} positive values or a {l} x {l} SPD matrix, got None")
-        c = V.as_float_array(self.compliance, "compliance")
+        c = V.as_float_array(compliance, "compliance")
         if c.ndim == 1:
             c = V.vector(c, "compliance", l)
             if np.any(c <= 0):
@@ -113,25 +131,24 @@ class CompliancePoint:
         else:
             c = V.symmetric_psd(c, "compliance", l, definite=True)
         set_(self, "compliance", _readonly(c))
-        w = V.as_float_array(self.weight, "weight")
+        w = V.as_float_array(weight, "weight")
         if w.ndim == 0:
             w = np.full(l, float(w))
         w = V.vector(w, "weight", l)
         if np.any(w <= 0):
             raise InputError(f"weight: expected positive values, got {w.tolist()}")
         set_(self, "weight", _readonly(w))
-        tf = self.task_frame
-        if isinstance(tf, str):
-            if tf not in _TASK_FRAMES:
+        if isinstance(task_frame, str):
+            if task_frame not in _TASK_FRAMES:
                 raise InputError(
-                    f"task_frame: expected 'world', 'local', a 3 x 3 rotation R_WT or a callable q -> R_WT, got {tf!r}"
+                    "task_frame: expected 'world', 'local', a 3 x 3 rotation R_WT or a callable q -> R_WT, "
+                    f"got {task_frame!r}"
                 )
-        elif callable(tf):
-            pass
+            set_(self, "task_frame", task_frame)
+        elif callable(task_frame):
+            set_(self, "task_frame", task_frame)
         else:
-            set_(self, "task_frame", _readonly(check_rotation(tf, "task_frame")))
-
-    rows: tuple[int, ...] = field(init=False, repr=False)
+            set_(self, "task_frame", _readonly(check_rotation(task_frame, "task_frame")))
 
     @property
     def n_rows(self) -> int:
@@ -140,16 +157,17 @@ class CompliancePoint:
 
     @property
     def row_names(self) -> tuple[str, ...]:
+        """Names of the controlled rows, in order (from "x", "y", "z", "rx", "ry", "rz")."""
         return tuple(AXIS_NAMES[r] for r in self.rows)
 
     def __repr__(self) -> str:
         c = self.compliance
         comp = np.diagonal(c).tolist() if V.is_diagonal(c) else c.tolist()
         tf = self.task_frame
-        tf = tf if isinstance(tf, str) else ("callable" if callable(tf) else np.round(tf, 4).tolist())
+        frame = tf if isinstance(tf, str) else ("callable" if callable(tf) else np.round(tf, 4).tolist())
         w = self.weight
-        w = float(w[0]) if np.all(w == w[0]) else w.tolist()
+        weight = float(w[0]) if np.all(w == w[0]) else w.tolist()
         return (
             f"CompliancePoint({self.name!r}, frame={self.frame!r}, offset={self.offset.tolist()}, "
-            f"axes={'/'.join(self.row_names)}, compliance={comp}, weight={w}, task_frame={tf})"
+            f"axes={'/'.join(self.row_names)}, compliance={comp}, weight={weight}, task_frame={frame})"
         )

@@ -93,8 +93,10 @@ class Factor(NamedTuple):
 
 
 def definite_factor(X: np.ndarray, p: int, *, inverse: bool) -> Factor | None:
-    """The :class:`Factor` of ``X`` (``inverse``: of ``X^-1``), or None unless ``X`` is definite with
-    the fast paths' margin for a ``p x p`` core (:data:`DEFINITE_MARGIN`)."""
+    """The :class:`Factor` of ``X`` (``inverse``: of ``X^-1``), or None unless ``X`` is definite enough.
+
+    Definite enough: with the fast paths' margin for a ``p x p`` core (:data:`DEFINITE_MARGIN`).
+    """
     d = X.diagonal()
     if np.count_nonzero(X) == np.count_nonzero(d):
         dl = d.tolist()
@@ -186,14 +188,14 @@ class Problem:
 
     def check_jacobian(self, J: Any) -> np.ndarray:
         """``J`` as a finite float (rows x m) matrix matching this problem."""
-        J = V.matrix(J, "J", (self.rows, None))
-        if J.shape[1] == 0:
-            raise InputError(f"J: expected at least one row and one column, got shape {J.shape}")
-        m = J.shape[1]
+        Jm = V.matrix(J, "J", (self.rows, None))
+        if Jm.shape[1] == 0:
+            raise InputError(f"J: expected at least one row and one column, got shape {Jm.shape}")
+        m = Jm.shape[1]
         for name, value in (("null_compliance", self.null), ("Z", self.Zm)):
             if isinstance(value, np.ndarray) and value.shape != (m, m):
-                raise InputError(f"{name}: expected shape ({m}, {m}) for J of shape {J.shape}, got {value.shape}")
-        return J
+                raise InputError(f"{name}: expected shape ({m}, {m}) for J of shape {Jm.shape}, got {value.shape}")
+        return Jm
 
     # ---------------------------------------------------------------- what the fast paths need
     # (computed on first use and kept; plain attributes, as these sit on every solve's path)

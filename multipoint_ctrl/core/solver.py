@@ -85,8 +85,10 @@ def solve_joint_compliance(
 
 
 def solve(J: np.ndarray, pb: Problem) -> ComplianceSolution:
-    """The exact solver on a checked ``J`` (finite, ``pb.rows`` x m): a fast path where one is
-    certified, else the general SVD path. The default ``solver`` of ``MultiPointCompliance``."""
+    """The exact solver on a checked ``J`` (finite, ``pb.rows`` x m): a certified fast path, else the SVD path.
+
+    The default ``solver`` of ``MultiPointCompliance``.
+    """
     sol = solve_fast(J, pb)
     return sol if sol is not None else solve_svd(J, pb)
 

@@ -7,6 +7,8 @@ wrong, what was expected and what came.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +32,7 @@ _EPS = float(np.finfo(float).eps)
 # for finiteness. Any failure goes to the exact check, which raises the same error as before.
 
 
-def as_float_array(value, name: str) -> np.ndarray:
+def as_float_array(value: object, name: str) -> np.ndarray:
     """``value`` as a float64 array; a clear error if it cannot be one."""
     if type(value) is np.ndarray and value.dtype is _F64:
         return value  # what np.asarray(value, dtype=float) returns, without the call
@@ -42,13 +44,14 @@ def as_float_array(value, name: str) -> np.ndarray:
 
 
 def check_finite(arr: np.ndarray, name: str) -> None:
+    """Raise :class:`NotFiniteError` (with the count of bad entries) unless every entry of ``arr`` is finite."""
     # one reduction: a finite sum means finite entries; inf, nan (or a sum that overflows) ->
     # the exact, entrywise check decides
     if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
         raise NotFiniteError(name, int(np.count_nonzero(~np.isfinite(arr))))
 
 
-def vector(value, name: str, size: int | None = None) -> np.ndarray:
+def vector(value: object, name: str, size: int | None = None) -> np.ndarray:
     """A finite 1-D float vector (of ``size`` entries when given)."""
     arr = as_float_array(value, name)
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
@@ -57,7 +60,7 @@ def vector(value, name: str, size: int | None = None) -> np.ndarray:
     return arr
 
 
-def matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
+def matrix(value: object, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
     """A finite 2-D float matrix; ``None`` in ``shape`` leaves that dimension free."""
     arr = as_float_array(value, name)
     rows, cols = shape
@@ -70,10 +73,11 @@ def matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)
 
 def is_diagonal(arr: np.ndarray) -> bool:
     """True where every off-diagonal entry is zero (counted: no ``arr - diag(arr)`` is formed)."""
-    return np.count_nonzero(arr) == np.count_nonzero(arr.diagonal())
+    return bool(np.count_nonzero(arr) == np.count_nonzero(arr.diagonal()))
 
 
 def check_symmetric(arr: np.ndarray, name: str) -> None:
+    """Raise :class:`NotSymmetricError` unless ``max |arr - arr^T| <= SYM_RTOL * max(1, max |arr|)``."""
     asym = float(np.max(np.abs(arr - arr.T))) if arr.size else 0.0
     scale = max(1.0, float(np.max(np.abs(arr)))) if arr.size else 1.0
     if asym > SYM_RTOL * scale:
@@ -83,10 +87,11 @@ def check_symmetric(arr: np.ndarray, name: str) -> None:
 def psd_tolerance(eigenvalues: np.ndarray) -> float:
     """Round-off allowance for a zero eigenvalue: 100 n eps max |lambda|."""
     n = max(1, eigenvalues.shape[0])
-    return 100.0 * n * np.finfo(float).eps * max(float(np.max(np.abs(eigenvalues), initial=0.0)), 1e-300)
+    tol: float = 100.0 * n * np.finfo(float).eps * max(float(np.max(np.abs(eigenvalues), initial=0.0)), 1e-300)
+    return tol
 
 
-def symmetric_psd(value, name: str, size: int, *, definite: bool) -> np.ndarray:
+def symmetric_psd(value: object, name: str, size: int, *, definite: bool) -> np.ndarray:
     """A symmetric positive semidefinite (or definite) ``size x size`` matrix.
 
     Diagonal matrices are checked on their diagonal; others by their eigenvalues.
@@ -112,7 +117,8 @@ def symmetric_psd(value, name: str, size: int, *, definite: bool) -> np.ndarray:
     return arr
 
 
-def positive_scalar(value, name: str) -> float:
+def positive_scalar(value: Any, name: str) -> float:
+    """``value`` as a positive finite float; :class:`InputError` naming ``name`` otherwise."""
     if type(value) is float and 0.0 < value < math.inf:
         return value
     try:
@@ -124,7 +130,7 @@ def positive_scalar(value, name: str) -> float:
     return x
 
 
-def distinct_names(names, argument: str, what: str) -> None:
+def distinct_names(names: Iterable[str], argument: str, what: str) -> None:
     """:class:`DuplicateNameError` naming ``argument`` where ``names`` repeat (``what``: "point names")."""
     names = list(names)
     dup = sorted({n for n in names if names.count(n) > 1})

@@ -85,7 +85,8 @@ class MultiPointCompliance:
                 sources.append(p)
             else:
                 raise InputError(
-                    f"points[{i}]: expected a CompliancePoint or a point source (ObstaclePoints), got {type(p).__name__}"
+                    f"points[{i}]: expected a CompliancePoint or a point source (ObstaclePoints), "
+                    f"got {type(p).__name__}"
                 )
         if not static:
             raise InputError("points: expected at least one CompliancePoint, got none")

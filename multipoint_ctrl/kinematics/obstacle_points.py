@@ -4,13 +4,13 @@ The paper defines a virtual end-point as the point of the arm closest to an obst
 at the middle of link 3. :class:`ObstaclePoints` is a *point source* that does what the definition
 says: in the ``points`` list of :class:`~multipoint_ctrl.MultiPointCompliance`, beside ordinary
 :class:`~multipoint_ctrl.CompliancePoint` s, it asks an
-:class:`~multipoint_ctrl.obstacles.ObstacleScene` (Coal's signed distances through Pinocchio) at
+:class:`~multipoint_ctrl.kinematics.obstacles.ObstacleScene` (Coal's signed distances through Pinocchio) at
 every ``solve(q)`` for the (link, obstacle) pairs closer than ``activation_distance`` and puts one
 virtual point at each pair's closest point P on the link.
 
 **The point's rows.** Its Jacobian is the link's: ``Jv_P = Jv_L - [p_WP - p_WL]x Jw_L``
 (``LOCAL_WORLD_ALIGNED``, L the link frame), expressed in the task frame ``R_WT`` of
-:func:`~multipoint_ctrl.obstacles.normal_task_frame`, whose **y axis is the separating normal**
+:func:`~multipoint_ctrl.kinematics.obstacles.normal_task_frame`, whose **y axis is the separating normal**
 (from the link towards the obstacle). ``axes`` chooses the rows:
 
 * ``"normal"`` (default): the normal row only, ``n^T Jv_P``. This is the one direction that changes
@@ -68,12 +68,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..core import validate as V
-from ..core.points import CompliancePoint
 from ..core.blend import BLENDS, BlendInfo
+from ..core.points import CompliancePoint
 from ..errors import InputError
 from .obstacles import MESH_MODES, ClosestPoint, Obstacle, ObstacleScene, check_obstacles
 from .robot_model import RobotModel
@@ -96,7 +98,7 @@ OBSTACLE_AXES: dict[str, tuple[int, ...]] = {"normal": (1,), "translation": (0, 
 MAX_PENETRATION = 1.0
 
 
-def _pos(value, name: str, unit: str) -> float:
+def _pos(value: Any, name: str, unit: str) -> float:
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -111,7 +113,7 @@ class ObstaclePoints(PointSource):
     """A source of virtual end-points at the links' closest points to obstacles (module docstring).
 
     Args:
-        obstacles: :class:`~multipoint_ctrl.obstacles.Box`, ``Sphere``, ``Cylinder`` specs (distinct names).
+        obstacles: :class:`~multipoint_ctrl.kinematics.shapes.Box`, ``Sphere``, ``Cylinder`` specs (distinct names).
         links: the robot's link frames to watch; default every link with collision geometry that
             moves (links welded to the base have a zero Jacobian and are left out).
         activation_distance: ``d_act`` [m]: a pair closer than this gets a point (fading in).
@@ -131,7 +133,7 @@ class ObstaclePoints(PointSource):
         name: prefix of the points' names (``"<name>:<link>/<obstacle>"``).
         collision_urdf: the URDF with the links' collision geometry (default the robot's, e.g.
             example-robot-data's ``panda_collision.urdf`` for the Panda).
-        meshes: "convex" or "mesh" (see :data:`~multipoint_ctrl.obstacles.MESH_MODES`).
+        meshes: "convex" or "mesh" (see :data:`~multipoint_ctrl.kinematics.obstacles.MESH_MODES`).
         reference: preferred direction of the task z axis (``normal_task_frame``).
     """
 
@@ -153,7 +155,7 @@ class ObstaclePoints(PointSource):
     meshes: str = "convex"
     reference: Sequence[float] = (0.0, 0.0, 1.0)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "obstacles", check_obstacles(self.obstacles))
         if not self.obstacles:
@@ -218,43 +220,49 @@ class ObstaclePoints(PointSource):
     # ------------------------------------------------------------------ the law
     @property
     def rows(self) -> tuple[int, ...]:
+        """The rows of each point, as indices into the task twist (:data:`OBSTACLE_AXES` of ``axes``)."""
         return OBSTACLE_AXES[self.axes]
 
-    def closeness(self, distance) -> np.ndarray | float:
-        """``r(d) = clip((d_act - d) / (d_act - d_full), 0, 1)``."""
+    def closeness(self, distance: npt.ArrayLike) -> np.ndarray | float:
+        """``r(d) = clip((d_act - d) / (d_act - d_full), 0, 1)`` of ``distance`` [m]."""
+        d_act, d_full = self.activation_distance, self.full_distance
+        assert d_full is not None  # __post_init__ resolves the default
         r = np.clip(
-            (self.activation_distance - np.asarray(distance, dtype=float))
-            / (self.activation_distance - self.full_distance),
+            (d_act - np.asarray(distance, dtype=float)) / (d_act - d_full),
             0.0,
             1.0,
         )
         return float(r) if r.ndim == 0 else r
 
-    def fade(self, distance) -> np.ndarray | float:
+    def fade(self, distance: npt.ArrayLike) -> np.ndarray | float:
         """``alpha(d) = 3 r^2 - 2 r^3``: 0 at and beyond activation, 1 at and below full effect."""
         r = np.asarray(self.closeness(distance))
         a = r * r * (3.0 - 2.0 * r)
         return float(a) if a.ndim == 0 else a
 
-    def compliance_at(self, distance) -> np.ndarray | float:
+    def compliance_at(self, distance: npt.ArrayLike) -> np.ndarray | float:
         """Normal compliance ``c(d) = c_far^(1 - r) c_near^r`` [m/N]."""
+        c_far = self.far_compliance
+        assert c_far is not None  # __post_init__ resolves the default
         r = np.asarray(self.closeness(distance))
-        c = self.far_compliance ** (1.0 - r) * self.normal_compliance**r
+        c = c_far ** (1.0 - r) * self.normal_compliance**r
         return float(c) if c.ndim == 0 else c
 
-    def weight_at(self, distance) -> np.ndarray | float:
+    def weight_at(self, distance: npt.ArrayLike) -> np.ndarray | float:
         """Weight ``w(d) = w_far^(1 - r) w_near^r`` of the point's rows."""
         r = np.asarray(self.closeness(distance))
         w = self.far_weight ** (1.0 - r) * self.weight**r
         return float(w) if w.ndim == 0 else w
 
     def law(self, d: float) -> tuple[float, float, float]:
-        """``(alpha, c, w)`` at one distance (scalar arithmetic; the per-step path)."""
-        r = (self.activation_distance - d) / (self.activation_distance - self.full_distance)
+        """``(alpha, c, w)`` at one distance ``d`` [m] (scalar arithmetic; the per-step path)."""
+        d_full, c_far = self.full_distance, self.far_compliance
+        assert d_full is not None and c_far is not None  # __post_init__ resolves the defaults
+        r = (self.activation_distance - d) / (self.activation_distance - d_full)
         r = 0.0 if r < 0.0 else (1.0 if r > 1.0 else r)
         return (
             r * r * (3.0 - 2.0 * r),
-            self.far_compliance ** (1.0 - r) * self.normal_compliance**r,
+            c_far ** (1.0 - r) * self.normal_compliance**r,
             self.far_weight ** (1.0 - r) * self.weight**r,
         )
 
@@ -278,7 +286,7 @@ class ActivePoint:
 
     Attributes:
         name: ``"<source name>:<link>/<obstacle>"``.
-        closest: the :class:`~multipoint_ctrl.obstacles.ClosestPoint` it sits at (``p_LP`` its offset
+        closest: the :class:`~multipoint_ctrl.kinematics.obstacles.ClosestPoint` it sits at (``p_LP`` its offset
             on frame ``closest.link``).
         alpha: fade factor in (0, 1].
         R_WT: task frame (y along ``closest.normal_W``).
@@ -299,11 +307,14 @@ class ActivePoint:
 
     @property
     def distance(self) -> float:
+        """Signed distance [m] of the link to the obstacle (negative: minus the penetration depth)."""
         return self.closest.distance
 
     def as_compliance_point(self) -> CompliancePoint:
-        """The static :class:`~multipoint_ctrl.CompliancePoint` with the same frame, offset, rows,
-        task frame, compliance and weight (its rows of ``J`` are this point's at this ``q``).
+        """The static :class:`~multipoint_ctrl.CompliancePoint` with this point's frame, offset and rows.
+
+        Its task frame, compliance and weight are this point's too, so its rows of ``J`` are this
+        point's at this ``q``.
         """
         return CompliancePoint(
             self.name.replace(":", "_").replace("/", "_"),
@@ -332,15 +343,18 @@ class ObstaclePointSource(BoundPointSource):
         last_blend: the :class:`BlendInfo` of the last solve (None where no point was active).
         stats: counters: ``solves`` (subset solves), ``capped`` (multilinear solves beyond
             ``max_fading``), ``invalid`` (pairs skipped: Coal gave no separating direction or an
-            invalid penetration, see :data:`multipoint_ctrl.obstacles.EPA_TOLERANCE`).
+            invalid penetration, see :data:`multipoint_ctrl.kinematics.obstacles.EPA_TOLERANCE`).
     """
 
-    def __init__(self, spec: ObstaclePoints, robot: RobotModel):
+    def __init__(self, spec: ObstaclePoints, robot: RobotModel) -> None:
         if not isinstance(spec, ObstaclePoints):
             raise InputError(f"spec: expected ObstaclePoints, got {type(spec).__name__}")
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
         self.spec = spec
+        self.name = spec.name
+        self.blend = spec.blend
+        self.max_fading = spec.max_fading
         links = spec.links
         if links is None:
             probe = ObstacleScene(robot, spec.obstacles, collision_urdf=spec.collision_urdf, meshes=spec.meshes)
@@ -364,21 +378,6 @@ class ObstaclePointSource(BoundPointSource):
         self.last_blend: BlendInfo | None = None
         self.stats = {"solves": 0, "capped": 0, "invalid": 0}
 
-    @property
-    def name(self) -> str:  # type: ignore[override]
-        """The spec's name (the prefix of its points' names)."""
-        return self.spec.name
-
-    @property
-    def blend(self) -> str:  # type: ignore[override]
-        """The spec's blend."""
-        return self.spec.blend
-
-    @property
-    def max_fading(self) -> int:  # type: ignore[override]
-        """The spec's cap of the multilinear blend."""
-        return self.spec.max_fading
-
     def observe_blend(self, info: BlendInfo | None) -> None:
         """Keep how the last solve blended (``last_blend``) and count its solves."""
         self.last_blend = info
@@ -386,12 +385,12 @@ class ObstaclePointSource(BoundPointSource):
             self.stats["solves"] += info.n_solves
             self.stats["capped"] += int(info.capped)
 
-    def active_points(self, q) -> list[ActivePoint]:
-        """The points at ``q``: one per (link, obstacle) pair closer than the activation distance."""
+    def active_points(self, q: np.ndarray) -> list[ActivePoint]:
+        """The points at ``q`` (validated): one per (link, obstacle) pair closer than the activation distance."""
         spec = self.spec
         closest = self.scene.closest_points(q)
         robot = self.scene.robot  # updated at q by closest_points
-        out = []
+        out: list[ActivePoint] = []
         for c in closest:
             if not c.distance < spec.activation_distance:
                 continue
@@ -431,8 +430,9 @@ class ObstaclePointSource(BoundPointSource):
 
 
 def _task_frame(n: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """:func:`~multipoint_ctrl.obstacles.normal_task_frame` of a unit ``n`` and a unit ``ref``, without
-    the argument checks (the per-step path; the same arithmetic and the same fallback).
+    """:func:`~multipoint_ctrl.kinematics.obstacles.normal_task_frame` of a unit ``n`` and a unit ``ref``.
+
+    Without the argument checks (the per-step path; the same arithmetic and the same fallback).
     """
     z = ref - (ref @ n) * n
     nz = math.sqrt(z @ z)

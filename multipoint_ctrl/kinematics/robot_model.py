@@ -7,10 +7,12 @@ configuration and serves every frame's pose and ``LOCAL_WORLD_ALIGNED`` Jacobian
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from ..core import validate as V
@@ -34,10 +36,10 @@ class RobotModel:
         model: pin.Model,
         name: str | None = None,
         *,
-        urdf_path=None,
-        package_dirs=None,
+        urdf_path: str | os.PathLike[str] | None = None,
+        package_dirs: Iterable[str | os.PathLike[str]] | None = None,
         locked_joints: tuple[str, ...] = (),
-    ):
+    ) -> None:
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self._dyn_data = self.model.createData()  # dynamics never disturb the kinematics cache
@@ -51,17 +53,24 @@ class RobotModel:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_urdf(cls, path, package_dirs=None, *, name: str | None = None) -> RobotModel:
+    def from_urdf(
+        cls,
+        path: str | os.PathLike[str],
+        package_dirs: Iterable[str | os.PathLike[str]] | None = None,
+        *,
+        name: str | None = None,
+    ) -> RobotModel:
         """Load a fixed-base arm from a URDF file (Pinocchio's parser)."""
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"path: expected an existing URDF file, got {str(path)!r}")
+        urdf = Path(path)
+        if not urdf.is_file():
+            raise InputError(f"path: expected an existing URDF file, got {str(urdf)!r}")
         dirs = [str(p) for p in (package_dirs or [])]
         # package_dirs resolve meshes (geometry models, Drake); the kinematic tree needs none.
-        model = pin.buildModelFromUrdf(str(path))
-        return cls(model, name or path.stem, urdf_path=path, package_dirs=dirs)
+        model = pin.buildModelFromUrdf(str(urdf))
+        return cls(model, name or urdf.stem, urdf_path=urdf, package_dirs=dirs)
 
     def copy(self) -> RobotModel:
+        """An independent RobotModel of this model (point frames added so far included), with fresh data."""
         return RobotModel(
             self.model,
             self.name,
@@ -73,14 +82,19 @@ class RobotModel:
     # ------------------------------------------------------------------ sizes and names
     @property
     def nq(self) -> int:
-        return self.model.nq
+        """Size of the configuration vector ``q``."""
+        nq: int = self.model.nq
+        return nq
 
     @property
     def nv(self) -> int:
-        return self.model.nv
+        """Number of joint velocities (columns of a Jacobian)."""
+        nv: int = self.model.nv
+        return nv
 
     @property
     def frame_names(self) -> list[str]:
+        """Names of every frame of the model, in index order."""
         return [f.name for f in self.model.frames]
 
     @property
@@ -90,19 +104,22 @@ class RobotModel:
 
     @property
     def q_lower(self) -> np.ndarray:
+        """Lower joint position limits [rad or m] (a copy)."""
         return np.array(self.model.lowerPositionLimit)
 
     @property
     def q_upper(self) -> np.ndarray:
+        """Upper joint position limits [rad or m] (a copy)."""
         return np.array(self.model.upperPositionLimit)
 
     def frame_id(self, name: str, argument: str = "frame") -> int:
         """Index of frame ``name``; :class:`FrameNotFound` (listing the frames) if there is none."""
         if not isinstance(name, str) or not self.model.existFrame(name):
             raise FrameNotFound(name, self.frame_names, argument)
-        return self.model.getFrameId(name)
+        fid: int = self.model.getFrameId(name)
+        return fid
 
-    def add_point_frame(self, name: str, parent: str, offset=(0.0, 0.0, 0.0)) -> int:
+    def add_point_frame(self, name: str, parent: str, offset: npt.ArrayLike = (0.0, 0.0, 0.0)) -> int:
         """Add an ``OP_FRAME`` named ``name`` on frame ``parent`` at ``offset`` [m] (in ``parent``).
 
         The data is rebuilt (a Model's Data must be made after ``addFrame``).
@@ -113,7 +130,7 @@ class RobotModel:
         parent_frame = self.model.frames[pid]
         placement = parent_frame.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
         frame = pin.Frame(name, parent_frame.parentJoint, pid, placement, pin.FrameType.OP_FRAME)
-        fid = self.model.addFrame(frame, False)
+        fid: int = self.model.addFrame(frame, False)
         self.data = self.model.createData()
         self._dyn_data = self.model.createData()
         self._q_cached = None
@@ -121,19 +138,20 @@ class RobotModel:
         return fid
 
     # ------------------------------------------------------------------ per-configuration
-    def check_q(self, q, name: str = "q") -> np.ndarray:
+    def check_q(self, q: object, name: str = "q") -> np.ndarray:
+        """``q`` as a finite float vector of ``nq`` entries; an error naming ``name`` otherwise."""
         return V.vector(q, name, self.nq)
 
-    def update(self, q) -> None:
+    def update(self, q: npt.ArrayLike) -> None:
         """Forward kinematics, joint Jacobians and frame placements at ``q`` (once per q)."""
-        q = np.asarray(q, dtype=float)
-        if self._q_cached is not None and np.array_equal(q, self._q_cached):
+        qa = np.asarray(q, dtype=float)
+        if self._q_cached is not None and np.array_equal(qa, self._q_cached):
             return
-        key = q.tobytes()
+        key = qa.tobytes()
         if key != self._q_jac_key:  # else update_jacobians(q) ran last: the joint placements are at q
-            pin.computeJointJacobians(self.model, self.data, q)
+            pin.computeJointJacobians(self.model, self.data, qa)
         pin.updateFramePlacements(self.model, self.data)
-        self._q_cached = q.copy()
+        self._q_cached = qa.copy()
         self._q_jac_key = key
 
     def update_jacobians(self, q: np.ndarray) -> None:
@@ -153,7 +171,8 @@ class RobotModel:
 
     def frame_jacobian(self, frame_id: int) -> np.ndarray:
         """6 x nv Jacobian (linear; angular), ``LOCAL_WORLD_ALIGNED``, at the last ``update``."""
-        return pin.getFrameJacobian(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        J: np.ndarray = pin.getFrameJacobian(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return J
 
     def stack_frame_jacobians(self, frame_ids: Sequence[int], out: np.ndarray) -> np.ndarray:
         """Fill ``out`` (6 n x nv) with the frames' 6-row Jacobians (:meth:`frame_jacobian`), stacked.
@@ -166,9 +185,11 @@ class RobotModel:
         return out
 
     def point_jacobian(self, frame_id: int, p_WP: np.ndarray) -> np.ndarray:
-        """6 x nv Jacobian of the point P of frame ``frame_id``'s body at ``p_WP`` [m] (world), at the
-        last :meth:`update`: the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian shifted to P,
-        ``Jv_P = Jv_F - [p_WP - p_WF]x Jw_F`` (the angular rows are the frame's)."""
+        """6 x nv Jacobian of the point P of frame ``frame_id``'s body at ``p_WP`` [m] (world), at the last update.
+
+        The frame's ``LOCAL_WORLD_ALIGNED`` Jacobian (:meth:`update`) shifted to P,
+        ``Jv_P = Jv_F - [p_WP - p_WF]x Jw_F`` (the angular rows are the frame's).
+        """
         J = self.frame_jacobian(frame_id)
         J[:3] -= pin.skew(np.asarray(p_WP, dtype=float) - self.data.oMf[frame_id].translation) @ J[3:]
         return J
@@ -178,17 +199,21 @@ class RobotModel:
         X = self.data.oMf[frame_id]
         return X.rotation.copy(), X.translation.copy()
 
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
         """Joint-space inertia ``M(q)`` [kg m^2] (Pinocchio CRBA, symmetrised)."""
         M = pin.crba(self.model, self._dyn_data, np.asarray(q, dtype=float))  # upper triangle filled
-        return np.where(self._upper, M, M.T)
+        out: np.ndarray = np.where(self._upper, M, M.T)
+        return out
 
-    def gravity(self, q) -> np.ndarray:
+    def gravity(self, q: npt.ArrayLike) -> np.ndarray:
         """Generalised gravity ``g(q)`` [N m]: the torque that holds the arm still against gravity."""
-        return pin.computeGeneralizedGravity(self.model, self._dyn_data, np.asarray(q, dtype=float)).copy()
+        g: np.ndarray = pin.computeGeneralizedGravity(self.model, self._dyn_data, np.asarray(q, dtype=float)).copy()
+        return g
 
     def neutral(self) -> np.ndarray:
-        return pin.neutral(self.model)
+        """The model's neutral configuration ``q`` (zero angles for revolute joints)."""
+        q: np.ndarray = pin.neutral(self.model)
+        return q
 
     def __repr__(self) -> str:
         return f"RobotModel({self.name!r}, nq={self.nq}, joints={self.joint_names})"

@@ -70,7 +70,7 @@ class BoundPointSource(abc.ABC):
     blend: str = "threshold"
     max_fading: int = 4
 
-    def observe_blend(self, info: BlendInfo | None) -> None:
+    def observe_blend(self, info: BlendInfo | None) -> None:  # noqa: B027 - an optional hook, not abstract
         """Told after each solve how it blended (None: no point was present). Default: nothing."""
 
     @abc.abstractmethod
@@ -86,7 +86,7 @@ class StaticPoints(PointSource):
         name: a label for the source.
     """
 
-    def __init__(self, points: Sequence[CompliancePoint], name: str = "points"):
+    def __init__(self, points: Sequence[CompliancePoint], name: str = "points") -> None:
         points = list(points)
         if not points:
             raise InputError("points: expected at least one CompliancePoint, got none")
@@ -126,12 +126,12 @@ class BoundStaticPoints(BoundPointSource):
         moving: indices of the points whose task frame moves with the arm.
     """
 
-    def __init__(self, spec: StaticPoints, robot: RobotModel):
+    def __init__(self, spec: StaticPoints, robot: RobotModel) -> None:
         self.spec = spec
         self.name = spec.name
         self.points = spec.points
         self.robot = robot
-        self.frame_ids = []
+        self.frame_ids: list[int] = []
         for p in self.points:
             robot.frame_id(p.frame, argument=f"points[{p.name!r}].frame")
             self.frame_ids.append(robot.add_point_frame(FRAME_PREFIX + p.name, p.frame, p.offset))
@@ -174,9 +174,8 @@ class BoundStaticPoints(BoundPointSource):
         """``R_WT`` of point ``k`` after an update at ``q``; None for the world frame."""
         p = self.points[k]
         tf = p.task_frame
-        fixed = self._fixed_R[k]
-        if fixed is not None:
-            return fixed
+        if isinstance(tf, np.ndarray):
+            return tf  # a fixed rotation (validated by CompliancePoint)
         if isinstance(tf, str):
             if tf == "world":
                 return None

@@ -143,7 +143,9 @@ def test_weights(planar7, rng):
         check(J, C, W=Wfull, null=0.1, fast=label == "a")
     mp = fig2_mp(planar7, "b", W=np.r_[[10.0] * 3, [1.0] * 15])
     J = mp.jacobian(FIG2_Q)
-    assert_same(mp.solve(FIG2_Q), general(J, np.array(mp.C_des), mp.problem.Wv, 0.1), J, np.array(mp.C_des), mp.problem.Wv)
+    assert_same(
+        mp.solve(FIG2_Q), general(J, np.array(mp.C_des), mp.problem.Wv, 0.1), J, np.array(mp.C_des), mp.problem.Wv
+    )
 
 
 def test_matrix_null_compliance_and_raw_Z(planar7, paper_mp, paper_q, rng):
@@ -279,7 +281,7 @@ def test_deferred_fields_are_ordinary_fields(paper_mp, paper_q):
 
 
 def reference_jacobian(mp, q):
-    """eq. (6) stacked as before issue 5: each point's 6-row Jacobian rotated into its task frame."""
+    """eq. (6) stacked directly, as a reference: each point's 6-row Jacobian rotated into its task frame."""
     mp.robot.update(q)
     rows = []
     for k, p in enumerate(mp.points):
@@ -359,7 +361,7 @@ def test_point_poses_after_a_solve(paper_mp, paper_q, rng):
     fresh = mpc.MultiPointCompliance(
         paper_mp.robot.copy().__class__.from_urdf(paper_mp.robot.urdf_path), list(paper_mp.points)
     )
-    for name, (R, p) in paper_mp.point_poses(q).items():
+    for name, (_R, p) in paper_mp.point_poses(q).items():
         R0, p0 = fresh.point_poses(q)[name]
         np.testing.assert_allclose(p, p0, atol=1e-15)
         assert not np.allclose(p, other[name][1])

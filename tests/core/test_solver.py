@@ -631,7 +631,7 @@ def test_inputs_not_modified(rng):
     W, N = weights(6, rng), spd(7, rng)
     copies = [a.copy() for a in (J, C, W, N)]
     solve_joint_compliance(J, C, W, null_compliance=N)
-    for a, b in zip((J, C, W, N), copies):
+    for a, b in zip((J, C, W, N), copies, strict=True):
         np.testing.assert_array_equal(a, b)
 
 

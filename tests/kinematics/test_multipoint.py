@@ -24,7 +24,6 @@ EPS = np.finfo(float).eps
 H = 1e-5  # central-difference step [rad]
 
 
-
 def fd_tolerance(scale: float) -> float:
     """Bound on a central difference of a pose of size ``scale`` [m]: truncation H^2/6 times the third
     derivative (<= scale for revolute joints) plus round-off eps/H, with a 10x margin."""
