@@ -93,7 +93,7 @@ def _square(J: np.ndarray, pb: Problem, limit: float) -> ComplianceSolution | No
     inv = _inverse(J)
     if inv is None or not inv[1] < limit:  # kappa_F(J) >= cond_2(J); NaN fails too
         return None
-    Y = fac.times(J)
+    Y = fac.F * J if fac.diagonal else fac.F @ J  # F J (fac.times, inlined on this per-call path)
     K = Y.T @ Y  # J^T C*^-1 J, symmetric by construction (one syrk)
     m = J.shape[1]
     return ComplianceSolution.deferred(K, m, ConstraintCase.SQUARE, None, _Rest(J, pb, m, "square", inv[0], None))

@@ -138,6 +138,8 @@ class Problem:
         rank_tol: None (the default ``max(rows, m) * eps``) or a positive float.
     """
 
+    __slots__ = ("C", "Wv", "null", "Zm", "rank_tol", "_cache")
+
     def __init__(
         self,
         C_des: Any,
@@ -159,6 +161,7 @@ class Problem:
         self.Wv = None if Wv is not None and Wv.ndim == 1 and bool(np.all(Wv == 1.0)) else Wv
         self.null, self.Zm = validate_null(null_compliance, Z, m if m is not None else 0)
         self.rank_tol = None if rank_tol is None else V.positive_scalar(rank_tol, "rank_tol")
+        self._cache: dict[Any, Any] = {}
 
     @classmethod
     def from_validated(
@@ -172,6 +175,7 @@ class Problem:
         """A problem from inputs that are already validated (no checks: a controller's per-step path)."""
         self = cls.__new__(cls)
         self.C, self.Wv, self.null, self.Zm, self.rank_tol = C, Wv, null, Zm, rank_tol
+        self._cache = {}
         return self
 
     @property
@@ -198,24 +202,24 @@ class Problem:
         return Jm
 
     # ---------------------------------------------------------------- what the fast paths need
-    # (computed on first use and kept; plain attributes, as these sit on every solve's path)
+    # (computed on first use and kept in ``_cache``: slots and a dict, as these sit on every solve's path)
     @property
     def c_factor(self) -> Factor | None:
         """``T`` with ``T^T T = C*^-1`` (the square and under-constrained paths), or None."""
-        d = self.__dict__
-        if "_c_factor" not in d:
-            d["_c_factor"] = definite_factor(self.C, self.rows, inverse=True)
-        out: Factor | None = d["_c_factor"]
+        cache = self._cache
+        if "c" not in cache:
+            cache["c"] = definite_factor(self.C, self.C.shape[0], inverse=True)
+        out: Factor | None = cache["c"]
         return out
 
     def d_factor(self, m: int) -> Factor | None:
         """``F`` with ``F^T F = W C* W^T`` (the over-constrained path; ``W`` None or diagonal), or None."""
-        cache = self.__dict__.setdefault("_d_factors", {})
-        if m not in cache:
+        cache, key = self._cache, ("d", m)
+        if key not in cache:
             Wv, C = self.Wv, self.C
             D = C if Wv is None else Wv[:, None] * C * Wv[None, :]  # W C* W^T, diagonal where C* is
-            cache[m] = definite_factor(D, m, inverse=False)
-        out: Factor | None = cache[m]
+            cache[key] = definite_factor(D, m, inverse=False)
+        out: Factor | None = cache[key]
         return out
 
     @property
@@ -227,9 +231,13 @@ class Problem:
         return float(a.max() / a.min())
 
     def fast_limit(self, rows: int, m: int) -> float:
-        """The fast paths' bound on ``cond_2(J)`` for a ``rows x m`` Jacobian."""
-        tol = self.rank_tol if self.rank_tol is not None else max(rows, m) * _EPS
-        return min(FAST_COND_SQUARE if rows == m else FAST_COND_NORMAL, 0.5 / tol)
+        """The fast paths' bound on ``cond_2(J)`` for a ``rows x m`` Jacobian (kept per shape)."""
+        key = (rows, m)
+        limit: float | None = self._cache.get(key)
+        if limit is None:
+            tol = self.rank_tol if self.rank_tol is not None else max(rows, m) * _EPS
+            limit = self._cache[key] = min(FAST_COND_SQUARE if rows == m else FAST_COND_NORMAL, 0.5 / tol)
+        return limit
 
     def __repr__(self) -> str:
         W = "I" if self.Wv is None else ("diag" if self.Wv.ndim == 1 else "matrix")

@@ -81,7 +81,8 @@ def solve_joint_compliance(
         A :class:`~multipoint_ctrl.core.solution.ComplianceSolution`.
     """
     J, pb = prepare(J, C_des, W, null_compliance=null_compliance, Z=Z, rank_tol=rank_tol)
-    return solve(J, pb)
+    sol = solve_fast(J, pb)  # solve(J, pb), one call fewer on this per-call path
+    return sol if sol is not None else solve_svd(J, pb)
 
 
 def solve(J: np.ndarray, pb: Problem) -> ComplianceSolution:

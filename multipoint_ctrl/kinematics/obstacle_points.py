@@ -22,11 +22,11 @@ virtual point at each pair's closest point P on the link.
 * ``"planar"``: tangent x, normal y and the rotation about z (``rotation_compliance``), the
   paper's rows for a planar arm.
 
-Measured (``experiments.obstacle_scene``): for a link *between* two obstacles, normal rows are not
-enough. The two points face each other across the link, their normal rows are (nearly) opposite,
-``n^T Jv_P1 ~ -n^T Jv_P2``, and together constrain one direction, leaving the link free to turn
-about them; the link's ends then swing into the boxes (8 mm minimum clearance against 22 mm for the
-paper's rows under the paper's 20 N pulse). Use ``axes="planar"`` there.
+For a link *between* two obstacles, normal rows are not enough. The two points face each other
+across the link, their normal rows are (nearly) opposite, ``n^T Jv_P1 ~ -n^T Jv_P2``, and together
+constrain one direction, leaving the link free to turn about them; the link's ends then swing into
+the boxes (``experiments.obstacle_scene`` measures it; the README quotes the figures). Use
+``axes="planar"`` there.
 
 **The law** (``d`` the signed distance; ``d_act = activation_distance``, ``d_full = full_distance``):
 the closeness ``r(d) = clip((d_act - d) / (d_act - d_full), 0, 1)`` (0 at activation, 1 at and
