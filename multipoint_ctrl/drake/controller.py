@@ -1,32 +1,41 @@
 """MultiPointComplianceController: the multi-point compliance law (eq. 19) as a Drake LeafSystem.
 
 Thin by design: it turns the ``estimated_state`` (and optional ``desired_state``) port into arrays,
-asks the framework-free :class:`~multipoint_ctrl.MultiPointCompliance` for ``K_j(q)`` (and
-Pinocchio for ``M(q)``, ``g(q)``), and does the matrix-vector products of
-``tau = -K_j (q - q_c) - B_j (v - v_c) (+ g(q))``. The per-state part is cached with
-``estimated_state`` as its only prerequisite, as Drake's own controllers keep their per-state
-kinematics: in a cache entry of its own where a ``desired_state`` port exists (a new desired state
-does not solve again), else in the ``actuation`` output's cache entry, which then depends on
-``estimated_state`` alone.
+asks :class:`~multipoint_ctrl.MultiPointCompliance` for ``K_j(q)`` (and Pinocchio for ``M(q)``,
+``g(q)``) and :func:`~multipoint_ctrl.core.law.impedance_torque` for
+``tau = -K_j (q - q_d) - B_j (v - v_d) (+ g(q))``. Everything an evaluation computes is a fresh value
+or lives in the Context, so one controller may be evaluated on several Contexts at once.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import threading
+import weakref
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import (
+    BasicVector,
+    CacheEntry,
+    Context,
+    InputPort,
+    LeafSystem,
+    OutputPort,
+    ValueProducer,
+)
 
 from ..core import validate as V
+from ..core.law import impedance_torque, modal_damping, modal_damping_unchecked
 from ..errors import InputError
-from ..core.law import modal_damping, modal_damping_unchecked
 from ..kinematics.multipoint import MultiPointCompliance
 from .plant import JointMap
 
-__all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS"]
+__all__ = ["MultiPointComplianceController", "ControllerDiagnostics", "DEFAULT_DAMPING", "GAINS"]
 
 _log = logging.getLogger(__name__)
 
@@ -41,17 +50,69 @@ DEFAULT_DAMPING = 1.0
 #: The accepted values of ``gains``.
 GAINS = ("every_step", "fixed")
 
+#: The per-state part of the law: ``(K_j, B_j, g)``, with ``B_j`` a matrix or a float ``b`` (``b I``)
+#: and ``g`` None without gravity compensation. A new tuple per state, never modified.
+_Gains = tuple[np.ndarray, "np.ndarray | float", "np.ndarray | None"]
 
-class _StateGains:
-    """The per-state part of the law (the cache entry's value): K_j(q), B_j(q), g(q)."""
+# One lock per MultiPointCompliance: its kinematics (one Pinocchio Data per model) serve one call at a
+# time, so the controllers that share it take turns for the calls into it.
+_KINEMATICS_LOCKS: weakref.WeakKeyDictionary[MultiPointCompliance, threading.Lock] = weakref.WeakKeyDictionary()
+_KINEMATICS_LOCKS_GUARD = threading.Lock()
 
-    __slots__ = ("K", "B", "g", "fallback")
 
-    def __init__(self):
-        self.K = None
-        self.B = None
-        self.g = None
-        self.fallback = False
+def _kinematics_lock(mp: MultiPointCompliance) -> threading.Lock:
+    with _KINEMATICS_LOCKS_GUARD:
+        lock = _KINEMATICS_LOCKS.get(mp)
+        if lock is None:
+            lock = _KINEMATICS_LOCKS[mp] = threading.Lock()
+        return lock
+
+
+class ControllerDiagnostics:
+    """What a controller's fallbacks have done so far: counters and warn-once flags.
+
+    Diagnostics only: they are written by the evaluations and read by the user, never by any output
+    of the controller. Thread-safe (a lock guards every update).
+
+    Attributes:
+        fallback_count: evaluations of the per-state gains that used ``K_j(q_c)`` (or ``B_j(q_c)``)
+            because ``K_j(q)`` (or the modal damping) could not be had.
+        nonfinite_count: evaluations that sent zero torque because the torque was not finite.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.fallback_count = 0
+        self.nonfinite_count = 0
+        self._warned_fallback = False
+        self._warned_nonfinite = False
+
+    def record_fallback(self, q: np.ndarray, reason: str) -> None:
+        """Count one fallback to the equilibrium gains at ``q``; warn the first time."""
+        with self._lock:
+            self.fallback_count += 1
+            first, self._warned_fallback = not self._warned_fallback, True
+        if first:
+            _log.warning(
+                "MultiPointComplianceController: no usable K_joint at q = %s (%s); using K_joint at "
+                "q_equilibrium instead (warned once; see fallback_count)",
+                np.array2string(np.asarray(q), precision=4),
+                reason,
+            )
+
+    def record_nonfinite(self) -> None:
+        """Count one non-finite torque replaced by zero; warn the first time."""
+        with self._lock:
+            self.nonfinite_count += 1
+            first, self._warned_nonfinite = not self._warned_nonfinite, True
+        if first:
+            _log.warning(
+                "MultiPointComplianceController: non-finite torque (state or desired state not "
+                "finite?); sending zero torque instead (warned once)"
+            )
+
+    def __repr__(self) -> str:
+        return f"ControllerDiagnostics(fallback_count={self.fallback_count}, nonfinite_count={self.nonfinite_count})"
 
 
 class MultiPointComplianceController(LeafSystem):
@@ -60,6 +121,11 @@ class MultiPointComplianceController(LeafSystem):
     ``tau = -K_j(q) (q - q_c) - B_j (v - v_c) + [g(q)]`` [N m], where ``K_j = C_j^{-1}`` is the joint
     stiffness that :meth:`MultiPointCompliance.solve` gives (eq. 14-16), ``q_c`` the equilibrium
     (``v_c = 0``), or the ``desired_state`` input when that port is declared.
+
+    The per-state part (``K_j(q)``, ``B_j(q)`` with ``damping_ratio``, ``g(q)``) depends on
+    ``estimated_state`` only. With a ``desired_state`` port it is kept in a cache entry of its own,
+    so that a new desired state does not solve again; without one the ``actuation`` output depends on
+    ``estimated_state`` alone and its own cache entry keeps it.
 
     Args:
         mp: the arm and its compliance points.
@@ -90,20 +156,24 @@ class MultiPointComplianceController(LeafSystem):
     ``multipoint_ctrl.drake.controller`` logger; ``fallback_count`` counts such evaluations. A
     torque that still is not finite (a NaN state or desired state) is replaced by zero, with one
     warning. No NaN or infinite torque ever leaves the system.
+
+    Thread safety: one controller may be evaluated on several Contexts from several threads. The
+    calls into ``mp`` (whose kinematics hold one Pinocchio Data) are serialised per ``mp``; nothing
+    else is shared but :attr:`diagnostics`.
     """
 
     def __init__(
         self,
         mp: MultiPointCompliance,
-        q_equilibrium,
-        damping=None,
+        q_equilibrium: Any,
+        damping: Any = None,
         gains: str = "every_step",
         gravity_compensation: bool = False,
         *,
-        damping_ratio=None,
+        damping_ratio: float | None = None,
         desired_state_port: bool = False,
         plant: MultibodyPlant | None = None,
-    ):
+    ) -> None:
         super().__init__()
         if not isinstance(mp, MultiPointCompliance):
             raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
@@ -125,18 +195,9 @@ class MultiPointComplianceController(LeafSystem):
         if damping_ratio is not None and damping is not None:
             raise InputError("damping, damping_ratio: expected at most one of them, got both")
         zeta = None if damping_ratio is None else V.positive_scalar(damping_ratio, "damping_ratio")
-        self._map = JointMap.trivial(m) if plant is None else self._plant_map(plant, mp)
-
-        self._mp = mp
-        self._m = m
-        self._q_c = q_c
-        self._gains = gains
-        self._zeta = zeta
-        self._gravity = bool(gravity_compensation)
-        self._every_step = gains == "every_step"
-        self.fallback_count = 0
-        self._warned_fallback = False
-        self._warned_nonfinite = False
+        if plant is not None and not isinstance(plant, MultibodyPlant):
+            raise InputError(f"plant: expected a pydrake MultibodyPlant, got {type(plant).__name__}")
+        self._map = JointMap.trivial(m) if plant is None else JointMap.from_plant(plant, robot)
 
         sol = mp.solve(q_c)
         K_c = sol.K_joint
@@ -146,76 +207,68 @@ class MultiPointComplianceController(LeafSystem):
                 f"gains='fixed' and the fallback of 'every_step'), got none: "
                 f"{sol.K_joint_reason or 'K_joint is not finite'}"
             )
-        self._K_c = np.array(K_c)
-        self._K_c.setflags(write=False)
+        K_c = np.array(K_c)
+        K_c.setflags(write=False)
+        B: np.ndarray | float
         if zeta is not None:
-            self._B_c = modal_damping(self._K_c, robot.mass_matrix(q_c), zeta)
-            self._b = None
+            B_c = modal_damping(K_c, robot.mass_matrix(q_c), zeta)
+            B = B_c
         else:
-            self._B_c, self._b = self._damping_matrix(DEFAULT_DAMPING if damping is None else damping, m)
-        self._B_c.setflags(write=False)
-        self._per_state_K = self._every_step
-        self._per_state_B = self._every_step and zeta is not None
+            B_c, b = _damping_matrix(DEFAULT_DAMPING if damping is None else damping, m)
+            B = B_c if b is None else b  # a float: impedance_torque's b I
+        B_c.setflags(write=False)
 
-        # ports
+        self._mp = mp
+        self._m = m
+        self._q_c = q_c
+        self._K_c = K_c
+        self._B_c = B_c
+        self._gains = gains
+        self._zeta = zeta
+        self._gravity = bool(gravity_compensation)
+        self._B = B
+        self._equilibrium_gains: _Gains = (K_c, B, None)
+        self._kinematics_lock = _kinematics_lock(mp)
+        self.diagnostics = ControllerDiagnostics()
+        # the per-state part of the law, chosen once (None: the gains do not depend on the state)
+        self._state_gains: Callable[[np.ndarray], _Gains] | None = None
+        if gains == "every_step":
+            self._state_gains = self._stiffness_gains if zeta is None else self._modal_gains
+        elif self._gravity:
+            self._state_gains = self._gravity_gains
+
         n_x, n_u = self._map.n_state, self._map.n_actuation
         self._state_port = self.DeclareVectorInputPort("estimated_state", n_x)
         self._desired_port = self.DeclareVectorInputPort("desired_state", n_x) if desired_state_port else None
-        prereq = {self.input_port_ticket(self._state_port.get_index())}
+        state_ticket = self.input_port_ticket(self._state_port.get_index())
+        prereq = {state_ticket}
+        self._gains_entry: CacheEntry | None = None
+        self._inline_gains = self._state_gains
         if self._desired_port is not None:
             prereq.add(self.input_port_ticket(self._desired_port.get_index()))
-        # The per-state part (K_j(q), B_j(q), g(q)) depends on estimated_state only. With a
-        # desired_state port it sits in its own cache entry, so that a new desired state does not
-        # solve again. Without one the torque is a function of estimated_state alone and the
-        # actuation output's own cache entry, whose only prerequisite is estimated_state, keeps it:
-        # a second cache entry would add a Python callback per state and save nothing.
-        self._per_state = self._per_state_K or self._per_state_B or self._gravity
-        self._cache = None
-        if self._per_state and self._desired_port is not None:
-            self._cache = self.DeclareCacheEntry(
-                "state_gains",
-                ValueProducer(allocate=AbstractValue.Make(_StateGains()).Clone, calc=self._calc_state_gains),
-                {self.input_port_ticket(self._state_port.get_index())},
-            )
-            prereq.add(self._cache.ticket())
-        self._scratch = _StateGains()
-        # the usual set-up (K_j(q) per state, constant B_j, no desired_state) has an output of its own
-        lean = self._per_state_K and not self._per_state_B and self._desired_port is None
-        calc = self._calc_actuation_every_step if lean else self._calc_actuation
-        self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, calc, prereq)
-
-    # ------------------------------------------------------------------ construction helpers
-    @staticmethod
-    def _plant_map(plant, mp) -> JointMap:
-        if not isinstance(plant, MultibodyPlant):
-            raise InputError(f"plant: expected a pydrake MultibodyPlant, got {type(plant).__name__}")
-        return JointMap.from_plant(plant, mp.robot)
-
-    @staticmethod
-    def _damping_matrix(damping, m: int) -> tuple[np.ndarray, float | None]:
-        """``(B, b)``: the damping matrix, and the scalar when it is ``b I``."""
-        arr = V.as_float_array(damping, "damping")
-        if arr.ndim == 0:
-            b = float(arr)
-            if not math.isfinite(b) or b < 0.0:
-                raise InputError(f"damping: expected a non-negative finite number [N m s/rad], got {b!r}")
-            return b * np.eye(m), b
-        if arr.ndim == 1:
-            d = V.vector(arr, "damping", m)
-            if np.any(d < 0.0):
-                raise InputError(f"damping: expected non-negative diagonal entries [N m s/rad], got {d.tolist()}")
-            return np.diag(d), None
-        if arr.ndim == 2:
-            return np.array(V.symmetric_psd(arr, "damping", m, definite=False)), None
-        raise InputError(f"damping: expected a scalar, a ({m},) vector or a ({m}, {m}) matrix, got shape {arr.shape}")
+            if self._state_gains is not None:
+                self._gains_entry = self.DeclareCacheEntry(
+                    "state_gains",
+                    ValueProducer(allocate=AbstractValue.Make(self._equilibrium_gains).Clone, calc=self._calc_gains),
+                    {state_ticket},
+                )
+                prereq.add(self._gains_entry.ticket())
+                self._inline_gains = None
+        # Without a desired_state port the output's own cache entry (prerequisite: estimated_state)
+        # keeps the per-state part: a second entry would add a Python callback per state and save nothing.
+        self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_actuation, prereq)
 
     # ------------------------------------------------------------------ ports
-    def get_input_port_estimated_state(self):
+    def get_input_port_estimated_state(self) -> InputPort:
         """``[q; v]`` of the arm (or the plant's full state when built with ``plant``)."""
         return self._state_port
 
-    def get_input_port_desired_state(self):
-        """``[q_d; v_d]``, the moving equilibrium; only with ``desired_state_port=True``."""
+    def get_input_port_desired_state(self) -> InputPort:
+        """``[q_d; v_d]``, the moving equilibrium; only with ``desired_state_port=True``.
+
+        Raises:
+            InputError: the controller was built without a ``desired_state`` port.
+        """
         if self._desired_port is None:
             raise InputError(
                 "desired_state_port: expected True for a desired_state input, got False "
@@ -223,21 +276,24 @@ class MultiPointComplianceController(LeafSystem):
             )
         return self._desired_port
 
-    def get_output_port_actuation(self):
+    def get_output_port_actuation(self) -> OutputPort:
         """Joint torques [N m], in the plant's actuator order."""
         return self._actuation_port
 
     # ------------------------------------------------------------------ properties
     @property
     def mp(self) -> MultiPointCompliance:
+        """The arm and its compliance points."""
         return self._mp
 
     @property
     def q_equilibrium(self) -> np.ndarray:
+        """The equilibrium ``q_c`` (m,) [rad] (read-only)."""
         return self._q_c
 
     @property
     def gains(self) -> str:
+        """``"every_step"`` or ``"fixed"``."""
         return self._gains
 
     @property
@@ -252,121 +308,79 @@ class MultiPointComplianceController(LeafSystem):
 
     @property
     def joint_map(self) -> JointMap:
+        """Where Pinocchio's joints sit in the ports (the identity without ``plant``)."""
         return self._map
 
-    # ------------------------------------------------------------------ per-state (cache entry)
-    def _calc_state_gains(self, context, value) -> None:
+    @property
+    def fallback_count(self) -> int:
+        """Evaluations that fell back to the equilibrium gains (``diagnostics.fallback_count``)."""
+        return self.diagnostics.fallback_count
+
+    # ------------------------------------------------------------------ the per-state part
+    def _calc_gains(self, context: Context, value: AbstractValue) -> None:
+        """The cache entry's calc: the gains at the ``estimated_state``."""
         x = self._state_port.Eval(context)
-        self._state_gains(x[: self._m] if self._map.identity else x[self._map.q_index], value.get_mutable_value())
+        jm = self._map
+        value.set_value(self._state_gains(x[: self._m] if jm.identity else x[jm.q_index]))  # type: ignore[misc]
 
-    def _state_gains(self, q: np.ndarray, s: _StateGains) -> None:
-        """Fill ``s`` with ``K_j(q)``, ``B_j(q)``, ``g(q)`` (those that depend on the state)."""
-        s.fallback = False
-        if self._per_state_K:
-            K, reason = None, None
+    # Each of these returns a new (K_j, B_j, g) and records its fallbacks in the diagnostics. The
+    # calls into mp hold its kinematics lock. K_j(q_c) stands in where stiffness(q) raises or gives
+    # None; stiffness promises a finite K_j otherwise, which is checked here only where B_j(q) is
+    # designed from it, and else by _calc_actuation where the torque is not finite.
+
+    def _stiffness_gains(self, q: np.ndarray) -> _Gains:
+        """``K_j(q)``, the constant ``B_j``, ``g(q)`` or None."""
+        mp = self._mp
+        with self._kinematics_lock:
             try:
-                K, reason = self._mp.stiffness(q)  # solve(q)'s K_joint, without a ComplianceSolution
-                if K is None:
-                    reason = reason or "K_joint is None"
-                elif not math.isfinite(K.sum()) and not np.isfinite(K).all():  # one sum: the usual case
-                    K, reason = None, "K_joint is not finite"
-            except Exception as exc:  # the control loop must not crash; logged once below
-                reason = f"{type(exc).__name__}: {exc}"
-            if K is None:
-                K = self._K_c
-                s.fallback = True
-                self._on_fallback(q, reason)
-            s.K = K
-        if self._per_state_B:
-            B = None
-            if not s.fallback:
-                try:
-                    B = modal_damping_unchecked(s.K, self._mp.robot.mass_matrix(q), self._zeta)
-                    if not np.isfinite(B).all():
-                        B = None
-                except Exception as exc:
-                    self._on_fallback(q, f"modal damping: {type(exc).__name__}: {exc}")
-            s.B = self._B_c if B is None else B
-        if self._gravity:
-            s.g = self._mp.robot.gravity(q)
+                K, reason = mp.stiffness(q)  # solve(q)'s K_joint, without a ComplianceSolution
+            except Exception as exc:  # the control loop must not crash; recorded below
+                K, reason = None, f"{type(exc).__name__}: {exc}"
+            g = mp.robot.gravity(q) if self._gravity else None
+        if K is None:
+            self.diagnostics.record_fallback(q, reason or "K_joint is None")
+            K = self._K_c
+        return K, self._B, g
 
-    def _on_fallback(self, q, reason) -> None:
-        self.fallback_count += 1
-        if not self._warned_fallback:
-            self._warned_fallback = True
-            _log.warning(
-                "MultiPointComplianceController: no usable K_joint at q = %s (%s); using K_joint at "
-                "q_equilibrium instead (warned once; see fallback_count)",
-                np.array2string(np.asarray(q), precision=4),
-                reason,
-            )
+    def _modal_gains(self, q: np.ndarray) -> _Gains:
+        """``K_j(q)``, ``B_j(q) = modal_damping(K_j(q), M(q), zeta)``, ``g(q)`` or None."""
+        mp = self._mp
+        M = error = None
+        with self._kinematics_lock:
+            try:
+                K, reason = mp.stiffness(q)
+            except Exception as exc:
+                K, reason = None, f"{type(exc).__name__}: {exc}"
+            if K is not None:
+                try:
+                    M = mp.robot.mass_matrix(q)
+                except Exception as exc:
+                    error = f"modal damping: {type(exc).__name__}: {exc}"
+            g = mp.robot.gravity(q) if self._gravity else None
+        if K is None or not np.isfinite(K).all():
+            self.diagnostics.record_fallback(q, reason or f"K_joint is {'None' if K is None else 'not finite'}")
+            return self._K_c, self._B_c, g
+        B = self._B_c
+        if M is not None:
+            try:
+                B_q = modal_damping_unchecked(K, M, self._zeta)  # type: ignore[arg-type]
+                if np.isfinite(B_q).all():
+                    B = B_q
+            except Exception as exc:
+                error = f"modal damping: {type(exc).__name__}: {exc}"
+        if error is not None:
+            self.diagnostics.record_fallback(q, error)
+        return K, B, g
+
+    def _gravity_gains(self, q: np.ndarray) -> _Gains:
+        """The equilibrium's ``K_j`` and ``B_j``, ``g(q)``."""
+        with self._kinematics_lock:
+            g = self._mp.robot.gravity(q)
+        return self._K_c, self._B, g
 
     # ------------------------------------------------------------------ output
-    def _torque(self, K, B, q, q_d, dv, g) -> np.ndarray:
-        """``-K (q - q_d) - B dv (+ g)`` in the actuator order; zero (warned once) where not finite."""
-        tau = K @ (q_d - q)  # = -(K @ (q - q_d)), exactly
-        if self._b is not None and not self._per_state_B:
-            tau -= self._b * dv
-        else:
-            tau -= B @ dv
-        if g is not None:
-            tau += g
-        if not math.isfinite(tau.sum()):
-            tau = np.zeros(self._m)
-            if not self._warned_nonfinite:
-                self._warned_nonfinite = True
-                _log.warning(
-                    "MultiPointComplianceController: non-finite torque (state or desired state not "
-                    "finite?); sending zero torque instead (warned once)"
-                )
-        return tau if self._map.identity else tau[self._map.u_index]
-
-    def _calc_actuation(self, context, output) -> None:
-        x = self._state_port.Eval(context)
-        m, jm = self._m, self._map
-        if jm.identity:
-            q, v = x[:m], x[m:]
-        else:
-            q, v = x[jm.q_index], x[jm.v_index]
-        if self._per_state and self._cache is None:  # no desired_state: see the constructor
-            s = self._scratch
-            self._state_gains(q, s)
-            output.SetFromVector(
-                self._torque(
-                    s.K if self._per_state_K else self._K_c,
-                    s.B if self._per_state_B else self._B_c,
-                    q,
-                    self._q_c,
-                    v,
-                    s.g if self._gravity else None,
-                )
-            )
-            return
-        if self._desired_port is None:
-            q_d, dv = self._q_c, v
-        else:
-            xd = self._desired_port.Eval(context)
-            if jm.identity:
-                q_d, dv = xd[:m], v - xd[m:]
-            else:
-                q_d, dv = xd[jm.q_index], v - xd[jm.v_index]
-        K, B, g = self._K_c, self._B_c, None
-        if self._cache is not None:
-            s = self._cache.Eval(context)
-            if self._per_state_K:
-                K = s.K
-            if self._per_state_B:
-                B = s.B
-            g = s.g
-        output.SetFromVector(self._torque(K, B, q, q_d, dv, g))
-
-    def _calc_actuation_every_step(self, context, output) -> None:
-        """The output of ``gains="every_step"`` with a constant ``B_j`` and no ``desired_state``:
-        :meth:`_calc_actuation` with the per-state part inlined. ``K_j(q)`` from
-        ``MultiPointCompliance.stiffness``, which is finite or None; whether ``K_j`` is finite is
-        asked again only where the torque is not (a replaced ``stiffness`` that breaks that promise
-        still falls back to ``K_j(q_c)`` there, and no torque that is not finite leaves).
-        """
+    def _calc_actuation(self, context: Context, output: BasicVector) -> None:
+        """The ``actuation`` output: eq. (19) in the actuator order."""
         x = self._state_port.Eval(context)
         jm = self._map
         if jm.identity:
@@ -374,37 +388,74 @@ class MultiPointComplianceController(LeafSystem):
             q, v = x[:m], x[m:]
         else:
             q, v = x[jm.q_index], x[jm.v_index]
-        try:
-            K, reason = self._mp.stiffness(q)
-        except Exception as exc:  # the control loop must not crash; logged once
-            K, reason = None, f"{type(exc).__name__}: {exc}"
-        fallback = K is None
-        if fallback:
-            K = self._K_c
-            self._on_fallback(q, reason or "K_joint is None")
-        tau = K @ (self._q_c - q)  # = -(K @ (q - q_c)), exactly
-        if self._b is not None:
-            tau -= self._b * v
+        inline = self._inline_gains
+        if inline is not None:
+            K, B, g = inline(q)
+        elif self._gains_entry is not None:
+            K, B, g = self._gains_entry.Eval(context)
         else:
-            tau -= self._B_c @ v
-        g = self._mp.robot.gravity(q) if self._gravity else None
-        if g is not None:
-            tau += g
+            K, B, g = self._equilibrium_gains
+        if self._desired_port is None:
+            q_d, v_d = self._q_c, None
+        else:
+            xd = self._desired_port.Eval(context)
+            q_d, v_d = (xd[:m], xd[m:]) if jm.identity else (xd[jm.q_index], xd[jm.v_index])
+        tau = impedance_torque(K, B, q, v, q_d, g, v_d)
         if not math.isfinite(sum(tau.tolist())):  # a Python sum: cheaper than tau.sum() for m ~ 10
-            if not fallback and not np.isfinite(K).all():
-                self._on_fallback(q, "K_joint is not finite")
-            tau = self._torque(self._K_c, self._B_c, q, self._q_c, v, g)  # zero where still not finite
-            output.SetFromVector(tau)
-            return
+            tau = self._finite_torque(K, B, g, q, v, q_d, v_d)
         output.SetFromVector(tau if jm.identity else tau[jm.u_index])
 
+    def _finite_torque(
+        self,
+        K: np.ndarray,
+        B: np.ndarray | float,
+        g: np.ndarray | None,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_d: np.ndarray,
+        v_d: np.ndarray | None,
+    ) -> np.ndarray:
+        """The torque where eq. (19) gave a non-finite one.
+
+        With ``K_j(q_c)`` where ``K_j`` itself is not finite (a fallback); zero where the torque is
+        still not finite (a non-finite state or desired state). Both are recorded in
+        :attr:`diagnostics`.
+        """
+        K_c = self._K_c
+        if K is not K_c and not np.isfinite(K).all():
+            self.diagnostics.record_fallback(q, "K_joint is not finite")
+            tau = impedance_torque(K_c, B, q, v, q_d, g, v_d)
+            if math.isfinite(sum(tau.tolist())):
+                return tau
+        self.diagnostics.record_nonfinite()
+        return np.zeros(self._m)
+
     def __repr__(self) -> str:
+        B = self._equilibrium_gains[1]
         damping = (
             f"damping_ratio={self._zeta}"
             if self._zeta is not None
-            else (f"damping={self._b}" if self._b is not None else "damping=matrix")
+            else (f"damping={B}" if isinstance(B, float) else "damping=matrix")
         )
         return (
             f"MultiPointComplianceController(points={self._mp.point_names}, gains={self._gains!r}, {damping}, "
             f"gravity_compensation={self._gravity}, desired_state_port={self._desired_port is not None})"
         )
+
+
+def _damping_matrix(damping: Any, m: int) -> tuple[np.ndarray, float | None]:
+    """``(B, b)``: the damping matrix, and the scalar when it is ``b I``."""
+    arr = V.as_float_array(damping, "damping")
+    if arr.ndim == 0:
+        b = float(arr)
+        if not math.isfinite(b) or b < 0.0:
+            raise InputError(f"damping: expected a non-negative finite number [N m s/rad], got {b!r}")
+        return b * np.eye(m), b
+    if arr.ndim == 1:
+        d = V.vector(arr, "damping", m)
+        if np.any(d < 0.0):
+            raise InputError(f"damping: expected non-negative diagonal entries [N m s/rad], got {d.tolist()}")
+        return np.diag(d), None
+    if arr.ndim == 2:
+        return np.array(V.symmetric_psd(arr, "damping", m, definite=False)), None
+    raise InputError(f"damping: expected a scalar, a ({m},) vector or a ({m}, {m}) matrix, got shape {arr.shape}")

@@ -8,6 +8,8 @@ compared with an independent numpy evaluation of ``tau = -K_j (q - q_c) - B_j v 
 from __future__ import annotations
 
 import logging
+import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -92,12 +94,10 @@ def test_default_damping_is_documented_constant(paper_mp, paper_q):
 def test_actuator_order_equals_q_order_for_bundled_arms(planar6, planar7, panda):
     for robot in (planar6, planar7, panda):
         plant = arm_plant(robot)
-        ctrl_map = MultiPointComplianceController._plant_map(
-            plant,
-            mpc.MultiPointCompliance(
-                robot, [mpc.CompliancePoint("e", robot.frame_names[-1], axes="translation", compliance=[1, 1, 1])]
-            ),
+        mp = mpc.MultiPointCompliance(
+            robot, [mpc.CompliancePoint("e", robot.frame_names[-1], axes="translation", compliance=[1, 1, 1])]
         )
+        ctrl_map = MultiPointComplianceController(mp, robot.neutral() + 0.3, plant=plant).joint_map
         assert ctrl_map.identity, robot.name
         assert plant.num_positions() == robot.nq
 
@@ -267,6 +267,49 @@ def test_fixed_gains_without_gravity_need_no_solve(paper_mp, paper_q, monkeypatc
     monkeypatch.setattr(paper_mp, "stiffness", fail)
     x = np.concatenate((paper_q + 0.1, np.ones(6)))
     np.testing.assert_allclose(output(ctrl, x), -ctrl.K_equilibrium @ np.full(6, 0.1) - np.ones(6), rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------------- threads
+
+
+@pytest.mark.parametrize("kwargs", [dict(), dict(damping_ratio=1.0), dict(damping_ratio=1.0, desired_state_port=True)])
+def test_one_controller_two_contexts_two_threads(paper_mp, paper_q, rng, kwargs):
+    """One System, two Contexts with different states, CalcOutput from two threads: the torques are
+    those of a single thread (a System keeps no per-evaluation state of its own)."""
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, **kwargs)
+    states = [random_states(rng, paper_q, 20), random_states(rng, paper_q, 20)]
+    x_d = np.concatenate((paper_q, np.zeros(6)))
+    desired = x_d if kwargs.get("desired_state_port") else None
+    expected = [[output(ctrl, x, desired) for x in xs] for xs in states]
+    repeats = 40
+
+    def run(k: int) -> list[np.ndarray]:
+        ctx = ctrl.CreateDefaultContext()
+        if desired is not None:
+            ctrl.get_input_port_desired_state().FixValue(ctx, desired)
+        fixed = ctrl.get_input_port_estimated_state().FixValue(ctx, states[k][0])
+        out = ctrl.AllocateOutput()
+        got = []
+        for _ in range(repeats):
+            for x in states[k]:
+                fixed.GetMutableData().get_mutable_value().SetFromVector(x)
+                ctrl.CalcOutput(ctx, out)
+                got.append(out.get_vector_data(0).CopyToVector())
+        return got
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows
+    try:
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            results = list(pool.map(run, (0, 1)))
+    finally:
+        sys.setswitchinterval(interval)
+    for k in (0, 1):
+        wrong = sum(
+            not np.array_equal(tau, expected[k][i % len(states[k])]) for i, tau in enumerate(results[k])
+        )
+        assert wrong == 0, f"thread {k}: {wrong} of {len(results[k])} torques differ from the single-threaded ones"
+    assert ctrl.fallback_count == 0
 
 
 # ---------------------------------------------------------------------------------- fallback
