@@ -1,24 +1,37 @@
-"""Drake layer: the multi-point compliance controller as a LeafSystem, the arm's plant, disturbances,
-closed-loop simulation and its results. The only package of multipoint_ctrl that imports pydrake.
+"""The Drake layer: the controller as a LeafSystem, the arm's plant, disturbances, simulation and results.
 
-``MultiPointComplianceController`` (eq. 19 on Drake ports), ``build_diagram`` / ``simulate`` (plant
-from the same URDF as the Pinocchio model, a :class:`Disturbance` with a :class:`Step`,
-:class:`Pulse` or callable profile, a :class:`SimulationResult` whose point displacements come from
-Drake's kinematics), and ``active_stiffness`` (Salisbury's baseline: the end-point alone).
+The only package of multipoint_ctrl that imports pydrake.
+
+- :class:`MultiPointComplianceController`: eq. (19) on Drake ports (``controller``).
+- :func:`add_arm_plant`, :func:`urdf_for_drake`, :func:`drake_frame`, :class:`JointMap`: the arm as a
+  MultibodyPlant from the same URDF as its Pinocchio model (``plant``).
+- :class:`Disturbance` with a :class:`Step`, :class:`Pulse` or callable profile, and the
+  :class:`DisturbanceSource` that applies it (``disturbance``).
+- :func:`build_diagram`, :func:`simulate` (``simulation``), returning a :class:`SimulationResult`
+  (``results``) whose point displacements come from a :class:`PointObserver` (``observer``), that
+  is from Drake's kinematics.
+- :func:`register_obstacles` (``obstacles``) and :func:`write_animation_html` (``animation``).
+
+``active_stiffness`` (Salisbury's baseline: the end-point alone) lives in
+:mod:`multipoint_ctrl.kinematics.multipoint` (also ``multipoint_ctrl.active_stiffness``); it is
+re-exported here for code that imports it from ``multipoint_ctrl.drake``.
 """
 
 from __future__ import annotations
 
+from ..kinematics.multipoint import active_stiffness
 from .animation import write_animation_html
-from .baseline import active_stiffness, bare_robot
-from .controller import DEFAULT_DAMPING, GAINS, MultiPointComplianceController
+from .controller import DEFAULT_DAMPING, GAINS, ControllerDiagnostics, MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource, Pulse, Step
+from .observer import PointObserver
 from .obstacles import register_obstacles
 from .plant import JointMap, add_arm_plant, drake_frame, urdf_for_drake
-from .simulation import ArmDiagram, PointObserver, SimulationResult, build_diagram, simulate
+from .results import SimulationResult
+from .simulation import ArmDiagram, build_diagram, simulate
 
 __all__ = [
     "MultiPointComplianceController",
+    "ControllerDiagnostics",
     "DEFAULT_DAMPING",
     "GAINS",
     "Disturbance",
@@ -31,7 +44,6 @@ __all__ = [
     "SimulationResult",
     "PointObserver",
     "active_stiffness",
-    "bare_robot",
     "add_arm_plant",
     "urdf_for_drake",
     "drake_frame",

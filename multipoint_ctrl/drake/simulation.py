@@ -1,39 +1,38 @@
-"""Closed-loop simulation: the arm's MultibodyPlant, the controller, a disturbance, logs and results.
+"""Closed-loop simulation: the diagram of plant, controller, disturbance and loggers, and its run.
 
 ``build_diagram`` makes the diagram (plant from the same URDF as ``mp.robot``, base welded,
 SceneGraph, :class:`MultiPointComplianceController`, optional :class:`DisturbanceSource`, optional
 loggers and Meshcat); ``simulate`` runs Drake's Simulator on it and returns a
-:class:`SimulationResult` of plain arrays, where every observed point's displacement comes from
-Drake's kinematics (``CalcRelativeTransform``), not Pinocchio's, so that the two libraries check each
-other against ``MultiPointCompliance.point_displacements``.
+:class:`SimulationResult` of plain arrays, with point displacements from a :class:`PointObserver`.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from pydrake.geometry import SceneGraph
-from pydrake.math import RotationMatrix
+from numpy.typing import ArrayLike
+from pydrake.geometry import Meshcat, MeshcatVisualizer, SceneGraph
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import VectorLogSink
 
 from ..core import validate as V
-from ..core.points import AXIS_NAMES, CompliancePoint, check_rotation
+from ..core.points import AXIS_NAMES, CompliancePoint
 from ..errors import InputError
 from ..kinematics.multipoint import MultiPointCompliance
 from .controller import DEFAULT_DAMPING, MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource
-from .plant import JointMap, add_arm_plant, drake_frame
+from .observer import PointObserver, observed_points
+from .plant import JointMap, add_arm_plant
+from .results import SimulationResult
 
-__all__ = ["ArmDiagram", "build_diagram", "simulate", "SimulationResult", "PointObserver"]
+__all__ = ["ArmDiagram", "build_diagram", "simulate"]
 
 
 @dataclass(eq=False)
@@ -54,15 +53,21 @@ class ArmDiagram:
     diagram: Diagram
     plant: MultibodyPlant
     scene_graph: SceneGraph
-    instance: object
+    instance: ModelInstanceIndex
     controller: MultiPointComplianceController
     disturbance: DisturbanceSource | None
     loggers: dict[str, VectorLogSink]
-    visualizer: object | None
+    visualizer: MeshcatVisualizer | None
     joint_map: JointMap
 
-    def set_state(self, root_context, q, v=None) -> None:
-        """Set the arm's ``q`` (and ``v``, default zero) in Pinocchio's joint order in a diagram context."""
+    def set_state(self, root_context: Context, q: ArrayLike, v: ArrayLike | None = None) -> None:
+        """Set the arm's state in a diagram context.
+
+        Args:
+            root_context: the diagram's context.
+            q: joint positions (m,) [rad], in Pinocchio's joint order.
+            v: joint velocities (m,) [rad/s]; default zero.
+        """
         jm = self.joint_map
         m = jm.q_index.size
         q = V.vector(q, "q", m)
@@ -76,14 +81,14 @@ class ArmDiagram:
 
 def build_diagram(
     mp: MultiPointCompliance,
-    q_equilibrium,
+    q_equilibrium: ArrayLike,
     *,
     time_step: float = 0.0,
     disturbance: Disturbance | None = None,
     collisions: bool = False,
     sample_dt: float | None = None,
-    meshcat=None,
-    **controller_kwargs,
+    meshcat: Meshcat | None = None,
+    **controller_kwargs: Any,
 ) -> ArmDiagram:
     """The diagram of ``mp``'s arm under multi-point compliance control.
 
@@ -97,6 +102,12 @@ def build_diagram(
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the arm in (adds a MeshcatVisualizer).
         **controller_kwargs: passed to :class:`MultiPointComplianceController` (``damping``,
             ``gains``, ``gravity_compensation``, ``damping_ratio``, ``desired_state_port``).
+
+    Returns:
+        The diagram and handles into it.
+
+    Raises:
+        InputError: an argument is not what is expected (the controller checks its own).
     """
     if not isinstance(mp, MultiPointCompliance):
         raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
@@ -113,7 +124,8 @@ def build_diagram(
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     instance = add_arm_plant(plant, mp.robot, collisions=collisions)
     plant.Finalize()
-    controller = builder.AddSystem(MultiPointComplianceController(mp, q_equilibrium, plant=plant, **controller_kwargs))
+    controller = MultiPointComplianceController(mp, q_equilibrium, plant=plant, **controller_kwargs)
+    builder.AddSystem(controller)
     controller.set_name("multipoint_compliance_controller")
     builder.Connect(plant.get_state_output_port(), controller.get_input_port_estimated_state())
     builder.Connect(controller.get_output_port_actuation(), plant.get_actuation_input_port())
@@ -121,14 +133,17 @@ def build_diagram(
         builder.ExportInput(controller.get_input_port_desired_state(), "desired_state")
     source = None
     if disturbance is not None:
-        source = builder.AddSystem(DisturbanceSource(plant, disturbance, instance))
+        source = DisturbanceSource(plant, disturbance, instance)
+        builder.AddSystem(source)
         source.set_name("disturbance")
         builder.Connect(source.get_output_port_spatial_forces(), plant.get_applied_spatial_force_input_port())
     loggers: dict[str, VectorLogSink] = {}
     if sample_dt is not None:
+        period = sample_dt
 
-        def log(port, name):
-            sink = builder.AddSystem(VectorLogSink(port.size(), sample_dt))
+        def log(port: OutputPort, name: str) -> None:
+            sink = VectorLogSink(port.size(), period)
+            builder.AddSystem(sink)
             sink.set_name(f"log_{name}")
             builder.Connect(port, sink.get_input_port())
             loggers[name] = sink
@@ -139,8 +154,6 @@ def build_diagram(
             log(source.get_output_port_wrench(), "wrench")
     visualizer = None
     if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer
-
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
     diagram = builder.Build()
     return ArmDiagram(
@@ -148,252 +161,10 @@ def build_diagram(
     )
 
 
-# ------------------------------------------------------------------------------------------ observation
-
-
-def _observed_points(observe, mp: MultiPointCompliance) -> list[CompliancePoint]:
-    if observe is None:
-        return list(mp.points)
-    if isinstance(observe, MultiPointCompliance):
-        return list(observe.points)
-    if isinstance(observe, CompliancePoint):
-        return [observe]
-    try:
-        pts = list(observe)
-    except TypeError:
-        raise InputError(
-            f"observe: expected a MultiPointCompliance, CompliancePoints or None, got {type(observe).__name__}"
-        ) from None
-    for i, p in enumerate(pts):
-        if not isinstance(p, CompliancePoint):
-            raise InputError(f"observe[{i}]: expected a CompliancePoint, got {type(p).__name__}")
-    names = [p.name for p in pts]
-    if len(set(names)) != len(names):
-        raise InputError(f"observe: expected distinct point names, got {names}")
-    return pts
-
-
-def _log_so3(R: np.ndarray) -> np.ndarray:
-    """The rotation vector (axis * angle) of ``R`` [rad] (Drake's AngleAxis)."""
-    aa = RotationMatrix(R).ToAngleAxis()
-    return np.asarray(aa.axis()) * aa.angle()
-
-
-class PointObserver:
-    """Poses and displacements of compliance points from Drake's kinematics.
-
-    For each point (frame + offset) on the plant: its world position, and its displacement from its
-    pose at ``q_ref`` in its task frame at ``q_ref``, the definition of
-    ``MultiPointCompliance.point_displacements``: translation rows ``R_WT^T (p_WP(q) - p_WP(q_ref))``
-    [m], rotation rows ``R_WT^T log(R_WP(q) R_WP(q_ref)^T)`` [rad]; only the point's rows.
-    """
-
-    def __init__(
-        self, plant: MultibodyPlant, points: Sequence[CompliancePoint], q_ref, joint_map: JointMap, instance=None
-    ):
-        self.plant = plant
-        self.points = list(points)
-        self.joint_map = joint_map
-        self._context = plant.CreateDefaultContext()
-        self._q_full = np.array(plant.GetPositions(self._context))
-        self._frames = [
-            drake_frame(plant, p.frame, instance, argument=f"observe[{p.name!r}].frame") for p in self.points
-        ]
-        self.q_ref = np.array(V.vector(q_ref, "q_ref", joint_map.q_index.size))
-        ref = self.poses(self.q_ref)
-        self._ref = []
-        for p, (R0, p0) in zip(self.points, ref):
-            tf = p.task_frame
-            if isinstance(tf, np.ndarray):
-                R_WT = np.array(tf)
-            elif isinstance(tf, str):
-                R_WT = np.eye(3) if tf == "world" else R0
-            else:
-                R_WT = check_rotation(tf(self.q_ref.copy()), f"observe[{p.name!r}].task_frame(q)")
-            self._ref.append((R_WT, R0, p0))
-
-    def poses(self, q) -> list[tuple[np.ndarray, np.ndarray]]:
-        """``[(R_WP, p_WP)]`` of every point at ``q`` (Pinocchio's joint order) [-, m]."""
-        self._q_full[self.joint_map.q_index] = q
-        self.plant.SetPositions(self._context, self._q_full)
-        world = self.plant.world_frame()
-        out = []
-        for p, F in zip(self.points, self._frames):
-            X_WF = self.plant.CalcRelativeTransform(self._context, world, F)
-            out.append((X_WF.rotation().matrix(), np.asarray(X_WF.multiply(p.offset)).reshape(3)))
-        return out
-
-    @staticmethod
-    def _displacement(point: CompliancePoint, pose, ref) -> np.ndarray:
-        """One point's rows of ``[R_WT^T (p - p0); R_WT^T log(R R0^T)]`` (the log only where needed)."""
-        (R1, p1), (R_WT, R0, p0) = pose, ref
-        d6 = np.zeros(6)
-        d6[:3] = R_WT.T @ (p1 - p0)
-        if any(r >= 3 for r in point.rows):
-            d6[3:] = R_WT.T @ _log_so3(R1 @ R0.T)
-        return d6[list(point.rows)]
-
-    def displacements(self, q) -> dict[str, np.ndarray]:
-        """Every point's displacement at ``q`` from its pose at ``q_ref``, in its task frame at ``q_ref``."""
-        return {p.name: self._displacement(p, pose, ref) for p, pose, ref in zip(self.points, self.poses(q), self._ref)}
-
-    def trajectory(self, qs: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """``(displacements, positions)`` over samples ``qs`` (N, m): ``{name: (N, l_i)}``, ``{name: (N, 3)}``."""
-        N = qs.shape[0]
-        disp = {p.name: np.empty((N, p.n_rows)) for p in self.points}
-        pos = {p.name: np.empty((N, 3)) for p in self.points}
-        for k in range(N):
-            for p, pose, ref in zip(self.points, self.poses(qs[k]), self._ref):
-                pos[p.name][k] = pose[1]
-                disp[p.name][k] = self._displacement(p, pose, ref)
-        return disp, pos
-
-
-# ------------------------------------------------------------------------------------------ results
-
-
-@dataclass(eq=False)
-class SimulationResult:
-    """A simulation's samples, as plain arrays.
-
-    Attributes:
-        t: sample times (N,) [s].
-        q, v: joint positions and velocities (N, m) [rad, rad/s], in ``mp.robot``'s joint order.
-        tau: the controller's torque (N, m) [N m], in joint order.
-        force, torque: the applied disturbance (N, 3) [N, N m], world coordinates (zero without one).
-        displacements: ``{point: (N, l_i)}``: each observed point's displacement from its pose at
-            ``q_equilibrium``, in its task frame at ``q_equilibrium``, rows as the point's
-            (``row_names``), from Drake's kinematics [m, rad].
-        point_positions: ``{point: (N, 3)}`` world positions of the observed points [m].
-        row_names: ``{point: ("x", "y", "rz", ...)}``.
-        q_equilibrium: the controller's ``q_c`` (m,).
-        joint_names: the joints of ``q``.
-        meta: a flat dict of settings (controller, disturbance, simulator), JSON-serialisable.
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    tau: np.ndarray
-    force: np.ndarray
-    torque: np.ndarray
-    displacements: dict[str, np.ndarray]
-    point_positions: dict[str, np.ndarray]
-    row_names: dict[str, tuple[str, ...]]
-    q_equilibrium: np.ndarray
-    joint_names: tuple[str, ...]
-    meta: dict = field(default_factory=dict)
-
-    @property
-    def point_names(self) -> list[str]:
-        return list(self.displacements)
-
-    @property
-    def peak(self) -> dict[str, np.ndarray]:
-        """``{point: (l_i,)}``: the largest ``|displacement|`` of each row over the run."""
-        return {k: np.max(np.abs(d), axis=0) for k, d in self.displacements.items()}
-
-    @property
-    def final(self) -> dict[str, np.ndarray]:
-        """``{point: (l_i,)}``: the displacement at the last sample."""
-        return {k: d[-1].copy() for k, d in self.displacements.items()}
-
-    def __len__(self) -> int:
-        return self.t.shape[0]
-
-    # ------------------------------------------------------------------ saving
-    def save(self, path) -> list[Path]:
-        """Write ``.npz`` (everything) or ``.csv`` (one wide table) by suffix; without either, both.
-
-        Returns the files written.
-        """
-        path = Path(path)
-        if path.suffix == ".npz":
-            return [self._save_npz(path)]
-        if path.suffix == ".csv":
-            return [self._save_csv(path)]
-        return [self._save_npz(path.with_name(path.name + ".npz")), self._save_csv(path.with_name(path.name + ".csv"))]
-
-    def _save_npz(self, path: Path) -> Path:
-        arrays = {
-            "t": self.t,
-            "q": self.q,
-            "v": self.v,
-            "tau": self.tau,
-            "force": self.force,
-            "torque": self.torque,
-            "q_equilibrium": self.q_equilibrium,
-            "joint_names": np.array(self.joint_names),
-            "point_names": np.array(self.point_names),
-            "meta": np.array(json.dumps(self.meta)),
-        }
-        for k, name in enumerate(self.point_names):
-            arrays[f"disp_{k}"] = self.displacements[name]
-            arrays[f"pos_{k}"] = self.point_positions[name]
-            arrays[f"rows_{k}"] = np.array(self.row_names[name])
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, **arrays)
-        return path
-
-    def csv_columns(self) -> tuple[list[str], np.ndarray]:
-        """The CSV's header and table (N, columns)."""
-        header = ["t"]
-        cols = [self.t[:, None]]
-        for prefix, arr in (("q", self.q), ("v", self.v), ("tau", self.tau)):
-            header += [f"{prefix}_{j}" for j in self.joint_names]
-            cols.append(arr)
-        header += ["force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z"]
-        cols += [self.force, self.torque]
-        for name in self.point_names:
-            header += [f"{name}_d{r}" for r in self.row_names[name]]
-            cols.append(self.displacements[name])
-            header += [f"{name}_px", f"{name}_py", f"{name}_pz"]
-            cols.append(self.point_positions[name])
-        return header, np.hstack(cols)
-
-    def _save_csv(self, path: Path) -> Path:
-        header, table = self.csv_columns()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            for row in table:
-                w.writerow([repr(float(x)) for x in row])
-        return path
-
-    @classmethod
-    def load(cls, path) -> SimulationResult:
-        """Read a result written by ``save`` to ``.npz``."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            names = [str(n) for n in z["point_names"]]
-            return cls(
-                t=z["t"],
-                q=z["q"],
-                v=z["v"],
-                tau=z["tau"],
-                force=z["force"],
-                torque=z["torque"],
-                displacements={n: z[f"disp_{k}"] for k, n in enumerate(names)},
-                point_positions={n: z[f"pos_{k}"] for k, n in enumerate(names)},
-                row_names={n: tuple(str(r) for r in z[f"rows_{k}"]) for k, n in enumerate(names)},
-                q_equilibrium=z["q_equilibrium"],
-                joint_names=tuple(str(j) for j in z["joint_names"]),
-                meta=json.loads(str(z["meta"])),
-            )
-
-    def __repr__(self) -> str:
-        pk = ", ".join(f"{k}: {np.round(v, 4).tolist()}" for k, v in self.peak.items())
-        span = f"{self.t[0]:.3g}-{self.t[-1]:.3g} s" if len(self) else "empty"
-        return f"SimulationResult(N={len(self)}, t={span}, m={self.q.shape[1]}, peak={{{pk}}})"
-
-
-# ------------------------------------------------------------------------------------------ simulate
-
-
-def _profile_meta(d: Disturbance) -> dict:
+def _profile_meta(d: Disturbance) -> dict[str, Any]:
     p = d.profile
     name = type(p).__name__
-    out = {"disturbance_profile": name if name in ("Step", "Pulse") else "callable"}
+    out: dict[str, Any] = {"disturbance_profile": name if name in ("Step", "Pulse") else "callable"}
     for attr in ("t_on", "t_off", "duration"):
         if hasattr(p, attr):
             val = float(getattr(p, attr))
@@ -403,19 +174,19 @@ def _profile_meta(d: Disturbance) -> dict:
 
 def simulate(
     mp: MultiPointCompliance,
-    q_equilibrium,
+    q_equilibrium: ArrayLike,
     duration: float,
     disturbance: Disturbance | None = None,
     *,
-    observe=None,
-    q0=None,
-    v0=None,
+    observe: MultiPointCompliance | CompliancePoint | Iterable[CompliancePoint] | None = None,
+    q0: ArrayLike | None = None,
+    v0: ArrayLike | None = None,
     sample_dt: float = 5e-3,
     time_step: float = 0.0,
     accuracy: float | None = None,
     collisions: bool = False,
-    meshcat=None,
-    **controller_kwargs,
+    meshcat: Meshcat | None = None,
+    **controller_kwargs: Any,
 ) -> SimulationResult:
     """Run the closed loop of ``mp``'s controller for ``duration`` [s] and return its samples.
 
@@ -436,6 +207,12 @@ def simulate(
         meshcat: a Meshcat to record the run in (published as an animation after the run).
         **controller_kwargs: :class:`MultiPointComplianceController` options (``damping``,
             ``gains``, ``gravity_compensation``, ``damping_ratio``).
+
+    Returns:
+        The samples: state, torque, disturbance, and every observed point's displacement.
+
+    Raises:
+        InputError: an argument is not what is expected.
     """
     duration = float(duration)
     if not math.isfinite(duration) or duration <= 0.0:
@@ -446,7 +223,7 @@ def simulate(
             "desired_state source), got True"
         )
     sample_dt = V.positive_scalar(sample_dt, "sample_dt")
-    points = _observed_points(observe, mp)
+    points = observed_points(observe, mp)
     arm = build_diagram(
         mp,
         q_equilibrium,
@@ -496,7 +273,7 @@ def simulate(
     disp, pos = observer.trajectory(q)
 
     ctrl = arm.controller
-    meta = {
+    meta: dict[str, Any] = {
         "robot": mp.robot.name,
         "controller_points": mp.point_names,
         "gains": ctrl.gains,

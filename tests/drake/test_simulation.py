@@ -23,24 +23,18 @@ from multipoint_ctrl.drake import (
     Step,
     active_stiffness,
     add_arm_plant,
-    bare_robot,
     build_diagram,
     drake_frame,
     simulate,
 )
 from multipoint_ctrl.errors import FrameNotFound, InputError
+from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, rot_z
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
-Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
 C_END = np.diag([0.05, 0.01, 0.01])
 F_HELD = 0.5 * np.array([-1.0, -1.0, 0.0]) / np.sqrt(2.0)  # 0.5 N, the paper's direction
 SETTLE = 4.0  # [s]: the slowest mode (2.1 rad/s), critically damped, is within 0.3 % by then
-
-
-def rot_z(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def paper_mp() -> mpc.MultiPointCompliance:
@@ -51,7 +45,7 @@ def paper_mp() -> mpc.MultiPointCompliance:
         offset=(0.1, 0.0, 0.0),
         axes="planar",
         compliance=[0.05, 0.01, 0.01],
-        task_frame=rot_z(Q_C[:3].sum()),
+        task_frame=rot_z(PAPER_Q_C[:3].sum()),
     )
     return mpc.MultiPointCompliance(robots.load("planar_6link"), [end, v1])
 
@@ -113,7 +107,7 @@ def test_disturbance_validation(kwargs, match):
 def test_disturbance_at_point_uses_the_point_task_frame():
     mp = paper_mp()
     d = Disturbance.at_point(mp, "v1", [0, 1, 0])
-    np.testing.assert_allclose(d.R_WT, rot_z(Q_C[:3].sum()))
+    np.testing.assert_allclose(d.R_WT, rot_z(PAPER_Q_C[:3].sum()))
     assert d.frame == "link3" and np.allclose(d.offset, [0.1, 0, 0])
     assert np.allclose(Disturbance.at_point(mp, "end", [1, 0, 0]).R_WT, np.eye(3))
     local = mpc.MultiPointCompliance(
@@ -122,7 +116,7 @@ def test_disturbance_at_point_uses_the_point_task_frame():
     )
     with pytest.raises(InputError, match="q: expected the configuration"):
         Disturbance.at_point(local, "e", [1, 0, 0])
-    np.testing.assert_allclose(Disturbance.at_point(local, "e", [1, 0, 0], q=Q_C).R_WT, rot_z(Q_C.sum()), atol=1e-12)
+    np.testing.assert_allclose(Disturbance.at_point(local, "e", [1, 0, 0], q=PAPER_Q_C).R_WT, rot_z(PAPER_Q_C.sum()), atol=1e-12)
 
 
 def test_disturbance_source_output(planar6):
@@ -150,7 +144,7 @@ def test_short_pulse_is_not_stepped_over():
     """A 5 ms pulse between 0.05 s samples still reaches the arm (the source declares its jumps)."""
     mp = paper_mp()
     d = Disturbance.at_point(mp, "end", [-20.0, 0.0, 0.0], profile=Pulse(0.112, 0.005))
-    res = simulate(mp, Q_C, 0.3, d, gains="fixed", sample_dt=0.05)
+    res = simulate(mp, PAPER_Q_C, 0.3, d, gains="fixed", sample_dt=0.05)
     assert np.all(res.force == 0.0)  # no sample falls in the pulse ...
     assert res.peak["end"][0] > 1e-3  # ... but the arm got the impulse of 0.1 N s
 
@@ -161,7 +155,7 @@ def test_short_pulse_is_not_stepped_over():
 def test_build_diagram_planar(planar6):
     mp = paper_mp()
     arm = build_diagram(
-        mp, Q_C, disturbance=Disturbance("tip", force=[1, 0, 0]), sample_dt=0.01, desired_state_port=True, gains="fixed"
+        mp, PAPER_Q_C, disturbance=Disturbance("tip", force=[1, 0, 0]), sample_dt=0.01, desired_state_port=True, gains="fixed"
     )
     assert arm.plant.time_step() == 0.0 and arm.plant.num_positions() == 6
     assert arm.plant.num_actuated_dofs() == 6 and arm.joint_map.identity
@@ -171,9 +165,9 @@ def test_build_diagram_planar(planar6):
         b.index() for b in arm.plant.GetBodiesWeldedTo(arm.plant.world_body())
     }
     with pytest.raises(InputError, match="time_step: expected a non-negative"):
-        build_diagram(mp, Q_C, time_step=-1.0)
+        build_diagram(mp, PAPER_Q_C, time_step=-1.0)
     with pytest.raises(InputError, match="plant: expected no plant argument"):
-        build_diagram(mp, Q_C, plant=arm.plant)
+        build_diagram(mp, PAPER_Q_C, plant=arm.plant)
 
 
 def test_panda_plant_welds_fingers_and_adds_actuators(panda):
@@ -196,7 +190,7 @@ def test_panda_holds_still_with_gravity_compensation(panda):
 def test_discrete_plant_runs():
     mp = paper_mp()
     d = Disturbance.at_point(mp, "end", F_HELD)
-    res = simulate(mp, Q_C, 0.2, d, time_step=1e-3, gains="fixed", sample_dt=0.01)
+    res = simulate(mp, PAPER_Q_C, 0.2, d, time_step=1e-3, gains="fixed", sample_dt=0.01)
     assert len(res) == 21 and np.isfinite(res.q).all() and res.peak["end"][0] > 0
 
 
@@ -206,7 +200,7 @@ def test_discrete_plant_runs():
 def test_result_fields_save_and_load(tmp_path):
     mp = paper_mp()
     d = Disturbance.at_point(mp, "end", [-2.0, 0.0, 0.0], profile=Step(0.02, 0.12))
-    res = simulate(mp, Q_C, 0.2, d, gains="fixed", sample_dt=0.01)
+    res = simulate(mp, PAPER_Q_C, 0.2, d, gains="fixed", sample_dt=0.01)
     N = 21
     np.testing.assert_allclose(res.t, np.linspace(0.0, 0.2, N), atol=1e-12)
     assert res.q.shape == res.v.shape == res.tau.shape == (N, 6)
@@ -217,12 +211,12 @@ def test_result_fields_save_and_load(tmp_path):
     assert np.all(res.force[res.t >= 0.125] == 0)
     np.testing.assert_allclose(res.peak["end"], np.abs(res.displacements["end"]).max(axis=0))
     np.testing.assert_allclose(res.final["v1"], res.displacements["v1"][-1])
-    np.testing.assert_allclose(res.q[0], Q_C)
+    np.testing.assert_allclose(res.q[0], PAPER_Q_C)
     # tau is the controller's law on the logged state (fixed gains, B = I)
-    K = mp.solve(Q_C).K_joint
-    np.testing.assert_allclose(res.tau, -(res.q - Q_C) @ K.T - res.v, rtol=1e-9, atol=1e-9)
+    K = mp.solve(PAPER_Q_C).K_joint
+    np.testing.assert_allclose(res.tau, -(res.q - PAPER_Q_C) @ K.T - res.v, rtol=1e-9, atol=1e-9)
     # the world positions: v1 at q_c is the middle of link 3
-    th = np.cumsum(Q_C)
+    th = np.cumsum(PAPER_Q_C)
     p_v1 = 0.2 * np.array([np.cos(th[:2]).sum(), np.sin(th[:2]).sum()]) + 0.1 * np.array([np.cos(th[2]), np.sin(th[2])])
     np.testing.assert_allclose(res.point_positions["v1"][0], [*p_v1, 0.0], atol=1e-12)
     assert res.meta["gains"] == "fixed" and res.meta["disturbance_profile"] == "Step"
@@ -245,17 +239,17 @@ def test_result_fields_save_and_load(tmp_path):
 def test_simulate_validation():
     mp = paper_mp()
     with pytest.raises(InputError, match="duration: expected a positive"):
-        simulate(mp, Q_C, 0.0)
+        simulate(mp, PAPER_Q_C, 0.0)
     with pytest.raises(InputError, match="sample_dt: expected a positive"):
-        simulate(mp, Q_C, 0.1, sample_dt=-1)
+        simulate(mp, PAPER_Q_C, 0.1, sample_dt=-1)
     with pytest.raises(InputError, match="observe\\[0\\]: expected a CompliancePoint"):
-        simulate(mp, Q_C, 0.1, observe=["end"])
+        simulate(mp, PAPER_Q_C, 0.1, observe=["end"])
     with pytest.raises(InputError, match="desired_state_port: expected False in simulate"):
-        simulate(mp, Q_C, 0.1, desired_state_port=True)
+        simulate(mp, PAPER_Q_C, 0.1, desired_state_port=True)
     with pytest.raises(InputError, match="disturbance: expected a Disturbance"):
-        simulate(mp, Q_C, 0.1, disturbance=[1, 0, 0])
+        simulate(mp, PAPER_Q_C, 0.1, disturbance=[1, 0, 0])
     with pytest.raises(InputError, match=r"q0: expected shape \(6,\)"):
-        simulate(mp, Q_C, 0.1, q0=np.zeros(3))
+        simulate(mp, PAPER_Q_C, 0.1, q0=np.zeros(3))
 
 
 # ---------------------------------------------------------------------------------- baseline
@@ -267,24 +261,38 @@ def test_active_stiffness_is_the_end_point_alone():
     assert base.point_names == ["end"] and base.points[0] is mp.points[0]
     assert base.null_compliance == mp.null_compliance
     # Salisbury's J^T K_e J, plus 1/n on the self-motion
-    J0 = base.jacobian(Q_C)
-    sol = base.solve(Q_C)
+    J0 = base.jacobian(PAPER_Q_C)
+    sol = base.solve(PAPER_Q_C)
     P = np.linalg.pinv(J0) @ J0
     expected = J0.T @ np.linalg.inv(C_END) @ J0 + (np.eye(6) - P) / base.null_compliance
     np.testing.assert_allclose(sol.K_joint, expected, rtol=1e-8, atol=1e-8)
     assert active_stiffness(mp, null_compliance=0.5).null_compliance == 0.5
     with pytest.raises(InputError, match="name: expected one of the points"):
         active_stiffness(mp, "v9")
-    assert bare_robot(mp).nq == 6 and "mpc:end" not in bare_robot(mp).frame_names
+    # the baseline is built on the arm without the point frames, with the same joints
+    assert mp.base_robot.nq == 6 and "mpc:end" not in mp.base_robot.frame_names
+    assert not any(f.startswith("mpc:") for f in mp.base_robot.frame_names)
+    assert mp.base_robot.joint_names == mp.robot.joint_names
+    assert [f for f in base.robot.frame_names if f.startswith("mpc:")] == ["mpc:end"]
+    # its K_j is that of the end-point alone on a freshly loaded arm
+    fresh = mpc.MultiPointCompliance(robots.load("planar_6link"), [mp.points[0]], null_compliance=mp.null_compliance)
+    for q in (PAPER_Q_C, PAPER_Q_C + 0.1):
+        np.testing.assert_array_equal(base.solve(q).K_joint, fresh.solve(q).K_joint)
+    # still importable from the Drake package, where it used to live
+    assert active_stiffness is mpc.active_stiffness
 
 
-def test_bare_robot_of_panda():
+def test_active_stiffness_of_panda():
     r = robots.load("panda")
-    mp = mpc.MultiPointCompliance(
-        r, [mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[1, 1, 1])]
-    )
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[1, 1, 1])
+    elbow = mpc.CompliancePoint("elbow", "panda_link4", axes="translation", compliance=[1, 1, 1])
+    mp = mpc.MultiPointCompliance(r, [hand, elbow])
     base = active_stiffness(mp)
     assert base.robot.nq == 7 and base.robot.locked_joints == r.locked_joints
+    assert base.point_names == ["hand"] and base.robot.joint_names == r.joint_names
+    assert not any(f.startswith("mpc:") for f in mp.base_robot.frame_names)
+    fresh = mpc.MultiPointCompliance(robots.load("panda"), [hand], null_compliance=mp.null_compliance)
+    np.testing.assert_array_equal(base.solve(PANDA_Q_READY).K_joint, fresh.solve(PANDA_Q_READY).K_joint)
 
 
 # ---------------------------------------------------------------------------------- statics (dynamics matter)
@@ -305,7 +313,7 @@ def statics_runs():
     for label, ctrl in (("multi-point", mp), ("active stiffness", base)):
         for sign in (1, -1):
             d = Disturbance.at_point(mp, "end", sign * F_HELD)
-            runs[label, sign] = simulate(ctrl, Q_C, SETTLE, d, observe=mp, damping_ratio=1.0, sample_dt=0.02)
+            runs[label, sign] = simulate(ctrl, PAPER_Q_C, SETTLE, d, observe=mp, damping_ratio=1.0, sample_dt=0.02)
     return mp, base, runs
 
 
@@ -334,8 +342,8 @@ def test_multi_point_statics_end_compliance_and_still_virtual_point(statics_runs
 
 def test_baseline_statics_virtual_point_moves_as_predicted(statics_runs):
     mp, base, runs = statics_runs
-    J = mp.jacobian(Q_C)
-    C = J @ base.solve(Q_C).C_joint @ J.T
+    J = mp.jacobian(PAPER_Q_C)
+    C = J @ base.solve(PAPER_Q_C).C_joint @ J.T
     pred_v1 = C[3:, :3] @ F_HELD
     d_v1 = secant(runs, "active stiffness", "v1")
     assert np.linalg.norm(d_v1 - pred_v1) < 0.03 * np.linalg.norm(pred_v1)
@@ -350,7 +358,7 @@ def test_drake_displacements_match_pinocchio(statics_runs):
     mp, _, runs = statics_runs
     for res in runs.values():
         for k in range(0, len(res), 10):
-            ref = mp.point_displacements(res.q[k], Q_C)
+            ref = mp.point_displacements(res.q[k], PAPER_Q_C)
             for name in ("end", "v1"):
                 np.testing.assert_allclose(res.displacements[name][k], ref[name], atol=1e-12)
         # and positions agree with Pinocchio's frames
@@ -370,10 +378,10 @@ def test_point_observer_local_and_callable_task_frames(planar6, rng):
     plant, inst = plant_of(planar6)
     from multipoint_ctrl.drake import JointMap
 
-    obs = PointObserver(plant, pts, Q_C, JointMap.from_plant(plant, planar6), inst)
+    obs = PointObserver(plant, pts, PAPER_Q_C, JointMap.from_plant(plant, planar6), inst)
     for _ in range(3):
-        q = Q_C + rng.uniform(-0.5, 0.5, 6)
+        q = PAPER_Q_C + rng.uniform(-0.5, 0.5, 6)
         got = obs.displacements(q)
-        ref = mp.point_displacements(q, Q_C)
+        ref = mp.point_displacements(q, PAPER_Q_C)
         for name in ("a", "b"):
             np.testing.assert_allclose(got[name], ref[name], atol=1e-12)
