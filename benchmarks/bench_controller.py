@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Controller benchmark (issue 5): the Drake LeafSystem against Drake's C++ JointStiffnessController.
+"""Controller benchmark: the Drake LeafSystem against Drake's C++ JointStiffnessController.
 
 Measured side by side in one run (absolute times on a shared 2-core machine are noise; the ratios
 are the result):
@@ -64,7 +64,7 @@ from multipoint_ctrl.kinematics import robots  # noqa: E402
 
 RESULTS = HERE / "results"
 
-#: Issue 5 targets.
+#: Targets: the output calculation and the closed loop against JointStiffnessController.
 TARGET_OUTPUT_RATIO = 3.0  # our output calc / JointStiffnessController's
 TARGET_SIM_SPEED = 0.5  # our closed-loop speed / JointStiffnessController's
 
@@ -317,7 +317,8 @@ def print_sim(s: dict) -> None:
             f"{v['derivative_evaluations']:8d} {v['median_wall_per_derivative_us']:12.1f}"
         )
     print(
-        f"  speed ours / JSC: {s['speed_ratio']:.2f} (per derivative evaluation {s['speed_ratio_per_derivative_evaluation']:.2f}); "
+        f"  speed ours / JSC: {s['speed_ratio']:.2f} "
+        f"(per derivative evaluation {s['speed_ratio_per_derivative_evaluation']:.2f}); "
         f"fallbacks {s['fallback_count']}"
     )
 
@@ -342,7 +343,8 @@ def main(argv=None) -> int:
         pass
     info["loadavg_start"] = os.getloadavg() if hasattr(os, "getloadavg") else None
     print(
-        f"bench_controller: {info['platform']}, {info['cpu_count']} cpus ({info.get('cpu_model')}), python {info['python']}, "
+        f"bench_controller: {info['platform']}, {info['cpu_count']} cpus ({info.get('cpu_model')}), "
+        f"python {info['python']}, "
         f"numpy {info['numpy']}, pinocchio {info['pinocchio']}, drake {info['drake']}, "
         f"load average {info['loadavg_start'][0]:.2f}"
     )
@@ -365,7 +367,7 @@ def main(argv=None) -> int:
         print_sim(s)
 
     targets = []
-    for o, s, short in zip(outputs, sims, ("six-link", "Panda")):
+    for o, s, short in zip(outputs, sims, ("six-link", "Panda"), strict=False):  # --no-panda: one arm
         for key in ("multi-point (every_step)",) + (
             ("multi-point (every_step, gravity comp.)",)
             if "multi-point (every_step, gravity comp.)" in o["net_ratio_to_JointStiffnessController"]
@@ -388,7 +390,7 @@ def main(argv=None) -> int:
                 "pass": bool(s["speed_ratio"] >= TARGET_SIM_SPEED),
             }
         )
-    print("\ntargets (issue 5; the Panda rows are beyond the issue's paper-arm targets)")
+    print("\ntargets")
     for t in targets:
         print(f"  {'PASS' if t['pass'] else 'FAIL'}  {t['target']:<70} measured {t['value']:.3g} x")
 

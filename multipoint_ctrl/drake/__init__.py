@@ -2,7 +2,8 @@
 
 The only package of multipoint_ctrl that imports pydrake.
 
-- :class:`MultiPointComplianceController`: eq. (19) on Drake ports (``controller``).
+- :class:`MultiPointComplianceController`: eq. (19) on Drake ports (``controller``), with its
+  :class:`ControllerDiagnostics` (``diagnostics``).
 - :func:`add_arm_plant`, :func:`urdf_for_drake`, :func:`drake_frame`, :class:`JointMap`: the arm as a
   MultibodyPlant from the same URDF as its Pinocchio model (``plant``).
 - :class:`Disturbance` with a :class:`Step`, :class:`Pulse` or callable profile, and the
@@ -15,13 +16,18 @@ The only package of multipoint_ctrl that imports pydrake.
 ``active_stiffness`` (Salisbury's baseline: the end-point alone) lives in
 :mod:`multipoint_ctrl.kinematics.multipoint` (also ``multipoint_ctrl.active_stiffness``); it is
 re-exported here for code that imports it from ``multipoint_ctrl.drake``.
+
+Typing: pydrake's generated stubs type arrays as ``numpy.ndarray[numpy.float64[m, 1]]``, which no
+numpy array type matches, and port values and calc callbacks as ``object``; values that cross into
+pydrake are annotated ``Any`` where mypy would otherwise reject them.
 """
 
 from __future__ import annotations
 
 from ..kinematics.multipoint import active_stiffness
 from .animation import write_animation_html
-from .controller import DEFAULT_DAMPING, GAINS, ControllerDiagnostics, MultiPointComplianceController
+from .controller import DEFAULT_DAMPING, GAINS, MultiPointComplianceController
+from .diagnostics import ControllerDiagnostics
 from .disturbance import Disturbance, DisturbanceSource, Pulse, Step
 from .observer import PointObserver
 from .obstacles import register_obstacles

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role, SceneGraph
@@ -37,14 +38,14 @@ def get_meshcat() -> Meshcat:
 
 
 def write_animation_html(
-    path,
-    urdf_path,
+    path: str | Path,
+    urdf_path: str | Path | None,
     trajectories: Mapping[str, tuple[np.ndarray, np.ndarray]],
     *,
     base_link: str = "base_link",
-    package_map: Mapping[str, str] | None = None,
+    package_map: Mapping[str, str | Path] | None = None,
     spacing: Sequence[float] = (0.0, 1.4, 0.0),
-    add_scene: Callable | None = None,
+    add_scene: Callable[[MultibodyPlant, RigidTransform], object] | None = None,
     frame_rate: float = 30.0,
     camera: tuple[Sequence[float], Sequence[float]] | None = None,
     urdf_text: str | None = None,
@@ -53,8 +54,11 @@ def write_animation_html(
 
     Args:
         path: the HTML file to write.
-        urdf_path: the arm's URDF; ``package_map`` adds ``{package name: folder}`` entries.
-        base_link: the link welded to the world (at ``k * spacing`` for the k-th trajectory) [m].
+        urdf_path: the arm's URDF (unused where ``urdf_text`` is given).
+        trajectories: ``{label: (t (N,) [s], q (N, m) [rad])}``, one copy of the arm each.
+        base_link: the link welded to the world (at ``k * spacing`` for the k-th trajectory).
+        package_map: ``{package name: folder}`` entries for ``package://`` URIs.
+        spacing: the offset between the bases of successive copies [m].
         add_scene: ``add_scene(plant, X_WB)`` registers obstacles (visual geometry on the world body)
             for the copy of the arm whose base is at ``X_WB`` (a ``RigidTransform``); called before
             ``Finalize``.
@@ -64,26 +68,37 @@ def write_animation_html(
             ``drake.plant.urdf_for_drake(robot)``, where locked joints such as the Panda's fingers
             are fixed, so that ``q`` has the robot's ``nq`` entries); package URIs resolve through
             ``package_map``.
+
+    Returns:
+        ``path``, as a Path.
+
+    Raises:
+        InputError: no trajectories, or one whose shape does not fit the arm.
     """
     if not trajectories:
         raise InputError("trajectories: expected at least one (t, q) pair, got none")
     builder = DiagramBuilder()
-    plant = builder.AddSystem(MultibodyPlant(0.0))
-    scene_graph = builder.AddSystem(SceneGraph())
-    plant.RegisterAsSourceForSceneGraph(scene_graph)
-    builder.Connect(plant.get_geometry_pose_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
+    plant = MultibodyPlant(0.0)
+    scene_graph = SceneGraph()
+    builder.AddSystem(plant)
+    builder.AddSystem(scene_graph)
+    source_id = plant.RegisterAsSourceForSceneGraph(scene_graph)
+    builder.Connect(plant.get_geometry_pose_output_port(), scene_graph.get_source_pose_port(source_id))
     builder.Connect(scene_graph.get_query_output_port(), plant.get_geometry_query_input_port())
     parser = Parser(plant)
     parser.SetAutoRenaming(True)
     for name, folder in (package_map or {}).items():
-        parser.package_map().Add(name, str(folder))
+        parser.package_map().Add(name, Path(folder))
     instances = []
-    for k, label in enumerate(trajectories):
-        if urdf_text is not None:  # issue 4: locked joints fixed (the Panda's fingers)
+    for k in range(len(trajectories)):
+        if urdf_text is not None:
             (instance,) = parser.AddModelsFromString(urdf_text, "urdf")
+        elif urdf_path is not None:
+            (instance,) = parser.AddModels(Path(urdf_path))
         else:
-            (instance,) = parser.AddModels(str(urdf_path))
-        X_WB = RigidTransform(np.asarray(spacing, dtype=float) * k)
+            raise InputError("urdf_path, urdf_text: expected a URDF file or text, got neither")
+        p_WB: Any = np.asarray(spacing, dtype=float) * k  # Any: pydrake's stubs match no numpy array
+        X_WB = RigidTransform(p_WB)
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base_link, instance), X_WB)
         if add_scene is not None:
             add_scene(plant, X_WB)
@@ -91,7 +106,9 @@ def write_animation_html(
     plant.Finalize()
     meshcat = get_meshcat()
     if camera is not None:
-        meshcat.SetCameraPose(np.asarray(camera[0], dtype=float), np.asarray(camera[1], dtype=float))
+        eye: Any = np.asarray(camera[0], dtype=float)  # Any: pydrake's stubs match no numpy array
+        target: Any = np.asarray(camera[1], dtype=float)
+        meshcat.SetCameraPose(eye, target)
     MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
@@ -111,7 +128,7 @@ def write_animation_html(
         context.SetTime(float(time))
         for k, (t, q) in enumerate(trajectories.values()):
             t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
-            qk = np.array([np.interp(time, t, q[:, j]) for j in range(q.shape[1])])
+            qk: Any = np.array([np.interp(time, t, q[:, j]) for j in range(q.shape[1])])
             plant.SetPositions(plant_context, instances[k], qk)
         diagram.ForcedPublish(context)
     meshcat.StopRecording()

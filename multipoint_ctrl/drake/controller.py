@@ -9,12 +9,11 @@ or lives in the Context, so one controller may be evaluated on several Contexts 
 
 from __future__ import annotations
 
-import logging
 import math
 import threading
 import weakref
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -33,11 +32,10 @@ from ..core import validate as V
 from ..core.law import impedance_torque, modal_damping, modal_damping_unchecked
 from ..errors import InputError
 from ..kinematics.multipoint import MultiPointCompliance
+from .diagnostics import ControllerDiagnostics
 from .plant import JointMap
 
-__all__ = ["MultiPointComplianceController", "ControllerDiagnostics", "DEFAULT_DAMPING", "GAINS"]
-
-_log = logging.getLogger(__name__)
+__all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS"]
 
 #: Default joint damping ``B_j = 1.0 I`` [N m s/rad]. A constant ``B_j``, the same whatever the
 #: stiffness, so that two controllers that differ in ``K_j`` only (multi-point control and its
@@ -66,53 +64,6 @@ def _kinematics_lock(mp: MultiPointCompliance) -> threading.Lock:
         if lock is None:
             lock = _KINEMATICS_LOCKS[mp] = threading.Lock()
         return lock
-
-
-class ControllerDiagnostics:
-    """What a controller's fallbacks have done so far: counters and warn-once flags.
-
-    Diagnostics only: they are written by the evaluations and read by the user, never by any output
-    of the controller. Thread-safe (a lock guards every update).
-
-    Attributes:
-        fallback_count: evaluations of the per-state gains that used ``K_j(q_c)`` (or ``B_j(q_c)``)
-            because ``K_j(q)`` (or the modal damping) could not be had.
-        nonfinite_count: evaluations that sent zero torque because the torque was not finite.
-    """
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self.fallback_count = 0
-        self.nonfinite_count = 0
-        self._warned_fallback = False
-        self._warned_nonfinite = False
-
-    def record_fallback(self, q: np.ndarray, reason: str) -> None:
-        """Count one fallback to the equilibrium gains at ``q``; warn the first time."""
-        with self._lock:
-            self.fallback_count += 1
-            first, self._warned_fallback = not self._warned_fallback, True
-        if first:
-            _log.warning(
-                "MultiPointComplianceController: no usable K_joint at q = %s (%s); using K_joint at "
-                "q_equilibrium instead (warned once; see fallback_count)",
-                np.array2string(np.asarray(q), precision=4),
-                reason,
-            )
-
-    def record_nonfinite(self) -> None:
-        """Count one non-finite torque replaced by zero; warn the first time."""
-        with self._lock:
-            self.nonfinite_count += 1
-            first, self._warned_nonfinite = not self._warned_nonfinite, True
-        if first:
-            _log.warning(
-                "MultiPointComplianceController: non-finite torque (state or desired state not "
-                "finite?); sending zero torque instead (warned once)"
-            )
-
-    def __repr__(self) -> str:
-        return f"ControllerDiagnostics(fallback_count={self.fallback_count}, nonfinite_count={self.nonfinite_count})"
 
 
 class MultiPointComplianceController(LeafSystem):
@@ -247,9 +198,10 @@ class MultiPointComplianceController(LeafSystem):
         if self._desired_port is not None:
             prereq.add(self.input_port_ticket(self._desired_port.get_index()))
             if self._state_gains is not None:
+                calc_gains: Any = self._calc_gains  # Any: pydrake's stubs type a calc as (object, object)
                 self._gains_entry = self.DeclareCacheEntry(
                     "state_gains",
-                    ValueProducer(allocate=AbstractValue.Make(self._equilibrium_gains).Clone, calc=self._calc_gains),
+                    ValueProducer(allocate=AbstractValue.Make(self._equilibrium_gains).Clone, calc=calc_gains),
                     {state_ticket},
                 )
                 prereq.add(self._gains_entry.ticket())
@@ -319,9 +271,11 @@ class MultiPointComplianceController(LeafSystem):
     # ------------------------------------------------------------------ the per-state part
     def _calc_gains(self, context: Context, value: AbstractValue) -> None:
         """The cache entry's calc: the gains at the ``estimated_state``."""
-        x = self._state_port.Eval(context)
+        state_gains = self._state_gains
+        assert state_gains is not None  # the entry is declared only then
+        x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
         jm = self._map
-        value.set_value(self._state_gains(x[: self._m] if jm.identity else x[jm.q_index]))  # type: ignore[misc]
+        value.set_value(state_gains(x[: self._m] if jm.identity else x[jm.q_index]))
 
     # Each of these returns a new (K_j, B_j, g) and records its fallbacks in the diagnostics. The
     # calls into mp hold its kinematics lock. K_j(q_c) stands in where stiffness(q) raises or gives
@@ -363,7 +317,7 @@ class MultiPointComplianceController(LeafSystem):
         B = self._B_c
         if M is not None:
             try:
-                B_q = modal_damping_unchecked(K, M, self._zeta)  # type: ignore[arg-type]
+                B_q = modal_damping_unchecked(K, M, cast(float, self._zeta))  # not None: see __init__
                 if np.isfinite(B_q).all():
                     B = B_q
             except Exception as exc:
@@ -381,7 +335,7 @@ class MultiPointComplianceController(LeafSystem):
     # ------------------------------------------------------------------ output
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:
         """The ``actuation`` output: eq. (19) in the actuator order."""
-        x = self._state_port.Eval(context)
+        x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
         jm = self._map
         if jm.identity:
             m = self._m
@@ -392,18 +346,20 @@ class MultiPointComplianceController(LeafSystem):
         if inline is not None:
             K, B, g = inline(q)
         elif self._gains_entry is not None:
-            K, B, g = self._gains_entry.Eval(context)
+            gains: Any = self._gains_entry.Eval(context)
+            K, B, g = gains
         else:
             K, B, g = self._equilibrium_gains
         if self._desired_port is None:
             q_d, v_d = self._q_c, None
         else:
-            xd = self._desired_port.Eval(context)
+            xd: Any = self._desired_port.Eval(context)
             q_d, v_d = (xd[:m], xd[m:]) if jm.identity else (xd[jm.q_index], xd[jm.v_index])
         tau = impedance_torque(K, B, q, v, q_d, g, v_d)
         if not math.isfinite(sum(tau.tolist())):  # a Python sum: cheaper than tau.sum() for m ~ 10
             tau = self._finite_torque(K, B, g, q, v, q_d, v_d)
-        output.SetFromVector(tau if jm.identity else tau[jm.u_index])
+        u: Any = tau if jm.identity else tau[jm.u_index]  # Any: pydrake's stubs match no numpy array
+        output.SetFromVector(u)
 
     def _finite_torque(
         self,

@@ -11,12 +11,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-from pydrake.common.value import Value
+from numpy.typing import ArrayLike
+from pydrake.common.value import AbstractValue, Value
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
-from pydrake.systems.framework import LeafSystem
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, OutputPort
 
 from ..core import validate as V
 from ..core.points import check_rotation
@@ -27,7 +30,7 @@ from .plant import drake_frame
 __all__ = ["Step", "Pulse", "Disturbance", "DisturbanceSource"]
 
 
-def _time(value, name: str, *, allow_inf: bool = False) -> float:
+def _time(value: Any, name: str, *, allow_inf: bool = False) -> float:
     try:
         t = float(value)
     except (TypeError, ValueError):
@@ -39,35 +42,51 @@ def _time(value, name: str, *, allow_inf: bool = False) -> float:
 
 @dataclass(frozen=True)
 class Step:
-    """On (scale 1) for ``t_on <= t < t_off`` [s], off (0) otherwise; ``t_off`` None or ``inf``: held."""
+    """On (scale 1) for ``t_on <= t < t_off`` [s], off (0) otherwise.
+
+    Args:
+        t_on: the time it turns on [s].
+        t_off: the time it turns off [s]; None or ``inf``: held (stored as ``inf``).
+    """
 
     t_on: float = 0.0
     t_off: float | None = math.inf
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "t_on", _time(self.t_on, "t_on"))
-        t_off = math.inf if self.t_off is None else self.t_off
-        object.__setattr__(self, "t_off", _time(t_off, "t_off", allow_inf=True))
-        if self.t_off <= self.t_on:
-            raise InputError(f"t_off: expected a time after t_on = {self.t_on} s, got {self.t_off}")
+        t_off = _time(math.inf if self.t_off is None else self.t_off, "t_off", allow_inf=True)
+        object.__setattr__(self, "t_off", t_off)
+        if t_off <= self.t_on:
+            raise InputError(f"t_off: expected a time after t_on = {self.t_on} s, got {t_off}")
+
+    @property
+    def _t_off(self) -> float:
+        return math.inf if self.t_off is None else self.t_off  # never None after __post_init__
 
     def __call__(self, t: float) -> float:
-        return 1.0 if self.t_on <= t < self.t_off else 0.0
+        """The scale at ``t`` [s]: 1 or 0."""
+        return 1.0 if self.t_on <= t < self._t_off else 0.0
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
         """The times where the profile jumps (the simulator ends a step there)."""
-        return (self.t_on,) if math.isinf(self.t_off) else (self.t_on, self.t_off)
+        t_off = self._t_off
+        return (self.t_on,) if math.isinf(t_off) else (self.t_on, t_off)
 
 
 @dataclass(frozen=True)
 class Pulse:
-    """A rectangular pulse: on for ``t_on <= t < t_on + duration`` [s]."""
+    """A rectangular pulse: on (scale 1) for ``t_on <= t < t_on + duration``, off (0) otherwise.
+
+    Args:
+        t_on: the time it turns on [s].
+        duration: how long it stays on [s], positive.
+    """
 
     t_on: float
     duration: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "t_on", _time(self.t_on, "t_on"))
         d = _time(self.duration, "duration")
         if d <= 0.0:
@@ -76,17 +95,20 @@ class Pulse:
 
     @property
     def t_off(self) -> float:
+        """The time it turns off [s]."""
         return self.t_on + self.duration
 
     def __call__(self, t: float) -> float:
+        """The scale at ``t`` [s]: 1 or 0."""
         return 1.0 if self.t_on <= t < self.t_off else 0.0
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
+        """The times where the profile jumps (the simulator ends a step there)."""
         return (self.t_on, self.t_off)
 
 
-def _vec3(value, name: str) -> np.ndarray:
+def _vec3(value: ArrayLike, name: str) -> np.ndarray:
     a = np.array(V.vector(value, name, 3), dtype=float)
     a.setflags(write=False)
     return a
@@ -99,10 +121,11 @@ class Disturbance:
     Args:
         frame: the robot frame the point is on (a URDF link such as ``"tip"`` or ``"link3"``, or a
             Pinocchio joint frame, which is its child link's frame).
-        offset: the point in that frame ``p_FQ`` [m].
-        force: the force ``f_T`` in the task frame [N].
-        torque: the torque ``tau_T`` in the task frame [N m] (default zero).
-        R_WT: the task frame's rotation in world (columns: task axes in world); default world.
+        offset: the point in that frame ``p_FQ`` [m]; default its origin.
+        force: the force ``f_T`` in the task frame [N]; default zero.
+        torque: the torque ``tau_T`` in the task frame [N m]; default (or None) zero.
+        R_WT: the task frame's rotation in world (columns: task axes in world); default (or None)
+            world.
         profile: :class:`Step`, :class:`Pulse` or a callable ``t -> scale`` (a finite number, which
             multiplies force and torque); default a step held from ``t = 0``.
 
@@ -110,13 +133,13 @@ class Disturbance:
     """
 
     frame: str
-    offset: np.ndarray = field(default=(0.0, 0.0, 0.0))
-    force: np.ndarray = field(default=(0.0, 0.0, 0.0))
-    torque: np.ndarray | None = None
-    R_WT: np.ndarray | None = None
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    torque: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    R_WT: np.ndarray = field(default_factory=lambda: np.eye(3))
     profile: Step | Pulse | Callable[[float], float] = field(default_factory=Step)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.frame, str) or not self.frame:
             raise InputError(f"frame: expected a frame name (non-empty string), got {self.frame!r}")
         set_ = object.__setattr__
@@ -143,19 +166,41 @@ class Disturbance:
 
     @classmethod
     def at_point(
-        cls, mp: MultiPointCompliance, point_name: str, force, torque=None, profile=None, *, q=None
+        cls,
+        mp: MultiPointCompliance,
+        point_name: str,
+        force: ArrayLike,
+        torque: ArrayLike | None = None,
+        profile: Step | Pulse | Callable[[float], float] | None = None,
+        *,
+        q: ArrayLike | None = None,
     ) -> Disturbance:
         """A disturbance at a compliance point of ``mp``, in the point's task frame.
 
         The task frame is the point's: world, its fixed ``R_WT``, or, for "local" and callable task
         frames, its rotation at ``q`` (required then), e.g. the equilibrium.
+
+        Args:
+            mp: the compliance points.
+            point_name: the point the disturbance acts at (its frame and offset).
+            force: the force in the point's task frame (3,) [N].
+            torque: the torque in the point's task frame (3,) [N m]; default zero.
+            profile: the time profile; default a step held from ``t = 0``.
+            q: the configuration that fixes a "local" or callable task frame [rad].
+
+        Returns:
+            The disturbance.
+
+        Raises:
+            InputError: the task frame moves and ``q`` is None.
         """
         p = mp.point(point_name)
         tf = p.task_frame
+        R: np.ndarray
         if isinstance(tf, np.ndarray):
             R = tf
         elif isinstance(tf, str) and tf == "world":
-            R = None
+            R = np.eye(3)
         else:
             if q is None:
                 raise InputError(
@@ -163,7 +208,14 @@ class Disturbance:
                     f"({tf if isinstance(tf, str) else 'callable'}), got None"
                 )
             R = mp.task_rotations(q)[point_name]
-        return cls(p.frame, p.offset, force, torque, R, Step() if profile is None else profile)
+        return cls(
+            p.frame,
+            np.asarray(p.offset, dtype=float),
+            np.asarray(force, dtype=float),
+            np.zeros(3) if torque is None else np.asarray(torque, dtype=float),
+            R,
+            Step() if profile is None else profile,
+        )
 
     def scale(self, t: float) -> float:
         """The profile at ``t`` [s]."""
@@ -176,6 +228,7 @@ class Disturbance:
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
+        """The profile's jumps (none for a callable profile) [s]."""
         return tuple(getattr(self.profile, "breakpoints", ()))
 
 
@@ -187,9 +240,16 @@ class DisturbanceSource(LeafSystem):
     applied [N m, N], for logging. A Step or Pulse profile's jumps are declared as (empty) publish
     events, so that a variable-step integrator ends a step on each jump and cannot step over a
     short pulse.
+
+    Args:
+        plant: the finalized plant the disturbance acts on.
+        disturbance: what to apply.
+        instance: the model instance whose frame ``disturbance.frame`` names; default any.
     """
 
-    def __init__(self, plant: MultibodyPlant, disturbance: Disturbance, instance=None):
+    def __init__(
+        self, plant: MultibodyPlant, disturbance: Disturbance, instance: ModelInstanceIndex | None = None
+    ) -> None:
         super().__init__()
         if not isinstance(disturbance, Disturbance):
             raise InputError(f"disturbance: expected a Disturbance, got {type(disturbance).__name__}")
@@ -198,14 +258,16 @@ class DisturbanceSource(LeafSystem):
         body = F.body()
         self._body_index = body.index()
         X_BF = F.GetFixedPoseInBodyFrame()
-        self.p_BoBq_B = np.asarray(X_BF.multiply(disturbance.offset), dtype=float).reshape(3)
+        p_BoBq_B = np.asarray(X_BF.multiply(disturbance.offset), dtype=float).reshape(3)
+        self.p_BoBq_B: Any = p_BoBq_B  # Any: pydrake's stubs match no numpy array
         self.body_name = body.name()
         self._tau = disturbance.R_WT @ disturbance.torque
         self._f = disturbance.R_WT @ disturbance.force
+        calc_forces: Any = self._calc_spatial_forces  # Any: pydrake's stubs type a calc as (object, object)
         self.DeclareAbstractOutputPort(
             "spatial_forces",
             lambda: Value[list[ExternallyAppliedSpatialForce]](),
-            self._calc_spatial_forces,
+            calc_forces,
             {self.time_ticket()},
         )
         self.DeclareVectorOutputPort("wrench", 6, self._calc_wrench, {self.time_ticket()})
@@ -213,16 +275,18 @@ class DisturbanceSource(LeafSystem):
             if t > 0.0:
                 self.DeclarePeriodicPublishEvent(period_sec=1e9, offset_sec=t, publish=self._noop)
 
-    def _noop(self, context) -> None:
+    def _noop(self, context: Context) -> None:
         return None
 
-    def get_output_port_spatial_forces(self):
+    def get_output_port_spatial_forces(self) -> OutputPort:
+        """The ``ExternallyAppliedSpatialForce`` list, for the plant's applied spatial force input."""
         return self.get_output_port(0)
 
-    def get_output_port_wrench(self):
+    def get_output_port_wrench(self) -> OutputPort:
+        """``[torque_W; force_W]`` (6,) applied [N m, N], for logging."""
         return self.get_output_port(1)
 
-    def _calc_spatial_forces(self, context, output) -> None:
+    def _calc_spatial_forces(self, context: Context, output: AbstractValue) -> None:
         s = self.disturbance.scale(context.get_time())
         f = ExternallyAppliedSpatialForce()
         f.body_index = self._body_index
@@ -230,6 +294,7 @@ class DisturbanceSource(LeafSystem):
         f.F_Bq_W = SpatialForce(s * self._tau, s * self._f)
         output.set_value([f])
 
-    def _calc_wrench(self, context, output) -> None:
+    def _calc_wrench(self, context: Context, output: BasicVector) -> None:
         s = self.disturbance.scale(context.get_time())
-        output.SetFromVector(np.concatenate((s * self._tau, s * self._f)))
+        wrench: Any = np.concatenate((s * self._tau, s * self._f))  # Any: pydrake's stubs match no numpy array
+        output.SetFromVector(wrench)

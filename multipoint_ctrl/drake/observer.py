@@ -7,6 +7,7 @@ against ``MultiPointCompliance.point_displacements``.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -98,7 +99,7 @@ class PointObserver:
         self.points = list(points)
         self.joint_map = joint_map
         self._context = plant.CreateDefaultContext()
-        self._q_full = np.array(plant.GetPositions(self._context))
+        self._q_full: Any = np.array(plant.GetPositions(self._context))  # Any: pydrake's stubs match no numpy array
         self._frames = [
             drake_frame(plant, p.frame, instance, argument=f"observe[{p.name!r}].frame") for p in self.points
         ]
@@ -129,7 +130,9 @@ class PointObserver:
         out: list[Pose] = []
         for p, F in zip(self.points, self._frames, strict=True):
             X_WF = self.plant.CalcRelativeTransform(self._context, world, F)
-            out.append((X_WF.rotation().matrix(), np.asarray(X_WF.multiply(p.offset)).reshape(3)))
+            R_WP: np.ndarray = np.array(X_WF.rotation().matrix())
+            p_WP: np.ndarray = np.asarray(X_WF.multiply(p.offset)).reshape(3)
+            out.append((R_WP, p_WP))
         return out
 
     @staticmethod

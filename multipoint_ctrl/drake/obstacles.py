@@ -1,8 +1,7 @@
-"""Obstacles in Drake: register the specs of ``multipoint_ctrl.obstacles`` on a MultibodyPlant.
+"""Obstacles in Drake: register the specs of ``multipoint_ctrl.kinematics.obstacles`` on a MultibodyPlant.
 
-The same :class:`~multipoint_ctrl.obstacles.Box`, :class:`~multipoint_ctrl.obstacles.Sphere` and
-:class:`~multipoint_ctrl.obstacles.Cylinder` that Pinocchio/Coal see in an
-:class:`~multipoint_ctrl.obstacles.ObstacleScene` become anchored geometry on the plant's world
+The same :class:`Box`, :class:`Sphere` and :class:`Cylinder` that Pinocchio/Coal see in an
+``ObstacleScene`` become anchored geometry on the plant's world
 body: collision geometry (for SceneGraph's distance and contact queries) and visual geometry (for
 Meshcat). Shapes map one to one (full box sides, cylinder axis along the obstacle frame's z).
 """
@@ -10,8 +9,10 @@ Meshcat). Shapes map one to one (full box sides, cylinder axis along the obstacl
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.geometry import Box as DrakeBox
 from pydrake.geometry import Cylinder as DrakeCylinder
 from pydrake.geometry import GeometryId, SceneGraph, Shape
@@ -30,7 +31,17 @@ DEFAULT_OBSTACLE_COLOR = (0.55, 0.55, 0.6, 0.6)
 
 
 def drake_shape(obstacle: Obstacle) -> Shape:
-    """The ``pydrake.geometry`` shape of an obstacle spec."""
+    """The ``pydrake.geometry`` shape of an obstacle spec.
+
+    Args:
+        obstacle: a Box, Sphere or Cylinder.
+
+    Returns:
+        The Drake shape of the same size.
+
+    Raises:
+        InputError: another type.
+    """
     if isinstance(obstacle, Box):
         return DrakeBox(*map(float, obstacle.size))
     if isinstance(obstacle, Sphere):
@@ -41,11 +52,19 @@ def drake_shape(obstacle: Obstacle) -> Shape:
 
 
 def drake_pose(obstacle: Obstacle) -> RigidTransform:
-    """``X_WO`` of an obstacle spec as a ``RigidTransform`` (its rotation is exactly orthonormal)."""
-    return RigidTransform(RotationMatrix(np.array(obstacle.R_WO)), np.array(obstacle.p_WO))
+    """``X_WO`` of an obstacle spec as a ``RigidTransform`` (its rotation is exactly orthonormal).
+
+    Args:
+        obstacle: the spec.
+
+    Returns:
+        Its pose in world.
+    """
+    p_WO: Any = np.array(obstacle.p_WO, dtype=float)  # Any: pydrake's stubs match no numpy array
+    return RigidTransform(RotationMatrix(np.array(obstacle.R_WO)), p_WO)
 
 
-def _color(color) -> np.ndarray:
+def _color(color: ArrayLike) -> np.ndarray:
     c = V.as_float_array(color, "color")
     if c.ndim != 1 or c.shape[0] not in (3, 4):
         raise InputError(f"color: expected RGB or RGBA values in [0, 1], got shape {c.shape}")
@@ -55,7 +74,7 @@ def _color(color) -> np.ndarray:
     return np.append(c, 1.0) if c.shape[0] == 3 else c
 
 
-def _friction(friction) -> CoulombFriction:
+def _friction(friction: ArrayLike) -> CoulombFriction:
     f = V.vector(friction, "friction", 2)
     if np.any(f < 0) or f[1] > f[0]:
         raise InputError(
@@ -71,8 +90,8 @@ def register_obstacles(
     *,
     collision: bool = True,
     visual: bool = True,
-    color=DEFAULT_OBSTACLE_COLOR,
-    friction=(1.0, 1.0),
+    color: ArrayLike = DEFAULT_OBSTACLE_COLOR,
+    friction: ArrayLike = (1.0, 1.0),
 ) -> dict[str, dict[str, GeometryId]]:
     """Register obstacles as anchored geometry on the plant's world body, before ``Finalize``.
 
@@ -91,6 +110,9 @@ def register_obstacles(
 
     Returns:
         ``{obstacle name: {"collision": GeometryId, "visual": GeometryId}}`` (the roles registered).
+
+    Raises:
+        InputError: an argument is not what is expected, or the plant is finalized.
     """
     if not isinstance(plant, MultibodyPlant):
         raise InputError(f"plant: expected a pydrake MultibodyPlant (double), got {type(plant).__name__}")
@@ -104,7 +126,7 @@ def register_obstacles(
         raise InputError(f"collision, visual: expected booleans, got {collision!r}, {visual!r}")
     if not (collision or visual):
         raise InputError("collision, visual: expected at least one role to register, got both False")
-    rgba = _color(color)
+    rgba: Any = _color(color)  # Any: pydrake's stubs match no numpy array
     mu = _friction(friction)
     if not plant.geometry_source_is_registered():
         if scene_graph is None:

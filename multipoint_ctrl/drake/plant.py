@@ -11,13 +11,14 @@ collision meshes), and adds an actuator to every joint of ``q`` that has no URDF
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, ModelInstanceIndex
+from pydrake.multibody.tree import Frame, FrameIndex, ModelInstanceIndex
 
 from ..errors import FrameNotFound, InputError
 from ..kinematics.robot_model import RobotModel
@@ -26,10 +27,20 @@ __all__ = ["add_arm_plant", "urdf_for_drake", "root_link", "drake_frame", "Joint
 
 
 def root_link(urdf_text: str) -> str:
-    """The URDF's root link: the one link that is no joint's child."""
+    """The URDF's root link: the one link that is no joint's child.
+
+    Args:
+        urdf_text: the URDF as text.
+
+    Returns:
+        The root link's name.
+
+    Raises:
+        InputError: the URDF has no root link or several.
+    """
     root = ET.fromstring(urdf_text)
-    links = [e.get("name") for e in root.findall("link")]
-    children = {j.find("child").get("link") for j in root.findall("joint") if j.find("child") is not None}
+    links = [e.get("name", "") for e in root.findall("link")]
+    children = {c.get("link") for c in root.findall("joint/child")}
     roots = [name for name in links if name not in children]
     if len(roots) != 1:
         raise InputError(f"robot.urdf_path: expected a URDF with exactly one root link, got {roots}")
@@ -44,6 +55,16 @@ def urdf_for_drake(robot: RobotModel, *, collisions: bool = False) -> str:
     ``<collision>`` element is removed; ``<safety_controller>`` tags (which Drake ignores, warning
     once per joint) are removed; relative mesh file names become absolute, so that the text parses
     from anywhere.
+
+    Args:
+        robot: the arm, loaded from a URDF.
+        collisions: keep the ``<collision>`` elements.
+
+    Returns:
+        The edited URDF text.
+
+    Raises:
+        InputError: ``robot`` was not loaded from a URDF.
     """
     if robot.urdf_path is None:
         raise InputError(f"mp.robot.urdf_path: expected the URDF the robot was loaded from, got None ({robot.name!r})")
@@ -75,22 +96,31 @@ def urdf_for_drake(robot: RobotModel, *, collisions: bool = False) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _add_package_dirs(parser: Parser, package_dirs) -> None:
+def _add_package_dirs(parser: Parser, package_dirs: Iterable[str | Path]) -> None:
     """Make ``package://NAME/...`` resolve as Pinocchio's ``package_dirs`` do: ``DIR/NAME/...``."""
     pm = parser.package_map()
-    for d in package_dirs:
-        d = Path(d)
+    for entry in package_dirs:
+        d = Path(entry)
         if not d.is_dir():
             continue
         for sub in sorted(d.iterdir()):
             if sub.is_dir() and not pm.Contains(sub.name):
-                pm.Add(sub.name, str(sub))
+                pm.Add(sub.name, sub)
 
 
 def add_arm_plant(plant: MultibodyPlant, robot: RobotModel, *, collisions: bool = False) -> ModelInstanceIndex:
     """Add ``robot``'s URDF to an unfinalised ``plant``, base welded, every joint of ``q`` actuated.
 
-    Returns the model instance. The caller finalises the plant.
+    Args:
+        plant: a MultibodyPlant that is not finalized; the caller finalises it.
+        robot: the arm, loaded from a URDF.
+        collisions: keep the URDF's collision geometry.
+
+    Returns:
+        The arm's model instance.
+
+    Raises:
+        InputError: the Drake model lacks a joint of ``robot``.
     """
     text = urdf_for_drake(robot, collisions=collisions)
     parser = Parser(plant)
@@ -120,6 +150,18 @@ def drake_frame(
     URDF links are frames of the same name in both libraries; a Pinocchio joint frame (``"joint3"``)
     is the child link's frame in Drake (a URDF joint frame is its child link's frame); Pinocchio's
     ``"universe"`` is Drake's world frame.
+
+    Args:
+        plant: the plant.
+        name: a Pinocchio frame name.
+        instance: the model instance to look in; default all.
+        argument: the argument name that error messages give.
+
+    Returns:
+        The Drake frame.
+
+    Raises:
+        FrameNotFound: no frame or joint of that name (the message lists the plant's frames).
     """
     if name in ("universe", "world"):
         return plant.world_frame()
@@ -131,9 +173,10 @@ def drake_frame(
     raise FrameNotFound(name, _frame_names(plant, instance), argument)
 
 
-def _frame_names(plant: MultibodyPlant, instance) -> list[str]:
-    idx = plant.GetFrameIndices(instance) if instance is not None else range(plant.num_frames())
-    return [plant.get_frame(i).name() for i in idx]
+def _frame_names(plant: MultibodyPlant, instance: ModelInstanceIndex | None) -> list[str]:
+    if instance is not None:
+        return [plant.get_frame(i).name() for i in plant.GetFrameIndices(instance)]
+    return [plant.get_frame(FrameIndex(i)).name() for i in range(plant.num_frames())]
 
 
 @dataclass(frozen=True)
@@ -158,16 +201,31 @@ class JointMap:
 
     @classmethod
     def trivial(cls, m: int) -> JointMap:
+        """The map of ports laid out as Pinocchio's ``[q; v]`` and ``tau`` (m joints)."""
         i = np.arange(m)
         return cls(i, m + i, i, 2 * m, m, True)
 
     @classmethod
     def from_plant(cls, plant: MultibodyPlant, robot: RobotModel) -> JointMap:
+        """The map of ``robot``'s joints in a finalized ``plant``, matched by name.
+
+        Args:
+            plant: a finalized MultibodyPlant with a joint of each name in ``robot.joint_names``,
+                one position and one velocity each, and one actuator on each of them.
+            robot: the Pinocchio model.
+
+        Returns:
+            The map.
+
+        Raises:
+            InputError: the plant is not finalized or does not match ``robot``.
+        """
         if not plant.is_finalized():
             raise InputError("plant: expected a finalized MultibodyPlant, got one that is not finalized")
         nq, nv = plant.num_positions(), plant.num_velocities()
         names = robot.joint_names
-        q_index, v_index = [], []
+        q_list: list[int] = []
+        v_list: list[int] = []
         for name in names:
             if not plant.HasJointNamed(name):
                 raise InputError(f"plant: expected a joint named {name!r} (a joint of mp.robot), found none")
@@ -177,19 +235,19 @@ class JointMap:
                     f"plant: expected joint {name!r} with one position and one velocity, "
                     f"got {joint.num_positions()} and {joint.num_velocities()}"
                 )
-            q_index.append(joint.position_start())
-            v_index.append(nq + joint.velocity_start())
+            q_list.append(joint.position_start())
+            v_list.append(nq + joint.velocity_start())
         pin_of = {name: k for k, name in enumerate(names)}
-        u_index = []
+        u_list: list[int] = []
         for a in plant.GetJointActuatorIndices():
             jname = plant.get_joint_actuator(a).joint().name()
             if jname not in pin_of:
                 raise InputError(f"plant: expected actuators only on the joints of mp.robot, got one on {jname!r}")
-            u_index.append(pin_of[jname])
-        if sorted(u_index) != list(range(len(names))):
-            missing = sorted(set(names) - {names[k] for k in u_index})
+            u_list.append(pin_of[jname])
+        if sorted(u_list) != list(range(len(names))):
+            missing = sorted(set(names) - {names[k] for k in u_list})
             raise InputError(f"plant: expected one actuator per joint of mp.robot, got none on {missing}")
-        q_index, v_index, u_index = (np.array(a, dtype=int) for a in (q_index, v_index, u_index))
+        q_index, v_index, u_index = (np.array(a, dtype=int) for a in (q_list, v_list, u_list))
         m = len(names)
         identity = (
             nq == m

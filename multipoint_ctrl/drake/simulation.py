@@ -73,7 +73,7 @@ class ArmDiagram:
         q = V.vector(q, "q", m)
         v = np.zeros(m) if v is None else V.vector(v, "v", m)
         ctx = self.plant.GetMyMutableContextFromRoot(root_context)
-        x = np.array(self.plant.GetPositionsAndVelocities(ctx))
+        x: Any = np.array(self.plant.GetPositionsAndVelocities(ctx))  # Any: pydrake's stubs match no numpy array
         x[jm.q_index] = q
         x[jm.v_index] = v
         self.plant.SetPositionsAndVelocities(ctx, x)
@@ -198,7 +198,8 @@ def simulate(
         observe: the points whose displacements are logged: a MultiPointCompliance (its points), a
             sequence of CompliancePoints, or None (``mp``'s points). The baseline passes the full
             multi-point ``mp`` here, so that its virtual points are logged too.
-        q0, v0: initial state (default ``q_equilibrium`` and zero).
+        q0: initial joint positions [rad]; default ``q_equilibrium``.
+        v0: initial joint velocities [rad/s]; default zero.
         sample_dt: logging period [s] (samples at 0, dt, 2 dt, ..., and at ``duration``). Each
             sample ends an integrator step: 1 ms makes the paper's 2 s run ~4x slower than 5 ms.
         time_step: plant time step [s]; 0 (default) is continuous (error-controlled RK3).
@@ -273,6 +274,7 @@ def simulate(
     disp, pos = observer.trajectory(q)
 
     ctrl = arm.controller
+    null = mp.null_compliance
     meta: dict[str, Any] = {
         "robot": mp.robot.name,
         "controller_points": mp.point_names,
@@ -284,7 +286,7 @@ def simulate(
         ),
         "damping_ratio": controller_kwargs.get("damping_ratio"),
         "gravity_compensation": bool(controller_kwargs.get("gravity_compensation", False)),
-        "null_compliance": mp.null_compliance if np.ndim(mp.null_compliance) == 0 else "matrix",
+        "null_compliance": "matrix" if isinstance(null, np.ndarray) and null.ndim > 0 else null,
         "time_step": float(time_step),
         "duration": duration,
         "sample_dt": sample_dt,

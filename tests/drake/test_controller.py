@@ -225,7 +225,7 @@ def test_plant_joint_map_reorders_actuators(planar6, paper_mp, paper_q, rng, kwa
 
 def test_desired_state_moves_the_equilibrium(paper_mp, paper_q, rng):
     ctrl = MultiPointComplianceController(paper_mp, paper_q, damping=1.5, desired_state_port=True)
-    for x, xd in zip(random_states(rng, paper_q, 3), random_states(rng, paper_q, 3, dq=0.1)):
+    for x, xd in zip(random_states(rng, paper_q, 3), random_states(rng, paper_q, 3, dq=0.1), strict=True):
         q, v, qd, vd = x[:6], x[6:], xd[:6], xd[6:]
         K = paper_mp.solve(q).K_joint
         np.testing.assert_allclose(output(ctrl, x, xd), -K @ (q - qd) - 1.5 * (v - vd), rtol=1e-12, atol=1e-12)
@@ -305,9 +305,7 @@ def test_one_controller_two_contexts_two_threads(paper_mp, paper_q, rng, kwargs)
     finally:
         sys.setswitchinterval(interval)
     for k in (0, 1):
-        wrong = sum(
-            not np.array_equal(tau, expected[k][i % len(states[k])]) for i, tau in enumerate(results[k])
-        )
+        wrong = sum(not np.array_equal(tau, expected[k][i % len(states[k])]) for i, tau in enumerate(results[k]))
         assert wrong == 0, f"thread {k}: {wrong} of {len(results[k])} torques differ from the single-threaded ones"
     assert ctrl.fallback_count == 0
 

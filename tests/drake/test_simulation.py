@@ -116,7 +116,9 @@ def test_disturbance_at_point_uses_the_point_task_frame():
     )
     with pytest.raises(InputError, match="q: expected the configuration"):
         Disturbance.at_point(local, "e", [1, 0, 0])
-    np.testing.assert_allclose(Disturbance.at_point(local, "e", [1, 0, 0], q=PAPER_Q_C).R_WT, rot_z(PAPER_Q_C.sum()), atol=1e-12)
+    np.testing.assert_allclose(
+        Disturbance.at_point(local, "e", [1, 0, 0], q=PAPER_Q_C).R_WT, rot_z(PAPER_Q_C.sum()), atol=1e-12
+    )
 
 
 def test_disturbance_source_output(planar6):
@@ -155,7 +157,12 @@ def test_short_pulse_is_not_stepped_over():
 def test_build_diagram_planar(planar6):
     mp = paper_mp()
     arm = build_diagram(
-        mp, PAPER_Q_C, disturbance=Disturbance("tip", force=[1, 0, 0]), sample_dt=0.01, desired_state_port=True, gains="fixed"
+        mp,
+        PAPER_Q_C,
+        disturbance=Disturbance("tip", force=[1, 0, 0]),
+        sample_dt=0.01,
+        desired_state_port=True,
+        gains="fixed",
     )
     assert arm.plant.time_step() == 0.0 and arm.plant.num_positions() == 6
     assert arm.plant.num_actuated_dofs() == 6 and arm.joint_map.identity
@@ -278,7 +285,7 @@ def test_active_stiffness_is_the_end_point_alone():
     fresh = mpc.MultiPointCompliance(robots.load("planar_6link"), [mp.points[0]], null_compliance=mp.null_compliance)
     for q in (PAPER_Q_C, PAPER_Q_C + 0.1):
         np.testing.assert_array_equal(base.solve(q).K_joint, fresh.solve(q).K_joint)
-    # still importable from the Drake package, where it used to live
+    # multipoint_ctrl.drake re-exports it
     assert active_stiffness is mpc.active_stiffness
 
 
