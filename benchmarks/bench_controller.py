@@ -59,7 +59,8 @@ from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, P
 from multipoint_ctrl.drake.disturbance import DisturbanceSource  # noqa: E402
 from multipoint_ctrl.drake.plant import add_arm_plant  # noqa: E402
 from multipoint_ctrl.drake.simulation import build_diagram  # noqa: E402
-from multipoint_ctrl.experiments.paper import PAPER_FORCE, PAPER_Q_C, paper_controllers  # noqa: E402
+from multipoint_ctrl.experiments.paper import paper_controllers  # noqa: E402
+from multipoint_ctrl.experiments.scenarios import PAPER_FORCE, PAPER_Q_C  # noqa: E402
 from multipoint_ctrl.kinematics import robots  # noqa: E402
 
 RESULTS = HERE / "results"
