@@ -13,7 +13,7 @@ import scipy.linalg
 
 from . import validate as V
 
-__all__ = ["impedance_torque", "modal_damping", "modal_damping_unchecked"]
+__all__ = ["impedance_torque", "modal_damping", "modal_damping_unchecked", "clip_torque"]
 
 
 def impedance_torque(
@@ -37,14 +37,14 @@ def impedance_torque(
         v_d: desired velocities (m,) [rad/s]; None is zero.
 
     Returns:
-        A new array (m,) [N m]; the inputs are not checked (this is the per-step path).
+        A new array (m,) [N m]; the inputs (float arrays) are not checked: this is the per-step path.
     """
-    tau: np.ndarray = np.asarray(K) @ (np.asarray(q_d) - np.asarray(q))  # = -K (q - q_d), exactly
-    dv = np.asarray(v) if v_d is None else np.asarray(v) - np.asarray(v_d)
+    tau: np.ndarray = K @ (q_d - q)  # = -K (q - q_d), exactly
+    dv = v if v_d is None else v - v_d
     if isinstance(B, float):
         tau -= B * dv
     else:
-        tau -= np.asarray(B) @ dv
+        tau -= B @ dv
     if gravity is not None:
         tau += gravity
     return tau
@@ -84,3 +84,31 @@ def _from_modes(lam: np.ndarray, Phi: np.ndarray, M: np.ndarray, zeta: float) ->
     B += B.T
     B *= 0.5
     return B
+
+
+def clip_torque(
+    tau: np.ndarray, limit: np.ndarray | None, previous: np.ndarray | None = None, max_step: np.ndarray | None = None
+) -> tuple[np.ndarray, bool, bool]:
+    """``(tau, saturated, rate_saturated)``: ``tau`` within ``+-limit``, then within ``previous +- max_step``.
+
+    Args:
+        tau: the torque the law asks for (m,) [N m]; modified in place and returned.
+        limit: per-joint torque limits (m,) [N m], or None.
+        previous: the torque of the last tick (m,), within ``limit``; needed with ``max_step``.
+        max_step: per-joint change allowed per tick (m,) [N m] (the rate limit times the period), or None.
+
+    The result respects both limits: the rate-limited torque lies between ``previous`` and the
+    clipped ``tau``, both within ``+-limit``.
+    """
+    saturated = rate_saturated = False
+    if limit is not None:
+        over = np.abs(tau) > limit
+        if over.any():
+            saturated = True
+            np.clip(tau, -limit, limit, out=tau)
+    if max_step is not None and previous is not None:
+        lo, hi = previous - max_step, previous + max_step
+        if (tau < lo).any() or (tau > hi).any():
+            rate_saturated = True
+            np.clip(tau, lo, hi, out=tau)
+    return tau, saturated, rate_saturated

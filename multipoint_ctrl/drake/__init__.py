@@ -2,8 +2,8 @@
 
 The only package of multipoint_ctrl that imports pydrake.
 
-- :class:`MultiPointComplianceController`: eq. (19) on Drake ports (``controller``), with its
-  :class:`ControllerDiagnostics` (``diagnostics``).
+- :class:`MultiPointComplianceController`: eq. (19) on Drake ports (``controller``): continuous or
+  sampled, with limits, an energy tank and a ``status`` output (:data:`STATUS_FIELDS`).
 - :func:`add_arm_plant`, :func:`urdf_for_drake`, :func:`drake_frame`, :class:`JointMap`: the arm as a
   MultibodyPlant from the same URDF as its Pinocchio model (``plant``).
 - :class:`Disturbance` with a :class:`Step`, :class:`Pulse` or callable profile, and the
@@ -26,8 +26,7 @@ from __future__ import annotations
 
 from ..kinematics.multipoint import active_stiffness
 from .animation import write_animation_html
-from .controller import DEFAULT_DAMPING, GAINS, MultiPointComplianceController
-from .diagnostics import ControllerDiagnostics
+from .controller import DEFAULT_DAMPING, GAINS, STATUS_FIELDS, MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource, Pulse, Step
 from .observer import PointObserver
 from .obstacles import register_obstacles
@@ -37,7 +36,7 @@ from .simulation import ArmDiagram, build_diagram, simulate
 
 __all__ = [
     "MultiPointComplianceController",
-    "ControllerDiagnostics",
+    "STATUS_FIELDS",
     "DEFAULT_DAMPING",
     "GAINS",
     "Disturbance",

@@ -1,19 +1,23 @@
 """MultiPointComplianceController: the multi-point compliance law (eq. 19) as a Drake LeafSystem.
 
 Thin by design: it turns the ``estimated_state`` (and optional ``desired_state``) port into arrays,
-asks :class:`~multipoint_ctrl.MultiPointCompliance` for ``K_j(q)`` (and Pinocchio for ``M(q)``,
-``g(q)``) and :func:`~multipoint_ctrl.core.law.impedance_torque` for
-``tau = -K_j (q - q_d) - B_j (v - v_d) (+ g(q))``. Everything an evaluation computes is a fresh value
-or lives in the Context, so one controller may be evaluated on several Contexts at once.
+hands them to a :class:`~multipoint_ctrl.kinematics.control_law.ComplianceLaw` (gains mode, bad
+readings, limits, energy tank) and writes the torque to ``actuation`` and what happened to
+``status``. What the law carries from tick to tick (the last torque, the gains in use, the tank's
+level, the last finite position, the event counts) is the system's discrete state, in the Context:
+one controller may be evaluated on several Contexts, in turn or from several threads.
+
+Two modes:
+
+* continuous (``period=None``): ``actuation`` is the law at the current state; the counts are kept
+  once per simulator step (a per-step discrete update);
+* sampled (``period=T``): a periodic discrete update samples the state every ``T`` seconds and holds
+  the torque (zero-order hold), as a robot's 1 kHz loop does; the rate limit and the tank act there.
 """
 
 from __future__ import annotations
 
-import math
-import threading
-import weakref
-from collections.abc import Callable
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -22,95 +26,67 @@ from pydrake.systems.framework import (
     BasicVector,
     CacheEntry,
     Context,
+    DiscreteValues,
     InputPort,
     LeafSystem,
     OutputPort,
     ValueProducer,
 )
 
-from ..core import validate as V
-from ..core.law import impedance_torque, modal_damping, modal_damping_unchecked
 from ..errors import InputError
+from ..kinematics.control_law import (
+    DEFAULT_DAMPING,
+    FALLBACK,
+    FAULT_DESIRED,
+    FAULT_POSITION,
+    FAULT_VELOCITY,
+    GAINS,
+    SATURATED,
+    STATUS_FIELDS,
+    ComplianceLaw,
+    status_dict,
+)
 from ..kinematics.multipoint import MultiPointCompliance
-from .diagnostics import ControllerDiagnostics
+from .diagnostics import WarnOnce
 from .plant import JointMap
 
-__all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS"]
+__all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS", "STATUS_FIELDS"]
 
-#: Default joint damping ``B_j = 1.0 I`` [N m s/rad]. A constant ``B_j``, the same whatever the
-#: stiffness, so that two controllers that differ in ``K_j`` only (multi-point control and its
-#: active stiffness baseline) are compared with the same damping, as the paper does. On the paper's
-#: six-link arm at ``q_c`` it gives modal damping ratios of 0.66-7.5 with the multi-point ``K_j``
-#: and 0.55-1.8 with the active-stiffness ``K_j`` (null compliance 0.1): every mode at least
-#: moderately damped. ``damping_ratio`` designs ``B_j`` from ``K_j`` and ``M(q)`` instead.
-DEFAULT_DAMPING = 1.0
-
-#: The accepted values of ``gains``.
-GAINS = ("every_step", "fixed")
-
-#: The per-state part of the law: ``(K_j, B_j, g)``, with ``B_j`` a matrix or a float ``b`` (``b I``)
-#: and ``g`` None without gravity compensation. A new tuple per state, never modified.
-_Gains = tuple[np.ndarray, "np.ndarray | float", "np.ndarray | None"]
-
-# One lock per MultiPointCompliance: its kinematics (one Pinocchio Data per model) serve one call at a
-# time, so the controllers that share it take turns for the calls into it.
-_KINEMATICS_LOCKS: weakref.WeakKeyDictionary[MultiPointCompliance, threading.Lock] = weakref.WeakKeyDictionary()
-_KINEMATICS_LOCKS_GUARD = threading.Lock()
-
-
-def _kinematics_lock(mp: MultiPointCompliance) -> threading.Lock:
-    with _KINEMATICS_LOCKS_GUARD:
-        lock = _KINEMATICS_LOCKS.get(mp)
-        if lock is None:
-            lock = _KINEMATICS_LOCKS[mp] = threading.Lock()
-        return lock
+_Gains = tuple[np.ndarray, "np.ndarray | float", bool]
 
 
 class MultiPointComplianceController(LeafSystem):
     """Joint torque of multi-point compliance control, eq. (19) written as a restoring law.
 
-    ``tau = -K_j(q) (q - q_c) - B_j (v - v_c) + [g(q)]`` [N m], where ``K_j = C_j^{-1}`` is the joint
-    stiffness that :meth:`MultiPointCompliance.solve` gives (eq. 14-16), ``q_c`` the equilibrium
-    (``v_c = 0``), or the ``desired_state`` input when that port is declared.
-
-    The per-state part (``K_j(q)``, ``B_j(q)`` with ``damping_ratio``, ``g(q)``) depends on
-    ``estimated_state`` only. With a ``desired_state`` port it is kept in a cache entry of its own,
-    so that a new desired state does not solve again; without one the ``actuation`` output depends on
-    ``estimated_state`` alone and its own cache entry keeps it.
+    ``tau = -K_j (q - q_d) - B_j (v - v_d) + [g(q)]`` [N m], ``K_j = C_j^{-1}`` from
+    :meth:`MultiPointCompliance.solve` (eq. 14-16), ``q_d`` the equilibrium ``q_c`` (``v_d = 0``) or
+    the ``desired_state`` input. See :mod:`~multipoint_ctrl.kinematics.control_law` for the gains
+    modes, the handling of bad readings, the limits and the tank.
 
     Args:
         mp: the arm and its compliance points.
-        q_equilibrium: the equilibrium ``q_c`` (m,) [rad]; ``K_j(q_c)`` must exist (it is the
-            fallback, and the gains of ``gains="fixed"``).
-        damping: ``B_j`` [N m s/rad]: a non-negative scalar (times identity), a vector (its
-            diagonal) or a symmetric positive semidefinite m x m matrix; default
-            :data:`DEFAULT_DAMPING` (1.0 I). Not together with ``damping_ratio``.
-        gains: ``"every_step"``: ``K_j(q)`` from ``J(q)`` at every evaluation (the method on a moving
-            arm); ``"fixed"``: ``K_j(q_c)`` computed once.
+        q_equilibrium: the equilibrium ``q_c`` (m,) [rad]; ``K_j(q_c)`` must exist.
+        damping: ``B_j`` [N m s/rad]: a non-negative scalar (times identity), a vector (its diagonal)
+            or a symmetric positive semidefinite m x m matrix; default :data:`DEFAULT_DAMPING`.
+        gains: ``"desired"`` (default: ``K_j`` at the desired configuration, re-solved when it
+            moves), ``"measured"`` (``K_j`` at the measured ``q``) or ``"fixed"`` (``K_j(q_c)``).
         gravity_compensation: add Pinocchio's ``g(q)``.
-        damping_ratio: ``zeta`` > 0: ``B_j = modal_damping(K_j, M, zeta)`` (every mode of
-            ``M ddq + B dq + K dq = 0`` gets ratio ``zeta``) with Pinocchio's ``M``; at every
-            evaluation from ``K_j(q)`` and ``M(q)`` with ``gains="every_step"``, once at ``q_c``
-            with ``"fixed"``.
-        desired_state_port: declare a ``desired_state`` input ``[q_d; v_d]`` (a moving
-            equilibrium): ``tau = -K_j(q) (q - q_d) - B_j (v - v_d) + [g(q)]``; ``K_j`` still
-            comes from the measured ``q`` (``"every_step"``) or from ``q_equilibrium`` (``"fixed"``).
-        plant: the finalized MultibodyPlant the controller drives. Its state is then the
+        damping_ratio: ``zeta`` > 0: ``B_j = modal_damping(K_j, M, zeta)`` where ``K_j`` is solved.
+        desired_state_port: declare a ``desired_state`` input ``[q_d; v_d]`` (a moving equilibrium).
+        plant: the finalized MultibodyPlant the controller drives: its state is then the
             ``estimated_state`` (and ``desired_state``) layout and its actuators the ``actuation``
-            order; joints are matched by name. Without it the ports are ``[q; v]`` (2m) and
-            ``actuation`` (m) in the order of ``mp.robot``'s ``q``; that is Drake's order for the
-            bundled planar arms and the Panda (joints and actuators follow the URDF's chain).
+            order, joints matched by name; a plant with joints the controller does not drive (a
+            floating base) is refused. Without it the ports are ``[q; v]`` (2m) and ``actuation`` (m)
+            in the order of ``mp.robot``'s ``q``.
+        period: the control period [s] of sampled mode, or None (continuous).
+        torque_limit: None, ``"urdf"`` (the effort limits) or per-joint limits [N m].
+        torque_rate_limit: per-joint limits of the torque's rate [N m/s] (sampled mode).
+        energy_tank: None, an energy [J] (the tank's initial and maximum level) or an
+            :class:`~multipoint_ctrl.core.tank.EnergyTank` (sampled mode).
 
-    Fallback: where ``K_j(q)`` cannot be had (the solve raises, ``K_joint`` is None, e.g. at a
-    singular configuration with ``null_compliance=None``, or it is not finite) the controller uses
-    ``K_j(q_c)`` (bounded, and what ``gains="fixed"`` uses everywhere) and logs one warning on the
-    ``multipoint_ctrl.drake.controller`` logger; ``fallback_count`` counts such evaluations. A
-    torque that still is not finite (a NaN state or desired state) is replaced by zero, with one
-    warning. No NaN or infinite torque ever leaves the system.
-
-    Thread safety: one controller may be evaluated on several Contexts from several threads. The
-    calls into ``mp`` (whose kinematics hold one Pinocchio Data) are serialised per ``mp``; nothing
-    else is shared but :attr:`diagnostics`.
+    Output ports: ``actuation`` (the plant's actuator order, never NaN or infinite) and ``status``
+    (:data:`STATUS_FIELDS`: fault, fallback, torque_saturated, rate_saturated, tank_limited (1 or 0),
+    tank_energy [J], and the counts of each event in the Context).
     """
 
     def __init__(
@@ -118,97 +94,73 @@ class MultiPointComplianceController(LeafSystem):
         mp: MultiPointCompliance,
         q_equilibrium: Any,
         damping: Any = None,
-        gains: str = "every_step",
+        gains: str = "desired",
         gravity_compensation: bool = False,
         *,
         damping_ratio: float | None = None,
         desired_state_port: bool = False,
         plant: MultibodyPlant | None = None,
+        period: float | None = None,
+        torque_limit: Any = None,
+        torque_rate_limit: Any = None,
+        energy_tank: Any = None,
     ) -> None:
         super().__init__()
-        if not isinstance(mp, MultiPointCompliance):
-            raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
-        robot = mp.robot
-        if robot.nq != robot.nv:
-            raise InputError(
-                f"mp.robot: expected as many positions as velocities (revolute or prismatic "
-                f"joints), got nq = {robot.nq}, nv = {robot.nv}"
-            )
-        m = robot.nv
-        if not isinstance(gains, str) or gains not in GAINS:
-            raise InputError(f"gains: expected one of {', '.join(map(repr, GAINS))}, got {gains!r}")
-        if not isinstance(gravity_compensation, (bool, np.bool_)):
-            raise InputError(f"gravity_compensation: expected True or False, got {gravity_compensation!r}")
-        if not isinstance(desired_state_port, (bool, np.bool_)):
+        if not isinstance(desired_state_port, bool | np.bool_):
             raise InputError(f"desired_state_port: expected True or False, got {desired_state_port!r}")
-        q_c = robot.check_q(q_equilibrium, "q_equilibrium").copy()
-        q_c.setflags(write=False)
-        if damping_ratio is not None and damping is not None:
-            raise InputError("damping, damping_ratio: expected at most one of them, got both")
-        zeta = None if damping_ratio is None else V.positive_scalar(damping_ratio, "damping_ratio")
         if plant is not None and not isinstance(plant, MultibodyPlant):
             raise InputError(f"plant: expected a pydrake MultibodyPlant, got {type(plant).__name__}")
-        self._map = JointMap.trivial(m) if plant is None else JointMap.from_plant(plant, robot)
-
-        sol = mp.solve(q_c)
-        K_c = sol.K_joint
-        if K_c is None or not np.isfinite(K_c).all():
-            raise InputError(
-                f"mp, q_equilibrium: expected a joint stiffness K_joint at q_equilibrium (it is the gains of "
-                f"gains='fixed' and the fallback of 'every_step'), got none: "
-                f"{sol.K_joint_reason or 'K_joint is not finite'}"
-            )
-        K_c = np.array(K_c)
-        K_c.setflags(write=False)
-        B: np.ndarray | float
-        if zeta is not None:
-            B_c = modal_damping(K_c, robot.mass_matrix(q_c), zeta)
-            B = B_c
-        else:
-            B_c, b = _damping_matrix(DEFAULT_DAMPING if damping is None else damping, m)
-            B = B_c if b is None else b  # a float: impedance_torque's b I
-        B_c.setflags(write=False)
-
-        self._mp = mp
-        self._m = m
-        self._q_c = q_c
-        self._K_c = K_c
-        self._B_c = B_c
-        self._gains = gains
-        self._zeta = zeta
-        self._gravity = bool(gravity_compensation)
-        self._B = B
-        self._equilibrium_gains: _Gains = (K_c, B, None)
-        self._kinematics_lock = _kinematics_lock(mp)
-        self.diagnostics = ControllerDiagnostics()
-        # the per-state part of the law, chosen once (None: the gains do not depend on the state)
-        self._state_gains: Callable[[np.ndarray], _Gains] | None = None
-        if gains == "every_step":
-            self._state_gains = self._stiffness_gains if zeta is None else self._modal_gains
-        elif self._gravity:
-            self._state_gains = self._gravity_gains
+        law = ComplianceLaw(
+            mp,
+            q_equilibrium,
+            damping,
+            gains,
+            gravity_compensation,
+            damping_ratio=damping_ratio,
+            torque_limit=torque_limit,
+            torque_rate_limit=torque_rate_limit,
+            energy_tank=energy_tank,
+            period=period,
+        )
+        self._law = law
+        self._m = law.m
+        self._map = JointMap.trivial(law.m) if plant is None else JointMap.from_plant(plant, mp.robot)
+        self._warn = WarnOnce("MultiPointComplianceController")
 
         n_x, n_u = self._map.n_state, self._map.n_actuation
         self._state_port = self.DeclareVectorInputPort("estimated_state", n_x)
         self._desired_port = self.DeclareVectorInputPort("desired_state", n_x) if desired_state_port else None
-        state_ticket = self.input_port_ticket(self._state_port.get_index())
-        prereq = {state_ticket}
+        initial: Any = law.initial_memory()  # Any: pydrake's stubs match no numpy array
+        self._memory_index = int(self.DeclareDiscreteState(initial))
+        tickets = {self.input_port_ticket(self._state_port.get_index()), self.xd_ticket()}
+        # With a desired_state port, the gains live in a cache entry of their own, so that they are
+        # solved again only when their configuration moves: the desired one ("desired"), or the
+        # measured one ("measured": a new desired state alone does not solve again). Without one,
+        # "measured" gains are solved in the output's own cache entry (prerequisite: the state).
         self._gains_entry: CacheEntry | None = None
-        self._inline_gains = self._state_gains
         if self._desired_port is not None:
-            prereq.add(self.input_port_ticket(self._desired_port.get_index()))
-            if self._state_gains is not None:
-                calc_gains: Any = self._calc_gains  # Any: pydrake's stubs type a calc as (object, object)
+            desired_ticket = self.input_port_ticket(self._desired_port.get_index())
+            tickets.add(desired_ticket)
+            if law.gains != "fixed":
+                source = self._desired_port if law.gains == "desired" else self._state_port
+                calc: Any = self._calc_gains  # Any: pydrake's stubs type a calc as (object, object)
+                self._gains_source = source
                 self._gains_entry = self.DeclareCacheEntry(
-                    "state_gains",
-                    ValueProducer(allocate=AbstractValue.Make(self._equilibrium_gains).Clone, calc=calc_gains),
-                    {state_ticket},
+                    f"{law.gains}_gains",
+                    ValueProducer(allocate=AbstractValue.Make(law.constant_gains()).Clone, calc=calc),
+                    {self.input_port_ticket(source.get_index())},
                 )
-                prereq.add(self._gains_entry.ticket())
-                self._inline_gains = None
-        # Without a desired_state port the output's own cache entry (prerequisite: estimated_state)
-        # keeps the per-state part: a second entry would add a Python callback per state and save nothing.
-        self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_actuation, prereq)
+                tickets.add(self._gains_entry.ticket())
+        n_s = len(STATUS_FIELDS)
+        if law.period is None:
+            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_actuation, tickets)
+            self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_status, tickets)
+            self.DeclarePerStepDiscreteUpdateEvent(self._count_step)
+        else:
+            self.DeclarePeriodicDiscreteUpdateEvent(law.period, 0.0, self._tick)
+            held = {self.xd_ticket()}
+            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_held, held)
+            self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_held_status, held)
 
     # ------------------------------------------------------------------ ports
     def get_input_port_estimated_state(self) -> InputPort:
@@ -232,186 +184,141 @@ class MultiPointComplianceController(LeafSystem):
         """Joint torques [N m], in the plant's actuator order."""
         return self._actuation_port
 
+    def get_output_port_status(self) -> OutputPort:
+        """The status vector (:data:`STATUS_FIELDS`)."""
+        return self._status_port
+
+    def status(self, context: Context) -> dict[str, float]:
+        """The ``status`` output in ``context`` (this system's or the diagram's) as ``{field: value}``."""
+        try:
+            ctx = self.GetMyContextFromRoot(context)
+        except RuntimeError:  # already this system's own context
+            ctx = context
+        value: Any = self._status_port.Eval(ctx)
+        return status_dict(value)
+
     # ------------------------------------------------------------------ properties
+    @property
+    def law(self) -> ComplianceLaw:
+        """The framework-free law this system evaluates."""
+        return self._law
+
     @property
     def mp(self) -> MultiPointCompliance:
         """The arm and its compliance points."""
-        return self._mp
+        return self._law.mp
 
     @property
     def q_equilibrium(self) -> np.ndarray:
         """The equilibrium ``q_c`` (m,) [rad] (read-only)."""
-        return self._q_c
+        return self._law.q_c
 
     @property
     def gains(self) -> str:
-        """``"every_step"`` or ``"fixed"``."""
-        return self._gains
+        """``"desired"``, ``"measured"`` or ``"fixed"``."""
+        return self._law.gains
+
+    @property
+    def period(self) -> float | None:
+        """The control period [s] of sampled mode, or None."""
+        return self._law.period
 
     @property
     def K_equilibrium(self) -> np.ndarray:
-        """``K_j(q_c)`` [N m/rad]: the gains of ``"fixed"``, the fallback of ``"every_step"``."""
-        return self._K_c
+        """``K_j(q_c)`` [N m/rad]: the gains of ``"fixed"`` and everyone's fallback."""
+        return self._law.K_c
 
     @property
     def damping_matrix(self) -> np.ndarray:
-        """``B_j`` [N m s/rad] (at ``q_c`` where it is designed per state with ``damping_ratio``)."""
-        return self._B_c
+        """``B_j`` [N m s/rad] (at ``q_c`` where it is designed with ``damping_ratio``)."""
+        return self._law.B_c
 
     @property
     def joint_map(self) -> JointMap:
         """Where Pinocchio's joints sit in the ports (the identity without ``plant``)."""
         return self._map
 
-    @property
-    def fallback_count(self) -> int:
-        """Evaluations that fell back to the equilibrium gains (``diagnostics.fallback_count``)."""
-        return self.diagnostics.fallback_count
-
-    # ------------------------------------------------------------------ the per-state part
-    def _calc_gains(self, context: Context, value: AbstractValue) -> None:
-        """The cache entry's calc: the gains at the ``estimated_state``."""
-        state_gains = self._state_gains
-        assert state_gains is not None  # the entry is declared only then
+    # ------------------------------------------------------------------ inputs
+    def _states(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(q, v, q_d, v_d)`` in joint order."""
         x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
-        jm = self._map
-        value.set_value(state_gains(x[: self._m] if jm.identity else x[jm.q_index]))
-
-    # Each of these returns a new (K_j, B_j, g) and records its fallbacks in the diagnostics. The
-    # calls into mp hold its kinematics lock. K_j(q_c) stands in where stiffness(q) raises or gives
-    # None; stiffness promises a finite K_j otherwise, which is checked here only where B_j(q) is
-    # designed from it, and else by _calc_actuation where the torque is not finite.
-
-    def _stiffness_gains(self, q: np.ndarray) -> _Gains:
-        """``K_j(q)``, the constant ``B_j``, ``g(q)`` or None."""
-        mp = self._mp
-        with self._kinematics_lock:
-            try:
-                K, reason = mp.stiffness(q)  # solve(q)'s K_joint, without a ComplianceSolution
-            except Exception as exc:  # the control loop must not crash; recorded below
-                K, reason = None, f"{type(exc).__name__}: {exc}"
-            g = mp.robot.gravity(q) if self._gravity else None
-        if K is None:
-            self.diagnostics.record_fallback(q, reason or "K_joint is None")
-            K = self._K_c
-        return K, self._B, g
-
-    def _modal_gains(self, q: np.ndarray) -> _Gains:
-        """``K_j(q)``, ``B_j(q) = modal_damping(K_j(q), M(q), zeta)``, ``g(q)`` or None."""
-        mp = self._mp
-        M = error = None
-        with self._kinematics_lock:
-            try:
-                K, reason = mp.stiffness(q)
-            except Exception as exc:
-                K, reason = None, f"{type(exc).__name__}: {exc}"
-            if K is not None:
-                try:
-                    M = mp.robot.mass_matrix(q)
-                except Exception as exc:
-                    error = f"modal damping: {type(exc).__name__}: {exc}"
-            g = mp.robot.gravity(q) if self._gravity else None
-        if K is None or not np.isfinite(K).all():
-            self.diagnostics.record_fallback(q, reason or f"K_joint is {'None' if K is None else 'not finite'}")
-            return self._K_c, self._B_c, g
-        B = self._B_c
-        if M is not None:
-            try:
-                B_q = modal_damping_unchecked(K, M, cast(float, self._zeta))  # not None: see __init__
-                if np.isfinite(B_q).all():
-                    B = B_q
-            except Exception as exc:
-                error = f"modal damping: {type(exc).__name__}: {exc}"
-        if error is not None:
-            self.diagnostics.record_fallback(q, error)
-        return K, B, g
-
-    def _gravity_gains(self, q: np.ndarray) -> _Gains:
-        """The equilibrium's ``K_j`` and ``B_j``, ``g(q)``."""
-        with self._kinematics_lock:
-            g = self._mp.robot.gravity(q)
-        return self._K_c, self._B, g
-
-    # ------------------------------------------------------------------ output
-    def _calc_actuation(self, context: Context, output: BasicVector) -> None:
-        """The ``actuation`` output: eq. (19) in the actuator order."""
-        x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
-        jm = self._map
-        if jm.identity:
-            m = self._m
-            q, v = x[:m], x[m:]
-        else:
-            q, v = x[jm.q_index], x[jm.v_index]
-        inline = self._inline_gains
-        if inline is not None:
-            K, B, g = inline(q)
-        elif self._gains_entry is not None:
-            gains: Any = self._gains_entry.Eval(context)
-            K, B, g = gains
-        else:
-            K, B, g = self._equilibrium_gains
+        jm, m = self._map, self._m
+        q, v = (x[:m], x[m:]) if jm.identity else (x[jm.q_index], x[jm.v_index])
         if self._desired_port is None:
-            q_d, v_d = self._q_c, None
-        else:
-            xd: Any = self._desired_port.Eval(context)
-            q_d, v_d = (xd[:m], xd[m:]) if jm.identity else (xd[jm.q_index], xd[jm.v_index])
-        tau = impedance_torque(K, B, q, v, q_d, g, v_d)
-        if not math.isfinite(sum(tau.tolist())):  # a Python sum: cheaper than tau.sum() for m ~ 10
-            tau = self._finite_torque(K, B, g, q, v, q_d, v_d)
-        u: Any = tau if jm.identity else tau[jm.u_index]  # Any: pydrake's stubs match no numpy array
+            return q, v, self._law.q_c, None
+        xd: Any = self._desired_port.Eval(context)
+        q_d, v_d = (xd[:m], xd[m:]) if jm.identity else (xd[jm.q_index], xd[jm.v_index])
+        return q, v, q_d, v_d
+
+    def _gains(self, context: Context) -> _Gains | None:
+        if self._gains_entry is None:
+            return None
+        gains: Any = self._gains_entry.Eval(context)
+        return gains
+
+    def _calc_gains(self, context: Context, value: AbstractValue) -> None:
+        """The gains at the configuration of ``_gains_source`` (the desired or the measured state)."""
+        x: Any = self._gains_source.Eval(context)
+        jm = self._map
+        q = x[: self._m] if jm.identity else x[jm.q_index]
+        value.set_value(self._law.gains_at(q) if np.isfinite(q).all() else self._law.constant_gains())
+
+    def _memory(self, context: Context) -> np.ndarray:
+        value: Any = context.get_discrete_state(self._memory_index).value()
+        return value
+
+    def _output(self, tau: np.ndarray, output: BasicVector) -> None:
+        u: Any = tau if self._map.identity else tau[self._map.u_index]  # Any: pydrake's stubs match no array
         output.SetFromVector(u)
 
-    def _finite_torque(
-        self,
-        K: np.ndarray,
-        B: np.ndarray | float,
-        g: np.ndarray | None,
-        q: np.ndarray,
-        v: np.ndarray,
-        q_d: np.ndarray,
-        v_d: np.ndarray | None,
-    ) -> np.ndarray:
-        """The torque where eq. (19) gave a non-finite one.
+    def _note(self, flags: int) -> None:
+        if flags & (FAULT_POSITION | FAULT_DESIRED):
+            self._warn.warn("position", "a non-finite position or desired state: holding the torque")
+        if flags & FAULT_VELOCITY:
+            self._warn.warn("velocity", "a non-finite velocity: that joint's damping is dropped")
+        if flags & FALLBACK:
+            self._warn.warn("fallback", "no usable K_joint where the gains mode asks for it: K_joint(q_c) stands in")
+        if flags & SATURATED:
+            self._warn.warn("saturation", "the torque limit clipped the torque")
 
-        With ``K_j(q_c)`` where ``K_j`` itself is not finite (a fallback); zero where the torque is
-        still not finite (a non-finite state or desired state). Both are recorded in
-        :attr:`diagnostics`.
-        """
-        K_c = self._K_c
-        if K is not K_c and not np.isfinite(K).all():
-            self.diagnostics.record_fallback(q, "K_joint is not finite")
-            tau = impedance_torque(K_c, B, q, v, q_d, g, v_d)
-            if math.isfinite(sum(tau.tolist())):
-                return tau
-        self.diagnostics.record_nonfinite()
-        return np.zeros(self._m)
+    # ------------------------------------------------------------------ continuous mode
+    def _evaluate(self, context: Context) -> tuple[np.ndarray, int]:
+        q, v, q_d, v_d = self._states(context)
+        law = self._law
+        tau, flags = law.evaluate(q, v, q_d, v_d, self._memory(context), self._gains(context))
+        return tau, flags
+
+    def _calc_actuation(self, context: Context, output: BasicVector) -> None:
+        tau, flags = self._evaluate(context)
+        if flags:
+            self._note(flags)
+        self._output(tau, output)
+
+    def _calc_status(self, context: Context, output: BasicVector) -> None:
+        _, flags = self._evaluate(context)
+        value: Any = self._law.status(self._memory(context), flags)
+        output.SetFromVector(value)
+
+    def _count_step(self, context: Context, discrete_state: DiscreteValues) -> None:
+        q, v, q_d, v_d = self._states(context)
+        memory: Any = discrete_state.get_mutable_vector(self._memory_index).get_mutable_value()
+        _, flags = self._law.evaluate(q, v, q_d, v_d, memory, self._gains(context))
+        self._law.record(memory, flags, q)
+
+    # ------------------------------------------------------------------ sampled mode
+    def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
+        q, v, q_d, v_d = self._states(context)
+        memory: Any = discrete_state.get_mutable_vector(self._memory_index).get_mutable_value()
+        _, flags = self._law.evaluate(q, v, q_d, v_d, memory, self._gains(context), tick=True)
+        if flags:
+            self._note(flags)
+
+    def _calc_held(self, context: Context, output: BasicVector) -> None:
+        self._output(self._memory(context)[: self._m], output)
+
+    def _calc_held_status(self, context: Context, output: BasicVector) -> None:
+        value: Any = self._law.status(self._memory(context))
+        output.SetFromVector(value)
 
     def __repr__(self) -> str:
-        B = self._equilibrium_gains[1]
-        damping = (
-            f"damping_ratio={self._zeta}"
-            if self._zeta is not None
-            else (f"damping={B}" if isinstance(B, float) else "damping=matrix")
-        )
-        return (
-            f"MultiPointComplianceController(points={self._mp.point_names}, gains={self._gains!r}, {damping}, "
-            f"gravity_compensation={self._gravity}, desired_state_port={self._desired_port is not None})"
-        )
-
-
-def _damping_matrix(damping: Any, m: int) -> tuple[np.ndarray, float | None]:
-    """``(B, b)``: the damping matrix, and the scalar when it is ``b I``."""
-    arr = V.as_float_array(damping, "damping")
-    if arr.ndim == 0:
-        b = float(arr)
-        if not math.isfinite(b) or b < 0.0:
-            raise InputError(f"damping: expected a non-negative finite number [N m s/rad], got {b!r}")
-        return b * np.eye(m), b
-    if arr.ndim == 1:
-        d = V.vector(arr, "damping", m)
-        if np.any(d < 0.0):
-            raise InputError(f"damping: expected non-negative diagonal entries [N m s/rad], got {d.tolist()}")
-        return np.diag(d), None
-    if arr.ndim == 2:
-        return np.array(V.symmetric_psd(arr, "damping", m, definite=False)), None
-    raise InputError(f"damping: expected a scalar, a ({m},) vector or a ({m}, {m}) matrix, got shape {arr.shape}")
+        return f"MultiPointComplianceController({self._law!r}, desired_state_port={self._desired_port is not None})"

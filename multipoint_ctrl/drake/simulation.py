@@ -291,7 +291,8 @@ def simulate(
         "duration": duration,
         "sample_dt": sample_dt,
         "accuracy": accuracy,
-        "fallback_count": ctrl.fallback_count,
+        "period": ctrl.period,
+        **{k: v for k, v in ctrl.status(context).items() if k.endswith("_count") or k == "ticks"},
     }
     if meta["damping"] is not None and np.ndim(meta["damping"]) > 0:
         meta["damping"] = np.asarray(meta["damping"], dtype=float).tolist()

@@ -33,14 +33,17 @@ def arm_plant(robot) -> MultibodyPlant:
     return plant
 
 
-def output(ctrl, x, x_d=None) -> np.ndarray:
+def evaluate(ctrl, x, x_d=None) -> tuple[np.ndarray, dict]:
+    """``(actuation, status)`` in a fresh context with the inputs fixed."""
     ctx = ctrl.CreateDefaultContext()
     ctrl.get_input_port_estimated_state().FixValue(ctx, x)
     if x_d is not None:
         ctrl.get_input_port_desired_state().FixValue(ctx, x_d)
-    out = ctrl.AllocateOutput()
-    ctrl.CalcOutput(ctx, out)
-    return out.get_vector_data(ctrl.get_output_port_actuation().get_index()).value().copy()
+    return ctrl.get_output_port_actuation().Eval(ctx).copy(), ctrl.status(ctx)
+
+
+def output(ctrl, x, x_d=None) -> np.ndarray:
+    return evaluate(ctrl, x, x_d)[0]
 
 
 def random_states(rng, q_c, count, dq=0.3, dv=1.0):
@@ -82,7 +85,9 @@ def test_ports_and_sizes(paper_mp, paper_q):
     ctrl2 = MultiPointComplianceController(paper_mp, paper_q, desired_state_port=True)
     assert ctrl2.get_input_port_desired_state().get_name() == "desired_state"
     assert ctrl2.get_input_port_desired_state().size() == 12
-    assert "every_step" in repr(ctrl)
+    assert "gains='desired'" in repr(ctrl)
+    assert ctrl.get_output_port_status().get_name() == "status"
+    assert ctrl.get_output_port_status().size() == len(mpc.drake.STATUS_FIELDS)
 
 
 def test_default_damping_is_documented_constant(paper_mp, paper_q):
@@ -105,7 +110,7 @@ def test_actuator_order_equals_q_order_for_bundled_arms(planar6, planar7, panda)
 # ---------------------------------------------------------------------------------- the law
 
 
-@pytest.mark.parametrize("gains", ["every_step", "fixed"])
+@pytest.mark.parametrize("gains", ["measured", "fixed", "desired"])
 @pytest.mark.parametrize("damping", [None, 2.5, "vector", "matrix"])
 def test_output_matches_numpy_law(paper_mp, paper_q, rng, gains, damping):
     m = 6
@@ -122,18 +127,18 @@ def test_output_matches_numpy_law(paper_mp, paper_q, rng, gains, damping):
     K_c = paper_mp.solve(paper_q).K_joint
     for x in random_states(rng, paper_q, 4):
         q, v = x[:m], x[m:]
-        K = paper_mp.solve(q).K_joint if gains == "every_step" else K_c
+        K = paper_mp.solve(q).K_joint if gains == "measured" else K_c
         np.testing.assert_allclose(output(ctrl, x), -K @ (q - paper_q) - B @ v, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("gains", ["every_step", "fixed"])
+@pytest.mark.parametrize("gains", ["measured", "fixed", "desired"])
 def test_damping_ratio_designs_modal_damping(paper_mp, paper_q, rng, gains):
     zeta = 0.7
     ctrl = MultiPointComplianceController(paper_mp, paper_q, gains=gains, damping_ratio=zeta)
     robot = paper_mp.robot
     for x in random_states(rng, paper_q, 3):
         q, v = x[:6], x[6:]
-        q_gain = q if gains == "every_step" else paper_q
+        q_gain = q if gains == "measured" else paper_q
         K = paper_mp.solve(q_gain).K_joint
         M = robot.mass_matrix(q_gain)
         B = mpc.modal_damping(K, M, zeta)
@@ -149,7 +154,7 @@ def test_damping_ratio_designs_modal_damping(paper_mp, paper_q, rng, gains):
 def test_gravity_compensation_adds_pinocchio_gravity(panda, rng):
     pt = mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.01] * 3 + [0.1] * 3)
     mp = mpc.MultiPointCompliance(panda, [pt])
-    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, gravity_compensation=True, damping=3.0)
+    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, gravity_compensation=True, damping=3.0, gains="measured")
     for x in random_states(rng, PANDA_Q_READY, 3, dq=0.2):
         q, v = x[:7], x[7:]
         K = mp.solve(q).K_joint
@@ -199,7 +204,7 @@ def test_fixed_diagonal_gains_equal_joint_stiffness_controller_panda_with_gravit
         np.testing.assert_allclose(output(ctrl, x), expected, rtol=1e-8, atol=1e-8)
 
 
-@pytest.mark.parametrize("kwargs", [dict(gains="fixed"), dict(gains="every_step", damping_ratio=0.9)])
+@pytest.mark.parametrize("kwargs", [dict(gains="fixed"), dict(gains="measured", damping_ratio=0.9)])
 def test_plant_joint_map_reorders_actuators(planar6, paper_mp, paper_q, rng, kwargs):
     """A plant whose actuators come in reverse joint order: the actuation follows the plant."""
     import xml.etree.ElementTree as ET
@@ -224,7 +229,7 @@ def test_plant_joint_map_reorders_actuators(planar6, paper_mp, paper_q, rng, kwa
 
 
 def test_desired_state_moves_the_equilibrium(paper_mp, paper_q, rng):
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping=1.5, desired_state_port=True)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping=1.5, gains="measured", desired_state_port=True)
     for x, xd in zip(random_states(rng, paper_q, 3), random_states(rng, paper_q, 3, dq=0.1), strict=True):
         q, v, qd, vd = x[:6], x[6:], xd[:6], xd[6:]
         K = paper_mp.solve(q).K_joint
@@ -242,7 +247,7 @@ def test_cache_entry_depends_on_estimated_state_only(paper_mp, paper_q, monkeypa
         return stiffness(q)
 
     monkeypatch.setattr(paper_mp, "stiffness", counting_stiffness)
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, desired_state_port=True)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains="measured", desired_state_port=True)
     calls.clear()
     ctx = ctrl.CreateDefaultContext()
     x = np.concatenate((paper_q + 0.05, np.zeros(6)))
@@ -307,7 +312,7 @@ def test_one_controller_two_contexts_two_threads(paper_mp, paper_q, rng, kwargs)
     for k in (0, 1):
         wrong = sum(not np.array_equal(tau, expected[k][i % len(states[k])]) for i, tau in enumerate(results[k]))
         assert wrong == 0, f"thread {k}: {wrong} of {len(results[k])} torques differ from the single-threaded ones"
-    assert ctrl.fallback_count == 0
+    assert evaluate(ctrl, states[0][0], desired)[1]["fallback"] == 0.0
 
 
 # ---------------------------------------------------------------------------------- fallback
@@ -321,16 +326,16 @@ def test_singular_configuration_falls_back_to_equilibrium_gains(
     q_straight = np.zeros(6)
     sol = mp.solve(q_straight)
     assert sol.K_joint is None and sol.rank < 6
-    ctrl = MultiPointComplianceController(mp, paper_q, damping=2.0)
+    ctrl = MultiPointComplianceController(mp, paper_q, damping=2.0, gains="measured")
     x = np.concatenate((q_straight, np.full(6, 0.1)))
     with caplog.at_level(logging.WARNING, logger=LOGGER):
-        tau = output(ctrl, x)
-        tau2 = output(ctrl, np.concatenate((q_straight, np.full(6, -0.1))))  # same q, new state
+        tau, status = evaluate(ctrl, x)
+        tau2, status2 = evaluate(ctrl, np.concatenate((q_straight, np.full(6, -0.1))))  # same q, new state
     assert np.isfinite(tau).all() and np.isfinite(tau2).all()
     np.testing.assert_allclose(tau, -ctrl.K_equilibrium @ (q_straight - paper_q) - 2.0 * x[6:], rtol=1e-12)
     warnings = [r for r in caplog.records if r.name == LOGGER and r.levelno == logging.WARNING]
     assert len(warnings) == 1 and "K_joint" in warnings[0].getMessage()
-    assert ctrl.fallback_count == 2
+    assert status["fallback"] == 1.0 and status2["fallback"] == 1.0 and status["fault"] == 0.0
 
 
 @pytest.mark.parametrize(
@@ -344,8 +349,8 @@ def test_singular_configuration_falls_back_to_equilibrium_gains(
 )
 @pytest.mark.parametrize("failure", ["raises", "nan", "none"])
 def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, monkeypatch, caplog, failure, kwargs):
-    """Both outputs (the general one, and the one of every_step with a constant B_j) fall back."""
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, **kwargs)
+    """Gains solved at the measured state fall back to K_j(q_c), with or without modal damping."""
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains="measured", **kwargs)
     good = paper_mp.solve(paper_q)
 
     class Broken:
@@ -365,24 +370,24 @@ def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, mon
     monkeypatch.setattr(paper_mp, "stiffness", broken_stiffness)
     with caplog.at_level(logging.WARNING, logger=LOGGER):
         for k in range(3):
-            tau = output(ctrl, np.concatenate((paper_q + 0.01 * (k + 1), np.full(6, 0.2))))
-            assert np.isfinite(tau).all()
+            tau, status = evaluate(ctrl, np.concatenate((paper_q + 0.01 * (k + 1), np.full(6, 0.2))))
+            assert np.isfinite(tau).all() and status["fallback"] == 1.0
     g = paper_mp.robot.gravity(paper_q + 0.03) if kwargs.get("gravity_compensation") else 0.0
     np.testing.assert_allclose(
         tau, -good.K_joint @ np.full(6, 0.03) - ctrl.damping_matrix @ np.full(6, 0.2) + g, rtol=1e-10
     )
     assert len([r for r in caplog.records if r.name == LOGGER]) == 1
-    assert ctrl.fallback_count == 3
 
 
-def test_non_finite_state_gives_zero_torque(paper_mp, paper_q, caplog):
+def test_non_finite_position_without_gravity_compensation_gives_zero_torque(paper_mp, paper_q, caplog):
     ctrl = MultiPointComplianceController(paper_mp, paper_q)
     x = np.concatenate((paper_q, np.zeros(6)))
     x[2] = np.nan
     with caplog.at_level(logging.WARNING, logger=LOGGER):
-        tau = output(ctrl, x)
+        tau, status = evaluate(ctrl, x)
     np.testing.assert_array_equal(tau, np.zeros(6))
-    assert any("non-finite torque" in r.getMessage() for r in caplog.records)
+    assert status["fault"] == 1.0
+    assert any("non-finite position" in r.getMessage() for r in caplog.records)
 
 
 # ---------------------------------------------------------------------------------- validation
@@ -393,14 +398,14 @@ def test_non_finite_state_gives_zero_torque(paper_mp, paper_q, caplog):
     [
         (dict(q_equilibrium=np.zeros(5)), "q_equilibrium: expected shape"),
         (dict(q_equilibrium=[np.nan] * 6), "q_equilibrium: expected finite"),
-        (dict(gains="sometimes"), "gains: expected one of 'every_step', 'fixed', got 'sometimes'"),
+        (dict(gains="sometimes"), "gains: expected one of 'desired', 'measured', 'fixed', got 'sometimes'"),
         (dict(damping=-1.0), "damping: expected a non-negative"),
         (dict(damping=np.ones(5)), r"damping: expected shape \(6,\)"),
         (dict(damping=-np.ones(6)), "damping: expected non-negative"),
         (dict(damping=np.triu(np.ones((6, 6)))), "damping: expected a symmetric"),
         (dict(damping=-np.eye(6)), "damping: expected a symmetric positive semidefinite"),
         (dict(damping=np.ones((2, 3, 3))), "damping: expected a scalar"),
-        (dict(damping="lots"), "damping: expected an array of numbers"),
+        (dict(damping="lots"), "damping: expected .*numbers"),
         (dict(damping=1.0, damping_ratio=0.7), "damping, damping_ratio: expected at most one"),
         (dict(damping_ratio=0.0), "damping_ratio: expected a positive"),
         (dict(gravity_compensation="yes"), "gravity_compensation: expected True or False"),

@@ -320,7 +320,9 @@ def statics_runs():
     for label, ctrl in (("multi-point", mp), ("active stiffness", base)):
         for sign in (1, -1):
             d = Disturbance.at_point(mp, "end", sign * F_HELD)
-            runs[label, sign] = simulate(ctrl, PAPER_Q_C, SETTLE, d, observe=mp, damping_ratio=1.0, sample_dt=0.02)
+            runs[label, sign] = simulate(
+                ctrl, PAPER_Q_C, SETTLE, d, observe=mp, damping_ratio=1.0, sample_dt=0.02, gains="measured"
+            )
     return mp, base, runs
 
 

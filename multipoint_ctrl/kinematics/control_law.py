@@ -1,0 +1,415 @@
+"""The controller's law, one evaluation at a time: gains, bad readings, limits, the tank (no framework).
+
+:class:`ComplianceLaw` turns a measured state ``(q, v)`` and a desired one ``(q_d, v_d)`` into the
+joint torque of eq. (19), ``tau = -K_j (q - q_d) - B_j (v - v_d) (+ g(q))``, and says what happened
+(status flags). What it carries from one tick to the next (the last torque, the gains in use, the
+tank's level, the last finite position, event counts) is a flat *memory* vector that the caller
+keeps: the Drake controller keeps it in its Context, so one law serves any number of Contexts.
+
+**Gains** (``gains``):
+
+* ``"desired"`` (default): ``K_j`` solved at the desired configuration (``q_c``, or the desired
+  state's ``q``), again only when it moves. With a fixed set-point the law is a spring: conservative,
+  passive with any ``B_j >= 0``.
+* ``"measured"``: ``K_j`` solved at the measured ``q``. The field ``-K_j(q) (q - q_c)`` is not
+  conservative (its work around closed loops is not zero), and near a singular configuration
+  ``K_j(q)`` loses stiffness in the direction of ``q - q_c``, so the arm can stall away from ``q_c``.
+  Use it with an energy tank. (``"every_step"`` is its deprecated name.)
+* ``"fixed"``: ``K_j(q_c)``, solved once.
+
+**Bad readings** (a robot's sensor fault): the gravity term, which keeps the arm from falling, is
+never dropped.
+
+* A non-finite joint velocity: that joint's damping is dropped (its ``v - v_d`` counts as zero);
+  the spring and gravity terms stay. Flagged as a fault.
+* A non-finite position (or desired state): in sampled mode the last torque computed from a finite
+  state is held; continuously, the torque is gravity at the last finite position (zero without
+  gravity compensation). Flagged as a fault.
+
+**Limits**: ``torque_limit`` clips each joint's torque; ``torque_rate_limit`` [N m/s] (sampled mode)
+clips each joint's change per tick to ``rate * period``. Both are flagged when they act.
+
+**Energy tank** (sampled mode, :mod:`~multipoint_ctrl.core.tank`): every gain change is paid from a
+tank that damping fills; what the tank cannot pay is not applied.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..core import validate as V
+from ..core.law import clip_torque, impedance_torque, modal_damping, modal_damping_unchecked
+from ..core.tank import EnergyTank, tank_step
+from ..errors import InputError
+from .multipoint import MultiPointCompliance
+
+__all__ = [
+    "ComplianceLaw",
+    "GAINS",
+    "DEFAULT_DAMPING",
+    "STATUS_FIELDS",
+    "FAULT_POSITION",
+    "FAULT_VELOCITY",
+    "FAULT_DESIRED",
+    "FALLBACK",
+    "SATURATED",
+    "RATE_SATURATED",
+    "TANK_LIMITED",
+]
+
+#: The accepted values of ``gains`` (``"every_step"`` is a deprecated alias of ``"measured"``).
+GAINS = ("desired", "measured", "fixed")
+
+#: Default joint damping ``B_j = 1.0 I`` [N m s/rad]: the same whatever the stiffness, so that two
+#: controllers that differ in ``K_j`` only (multi-point control and its active-stiffness baseline)
+#: are compared with the same damping, as the paper does.
+DEFAULT_DAMPING = 1.0
+
+# status flags of one evaluation (bits)
+FAULT_POSITION = 1  #: a non-finite measured position
+FAULT_VELOCITY = 2  #: a non-finite measured velocity
+FAULT_DESIRED = 4  #: a non-finite desired state
+FALLBACK = 8  #: no usable K_j where the gains mode asks for it: K_j(q_c) stood in
+SATURATED = 16  #: the torque limit clipped the torque
+RATE_SATURATED = 32  #: the torque-rate limit clipped the change
+TANK_LIMITED = 64  #: the tank could not pay the whole gain change
+_FAULT = FAULT_POSITION | FAULT_VELOCITY | FAULT_DESIRED
+
+#: The entries of the controller's ``status`` output, in order: the flags of the last evaluation
+#: (1.0 or 0.0), the tank's level [J] (0 without a tank), and event counts in the Context (per tick in
+#: sampled mode, per simulator step in continuous mode).
+STATUS_FIELDS = (
+    "fault",
+    "fallback",
+    "torque_saturated",
+    "rate_saturated",
+    "tank_limited",
+    "tank_energy",
+    "fault_count",
+    "fallback_count",
+    "saturation_count",
+    "rate_saturation_count",
+    "tank_limited_count",
+    "ticks",
+)
+_FLAG_OF_FIELD = (_FAULT, FALLBACK, SATURATED, RATE_SATURATED, TANK_LIMITED)
+
+
+class ComplianceLaw:
+    """Eq. (19) with the gains mode, bad-reading handling, limits and tank (module docstring).
+
+    Args:
+        mp: the arm and its compliance points.
+        q_equilibrium: ``q_c`` (m,) [rad]; ``K_j(q_c)`` must exist (the gains of ``"fixed"``, the
+            default set-point's of ``"desired"``, everyone's fallback).
+        damping: ``B_j`` [N m s/rad]: a non-negative scalar (``b I``), a vector (its diagonal) or a
+            symmetric positive semidefinite matrix; default :data:`DEFAULT_DAMPING`.
+        gains: ``"desired"``, ``"measured"`` or ``"fixed"``.
+        gravity_compensation: add Pinocchio's ``g(q)``.
+        damping_ratio: instead of ``damping``: ``B_j = modal_damping(K_j, M, zeta)``, designed where
+            ``K_j`` is (at the desired configuration, the measured one, or ``q_c``).
+        torque_limit: None, ``"urdf"`` (the model's effort limits) or per-joint limits [N m] (a
+            scalar for every joint).
+        torque_rate_limit: per-joint limits of the torque's rate [N m/s] (a scalar for every joint);
+            needs ``period``.
+        energy_tank: None, an energy [J] (initial and maximum level) or an
+            :class:`~multipoint_ctrl.core.tank.EnergyTank`; needs ``period``.
+        period: the control period [s] for sampled mode, or None (continuous).
+    """
+
+    def __init__(
+        self,
+        mp: MultiPointCompliance,
+        q_equilibrium: Any,
+        damping: Any = None,
+        gains: str = "desired",
+        gravity_compensation: bool = False,
+        *,
+        damping_ratio: Any = None,
+        torque_limit: Any = None,
+        torque_rate_limit: Any = None,
+        energy_tank: Any = None,
+        period: Any = None,
+    ) -> None:
+        if not isinstance(mp, MultiPointCompliance):
+            raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
+        robot = mp.robot
+        if robot.nq != robot.nv:
+            raise InputError(
+                f"mp.robot: expected as many positions as velocities, got nq = {robot.nq}, nv = {robot.nv}"
+            )
+        m = robot.nv
+        if gains == "every_step":
+            warnings.warn('gains="every_step" is deprecated: use "measured"', DeprecationWarning, stacklevel=3)
+            gains = "measured"
+        if not isinstance(gains, str) or gains not in GAINS:
+            raise InputError(f"gains: expected one of {', '.join(map(repr, GAINS))}, got {gains!r}")
+        if not isinstance(gravity_compensation, bool | np.bool_):
+            raise InputError(f"gravity_compensation: expected True or False, got {gravity_compensation!r}")
+        if damping_ratio is not None and damping is not None:
+            raise InputError("damping, damping_ratio: expected at most one of them, got both")
+        self.period = None if period is None else V.positive_scalar(period, "period")
+        self.mp, self.m, self.gains = mp, m, gains
+        self.gravity_compensation = bool(gravity_compensation)
+        self.zeta = None if damping_ratio is None else V.positive_scalar(damping_ratio, "damping_ratio")
+        q_c = robot.check_q(q_equilibrium, "q_equilibrium").copy()
+        q_c.setflags(write=False)
+        self.q_c = q_c
+        sol = mp.solve(q_c)
+        if sol.K_joint is None or not np.isfinite(sol.K_joint).all():
+            raise InputError(
+                "mp, q_equilibrium: expected a joint stiffness K_joint at q_equilibrium (the gains of "
+                f"'fixed', and every mode's fallback), got none: {sol.K_joint_reason or 'K_joint is not finite'}"
+            )
+        K_c = np.array(sol.K_joint)
+        K_c.setflags(write=False)
+        self.K_c = K_c
+        self.B_c: np.ndarray
+        self.b: float | None
+        if self.zeta is not None:
+            self.B_c, self.b = modal_damping(K_c, robot.mass_matrix(q_c), self.zeta), None
+        else:
+            self.B_c, self.b = damping_matrix(DEFAULT_DAMPING if damping is None else damping, m)
+        self.B_c.setflags(write=False)
+        self.torque_limit = self._limits(torque_limit, "torque_limit", urdf=True)
+        rate = self._limits(torque_rate_limit, "torque_rate_limit", urdf=False)
+        tank = EnergyTank.coerce(energy_tank)
+        if self.period is None and (rate is not None or tank is not None):
+            raise InputError(
+                "period: expected a control period [s] with torque_rate_limit or energy_tank (both act once per "
+                "tick), got None"
+            )
+        self.torque_rate_limit = rate
+        self.max_step = None if rate is None else rate * float(self.period or 0.0)
+        self.tank = tank
+        self._lock = threading.Lock()  # mp's kinematics (one Pinocchio Data) serve one call at a time
+        # the memory layout: [tau (m) | K in use (m*m) | tank level | q_last (m) | flags | counts (5) | ticks]
+        self._i_K = m
+        self._i_tank = m + m * m
+        self._i_q = self._i_tank + 1
+        self._i_flags = self._i_q + m
+        self._i_counts = self._i_flags + 1
+        self._i_ticks = self._i_counts + len(_FLAG_OF_FIELD)
+        self.memory_size = self._i_ticks + 1
+
+    def _limits(self, value: Any, name: str, *, urdf: bool) -> np.ndarray | None:
+        if value is None:
+            return None
+        if isinstance(value, str):
+            if not urdf or value != "urdf":
+                options = 'None, "urdf"' if urdf else "None"
+                raise InputError(f"{name}: expected {options} or per-joint limits, got {value!r}")
+            lim = np.array(self.mp.robot.model.effortLimit, dtype=float)
+            if lim.shape != (self.m,) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
+                raise InputError(f"{name}: expected positive effort limits in the URDF, got {lim.tolist()}")
+            return lim
+        arr = V.as_float_array(value, name)
+        lim = np.full(self.m, float(arr)) if arr.ndim == 0 else V.vector(arr, name, self.m).copy()
+        if not np.all(np.isfinite(lim)) or np.any(lim <= 0):
+            raise InputError(f"{name}: expected positive finite limits, got {lim.tolist()}")
+        return lim
+
+    # ---------------------------------------------------------------- memory
+    def initial_memory(self) -> np.ndarray:
+        """The memory at the start.
+
+        The torque that holds ``q_c`` (gravity, or zero), ``K_j(q_c)``, the tank's initial level,
+        ``q_c`` as the last finite position, no events.
+        """
+        mem = np.zeros(self.memory_size)
+        if self.gravity_compensation:
+            with self._lock:
+                mem[: self.m] = self.mp.robot.gravity(self.q_c)
+        mem[self._i_K : self._i_tank] = self.K_c.ravel()
+        mem[self._i_tank] = 0.0 if self.tank is None else self.tank.level0
+        mem[self._i_q : self._i_flags] = self.q_c
+        return mem
+
+    def status(self, memory: np.ndarray, flags: int | None = None) -> np.ndarray:
+        """The ``status`` vector (:data:`STATUS_FIELDS`) of a memory (``flags``: of this evaluation)."""
+        f = int(memory[self._i_flags]) if flags is None else flags
+        out = np.empty(len(STATUS_FIELDS))
+        out[:5] = [1.0 if f & bit else 0.0 for bit in _FLAG_OF_FIELD]
+        out[5] = memory[self._i_tank]
+        out[6:] = memory[self._i_counts : self._i_ticks + 1]
+        return out
+
+    def record(self, memory: np.ndarray, flags: int, q: np.ndarray | None) -> None:
+        """Count this evaluation's events into ``memory`` (and keep ``q`` as the last finite position)."""
+        memory[self._i_flags] = flags
+        if flags:
+            counts = memory[self._i_counts : self._i_ticks]
+            for k, bit in enumerate(_FLAG_OF_FIELD):
+                if flags & bit:
+                    counts[k] += 1.0
+        memory[self._i_ticks] += 1.0
+        if q is not None and not flags & (FAULT_POSITION | FAULT_DESIRED):
+            memory[self._i_q : self._i_flags] = q
+
+    def last_finite_q(self, memory: np.ndarray) -> np.ndarray:
+        """The last finite measured position kept in ``memory``."""
+        out: np.ndarray = memory[self._i_q : self._i_flags]
+        return out
+
+    # ---------------------------------------------------------------- gains
+    def gains_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray | float, bool]:
+        """``(K_j(q), B_j(q), fallback)``: the gains solved at ``q``.
+
+        ``q`` is the measured or the desired configuration; ``K_j(q_c)`` (and its ``B_j``) stand in
+        where there is no usable ``K_j(q)``.
+        """
+        B: np.ndarray | float = self.B_c if self.b is None else self.b
+        with self._lock:
+            try:
+                K, _ = self.mp.stiffness(q)
+            except Exception:  # a control loop must not crash: K_j(q_c) stands in
+                K = None
+            M = self.mp.robot.mass_matrix(q) if self.zeta is not None and K is not None else None
+        if K is None or not math.isfinite(float(K.sum())):
+            return self.K_c, B, True
+        if M is not None:
+            B_q = modal_damping_unchecked(K, M, float(self.zeta or 0.0))
+            if not np.isfinite(B_q).all():
+                return self.K_c, B, True
+            B = B_q
+        return K, B, False
+
+    def constant_gains(self) -> tuple[np.ndarray, np.ndarray | float, bool]:
+        """The gains at ``q_c``: those of ``"fixed"``, and of ``"desired"`` at the default set-point."""
+        return self.K_c, (self.B_c if self.b is None else self.b), False
+
+    # ---------------------------------------------------------------- one evaluation
+    def evaluate(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_d: np.ndarray,
+        v_d: np.ndarray | None,
+        memory: np.ndarray,
+        gains: tuple[np.ndarray, np.ndarray | float, bool] | None = None,
+        *,
+        tick: bool = False,
+    ) -> tuple[np.ndarray, int]:
+        """``(tau, flags)`` at a state (joint order; ``tau`` a new array, finite).
+
+        Args:
+            q: the measured position (m,) [rad].
+            v: the measured velocity (m,) [rad/s].
+            q_d: the desired position (m,) [rad].
+            v_d: the desired velocity (m,) [rad/s], or None (zero).
+            memory: the law's memory (read; written when ``tick``).
+            gains: ``(K, B, fallback)`` where the caller has them (e.g. cached at the desired
+                configuration); default: from the gains mode.
+            tick: a sampled-mode tick: apply the rate limit and the tank against ``memory`` and write
+                the new memory (torque, gains in use, level, last finite position, counts).
+        """
+        flags = 0
+        if not math.isfinite(sum(q.tolist())):
+            flags |= FAULT_POSITION
+        if not math.isfinite(sum(q_d.tolist())) or (v_d is not None and not math.isfinite(sum(v_d.tolist()))):
+            flags |= FAULT_DESIRED
+        if flags:
+            return self._hold(memory, flags, tick)
+        if not math.isfinite(sum(v.tolist())):
+            flags |= FAULT_VELOCITY
+            bad = ~np.isfinite(v)
+            v = v.copy()
+            v[bad] = 0.0 if v_d is None else v_d[bad]  # that joint's damping drops out
+        if gains is None:
+            if self.gains == "measured":
+                gains = self.gains_at(q)
+            elif self.gains == "desired" and q_d is not self.q_c:
+                gains = self.gains_at(q_d)
+            else:
+                gains = self.constant_gains()
+        K, B, fallback = gains
+        if fallback:
+            flags |= FALLBACK
+        tank_level = 0.0
+        if tick and self.tank is not None:
+            dv = v if v_d is None else v - v_d
+            power = B * float(dv @ dv) if isinstance(B, float) else float(dv @ B @ dv)  # dv^T B dv >= 0
+            dissipated = float(self.period or 0.0) * power
+            K_old = memory[self._i_K : self._i_tank].reshape(self.m, self.m)
+            K, tank_level, limited = tank_step(
+                float(memory[self._i_tank]), self.tank.capacity, K_old, K, q - q_d, dissipated
+            )
+            if limited:
+                flags |= TANK_LIMITED
+        g = None
+        if self.gravity_compensation:
+            with self._lock:
+                g = self.mp.robot.gravity(q)
+        tau = impedance_torque(K, B, q, v, q_d, g, v_d)
+        if not math.isfinite(sum(tau.tolist())):  # K or B not finite: cannot happen with mp's promise
+            return self._hold(memory, flags | FALLBACK, tick)
+        prev = memory[: self.m] if tick else None
+        tau, sat, rate_sat = clip_torque(tau, self.torque_limit, prev, self.max_step if tick else None)
+        flags |= (SATURATED if sat else 0) | (RATE_SATURATED if rate_sat else 0)
+        if tick:
+            memory[: self.m] = tau
+            memory[self._i_K : self._i_tank] = K.ravel()
+            memory[self._i_tank] = tank_level
+            self.record(memory, flags, q)
+        return tau, flags
+
+    def _hold(self, memory: np.ndarray, flags: int, tick: bool) -> tuple[np.ndarray, int]:
+        """The torque where the state cannot be used.
+
+        The last torque (sampled mode), or gravity at the last finite position (zero without
+        gravity compensation).
+        """
+        if tick or self.period is not None:
+            tau = np.array(memory[: self.m])
+        elif self.gravity_compensation:
+            with self._lock:
+                tau = self.mp.robot.gravity(self.last_finite_q(memory))
+            tau, sat, _ = clip_torque(tau, self.torque_limit)
+            flags |= SATURATED if sat else 0
+        else:
+            tau = np.zeros(self.m)
+        if tick:
+            self.record(memory, flags, None)
+        return tau, flags
+
+    def __repr__(self) -> str:
+        damping = (
+            f"damping_ratio={self.zeta}"
+            if self.zeta is not None
+            else (f"damping={self.b}" if self.b is not None else "damping=matrix")
+        )
+        return (
+            f"ComplianceLaw(points={self.mp.point_names}, gains={self.gains!r}, {damping}, "
+            f"gravity_compensation={self.gravity_compensation}, period={self.period}, "
+            f"torque_limit={'set' if self.torque_limit is not None else None}, "
+            f"torque_rate_limit={'set' if self.torque_rate_limit is not None else None}, tank={self.tank})"
+        )
+
+
+def damping_matrix(damping: Any, m: int) -> tuple[np.ndarray, float | None]:
+    """``(B, b)``: the damping matrix [N m s/rad], and the scalar ``b`` where it is ``b I``."""
+    arr = V.as_float_array(damping, "damping")
+    if arr.ndim == 0:
+        b = float(arr)
+        if not math.isfinite(b) or b < 0.0:
+            raise InputError(f"damping: expected a non-negative finite number [N m s/rad], got {b!r}")
+        return b * np.eye(m), b
+    if arr.ndim == 1:
+        d = V.vector(arr, "damping", m)
+        if np.any(d < 0.0):
+            raise InputError(f"damping: expected non-negative diagonal entries [N m s/rad], got {d.tolist()}")
+        return np.diag(d), None
+    if arr.ndim == 2:
+        return np.array(V.symmetric_psd(arr, "damping", m, definite=False)), None
+    raise InputError(f"damping: expected a scalar, a ({m},) vector or a ({m}, {m}) matrix, got shape {arr.shape}")
+
+
+def status_dict(status: Sequence[float]) -> dict[str, float]:
+    """The ``status`` vector as ``{field: value}`` (:data:`STATUS_FIELDS`)."""
+    return dict(zip(STATUS_FIELDS, (float(x) for x in status), strict=True))
