@@ -1,29 +1,53 @@
 """The arm as a Drake MultibodyPlant, made from the same URDF as its Pinocchio model.
 
-``add_arm_plant`` parses ``robot.urdf_path`` into a plant, welds the URDF's root link to the world,
-fixes the joints Pinocchio locked (the Panda's fingers), drops collision geometry unless asked for
-it (the paper's simulation has no contact, and Drake cannot convexify the Panda's ``.stl``
-collision meshes), and adds an actuator to every joint of ``q`` that has no URDF
-``<transmission>``. :func:`drake_frame` finds the Drake frame of a Pinocchio frame name and
-:class:`JointMap` maps Pinocchio's joint order to Drake's state and actuator order.
+``add_arm_plant`` parses ``robot.urdf_path`` into a plant, welds the URDF's root link to the world
+(a root link named ``world`` is Drake's world already), fixes the joints Pinocchio locked (grippers,
+mimic joints, a torso) at their lock positions, zeroes the URDF's joint damping unless asked to keep
+it (Pinocchio's ``M(q)`` and ``g(q)`` know none), drops collision geometry unless asked for it, and
+adds an actuator to every joint of ``q`` that has no URDF ``<transmission>``.
+:func:`drake_frame` finds the Drake frame of a Pinocchio frame name and :class:`JointMap` maps
+Pinocchio's joint order to Drake's state and actuator order, refusing a plant with positions the
+controller does not drive (a floating base, a free body, an unlocked gripper).
 """
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, FrameIndex, ModelInstanceIndex
+from pydrake.multibody.tree import Frame, FrameIndex, JointIndex, ModelInstanceIndex
 
 from ..errors import FrameNotFound, InputError
+from ..kinematics import urdf as U
 from ..kinematics.robot_model import RobotModel
 
-__all__ = ["add_arm_plant", "urdf_for_drake", "root_link", "drake_frame", "JointMap"]
+__all__ = [
+    "add_arm_plant",
+    "urdf_for_drake",
+    "root_link",
+    "drake_frame",
+    "JointMap",
+    "JointDampingNotice",
+    "JOINT_DAMPING",
+]
+
+#: ``joint_damping`` of :func:`add_arm_plant`: "zero" (Drake's joints undamped, as Pinocchio's
+#: dynamics; a :class:`JointDampingNotice` names what the URDF had) or "urdf" (Drake applies the
+#: URDF's damping, which ``robot.joint_damping`` reports).
+JOINT_DAMPING = ("zero", "urdf")
+
+
+class JointDampingNotice(UserWarning):
+    """The URDF's joint damping (or friction) was left out of the Drake plant."""
 
 
 def root_link(urdf_text: str) -> str:
@@ -38,57 +62,109 @@ def root_link(urdf_text: str) -> str:
     Raises:
         InputError: the URDF has no root link or several.
     """
-    root = ET.fromstring(urdf_text)
-    links = [e.get("name", "") for e in root.findall("link")]
-    children = {c.get("link") for c in root.findall("joint/child")}
-    roots = [name for name in links if name not in children]
-    if len(roots) != 1:
-        raise InputError(f"robot.urdf_path: expected a URDF with exactly one root link, got {roots}")
-    return roots[0]
+    return U.root_link(U.parse_urdf(urdf_text, text=True))
 
 
-def urdf_for_drake(robot: RobotModel, *, collisions: bool = False) -> str:
+def _fold_lock(joint: ET.Element, value: float) -> None:
+    """Make ``joint`` fixed at ``value`` [rad or m]: its motion folded into its ``<origin>``."""
+    if value != 0.0:
+        origin = joint.find("origin")
+        if origin is None:
+            origin = ET.SubElement(joint, "origin")
+        xyz: Any = np.array([float(x) for x in (origin.get("xyz") or "0 0 0").split()])
+        rpy: Any = np.array([float(x) for x in (origin.get("rpy") or "0 0 0").split()])
+        axis_el = joint.find("axis")
+        axis: Any = np.array(
+            [float(x) for x in ((axis_el.get("xyz") if axis_el is not None else None) or "1 0 0").split()]
+        )
+        axis = axis / np.linalg.norm(axis)
+        X_PJ = RigidTransform(RollPitchYaw(rpy), xyz)  # Any above: pydrake's stubs match no numpy array
+        if joint.get("type") == "prismatic":
+            motion = RigidTransform(value * axis)
+        else:
+            motion = RigidTransform(RotationMatrix(AngleAxis(value, axis)))
+        X = X_PJ.multiply(motion)
+        origin.set("xyz", " ".join(repr(float(x)) for x in X.translation()))
+        origin.set("rpy", " ".join(repr(float(x)) for x in RollPitchYaw(X.rotation()).vector()))
+    joint.set("type", "fixed")
+    for tag in ("axis", "limit", "mimic", "dynamics", "safety_controller", "calibration"):
+        for child in joint.findall(tag):
+            joint.remove(child)
+
+
+def _rename_clashing_materials(root: ET.Element) -> None:
+    """Give a new name to each material that redefines an earlier one differently (Drake refuses those)."""
+    seen: dict[str, str] = {}
+    for k, mat in enumerate(root.iter("material")):
+        name = mat.get("name")
+        body = "".join(ET.tostring(c, encoding="unicode") for c in mat)
+        if not name or not body.strip():
+            continue  # a reference to a material defined elsewhere
+        if name in seen and seen[name] != body:
+            mat.set("name", f"{name}__{k}")
+        else:
+            seen.setdefault(name, body)
+
+
+def urdf_for_drake(
+    robot: RobotModel, *, collisions: bool = False, visuals: bool = True, joint_damping: str = "zero"
+) -> str:
     """The text of ``robot``'s URDF, edited for Drake.
 
-    Joints in ``robot.locked_joints`` become ``fixed`` (at zero, Pinocchio's neutral position for the
-    Panda's prismatic fingers, where ``robots.load`` locks them); without ``collisions`` every
-    ``<collision>`` element is removed; ``<safety_controller>`` tags (which Drake ignores, warning
-    once per joint) are removed; relative mesh file names become absolute, so that the text parses
-    from anywhere.
+    Joints in ``robot.locked_joints`` become ``fixed`` at ``robot.lock_positions``; ``<mimic>`` tags
+    of fixed joints go (Drake refuses them); without ``collisions`` every ``<collision>`` element
+    is removed, without ``visuals`` every ``<visual>``; materials that redefine a name differently
+    are renamed; with ``joint_damping="zero"`` the joints' ``<dynamics>`` go; tags Drake ignores
+    with a warning (``<safety_controller>``, ``<calibration>``, ``<mechanicalReduction>``: the
+    controller commands joint torques) are removed; relative mesh file names become absolute, so
+    that the text parses from anywhere.
 
     Args:
         robot: the arm, loaded from a URDF.
         collisions: keep the ``<collision>`` elements.
+        visuals: keep the ``<visual>`` elements.
+        joint_damping: "zero" or "urdf" (:data:`JOINT_DAMPING`).
 
     Returns:
         The edited URDF text.
 
     Raises:
-        InputError: ``robot`` was not loaded from a URDF.
+        InputError: ``robot`` was not loaded from a URDF, or ``joint_damping`` is unknown.
     """
     if robot.urdf_path is None:
         raise InputError(f"mp.robot.urdf_path: expected the URDF the robot was loaded from, got None ({robot.name!r})")
+    if joint_damping not in JOINT_DAMPING:
+        raise InputError(f"joint_damping: expected one of {JOINT_DAMPING}, got {joint_damping!r}")
     path = Path(robot.urdf_path)
-    root = ET.fromstring(path.read_text())
+    root = U.parse_urdf(path)
     locked = set(robot.locked_joints)
     for joint in root.findall("joint"):
-        if joint.get("name") in locked:
-            joint.set("type", "fixed")
-            for tag in ("axis", "limit", "mimic", "dynamics", "safety_controller", "calibration"):
-                for child in joint.findall(tag):
-                    joint.remove(child)
-    for joint in root.findall("joint"):  # Drake ignores these, with a warning per joint
-        for child in joint.findall("safety_controller"):
-            joint.remove(child)
-    if locked:  # a transmission of a now fixed joint would make Drake fail
-        for tr in root.findall("transmission"):
-            j = tr.find("joint")
-            if j is not None and j.get("name") in locked:
-                root.remove(tr)
-    if not collisions:
-        for link in root.findall("link"):
-            for c in link.findall("collision"):
-                link.remove(c)
+        name = joint.get("name")
+        if name in locked:
+            _fold_lock(joint, robot.lock_positions.get(name or "", 0.0))
+        elif joint.get("type") == "fixed":
+            for child in joint.findall("mimic"):
+                joint.remove(child)
+        for tag in ("safety_controller", "calibration"):  # Drake ignores these, with a warning per joint
+            for child in joint.findall(tag):
+                joint.remove(child)
+        if joint_damping == "zero" and joint.get("type") != "fixed":
+            for child in joint.findall("dynamics"):
+                joint.remove(child)
+    fixed = {j.get("name") for j in root.findall("joint") if j.get("type") == "fixed"}
+    for tr in root.findall("transmission"):  # a transmission of a fixed joint makes Drake warn or fail
+        j = tr.find("joint")
+        if j is not None and j.get("name") in fixed:
+            root.remove(tr)
+    for el in root.iter():
+        for child in el.findall("mechanicalReduction"):
+            el.remove(child)
+    for link in root.findall("link"):
+        for tag, keep in (("collision", collisions), ("visual", visuals)):
+            if not keep:
+                for c in link.findall(tag):
+                    link.remove(c)
+    _rename_clashing_materials(root)
     for mesh in root.iter("mesh"):
         fn = mesh.get("filename", "")
         if fn and "://" not in fn and not Path(fn).is_absolute():
@@ -108,13 +184,41 @@ def _add_package_dirs(parser: Parser, package_dirs: Iterable[str | Path]) -> Non
                 pm.Add(sub.name, sub)
 
 
-def add_arm_plant(plant: MultibodyPlant, robot: RobotModel, *, collisions: bool = False) -> ModelInstanceIndex:
+def _damping_notice(robot: RobotModel, joint_damping: str) -> None:
+    if robot.urdf_path is None or joint_damping != "zero":
+        return
+    info = U.joints(U.parse_urdf(robot.urdf_path))
+    kept = [info[n] for n in robot.joint_names if n in info]
+    damped = {j.name: j.damping for j in kept if j.damping != 0.0}
+    friction = {j.name: j.friction for j in kept if j.friction != 0.0}
+    if damped or friction:
+        warnings.warn(
+            f"{robot.name}: the URDF's joint damping {damped} [N m s/rad] and friction {friction} are left out "
+            "of the Drake plant (Pinocchio's dynamics have none); add_arm_plant(..., joint_damping='urdf') "
+            "keeps the damping (robot.joint_damping reports it)",
+            JointDampingNotice,
+            stacklevel=3,
+        )
+
+
+def add_arm_plant(
+    plant: MultibodyPlant,
+    robot: RobotModel,
+    *,
+    collisions: bool = False,
+    visuals: bool = True,
+    joint_damping: str = "zero",
+) -> ModelInstanceIndex:
     """Add ``robot``'s URDF to an unfinalised ``plant``, base welded, every joint of ``q`` actuated.
 
     Args:
         plant: a MultibodyPlant that is not finalized; the caller finalises it.
         robot: the arm, loaded from a URDF.
         collisions: keep the URDF's collision geometry.
+        visuals: keep the URDF's visual geometry (False where Drake cannot read a URDF's visuals).
+        joint_damping: "zero" (default: Drake's joints undamped like Pinocchio's dynamics, with a
+            :class:`JointDampingNotice` when the URDF had damping or friction) or "urdf" (Drake applies
+            the URDF's damping; ``robot.joint_damping`` holds the same values).
 
     Returns:
         The arm's model instance.
@@ -122,12 +226,14 @@ def add_arm_plant(plant: MultibodyPlant, robot: RobotModel, *, collisions: bool 
     Raises:
         InputError: the Drake model lacks a joint of ``robot``.
     """
-    text = urdf_for_drake(robot, collisions=collisions)
+    text = urdf_for_drake(robot, collisions=collisions, visuals=visuals, joint_damping=joint_damping)
+    _damping_notice(robot, joint_damping)
     parser = Parser(plant)
     _add_package_dirs(parser, robot.package_dirs)
     (instance,) = parser.AddModelsFromString(text, "urdf")
     base = root_link(text)
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base, instance))
+    if base != "world":  # Drake makes a root link named world its world body: nothing to weld
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base, instance))
     actuated = set()
     for a in plant.GetJointActuatorIndices():  # (per instance, only after Finalize)
         joint = plant.get_joint_actuator(a).joint()
@@ -140,6 +246,36 @@ def add_arm_plant(plant: MultibodyPlant, robot: RobotModel, *, collisions: bool 
             joint = plant.GetJointByName(name, instance)
             plant.AddJointActuator(f"{name}_actuator", joint)
     return instance
+
+
+def _check_driven(plant: MultibodyPlant, robot: RobotModel) -> None:
+    """Refuse a plant with positions ``robot``'s joints do not cover: a floating base, a free body, a loose joint."""
+    ours = set(robot.joint_names)
+    floating = sorted(plant.get_body(b).name() for b in plant.GetFloatingBaseBodies())
+    loose = []
+    for i in range(plant.num_joints()):
+        joint = plant.get_joint(JointIndex(i))
+        if joint.num_positions() == 0 or joint.name() in ours:
+            continue
+        child = joint.child_body()
+        if child.is_floating_base_body() or (joint.num_positions() >= 6 and joint.parent_body().index() == 0):
+            if child.name() not in floating:
+                floating.append(child.name())
+        else:
+            loose.append(f"{joint.name()!r} ({joint.type_name()}, {joint.num_positions()} positions)")
+    if floating:
+        raise InputError(
+            f"plant: expected every body welded to the world or moved by a joint of mp.robot, got free (floating) "
+            f"bodies {floating}: the controller cannot hold them (an arm whose base is free falls). Weld the base "
+            f"before Finalize: plant.WeldFrames(plant.world_frame(), plant.GetFrameByName({floating[0]!r})), "
+            "or build the plant with multipoint_ctrl.drake.add_arm_plant(plant, mp.robot)"
+        )
+    if loose:
+        raise InputError(
+            f"plant: expected only the joints of mp.robot ({len(ours)}) to move, got joints the controller does "
+            f"not drive: {', '.join(loose)}. Lock them in both models: RobotModel.from_urdf(path, "
+            "joints=[the arm's joints]) locks the others, and add_arm_plant(plant, robot) makes them fixed in Drake"
+        )
 
 
 def drake_frame(
@@ -222,6 +358,7 @@ class JointMap:
         """
         if not plant.is_finalized():
             raise InputError("plant: expected a finalized MultibodyPlant, got one that is not finalized")
+        _check_driven(plant, robot)
         nq, nv = plant.num_positions(), plant.num_velocities()
         names = robot.joint_names
         q_list: list[int] = []

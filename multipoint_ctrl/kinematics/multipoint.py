@@ -75,7 +75,15 @@ class MultiPointCompliance:
     ):
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
-        given = [points] if isinstance(points, CompliancePoint) else list(points)
+        if isinstance(points, (CompliancePoint, PointSource)):
+            given: list[Any] = [points]
+        elif isinstance(points, Sequence) and not isinstance(points, str):
+            given = list(points)
+        else:
+            raise InputError(
+                "points: expected a CompliancePoint or a sequence of CompliancePoints and point sources, "
+                f"got {type(points).__name__}"
+            )
         static: list[CompliancePoint] = []
         sources: list[PointSource] = []
         for i, p in enumerate(given):
@@ -123,6 +131,8 @@ class MultiPointCompliance:
         if not self.point_sources and solver is None and not self.static.moving:
             self.kernel = stiffness_kernel(self.problem, self.static.T, self.robot.nv)
         self._q_shape = (self.robot.nq,)
+        #: Held by every per-configuration call (the arm's Pinocchio data and the ``J6`` buffer are shared).
+        self.lock = self.robot.lock
 
     # ------------------------------------------------------------------ properties
     @property
@@ -156,11 +166,12 @@ class MultiPointCompliance:
     def task_rotations(self, q: Any) -> dict[str, np.ndarray]:
         """``R_WT`` of every point at ``q`` (identity for "world")."""
         q = self.robot.check_q(q)
-        self.robot.update(q)
         out = {}
-        for k, p in enumerate(self.points):
-            R = self.static.task_rotation(k, q)
-            out[p.name] = np.eye(3) if R is None else np.array(R)
+        with self.lock:
+            self.robot.update(q)
+            for k, p in enumerate(self.points):
+                R = self.static.task_rotation(k, q)
+                out[p.name] = np.eye(3) if R is None else np.array(R)
         return out
 
     def jacobian(self, q: Any) -> np.ndarray:
@@ -169,11 +180,15 @@ class MultiPointCompliance:
         Point ``i`` contributes ``S_i blockdiag(R_i, R_i) J_i`` where ``J_i`` is its
         ``LOCAL_WORLD_ALIGNED`` frame Jacobian, ``R_i = R_WT^T`` and ``S_i`` selects its rows.
         """
-        return self.static.jacobian(self.robot.check_q(q))
+        q = self.robot.check_q(q)
+        with self.lock:
+            return self.static.jacobian(q)
 
     def point_poses(self, q: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``{name: (R_WP, p_WP)}``: each point's frame in world at ``q`` [m]."""
-        return self.static.point_poses(self.robot.check_q(q))
+        q = self.robot.check_q(q)
+        with self.lock:
+            return self.static.point_poses(q)
 
     def point_displacements(self, q: Any, q_ref: Any) -> dict[str, np.ndarray]:
         """Each point's displacement from its pose at ``q_ref``, in its task frame at ``q_ref``.
@@ -182,14 +197,20 @@ class MultiPointCompliance:
         ``R_WT^T log(R_WP(q) R_WP(q_ref)^T)`` [rad]; only the point's rows, in its order. To first
         order this is ``J(q_ref) (q - q_ref)`` restricted to the point.
         """
-        return self.static.point_displacements(self.robot.check_q(q), self.robot.check_q(q_ref, "q_ref"))
+        q, q_ref = self.robot.check_q(q), self.robot.check_q(q_ref, "q_ref")
+        with self.lock:
+            return self.static.point_displacements(q, q_ref)
 
     # ------------------------------------------------------------------ solution
     def solve(self, q: Any) -> ComplianceSolution:
         """The joint compliance at ``q`` (eq. 14-16) for the points' ``C*`` and ``W``."""
         q = self.robot.check_q(q)
+        with self.lock:
+            return self._solve(q)
+
+    def _solve(self, q: np.ndarray) -> ComplianceSolution:
         J = self.static.jacobian(q)
-        solver = exact_solve if self.solver is None else self.solver
+        solver = exact_solve if self.solver is None else self._checked_solver
         if not self.point_sources:
             sol: ComplianceSolution = solver(J, self.problem)
             return sol
@@ -228,7 +249,8 @@ class MultiPointCompliance:
             if type(q) is not np.ndarray or q.dtype is not _F64 or q.shape != self._q_shape:
                 q = self.robot.check_q(q)
             if math.isfinite(sum(q.tolist())):  # else solve(q) raises the validation error
-                K = kernel.evaluate(self.static.update(q))
+                with self.lock:
+                    K = kernel.evaluate(self.static.update(q))
                 if K is not None:
                     return K, None
         sol = self.solve(q)
@@ -243,8 +265,26 @@ class MultiPointCompliance:
         With point sources this is the static points' solution alone (their rows are ``J``).
         """
         J = V.matrix(J, "J", (self.n_rows, self.robot.nv))
-        solver = exact_solve if self.solver is None else self.solver
-        sol: ComplianceSolution = solver(J, self.problem)
+        solver = exact_solve if self.solver is None else self._checked_solver
+        with self.lock:
+            sol: ComplianceSolution = solver(J, self.problem)
+        return sol
+
+    def _checked_solver(self, J: np.ndarray, problem: Problem) -> ComplianceSolution:
+        """The custom ``solver``'s answer, checked to be a ComplianceSolution of the right size."""
+        sol = self.solver(J, problem)
+        m = J.shape[1]
+        if not isinstance(sol, ComplianceSolution):
+            raise InputError(
+                f"solver: expected a callable that returns a ComplianceSolution, got {type(sol).__name__} "
+                f"from {self.solver!r}"
+            )
+        K = sol.K_joint
+        if K is not None and (not isinstance(K, np.ndarray) or K.shape != (m, m)):
+            raise InputError(
+                f"solver: expected a K_joint of shape ({m}, {m}) or None, got {type(K).__name__} "
+                f"{np.shape(K)} from {self.solver!r}"
+            )
         return sol
 
     def subset(self, names: Sequence[str] | str, *, null_compliance: Any = _SAME) -> MultiPointCompliance:

@@ -1,14 +1,17 @@
 """RobotModel: a Pinocchio model and its data, with operational frames for compliance points.
 
-The only module of the maths layers that imports Pinocchio. It places points as
-``FrameType.OP_FRAME`` frames on their parent frames, runs forward kinematics once per
-configuration and serves every frame's pose and ``LOCAL_WORLD_ALIGNED`` Jacobian from it.
+The only module of the maths layers that imports Pinocchio. It loads an arm from a URDF (locking the
+joints that are not the arm's), places points as ``FrameType.OP_FRAME`` frames on their parent
+frames, runs forward kinematics once per configuration and serves every frame's pose and
+``LOCAL_WORLD_ALIGNED`` Jacobian from it. Its ``q`` holds one angle (or length) per joint; a
+continuous joint's angle becomes Pinocchio's (cos, sin) pair inside.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+import threading
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -17,18 +20,45 @@ import pinocchio as pin
 
 from ..core import validate as V
 from ..errors import FrameNotFound, InputError
+from . import urdf as U
 
 __all__ = ["RobotModel"]
 
 
+def _joint_dofs(model: pin.Model) -> list[tuple[str, int, int]]:
+    """``(name, nq, nv)`` of each moving joint of ``model``."""
+    return [(model.names[i], model.joints[i].nq, model.joints[i].nv) for i in range(1, model.njoints)]
+
+
+def _check_arm(model: pin.Model) -> None:
+    for name, nq, nv in _joint_dofs(model):
+        if nv != 1 or nq not in (1, 2):
+            raise InputError(
+                f"model: expected a fixed-base arm of revolute, continuous and prismatic joints, got joint "
+                f"{name!r} ({nq} positions, {nv} velocities): weld the base (a fixed root link) or lock the joint"
+            )
+
+
 class RobotModel:
-    """A Pinocchio ``Model`` with its ``Data``.
+    """A Pinocchio ``Model`` with its ``Data``: the arm's kinematics and dynamics in joint angles.
 
     Args:
-        model: a ``pinocchio.Model`` (copied, so that frames added here do not leak into it).
+        model: a ``pinocchio.Model`` of a fixed-base arm (copied, so that frames added here do not
+            leak into it): revolute, continuous and prismatic joints.
         name: a label for reprs and figures.
         urdf_path: the URDF it came from, when it came from one (the Drake layer loads the same file).
         package_dirs: the package folders that resolve that URDF's ``package://`` URIs.
+        locked_joints: the URDF's joints that ``model`` has locked (the Drake layer fixes them).
+        lock_positions: the angle [rad] (or length [m]) each locked joint is locked at; default 0.
+        joint_damping: the URDF's ``<dynamics damping>`` of each joint of ``q`` [N m s/rad]; default 0.
+
+    ``q`` (``nq`` = ``nv`` entries, in the order of :attr:`joint_names`) holds one angle per joint,
+    continuous joints included; :meth:`configuration` gives Pinocchio's configuration vector
+    (``model.nq`` entries, a (cos, sin) pair per continuous joint).
+
+    Thread safety: :meth:`mass_matrix` and :meth:`gravity` hold :attr:`lock`; the sequence
+    :meth:`update` then :meth:`frame_jacobian` or :meth:`frame_pose` shares ``data`` and needs the
+    caller to hold :attr:`lock` across it (``MultiPointCompliance`` does).
     """
 
     def __init__(
@@ -39,7 +69,12 @@ class RobotModel:
         urdf_path: str | os.PathLike[str] | None = None,
         package_dirs: Iterable[str | os.PathLike[str]] | None = None,
         locked_joints: tuple[str, ...] = (),
+        lock_positions: Mapping[str, float] | None = None,
+        joint_damping: npt.ArrayLike | None = None,
     ) -> None:
+        if not isinstance(model, pin.Model):
+            raise InputError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
+        _check_arm(model)
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self._dyn_data = self.model.createData()  # dynamics never disturb the kinematics cache
@@ -47,9 +82,25 @@ class RobotModel:
         self.urdf_path = Path(urdf_path) if urdf_path is not None else None
         self.package_dirs = [str(p) for p in (package_dirs or [])]
         self.locked_joints = tuple(locked_joints)
+        self.lock_positions = {j: float((lock_positions or {}).get(j, 0.0)) for j in self.locked_joints}
+        nv = self.model.nv
+        damping = np.zeros(nv) if joint_damping is None else V.vector(joint_damping, "joint_damping", nv)
+        self.joint_damping = np.array(damping, dtype=float)
+        self.joint_damping.setflags(write=False)
+        #: Held by every per-configuration call of ``MultiPointCompliance`` and by the dynamics here.
+        self.lock = threading.RLock()
+        self._continuous = self.model.nq != nv
+        self._q_neutral = pin.neutral(self.model)
         self._q_cached: np.ndarray | None = None  # q of the last update (Jacobians and frame placements)
         self._q_jac_key: bytes | None = None  # q.tobytes() of the joint Jacobians in data (placements maybe stale)
-        self._upper = np.triu(np.ones((self.model.nv, self.model.nv), dtype=bool))
+        self._upper = np.triu(np.ones((nv, nv), dtype=bool))
+        lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
+        for i in range(1, self.model.njoints):
+            j = self.model.joints[i]
+            if j.nq == 1:
+                lo[j.idx_v] = self.model.lowerPositionLimit[j.idx_q]
+                hi[j.idx_v] = self.model.upperPositionLimit[j.idx_q]
+        self._limits = (lo, hi)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -59,15 +110,93 @@ class RobotModel:
         package_dirs: Iterable[str | os.PathLike[str]] | None = None,
         *,
         name: str | None = None,
+        joints: Sequence[str] | None = None,
+        lock_positions: Mapping[str, float] | None = None,
+        check_meshes: bool = True,
     ) -> RobotModel:
-        """Load a fixed-base arm from a URDF file (Pinocchio's parser)."""
+        """Load a fixed-base arm from a URDF file (Pinocchio's parser).
+
+        The root link is fixed to the world (whatever its name, ``world`` included).
+
+        Args:
+            path: the URDF file.
+            package_dirs: folders that hold the packages its ``package://`` URIs name (for
+                example-robot-data, ``robots.example_robot_data_root()``); a package found in a
+                folder above the URDF needs none.
+            name: a label; default the file's stem.
+            joints: the arm's joints, the ones ``q`` holds; every other moving joint (a gripper, a
+                torso, a head, wheels) is locked (``pin.buildReducedModel``); default every moving joint.
+            lock_positions: ``{joint: angle [rad] or length [m]}`` of locked joints; default 0.
+            check_meshes: require every mesh the URDF names to be found (Drake draws them); False
+                loads the kinematics alone (Drake then needs ``visuals=False``).
+
+        Raises:
+            InputError: not a URDF, an unknown joint name, a mimic joint among ``joints``, a mesh
+                that no package folder holds.
+        """
         urdf = Path(path)
         if not urdf.is_file():
             raise InputError(f"path: expected an existing URDF file, got {str(urdf)!r}")
-        dirs = [str(p) for p in (package_dirs or [])]
-        # package_dirs resolve meshes (geometry models, Drake); the kinematic tree needs none.
-        model = pin.buildModelFromUrdf(str(urdf))
-        return cls(model, name or urdf.stem, urdf_path=urdf, package_dirs=dirs)
+        root = U.parse_urdf(urdf)
+        dirs = U.find_package_dirs(urdf, root, package_dirs or [])
+        if check_meshes:
+            missing = [uri for uri in U.mesh_uris(root) if U.resolve_mesh(uri, urdf.parent, dirs) is None]
+            if missing:
+                raise InputError(
+                    f"package_dirs: expected folders that hold the URDF's meshes, got {dirs}, where "
+                    f"{len(missing)} meshes are missing, e.g. {missing[0]!r}: pass package_dirs=[the folder "
+                    "that holds the package] (example-robot-data: robots.example_robot_data_root()), or "
+                    "check_meshes=False for the kinematics alone"
+                )
+        try:
+            full = pin.buildModelFromUrdf(str(urdf))
+        except (RuntimeError, ValueError) as exc:
+            raise InputError(f"path: expected a URDF Pinocchio can parse, got {str(urdf)!r}: {exc}") from None
+        info = U.joints(root)
+        moving = [n for n, _, _ in _joint_dofs(full)]
+        keep = list(moving) if joints is None else cls._check_joint_names(joints, moving)
+        for n in keep:
+            mimic = info[n].mimic if n in info else None
+            if mimic is not None:
+                raise InputError(
+                    f"joints: expected joints that move on their own, got {n!r}, which mimics {mimic!r}: "
+                    f"pass joints=[the arm's joints] without it (it is then locked), e.g. {[j for j in keep if j != n]}"
+                )
+        locked = tuple(n for n in moving if n not in keep)
+        positions = dict(lock_positions or {})
+        for j in positions:
+            if j not in locked:
+                raise InputError(f"lock_positions: expected names of locked joints {list(locked)}, got {j!r}")
+        model = full
+        if locked:
+            angles = np.zeros(full.nv)
+            for j, value in positions.items():
+                angles[full.joints[full.getJointId(j)].idx_v] = V.finite_scalar(value, f"lock_positions[{j!r}]")
+            q_ref = pin.integrate(full, pin.neutral(full), angles)
+            model = pin.buildReducedModel(full, [full.getJointId(j) for j in locked], q_ref)
+        _check_arm(model)
+        damping = [info[n].damping if n in info else 0.0 for n, _, _ in _joint_dofs(model)]
+        return cls(
+            model,
+            name or urdf.stem,
+            urdf_path=urdf,
+            package_dirs=dirs,
+            locked_joints=locked,
+            lock_positions=positions,
+            joint_damping=damping,
+        )
+
+    @staticmethod
+    def _check_joint_names(joints: Sequence[str], moving: list[str]) -> list[str]:
+        if isinstance(joints, str) or not all(isinstance(j, str) for j in joints):
+            raise InputError(f"joints: expected a sequence of joint names, got {joints!r}")
+        unknown = [j for j in joints if j not in moving]
+        if unknown:
+            raise InputError(f"joints: expected names of the URDF's moving joints {moving}, got {unknown}")
+        V.distinct_names(joints, "joints", "joint names")
+        if not joints:
+            raise InputError("joints: expected at least one joint, got none")
+        return [j for j in moving if j in joints]  # q follows the URDF's tree order
 
     def copy(self) -> RobotModel:
         """An independent RobotModel of this model (point frames added so far included), with fresh data."""
@@ -77,20 +206,27 @@ class RobotModel:
             urdf_path=self.urdf_path,
             package_dirs=self.package_dirs,
             locked_joints=self.locked_joints,
+            lock_positions=self.lock_positions,
+            joint_damping=self.joint_damping,
         )
 
     # ------------------------------------------------------------------ sizes and names
     @property
     def nq(self) -> int:
-        """Size of the configuration vector ``q``."""
-        nq: int = self.model.nq
-        return nq
+        """Size of ``q``: one angle [rad] (or length [m]) per joint, equal to :attr:`nv`."""
+        nv: int = self.model.nv
+        return nv
 
     @property
     def nv(self) -> int:
         """Number of joint velocities (columns of a Jacobian)."""
         nv: int = self.model.nv
         return nv
+
+    @property
+    def continuous_joints(self) -> list[str]:
+        """Names of the continuous joints (Pinocchio's (cos, sin) joints)."""
+        return [n for n, nq, _ in _joint_dofs(self.model) if nq == 2]
 
     @property
     def frame_names(self) -> list[str]:
@@ -104,13 +240,13 @@ class RobotModel:
 
     @property
     def q_lower(self) -> np.ndarray:
-        """Lower joint position limits [rad or m] (a copy)."""
-        return np.array(self.model.lowerPositionLimit)
+        """Lower joint position limits [rad or m] (a copy; ``-inf`` for continuous joints)."""
+        return self._limits[0].copy()
 
     @property
     def q_upper(self) -> np.ndarray:
-        """Upper joint position limits [rad or m] (a copy)."""
-        return np.array(self.model.upperPositionLimit)
+        """Upper joint position limits [rad or m] (a copy; ``inf`` for continuous joints)."""
+        return self._limits[1].copy()
 
     def frame_id(self, name: str, argument: str = "frame") -> int:
         """Index of frame ``name``; :class:`FrameNotFound` (listing the frames) if there is none."""
@@ -130,17 +266,38 @@ class RobotModel:
         parent_frame = self.model.frames[pid]
         placement = parent_frame.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
         frame = pin.Frame(name, parent_frame.parentJoint, pid, placement, pin.FrameType.OP_FRAME)
-        fid: int = self.model.addFrame(frame, False)
-        self.data = self.model.createData()
-        self._dyn_data = self.model.createData()
-        self._q_cached = None
-        self._q_jac_key = None
+        with self.lock:
+            fid: int = self.model.addFrame(frame, False)
+            self.data = self.model.createData()
+            self._dyn_data = self.model.createData()
+            self._q_cached = None
+            self._q_jac_key = None
         return fid
 
     # ------------------------------------------------------------------ per-configuration
     def check_q(self, q: object, name: str = "q") -> np.ndarray:
-        """``q`` as a finite float vector of ``nq`` entries; an error naming ``name`` otherwise."""
+        """``q`` as a finite float vector of ``nq`` joint angles; an error naming ``name`` otherwise."""
         return V.vector(q, name, self.nq)
+
+    def configuration(self, q: npt.ArrayLike) -> np.ndarray:
+        """Pinocchio's configuration vector (``model.nq``) of joint angles ``q`` (``nq``).
+
+        The same array where every joint has one position; a continuous joint's angle ``a`` becomes
+        ``(cos a, sin a)`` (``pin.integrate`` from the neutral configuration).
+        """
+        qa = np.asarray(q, dtype=float)
+        if not self._continuous:
+            return qa
+        out: np.ndarray = pin.integrate(self.model, self._q_neutral, qa)
+        return out
+
+    def angles(self, configuration: npt.ArrayLike) -> np.ndarray:
+        """Joint angles ``q`` of a Pinocchio configuration vector (continuous joints in (-pi, pi])."""
+        c = np.asarray(configuration, dtype=float)
+        if not self._continuous:
+            return c.copy()
+        out: np.ndarray = pin.difference(self.model, self._q_neutral, c)
+        return out
 
     def update(self, q: npt.ArrayLike) -> None:
         """Forward kinematics, joint Jacobians and frame placements at ``q`` (once per q)."""
@@ -149,7 +306,7 @@ class RobotModel:
             return
         key = qa.tobytes()
         if key != self._q_jac_key:  # else update_jacobians(q) ran last: the joint placements are at q
-            pin.computeJointJacobians(self.model, self.data, qa)
+            pin.computeJointJacobians(self.model, self.data, self.configuration(qa))
         pin.updateFramePlacements(self.model, self.data)
         self._q_cached = qa.copy()
         self._q_jac_key = key
@@ -165,7 +322,7 @@ class RobotModel:
         key = q.tobytes()
         if key == self._q_jac_key:
             return
-        pin.computeJointJacobians(self.model, self.data, q)
+        pin.computeJointJacobians(self.model, self.data, self.configuration(q) if self._continuous else q)
         self._q_jac_key = key
         self._q_cached = None  # frame placements are not at q
 
@@ -201,19 +358,20 @@ class RobotModel:
 
     def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
         """Joint-space inertia ``M(q)`` [kg m^2] (Pinocchio CRBA, symmetrised)."""
-        M = pin.crba(self.model, self._dyn_data, np.asarray(q, dtype=float))  # upper triangle filled
-        out: np.ndarray = np.where(self._upper, M, M.T)
+        with self.lock:
+            M = pin.crba(self.model, self._dyn_data, self.configuration(q))  # upper triangle filled
+            out: np.ndarray = np.where(self._upper, M, M.T)
         return out
 
     def gravity(self, q: npt.ArrayLike) -> np.ndarray:
         """Generalised gravity ``g(q)`` [N m]: the torque that holds the arm still against gravity."""
-        g: np.ndarray = pin.computeGeneralizedGravity(self.model, self._dyn_data, np.asarray(q, dtype=float)).copy()
+        with self.lock:
+            g: np.ndarray = pin.computeGeneralizedGravity(self.model, self._dyn_data, self.configuration(q)).copy()
         return g
 
     def neutral(self) -> np.ndarray:
-        """The model's neutral configuration ``q`` (zero angles for revolute joints)."""
-        q: np.ndarray = pin.neutral(self.model)
-        return q
+        """The model's neutral configuration ``q`` (zero angles)."""
+        return self.angles(self._q_neutral)
 
     def __repr__(self) -> str:
         return f"RobotModel({self.name!r}, nq={self.nq}, joints={self.joint_names})"

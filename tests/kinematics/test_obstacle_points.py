@@ -409,7 +409,7 @@ def test_drake_controller_output_with_obstacle_points(planar6, end):
     from multipoint_ctrl.drake import MultiPointComplianceController
 
     mp = obstacle_mp(planar6, end, [sphere_at(planar6, 0.03)])
-    ctrl = MultiPointComplianceController(mp, Q_C, damping=1.5)
+    ctrl = MultiPointComplianceController(mp, Q_C, damping=1.5, gains="measured")
     context = ctrl.CreateDefaultContext()
     rng = np.random.default_rng(1)
     for _ in range(3):
@@ -418,7 +418,7 @@ def test_drake_controller_output_with_obstacle_points(planar6, end):
         tau = ctrl.get_output_port_actuation().Eval(context)
         K = mp.solve(q).K_joint
         np.testing.assert_allclose(tau, -K @ (q - Q_C) - 1.5 * v, rtol=1e-12, atol=1e-12)
-    assert ctrl.fallback_count == 0
+    assert ctrl.status(context)["fallback_count"] == 0
 
 
 def test_short_closed_loop_run(planar6, end, paper_virtual_point):

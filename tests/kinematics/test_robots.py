@@ -1,4 +1,4 @@
-"""robots.py: the paper's planar arms (Table 1) and the Franka Panda from example-robot-data."""
+"""robots.py: the paper's planar arms (Table 1) and the serial arms of example-robot-data."""
 
 from __future__ import annotations
 
@@ -107,7 +107,7 @@ def test_load_gives_independent_models():
     assert "extra" not in robots.load("planar_6link").frame_names
 
 
-@pytest.mark.parametrize("name", ["planar_8link", "Panda", "", "ur5"])
+@pytest.mark.parametrize("name", ["planar_8link", "Panda", "", "ur7"])
 def test_unknown_robot(name):
     for fn in (robots.load, robots.urdf_path):
         with pytest.raises(mpc.UnknownRobotError) as info:
