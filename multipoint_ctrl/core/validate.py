@@ -21,10 +21,11 @@ from ..errors import (
     ShapeError,
 )
 
-#: Relative tolerance of the symmetry check: max |A - A^T| <= SYM_RTOL * max(1, max |A|).
+#: Relative tolerance of the symmetry check: max |A - A^T| <= SYM_RTOL * max |A|.
 SYM_RTOL = 1e-9
 
 _F64 = np.dtype(np.float64)
+_REAL_KINDS = "fiu"  # float, signed and unsigned integer dtypes
 _EPS = float(np.finfo(float).eps)
 
 # The checks below sit on the per-call path of ``solve_joint_compliance``, so each has a lean path
@@ -33,14 +34,48 @@ _EPS = float(np.finfo(float).eps)
 
 
 def as_float_array(value: object, name: str) -> np.ndarray:
-    """``value`` as a float64 array; a clear error if it cannot be one."""
+    """``value`` as a float64 array; a clear error if it is not an array of real numbers.
+
+    Integers and floats (Python or numpy, in lists or arrays) are numbers; booleans, complex
+    numbers, strings (also numeric ones such as ``"0.1"``) and other objects are not.
+    """
     if type(value) is np.ndarray and value.dtype is _F64:
         return value  # what np.asarray(value, dtype=float) returns, without the call
     try:
-        arr = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name}: expected an array of numbers, got {type(value).__name__}") from exc
-    return arr
+    if raw.dtype.kind not in _REAL_KINDS:
+        raise InputError(f"{name}: expected an array of numbers (int or float), got {_describe(value, raw)}")
+    return raw if raw.dtype is _F64 else raw.astype(float)
+
+
+def _describe(value: object, raw: np.ndarray) -> str:
+    kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "O": "objects"}
+    what = kind.get(raw.dtype.kind, f"dtype {raw.dtype}")
+    return f"{what} ({value!r})" if raw.ndim == 0 else f"an array of {what} (dtype {raw.dtype})"
+
+
+def real_scalar(value: object, name: str, expected: str = "a real number") -> float:
+    """``value`` as a float: an int or a float (Python or numpy), not a bool, complex number or string.
+
+    ``expected`` is what the error message says was expected.
+    """
+    if type(value) is float:
+        return value
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in _REAL_KINDS:
+            return float(value)
+        raise InputError(f"{name}: expected {expected}, got {value!r} ({type(value).__name__})")
+    return float(value)
+
+
+def finite_scalar(value: object, name: str) -> float:
+    """``value`` as a finite float (:func:`real_scalar`, not NaN or infinite)."""
+    x = real_scalar(value, name)
+    if not math.isfinite(x):
+        raise InputError(f"{name}: expected a finite number, got {x!r}")
+    return x
 
 
 def check_finite(arr: np.ndarray, name: str) -> None:
@@ -77,10 +112,14 @@ def is_diagonal(arr: np.ndarray) -> bool:
 
 
 def check_symmetric(arr: np.ndarray, name: str) -> None:
-    """Raise :class:`NotSymmetricError` unless ``max |arr - arr^T| <= SYM_RTOL * max(1, max |arr|)``."""
-    asym = float(np.max(np.abs(arr - arr.T))) if arr.size else 0.0
-    scale = max(1.0, float(np.max(np.abs(arr)))) if arr.size else 1.0
-    if asym > SYM_RTOL * scale:
+    """Raise :class:`NotSymmetricError` unless ``max |arr - arr^T| <= SYM_RTOL * max |arr|``.
+
+    Relative to the matrix's own scale, so that a matrix of entries ~1e-10 is judged as one of ~1.
+    """
+    if not arr.size:
+        return
+    asym = float(np.max(np.abs(arr - arr.T)))
+    if asym > SYM_RTOL * float(np.max(np.abs(arr))):
         raise NotSymmetricError(name, asym)
 
 
@@ -118,15 +157,23 @@ def symmetric_psd(value: object, name: str, size: int, *, definite: bool) -> np.
 
 
 def positive_scalar(value: Any, name: str) -> float:
-    """``value`` as a positive finite float; :class:`InputError` naming ``name`` otherwise."""
+    """``value`` as a positive finite float (:func:`real_scalar`); :class:`InputError` naming ``name`` otherwise."""
     if type(value) is float and 0.0 < value < math.inf:
         return value
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name}: expected a positive number, got {value!r}") from exc
-    if not np.isfinite(x) or x <= 0.0:
+    x = real_scalar(value, name, "a positive number")
+    if not math.isfinite(x) or x <= 0.0:
         raise InputError(f"{name}: expected a positive finite number, got {x!r}")
+    return x
+
+
+def rank_tolerance(value: Any, name: str = "rank_tol") -> float:
+    """A relative rank tolerance: a number in (0, 1) (1 or more would count every singular value as zero)."""
+    x = positive_scalar(value, name)
+    if not x < 1.0:
+        raise InputError(
+            f"{name}: expected a relative tolerance in (0, 1) (singular values below rank_tol * s_max count "
+            f"as zero, so rank_tol >= 1 gives rank 0), got {x!r}"
+        )
     return x
 
 
