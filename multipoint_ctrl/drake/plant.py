@@ -151,10 +151,10 @@ def urdf_for_drake(
         if joint_damping == "zero" and joint.get("type") != "fixed":
             for child in joint.findall("dynamics"):
                 joint.remove(child)
-    fixed = {j.get("name") for j in root.findall("joint") if j.get("type") == "fixed"}
-    for tr in root.findall("transmission"):  # a transmission of a fixed joint makes Drake warn or fail
+    moving = {j.get("name") for j in root.findall("joint") if j.get("type") != "fixed"}
+    for tr in root.findall("transmission"):  # one of a fixed or absent joint makes Drake warn or fail
         j = tr.find("joint")
-        if j is not None and j.get("name") in fixed:
+        if j is not None and j.get("name") not in moving:
             root.remove(tr)
     for el in root.iter():
         for child in el.findall("mechanicalReduction"):

@@ -10,6 +10,10 @@ active stiffness) control does not give.
 
 from __future__ import annotations
 
+import dataclasses
+import sys
+import threading
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -401,6 +405,79 @@ def test_bad_settings(planar6, paper_end_point):
         MultiPointCompliance(planar6, [paper_end_point], W=[1.0, 0.0, 1.0])
     with pytest.raises(mpc.InputError, match="^null_compliance, Z"):
         MultiPointCompliance(planar6, [paper_end_point], null_compliance=0.1, Z=np.eye(6))
+
+
+@pytest.mark.parametrize("points", [None, 3, "end"])
+def test_points_not_a_sequence(planar6, points):
+    with pytest.raises(
+        mpc.InputError, match=f"^points: expected a CompliancePoint or a sequence .*got {type(points).__name__}"
+    ):
+        MultiPointCompliance(planar6, points)
+
+
+@pytest.mark.parametrize(
+    "value, what",
+    [("0.1", "'0.1'"), (True, "True"), (np.bool_(True), r"(np\.)?True"), (0.1 + 0j, r"\(0.1\+0j\)")],
+)
+def test_null_compliance_must_be_a_real_number(planar6, paper_end_point, value, what):
+    with pytest.raises(mpc.InputError, match=f"^null_compliance: expected a positive number, got {what}"):
+        MultiPointCompliance(planar6, [paper_end_point], null_compliance=value)
+
+
+@pytest.mark.parametrize(
+    "garbage, match",
+    [
+        (None, "returns a ComplianceSolution, got NoneType"),
+        ((np.eye(6), None), "returns a ComplianceSolution, got tuple"),
+    ],
+)
+def test_custom_solver_garbage_is_named(planar6, paper_end_point, paper_q, garbage, match):
+    mp = MultiPointCompliance(planar6, [paper_end_point], solver=lambda J, problem: garbage)
+    for call in (mp.stiffness, mp.solve):
+        with pytest.raises(mpc.InputError, match=f"^solver: expected a callable that {match}"):
+            call(paper_q)
+
+
+def test_custom_solver_wrong_size_K(planar6, paper_end_point, paper_q):
+    def solver(J, problem):
+        sol = mpc.solve_joint_compliance(J, problem.C, null_compliance=0.1)
+        return dataclasses.replace(sol, K_joint=np.eye(3))
+
+    mp = MultiPointCompliance(planar6, [paper_end_point], solver=solver)
+    with pytest.raises(mpc.InputError, match=r"^solver: expected a K_joint of shape \(6, 6\)"):
+        mp.stiffness(paper_q)
+
+
+@pytest.mark.parametrize("call", ["stiffness", "solve", "jacobian"])
+def test_one_mp_shared_by_two_threads(paper_mp, paper_q, call):
+    """Two threads on one MultiPointCompliance get what one thread gets, call for call."""
+    mp = paper_mp.subset(paper_mp.point_names)  # a fresh copy: the shared fixture keeps its caches
+    rng = np.random.default_rng(7)
+    qs = [paper_q + rng.uniform(-0.3, 0.3, 6) for _ in range(2)]
+
+    def value(q):
+        out = getattr(mp, call)(q)
+        return out[0] if call == "stiffness" else (out.K_joint if call == "solve" else out)
+
+    expected = [value(q) for q in qs]
+    bad = [0, 0]
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows
+    try:
+
+        def run(k):
+            for _ in range(1500):
+                if not np.array_equal(value(qs[k]), expected[k]):
+                    bad[k] += 1
+
+        threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(switch)
+    assert bad == [0, 0]
 
 
 @pytest.mark.parametrize("method", ["jacobian", "solve", "point_poses", "task_rotations"])

@@ -61,6 +61,108 @@ def test_from_urdf_missing_file(tmp_path):
     assert isinstance(info.value, ValueError)
 
 
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("not xml at all", r"^path: expected a URDF file \(XML with a <robot> root element\)"),
+        ("<sdf version='1.7'><model name='m'/></sdf>", r"^path: expected a URDF file .*got <sdf>"),
+        ("<robot name='r'><link name='a'/><joint name='j' type='revolute'><parent link='a'/></joint></robot>", "^path"),
+    ],
+)
+def test_from_urdf_not_a_urdf(tmp_path, text, match):
+    path = tmp_path / "arm.urdf"
+    path.write_text(text)
+    with pytest.raises(mpc.InputError, match=match):
+        RobotModel.from_urdf(path)
+
+
+def test_from_urdf_joints_lock_the_others(planar6):
+    """Joints left out are locked at lock_positions (0 by default), as pin.buildReducedModel does."""
+    path = robots.urdf_path("planar_6link")
+    robot = RobotModel.from_urdf(path, joints=["joint4", "joint2"], lock_positions={"joint1": 0.5})
+    assert robot.joint_names == ["joint2", "joint4"]  # the URDF's order, whatever the order given
+    assert robot.locked_joints == ("joint1", "joint3", "joint5", "joint6")
+    assert robot.lock_positions == {"joint1": 0.5, "joint3": 0.0, "joint5": 0.0, "joint6": 0.0}
+    q = np.array([0.3, -0.7])
+    robot.update(q)
+    full = planar6.copy()
+    full.update(np.array([0.5, 0.3, 0.0, -0.7, 0.0, 0.0]))
+    for frame in ("link3", "tip"):
+        np.testing.assert_allclose(robot.frame_pose(robot.frame_id(frame))[1], full.frame_pose(full.frame_id(frame))[1])
+    copy = robot.copy()
+    assert copy.locked_joints == robot.locked_joints and copy.lock_positions == robot.lock_positions
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(joints=["joint1", "joint9"]), r"^joints: expected names of the URDF's moving joints .*\['joint9'\]"),
+        (dict(joints="joint1"), "^joints: expected a sequence of joint names"),
+        (dict(joints=[]), "^joints: expected at least one joint"),
+        (dict(joints=["joint1", "joint1"]), "^joints: expected distinct joint names"),
+        (dict(joints=["joint1"], lock_positions={"joint1": 0.1}), "^lock_positions: expected names of locked joints"),
+        (dict(joints=["joint1"], lock_positions={"joint2": "0.1"}), r"^lock_positions\['joint2'\]: expected a real"),
+    ],
+)
+def test_from_urdf_bad_joints(kwargs, match):
+    with pytest.raises(mpc.InputError, match=match):
+        RobotModel.from_urdf(robots.urdf_path("planar_6link"), **kwargs)
+
+
+def test_from_urdf_refuses_a_mimic_joint_among_the_arms():
+    """The Panda's finger_joint2 mimics finger_joint1: loaded with every joint, the error says what to do."""
+    with pytest.raises(
+        mpc.InputError, match=r"^joints: .*'panda_finger_joint2', which mimics 'panda_finger_joint1'.*joints="
+    ):
+        RobotModel.from_urdf(robots.urdf_path("panda"))
+
+
+def test_from_urdf_finds_packages_above_the_urdf_and_names_missing_meshes(tmp_path):
+    """example-robot-data's URDFs resolve without package_dirs; a copy elsewhere says what it lacks."""
+    path = robots.urdf_path("ur5")
+    robot = RobotModel.from_urdf(path)
+    assert str(robots.example_robot_data_root()) in robot.package_dirs
+    moved = tmp_path / "ur5.urdf"
+    moved.write_text(path.read_text())
+    with pytest.raises(
+        mpc.InputError, match=r"^package_dirs: expected folders that hold the URDF's meshes.*package://"
+    ):
+        RobotModel.from_urdf(moved)
+    assert RobotModel.from_urdf(moved, package_dirs=[robots.example_robot_data_root()]).nq == 6
+    assert RobotModel.from_urdf(moved, check_meshes=False).nq == 6
+
+
+def test_model_with_a_free_joint_is_refused():
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    with pytest.raises(
+        mpc.InputError, match=r"^model: expected a fixed-base arm .*'base' \(7 positions, 6 velocities\)"
+    ):
+        RobotModel(model)
+
+
+def test_gravity_and_mass_matrix_from_two_threads(panda):
+    import threading
+
+    robot = panda.copy()
+    rng = np.random.default_rng(3)
+    qs = [robots.PANDA_Q_READY + rng.uniform(-0.3, 0.3, 7) for _ in range(2)]
+    expected = [(robot.gravity(q), robot.mass_matrix(q)) for q in qs]
+    bad = [0, 0]
+
+    def run(k):
+        for _ in range(1000):
+            g, M = robot.gravity(qs[k]), robot.mass_matrix(qs[k])
+            bad[k] += int(not (np.array_equal(g, expected[k][0]) and np.array_equal(M, expected[k][1])))
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert bad == [0, 0]
+
+
 def test_frame_not_found_lists_frames(planar6):
     with pytest.raises(mpc.FrameNotFound) as info:
         planar6.frame_id("link9")
