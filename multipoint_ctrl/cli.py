@@ -1,21 +1,26 @@
 """multipoint-ctrl: the paper's experiment, the Fig. 2 table and demos beyond the paper.
 
 Subcommands:
-  reproduce   the paper's obstacle experiment (Fig. 3-5) in Drake, with the Fig. 2 table: figures,
-              summary (JSON and text), statics check and an offline Meshcat animation
+  reproduce   the paper's obstacle experiment (Fig. 3-5) in Drake, with the Fig. 2 table: report.html,
+              figures, summary (JSON and text), statics check and an offline Meshcat animation
   cases       print the Fig. 2 table (seven-link arm: under-constrained, over-constrained, singular)
   demo        the Panda beside a pipe, or the paper's scene with obstacle-driven virtual points
+
+A run's folder receives its files only once the run is complete, with ``run_complete.json`` last;
+Ctrl-C leaves the folder as it was and exits with status 130.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from . import __version__
 from .errors import MultipointCtrlError
 
 
@@ -43,7 +48,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     cfg = ExperimentConfig()
     if args.quick:
         cfg = ExperimentConfig(dampings=(1.0,), as_null_compliances=(0.1,))
-    paths = reproduce(args.out, cfg=cfg, progress=say, animation=not args.no_animation)
+    paths = reproduce(args.out, cfg=cfg, progress=say, animation=not args.no_animation, command=args.command_line)
     print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
     for key, path in paths.items():
         print(f"  {key:<12} {path}")
@@ -57,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
         The parser; each subcommand sets ``args.func``, the function that runs it.
     """
     parser = argparse.ArgumentParser(prog="multipoint-ctrl", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("reproduce", help="run the paper's obstacle experiment and write figures and a summary")
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
@@ -92,10 +98,11 @@ def _add_demo_parser(sub: Any) -> None:
     p.add_argument(
         "--profile",
         choices=("step", "pulse"),
-        default="step",
-        help="panda: the hand disturbance held from 0.1 s (default) or a 0.2 s pulse",
+        default=None,
+        help="panda: the hand disturbance held from 0.1 s (the default) or a 0.2 s pulse; "
+        "obstacle-scene: run this profile only (default: both)",
     )
-    p.add_argument("--no-animation", action="store_true", help="panda: skip the Meshcat HTML animation")
+    p.add_argument("--no-animation", action="store_true", help="skip the Meshcat HTML animation")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -109,12 +116,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         from .experiments.panda_demo import PandaDemoConfig, panda_demo
 
         paths = panda_demo(
-            args.out, PandaDemoConfig(profile=args.profile), progress=say, animation=not args.no_animation
+            args.out,
+            PandaDemoConfig(profile=args.profile or "step"),
+            progress=say,
+            animation=not args.no_animation,
+            command=args.command_line,
         )
     else:
-        from .experiments.obstacle_scene import obstacle_scene
+        from .experiments.obstacle_scene import ObstacleSceneConfig, obstacle_scene
 
-        paths = obstacle_scene(args.out, progress=say)
+        cfg = ObstacleSceneConfig() if args.profile is None else ObstacleSceneConfig(profiles=(args.profile,))
+        paths = obstacle_scene(args.out, cfg, progress=say, animation=not args.no_animation, command=args.command_line)
     results = paths.pop("results")
     print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
     for key, path in paths.items():
@@ -128,7 +140,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _check_out(parser: argparse.ArgumentParser, out: str) -> None:
-    """Fail early, with a one-line message, where the output folder cannot be made or written."""
+    """Fail early, with a one-line message, where the output folder is empty, or cannot be made or written."""
+    if not out.strip():
+        parser.error(f"--out: expected a folder name (e.g. out), got {out!r}")
     path = Path(out)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -147,10 +161,11 @@ def main(argv: list[str] | None = None) -> int:
 
     Returns:
         The exit status: 0 on success, 2 for an error of the arguments or of the library (reported
-        in one line on stderr).
+        in one line on stderr), 130 when interrupted (Ctrl-C).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.command_line = shlex.join(["multipoint-ctrl", *(sys.argv[1:] if argv is None else argv)])
     if getattr(args, "out", None) is not None:
         _check_out(parser, args.out)
     try:
@@ -159,6 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     except MultipointCtrlError as exc:
         print(f"multipoint-ctrl: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        where = f"; {args.out} holds what it held before" if getattr(args, "out", None) else ""
+        print(f"multipoint-ctrl: interrupted{where}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -1,13 +1,16 @@
 """Matplotlib figures of the experiments' results (plain arrays in, PNG files out).
 
-``plot_response``: the analogue of the paper's Fig. 4 / Fig. 5, controllers side by side on the same
-axes: (a) stick-figure snapshots with the obstacles, (b) end-point displacement, (c) virtual
-end-point displacement, against time. ``plot_sweep``: peak displacement towards the obstacles over
-the damping sweep. ``plot_clearance``: distance to the obstacles against time.
+``plot_response``: the analogue of the paper's Fig. 4 / Fig. 5, one column per controller on shared
+axes: stick-figure snapshots with the obstacles, then the end-point's and the virtual end-point's
+translations [mm] and their rotations [deg] against time. ``plot_sweep``: peak displacement towards
+the obstacles and minimum clearance over the damping sweep. ``plot_clearance``: distance to the
+obstacles against time. Every length is drawn in mm, every angle in degrees; each figure's title is
+given by the caller and should state the figure's point.
 """
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,18 +21,35 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_response", "plot_sweep", "plot_clearance"]
+__all__ = ["plot_response", "plot_sweep", "plot_clearance", "MM", "DEG"]
 
-_ROW_LABELS = {"x": "x [m]", "y": "y [m]", "z": "z [m]", "rx": "rot x [rad]", "ry": "rot y [rad]", "rz": "rot [rad]"}
+MM = 1e3  #: metres to millimetres
+DEG = 180.0 / np.pi  #: radians to degrees
+_TRANSLATION = ("x", "y", "z")
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+_STYLES = ("-", "--", ":")
+
+
+def _letter(k: int) -> str:
+    return f"({chr(ord('a') + k)})"
+
+
+def _wrap(text: str, width: int) -> str:
+    return "\n".join(textwrap.wrap(text, width)) if text else ""
 
 
 def _save(fig: Any, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def _row_label(name: str, row: str) -> str:
+    if row in _TRANSLATION:
+        return f"{name} {row}"
+    return f"{name} φ" if row == "rz" else f"{name} {row}"
 
 
 def plot_response(
@@ -42,83 +62,104 @@ def plot_response(
     title: str = "",
     n_snapshots: int = 8,
 ) -> Path:
-    """Fig. 4/5 analogue; one column per controller.
+    """Fig. 4/5 analogue; one column per controller, the same axes in every column.
+
+    Rows: stick figures with the obstacles and the virtual point's path; the end-point's
+    translations [mm]; the virtual end-point's translations [mm]; both points' rotations [deg].
 
     Args:
         path: the PNG file to write (its folder is created).
-        runs: ``{label: run}`` with ``run["t"]`` (N,), ``run["chain_xy"]`` (N, k, 2) positions of the
-            joints and the tip, ``run["displacements"][name]`` (N, l) and ``run["row_names"][name]``;
-            optional ``run["force"]`` (N, 3) applied end-point force [N].
+        runs: ``{label: run}`` with ``run["t"]`` (N,) [s], ``run["chain_xy"]`` (N, k, 2) positions of
+            the joints and the tip [m], ``run["displacements"][name]`` (N, l) [m, rad] and
+            ``run["row_names"][name]``; optional ``run["virtual_xy"]`` (N, 2) [m].
         obstacles: polygons (K, 2) in the plane [m].
         end_name: the name of the end-point in ``run["displacements"]``.
         virtual_name: the name of the virtual end-point in ``run["displacements"]``.
-        title: the figure's title (none if empty).
-        n_snapshots: how many stick figures row (a) draws per controller.
+        title: the figure's title, which should state its point (none if empty).
+        n_snapshots: how many stick figures the first row draws per controller.
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
     """
     labels = list(runs)
-    fig, axes = plt.subplots(
-        3, len(labels), figsize=(5.2 * len(labels), 11), squeeze=False, gridspec_kw={"height_ratios": [1.5, 1, 1]}
-    )
-    for c, label in enumerate(labels):
-        run = runs[label]
-        t, chain = np.asarray(run["t"]), np.asarray(run["chain_xy"])
-        ax = axes[0, c]
-        for poly in obstacles:
-            ax.fill(poly[:, 0], poly[:, 1], color="0.55", alpha=0.8, zorder=1)
-        idx = np.unique(np.linspace(0, len(t) - 1, n_snapshots).astype(int))
-        for j, i in enumerate(idx):
-            shade = plt.cm.viridis(j / max(1, len(idx) - 1))
-            ax.plot(
-                chain[i, :, 0],
-                chain[i, :, 1],
-                "-o",
-                color=shade,
-                ms=2.5,
-                lw=1.2,
-                alpha=0.85,
-                zorder=2,
-                label=f"t = {t[i]:.2f} s" if j in (0, len(idx) - 1) else None,
-            )
-        if "virtual_xy" in run:
-            vxy = np.asarray(run["virtual_xy"])
-            ax.plot(vxy[:, 0], vxy[:, 1], "r-", lw=1.0, zorder=3, label="virtual end-point path")
-        ax.plot(0, 0, "ks", ms=6)
-        ax.set_aspect("equal")
-        ax.set_title(f"(a) {label}")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.legend(fontsize=7, loc="best")
-        for r, (name, tag) in enumerate(
-            ((end_name, "(b) end-point"), (virtual_name, "(c) virtual end-point")), start=1
-        ):
-            ax = axes[r, c]
-            d = np.asarray(run["displacements"][name])
-            for k, row in enumerate(run["row_names"][name]):
-                ax.plot(t, d[:, k], color=_COLORS[k % len(_COLORS)], label=_ROW_LABELS.get(row, row))
-            ax.axhline(0.0, color="k", lw=0.5)
-            ax.set_title(f"{tag} displacement, {label}")
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel("displacement [m, rad]")
-            ax.legend(fontsize=7)
-            ax.grid(alpha=0.3)
-    for r in range(3):  # same axes for the controllers
-        if r == 0:
-            xs = [a.get_xlim() for a in axes[0]]
-            ys = [a.get_ylim() for a in axes[0]]
-            for a in axes[0]:
+    n = len(labels)
+    font = 10 if n <= 2 else 12
+    with plt.rc_context({"font.size": font, "legend.fontsize": font - 1}):
+        fig, axes = plt.subplots(
+            4,
+            n,
+            figsize=(4.6 * n + 2.4, 13.5),
+            squeeze=False,
+            gridspec_kw={"height_ratios": [1.6, 1, 1, 1]},
+            layout="constrained",
+        )
+        for c, label in enumerate(labels):
+            run = runs[label]
+            t, chain = np.asarray(run["t"]), np.asarray(run["chain_xy"]) * MM
+            ax = axes[0, c]
+            for poly in obstacles:
+                ax.fill(poly[:, 0] * MM, poly[:, 1] * MM, color="0.55", alpha=0.8, zorder=1)
+            idx = np.unique(np.linspace(0, len(t) - 1, n_snapshots).astype(int))
+            for j, i in enumerate(idx):
+                shade = plt.cm.viridis(j / max(1, len(idx) - 1))
+                first_or_last = j in (0, len(idx) - 1)
+                ax.plot(
+                    chain[i, :, 0],
+                    chain[i, :, 1],
+                    "-o",
+                    color=shade,
+                    ms=2.5,
+                    lw=1.2,
+                    alpha=0.85,
+                    zorder=2,
+                    label=f"arm at t = {t[i]:.1f} s" if first_or_last else None,
+                )
+            if "virtual_xy" in run:
+                vxy = np.asarray(run["virtual_xy"]) * MM
+                ax.plot(vxy[:, 0], vxy[:, 1], "r-", lw=1.2, zorder=3, label="virtual end-point path")
+            ax.plot(0, 0, "ks", ms=6)
+            ax.set_aspect("equal", adjustable="box")
+            ax.set_title(f"{_letter(c)} {label}", fontweight="bold")
+            ax.set_xlabel("x [mm]")
+            ax.set_ylabel("y [mm]")
+            rows: list[tuple[str, list[tuple[str, str, int]]]] = [
+                ("end-point translation [mm]", [(end_name, r, 0) for r in _TRANSLATION]),
+                ("virtual end-point translation [mm]", [(virtual_name, r, 0) for r in _TRANSLATION]),
+                ("rotation [deg]", [(end_name, "rz", 0), (virtual_name, "rz", 1)]),
+            ]
+            for r, (ylabel, series) in enumerate(rows, start=1):
+                ax = axes[r, c]
+                k_color = 0
+                for name, row, style in series:
+                    names = list(run["row_names"][name])
+                    if row not in names:
+                        continue
+                    d = np.asarray(run["displacements"][name])[:, names.index(row)]
+                    scale = MM if row in _TRANSLATION else DEG
+                    ax.plot(
+                        t,
+                        d * scale,
+                        _STYLES[style],
+                        color=_COLORS[k_color % len(_COLORS)],
+                        label=_row_label("end-point" if name == end_name else "virtual", row),
+                    )
+                    k_color += 1
+                ax.axhline(0.0, color="k", lw=0.5)
+                ax.set_title(f"{_letter(r * n + c)} {ylabel.split(' [')[0]}, {label}")
+                ax.set_xlabel("t [s]")
+                ax.set_ylabel(ylabel)
+                ax.grid(alpha=0.3)
+        for r in range(4):  # the same axes in every column of a row
+            xs, ys = [a.get_xlim() for a in axes[r]], [a.get_ylim() for a in axes[r]]
+            for a in axes[r]:
                 a.set_xlim(min(x[0] for x in xs), max(x[1] for x in xs))
                 a.set_ylim(min(y[0] for y in ys), max(y[1] for y in ys))
-        else:
-            ys = [a.get_ylim() for a in axes[r]]
-            for a in axes[r]:
-                a.set_ylim(min(y[0] for y in ys), max(y[1] for y in ys))
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return _save(fig, path)
+        for r in range(4):  # one legend per row, outside the axes, right of the last column
+            handles, names = axes[r, -1].get_legend_handles_labels()
+            axes[r, -1].legend(handles, names, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
+        if title:
+            fig.suptitle(_wrap(title, int(28 * n + 30)), fontsize=font + 2)
+        return _save(fig, path)
 
 
 def plot_sweep(
@@ -127,69 +168,103 @@ def plot_sweep(
     *,
     key: str = "peak_virtual_y",
     title: str = "",
-    threshold: float | None = None,
-    threshold_label: str = "clearance at rest",
+    clearance_key: str = "min_clearance",
+    clearance_at_rest: float | None = None,
+    floor: float | None = None,
 ) -> Path:
-    """Peak virtual-point displacement towards the obstacles against damping, per controller.
+    """Peak virtual-point displacement and minimum clearance against damping, per controller.
 
-    One panel per profile, one line per (controller, null compliance).
+    Top row: ``|row[key]|`` [mm]; bottom row (where the rows have ``clearance_key``): the smallest
+    link-obstacle distance during the run [mm], with the contact line at 0. One column per profile,
+    one line per (controller, null compliance).
 
     Args:
         path: the PNG file to write (its folder is created).
-        rows: dicts with "profile", "controller", "damping", "null_compliance" and ``key``.
-        key: the row's entry drawn (its absolute value) [m].
-        title: the figure's title (none if empty).
-        threshold: where to draw a horizontal line [m] (e.g. the clearance), or ``None``.
-        threshold_label: the legend entry of that line.
+        rows: dicts with "profile", "controller", "damping", "null_compliance" and ``key`` [m].
+        key: the row's entry drawn in the top row (its absolute value) [m].
+        title: the figure's title, which should state its point (none if empty).
+        clearance_key: the row's entry drawn in the bottom row [m].
+        clearance_at_rest: drawn as a dotted reference in the bottom row [m], or ``None``.
+        floor: the lowest clearance the measure can report (a link fully inside an obstacle) [m];
+            drawn and labelled, or ``None``.
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
     """
     profiles = sorted({r["profile"] for r in rows})
-    fig, axes = plt.subplots(1, len(profiles), figsize=(5.5 * len(profiles), 4), squeeze=False)
-    for ax, prof in zip(axes[0], profiles, strict=True):
-        sel = [r for r in rows if r["profile"] == prof]
-        series = sorted({(r["controller"], r.get("null_compliance")) for r in sel}, key=str)
-        for k, (ctrl, null) in enumerate(series):
-            pts = sorted(
-                (r["damping"], abs(r[key])) for r in sel if r["controller"] == ctrl and r.get("null_compliance") == null
-            )
-            label = ctrl if null is None else f"{ctrl} (null {null:g})"
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", color=_COLORS[k % len(_COLORS)], label=label)
-        if threshold is not None:
-            ax.axhline(threshold, color="k", ls="--", lw=0.8, label=threshold_label)
-        ax.set_xlabel("damping B_j [N m s/rad]")
-        ax.set_ylabel("peak |y_v1| [m]")
-        ax.set_yscale("log")
-        ax.set_title(f"{prof}")
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return _save(fig, path)
+    with_clearance = all(clearance_key in r for r in rows)
+    n_rows = 2 if with_clearance else 1
+    with plt.rc_context({"font.size": 11, "legend.fontsize": 10}):
+        fig, axes = plt.subplots(
+            n_rows,
+            len(profiles),
+            figsize=(5.2 * len(profiles), 4.2 * n_rows + 1.2),
+            squeeze=False,
+            sharex=True,
+            layout="constrained",
+        )
+        handles: dict[str, Any] = {}
+        for c, prof in enumerate(profiles):
+            sel = [r for r in rows if r["profile"] == prof]
+            series = sorted({(r["controller"], r.get("null_compliance")) for r in sel}, key=str)
+            for k, (ctrl, null) in enumerate(series):
+                pts = sorted(
+                    (float(r["damping"]), abs(float(r[key])), float(r.get(clearance_key, np.nan)))
+                    for r in sel
+                    if r["controller"] == ctrl and r.get("null_compliance") == null
+                )
+                label = ctrl if null is None else f"{ctrl} (null {null:g} rad/(N m))"
+                style = dict(color=_COLORS[k % len(_COLORS)], marker="o", ls="-" if null is None else "--")
+                (h,) = axes[0, c].plot([p[0] for p in pts], [p[1] * MM for p in pts], **style)
+                handles[label] = h
+                if with_clearance:
+                    axes[1, c].plot([p[0] for p in pts], [p[2] * MM for p in pts], **style)
+            ax = axes[0, c]
+            ax.set_title(f"{_letter(c)} peak |y_v1|, {prof}")
+            ax.set_ylabel("peak |y_v1| towards the obstacles [mm]")
+            ax.set_ylim(bottom=0)
+            ax.grid(alpha=0.3)
+            if with_clearance:
+                ax = axes[1, c]
+                ax.axhline(0.0, color="k", lw=1.2)
+                handles["contact (clearance 0)"] = ax.lines[-1]
+                if clearance_at_rest is not None:
+                    ax.axhline(clearance_at_rest * MM, color="0.4", ls=":", lw=1.0)
+                    handles[f"clearance at rest ({clearance_at_rest * MM:.0f} mm)"] = ax.lines[-1]
+                if floor is not None:
+                    ax.axhline(floor * MM, color="tab:red", ls=":", lw=1.0)
+                    handles[f"floor {floor * MM:.0f} mm: a link fully inside an obstacle"] = ax.lines[-1]
+                ax.set_title(f"{_letter(len(profiles) + c)} minimum link-obstacle clearance, {prof}")
+                ax.set_ylabel("minimum clearance [mm] (< 0: collision)")
+                ax.grid(alpha=0.3)
+            axes[-1, c].set_xlabel("damping B_j = b I, b [N m s/rad]")
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=2, frameon=False)
+        if title:
+            fig.suptitle(_wrap(title, 45 * len(profiles)), fontsize=13)
+        return _save(fig, path)
 
 
 def plot_clearance(path: str | Path, series: Mapping[str, tuple[np.ndarray, np.ndarray]], *, title: str = "") -> Path:
-    """Minimum distance to the obstacles against time, one line per controller.
+    """Minimum distance to the obstacles against time [mm], one line per controller.
 
     Args:
         path: the PNG file to write (its folder is created).
         series: ``{label: (t, d)}``, times [s] and minimum clearances [m].
-        title: the axes' title (none if empty).
+        title: the figure's title, which should state its point (none if empty); wrapped to fit.
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
     """
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for k, (label, (t, d)) in enumerate(series.items()):
-        ax.plot(t, d, color=_COLORS[k % len(_COLORS)], label=f"{label} (min {np.min(d) * 1e3:.1f} mm)")
-    ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("minimum clearance [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
-    return _save(fig, path)
+    with plt.rc_context({"font.size": 11, "legend.fontsize": 10}):
+        fig, ax = plt.subplots(figsize=(8, 5.2), layout="constrained")
+        for k, (label, (t, d)) in enumerate(series.items()):
+            d = np.asarray(d) * MM
+            ax.plot(t, d, color=_COLORS[k % len(_COLORS)], label=f"{label} (min {np.min(d):.1f} mm)")
+        ax.axhline(0.0, color="k", lw=1.0, label="contact (clearance 0)")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("minimum clearance [mm] (< 0: collision)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
+        if title:
+            ax.set_title(_wrap(title, 70))
+        return _save(fig, path)

@@ -2,13 +2,17 @@
 
 Each trajectory gets its own copy of the arm (a model instance, its base placed side by side);
 obstacles are drawn for each copy. Drake's ``Meshcat.StaticHtml()`` inlines the viewer, so the
-page opens without a network.
+page opens without a network. The page is labelled: each copy carries its trajectory's label (the
+controller) in the 3-D view, and a banner shows the run's name and the animation's time.
 """
 
 from __future__ import annotations
 
+import contextlib
+import html as html_lib
+import json
 import logging
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,17 +25,34 @@ from pydrake.systems.framework import DiagramBuilder
 
 from ..errors import InputError
 
-__all__ = ["write_animation_html", "get_meshcat"]
+__all__ = ["write_animation_html", "get_meshcat", "label_page"]
 
 _log = logging.getLogger(__name__)
 _MESHCAT: Meshcat | None = None
 
 
+@contextlib.contextmanager
+def _quiet_drake_log() -> Iterator[None]:
+    """Hold Drake's INFO lines (Meshcat's "listening for connections at ...") back for a while."""
+    logger = logging.getLogger("drake")
+    level = logger.level
+    logger.setLevel(max(level, logging.WARNING))
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def get_meshcat() -> Meshcat:
-    """One Meshcat server per process (each ``Meshcat()`` opens a port), cleared for reuse."""
+    """One Meshcat server per process (each ``Meshcat()`` opens a port), cleared for reuse.
+
+    The server's "listening for connections" line is not logged: the pages written here are
+    offline, and nobody is meant to connect.
+    """
     global _MESHCAT
     if _MESHCAT is None:
-        _MESHCAT = Meshcat()
+        with _quiet_drake_log():
+            _MESHCAT = Meshcat()
     _MESHCAT.Delete()
     _MESHCAT.DeleteRecording()
     return _MESHCAT
@@ -49,6 +70,8 @@ def write_animation_html(
     frame_rate: float = 30.0,
     camera: tuple[Sequence[float], Sequence[float]] | None = None,
     urdf_text: str | None = None,
+    run_name: str = "",
+    label_offset: Sequence[float] = (0.0, 0.0, 0.9),
 ) -> Path:
     """Write an HTML animation of ``trajectories`` (``{label: (t (N,), q (N, m))}``) to ``path``.
 
@@ -68,6 +91,8 @@ def write_animation_html(
             ``drake.plant.urdf_for_drake(robot)``, where locked joints such as the Panda's fingers
             are fixed, so that ``q`` has the robot's ``nq`` entries); package URIs resolve through
             ``package_map``.
+        run_name: shown in the banner with the time (e.g. "pulse 0.1 s, B_j = 1 I").
+        label_offset: where each copy's label is anchored, from its base [m] (world axes).
 
     Returns:
         ``path``, as a Path.
@@ -133,9 +158,86 @@ def write_animation_html(
         diagram.ForcedPublish(context)
     meshcat.StopRecording()
     meshcat.PublishRecording()
-    html = meshcat.StaticHtml()
+    anchors = [
+        {"text": label, "p": (np.asarray(spacing, dtype=float) * k + np.asarray(label_offset, dtype=float)).tolist()}
+        for k, label in enumerate(trajectories)
+    ]
+    html = label_page(meshcat.StaticHtml(), anchors, run_name)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(html)
     _log.info("wrote %s (%d frames, %.1f MB)", path, len(times), len(html) / 1e6)
     return path
+
+
+_OVERLAY = """
+<div id="mpc-banner" style="position:fixed;left:12px;top:10px;z-index:10;font:15px/1.35 sans-serif;
+ background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px;pointer-events:none">
+ <b id="mpc-run">{run}</b><br><span id="mpc-time" data-time="0">t = 0.00 s</span></div>
+<div id="mpc-labels"></div>
+<script>
+(function () {{
+  const anchors = {anchors};
+  const box = document.getElementById("mpc-labels");
+  const tags = anchors.map(function (a) {{
+    const d = document.createElement("div");
+    d.className = "mpc-label";
+    d.textContent = a.text;
+    d.style.cssText = "position:fixed;z-index:9;transform:translate(-50%,-100%);font:bold 14px sans-serif;" +
+      "background:rgba(255,255,255,0.85);padding:2px 6px;border-radius:3px;pointer-events:none;white-space:nowrap";
+    box.appendChild(d);
+    return d;
+  }});
+  function apply(m, p) {{
+    return [m[0] * p[0] + m[4] * p[1] + m[8] * p[2] + m[12], m[1] * p[0] + m[5] * p[1] + m[9] * p[2] + m[13],
+            m[2] * p[0] + m[6] * p[1] + m[10] * p[2] + m[14], m[3] * p[0] + m[7] * p[1] + m[11] * p[2] + m[15]];
+  }}
+  function tick() {{
+    const v = window.viewer;
+    if (v && v.camera && v.renderer) {{
+      const r = v.renderer.domElement.getBoundingClientRect();
+      v.scene.updateMatrixWorld();
+      anchors.forEach(function (a, k) {{
+        const w = apply(v.scene.matrixWorld.elements, a.p);
+        const c = apply(v.camera.projectionMatrix.elements, apply(v.camera.matrixWorldInverse.elements, w));
+        const show = c[3] > 0;
+        tags[k].style.display = show ? "block" : "none";
+        if (show) {{
+          tags[k].style.left = (r.left + (c[0] / c[3] + 1) / 2 * r.width) + "px";
+          tags[k].style.top = (r.top + (1 - c[1] / c[3]) / 2 * r.height) + "px";
+        }}
+      }});
+      const acts = v.animator ? v.animator.actions : [];
+      const t = acts.reduce(function (m, x) {{ return Math.max(m, x.time); }}, 0);
+      const el = document.getElementById("mpc-time");
+      el.textContent = "t = " + t.toFixed(2) + " s";
+      el.dataset.time = String(t);
+    }}
+    window.requestAnimationFrame(tick);
+  }}
+  window.requestAnimationFrame(tick);
+}})();
+</script>
+"""
+
+
+def label_page(page: str, anchors: Sequence[Mapping[str, Any]], run_name: str = "") -> str:
+    """Add labels to a Meshcat page: a banner with the run's name and the time, and 3-D anchored tags.
+
+    Args:
+        page: the HTML of ``Meshcat.StaticHtml()`` (its viewer is the global ``viewer``).
+        anchors: ``[{"text": label, "p": (x, y, z)}]``, each tag's anchor in Drake's world [m].
+        run_name: the banner's first line.
+
+    Returns:
+        The page with the overlay inserted before ``</body>``.
+
+    Raises:
+        InputError: a page without ``</body>``.
+    """
+    cut = page.rfind("</body>")
+    if cut < 0:
+        raise InputError("page: expected an HTML page with </body>, got none")
+    data = json.dumps([{"text": str(a["text"]), "p": [float(x) for x in a["p"]]} for a in anchors])
+    overlay = _OVERLAY.format(run=html_lib.escape(run_name), anchors=data.replace("</", "<\\/"))
+    return page[:cut] + overlay + page[cut:]

@@ -277,77 +277,140 @@ def summary_table(rows: Sequence[dict[str, Any]]) -> str:
         The table under a header (no trailing newline).
     """
     head = (
-        f"{'profile':<6} {'controller':<24} {'min clear':>10} {'at t':>6} {'final':>8} {'peak x_e':>9} "
-        f"{'peak y_e':>9} {'peak y_v1':>9} {'peak rz_v1':>10} {'max dK':>8} {'share':>6}"
+        f"{'profile':<6} {'controller':<24} {'min clear [mm]':>14} {'at t [s]':>8} {'final [mm]':>10} "
+        f"{'peak x_e [mm]':>13} {'peak y_e [mm]':>13} {'peak y_v1 [mm]':>14} {'peak rz_v1 [rad]':>16} "
+        f"{'max dK [N m/rad]':>16} {'share [1]':>9}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
         dk, share = r.get("max_dK"), r.get("max_dK_refined_share")
         lines.append(
-            f"{r['profile']:<6} {r['controller']:<24} {r['min_clearance'] * 1e3:>7.1f} mm {r['t_min_clearance']:>6.2f} "
-            f"{r['final_clearance'] * 1e3:>5.1f} mm {r['peak_end'][0]:>9.4f} {r['peak_end'][1]:>9.4f} "
-            f"{r['peak_virtual'][1]:>9.4f} {r['peak_virtual'][2]:>10.4f} {'' if dk is None else f'{dk:>8.2f}'} "
-            f"{'' if share is None else f'{share:>6.3f}'}"
+            f"{r['profile']:<6} {r['controller']:<24} {r['min_clearance'] * 1e3:>14.1f} {r['t_min_clearance']:>8.2f} "
+            f"{r['final_clearance'] * 1e3:>10.1f} {r['peak_end'][0] * 1e3:>13.1f} {r['peak_end'][1] * 1e3:>13.1f} "
+            f"{r['peak_virtual'][1] * 1e3:>14.1f} {r['peak_virtual'][2]:>16.4f} {'' if dk is None else f'{dk:>16.2f}'} "
+            f"{'' if share is None else f'{share:>9.3f}'}"
         )
+    lines.append(
+        "min clear: the smallest link-obstacle distance (< 0: collision), at time 'at t'; max dK: the largest change "
+        "of K_j between two logged samples (Frobenius norm); share: that interval cut into 50 sub-steps, the largest "
+        "sub-step's share of the change (about 0.02 for a smooth change, about 1 for a jump)."
+    )
     return "\n".join(lines)
 
 
-def obstacle_scene(
-    out_dir: str | Path, cfg: ObstacleSceneConfig | None = None, *, progress: Callable[[str], None] | None = None
-) -> dict[str, Any]:
-    """Run the comparison and write its figures and summary.
+def _write_animation(path: Path, results: dict[str, Any], profile: str) -> Path:
+    from ..drake import register_obstacles, write_animation_html
+    from ..kinematics.obstacles import Box
 
-    Writes into ``out_dir``: ``clearance_<profile>.png`` (minimum clearance against time, every
-    controller), ``response_<profile>.png`` (stick figures with the boxes, end-point and v1
-    displacements, one column per controller), ``summary.json``, ``summary.txt``.
+    obstacles = paper_obstacles()
+    copies: list[Any] = []
+
+    def add_scene(plant: Any, X_WB: Any) -> None:  # the boxes next to each copy of the arm
+        X = X_WB.GetAsMatrix4()
+        copies.append(X)
+        shifted = [
+            Box(f"{o.name}_{len(copies)}", size=o.size, X_WO=(X[:3, :3] @ o.R_WO, X[:3, :3] @ o.p_WO + X[:3, 3]))
+            for o in obstacles
+            if isinstance(o, Box)
+        ]
+        register_obstacles(plant, None, shifted, collision=False)
+
+    cfg = results["config"]
+    runs = results["series"][profile]
+    what = f"pulse {cfg['pulse_duration']:g} s" if profile == "pulse" else "held step"
+    return write_animation_html(
+        path,
+        robots.urdf_path("planar_6link"),
+        {label: (r["t"], r["q"]) for label, r in runs.items()},
+        add_scene=add_scene,
+        spacing=(1.4, 0.0, 0.0),
+        camera=((2.0, -1.2, 2.6), (2.0, 0.35, 0.0)),
+        run_name=f"paper's scene, {what}, B_j = {cfg['damping']:g} I",
+        label_offset=(0.3, 0.75, 0.0),
+    )
+
+
+def obstacle_scene(
+    out_dir: str | Path,
+    cfg: ObstacleSceneConfig | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+    animation: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Run the comparison and write its figures, summary, animation and report.
+
+    Writes into ``out_dir``, once the run is complete: ``report.html`` (the page that shows it all),
+    ``clearance_<profile>.png`` (minimum clearance against time, every controller),
+    ``response_<profile>.png`` (stick figures with the boxes, end-point and v1 displacements, one
+    column per controller), ``summary.json``, ``summary.txt``, ``animation.html`` (the pulse run, or
+    the first profile's) and ``run_complete.json``.
 
     Args:
-        out_dir: the output folder (created).
+        out_dir: the output folder (created; not the empty name).
         cfg: the settings (default :class:`ObstacleSceneConfig`).
         progress: called with one line of text per run, then the table.
+        animation: write the Meshcat animation.
+        command: the command recorded in the report (default: this process's).
 
     Returns:
         ``{what: path}`` plus ``"results"``: the plain results of :func:`run_obstacle_scene`
         (without the time series).
     """
     from ..plotting import plot_clearance, plot_response
+    from ..report import command_line
+    from .output import staged_output
+    from .pages import obstacle_scene_report
 
     cfg = cfg or ObstacleSceneConfig()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    results = run_obstacle_scene(cfg, progress=progress)
-    robot = robots.load("planar_6link")
-    polys = obstacle_polygons(paper_obstacles())
-    paths: dict[str, Any] = {}
-    for profile, runs in results["series"].items():
-        force = cfg.pulse_force if profile == "pulse" else cfg.step_force
-        what = f"{cfg.pulse_duration:g} s pulse" if profile == "pulse" else "held step"
-        title = f"f = {[float(x) for x in force]} N at the end-point, {what}, B_j = {cfg.damping:g} I"
-        paths[f"clearance_{profile}"] = plot_clearance(
-            out / f"clearance_{profile}.png",
-            {label: (r["t"], r["clearance"]) for label, r in runs.items()},
-            title=f"paper's scene: {title}",
-        )
-        fig_runs = {
-            label: {
-                "t": r["t"],
-                "chain_xy": chain_positions(robot, r["q"]),
-                "displacements": r["displacements"],
-                "row_names": r["row_names"],
-                "virtual_xy": r["virtual_xy"],
+    command = command or command_line()
+    with staged_output(out_dir, command) as out:
+        results = run_obstacle_scene(cfg, progress=progress)
+        robot = robots.load("planar_6link")
+        polys = obstacle_polygons(paper_obstacles())
+        paths: dict[str, Path] = {}
+        for profile, runs in results["series"].items():
+            force = cfg.pulse_force if profile == "pulse" else cfg.step_force
+            what = f"{cfg.pulse_duration:g} s pulse" if profile == "pulse" else "held step"
+            setting = f"f = {[float(x) for x in force]} N at the end-point, {what}, B_j = {cfg.damping:g} I"
+            worst = min(runs, key=lambda k: float(np.min(runs[k]["clearance"])))
+            best = max(runs, key=lambda k: float(np.min(runs[k]["clearance"])))
+            paths[f"clearance_{profile}"] = plot_clearance(
+                out / f"clearance_{profile}.png",
+                {label: (r["t"], r["clearance"]) for label, r in runs.items()},
+                title=f"{best} keeps the links clearest, {worst} comes closest: {setting}",
+            )
+            fig_runs = {
+                label: {
+                    "t": r["t"],
+                    "chain_xy": chain_positions(robot, r["q"]),
+                    "displacements": r["displacements"],
+                    "row_names": r["row_names"],
+                    "virtual_xy": r["virtual_xy"],
+                }
+                for label, r in runs.items()
             }
-            for label, r in runs.items()
-        }
-        paths[f"response_{profile}"] = plot_response(
-            out / f"response_{profile}.png", fig_runs, obstacles=polys, title=title
-        )
-    summary = {k: v for k, v in results.items() if k != "series"}
-    paths["summary"] = out / "summary.json"
-    paths["summary"].write_text(json.dumps(summary, indent=2))
-    text = summary_table(results["runs"])
-    paths["summary_txt"] = out / "summary.txt"
-    paths["summary_txt"].write_text(f"clearance at rest {results['clearance_at_rest'] * 1e3:.1f} mm\n{text}\n")
-    if progress:
-        progress(text)
-    paths["results"] = summary
-    return paths
+            paths[f"response_{profile}"] = plot_response(
+                out / f"response_{profile}.png",
+                fig_runs,
+                obstacles=polys,
+                title=f"How each controller moves the arm between the boxes: {setting}",
+            )
+        summary = {k: v for k, v in results.items() if k != "series"}
+        summary["command"] = command
+        paths["summary"] = out / "summary.json"
+        paths["summary"].write_text(json.dumps(summary, indent=2))
+        text = summary_table(results["runs"])
+        paths["summary_txt"] = out / "summary.txt"
+        paths["summary_txt"].write_text(f"clearance at rest {results['clearance_at_rest'] * 1e3:.1f} mm\n{text}\n")
+        if progress:
+            progress(text)
+        if animation and results["series"]:
+            profile = "pulse" if "pulse" in results["series"] else next(iter(results["series"]))
+            paths["animation"] = _write_animation(out / "animation.html", results, profile)
+        paths["report"] = obstacle_scene_report(out, summary, paths, command)
+        staged = {k: p.relative_to(out) for k, p in paths.items()}
+    final = Path(out_dir)
+    out_paths: dict[str, Any] = {k: final / rel for k, rel in staged.items()}
+    out_paths["results"] = summary
+    return out_paths

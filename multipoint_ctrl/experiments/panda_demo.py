@@ -341,7 +341,11 @@ def primitive_visual_urdf(robot: RobotModel | None = None) -> str:
 
 
 def write_panda_animation(
-    path: str | Path, results: dict[str, Any], pipe: Cylinder, spacing: Sequence[float] = (0.0, 1.0, 0.0)
+    path: str | Path,
+    results: dict[str, Any],
+    pipe: Cylinder,
+    spacing: Sequence[float] = (0.0, 1.0, 0.0),
+    run_name: str = "Panda beside a pipe",
 ) -> Path:
     """The runs side by side, each with its pipe, as an offline Meshcat page.
 
@@ -350,6 +354,7 @@ def write_panda_animation(
         results: the results of :func:`run_panda_demo` (its "series").
         pipe: the pipe, drawn next to each copy of the arm.
         spacing: the offset between two copies of the arm [m].
+        run_name: the animation's banner.
 
     Returns:
         The path of the page.
@@ -381,6 +386,8 @@ def write_panda_animation(
         add_scene=add_scene,
         urdf_text=primitive_visual_urdf(robot),
         camera=(np.array([2.6, -0.4, 1.4]) + np.asarray(spacing), np.array([0.3, 0.0, 0.45]) + np.asarray(spacing)),
+        run_name=run_name,
+        label_offset=(0.0, 0.0, 1.25),
     )
 
 
@@ -390,44 +397,58 @@ def panda_demo(
     *,
     progress: Callable[[str], None] | None = None,
     animation: bool = True,
+    command: str | None = None,
 ) -> dict[str, Any]:
-    """Run the demo and write its figure, summary and animation.
+    """Run the demo and write its figure, summary, animation and report.
 
-    Writes into ``out_dir``: ``panda_clearance.png`` (minimum clearance to the pipe against time,
-    every controller), ``panda_summary.json``, ``panda_animation.html`` (Meshcat, offline; left to
-    right in the order of the controllers, 1 m apart along y).
+    Writes into ``out_dir``, once the run is complete: ``report.html`` (the page that shows it all),
+    ``panda_clearance.png`` (minimum clearance to the pipe against time, every controller),
+    ``panda_summary.json``, ``panda_animation.html`` (Meshcat, offline; left to right in the order
+    of the controllers, 1 m apart along y) and ``run_complete.json``.
 
     Args:
-        out_dir: the output folder (created).
+        out_dir: the output folder (created; not the empty name).
         cfg: the settings (default :class:`PandaDemoConfig`).
         progress: called with one line of text per run and per controller's summary.
         animation: write the Meshcat animation.
+        command: the command recorded in the report (default: this process's).
 
     Returns:
         ``{what: path}`` plus ``"results"`` (the summary).
     """
     from ..plotting import plot_clearance
+    from ..report import command_line
+    from .output import staged_output
+    from .pages import panda_report
 
     cfg = cfg or PandaDemoConfig()
     say = progress or (lambda msg: None)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    results = run_panda_demo(cfg, progress=say)
-    paths: dict[str, Any] = {}
-    what = "held" if cfg.profile == "step" else f"{cfg.pulse_duration:g} s pulse"
-    paths["clearance"] = plot_clearance(
-        out / "panda_clearance.png",
-        {label: (s["t"], s["clearance"]) for label, s in results["series"].items()},
-        title=f"Panda beside a pipe\nhand force {list(cfg.force)} N, torque {list(cfg.torque)} N m, {what}",
-    )
-    summary = {k: v for k, v in results.items() if k != "series"}
-    summary["min_clearance"] = {r["controller"]: r["min_clearance"] for r in results["runs"]}
-    paths["summary"] = out / "panda_summary.json"
-    paths["summary"].write_text(json.dumps(summary, indent=2))
-    if animation:
-        say("Meshcat animation (offline HTML)")
-        _, _, pipe, _, _, _ = panda_setup(PandaDemoConfig(controllers=()))
-        paths["animation"] = write_panda_animation(out / "panda_animation.html", results, pipe)
+    command = command or command_line()
+    with staged_output(out_dir, command) as out:
+        results = run_panda_demo(cfg, progress=say)
+        paths: dict[str, Path] = {}
+        what = "held" if cfg.profile == "step" else f"as a {cfg.pulse_duration:g} s pulse"
+        closest = min(results["runs"], key=lambda r: r["min_clearance"])
+        paths["clearance"] = plot_clearance(
+            out / "panda_clearance.png",
+            {label: (s["t"], s["clearance"]) for label, s in results["series"].items()},
+            title=f"The elbow comes closest to the pipe under {closest['controller']} "
+            f"({closest['min_clearance'] * 1e3:.1f} mm): hand force {list(cfg.force)} N and torque "
+            f"{list(cfg.torque)} N m, {what}",
+        )
+        summary = {k: v for k, v in results.items() if k != "series"}
+        summary["min_clearance"] = {r["controller"]: r["min_clearance"] for r in results["runs"]}
+        summary["command"] = command
+        paths["summary"] = out / "panda_summary.json"
+        paths["summary"].write_text(json.dumps(summary, indent=2))
+        if animation:
+            say("Meshcat animation (offline HTML)")
+            _, _, pipe, _, _, _ = panda_setup(PandaDemoConfig(controllers=()))
+            paths["animation"] = write_panda_animation(
+                out / "panda_animation.html", results, pipe, run_name=f"Panda beside a pipe, hand wrench {what}"
+            )
+        paths["report"] = panda_report(out, summary, paths, command)
+        staged = {k: p.relative_to(out) for k, p in paths.items()}
     for r in results["runs"]:
         say(
             f"  {r['controller']:<30} min clearance {r['min_clearance'] * 1e3:6.1f} mm "
@@ -435,5 +456,7 @@ def panda_demo(
             f"hand moved {np.linalg.norm(r['final_hand'][:3]) * 1e3:.1f} mm "
             f"and {np.linalg.norm(r['final_hand'][3:]):.3f} rad"
         )
-    paths["results"] = summary
-    return paths
+    final = Path(out_dir)
+    out_paths: dict[str, Any] = {k: final / rel for k, rel in staged.items()}
+    out_paths["results"] = summary
+    return out_paths

@@ -127,11 +127,11 @@ class ExperimentConfig:
     reference_as_null: float = 0.1
     pulse_start: float = 0.1  # [s]
     pulse_duration: float = 0.1  # [s]
-    pulse_sim_time: float = 2.0  # [s]
+    pulse_sim_time: float = 12.0  # [s]: long enough for every run to settle within 1 mm
     step_start: float = 0.1  # [s]
-    step_sim_time: float = 3.0  # [s]
+    step_sim_time: float = 10.0  # [s]: 20 N held does not settle (outside the linear range)
     sample_dt: float = 0.005  # [s]
-    gains: str = "every_step"
+    gains: str = "measured"
 
     def as_dict(self) -> dict[str, Any]:
         """The settings as a plain dict (tuples as lists, for JSON)."""
@@ -297,7 +297,7 @@ def statics_check(
                 settle_time,
                 disturbance=dist,
                 damping_ratio=damping_ratio,
-                gains="every_step",
+                gains="measured",
                 observe=mp,
                 sample_dt=0.01,
             )

@@ -39,6 +39,7 @@ __all__ = [
     "PAPER_V1_OFFSET",
     "PAPER_OBSTACLE_CLEARANCE",
     "PAPER_OBSTACLE_SIZE",
+    "PAPER_LINK_THICKNESS",
     "link3_rotation",
     "paper_points",
     "paper_obstacles",
@@ -102,6 +103,8 @@ PAPER_V1_OFFSET = (0.1, 0.0, 0.0)
 #: The boxes of :func:`paper_obstacles`: link centreline to near face [m], and their size [m].
 PAPER_OBSTACLE_CLEARANCE = 0.05
 PAPER_OBSTACLE_SIZE = (0.1, 0.1, 0.1)
+#: The thickness of the six-link arm's collision boxes (urdf/planar_6link.urdf) [m].
+PAPER_LINK_THICKNESS = 0.03
 
 
 def link3_rotation(q: ArrayLike) -> np.ndarray:
