@@ -127,7 +127,7 @@ class Disturbance:
         R_WT: the task frame's rotation in world (columns: task axes in world); default (or None)
             world.
         profile: :class:`Step`, :class:`Pulse` or a callable ``t -> scale`` (a finite number, which
-            multiplies force and torque); default a step held from ``t = 0``.
+            multiplies force and torque, checked at every evaluation); default a step held from ``t = 0``.
 
     The applied wrench is ``s(t) R_WT [tau_T; f_T]`` at the point, in world coordinates.
     """
@@ -154,15 +154,7 @@ class Disturbance:
         if not isinstance(p, (Step, Pulse)):
             if not callable(p):
                 raise InputError(f"profile: expected Step, Pulse or a callable t -> scale, got {type(p).__name__}")
-            try:
-                s0 = float(p(0.0))
-            except Exception as exc:
-                raise InputError(
-                    f"profile: expected a callable t -> scale (a number), calling it at t = 0 "
-                    f"raised {type(exc).__name__}: {exc}"
-                ) from None
-            if not math.isfinite(s0):
-                raise InputError(f"profile: expected a finite scale, got {s0!r} at t = 0")
+            self.scale(0.0)
 
     @classmethod
     def at_point(
@@ -218,8 +210,25 @@ class Disturbance:
         )
 
     def scale(self, t: float) -> float:
-        """The profile at ``t`` [s]."""
-        return float(self.profile(t))
+        """The profile at ``t`` [s], checked at every call (a callable may turn bad at any time).
+
+        Raises:
+            InputError: the profile raised, or gave no finite number, at ``t``.
+        """
+        p = self.profile
+        if isinstance(p, (Step, Pulse)):
+            return p(t)
+        try:
+            s = p(t)
+        except Exception as exc:
+            raise InputError(
+                f"profile: expected a callable t -> scale (a finite number), calling it at t = {t!r} s "
+                f"raised {type(exc).__name__}: {exc}"
+            ) from exc
+        x = V.real_scalar(s, f"profile(t = {t!r} s)", "a finite scale (a number)")
+        if not math.isfinite(x):
+            raise InputError(f"profile: expected a finite scale, got {x!r} at t = {t!r} s")
+        return x
 
     def wrench_W(self, t: float) -> np.ndarray:
         """``[torque_W; force_W]`` (6,) at ``t`` [N m, N] (Drake's SpatialForce order)."""

@@ -94,7 +94,8 @@ __all__ = [
 #: y (index 1) is the normal.
 OBSTACLE_AXES: dict[str, tuple[int, ...]] = {"normal": (1,), "translation": (0, 1, 2), "planar": (0, 1, 5)}
 
-#: A pair whose reported penetration is deeper than this [m] is treated as a failed query and skipped.
+#: A link deeper than this [m] inside an obstacle raises an error (a query that fails, with no
+#: finite answer, is skipped and counted in ``stats["invalid"]``).
 MAX_PENETRATION = 1.0
 
 
@@ -342,8 +343,8 @@ class ObstaclePointSource(BoundPointSource):
         last_points: the :class:`ActivePoint` s of the last solve.
         last_blend: the :class:`BlendInfo` of the last solve (None where no point was active).
         stats: counters: ``solves`` (subset solves), ``capped`` (multilinear solves beyond
-            ``max_fading``), ``invalid`` (pairs skipped: Coal gave no separating direction or an
-            invalid penetration, see :data:`multipoint_ctrl.kinematics.obstacles.EPA_TOLERANCE`).
+            ``max_fading``), ``invalid`` (pairs skipped: Coal gave no separating direction or no
+            finite penetration, see :data:`multipoint_ctrl.kinematics.obstacles.EPA_TOLERANCE`).
     """
 
     def __init__(self, spec: ObstaclePoints, robot: RobotModel) -> None:
@@ -394,9 +395,15 @@ class ObstaclePointSource(BoundPointSource):
         for c in closest:
             if not c.distance < spec.activation_distance:
                 continue
-            if not (
-                c.distance > -MAX_PENETRATION and np.linalg.norm(c.normal_W) > 0.5 and np.all(np.abs(c.p_WP) < 1e3)
-            ):  # Coal's EPA failed, or no separating direction
+            sane = np.linalg.norm(c.normal_W) > 0.5 and np.all(np.abs(c.p_WP) < 1e3) and c.distance > -1e3
+            if sane and not c.distance > -MAX_PENETRATION:
+                raise InputError(
+                    f"obstacles: expected obstacles outside the links, got link {c.link!r} {-c.distance:.3g} m inside "
+                    f"obstacle {c.obstacle!r} at q = {np.round(q, 4).tolist()} (deeper than MAX_PENETRATION = "
+                    f"{MAX_PENETRATION} m, where no virtual point can push it out): move or shrink the obstacle, "
+                    "or leave the link out (links=...)"
+                )
+            if not sane:  # Coal's EPA failed, or no separating direction
                 self.stats["invalid"] += 1
                 continue
             alpha, c_n, w_n = spec.law(c.distance)

@@ -320,6 +320,16 @@ def test_failed_coal_queries_are_skipped(planar6, end, monkeypatch):
     assert src.stats["invalid"] == 1
 
 
+@pytest.mark.parametrize("radius", [1.5, 5.0])
+def test_obstacle_that_encloses_the_links_is_an_error(planar6, end, radius):
+    """A sphere about the base, deeper than MAX_PENETRATION into the first links: no silent skip."""
+    mp = MultiPointCompliance(planar6, [end, ObstaclePoints([Sphere("big", radius)], axes="planar")])
+    with pytest.raises(
+        mpc.InputError, match=r"^obstacles: expected obstacles outside the links, got link 'link1' .* 'big'"
+    ):
+        mp.solve(Q_C)
+
+
 # ---------------------------------------------------------------------- MultiPointCompliance integration
 
 
