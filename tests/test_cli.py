@@ -81,3 +81,80 @@ def test_cli_demo_panda_runs(tmp_path, capsys, monkeypatch):
     out = capsys.readouterr().out
     assert "minimum clearance to the pipe [mm]" in out and "active stiffness" in out
     assert (tmp_path / "panda_summary.json").is_file() and not (tmp_path / "panda_animation.html").exists()
+
+
+# ---------------------------------------------------------------------- version, arguments, interruption
+
+
+def test_version(capsys):
+    import multipoint_ctrl
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"multipoint-ctrl {multipoint_ctrl.__version__}"
+
+
+@pytest.mark.parametrize("command", [["reproduce"], ["demo", "panda"], ["demo", "obstacle-scene"]])
+def test_empty_out_is_refused(command, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        cli.main([*command, "--out", ""])
+    assert exc.value.code == 2
+    assert "--out: expected a folder name" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # nothing written into the current folder
+
+
+def test_obstacle_scene_profile_applies(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("pydrake")
+    import multipoint_ctrl.experiments.obstacle_scene as scene
+
+    config = scene.ObstacleSceneConfig
+    short = {"duration": 0.1, "controllers": ("active stiffness",), "gains_jumps": False}
+    monkeypatch.setattr(scene, "ObstacleSceneConfig", lambda **kw: config(**short | kw))
+    assert cli.main(["demo", "obstacle-scene", "--profile", "step", "--out", str(tmp_path), "--no-animation"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert {r["profile"] for r in summary["runs"]} == {"step"}
+    assert (tmp_path / "clearance_step.png").is_file() and not (tmp_path / "clearance_pulse.png").exists()
+    assert not (tmp_path / "animation.html").exists()
+
+
+def test_ctrl_c_keeps_the_previous_run_and_says_so_in_one_line(tmp_path, monkeypatch, capsys):
+    import multipoint_ctrl.experiments.reproduce as rep
+    from multipoint_ctrl.experiments.output import MARKER
+
+    old = {"summary.json": '{"old": true}', "fig2_cases.json": "old", MARKER: ""}
+    old[MARKER] = json.dumps({"complete": True, "files": ["summary.json", "fig2_cases.json"]})
+    for name, text in old.items():
+        (tmp_path / name).write_text(text)
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rep, "run_paper_experiment", interrupted)  # after fig2_cases.json is staged
+    assert cli.main(["reproduce", "--quick", "--out", str(tmp_path)]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "interrupted" in err and "Traceback" not in err
+    assert {p.name: p.read_text() for p in tmp_path.iterdir()} == old  # the old run, whole; no staging left
+
+
+def test_offline_export_prints_no_meshcat_server_line():
+    pytest.importorskip("pydrake")
+    import subprocess
+    import sys
+
+    setup = "import logging; logging.basicConfig(level=logging.INFO)\n"
+    ours = subprocess.run(
+        [sys.executable, "-c", setup + "from multipoint_ctrl.drake.animation import get_meshcat; get_meshcat()"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    plain = subprocess.run(
+        [sys.executable, "-c", setup + "from pydrake.geometry import Meshcat; Meshcat()"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert "listening for connections" in plain.stderr + plain.stdout  # the line the check looks for
+    assert "listening for connections" not in ours.stderr + ours.stdout
