@@ -160,7 +160,7 @@ class Problem:
         Wv = validate_weight(W, C.shape[0])
         self.Wv = None if Wv is not None and Wv.ndim == 1 and bool(np.all(Wv == 1.0)) else Wv
         self.null, self.Zm = validate_null(null_compliance, Z, m if m is not None else 0)
-        self.rank_tol = None if rank_tol is None else V.positive_scalar(rank_tol, "rank_tol")
+        self.rank_tol = None if rank_tol is None else V.rank_tolerance(rank_tol, "rank_tol")
         self._cache: dict[Any, Any] = {}
 
     @classmethod

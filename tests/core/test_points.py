@@ -204,3 +204,40 @@ def test_repr_readable():
     for part in ("'v1'", "frame='link3'", "x/y/rz", "0.05", "weight=2.0", "task_frame=local"):
         assert part in text, text
     assert "callable" in repr(point(task_frame=lambda q: np.eye(3)))
+
+
+# ---------------------------------------------------------------------- type coercion and scale
+
+
+@pytest.mark.parametrize(
+    "kwargs, argument",
+    [
+        (dict(compliance=np.array([0.05, 0.01, 0.01]) + 1e-3j), "compliance"),
+        (dict(compliance=["0.05", "0.01", "0.01"]), "compliance"),
+        (dict(compliance=[True, True, True]), "compliance"),
+        (dict(compliance=[0.05, 0.01, 0.01], weight="2"), "weight"),
+        (dict(compliance=[0.05, 0.01, 0.01], weight=True), "weight"),
+        (dict(compliance=[0.05, 0.01, 0.01], offset=[0.1, 0, 0j]), "offset"),
+        (dict(compliance=[0.05, 0.01, 0.01], offset=["0.1", "0", "0"]), "offset"),
+    ],
+)
+def test_numbers_only(kwargs, argument):
+    """Complex numbers, strings (numeric ones too) and booleans are not numbers."""
+    with pytest.raises(mpc.InputError, match=rf"^{argument}: expected an array of numbers \(int or float\), got"):
+        CompliancePoint("p", "tip", axes="planar", **kwargs)
+
+
+def test_integers_are_numbers():
+    p = CompliancePoint("p", "tip", axes="planar", compliance=[1, 2, 3], weight=2, offset=[0, 0, 1])
+    np.testing.assert_array_equal(np.diagonal(p.compliance), [1.0, 2.0, 3.0])
+    assert p.compliance.dtype == np.float64 and p.weight.tolist() == [2.0, 2.0, 2.0]
+
+
+def test_symmetry_is_judged_at_the_matrix_scale():
+    """A 1e-10 compliance whose off-diagonal entries differ by half its size is not symmetric."""
+    C = 1e-10 * np.array([[1.0, 0.5], [0.0, 1.0]])
+    with pytest.raises(mpc.NotSymmetricError, match="^compliance"):
+        CompliancePoint("p", "tip", axes=[0, 1], compliance=C)
+    S = 1e-10 * np.array([[1.0, 0.5], [0.5, 1.0]])
+    S[0, 1] += 1e-12 * 1e-10  # round-off at the matrix's own scale passes
+    CompliancePoint("p", "tip", axes=[0, 1], compliance=S)
