@@ -30,7 +30,9 @@ Usage::
     python benchmarks/bench_continuity.py
     python benchmarks/bench_continuity.py --quick    # two grids
 
-Writes ``benchmarks/results/bench_continuity.json`` and ``benchmarks/results/bench_continuity.png``.
+Writes ``bench_continuity.json`` and ``bench_continuity.png`` into ``--out`` (default
+``benchmarks/out/``, git-ignored); the tracked files in ``benchmarks/results/`` change only with
+``--update-results``.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shutil
 import time
 from pathlib import Path
 
@@ -183,9 +186,13 @@ def plot(results, path):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", type=Path, default=HERE / "results" / "bench_continuity.json")
-    ap.add_argument("--plot", type=Path, default=HERE / "results" / "bench_continuity.png")
+    ap.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default: benchmarks/out)")
+    ap.add_argument(
+        "--update-results", action="store_true", help="also copy the results into the tracked benchmarks/results/"
+    )
     args = ap.parse_args(argv)
+    out_dir = args.out
+    args.out, args.plot = out_dir / "bench_continuity.json", out_dir / "bench_continuity.png"
     grids = (101, 401) if args.quick else (51, 101, 201, 401, 801, 1601)
     t0 = time.perf_counter()
     results = run(grids)
@@ -208,6 +215,12 @@ def main(argv=None) -> int:
             print(f"  {N:>6} " + " ".join(f"{r['max_step'][k][i]:>14.4g}" for k in r["max_step"]))
         print(f"  continuous == exact where s_min >= {DEFAULT_BAND[1]}: {r['equal_away_from_singularity']}")
     print(f"wrote {args.out} and {args.plot} ({wall:.1f} s)")
+    if args.update_results:
+        results_dir = HERE / "results"
+        results_dir.mkdir(exist_ok=True)
+        for path in (args.out, args.plot):
+            shutil.copy2(path, results_dir / path.name)
+            print(f"updated {results_dir / path.name}")
     return 0
 
 

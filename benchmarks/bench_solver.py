@@ -26,13 +26,19 @@ load average is recorded. Caution: OpenBLAS runs 45 x 45 ... 60 x 60 factorisati
 and while another process holds the second core a 60 x 60 SVD slows from ~0.45 ms to several ms;
 the growth sweep therefore visits the grid in several passes and takes medians over all of them.
 
+Every function is warmed up before it is calibrated and timed: the first calls of a large
+factorisation pay for OpenBLAS's thread start-up and allocations (a first 60 x 60 SVD can take
+tens of milliseconds, a warm one under 1 ms).
+
 Usage::
 
-    python benchmarks/bench_solver.py           # full run, about 35 s
-    python benchmarks/bench_solver.py --quick   # a short run, a few seconds
+    python benchmarks/bench_solver.py                    # full run
+    python benchmarks/bench_solver.py --quick            # a short run, a few seconds
+    python benchmarks/bench_solver.py --update-results   # also replace the tracked benchmarks/results/
 
-Writes ``benchmarks/results/bench_solver.json`` and ``benchmarks/results/bench_solver_growth.png``
-(``--out`` and ``--plot`` change them; ``--quick`` writes ``*_quick.*`` unless told otherwise).
+Writes ``bench_solver.json`` and ``bench_solver_growth.png`` (``*_quick.*`` with ``--quick``) into
+``--out`` (default ``benchmarks/out/``, git-ignored); the tracked files in ``benchmarks/results/``
+change only with ``--update-results``.
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -65,6 +72,9 @@ from multipoint_ctrl.kinematics.robot_model import RobotModel
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
+OUT = HERE / "out"
+#: warm-up before calibration: at least this many calls and this long [s]
+WARMUP_CALLS, WARMUP_S = 5, 0.05
 
 #: The paper's experiment (Section 4, Table 1): six-link arm, q_c [rad], null-space compliance.
 Q_C = PAPER_Q_C
@@ -147,9 +157,18 @@ def machine_info() -> dict:
 # timing
 
 
+def warm_up(f, calls: int = WARMUP_CALLS, seconds: float = WARMUP_S) -> None:
+    """Call ``f`` at least ``calls`` times and for at least ``seconds``, untimed."""
+    t0 = time.perf_counter()
+    k = 0
+    while k < calls or time.perf_counter() - t0 < seconds:
+        f()
+        k += 1
+
+
 def _calibrate(f, batch_s: float) -> int:
-    """Calls per batch so that one batch of ``f`` takes about ``batch_s``."""
-    f()
+    """Calls per batch so that one batch of ``f`` takes about ``batch_s`` (after a warm-up)."""
+    warm_up(f)
     n = 1
     while True:
         t0 = time.perf_counter()
@@ -621,13 +640,16 @@ def main(argv=None) -> int:
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--quick", action="store_true", help="a short run (fewer batches, a smaller sweep)")
-    ap.add_argument("--out", type=Path, default=None, help="JSON result path")
-    ap.add_argument("--plot", type=Path, default=None, help="growth plot path (PNG)")
+    ap.add_argument("--out", type=Path, default=OUT, help="output folder (default: benchmarks/out, git-ignored)")
+    ap.add_argument(
+        "--update-results", action="store_true", help="also copy the results into the tracked benchmarks/results/"
+    )
     ap.add_argument("--no-growth", action="store_true", help="skip the growth sweep")
     args = ap.parse_args(argv)
     suffix = "_quick" if args.quick else ""
-    args.out = args.out or RESULTS / f"bench_solver{suffix}.json"
-    args.plot = args.plot or RESULTS / f"bench_solver_growth{suffix}.png"
+    out_dir = args.out
+    args.out = out_dir / f"bench_solver{suffix}.json"
+    args.plot = out_dir / f"bench_solver_growth{suffix}.png"
     if args.quick:
         args.batches, args.batch_s = 5, 0.01
         args.ms, args.ns = [6, 15, 30, 60], [1, 5, 20]
@@ -785,6 +807,12 @@ def main(argv=None) -> int:
             "(times on a loaded 2-core machine vary; ratios less so)"
         )
     print(f"wrote {args.out} ({elapsed:.0f} s)")
+    if args.update_results:
+        RESULTS.mkdir(exist_ok=True)
+        for path in (args.out, args.plot):
+            if path.is_file():
+                shutil.copy2(path, RESULTS / path.name)
+                print(f"updated {RESULTS / path.name}")
     return 0
 
 
