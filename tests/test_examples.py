@@ -1,0 +1,55 @@
+"""The scripts in examples/ run as written, and print what their docstrings promise."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pydrake")
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def run(name: str) -> str:
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLES / name)], capture_output=True, text=True, timeout=300, cwd=EXAMPLES.parent
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def number(pattern: str, text: str) -> float:
+    m = re.search(pattern, text)
+    assert m, (pattern, text)
+    return float(m.group(1))
+
+
+def test_every_example_is_tested():
+    tested = {"own_diagram.py", "obstacle_points.py", "own_urdf_arm.py"}
+    assert {p.name for p in EXAMPLES.glob("*.py")} == tested
+
+
+def test_own_diagram():
+    out = run("own_diagram.py")
+    # the virtual point moves about 12 mm towards the boxes (the reproduce table: 12.2 mm at B_j = I)
+    assert 5.0 < number(r"peak \|y_v1\| = ([\d.]+) mm", out) < 20.0
+    assert 0.0 < number(r"largest commanded torque = ([\d.]+) N m", out) < 100.0
+
+
+def test_obstacle_points():
+    out = run("obstacle_points.py")
+    assert "obstacles:link3/obstacle_left" in out and "obstacles:link3/obstacle_right" in out
+    baseline = number(r"active stiffness \(end-point alone\)\s+minimum clearance\s+(-?[\d.]+) mm", out)
+    with_points = number(r"end-point \+ obstacle points\s+minimum clearance\s+(-?[\d.]+) mm", out)
+    assert baseline < 0.0 < with_points  # the baseline collides, the obstacle points keep the links clear
+
+
+def test_own_urdf_arm():
+    out = run("own_urdf_arm.py")
+    assert "my_arm: 4 joints" in out and "square, rank 4" in out
+    assert number(r"max \|J C_j J\^T - C\*\| = ([\d.e+-]+)", out) < 1e-12
+    assert number(r"measured ([\d.]+) m/N", out) == pytest.approx(0.01, rel=0.03)
