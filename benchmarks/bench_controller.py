@@ -4,17 +4,19 @@
 Measured side by side in one run (absolute times on a shared 2-core machine are noise; the ratios
 are the result):
 
-* output cost: ``CalcOutput`` of the ``actuation`` port after a new ``estimated_state`` (the
-  per-state cache entry is recomputed every call: two states alternate), for
-  :class:`MultiPointComplianceController` (``gains="every_step"``: Jacobian, solve, ``K_j(q)``,
-  torque) in the paper's configuration and a few variants, against Drake's
-  ``JointStiffnessController`` on the same plant (its gravity term included, as always in Drake). The
-  cost of writing the new state into the context (the same for both) is measured on its own and
-  subtracted: the ratios compare the output calculations alone;
+* output cost: ``Eval`` of the ``actuation`` port after a new ``estimated_state`` (two states
+  alternate, so nothing is served from a cache), for :class:`MultiPointComplianceController` in the
+  paper's configuration: ``gains="desired"`` at a fixed set-point (the default: ``K_j(q_c)``),
+  ``"measured"`` (Jacobian, solve, ``K_j(q)`` at every state), ``"fixed"`` and variants, against
+  Drake's ``JointStiffnessController`` on the same plant (its gravity term included, as always in
+  Drake). The cost of writing the new state into the context (the same for both) is measured on
+  its own and subtracted: the ratios compare the output calculations alone;
+* sampled-mode tick: the periodic discrete update of ``period=1e-3`` (the law, its memory in the
+  Context), plain and with the energy tank and the torque and rate limits;
 * closed loop: a 2 s run of the paper's experiment (six-link arm, continuous plant, RK3, the 20 N
-  pulse at the end-point, 5 ms logging), the same diagram once with the multi-point controller
-  (``gains="every_step"``, ``B_j = 1.0 I``) and once with ``JointStiffnessController`` and fixed
-  gains (``kp = diag K_j(q_c)``, ``kd = 1.0``); real-time factors and integrator steps;
+  pulse at the end-point, 5 ms logging), the same diagram with the multi-point controller
+  (``"desired"`` and ``"measured"``, ``B_j = 1.0 I``) and with ``JointStiffnessController`` and
+  fixed gains (``kp = diag K_j(q_c)``, ``kd = 1.0``); real-time factors and integrator steps;
 * the same for the Franka Panda (hand, spatial, and a virtual point at the elbow, translation:
   9 x 7, over-constrained; gravity compensation on, as Drake's controller always has it).
 
@@ -26,10 +28,11 @@ threading threshold); the load average is recorded.
 
 Usage::
 
-    python benchmarks/bench_controller.py           # full run, about a minute
+    python benchmarks/bench_controller.py           # full run
     python benchmarks/bench_controller.py --quick   # a short run
 
-Writes ``benchmarks/results/bench_controller.json`` (``--quick``: ``bench_controller_quick.json``).
+Writes ``benchmarks/out/bench_controller.json`` (git-ignored; ``--out`` elsewhere);
+``--update-results`` writes the tracked ``benchmarks/results/bench_controller.json`` instead.
 """
 
 from __future__ import annotations
@@ -64,10 +67,14 @@ from multipoint_ctrl.experiments.scenarios import PAPER_FORCE, PAPER_Q_C  # noqa
 from multipoint_ctrl.kinematics import robots  # noqa: E402
 
 RESULTS = HERE / "results"
+OUT = HERE / "out"
 
 #: Targets: the output calculation and the closed loop against JointStiffnessController.
-TARGET_OUTPUT_RATIO = 3.0  # our output calc / JointStiffnessController's
-TARGET_SIM_SPEED = 0.5  # our closed-loop speed / JointStiffnessController's
+TARGET_OUTPUT_DESIRED = 1.2  # output calc, gains="desired" at a fixed set-point / JSC's
+TARGET_OUTPUT_MEASURED = 2.5  # output calc, gains="measured" / JSC's
+TARGET_SIM_SPEED = 0.9  # closed-loop speed, gains="desired" / JSC's
+TARGET_TANK_LIMITS = 1.2  # sampled tick with the tank and both limits / the plain tick
+PERIOD = 1e-3  # [s], the sampled mode's tick
 
 DAMPING = 1.0  # B_j = b I [N m s/rad], the paper experiment's reference damping
 DURATION = 2.0  # [s]
@@ -119,10 +126,10 @@ def arm_plant(robot) -> MultibodyPlant:
 class _OutputCall:
     """``CalcOutput`` after writing one of two alternating states into a fixed input port."""
 
-    def __init__(self, system, x0, x1, *, desired=None, new_state=True, calc=True):
+    def __init__(self, system, x0, x1, *, desired=None, new_state=True, calc=True, tick=False):
         self.system = system
         self.context = system.CreateDefaultContext()
-        self.output = system.AllocateOutput()
+        self.port = system.get_output_port_actuation()
         self.fixed = system.get_input_port_estimated_state().FixValue(self.context, x0)
         if desired is not None:
             system.get_input_port_desired_state().FixValue(self.context, desired)
@@ -130,17 +137,22 @@ class _OutputCall:
         self.k = 0
         self.new_state = new_state
         self.calc = calc
-        system.CalcOutput(self.context, self.output)
+        self.tick = tick  # a sampled-mode tick: the periodic discrete update, written back
+        self.discrete = self.context.get_discrete_state().Clone() if tick else None
+        self.port.Eval(self.context)
 
     def __call__(self):
         if self.new_state:
             self.k ^= 1
             self.fixed.GetMutableData().get_mutable_value().SetFromVector(self.xs[self.k])
-        if self.calc:
-            self.system.CalcOutput(self.context, self.output)
+        if self.tick:
+            self.system.CalcForcedDiscreteVariableUpdate(self.context, self.discrete)
+            self.context.SetDiscreteState(self.discrete)
+        elif self.calc:
+            self.port.Eval(self.context)
 
     def value(self) -> np.ndarray:
-        return np.array(self.output.get_vector_data(0).CopyToVector())
+        return np.array(self.port.Eval(self.context))
 
 
 def bench_output(arm: dict, args) -> dict:
@@ -152,37 +164,46 @@ def bench_output(arm: dict, args) -> dict:
     x0 = np.concatenate([q0, 0.1 * rng.standard_normal(m)])
     x1 = x0 + 1e-9  # a different state: the cache entries are recomputed, the arithmetic the same
     grav = arm["gravity"]
+    limits = dict(torque_limit=1e3, torque_rate_limit=1e6)  # limits that are checked, never reached
     ours = {
-        "multi-point (every_step)": dict(gains="every_step", damping=DAMPING, gravity_compensation=grav),
-        "multi-point (every_step, gravity comp.)": dict(gains="every_step", damping=DAMPING, gravity_compensation=True),
-        "multi-point (every_step, damping_ratio 1)": dict(
-            gains="every_step", damping_ratio=1.0, gravity_compensation=grav
-        ),
+        "multi-point (desired)": dict(damping=DAMPING, gravity_compensation=grav),
+        "multi-point (desired, gravity comp.)": dict(damping=DAMPING, gravity_compensation=True),
+        "multi-point (measured)": dict(gains="measured", damping=DAMPING, gravity_compensation=grav),
+        "multi-point (measured, damping_ratio 1)": dict(gains="measured", damping_ratio=1.0, gravity_compensation=grav),
         "multi-point (fixed gains)": dict(gains="fixed", damping=DAMPING, gravity_compensation=grav),
+        "multi-point (desired, torque limit)": dict(
+            damping=DAMPING, gravity_compensation=grav, torque_limit=limits["torque_limit"]
+        ),
     }
     if grav:
-        del ours["multi-point (every_step, gravity comp.)"]
-    systems = {k: MultiPointComplianceController(mp, q_c, plant=plant, **kw) for k, kw in ours.items()}
-    K_c = systems["multi-point (every_step)"].K_equilibrium
+        del ours["multi-point (desired, gravity comp.)"]
+    ticks = {
+        "tick (desired)": dict(damping=DAMPING, gravity_compensation=grav, period=PERIOD),
+        "tick (desired, tank + limits)": dict(
+            damping=DAMPING, gravity_compensation=grav, period=PERIOD, energy_tank=1.0, **limits
+        ),
+        "tick (measured)": dict(gains="measured", damping=DAMPING, gravity_compensation=grav, period=PERIOD),
+        "tick (measured, tank + limits)": dict(
+            gains="measured", damping=DAMPING, gravity_compensation=grav, period=PERIOD, energy_tank=1.0, **limits
+        ),
+    }
+    systems = {k: MultiPointComplianceController(mp, q_c, plant=plant, **kw) for k, kw in {**ours, **ticks}.items()}
+    K_c = systems["multi-point (desired)"].K_equilibrium
     jsc = JointStiffnessController(plant, np.diag(K_c).copy(), np.full(m, DAMPING))
     xd = np.concatenate([q_c, np.zeros(m)])
     funcs = {"JointStiffnessController": _OutputCall(jsc, x0, x1, desired=xd)}
     for k, s in systems.items():
-        funcs[k] = _OutputCall(s, x0, x1)
+        funcs[k] = _OutputCall(s, x0, x1, tick=k in ticks)
     # the common part: writing the state into the context (notifies the dependents)
-    funcs["state write alone (ours)"] = _OutputCall(systems["multi-point (every_step)"], x0, x1, calc=False)
+    funcs["state write alone (ours)"] = _OutputCall(systems["multi-point (desired)"], x0, x1, calc=False)
     funcs["state write alone (JSC)"] = _OutputCall(jsc, x0, x1, desired=xd, calc=False)
-    # CalcOutput computes whatever the state: the same state again only hits RobotModel's kinematics cache
-    funcs["multi-point (every_step), same state"] = _OutputCall(
-        systems["multi-point (every_step)"], x0, x1, new_state=False
-    )
     funcs["MultiPointCompliance.solve(q)"] = lambda qs=(q0, q0 + 1e-9), k=[0]: (
         k.__setitem__(0, k[0] ^ 1),
         mp.solve(qs[k[0]]),
     )
     # correctness: our torque against a numpy reference; JSC's against its law
     ref = {}
-    f = funcs["multi-point (every_step)"]
+    f = funcs["multi-point (measured)"]
     f.k = 1
     f()
     tau = f.value()
@@ -197,8 +218,12 @@ def bench_output(arm: dict, args) -> dict:
     base_ours, base_jsc = med["state write alone (ours)"], med["state write alone (JSC)"]
     jsc_net = med["JointStiffnessController"] - base_jsc
     for k in funcs:
-        if k.startswith("multi-point") and "same state" not in k:
+        if k.startswith("multi-point") or k.startswith("tick"):
             net[k] = (med[k] - base_ours) / jsc_net
+    tick_ratio = {
+        "desired": (med["tick (desired, tank + limits)"] - base_ours) / (med["tick (desired)"] - base_ours),
+        "measured": (med["tick (measured, tank + limits)"] - base_ours) / (med["tick (measured)"] - base_ours),
+    }
     return {
         "label": arm["label"],
         "shape": list(mp.jacobian(q_c).shape),
@@ -206,6 +231,7 @@ def bench_output(arm: dict, args) -> dict:
         "timing": t,
         "net_output_us": {"JointStiffnessController": jsc_net, **{k: med[k] - base_ours for k in net}},
         "net_ratio_to_JointStiffnessController": net,
+        "tank_and_limits_over_plain_tick": tick_ratio,
         "check": ref,
     }
 
@@ -257,17 +283,20 @@ def _run(diagram, plant, q_c, m) -> dict:
 def bench_closed_loop(arm: dict, args) -> dict:
     mp, q_c = arm["mp"], arm["q_c"]
     m = mp.robot.nv
-    kw = dict(gains="every_step", damping=DAMPING, gravity_compensation=arm["gravity"])
-    ours = build_diagram(mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, **kw)
-    K_c = ours.controller.K_equilibrium
+    kw = dict(damping=DAMPING, gravity_compensation=arm["gravity"])
+    desired = build_diagram(mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, **kw)
+    measured = build_diagram(mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, gains="measured", **kw)
+    K_c = desired.controller.K_equilibrium
     jsc, jsc_plant = jsc_diagram(arm, np.diag(K_c).copy(), np.full(m, DAMPING))
-    runs = {"multi-point (every_step)": [], "JointStiffnessController (fixed gains)": []}
+    diagrams = {
+        "multi-point (desired)": (desired.diagram, desired.plant),
+        "multi-point (measured)": (measured.diagram, measured.plant),
+        "JointStiffnessController (fixed gains)": (jsc, jsc_plant),
+    }
+    runs: dict[str, list] = {name: [] for name in diagrams}
     for r in range(args.sim_reps):
-        order = [
-            ("multi-point (every_step)", ours.diagram, ours.plant),
-            ("JointStiffnessController (fixed gains)", jsc, jsc_plant),
-        ]
-        for name, d, p in order if r % 2 == 0 else order[::-1]:
+        order = list(diagrams.items())
+        for name, (d, p) in order[r % len(order) :] + order[: r % len(order)]:
             runs[name].append(_run(d, p, q_c, m))
     out = {}
     for name, rs in runs.items():
@@ -281,16 +310,20 @@ def bench_closed_loop(arm: dict, args) -> dict:
             "median_wall_per_derivative_us": float(np.median(walls)) / rs[0]["derivative_evaluations"] * 1e6,
             "runs": len(rs),
         }
-    a, b = out["multi-point (every_step)"], out["JointStiffnessController (fixed gains)"]
-    speed = b["median_wall_s"] / a["median_wall_s"]
-    per_eval = b["median_wall_per_derivative_us"] / a["median_wall_per_derivative_us"]
+    b = out["JointStiffnessController (fixed gains)"]
+    speed = {
+        k: b["median_wall_s"] / out[k]["median_wall_s"] for k in ("multi-point (desired)", "multi-point (measured)")
+    }
+    per_eval = {
+        k: b["median_wall_per_derivative_us"] / out[k]["median_wall_per_derivative_us"]
+        for k in ("multi-point (desired)", "multi-point (measured)")
+    }
     return {
         "label": arm["label"],
         "duration_s": DURATION,
         "results": out,
         "speed_ratio": speed,
         "speed_ratio_per_derivative_evaluation": per_eval,
-        "fallback_count": ours.controller.fallback_count,
     }
 
 
@@ -300,12 +333,16 @@ def bench_closed_loop(arm: dict, args) -> dict:
 
 def print_output(o: dict) -> None:
     t = o["timing"]
-    print(f"\n{o['label']}: J {o['shape'][0]} x {o['shape'][1]} ({o['case']}); output = CalcOutput after a new state")
+    print(
+        f"\n{o['label']}: J {o['shape'][0]} x {o['shape'][1]} ({o['case']}); output = actuation Eval after a new state"
+    )
     print(f"  {'function':<46} {'median [us]':>12} {'net [us]':>10} {'net x JSC':>10}")
     for k, v in t["median_us"].items():
         net = o["net_output_us"].get(k)
         r = o["net_ratio_to_JointStiffnessController"].get(k)
         print(f"  {k:<46} {v:12.2f} {'' if net is None else f'{net:10.2f}'} {'' if r is None else f'{r:10.2f}'}")
+    tr = o["tank_and_limits_over_plain_tick"]
+    print(f"  sampled tick with tank + limits / plain tick: desired {tr['desired']:.2f}, measured {tr['measured']:.2f}")
     print(f"  torque vs numpy reference: max |diff| {o['check']['max_abs_tau_diff_vs_numpy']:.2e} N m")
 
 
@@ -317,20 +354,20 @@ def print_sim(s: dict) -> None:
             f"  {k:<42} {v['median_wall_s']:9.3f} {v['real_time_factor']:12.1f} {v['steps']:7d} "
             f"{v['derivative_evaluations']:8d} {v['median_wall_per_derivative_us']:12.1f}"
         )
-    print(
-        f"  speed ours / JSC: {s['speed_ratio']:.2f} "
-        f"(per derivative evaluation {s['speed_ratio_per_derivative_evaluation']:.2f}); "
-        f"fallbacks {s['fallback_count']}"
-    )
+    for k, v in s["speed_ratio"].items():
+        per_eval = s["speed_ratio_per_derivative_evaluation"][k]
+        print(f"  speed {k} / JSC: {v:.2f} (per derivative evaluation {per_eval:.2f})")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="a short run")
-    ap.add_argument("--out", type=Path, default=None, help="JSON result path")
+    ap.add_argument("--out", type=Path, default=None, help="JSON result path (default benchmarks/out/, git-ignored)")
+    ap.add_argument("--update-results", action="store_true", help="write the tracked benchmarks/results/ file")
     ap.add_argument("--no-panda", action="store_true", help="the six-link arm only")
     args = ap.parse_args(argv)
-    args.out = args.out or RESULTS / f"bench_controller{'_quick' if args.quick else ''}.json"
+    folder = RESULTS if args.update_results else OUT
+    args.out = args.out or folder / f"bench_controller{'_quick' if args.quick else ''}.json"
     args.batches, args.batch_s, args.sim_reps = (5, 0.01, 2) if args.quick else (15, 0.04, 5)
 
     t_start = time.perf_counter()
@@ -368,29 +405,44 @@ def main(argv=None) -> int:
         print_sim(s)
 
     targets = []
-    for o, s, short in zip(outputs, sims, ("six-link", "Panda"), strict=False):  # --no-panda: one arm
-        for key in ("multi-point (every_step)",) + (
-            ("multi-point (every_step, gravity comp.)",)
-            if "multi-point (every_step, gravity comp.)" in o["net_ratio_to_JointStiffnessController"]
-            else ()
-        ):
-            r = o["net_ratio_to_JointStiffnessController"][key]
-            targets.append(
-                {
-                    "target": f"{short}: output calc {key[len('multi-point ') :]} <= {TARGET_OUTPUT_RATIO} x JSC",
-                    "value": r,
-                    "limit": TARGET_OUTPUT_RATIO,
-                    "pass": bool(r <= TARGET_OUTPUT_RATIO),
-                }
-            )
+
+    def target(name: str, value: float, limit: float, at_most: bool) -> None:
         targets.append(
             {
-                "target": f"{short}: 2 s closed loop speed >= {TARGET_SIM_SPEED} x JSC (fixed gains)",
-                "value": s["speed_ratio"],
-                "limit": TARGET_SIM_SPEED,
-                "pass": bool(s["speed_ratio"] >= TARGET_SIM_SPEED),
+                "target": name,
+                "value": value,
+                "limit": limit,
+                "pass": bool(value <= limit if at_most else value >= limit),
             }
         )
+
+    for o, s, short in zip(outputs, sims, ("six-link", "Panda"), strict=False):  # --no-panda: one arm
+        r = o["net_ratio_to_JointStiffnessController"]
+        target(
+            f"{short}: output calc, desired (fixed set-point) <= {TARGET_OUTPUT_DESIRED} x JSC",
+            r["multi-point (desired)"],
+            TARGET_OUTPUT_DESIRED,
+            True,
+        )
+        target(
+            f"{short}: output calc, measured <= {TARGET_OUTPUT_MEASURED} x JSC",
+            r["multi-point (measured)"],
+            TARGET_OUTPUT_MEASURED,
+            True,
+        )
+        target(
+            f"{short}: 2 s closed loop, desired, speed >= {TARGET_SIM_SPEED} x JSC (fixed gains)",
+            s["speed_ratio"]["multi-point (desired)"],
+            TARGET_SIM_SPEED,
+            False,
+        )
+        for mode, v in o["tank_and_limits_over_plain_tick"].items():
+            target(
+                f"{short}: sampled tick, {mode}, tank + limits <= {TARGET_TANK_LIMITS} x plain",
+                v,
+                TARGET_TANK_LIMITS,
+                True,
+            )
     print("\ntargets")
     for t in targets:
         print(f"  {'PASS' if t['pass'] else 'FAIL'}  {t['target']:<70} measured {t['value']:.3g} x")

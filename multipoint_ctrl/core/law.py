@@ -13,7 +13,7 @@ import scipy.linalg
 
 from . import validate as V
 
-__all__ = ["impedance_torque", "modal_damping", "modal_damping_unchecked", "clip_torque"]
+__all__ = ["impedance_torque", "modal_damping", "modal_damping_unchecked", "clip_torque", "TorqueLimiter"]
 
 
 def impedance_torque(
@@ -98,17 +98,48 @@ def clip_torque(
         max_step: per-joint change allowed per tick (m,) [N m] (the rate limit times the period), or None.
 
     The result respects both limits: the rate-limited torque lies between ``previous`` and the
-    clipped ``tau``, both within ``+-limit``.
+    clipped ``tau``, both within ``+-limit``. (The checks run on Python floats: for the m ~ 10 joints
+    of an arm one pass over a list is cheaper than numpy's per-call overhead; numpy clips.)
     """
     saturated = rate_saturated = False
-    if limit is not None:
-        over = np.abs(tau) > limit
-        if over.any():
-            saturated = True
-            np.clip(tau, -limit, limit, out=tau)
+    t = tau.tolist()
+    if limit is not None and any(x > L or x < -L for x, L in zip(t, limit.tolist(), strict=True)):
+        saturated = True
+        np.clip(tau, -limit, limit, out=tau)
+        t = tau.tolist()
     if max_step is not None and previous is not None:
-        lo, hi = previous - max_step, previous + max_step
-        if (tau < lo).any() or (tau > hi).any():
+        steps = zip(t, previous.tolist(), max_step.tolist(), strict=True)
+        if any(x - p > S or p - x > S for x, p, S in steps):
             rate_saturated = True
-            np.clip(tau, lo, hi, out=tau)
+            np.clip(tau, previous - max_step, previous + max_step, out=tau)
     return tau, saturated, rate_saturated
+
+
+class TorqueLimiter:
+    """:func:`clip_torque` with its limits fixed once: the per-tick path of a sampled loop.
+
+    Args:
+        limit: per-joint torque limits (m,) [N m], or None.
+        max_step: per-joint change allowed per tick (m,) [N m], or None.
+
+    The check runs in one pass over Python floats (cheaper than numpy's per-call overhead for an
+    arm's m ~ 10 joints); numpy clips only where a limit acts.
+    """
+
+    def __init__(self, limit: np.ndarray | None, max_step: np.ndarray | None) -> None:
+        self.limit, self.max_step = limit, max_step
+        self._L = None if limit is None else limit.tolist()
+        self._S = None if max_step is None else max_step.tolist()
+
+    def apply(self, tau: np.ndarray, previous: np.ndarray | None) -> tuple[np.ndarray, bool, bool]:
+        """``(tau, saturated, rate_saturated)``, ``tau`` clipped in place (``previous``: the last tick's)."""
+        L, S = self._L, self._S
+        t = tau.tolist()
+        if L is not None and S is not None and previous is not None:
+            p = previous.tolist()
+            if all(-l <= x <= l and -s <= x - y <= s for x, y, l, s in zip(t, p, L, S, strict=True)):
+                return tau, False, False
+        elif L is not None and S is None:
+            if all(-l <= x <= l for x, l in zip(t, L, strict=True)):
+                return tau, False, False
+        return clip_torque(tau, self.limit, previous, self.max_step)

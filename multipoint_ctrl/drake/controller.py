@@ -158,6 +158,8 @@ class MultiPointComplianceController(LeafSystem):
             self.DeclarePerStepDiscreteUpdateEvent(self._count_step)
         else:
             self.DeclarePeriodicDiscreteUpdateEvent(law.period, 0.0, self._tick)
+            # the same tick on demand (CalcForcedDiscreteVariableUpdate): a driver-paced loop
+            self.DeclareForcedDiscreteUpdateEvent(self._tick)
             held = {self.xd_ticket()}
             self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_held, held)
             self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_held_status, held)
@@ -285,7 +287,7 @@ class MultiPointComplianceController(LeafSystem):
     def _evaluate(self, context: Context) -> tuple[np.ndarray, int]:
         q, v, q_d, v_d = self._states(context)
         law = self._law
-        tau, flags = law.evaluate(q, v, q_d, v_d, self._memory(context), self._gains(context))
+        tau, flags = law.evaluate(q, v, q_d, v_d, lambda: self._memory(context), self._gains(context))
         return tau, flags
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:

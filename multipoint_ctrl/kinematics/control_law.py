@@ -36,15 +36,14 @@ tank that damping fills; what the tank cannot pay is not applied.
 from __future__ import annotations
 
 import math
-import threading
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from ..core import validate as V
-from ..core.law import clip_torque, impedance_torque, modal_damping, modal_damping_unchecked
+from ..core.law import TorqueLimiter, impedance_torque, modal_damping, modal_damping_unchecked
 from ..core.tank import EnergyTank, tank_step
 from ..errors import InputError
 from .multipoint import MultiPointCompliance
@@ -99,6 +98,9 @@ STATUS_FIELDS = (
     "ticks",
 )
 _FLAG_OF_FIELD = (_FAULT, FALLBACK, SATURATED, RATE_SATURATED, TANK_LIMITED)
+
+#: The memory, or a function that returns it where it is needed (the continuous path reads it rarely).
+MemoryLike = np.ndarray | Callable[[], np.ndarray]
 
 
 class ComplianceLaw:
@@ -187,12 +189,14 @@ class ComplianceLaw:
             )
         self.torque_rate_limit = rate
         self.max_step = None if rate is None else rate * float(self.period or 0.0)
+        self._limiter = TorqueLimiter(self.torque_limit, self.max_step)  # the sampled tick's
+        self._limiter_continuous = TorqueLimiter(self.torque_limit, None)
         self.tank = tank
-        self._lock = threading.Lock()  # mp's kinematics (one Pinocchio Data) serve one call at a time
-        # the memory layout: [tau (m) | K in use (m*m) | tank level | q_last (m) | flags | counts (5) | ticks]
+        # the memory: [tau (m) | K in use (m*m) | tank level | K is K_c | q_last (m) | flags | counts (5) | ticks]
         self._i_K = m
         self._i_tank = m + m * m
-        self._i_q = self._i_tank + 1
+        self._i_Kc = self._i_tank + 1  # 1.0 while the gains in use are K_j(q_c) itself
+        self._i_q = self._i_Kc + 1
         self._i_flags = self._i_q + m
         self._i_counts = self._i_flags + 1
         self._i_ticks = self._i_counts + len(_FLAG_OF_FIELD)
@@ -224,10 +228,10 @@ class ComplianceLaw:
         """
         mem = np.zeros(self.memory_size)
         if self.gravity_compensation:
-            with self._lock:
-                mem[: self.m] = self.mp.robot.gravity(self.q_c)
+            mem[: self.m] = self.mp.robot.gravity(self.q_c)
         mem[self._i_K : self._i_tank] = self.K_c.ravel()
         mem[self._i_tank] = 0.0 if self.tank is None else self.tank.level0
+        mem[self._i_Kc] = 1.0
         mem[self._i_q : self._i_flags] = self.q_c
         return mem
 
@@ -252,6 +256,11 @@ class ComplianceLaw:
         if q is not None and not flags & (FAULT_POSITION | FAULT_DESIRED):
             memory[self._i_q : self._i_flags] = q
 
+    def gains_in_use(self, memory: np.ndarray) -> np.ndarray:
+        """The gains the last tick applied (m x m), as the tank keeps them (with a tank only)."""
+        out: np.ndarray = memory[self._i_K : self._i_tank].reshape(self.m, self.m)
+        return out
+
     def last_finite_q(self, memory: np.ndarray) -> np.ndarray:
         """The last finite measured position kept in ``memory``."""
         out: np.ndarray = memory[self._i_q : self._i_flags]
@@ -265,13 +274,18 @@ class ComplianceLaw:
         where there is no usable ``K_j(q)``.
         """
         B: np.ndarray | float = self.B_c if self.b is None else self.b
-        with self._lock:
+        mp, kernel = self.mp, self.mp.kernel
+        with mp.lock:  # one Pinocchio Data per arm: one configuration at a time
             try:
-                K, _ = self.mp.stiffness(q)
+                # q is a finite float vector here: the certified kernel directly (what stiffness(q)
+                # does first), else stiffness(q) (finite K_j or None)
+                K = None if kernel is None else kernel.evaluate(mp.static.update(q))
+                if K is None:
+                    K, _ = mp.stiffness(q)
             except Exception:  # a control loop must not crash: K_j(q_c) stands in
                 K = None
-            M = self.mp.robot.mass_matrix(q) if self.zeta is not None and K is not None else None
-        if K is None or not math.isfinite(float(K.sum())):
+            M = mp.robot.mass_matrix(q) if self.zeta is not None and K is not None else None
+        if K is None:
             return self.K_c, B, True
         if M is not None:
             B_q = modal_damping_unchecked(K, M, float(self.zeta or 0.0))
@@ -291,7 +305,7 @@ class ComplianceLaw:
         v: np.ndarray,
         q_d: np.ndarray,
         v_d: np.ndarray | None,
-        memory: np.ndarray,
+        memory: MemoryLike,
         gains: tuple[np.ndarray, np.ndarray | float, bool] | None = None,
         *,
         tick: bool = False,
@@ -303,7 +317,8 @@ class ComplianceLaw:
             v: the measured velocity (m,) [rad/s].
             q_d: the desired position (m,) [rad].
             v_d: the desired velocity (m,) [rad/s], or None (zero).
-            memory: the law's memory (read; written when ``tick``).
+            memory: the law's memory (read; written when ``tick``), or a function that returns it
+                (read only where needed: a fault, a limit).
             gains: ``(K, B, fallback)`` where the caller has them (e.g. cached at the desired
                 configuration); default: from the gains mode.
             tick: a sampled-mode tick: apply the rate limit and the tank against ``memory`` and write
@@ -312,7 +327,9 @@ class ComplianceLaw:
         flags = 0
         if not math.isfinite(sum(q.tolist())):
             flags |= FAULT_POSITION
-        if not math.isfinite(sum(q_d.tolist())) or (v_d is not None and not math.isfinite(sum(v_d.tolist()))):
+        if q_d is not self.q_c and (  # q_c is finite
+            not math.isfinite(sum(q_d.tolist())) or (v_d is not None and not math.isfinite(sum(v_d.tolist())))
+        ):
             flags |= FAULT_DESIRED
         if flags:
             return self._hold(memory, flags, tick)
@@ -331,46 +348,52 @@ class ComplianceLaw:
         K, B, fallback = gains
         if fallback:
             flags |= FALLBACK
-        tank_level = 0.0
-        if tick and self.tank is not None:
+        tank = self.tank
+        if tick and tank is not None:
+            assert not callable(memory)  # a tick writes the memory
             dv = v if v_d is None else v - v_d
             power = B * float(dv @ dv) if isinstance(B, float) else float(dv @ B @ dv)  # dv^T B dv >= 0
             dissipated = float(self.period or 0.0) * power
-            K_old = memory[self._i_K : self._i_tank].reshape(self.m, self.m)
-            K, tank_level, limited = tank_step(
-                float(memory[self._i_tank]), self.tank.capacity, K_old, K, q - q_d, dissipated
-            )
-            if limited:
-                flags |= TANK_LIMITED
-        g = None
-        if self.gravity_compensation:
-            with self._lock:
-                g = self.mp.robot.gravity(q)
+            level = float(memory[self._i_tank])
+            if K is self.K_c and memory[self._i_Kc] == 1.0:  # the same gains: nothing to pay
+                memory[self._i_tank] = min(tank.capacity, level + dissipated)
+            else:
+                K_old = memory[self._i_K : self._i_tank].reshape(self.m, self.m)
+                K, memory[self._i_tank], limited = tank_step(level, tank.capacity, K_old, K, q - q_d, dissipated)
+                if limited:
+                    flags |= TANK_LIMITED
+                memory[self._i_K : self._i_tank] = K.ravel()
+                memory[self._i_Kc] = 1.0 if K is self.K_c else 0.0
+        g = self.mp.robot.gravity(q) if self.gravity_compensation else None
         tau = impedance_torque(K, B, q, v, q_d, g, v_d)
         if not math.isfinite(sum(tau.tolist())):  # K or B not finite: cannot happen with mp's promise
             return self._hold(memory, flags | FALLBACK, tick)
-        prev = memory[: self.m] if tick else None
-        tau, sat, rate_sat = clip_torque(tau, self.torque_limit, prev, self.max_step if tick else None)
-        flags |= (SATURATED if sat else 0) | (RATE_SATURATED if rate_sat else 0)
+        if tick and self.max_step is not None:
+            assert not callable(memory)  # a tick writes the memory
+            tau, sat, rate_sat = self._limiter.apply(tau, memory[: self.m])
+            flags |= (SATURATED if sat else 0) | (RATE_SATURATED if rate_sat else 0)
+        elif self.torque_limit is not None:
+            tau, sat, _ = self._limiter_continuous.apply(tau, None)
+            flags |= SATURATED if sat else 0
         if tick:
+            assert not callable(memory)
             memory[: self.m] = tau
-            memory[self._i_K : self._i_tank] = K.ravel()
-            memory[self._i_tank] = tank_level
             self.record(memory, flags, q)
         return tau, flags
 
-    def _hold(self, memory: np.ndarray, flags: int, tick: bool) -> tuple[np.ndarray, int]:
+    def _hold(self, memory: MemoryLike, flags: int, tick: bool) -> tuple[np.ndarray, int]:
         """The torque where the state cannot be used.
 
         The last torque (sampled mode), or gravity at the last finite position (zero without
         gravity compensation).
         """
+        if callable(memory):
+            memory = memory()
         if tick or self.period is not None:
             tau = np.array(memory[: self.m])
         elif self.gravity_compensation:
-            with self._lock:
-                tau = self.mp.robot.gravity(self.last_finite_q(memory))
-            tau, sat, _ = clip_torque(tau, self.torque_limit)
+            tau = self.mp.robot.gravity(self.last_finite_q(memory))
+            tau, sat, _ = self._limiter_continuous.apply(tau, None)
             flags |= SATURATED if sat else 0
         else:
             tau = np.zeros(self.m)

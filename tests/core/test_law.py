@@ -1,0 +1,65 @@
+"""The torque law's pieces (core/law.py): eq. (19) by hand, modal damping, the torque limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from multipoint_ctrl.core.law import TorqueLimiter, clip_torque, impedance_torque, modal_damping
+
+
+def test_impedance_torque_by_hand(rng):
+    m = 5
+    K, B = np.diag(rng.uniform(1, 5, m)), np.diag(rng.uniform(0.1, 1, m))
+    q, v, q_d, v_d, g = (rng.standard_normal(m) for _ in range(5))
+    np.testing.assert_allclose(impedance_torque(K, B, q, v, q_d), -K @ (q - q_d) - B @ v, rtol=1e-14)
+    np.testing.assert_allclose(
+        impedance_torque(K, B, q, v, q_d, g, v_d), -K @ (q - q_d) - B @ (v - v_d) + g, rtol=1e-14
+    )
+    np.testing.assert_allclose(impedance_torque(K, 0.7, q, v, q_d), -K @ (q - q_d) - 0.7 * v, rtol=1e-14)
+
+
+def test_modal_damping_gives_every_mode_the_ratio(rng):
+    m = 6
+    A = rng.standard_normal((m, m))
+    K, M = A @ A.T + m * np.eye(m), np.diag(rng.uniform(0.1, 2.0, m))
+    B = modal_damping(K, M, 0.7)
+    lam, Phi = scipy.linalg.eigh(K, M)
+    np.testing.assert_allclose(Phi.T @ B @ Phi, np.diag(2 * 0.7 * np.sqrt(lam)), atol=1e-10)
+
+
+def limits_reference(tau, limit, previous, step):
+    out = np.clip(tau, -limit, limit) if limit is not None else tau.copy()
+    if step is not None:
+        out = np.clip(out, previous - step, previous + step)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["limit", "step", "both"])
+def test_clip_torque_respects_both_limits_and_flags_them(rng, kind):
+    m = 7
+    for _ in range(300):
+        limit = rng.uniform(1.0, 20.0, m) if kind != "step" else None
+        step = rng.uniform(0.1, 2.0, m) if kind != "limit" else None
+        previous = rng.uniform(-1, 1, m) * (limit if limit is not None else 10.0)
+        tau = rng.uniform(-40, 40, m)
+        expected = limits_reference(tau, limit, previous, step)
+        got, sat, rate = clip_torque(tau.copy(), limit, previous, step)
+        np.testing.assert_array_equal(got, expected)
+        assert sat == (limit is not None and bool(np.any(np.abs(tau) > limit)))
+        if limit is not None:
+            assert np.all(np.abs(got) <= limit)
+        if step is not None:
+            # (previous + step) - previous rounds to step within one ulp of |previous|
+            assert np.all(np.abs(got - previous) <= step + 2 * np.spacing(np.abs(previous) + step))
+        got2, sat2, rate2 = TorqueLimiter(limit, step).apply(tau.copy(), previous if step is not None else None)
+        np.testing.assert_array_equal(got2, got)
+        assert (sat2, rate2) == (sat, rate)
+
+
+def test_limits_that_do_not_act_change_nothing(rng):
+    tau = rng.uniform(-1, 1, 6)
+    got, sat, rate = TorqueLimiter(np.full(6, 5.0), np.full(6, 5.0)).apply(tau.copy(), tau + 0.1)
+    np.testing.assert_array_equal(got, tau)
+    assert not sat and not rate

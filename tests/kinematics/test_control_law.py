@@ -1,0 +1,193 @@
+"""The controller's law (kinematics/control_law.py): gains modes, bad readings, limits, memory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from multipoint_ctrl.errors import InputError
+from multipoint_ctrl.kinematics.control_law import (
+    FAULT_DESIRED,
+    FAULT_POSITION,
+    FAULT_VELOCITY,
+    RATE_SATURATED,
+    SATURATED,
+    STATUS_FIELDS,
+    ComplianceLaw,
+    status_dict,
+)
+from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
+
+
+@pytest.fixture(scope="module")
+def panda_mp(panda):
+    import multipoint_ctrl as mpc
+
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.002] * 3 + [0.02] * 3)
+    return mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+
+
+def test_gains_modes(paper_mp, paper_q, rng):
+    q, v = paper_q + rng.uniform(-0.2, 0.2, 6), rng.uniform(-1, 1, 6)
+    q_d = paper_q + rng.uniform(-0.1, 0.1, 6)
+    K_q, K_d, K_c = (paper_mp.solve(x).K_joint for x in (q, q_d, paper_q))
+    for gains, K in (("desired", K_d), ("measured", K_q), ("fixed", K_c)):
+        law = ComplianceLaw(paper_mp, paper_q, gains=gains, damping=1.5)
+        tau, flags = law.evaluate(q, v, q_d, None, law.initial_memory())
+        np.testing.assert_allclose(tau, -K @ (q - q_d) - 1.5 * v, rtol=1e-10, atol=1e-12)
+        assert flags == 0
+        # the default set-point: desired gains are K_j(q_c), as fixed ones
+        tau_c, _ = law.evaluate(q, v, law.q_c, None, law.initial_memory())
+        K0 = K_q if gains == "measured" else K_c
+        np.testing.assert_allclose(tau_c, -K0 @ (q - paper_q) - 1.5 * v, rtol=1e-10, atol=1e-12)
+
+
+def test_every_step_is_a_deprecated_alias(paper_mp, paper_q):
+    with pytest.warns(DeprecationWarning, match="every_step"):
+        law = ComplianceLaw(paper_mp, paper_q, gains="every_step")
+    assert law.gains == "measured"
+
+
+def test_non_finite_velocity_drops_that_joints_damping_only(panda_mp):
+    law = ComplianceLaw(panda_mp, PANDA_Q_READY, damping=2.0, gravity_compensation=True)
+    q, v = PANDA_Q_READY + 0.05, np.full(7, 0.3)
+    v_bad = v.copy()
+    v_bad[3] = np.nan
+    tau, flags = law.evaluate(q, v_bad, law.q_c, None, law.initial_memory())
+    v_ref = v.copy()
+    v_ref[3] = 0.0
+    expected = -law.K_c @ (q - PANDA_Q_READY) - 2.0 * v_ref + panda_mp.robot.gravity(q)
+    np.testing.assert_allclose(tau, expected, rtol=1e-12)
+    assert flags == FAULT_VELOCITY
+
+
+def test_non_finite_position_keeps_gravity_at_the_last_finite_position(panda_mp):
+    law = ComplianceLaw(panda_mp, PANDA_Q_READY, gravity_compensation=True)
+    memory = law.initial_memory()
+    q_good = PANDA_Q_READY + 0.1
+    law.record(memory, 0, q_good)  # the last finite reading
+    q_bad = q_good.copy()
+    q_bad[1] = np.inf
+    tau, flags = law.evaluate(q_bad, np.zeros(7), law.q_c, None, memory)
+    np.testing.assert_allclose(tau, panda_mp.robot.gravity(q_good), rtol=1e-14)
+    assert flags == FAULT_POSITION
+    # sampled mode holds the last torque it computed from a finite state
+    sampled = ComplianceLaw(panda_mp, PANDA_Q_READY, gravity_compensation=True, period=1e-3)
+    memory = sampled.initial_memory()
+    tau_good, _ = sampled.evaluate(q_good, np.zeros(7), sampled.q_c, None, memory, tick=True)
+    tau_held, flags = sampled.evaluate(q_bad, np.zeros(7), sampled.q_c, None, memory, tick=True)
+    np.testing.assert_array_equal(tau_held, tau_good)
+    assert flags == FAULT_POSITION
+    assert status_dict(sampled.status(memory))["fault_count"] == 1.0
+
+
+def test_non_finite_desired_state_holds(paper_mp, paper_q):
+    law = ComplianceLaw(paper_mp, paper_q)
+    q_d = paper_q.copy()
+    q_d[0] = np.nan
+    tau, flags = law.evaluate(paper_q + 0.1, np.zeros(6), q_d, None, law.initial_memory())
+    np.testing.assert_array_equal(tau, np.zeros(6))  # no gravity compensation on the planar arm
+    assert flags == FAULT_DESIRED
+
+
+def test_limits_in_a_tick(paper_mp, paper_q):
+    law = ComplianceLaw(paper_mp, paper_q, period=1e-3, torque_limit=2.0, torque_rate_limit=500.0)
+    memory = law.initial_memory()
+    previous = np.zeros(6)
+    for _ in range(10):  # a large deflection: the rate limit ramps the torque, then the limit holds it
+        tau, flags = law.evaluate(paper_q + 0.5, np.zeros(6), law.q_c, None, memory, tick=True)
+        assert np.all(np.abs(tau) <= 2.0) and np.all(np.abs(tau - previous) <= 0.5 + 1e-15)
+        assert flags & (SATURATED | RATE_SATURATED)
+        previous = tau
+    s = status_dict(law.status(memory))
+    assert s["ticks"] == 10 and s["saturation_count"] + s["rate_saturation_count"] >= 10
+
+
+def test_urdf_torque_limits(panda_mp):
+    law = ComplianceLaw(panda_mp, PANDA_Q_READY, torque_limit="urdf")
+    np.testing.assert_array_equal(law.torque_limit, panda_mp.robot.model.effortLimit)
+    assert law.torque_limit[0] == pytest.approx(87.0)
+
+
+def test_status_layout(paper_mp, paper_q):
+    law = ComplianceLaw(paper_mp, paper_q, period=1e-3, energy_tank=0.5)
+    s = law.status(law.initial_memory())
+    assert s.shape == (len(STATUS_FIELDS),)
+    d = status_dict(s)
+    assert d["tank_energy"] == 0.5 and d["ticks"] == 0.0 and d["fault"] == 0.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(gains="sometimes"), "gains: expected one of 'desired', 'measured', 'fixed'"),
+        (dict(torque_rate_limit=100.0), "period: expected a control period"),
+        (dict(energy_tank=1.0), "period: expected a control period"),
+        (dict(period=0.0), "period: expected a positive"),
+        (dict(torque_limit=-1.0), "torque_limit: expected positive finite limits"),
+        (dict(torque_limit=np.ones(3)), r"torque_limit: expected shape \(6,\)"),
+        (dict(torque_limit="effort"), 'torque_limit: expected None, "urdf" or per-joint limits'),
+        (dict(period=1e-3, torque_rate_limit="urdf"), "torque_rate_limit: expected None or per-joint limits"),
+        (dict(period=1e-3, energy_tank="full"), "energy_tank: expected None, an energy"),
+    ],
+)
+def test_law_validation(paper_mp, paper_q, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        ComplianceLaw(paper_mp, paper_q, **kwargs)
+
+
+def driven_loops(law, loops, omega, r, direction):
+    """Tick ``law`` along ``loops`` closed circles in joints 3 and 4 (a prescribed motion): the
+    energy books of the run. ``W`` is the controller's work on the arm, ``sum tau_k . dq_k``; it
+    splits exactly into ``G`` (what the gain changes put in: ``1/2 e^T (K_k - K_{k-1}) e``),
+    ``-dH`` (the spring energy, ``1/2 e^T K e``, from start to end), ``Z`` (the work a spring held
+    over a tick does beyond the continuous one: ``1/2 dq^T K_k dq``) and the damping's work."""
+    T = law.period
+    n = int(round(loops * 2 * np.pi / omega / T))
+    t = np.arange(n + 1) * T
+    q = np.tile(law.q_c, (n + 1, 1))
+    v = np.zeros_like(q)
+    q[:, 2] += r * (np.cos(omega * t) - 1.0)
+    q[:, 3] += direction * r * np.sin(omega * t)
+    v[:, 2] = -r * omega * np.sin(omega * t)
+    v[:, 3] = direction * r * omega * np.cos(omega * t)
+    memory = law.initial_memory()
+    books = dict(W=0.0, G=0.0, Z=0.0, damping=0.0, filled=0.0)
+    K_prev = law.K_c
+    H0 = 0.0
+    for k in range(n):
+        tau, _ = law.evaluate(q[k], v[k], law.q_c, None, memory, tick=True)
+        K = law.gains_in_use(memory).copy() if law.tank is not None else law.gains_at(q[k])[0]
+        e, dq = q[k] - law.q_c, q[k + 1] - q[k]
+        books["W"] += float(tau @ dq)
+        books["G"] += 0.5 * float(e @ (K - K_prev) @ e)
+        books["Z"] += 0.5 * float(dq @ K @ dq)
+        books["damping"] += -law.b * float(v[k] @ dq)
+        books["filled"] += T * law.b * float(v[k] @ v[k])
+        K_prev = K
+    e_end = q[n] - law.q_c
+    books["dH"] = 0.5 * float(e_end @ K_prev @ e_end) - H0
+    books["status"] = status_dict(law.status(memory))
+    return books
+
+
+def test_the_tank_bounds_what_gain_changes_supply_over_50_driven_loops(paper_mp, paper_q):
+    """Measured gains along closed joint loops supply net energy (the field is not conservative);
+    the tank caps what they supply at its initial level plus what the damping dissipated."""
+    loops, omega, r, b, E0 = 50, 2 * np.pi, 0.3, 0.05, 0.5
+    runs = {}
+    for label, kwargs in (("measured", {}), ("tank", dict(energy_tank=E0))):
+        law = ComplianceLaw(paper_mp, paper_q, gains="measured", damping=b, period=1e-3, **kwargs)
+        runs[label] = driven_loops(law, loops, omega, r, direction=-1)
+    for books in runs.values():  # the books balance: W = G - dH + Z + damping, to round-off
+        parts = books["G"] - books["dH"] + books["Z"] + books["damping"]
+        assert books["W"] == pytest.approx(parts, rel=1e-9, abs=1e-9)
+    free, tank = runs["measured"], runs["tank"]
+    assert free["G"] > 10.0  # joules the gain changes put in over the 50 loops, without a tank
+    assert tank["status"]["tank_limited_count"] > 0  # the tank acted
+    assert tank["G"] <= E0 + tank["filled"] + 1e-9
+    # the controller's net work, the sampling's excess Z separated: at most the initial energy, up to
+    # the difference between the fill (dissipation at the sampled velocity) and the damper's work
+    net = tank["W"] - tank["Z"] + tank["dH"]
+    assert net <= E0 + abs(tank["filled"] + tank["damping"]) + 1e-9
+    assert free["W"] - free["Z"] + free["dH"] > E0 + 10.0
