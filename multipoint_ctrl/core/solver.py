@@ -171,6 +171,12 @@ def solve_svd(J: np.ndarray, pb: Problem) -> ComplianceSolution:
                 K_joint = Vp_t.T @ Cjb_inv @ Vp_t + Vperp @ np.linalg.inv(N_perp) @ Vperp.T
         if K_joint is not None:
             K_joint = 0.5 * (K_joint + K_joint.T)
+    if p < min(rows, m):
+        # the rank cut dropped singular values of J that may be far from zero (rank_tol): describe
+        # the C_joint returned through the J given, not through its truncation J_a J_b
+        C_achieved = J @ C_joint @ J.T
+        C_achieved = 0.5 * (C_achieved + C_achieved.T)
+        cost = weighted_cost(C, C_achieved, Wv)
 
     return ComplianceSolution(
         C_joint=C_joint,
