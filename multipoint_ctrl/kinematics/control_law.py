@@ -274,25 +274,28 @@ class ComplianceLaw:
         where there is no usable ``K_j(q)``.
         """
         B: np.ndarray | float = self.B_c if self.b is None else self.b
-        mp, kernel = self.mp, self.mp.kernel
-        with mp.lock:  # one Pinocchio Data per arm: one configuration at a time
+        mp = self.mp
+        if self.zeta is None:
             try:
-                # q is a finite float vector here: the certified kernel directly (what stiffness(q)
-                # does first), else stiffness(q) (finite K_j or None)
-                K = None if kernel is None else kernel.evaluate(mp.static.update(q))
-                if K is None:
-                    K, _ = mp.stiffness(q)
+                K, _ = mp.stiffness(q)  # a finite K_j or None
             except Exception:  # a control loop must not crash: K_j(q_c) stands in
                 K = None
-            M = mp.robot.mass_matrix(q) if self.zeta is not None and K is not None else None
-        if K is None:
+            return (self.K_c, B, True) if K is None else (K, B, False)
+        with mp.lock:  # one Pinocchio Data per arm: K_j(q) and M(q) at the same configuration
+            try:
+                K, _ = mp.stiffness(q)
+                M = None if K is None else mp.robot.mass_matrix(q)
+            except Exception:
+                K = M = None
+        if K is None or M is None or not np.isfinite(K).all():
             return self.K_c, B, True
-        if M is not None:
-            B_q = modal_damping_unchecked(K, M, float(self.zeta or 0.0))
-            if not np.isfinite(B_q).all():
-                return self.K_c, B, True
-            B = B_q
-        return K, B, False
+        try:
+            B_q = modal_damping_unchecked(K, M, self.zeta)
+        except Exception:  # (a K_j that is not positive definite, say)
+            return self.K_c, B, True
+        if not np.isfinite(B_q).all():
+            return self.K_c, B, True
+        return K, B_q, False
 
     def constant_gains(self) -> tuple[np.ndarray, np.ndarray | float, bool]:
         """The gains at ``q_c``: those of ``"fixed"``, and of ``"desired"`` at the default set-point."""
@@ -366,8 +369,12 @@ class ComplianceLaw:
                 memory[self._i_Kc] = 1.0 if K is self.K_c else 0.0
         g = self.mp.robot.gravity(q) if self.gravity_compensation else None
         tau = impedance_torque(K, B, q, v, q_d, g, v_d)
-        if not math.isfinite(sum(tau.tolist())):  # K or B not finite: cannot happen with mp's promise
-            return self._hold(memory, flags | FALLBACK, tick)
+        if not math.isfinite(sum(tau.tolist())):  # K or B not finite (a stiffness that broke its promise)
+            flags |= FALLBACK
+            K, B, _ = self.constant_gains()
+            tau = impedance_torque(K, B, q, v, q_d, g, v_d)
+            if not math.isfinite(sum(tau.tolist())):
+                return self._hold(memory, flags, tick)
         if tick and self.max_step is not None:
             assert not callable(memory)  # a tick writes the memory
             tau, sat, rate_sat = self._limiter.apply(tau, memory[: self.m])
