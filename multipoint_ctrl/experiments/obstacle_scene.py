@@ -226,6 +226,7 @@ def run_obstacle_scene(
             _disturbance(cfg, profile),
             observe=[end, v1],
             damping=cfg.damping,
+            gains="measured",  # obstacle-driven points follow the measured configuration
             time_step=cfg.time_step,
             sample_dt=cfg.sample_dt,
         )

@@ -263,6 +263,7 @@ def run_panda_demo(
             _disturbance(cfg),
             observe=[hand, elbow],
             damping=cfg.damping,
+            gains="measured",  # obstacle-driven points follow the measured configuration
             gravity_compensation=True,
             time_step=cfg.time_step,
             sample_dt=cfg.sample_dt,
