@@ -1,0 +1,196 @@
+"""The controller on a real torque loop: no stall, sampled like continuous, limits kept, bad readings,
+a plant that does not match, one System on many Contexts (drake/controller.py in closed loops)."""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import VectorLogSink
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse, Step, simulate, urdf_for_drake
+from multipoint_ctrl.drake.plant import add_arm_plant
+from multipoint_ctrl.errors import InputError
+from multipoint_ctrl.experiments.scenarios import PAPER_FORCE
+from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
+
+
+@pytest.fixture(scope="module")
+def panda_mp(panda):
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.002] * 3 + [0.02] * 3)
+    return mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+
+
+def test_default_gains_do_not_stall_where_measured_gains_do(paper_mp, paper_q):
+    """From the straight (singular) arm: K_j(q) loses stiffness along q - q_c, K_j(q_c) does not."""
+    straight = np.zeros(6)
+    default = simulate(paper_mp, paper_q, 100.0, q0=straight, damping=1.0, sample_dt=0.5)
+    measured = simulate(paper_mp, paper_q, 100.0, q0=straight, damping=1.0, sample_dt=0.5, gains="measured")
+    assert default.meta["gains"] == "desired"
+    assert np.abs(default.q[-1] - paper_q).max() < 1e-3
+    assert np.abs(measured.q[-1] - paper_q).max() > 0.5  # the stall the default removes
+
+
+@pytest.mark.parametrize("gains", ["desired", "measured"])
+def test_sampled_1khz_is_close_to_continuous_on_the_paper_arm(paper_mp, paper_q, gains):
+    push = Disturbance("tip", force=PAPER_FORCE, profile=Pulse(0.1, 0.1))
+    runs = {
+        period: simulate(paper_mp, paper_q, 1.0, push, damping=1.0, gains=gains, period=period, sample_dt=1e-3)
+        for period in (None, 1e-3)
+    }
+    for point in ("end", "v1"):
+        cont, samp = runs[None].peak[point], runs[1e-3].peak[point]
+        scale = np.abs(cont).max()
+        assert np.abs(samp - cont).max() < 0.03 * scale, (point, cont, samp)
+    assert runs[1e-3].meta["ticks"] == 1000  # t = 0, 1 ms, ..., 999 ms
+
+
+def test_sampled_1khz_is_close_to_continuous_on_the_panda(panda_mp):
+    push = Disturbance("panda_hand", force=(10.0, 0.0, 0.0), profile=Step(0.05, 0.3))
+    kw = dict(damping=2.0, gravity_compensation=True, sample_dt=1e-3)
+    cont = simulate(panda_mp, PANDA_Q_READY, 0.6, push, **kw)
+    samp = simulate(panda_mp, PANDA_Q_READY, 0.6, push, period=1e-3, **kw)
+    scale = np.abs(cont.displacements["hand"][:, :3]).max()
+    assert scale > 5e-3  # the hand does move
+    assert np.abs(samp.displacements["hand"] - cont.displacements["hand"]).max() < 0.03 * scale
+
+
+def test_limits_are_never_exceeded_in_closed_loop(paper_mp, paper_q):
+    limit, rate, period = 3.0, 200.0, 1e-3
+    push = Disturbance("tip", force=PAPER_FORCE, profile=Pulse(0.1, 0.1))
+    res = simulate(
+        paper_mp,
+        paper_q,
+        1.0,
+        push,
+        damping=1.0,
+        period=period,
+        torque_limit=limit,
+        torque_rate_limit=rate,
+        sample_dt=period,
+    )
+    tau = res.tau
+    assert np.abs(tau).max() <= limit
+    steps = np.abs(np.diff(tau, axis=0))
+    assert steps.max() <= rate * period * (1.0 + 1e-12)
+    assert res.meta["saturation_count"] > 0 and res.meta["rate_saturation_count"] > 0  # they did act
+
+
+class VelocityFault(LeafSystem):
+    """Passes a plant's state on, with joint ``joint``'s velocity NaN for ``t_on <= t < t_off``."""
+
+    def __init__(self, n: int, index: int, t_on: float, t_off: float):
+        super().__init__()
+        self.index, self.window = index, (t_on, t_off)
+        self.DeclareVectorInputPort("x", n)
+        self.DeclareVectorOutputPort("x_faulty", n, self._calc, {self.all_sources_ticket()})
+
+    def _calc(self, context, output: BasicVector) -> None:
+        x = np.array(self.get_input_port(0).Eval(context))
+        if self.window[0] <= context.get_time() < self.window[1]:
+            x[self.index] = np.nan
+        output.SetFromVector(x)
+
+
+def test_a_nan_velocity_keeps_the_panda_hanging(panda_mp):
+    """One joint's velocity reading goes NaN for half a second: gravity compensation and the spring
+    stay, only that joint's damping drops; the hand stays within millimetres."""
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(1e-3))
+    add_arm_plant(plant, panda_mp.robot)
+    plant.Finalize()
+    m = panda_mp.robot.nv
+    ctrl = builder.AddSystem(
+        MultiPointComplianceController(
+            panda_mp, PANDA_Q_READY, damping=2.0, gravity_compensation=True, period=1e-3, plant=plant
+        )
+    )
+    fault = builder.AddSystem(VelocityFault(2 * m, m + 3, 0.2, 0.7))
+    builder.Connect(plant.get_state_output_port(), fault.get_input_port(0))
+    builder.Connect(fault.get_output_port(0), ctrl.get_input_port_estimated_state())
+    builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port())
+    log = builder.AddSystem(VectorLogSink(2 * m, 1e-3))
+    builder.Connect(plant.get_state_output_port(), log.get_input_port())
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), PANDA_Q_READY)
+    sim.AdvanceTo(1.0)
+    qs = np.array(log.FindLog(ctx).data()).T[:, :m]
+    assert np.isfinite(qs).all()
+    hand = panda_mp.point_poses(PANDA_Q_READY)["hand"][1]
+    drift = max(np.linalg.norm(panda_mp.point_poses(q)["hand"][1] - hand) for q in qs[::10])
+    assert drift < 3e-3  # [m]
+    status = ctrl.status(ctx)
+    assert status["fault_count"] == pytest.approx(500, abs=2)  # every tick of the window counted
+
+
+def test_a_floating_plant_is_refused(planar6, paper_mp, paper_q):
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModelsFromString(urdf_for_drake(planar6), "urdf")  # the base left free
+    plant.Finalize()
+    with pytest.raises(InputError, match="(?i)floating|free|weld"):
+        MultiPointComplianceController(paper_mp, paper_q, plant=plant)
+
+
+class Ticker:
+    """Ticks a sampled-mode controller in a context of its own, one state at a time."""
+
+    def __init__(self, ctrl, x0):
+        self.ctrl, self.ctx = ctrl, ctrl.CreateDefaultContext()
+        self.fixed = ctrl.get_input_port_estimated_state().FixValue(self.ctx, x0)
+        self.discrete = self.ctx.get_discrete_state().Clone()
+
+    def __call__(self, x) -> np.ndarray:
+        self.fixed.GetMutableData().get_mutable_value().SetFromVector(x)
+        self.ctrl.CalcForcedDiscreteVariableUpdate(self.ctx, self.discrete)
+        self.ctx.SetDiscreteState(self.discrete)
+        return np.array(self.ctrl.get_output_port_actuation().Eval(self.ctx))
+
+    def status(self) -> dict:
+        return self.ctrl.status(self.ctx)
+
+
+def run_walk(ctrl, walk):
+    tick = Ticker(ctrl, walk[0])
+    return [tick(x) for x in walk], tick.status()
+
+
+@pytest.mark.parametrize("threads", [False, True])
+def test_one_controller_on_two_contexts_equals_two_controllers(paper_mp, paper_q, rng, threads):
+    """Sampled mode with memory (tank, rate limit, measured gains): one System ticked in two Contexts,
+    interleaved or from two threads, gives each Context what a controller of its own gives."""
+    kw = dict(gains="measured", damping=0.5, period=1e-3, energy_tank=0.02, torque_limit=20.0, torque_rate_limit=2000.0)
+    walks = []
+    for _ in range(2):
+        q = paper_q + np.cumsum(rng.normal(0, 0.01, (60, 6)), axis=0)
+        walks.append([np.concatenate((qk, rng.normal(0, 0.3, 6))) for qk in q])
+    expected = [run_walk(MultiPointComplianceController(paper_mp, paper_q, **kw), w) for w in walks]
+    shared = MultiPointComplianceController(paper_mp, paper_q, **kw)
+    if threads:
+        interval = sys.getswitchinterval()
+        sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows
+        try:
+            with ThreadPoolExecutor(max_workers=2) as pool:
+                got = list(pool.map(lambda w: run_walk(shared, w), walks))
+        finally:
+            sys.setswitchinterval(interval)
+    else:  # two contexts, ticked in turn
+        tickers = [Ticker(shared, w[0]) for w in walks]
+        taus: list[list[np.ndarray]] = [[], []]
+        for k in range(len(walks[0])):
+            for i in (0, 1):
+                taus[i].append(tickers[i](walks[i][k]))
+        got = [(taus[i], tickers[i].status()) for i in (0, 1)]
+    for (taus_i, status), (ref, ref_status) in zip(got, expected, strict=True):
+        for a, b in zip(taus_i, ref, strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert status == ref_status
+    assert any(s["tank_limited_count"] + s["rate_saturation_count"] > 0 for _, s in expected)  # memory mattered
