@@ -11,9 +11,17 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from ..errors import ShapeError
 from . import validate as V
 
-__all__ = ["impedance_torque", "modal_damping", "modal_damping_unchecked", "clip_torque", "TorqueLimiter"]
+__all__ = [
+    "impedance_torque",
+    "impedance_torque_unchecked",
+    "modal_damping",
+    "modal_damping_unchecked",
+    "clip_torque",
+    "TorqueLimiter",
+]
 
 
 def impedance_torque(
@@ -37,8 +45,28 @@ def impedance_torque(
         v_d: desired velocities (m,) [rad/s]; None is zero.
 
     Returns:
-        A new array (m,) [N m]; the inputs (float arrays) are not checked: this is the per-step path.
+        A new array (m,) [N m].
+
+    Raises:
+        ShapeError: ``q``, ``v``, ``q_d`` (or ``v_d``, ``gravity``) do not have ``K``'s size.
     """
+    m = K.shape[0]
+    for name, a in (("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d), ("gravity", gravity)):
+        if a is not None and np.shape(a) != (m,):
+            raise ShapeError(name, f"({m},)", np.shape(a))
+    return impedance_torque_unchecked(K, B, q, v, q_d, gravity, v_d)
+
+
+def impedance_torque_unchecked(
+    K: np.ndarray,
+    B: np.ndarray | float,
+    q: np.ndarray,
+    v: np.ndarray,
+    q_d: np.ndarray,
+    gravity: np.ndarray | None = None,
+    v_d: np.ndarray | None = None,
+) -> np.ndarray:
+    """:func:`impedance_torque` without the size checks (float arrays of one size): the per-step path."""
     tau: np.ndarray = K @ (q_d - q)  # = -K (q - q_d), exactly
     dv = v if v_d is None else v - v_d
     if isinstance(B, float):
@@ -65,6 +93,9 @@ def modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
         ``B`` (m x m) [N m s/rad], symmetric.
     """
     zeta = V.positive_scalar(zeta, "zeta")
+    M = V.matrix(M, "M")
+    M = V.symmetric_psd(M, "M", M.shape[0], definite=True)
+    K = V.symmetric_psd(K, "K", M.shape[0], definite=False)
     lam, Phi = scipy.linalg.eigh(K, M)
     return _from_modes(lam, Phi, M, zeta)
 

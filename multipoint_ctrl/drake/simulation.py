@@ -86,6 +86,8 @@ def build_diagram(
     time_step: float = 0.0,
     disturbance: Disturbance | None = None,
     collisions: bool = False,
+    visuals: bool = True,
+    joint_damping: str = "zero",
     sample_dt: float | None = None,
     meshcat: Meshcat | None = None,
     **controller_kwargs: Any,
@@ -98,10 +100,14 @@ def build_diagram(
         time_step: the plant's time step [s]; 0 (default) is a continuous plant.
         disturbance: a :class:`Disturbance` on the arm, or None.
         collisions: keep the URDF's collision geometry (default off: no contact, as in the paper).
+        visuals: keep the URDF's visual geometry (off: for URDFs whose materials or meshes Drake rejects).
+        joint_damping: ``"zero"`` (default: Pinocchio's dynamics have none; a notice says what was
+            dropped) or ``"urdf"`` (Drake applies the URDF's joint damping); see ``add_arm_plant``.
         sample_dt: add VectorLogSinks (state, actuation, wrench) publishing every ``sample_dt`` [s].
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the arm in (adds a MeshcatVisualizer).
         **controller_kwargs: passed to :class:`MultiPointComplianceController` (``damping``,
-            ``gains``, ``gravity_compensation``, ``damping_ratio``, ``desired_state_port``).
+            ``gains``, ``gravity_compensation``, ``damping_ratio``, ``desired_state_port``,
+            ``period``, ``torque_limit``, ``torque_rate_limit``, ``energy_tank``).
 
     Returns:
         The diagram and handles into it.
@@ -122,7 +128,7 @@ def build_diagram(
         sample_dt = V.positive_scalar(sample_dt, "sample_dt")
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    instance = add_arm_plant(plant, mp.robot, collisions=collisions)
+    instance = add_arm_plant(plant, mp.robot, collisions=collisions, visuals=visuals, joint_damping=joint_damping)
     plant.Finalize()
     controller = MultiPointComplianceController(mp, q_equilibrium, plant=plant, **controller_kwargs)
     builder.AddSystem(controller)
@@ -185,6 +191,8 @@ def simulate(
     time_step: float = 0.0,
     accuracy: float | None = None,
     collisions: bool = False,
+    visuals: bool = True,
+    joint_damping: str = "zero",
     meshcat: Meshcat | None = None,
     **controller_kwargs: Any,
 ) -> SimulationResult:
@@ -205,9 +213,12 @@ def simulate(
         time_step: plant time step [s]; 0 (default) is continuous (error-controlled RK3).
         accuracy: the integrator's target accuracy (continuous plant); default Drake's (RK3, 1e-4).
         collisions: keep collision geometry (default off).
+        visuals: keep visual geometry (default on).
+        joint_damping: ``"zero"`` or ``"urdf"`` (see :func:`build_diagram`).
         meshcat: a Meshcat to record the run in (published as an animation after the run).
         **controller_kwargs: :class:`MultiPointComplianceController` options (``damping``,
-            ``gains``, ``gravity_compensation``, ``damping_ratio``).
+            ``gains``, ``gravity_compensation``, ``damping_ratio``, ``period``, ``torque_limit``,
+            ``torque_rate_limit``, ``energy_tank``).
 
     Returns:
         The samples: state, torque, disturbance, and every observed point's displacement.
@@ -231,6 +242,8 @@ def simulate(
         time_step=time_step,
         disturbance=disturbance,
         collisions=collisions,
+        visuals=visuals,
+        joint_damping=joint_damping,
         sample_dt=sample_dt,
         meshcat=meshcat,
         **controller_kwargs,

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from ..core import validate as V
-from ..core.law import TorqueLimiter, impedance_torque, modal_damping, modal_damping_unchecked
+from ..core.law import TorqueLimiter, impedance_torque_unchecked, modal_damping, modal_damping_unchecked
 from ..core.tank import EnergyTank, tank_step
 from ..errors import InputError
 from .multipoint import MultiPointCompliance
@@ -368,11 +368,11 @@ class ComplianceLaw:
                 memory[self._i_K : self._i_tank] = K.ravel()
                 memory[self._i_Kc] = 1.0 if K is self.K_c else 0.0
         g = self.mp.robot.gravity(q) if self.gravity_compensation else None
-        tau = impedance_torque(K, B, q, v, q_d, g, v_d)
+        tau = impedance_torque_unchecked(K, B, q, v, q_d, g, v_d)
         if not math.isfinite(sum(tau.tolist())):  # K or B not finite (a stiffness that broke its promise)
             flags |= FALLBACK
             K, B, _ = self.constant_gains()
-            tau = impedance_torque(K, B, q, v, q_d, g, v_d)
+            tau = impedance_torque_unchecked(K, B, q, v, q_d, g, v_d)
             if not math.isfinite(sum(tau.tolist())):
                 return self._hold(memory, flags, tick)
         if tick and self.max_step is not None:

@@ -63,3 +63,25 @@ def test_limits_that_do_not_act_change_nothing(rng):
     got, sat, rate = TorqueLimiter(np.full(6, 5.0), np.full(6, 5.0)).apply(tau.copy(), tau + 0.1)
     np.testing.assert_array_equal(got, tau)
     assert not sat and not rate
+
+
+def test_impedance_torque_names_a_wrong_size(rng):
+    from multipoint_ctrl.errors import ShapeError
+
+    K = np.eye(6)
+    with pytest.raises(ShapeError, match=r"q: expected shape \(6,\), got \(5,\)"):
+        impedance_torque(K, 1.0, np.zeros(5), np.zeros(6), np.zeros(6))
+    with pytest.raises(ShapeError, match=r"gravity: expected shape \(6,\), got \(7,\)"):
+        impedance_torque(K, 1.0, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(7))
+
+
+def test_modal_damping_refuses_bad_matrices():
+    from multipoint_ctrl.errors import NotFiniteError, NotPositiveDefiniteError
+
+    K, M = np.eye(3), np.eye(3)
+    with pytest.raises(NotFiniteError, match="K: expected finite"):
+        modal_damping(np.full((3, 3), np.nan), M, 0.5)
+    with pytest.raises(NotPositiveDefiniteError, match="M: expected a symmetric positive definite"):
+        modal_damping(K, -np.eye(3), 0.5)
+    with pytest.raises(ValueError, match="zeta"):
+        modal_damping(K, M, 0.0)

@@ -394,3 +394,23 @@ def test_point_observer_local_and_callable_task_frames(planar6, rng):
         ref = mp.point_displacements(q, PAPER_Q_C)
         for name in ("a", "b"):
             np.testing.assert_allclose(got[name], ref[name], atol=1e-12)
+
+
+def test_build_diagram_passes_visuals_and_joint_damping_on(panda):
+    from pydrake.geometry import Role
+
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[0.002] * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+    kept = build_diagram(mp, PANDA_Q_READY, joint_damping="urdf")
+    bare = build_diagram(mp, PANDA_Q_READY, visuals=False, joint_damping="zero")
+
+    def damping(arm):
+        return [arm.plant.GetJointByName(j).default_damping() for j in panda.joint_names]
+
+    assert damping(kept) == pytest.approx([0.003] * 7) and damping(bare) == [0.0] * 7
+
+    def illustration(arm):
+        inspector = arm.scene_graph.model_inspector()
+        return sum(len(inspector.GetGeometries(f, Role.kIllustration)) for f in inspector.GetAllFrameIds())
+
+    assert illustration(kept) > 0 and illustration(bare) == 0
