@@ -29,7 +29,7 @@ def number(pattern: str, text: str) -> float:
 
 
 def test_every_example_is_tested():
-    tested = {"own_diagram.py", "obstacle_points.py", "own_urdf_arm.py"}
+    tested = {"own_diagram.py", "obstacle_points.py", "own_urdf_arm.py", "sampled_controller.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -53,3 +53,13 @@ def test_own_urdf_arm():
     assert "my_arm: 4 joints" in out and "square, rank 4" in out
     assert number(r"max \|J C_j J\^T - C\*\| = ([\d.e+-]+)", out) < 1e-12
     assert number(r"measured ([\d.]+) m/N", out) == pytest.approx(0.01, rel=0.03)
+
+
+def test_sampled_controller():
+    out = run("sampled_controller.py")
+    assert "gains = 'desired', period = 1 ms, 1000 ticks" in out
+    assert number(r"largest torque / its limit = ([\d.]+)", out) <= 1.0
+    assert number(r"largest torque step = ([\d.]+) N m per tick", out) <= 1.0 + 1e-9
+    assert number(r"with the rate limit acting = (\d+)", out) > 0  # the limit did act
+    assert number(r"peak hand displacement = ([\d.]+) mm", out) < 50.0  # and the hand came back into place
+    assert number(r"faults = (\d+)", out) == 0

@@ -128,9 +128,10 @@ def clip_torque(
         previous: the torque of the last tick (m,), within ``limit``; needed with ``max_step``.
         max_step: per-joint change allowed per tick (m,) [N m] (the rate limit times the period), or None.
 
-    The result respects both limits: the rate-limited torque lies between ``previous`` and the
-    clipped ``tau``, both within ``+-limit``. (The checks run on Python floats: for the m ~ 10 joints
-    of an arm one pass over a list is cheaper than numpy's per-call overhead; numpy clips.)
+    The result always respects ``limit``; it respects the rate limit as well wherever ``previous``
+    is within ``limit`` (else the torque limit wins: the torque comes back inside at once). The
+    checks run on Python floats (for an arm's m ~ 10 joints one pass over a list is cheaper than
+    numpy's per-call overhead); numpy clips.
     """
     saturated = rate_saturated = False
     t = tau.tolist()
@@ -143,6 +144,8 @@ def clip_torque(
         if any(x - p > S or p - x > S for x, p, S in steps):
             rate_saturated = True
             np.clip(tau, previous - max_step, previous + max_step, out=tau)
+            if limit is not None:  # a previous torque outside the limit: the limit wins
+                np.clip(tau, -limit, limit, out=tau)
     return tau, saturated, rate_saturated
 
 

@@ -228,7 +228,8 @@ class ComplianceLaw:
         """
         mem = np.zeros(self.memory_size)
         if self.gravity_compensation:
-            mem[: self.m] = self.mp.robot.gravity(self.q_c)
+            g = self.mp.robot.gravity(self.q_c)
+            mem[: self.m] = g if self.torque_limit is None else np.clip(g, -self.torque_limit, self.torque_limit)
         mem[self._i_K : self._i_tank] = self.K_c.ravel()
         mem[self._i_tank] = 0.0 if self.tank is None else self.tank.level0
         mem[self._i_Kc] = 1.0

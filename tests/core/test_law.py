@@ -85,3 +85,32 @@ def test_modal_damping_refuses_bad_matrices():
         modal_damping(K, -np.eye(3), 0.5)
     with pytest.raises(ValueError, match="zeta"):
         modal_damping(K, M, 0.0)
+
+
+def test_the_torque_limit_wins_over_a_previous_torque_outside_it():
+    """A previous torque beyond the limit (the gravity that held the arm, say): the rate limit alone
+    would keep the torque outside the limit; the limit is a hard rule."""
+    limit, step = np.full(3, 10.0), np.full(3, 1.0)
+    previous = np.array([22.0, -15.0, 0.0])
+    got, sat, rate = clip_torque(np.array([21.0, -14.5, 0.2]), limit, previous, step)
+    np.testing.assert_array_equal(got, [10.0, -10.0, 0.2])
+    assert sat and rate
+    got2, _, _ = TorqueLimiter(limit, step).apply(np.array([21.0, -14.5, 0.2]), previous)
+    np.testing.assert_array_equal(got2, got)
+
+
+def test_a_tick_never_leaves_the_torque_limit_under_gravity(panda):
+    import multipoint_ctrl as mpc
+    from multipoint_ctrl.kinematics.control_law import ComplianceLaw
+    from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
+
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[0.002] * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+    law = ComplianceLaw(
+        mp, PANDA_Q_READY, gravity_compensation=True, period=1e-3, torque_limit=5.0, torque_rate_limit=1000.0
+    )
+    assert np.abs(panda.gravity(PANDA_Q_READY)).max() > 5.0  # gravity alone is beyond the limit
+    memory = law.initial_memory()
+    for _ in range(3):
+        tau, _ = law.evaluate(PANDA_Q_READY, np.zeros(7), law.q_c, None, memory, tick=True)
+        assert np.abs(tau).max() <= 5.0
