@@ -32,6 +32,16 @@ __all__ = ["reproduce", "clearance_floor"]
 _CLEARANCE_STRIDE = 2
 
 
+def gains_text(gains: str) -> str:
+    """Which gains the runs use, in words."""
+    where = {
+        "measured": "the measured configuration, at every evaluation (the paper's online reading)",
+        "desired": "the desired configuration q_c",
+        "fixed": "q_c, once",
+    }[gains]
+    return f"gains = {gains!r}: K_j solved at {where}"
+
+
 def clearance_floor() -> float:
     """The lowest minimum clearance the paper's scene can report [m].
 
@@ -169,7 +179,7 @@ def reproduce(
         paths["fig2"].write_text(json.dumps([c.as_dict() for c in cases], indent=2))
 
         n_runs = 2 * len(cfg.dampings) * (1 + len(cfg.as_null_compliances))
-        say(f"Obstacle experiment: {n_runs} closed-loop runs in Drake")
+        say(f"Obstacle experiment: {n_runs} closed-loop runs in Drake, {gains_text(cfg.gains)}")
         result = run_paper_experiment(cfg, progress=say)
         obstacles = paper_obstacles()
         robot = robots.load("planar_6link")
@@ -201,7 +211,8 @@ def reproduce(
         summary["command"] = command
         paths["summary"] = out / "summary.json"
         paths["summary"].write_text(json.dumps(summary, indent=2))
-        parts = [format_fig2_table(cases), summary_table(result.rows), ratio_text(summary["ratios"])]
+        parts = [format_fig2_table(cases), f"Obstacle experiment: {gains_text(cfg.gains)}"]
+        parts += [summary_table(result.rows), ratio_text(summary["ratios"])]
         parts += [statics_text(result.statics), claims_text(summary["claims"])]
         paths["summary_txt"] = out / "summary.txt"
         paths["summary_txt"].write_text("\n\n".join(parts) + "\n")
