@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 
 from .problem import Problem
-from .solution import ComplianceSolution, classify, numerical_rank, spd_inverse, weighted_cost
+from .solution import ComplianceSolution, describe, spd_inverse
 
 __all__ = ["FadingRows", "BlendInfo", "BLENDS", "blend_subsets", "stack_rows", "solve_blend", "Solver"]
 
@@ -183,26 +183,4 @@ def solve_blend(
         C_joint = np.linalg.inv(K)
     C_joint = 0.5 * (C_joint + C_joint.T)
     J, pb_used = stack_rows(pb, J0, [points[k] for k in used])
-    return _describe(J, pb_used, C_joint, K), info
-
-
-def _describe(J: np.ndarray, pb: Problem, C_joint: np.ndarray, K: np.ndarray) -> ComplianceSolution:
-    """A solution for a given ``C_joint`` and ``K_joint`` of the stacked ``J`` and problem."""
-    rows, m = J.shape
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    p = numerical_rank(s, rows, m, pb.rank_tol)
-    J_b = Vt[:p]
-    C_achieved = J @ C_joint @ J.T
-    return ComplianceSolution(
-        C_joint=C_joint,
-        K_joint=K,
-        rank=p,
-        case=classify(rows, m, p),
-        C_achieved=C_achieved,
-        cost=weighted_cost(pb.C, C_achieved, pb.Wv),
-        C_jb=J_b @ C_joint @ J_b.T,
-        J_a=U[:, :p] * s[:p],
-        J_b=J_b,
-        singular_values=s,
-        K_joint_reason=None,
-    )
+    return describe(J, pb_used.C, pb_used.Wv, pb_used.rank_tol, C_joint, K), info

@@ -55,7 +55,7 @@ import numpy as np
 
 from ..errors import InputError
 from .problem import Problem
-from .solution import ComplianceSolution, classify, numerical_rank, spd_inverse, weighted_cost
+from .solution import ComplianceSolution, describe, spd_inverse
 from .solver import prepare
 
 __all__ = ["ContinuousSolver", "solve_continuous", "retention", "smoothstep", "DEFAULT_BAND"]
@@ -192,22 +192,4 @@ def _solve_continuous(J: np.ndarray, pb: Problem, band: tuple[float, float]) -> 
     if K_joint is not None:
         K_joint = 0.5 * (K_joint + K_joint.T)
 
-    p = numerical_rank(s, rows, m, rank_tol)
-    J_b = Vt[:p]
-    J_a = J @ J_b.T
-    C_achieved = J @ C_joint @ J.T
-    cost = weighted_cost(C, C_achieved, Wv)
-    s_J = s if Wv is None else np.linalg.svd(J, compute_uv=False)
-    return ComplianceSolution(
-        C_joint=C_joint,
-        K_joint=K_joint,
-        rank=p,
-        case=classify(rows, m, p),
-        C_achieved=C_achieved,
-        cost=cost,
-        C_jb=J_b @ C_joint @ J_b.T,
-        J_a=J_a,
-        J_b=J_b,
-        singular_values=s_J,
-        K_joint_reason=reason,
-    )
+    return describe(J, C, Wv, rank_tol, C_joint, K_joint, reason)

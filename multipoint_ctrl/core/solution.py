@@ -17,6 +17,7 @@ import numpy as np
 __all__ = [
     "ConstraintCase",
     "ComplianceSolution",
+    "describe",
     "LazyFields",
     "classify",
     "numerical_rank",
@@ -187,3 +188,38 @@ class ComplianceSolution:
             f"ComplianceSolution(case={self.case.value!r}, rows={self.C_achieved.shape[0]}, m={m}, "
             f"rank={self.rank}, cost={self.cost:.3g}, K_joint={'None' if self.K_joint is None else 'ok'})"
         )
+
+
+def describe(
+    J: np.ndarray,
+    C: np.ndarray,
+    Wv: np.ndarray | None,
+    rank_tol: float | None,
+    C_joint: np.ndarray,
+    K_joint: np.ndarray | None,
+    K_joint_reason: str | None = None,
+) -> ComplianceSolution:
+    """The solution of a given ``C_joint`` (and ``K_joint``) for ``J`` and ``C*``.
+
+    For solvers that find ``C_joint`` another way than eq. (14)-(16) (the continuous solver, the
+    blend of fading points): the rank and case as the exact solver counts them, the maximum rank
+    decomposition from an SVD of ``J``, ``C_achieved = J C_joint J^T`` and the cost of eq. (11).
+    """
+    rows, m = J.shape
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    p = numerical_rank(s, rows, m, rank_tol)
+    J_b = Vt[:p]
+    C_achieved = J @ C_joint @ J.T
+    return ComplianceSolution(
+        C_joint=C_joint,
+        K_joint=K_joint,
+        rank=p,
+        case=classify(rows, m, p),
+        C_achieved=C_achieved,
+        cost=weighted_cost(C, C_achieved, Wv),
+        C_jb=J_b @ C_joint @ J_b.T,
+        J_a=U[:, :p] * s[:p],
+        J_b=J_b,
+        singular_values=s,
+        K_joint_reason=K_joint_reason,
+    )
