@@ -40,8 +40,8 @@ the units of the singular values of ``W J`` (m/rad for translation rows with ``W
 rotation rows).
 
 The solution is returned as a :class:`~multipoint_ctrl.core.solution.ComplianceSolution` whose fields
-are those of ``C_j`` above (``rank`` and ``case`` as the exact solver counts them, ``J_a = J V_p``,
-``J_b = V_p^T``). ``MultiPointCompliance(..., solver=ContinuousSolver(band))`` uses it at every
+are those of ``C_j`` above (``rank``, ``case``, ``J_a`` and ``J_b`` from the SVD of ``J``, as the
+exact solver has them: :func:`~multipoint_ctrl.core.solution.describe`). ``MultiPointCompliance(..., solver=ContinuousSolver(band))`` uses it at every
 solve; the exact solver stays the default.
 """
 
