@@ -41,8 +41,9 @@ rotation rows).
 
 The solution is returned as a :class:`~multipoint_ctrl.core.solution.ComplianceSolution` whose fields
 are those of ``C_j`` above (``rank``, ``case``, ``J_a`` and ``J_b`` from the SVD of ``J``, as the
-exact solver has them: :func:`~multipoint_ctrl.core.solution.describe`). ``MultiPointCompliance(..., solver=ContinuousSolver(band))`` uses it at every
-solve; the exact solver stays the default.
+exact solver has them: :func:`~multipoint_ctrl.core.solution.describe`).
+``MultiPointCompliance(..., solver=ContinuousSolver(band))`` uses it at every solve; the exact
+solver stays the default.
 """
 
 from __future__ import annotations
