@@ -156,24 +156,25 @@ class TorqueLimiter:
         limit: per-joint torque limits (m,) [N m], or None.
         max_step: per-joint change allowed per tick (m,) [N m], or None.
 
-    The check runs in one pass over Python floats (cheaper than numpy's per-call overhead for an
-    arm's m ~ 10 joints); numpy clips only where a limit acts.
+    Most ticks are within the limits: a sufficient test against the smallest limit and step
+    (``max``/``min`` over Python floats, cheaper than numpy's per-call overhead for an arm's m ~ 10
+    joints) settles them; the others go through :func:`clip_torque`, exact per joint.
     """
 
     def __init__(self, limit: np.ndarray | None, max_step: np.ndarray | None) -> None:
         self.limit, self.max_step = limit, max_step
-        self._L = None if limit is None else limit.tolist()
-        self._S = None if max_step is None else max_step.tolist()
+        self._L = None if limit is None else float(limit.min())
+        self._S = None if max_step is None else float(max_step.min())
 
     def apply(self, tau: np.ndarray, previous: np.ndarray | None) -> tuple[np.ndarray, bool, bool]:
         """``(tau, saturated, rate_saturated)``, ``tau`` clipped in place (``previous``: the last tick's)."""
         L, S = self._L, self._S
-        t = tau.tolist()
-        if L is not None and S is not None and previous is not None:
-            p = previous.tolist()
-            if all(-l <= x <= l and -s <= x - y <= s for x, y, l, s in zip(t, p, L, S, strict=True)):
-                return tau, False, False
-        elif L is not None and S is None:
-            if all(-l <= x <= l for x, l in zip(t, L, strict=True)):
-                return tau, False, False
-        return clip_torque(tau, self.limit, previous, self.max_step)
+        if L is not None:
+            t = tau.tolist()
+            if max(t) > L or min(t) < -L:
+                return clip_torque(tau, self.limit, previous, self.max_step)
+        if S is not None and previous is not None:
+            d = (tau - previous).tolist()
+            if max(d) > S or min(d) < -S:
+                return clip_torque(tau, self.limit, previous, self.max_step)
+        return tau, False, False

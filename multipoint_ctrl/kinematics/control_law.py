@@ -355,12 +355,17 @@ class ComplianceLaw:
         tank = self.tank
         if tick and tank is not None:
             assert not callable(memory)  # a tick writes the memory
-            dv = v if v_d is None else v - v_d
-            power = B * float(dv @ dv) if isinstance(B, float) else float(dv @ B @ dv)  # dv^T B dv >= 0
-            dissipated = float(self.period or 0.0) * power
             level = float(memory[self._i_tank])
-            if K is self.K_c and memory[self._i_Kc] == 1.0:  # the same gains: nothing to pay
-                memory[self._i_tank] = min(tank.capacity, level + dissipated)
+            same = K is self.K_c and memory[self._i_Kc] == 1.0  # the same gains: nothing to pay
+            if same and level >= tank.capacity:
+                pass  # a full tank and nothing to pay: the steady state at a fixed set-point
+            else:
+                dv = v if v_d is None else v - v_d
+                power = B * float(dv @ dv) if isinstance(B, float) else float(dv @ B @ dv)  # dv^T B dv >= 0
+                dissipated = float(self.period or 0.0) * power
+            if same:
+                if level < tank.capacity:
+                    memory[self._i_tank] = min(tank.capacity, level + dissipated)
             else:
                 K_old = memory[self._i_K : self._i_tank].reshape(self.m, self.m)
                 K, memory[self._i_tank], limited = tank_step(level, tank.capacity, K_old, K, q - q_d, dissipated)
