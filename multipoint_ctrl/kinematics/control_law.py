@@ -278,7 +278,7 @@ class ComplianceLaw:
         mp = self.mp
         if self.zeta is None:
             try:
-                K, _ = mp.stiffness(q)  # a finite K_j or None
+                K, _ = mp.stiffness_of_valid(q)  # a finite K_j or None (q is finite here)
             except Exception:  # a control loop must not crash: K_j(q_c) stands in
                 K = None
             return (self.K_c, B, True) if K is None else (K, B, False)

@@ -259,6 +259,19 @@ class MultiPointCompliance:
             return None, "K_joint is not finite"
         return K, sol.K_joint_reason
 
+    def stiffness_of_valid(self, q: np.ndarray) -> tuple[np.ndarray | None, str | None]:
+        """:meth:`stiffness` of a ``q`` the caller has checked: a finite float64 vector of ``nq`` angles.
+
+        The per-tick path of a controller that validates its state anyway; no argument checks.
+        """
+        kernel = self.kernel
+        if kernel is not None:
+            with self.lock:
+                K = kernel.evaluate(self.static.update(q))
+            if K is not None:
+                return K, None
+        return self.stiffness(q)
+
     def solve_jacobian(self, J: Any) -> ComplianceSolution:
         """The solution for a given concatenated Jacobian (already in the points' task frames).
 

@@ -247,6 +247,7 @@ def test_cache_entry_depends_on_estimated_state_only(paper_mp, paper_q, monkeypa
         return stiffness(q)
 
     monkeypatch.setattr(paper_mp, "stiffness", counting_stiffness)
+    monkeypatch.setattr(paper_mp, "stiffness_of_valid", counting_stiffness)  # the per-tick entry point
     ctrl = MultiPointComplianceController(paper_mp, paper_q, gains="measured", desired_state_port=True)
     calls.clear()
     ctx = ctrl.CreateDefaultContext()
@@ -270,6 +271,7 @@ def test_fixed_gains_without_gravity_need_no_solve(paper_mp, paper_q, monkeypatc
 
     monkeypatch.setattr(paper_mp, "solve", fail)
     monkeypatch.setattr(paper_mp, "stiffness", fail)
+    monkeypatch.setattr(paper_mp, "stiffness_of_valid", fail)
     x = np.concatenate((paper_q + 0.1, np.ones(6)))
     np.testing.assert_allclose(output(ctrl, x), -ctrl.K_equilibrium @ np.full(6, 0.1) - np.ones(6), rtol=1e-12)
 
@@ -368,6 +370,7 @@ def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, mon
 
     monkeypatch.setattr(paper_mp, "solve", broken_solve)
     monkeypatch.setattr(paper_mp, "stiffness", broken_stiffness)
+    monkeypatch.setattr(paper_mp, "stiffness_of_valid", broken_stiffness)
     with caplog.at_level(logging.WARNING, logger=LOGGER):
         for k in range(3):
             tau, status = evaluate(ctrl, np.concatenate((paper_q + 0.01 * (k + 1), np.full(6, 0.2))))

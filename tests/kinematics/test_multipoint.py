@@ -561,3 +561,14 @@ def test_modal_damping_bad_ratio(paper_mp, paper_q):
     for bad in (0.0, -0.5, np.nan):
         with pytest.raises(mpc.InputError):
             modal_damping(K, M, bad)
+
+
+def test_stiffness_of_valid_equals_stiffness(paper_mp, paper_q, rng):
+    for _ in range(5):
+        q = paper_q + rng.uniform(-0.3, 0.3, 6)
+        K, reason = paper_mp.stiffness(q)
+        K2, reason2 = paper_mp.stiffness_of_valid(q)
+        np.testing.assert_array_equal(K2, K)
+        assert reason2 == reason
+    straight = np.zeros(6)  # where the certificate declines: the general path, as stiffness
+    np.testing.assert_allclose(paper_mp.stiffness_of_valid(straight)[0], paper_mp.stiffness(straight)[0])
