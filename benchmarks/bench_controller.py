@@ -406,35 +406,40 @@ def main(argv=None) -> int:
 
     targets = []
 
-    def target(name: str, value: float, limit: float, at_most: bool) -> None:
-        targets.append(
-            {
-                "target": name,
-                "value": value,
-                "limit": limit,
-                "pass": bool(value <= limit if at_most else value >= limit),
-            }
-        )
+    def target(name: str, value: float, limit: float, at_most: bool, info: bool = False) -> None:
+        ok = bool(value <= limit if at_most else value >= limit)
+        targets.append({"target": name, "value": value, "limit": limit, "pass": ok, "info": info})
 
+    # the targets are the paper arm's; the Panda's rows are shown beside them, for information
     for o, s, short in zip(outputs, sims, ("six-link", "Panda"), strict=False):  # --no-panda: one arm
-        r = o["net_ratio_to_JointStiffnessController"]
+        r, info = o["net_ratio_to_JointStiffnessController"], short != "six-link"
         target(
             f"{short}: output calc, desired (fixed set-point) <= {TARGET_OUTPUT_DESIRED} x JSC",
             r["multi-point (desired)"],
             TARGET_OUTPUT_DESIRED,
             True,
+            info,
         )
         target(
             f"{short}: output calc, measured <= {TARGET_OUTPUT_MEASURED} x JSC",
             r["multi-point (measured)"],
             TARGET_OUTPUT_MEASURED,
             True,
+            info,
+        )
+        target(
+            f"{short}: output calc, desired with torque limit <= {TARGET_TANK_LIMITS} x without",
+            r["multi-point (desired, torque limit)"] / r["multi-point (desired)"],
+            TARGET_TANK_LIMITS,
+            True,
+            info,
         )
         target(
             f"{short}: 2 s closed loop, desired, speed >= {TARGET_SIM_SPEED} x JSC (fixed gains)",
             s["speed_ratio"]["multi-point (desired)"],
             TARGET_SIM_SPEED,
             False,
+            info,
         )
         for mode, v in o["tank_and_limits_over_plain_tick"].items():
             target(
@@ -442,10 +447,12 @@ def main(argv=None) -> int:
                 v,
                 TARGET_TANK_LIMITS,
                 True,
+                info,
             )
     print("\ntargets")
     for t in targets:
-        print(f"  {'PASS' if t['pass'] else 'FAIL'}  {t['target']:<70} measured {t['value']:.3g} x")
+        verdict = ("pass" if t["pass"] else "over") if t["info"] else ("PASS" if t["pass"] else "FAIL")
+        print(f"  {verdict}  {t['target']:<72} measured {t['value']:.3g} x")
 
     elapsed = time.perf_counter() - t_start
     info["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
