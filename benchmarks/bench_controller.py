@@ -412,34 +412,34 @@ def main(argv=None) -> int:
 
     # the targets are the paper arm's; the Panda's rows are shown beside them, for information
     for o, s, short in zip(outputs, sims, ("six-link", "Panda"), strict=False):  # --no-panda: one arm
-        r, info = o["net_ratio_to_JointStiffnessController"], short != "six-link"
+        r, beside = o["net_ratio_to_JointStiffnessController"], short != "six-link"
         target(
             f"{short}: output calc, desired (fixed set-point) <= {TARGET_OUTPUT_DESIRED} x JSC",
             r["multi-point (desired)"],
             TARGET_OUTPUT_DESIRED,
             True,
-            info,
+            beside,
         )
         target(
             f"{short}: output calc, measured <= {TARGET_OUTPUT_MEASURED} x JSC",
             r["multi-point (measured)"],
             TARGET_OUTPUT_MEASURED,
             True,
-            info,
+            beside,
         )
         target(
             f"{short}: output calc, desired with torque limit <= {TARGET_TANK_LIMITS} x without",
             r["multi-point (desired, torque limit)"] / r["multi-point (desired)"],
             TARGET_TANK_LIMITS,
             True,
-            info,
+            beside,
         )
         target(
             f"{short}: 2 s closed loop, desired, speed >= {TARGET_SIM_SPEED} x JSC (fixed gains)",
             s["speed_ratio"]["multi-point (desired)"],
             TARGET_SIM_SPEED,
             False,
-            info,
+            beside,
         )
         for mode, v in o["tank_and_limits_over_plain_tick"].items():
             target(
@@ -447,7 +447,7 @@ def main(argv=None) -> int:
                 v,
                 TARGET_TANK_LIMITS,
                 True,
-                info,
+                beside,
             )
     print("\ntargets")
     for t in targets:
