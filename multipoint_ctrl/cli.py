@@ -5,6 +5,7 @@ Subcommands:
               figures, summary (JSON and text), statics check and an offline Meshcat animation
   cases       print the Fig. 2 table (seven-link arm: under-constrained, over-constrained, singular)
   demo        the Panda beside a pipe, or the paper's scene with obstacle-driven virtual points
+  lcm         the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)
 
 A run's folder receives its files only once the run is complete, with ``run_complete.json`` last;
 Ctrl-C leaves the folder as it was and exits with status 130.
@@ -73,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_cases)
     _add_demo_parser(sub)
+    _add_lcm_parser(sub)
     return parser
 
 
@@ -137,6 +139,53 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in results["min_clearance"].items())
         )
     return 0
+
+
+# ---------------------------------------------------------------------- the LCM node
+
+
+def _add_lcm_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "lcm",
+        help="run the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)",
+        description="Answer each lcmt_panda_status with an lcmt_panda_command (torque mode, gravity excluded: "
+        "the Franka adds it; 1 N m per tick at most; no command before the first status, none once status "
+        "stops). Ctrl-C stops it.",
+    )
+    p.add_argument("robot", choices=["panda"], help="the arm (drake-franka-driver's Panda)")
+    p.add_argument("--points", required=True, help="the compliance points: a TOML or YAML file (examples/)")
+    p.add_argument(
+        "--simulated",
+        action="store_true",
+        help="run the node against a simulated Panda in-process (memq://) and report what happened",
+    )
+    p.add_argument("--lcm-url", default=None, help="the LCM URL (default: LCM's default, the driver's)")
+    p.add_argument("--status-channel", default="PANDA_STATUS", help="lcmt_panda_status channel (default PANDA_STATUS)")
+    p.add_argument(
+        "--command-channel", default="PANDA_COMMAND", help="lcmt_panda_command channel (default PANDA_COMMAND)"
+    )
+    p.add_argument(
+        "--duration", type=float, default=None, help="stop after this many seconds (default: until Ctrl-C; 3 simulated)"
+    )
+    p.set_defaults(func=_cmd_lcm)
+
+
+def _cmd_lcm(args: argparse.Namespace) -> int:
+    from .experiments.lcm_node import run_panda_node, run_simulated
+    from .points_file import load_points_file
+
+    pf = load_points_file(args.points)
+    if args.simulated:
+        run_simulated(pf, duration=3.0 if args.duration is None else args.duration, say=lambda m: print(m, flush=True))
+        return 0
+    return run_panda_node(
+        pf,
+        lcm_url=args.lcm_url,
+        status_channel=args.status_channel,
+        command_channel=args.command_channel,
+        duration=args.duration,
+        say=lambda m: print(m, flush=True),
+    )
 
 
 def _check_out(parser: argparse.ArgumentParser, out: str) -> None:

@@ -1,0 +1,473 @@
+"""The controller as an LCM node for a Franka Panda on drake-franka-driver: status in, torque command out.
+
+:func:`lcm_controller_diagram` wires, in one Drake Diagram::
+
+    LcmSubscriberSystem(lcmt_panda_status) -> PandaStatusReceiver -> [q; v] -> PandaCommandGate
+        -> MultiPointComplianceController (sampled) -> PandaCommandSender(kTorque) -> PandaCommandGate -> LCM
+
+and :class:`PandaLcmNode` runs it the way a robot needs: one controller tick per status received,
+the command published at once and stamped with the ``utime`` of the status it answers.
+
+The real robot's conventions, which this node follows:
+
+* **Gravity.** In torque mode the Franka adds gravity compensation itself (drake-franka-driver
+  sends the commanded torque to libfranka unchanged unless ``--remove_gravity_compensation``): the
+  command excludes gravity, so the controller's gravity term is off here and cannot be turned on.
+* **Torque rate.** libfranka's ``kMaxTorqueRate`` is 1000 N m/s, 1 N m per 1 ms tick; the
+  controller clips each joint's change to that itself (:data:`FRANKA_TORQUE_RATE_LIMIT`), so that
+  its memory holds what was sent.
+* **No status.** No command goes out before the first status; when status stops arriving for
+  ``status_timeout`` (default 20 ticks, the number of missed packets after which the robot stops
+  with ``communication_constraints_violation``), the node stops commanding for good and says so
+  (``link_status``: ``status_lost``). drake-franka-driver then falls back to gravity compensation and
+  joint damping once the last command is ``expire_sec`` old.
+* **Time stamps.** drake-franka-driver drops a command whose ``utime`` is more than ``expire_sec``
+  from its own clock (the wall clock, in microseconds). Each command carries the ``utime`` of the
+  status it answers; ``PandaCommandSender`` builds the message (mode, sizes, torques) and the gate
+  writes that ``utime`` into it.
+
+In a Drake Simulator (with an ``LcmInterfaceSystem`` on the same bus) the diagram also runs on its
+own: the controller ticks and the gate publishes every ``period``, the command then answering the
+status seen one tick earlier.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numpy as np
+from drake import lcmt_panda_command, lcmt_panda_status  # type: ignore[import-untyped]
+from pydrake.lcm import DrakeLcmInterface
+from pydrake.manipulation import PandaCommandSender, PandaControlMode, PandaStatusReceiver
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    Diagram,
+    DiagramBuilder,
+    DiscreteValues,
+    LeafSystem,
+    System,
+)
+from pydrake.systems.lcm import LcmSubscriberSystem
+
+# pydrake's C++ serializers (LcmPublisherSystem.Make(use_cpp_serializer=True) uses them) have no public name
+from pydrake.systems.lcm import _Serializer_ as Serializer  # type: ignore[attr-defined]  # noqa: PLC2701
+from pydrake.systems.primitives import Multiplexer
+
+from ..core import validate as V
+from ..errors import InputError
+from ..kinematics.control_law import status_dict
+from ..kinematics.multipoint import MultiPointCompliance
+from .controller import MultiPointComplianceController
+
+__all__ = [
+    "lcm_controller_diagram",
+    "PandaCommandGate",
+    "PandaLcmNode",
+    "LINK_STATUS_FIELDS",
+    "FRANKA_TORQUE_RATE_LIMIT",
+    "PANDA_STATUS_CHANNEL",
+    "PANDA_COMMAND_CHANNEL",
+    "PANDA_NUM_JOINTS",
+    "STATUS_TIMEOUT_TICKS",
+    "status_utime",
+    "wait_for_status",
+    "command_problems",
+    "add_named",
+]
+
+PANDA_STATUS_CHANNEL = "PANDA_STATUS"  #: drake-franka-driver's default ``--lcm_status_channel``
+PANDA_COMMAND_CHANNEL = "PANDA_COMMAND"  #: drake-franka-driver's default ``--lcm_command_channel``
+PANDA_NUM_JOINTS = 7
+#: libfranka's ``kMaxTorqueRate`` [N m/s]: 1 N m per 1 ms tick.
+FRANKA_TORQUE_RATE_LIMIT = 1000.0
+#: Missed status ticks after which the node stops commanding (the robot's own limit is 20 packets).
+STATUS_TIMEOUT_TICKS = 20
+
+#: The gate's ``link_status`` output: a status has arrived (1/0), commands are going out (1/0),
+#: status stopped arriving (1/0, latched), the age of the last new status [s] (node clock),
+#: statuses seen, commands published, and the ``utime`` of the last status [us].
+LINK_STATUS_FIELDS = (
+    "status_seen",
+    "commanding",
+    "status_lost",
+    "status_age",
+    "status_count",
+    "command_count",
+    "status_utime",
+)
+_SEEN, _COMMANDING, _LOST, _AGE, _N_STATUS, _N_COMMAND, _UTIME, _T_LAST = range(8)
+
+_HEADER = struct.Struct(">qi")  # after the 8-byte fingerprint: utime (int64), num_joints (int32)
+_UTIME_FIELD = struct.Struct(">q")  # the command's utime, at the same place
+
+
+_S = TypeVar("_S", bound=System)
+
+
+def add_named(builder: DiagramBuilder, name: str, system: _S) -> _S:
+    """``builder.AddNamedSystem(name, system)``, typed as the system given."""
+    builder.AddSystem(system)
+    system.set_name(name)
+    return system
+
+
+def status_utime(data: bytes) -> tuple[int, int]:
+    """``(utime, num_joints)`` of an encoded ``lcmt_panda_status`` (read in place, no decoding)."""
+    utime, n = _HEADER.unpack_from(data, 8)
+    return int(utime), int(n)
+
+
+class PandaCommandGate(LeafSystem):
+    """Holds the controller back until a status arrives, and publishes its command while status keeps coming.
+
+    Input ports: ``lcmt_panda_status`` (the subscriber's message), ``measured_state`` ``[q; v]``
+    (2 x 7, from :class:`PandaStatusReceiver`), ``lcmt_panda_command`` (from
+    :class:`PandaCommandSender`). Output ports: ``estimated_state`` (the measured state once a status
+    has arrived, ``[q_c; 0]`` before, so that a controller ticking in a Simulator keeps no torque of a
+    state never measured) and ``link_status`` (:data:`LINK_STATUS_FIELDS`).
+
+    Each tick (periodic at ``period``, or forced) first updates the watch (a new status is one
+    whose ``utime`` differs from the last), then the publish sends the command stamped with the last
+    status's ``utime``, if a status has arrived and the last new one is at most ``status_timeout``
+    old. Once it is older the gate stops for good (``status_lost``).
+
+    Args:
+        lcm: the bus to publish on.
+        command_channel: the channel of ``lcmt_panda_command``.
+        period: the tick [s].
+        status_timeout: the longest wait for a new status [s] before the node stops commanding.
+        q_equilibrium: the controller's ``q_c`` [rad], given as its state before the first status.
+    """
+
+    def __init__(
+        self,
+        lcm: DrakeLcmInterface,
+        command_channel: str,
+        period: float,
+        status_timeout: float,
+        q_equilibrium: np.ndarray,
+    ) -> None:
+        super().__init__()
+        n = PANDA_NUM_JOINTS
+        self._lcm, self._channel = lcm, command_channel
+        self._timeout = float(status_timeout)
+        self._status_serializer = Serializer[lcmt_panda_status]()
+        self._command_serializer = Serializer[lcmt_panda_command]()
+        self._status_port = self.DeclareAbstractInputPort(
+            "lcmt_panda_status", self._status_serializer.CreateDefaultValue()
+        )
+        self._state_port = self.DeclareVectorInputPort("measured_state", 2 * n)
+        self._command_port = self.DeclareAbstractInputPort(
+            "lcmt_panda_command", self._command_serializer.CreateDefaultValue()
+        )
+        initial: Any = np.zeros(len(LINK_STATUS_FIELDS) + 1)  # + the node time of the last new status
+        self._index = int(self.DeclareDiscreteState(initial))
+        self._rest: Any = np.concatenate([q_equilibrium, np.zeros(n)])
+        self.DeclareVectorOutputPort(
+            "estimated_state",
+            2 * n,
+            self._calc_state,
+            {self.xd_ticket(), self.input_port_ticket(self._state_port.get_index())},
+        )
+        self.DeclareVectorOutputPort("link_status", len(LINK_STATUS_FIELDS), self._calc_link, {self.xd_ticket()})
+        # periodic: a command goes out every tick while commanding; forced (PandaLcmNode): one per new status
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._watch_periodic)
+        self.DeclareForcedDiscreteUpdateEvent(self._watch_forced)
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+        self.DeclareForcedPublishEvent(self._publish)
+
+    def _watch_periodic(self, context: Context, discrete_state: DiscreteValues) -> None:
+        self._watch(context, discrete_state, every_tick=True)
+
+    def _watch_forced(self, context: Context, discrete_state: DiscreteValues) -> None:
+        self._watch(context, discrete_state, every_tick=False)
+
+    def _watch(self, context: Context, discrete_state: DiscreteValues, *, every_tick: bool) -> None:
+        s: Any = discrete_state.get_mutable_vector(self._index).get_mutable_value()
+        now = context.get_time()
+        data = self._status_serializer.Serialize(self._status_port.EvalAbstract(context))
+        utime, n = _HEADER.unpack_from(data, 8)
+        new = n != 0 and (s[_SEEN] == 0.0 or utime != s[_UTIME])
+        if new:
+            s[_SEEN], s[_UTIME], s[_T_LAST] = 1.0, utime, now
+            s[_N_STATUS] += 1.0
+        s[_AGE] = now - s[_T_LAST] if s[_SEEN] else 0.0
+        if s[_SEEN] and s[_AGE] > self._timeout:
+            s[_LOST] = 1.0
+        s[_COMMANDING] = 1.0 if s[_SEEN] and not s[_LOST] else 0.0
+        if s[_COMMANDING] and (every_tick or new):
+            s[_N_COMMAND] += 1.0
+
+    def _publish(self, context: Context) -> None:
+        s: Any = context.get_discrete_state(self._index).value()
+        if not s[_COMMANDING]:
+            return
+        data = bytearray(self._command_serializer.Serialize(self._command_port.EvalAbstract(context)))
+        _UTIME_FIELD.pack_into(data, 8, int(s[_UTIME]))
+        self._lcm.Publish(self._channel, bytes(data))
+
+    def _calc_state(self, context: Context, output: BasicVector) -> None:
+        s: Any = context.get_discrete_state(self._index).value()
+        x: Any = self._state_port.Eval(context) if s[_SEEN] else self._rest
+        output.SetFromVector(x)
+
+    def _calc_link(self, context: Context, output: BasicVector) -> None:
+        s: Any = context.get_discrete_state(self._index).value()
+        output.SetFromVector(s[: len(LINK_STATUS_FIELDS)])
+
+
+def lcm_controller_diagram(
+    mp: MultiPointCompliance,
+    q_equilibrium: Any,
+    lcm: DrakeLcmInterface,
+    *,
+    status_channel: str = PANDA_STATUS_CHANNEL,
+    command_channel: str = PANDA_COMMAND_CHANNEL,
+    period: float = 1e-3,
+    status_timeout: float | None = None,
+    **controller_kwargs: Any,
+) -> Diagram:
+    """The multi-point controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode).
+
+    It subscribes to ``lcmt_panda_status`` on ``status_channel`` and decodes it with pydrake's
+    :class:`PandaStatusReceiver` (``position_measured``, ``velocity_measured``), runs
+    :class:`MultiPointComplianceController` in sampled mode at ``period`` without gravity
+    compensation (the Franka adds gravity itself) and with the torque-rate limit of 1 N m per 1 ms
+    tick (:data:`FRANKA_TORQUE_RATE_LIMIT`), and publishes ``lcmt_panda_command`` in torque mode
+    (``PandaControlMode.kTorque``) through :class:`PandaCommandSender` on ``command_channel``, at
+    ``period``, only after the first status and only while status keeps arriving
+    (:class:`PandaCommandGate`). Run it with :class:`PandaLcmNode` (one tick per status, as on the
+    robot) or in a Simulator with an ``LcmInterfaceSystem`` on ``lcm``.
+
+    Args:
+        mp: the Panda (7 joints, fingers locked: ``robots.load("panda")``) and its compliance points.
+        q_equilibrium: ``q_c`` (7,) [rad].
+        lcm: the LCM bus (``DrakeLcm()`` for the robot's network, ``DrakeLcm("memq://")`` in-process).
+        status_channel: the channel of ``lcmt_panda_status``.
+        command_channel: the channel of ``lcmt_panda_command``.
+        period: the control period [s] (drake-franka-driver runs libfranka's 1 kHz loop).
+        status_timeout: the longest wait for a new status [s]; default ``STATUS_TIMEOUT_TICKS * period``.
+        **controller_kwargs: :class:`MultiPointComplianceController` options (``damping``, ``gains``,
+            ``damping_ratio``, ``torque_limit``, ``energy_tank``, and a ``torque_rate_limit`` of at
+            most 1000 N m/s). ``gravity_compensation`` and ``plant`` are refused.
+
+    Returns:
+        The Diagram. Exported output ports: ``status`` (the controller's :data:`STATUS_FIELDS`),
+        ``link_status`` (:data:`LINK_STATUS_FIELDS`), ``actuation`` (the torque last computed [N m]).
+        Subsystems by name: ``panda_status_subscriber``, ``panda_status_receiver``,
+        ``panda_command_gate``, ``multipoint_compliance_controller``, ``panda_command_sender``.
+
+    Raises:
+        InputError: an arm that is not 7 joints, gravity compensation asked for, a rate limit above
+            the Franka's, a bad channel or period.
+    """
+    if not isinstance(mp, MultiPointCompliance):
+        raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
+    n = PANDA_NUM_JOINTS
+    if mp.robot.nv != n:
+        raise InputError(f"mp.robot: expected the Panda's {n} joints (fingers locked), got {mp.robot.nv}")
+    if controller_kwargs.get("gravity_compensation", False):
+        raise InputError(
+            "gravity_compensation: expected False (in torque mode the Franka compensates gravity itself; "
+            "the command excludes it), got True"
+        )
+    controller_kwargs.pop("gravity_compensation", None)
+    for key in ("plant", "period", "desired_state_port"):
+        if key in controller_kwargs:
+            raise InputError(f"{key}: expected none (the node sets it), got {controller_kwargs[key]!r}")
+    for name, channel in (("status_channel", status_channel), ("command_channel", command_channel)):
+        if not isinstance(channel, str) or not channel:
+            raise InputError(f"{name}: expected a channel name, got {channel!r}")
+    if status_channel == command_channel:
+        raise InputError(f"command_channel: expected a channel other than the status's, got {command_channel!r}")
+    period = V.positive_scalar(period, "period")
+    timeout = (
+        STATUS_TIMEOUT_TICKS * period if status_timeout is None else V.positive_scalar(status_timeout, "status_timeout")
+    )
+    rate = controller_kwargs.pop("torque_rate_limit", None)
+    rate = FRANKA_TORQUE_RATE_LIMIT if rate is None else rate
+    rate_arr = np.broadcast_to(np.asarray(rate, dtype=float), (n,))
+    if not np.all(np.isfinite(rate_arr)) or np.any(rate_arr <= 0) or np.any(rate_arr > FRANKA_TORQUE_RATE_LIMIT):
+        raise InputError(
+            f"torque_rate_limit: expected positive limits of at most {FRANKA_TORQUE_RATE_LIMIT} N m/s "
+            f"(the Franka's), got {np.asarray(rate).tolist()}"
+        )
+
+    ctrl = MultiPointComplianceController(
+        mp, q_equilibrium, period=period, gravity_compensation=False, torque_rate_limit=rate, **controller_kwargs
+    )
+    builder = DiagramBuilder()
+    sub = add_named(
+        builder,
+        "panda_status_subscriber",
+        LcmSubscriberSystem.Make(status_channel, lcmt_panda_status, lcm, use_cpp_serializer=True),
+    )
+    receiver = add_named(builder, "panda_status_receiver", PandaStatusReceiver(n))
+    mux = add_named(builder, "measured_state", Multiplexer([n, n]))
+    gate = add_named(
+        builder, "panda_command_gate", PandaCommandGate(lcm, command_channel, period, timeout, ctrl.q_equilibrium)
+    )
+    add_named(builder, "multipoint_compliance_controller", ctrl)
+    sender = add_named(builder, "panda_command_sender", PandaCommandSender(n, PandaControlMode.kTorque))
+    builder.Connect(sub.get_output_port(), receiver.get_input_port())
+    builder.Connect(sub.get_output_port(), gate.GetInputPort("lcmt_panda_status"))
+    builder.Connect(receiver.get_position_measured_output_port(), mux.get_input_port(0))
+    builder.Connect(receiver.get_velocity_measured_output_port(), mux.get_input_port(1))
+    builder.Connect(mux.get_output_port(0), gate.GetInputPort("measured_state"))
+    builder.Connect(gate.GetOutputPort("estimated_state"), ctrl.get_input_port_estimated_state())
+    builder.Connect(ctrl.get_output_port_actuation(), sender.get_torque_input_port())
+    builder.Connect(sender.get_output_port(), gate.GetInputPort("lcmt_panda_command"))
+    builder.ExportOutput(ctrl.get_output_port_status(), "status")
+    builder.ExportOutput(gate.GetOutputPort("link_status"), "link_status")
+    builder.ExportOutput(ctrl.get_output_port_actuation(), "actuation")
+    diagram = builder.Build()
+    diagram.set_name("panda_lcm_node")
+    return diagram
+
+
+class PandaLcmNode:
+    """Runs :func:`lcm_controller_diagram`'s diagram paced by the driver: a tick per status received.
+
+    On each new status it updates the subscriber, the gate's watch and the controller (forced
+    events: the same code the Simulator runs periodically) and publishes the answer at once. When no
+    status comes, :meth:`step` still runs the watch, which stops the commands after the timeout.
+
+    Args:
+        diagram: a diagram from :func:`lcm_controller_diagram`.
+        lcm: the bus it was built on.
+        status_channel: the channel of ``lcmt_panda_status`` (as given to the diagram).
+        clock: the node's clock [s] (default ``time.monotonic``); :meth:`step` may be given the time.
+    """
+
+    def __init__(
+        self,
+        diagram: Diagram,
+        lcm: DrakeLcmInterface,
+        status_channel: str = PANDA_STATUS_CHANNEL,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.diagram, self.lcm, self.clock = diagram, lcm, clock
+        self.context = diagram.CreateDefaultContext()
+        self._sub: Any = diagram.GetSubsystemByName("panda_status_subscriber")
+        gate: Any = diagram.GetSubsystemByName("panda_command_gate")
+        ctrl: Any = diagram.GetSubsystemByName("multipoint_compliance_controller")
+        self.gate: PandaCommandGate = gate
+        self.controller: MultiPointComplianceController = ctrl
+        self._sub_ctx = self._sub.GetMyMutableContextFromRoot(self.context)
+        self._gate_ctx = gate.GetMyMutableContextFromRoot(self.context)
+        self._ctrl_ctx = ctrl.GetMyMutableContextFromRoot(self.context)
+        self._gate_next = self._gate_ctx.get_discrete_state().Clone()  # pre-allocated update buffers
+        self._ctrl_next = self._ctrl_ctx.get_discrete_state().Clone()
+        self._link_port = diagram.GetOutputPort("link_status")
+        self._status_port = diagram.GetOutputPort("status")
+        self.received = 0  # statuses delivered by the bus
+        self.handled = 0  # of which answered (the latest of those waiting)
+        lcm.Subscribe(status_channel, self._on_status)
+
+    def _on_status(self, data: bytes) -> None:
+        self.received += 1
+
+    def step(self, now: float | None = None) -> bool:
+        """Handle what arrived (no waiting): on a new status, tick and publish. Returns True on a tick.
+
+        Args:
+            now: the node's time [s]; default ``clock()``.
+        """
+        self.lcm.HandleSubscriptions(0)
+        return self._step(self.clock() if now is None else now)
+
+    def wait(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` [s] for a status, then :meth:`step`. Returns True on a tick."""
+        if self.received == self.handled:
+            self.lcm.HandleSubscriptions(max(0, int(math.ceil(timeout * 1e3))))
+        return self.step()
+
+    def _step(self, now: float) -> bool:
+        ctx = self.context
+        ctx.SetTime(now)
+        new = self.received != self.handled
+        if new:
+            self.handled = self.received
+            self._sub.CalcForcedUnrestrictedUpdate(self._sub_ctx, self._sub_ctx.get_mutable_state())
+        self.gate.CalcForcedDiscreteVariableUpdate(self._gate_ctx, self._gate_next)
+        self._gate_ctx.SetDiscreteState(self._gate_next)
+        commanding = bool(self._gate_next.get_vector(0).GetAtIndex(_COMMANDING))
+        if new and commanding:
+            self.controller.CalcForcedDiscreteVariableUpdate(self._ctrl_ctx, self._ctrl_next)
+            self._ctrl_ctx.SetDiscreteState(self._ctrl_next)
+            self.gate.ForcedPublish(self._gate_ctx)
+            return True
+        return False
+
+    def link_status(self) -> dict[str, float]:
+        """The gate's ``link_status`` as ``{field: value}`` (:data:`LINK_STATUS_FIELDS`)."""
+        value: Any = self._link_port.Eval(self.context)
+        return dict(zip(LINK_STATUS_FIELDS, (float(x) for x in value), strict=True))
+
+    def status(self) -> dict[str, float]:
+        """The controller's ``status`` as ``{field: value}``."""
+        value: Any = self._status_port.Eval(self.context)
+        return status_dict(value)
+
+    def torque(self) -> np.ndarray:
+        """The torque last computed (7,) [N m] (the one the last command carried)."""
+        value: Any = self.diagram.GetOutputPort("actuation").Eval(self.context)
+        return np.array(value)
+
+
+def wait_for_status(lcm: DrakeLcmInterface, channel: str, timeout: float) -> Any:
+    """The first ``lcmt_panda_status`` that arrives on ``channel`` within ``timeout`` [s], decoded, or None.
+
+    pydrake cannot remove a subscription: the handler left behind keeps one message at most and
+    nothing once this returns.
+    """
+    got: list[bytes] = []
+    active = [True]
+
+    def keep(data: bytes) -> None:
+        if active[0]:
+            got[:] = [data]
+
+    lcm.Subscribe(channel, keep)
+    deadline = time.monotonic() + timeout
+    try:
+        while not got:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            lcm.HandleSubscriptions(max(1, int(left * 1e3)))
+    finally:
+        active[0] = False
+    return lcmt_panda_status.decode(got[-1])
+
+
+def command_problems(msg: Any, now_utime: int | None = None, expire_sec: float | None = None) -> list[str]:
+    """Why drake-franka-driver in torque mode would not apply a decoded ``lcmt_panda_command`` (empty: it would).
+
+    It requires ``control_mode_expected == CONTROL_MODE_TORQUE``, no positions, no velocities and 7
+    torques, and drops a command whose ``utime`` is more than ``expire_sec`` from its clock.
+
+    Args:
+        msg: the decoded message.
+        now_utime: the receiver's clock [us], to check the age; None: not checked.
+        expire_sec: the driver's ``--expire_sec`` [s] (default 0.1 there; 0.05 in its README).
+    """
+    out = []
+    if msg.control_mode_expected != lcmt_panda_status.CONTROL_MODE_TORQUE:
+        out.append(
+            f"control_mode_expected {msg.control_mode_expected}, not torque ({lcmt_panda_status.CONTROL_MODE_TORQUE})"
+        )
+    if msg.num_joint_position != 0 or msg.num_joint_velocity != 0:
+        out.append(f"{msg.num_joint_position} positions and {msg.num_joint_velocity} velocities, not none")
+    if msg.num_joint_torque != PANDA_NUM_JOINTS or len(msg.joint_torque) != PANDA_NUM_JOINTS:
+        out.append(f"{msg.num_joint_torque} torques, not {PANDA_NUM_JOINTS}")
+    elif not all(math.isfinite(t) for t in msg.joint_torque):
+        out.append("a torque that is not finite")
+    if now_utime is not None and expire_sec is not None and abs(now_utime - msg.utime) > expire_sec * 1e6:
+        out.append(f"utime {msg.utime} more than {expire_sec} s from {now_utime}")
+    return out

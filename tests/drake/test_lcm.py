@@ -1,0 +1,268 @@
+"""The LCM node and the simulated station on one in-process bus (drake/lcm.py, drake/lcm_station.py).
+
+Hold under gravity, a 10 N push against the same controller in the direct simulation, 1 kHz
+commands that answer their statuses, the rate limit in the messages, the loss of status, and the
+message fields against Drake's lcmt_panda_* definitions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from drake import lcmt_panda_command, lcmt_panda_status
+from pydrake.common.value import AbstractValue
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl.drake import Disturbance, Step, simulate
+from multipoint_ctrl.drake.lcm import (
+    FRANKA_TORQUE_RATE_LIMIT,
+    PandaLcmNode,
+    command_problems,
+    lcm_controller_diagram,
+    status_utime,
+)
+from multipoint_ctrl.drake.lcm_station import DRIVER_DAMPING, run_with_station, simulated_panda_station
+from multipoint_ctrl.errors import InputError
+from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
+
+DAMPING = 2.0
+HAND_OFFSET = (0.0, 0.0, 0.1)
+PUSH = (10.0, 0.0, 0.0)  # [N], world x, on the hand point
+T_PUSH, T_STOP, DURATION = 2.0, 2.6, 2.7  # [s]: hold for 2 s, push, the station stops publishing
+
+
+@pytest.fixture(scope="module")
+def panda_mp(panda):
+    hand = mpc.CompliancePoint("hand", "panda_hand", HAND_OFFSET, "spatial", [0.002] * 3 + [0.05] * 3)
+    return mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+
+
+def hand_position(mp, q):
+    robot = mp.robot
+    with mp.lock:
+        robot.update(q)
+        R, p = robot.frame_pose(robot.frame_id("panda_hand"))
+        return np.asarray(p) + np.asarray(R) @ np.array(HAND_OFFSET)
+
+
+def push():
+    return Disturbance("panda_hand", offset=HAND_OFFSET, force=PUSH, profile=Step(T_PUSH))
+
+
+class Bus:
+    """Every message on the bus, decoded, with the station's time it was seen at."""
+
+    def __init__(self, lcm):
+        self.status, self.raw_status, self.command = [], [], []
+        lcm.Subscribe(
+            "PANDA_STATUS", lambda b: (self.raw_status.append(b), self.status.append(lcmt_panda_status.decode(b)))
+        )
+        lcm.Subscribe("PANDA_COMMAND", lambda b: self.command.append(lcmt_panda_command.decode(b)))
+
+
+@pytest.fixture(scope="module")
+def held_and_pushed(panda_mp):
+    """One lockstep run: 2 s of hold, a 10 N push on the hand, the station stops at 2.6 s."""
+    lcm = DrakeLcm("memq://")
+    bus = Bus(lcm)
+    node = PandaLcmNode(lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, damping=DAMPING), lcm)
+    station = simulated_panda_station(lcm, panda_mp.robot, q0=PANDA_Q_READY, disturbance=push())
+    run = run_with_station(node, station, DURATION, status_stops_at=T_STOP)
+    return run, bus, node
+
+
+def test_the_panda_holds_its_pose_under_gravity_for_2_s(held_and_pushed, panda_mp):
+    run, _, _ = held_and_pushed
+    hold = run.t < T_PUSH
+    assert run.t[hold][-1] == pytest.approx(T_PUSH - 1e-3)
+    # the station compensates its own gravity (Drake's), the node commands only the spring: nothing moves
+    assert np.abs(run.q[hold] - PANDA_Q_READY).max() < 1e-6  # [rad]
+    drift = max(
+        np.linalg.norm(hand_position(panda_mp, q) - hand_position(panda_mp, PANDA_Q_READY)) for q in run.q[hold]
+    )
+    assert drift < 1e-6  # [m]
+
+
+def test_a_push_moves_the_hand_as_the_direct_simulation_does(held_and_pushed, panda_mp):
+    run, _, _ = held_and_pushed
+    ref = simulate(
+        panda_mp,
+        PANDA_Q_READY,
+        T_STOP,
+        push(),
+        period=1e-3,
+        time_step=1e-3,
+        sample_dt=1e-3,
+        damping=DAMPING,
+        gravity_compensation=True,  # the direct simulation's controller adds gravity; the node leaves it to the arm
+        torque_rate_limit=FRANKA_TORQUE_RATE_LIMIT,
+    )
+    n = run.t.size
+    np.testing.assert_allclose(ref.t[:n], run.t, atol=1e-12)
+    p0 = hand_position(panda_mp, PANDA_Q_READY)
+    d_lcm = np.array([hand_position(panda_mp, q) - p0 for q in run.q])
+    d_ref = np.array([hand_position(panda_mp, q) - p0 for q in ref.q[:n]])
+    scale = np.abs(d_ref).max()
+    assert scale > 0.015  # the hand does move (C* 0.002 m/N x 10 N = 20 mm when settled)
+    assert np.abs(d_lcm - d_ref).max() < 0.03 * scale, (np.abs(d_lcm - d_ref).max(), scale)
+    assert np.abs(run.q - ref.q[:n]).max() < 0.03 * np.abs(ref.q[:n] - PANDA_Q_READY).max()
+
+
+def test_commands_come_at_1_khz_and_answer_each_status(held_and_pushed):
+    run, bus, _ = held_and_pushed
+    n_status = int(round(T_STOP / 1e-3))
+    assert len(run.status_utimes) == n_status
+    assert len(run.commands) == n_status  # one answer per status, none without one
+    t_received = np.array([c[0] for c in run.commands])
+    np.testing.assert_allclose(np.diff(t_received), 1e-3, atol=1e-12)
+    utimes = np.array([c[1] for c in run.commands])
+    assert list(utimes) == run.status_utimes
+    assert np.all(np.abs(np.diff(utimes) - 1000) <= 1)  # [us]; PandaStatusSender truncates t * 1e6
+    assert not any(run.problems)  # drake-franka-driver's checks (mode, sizes, expire_sec) pass for each
+
+
+def test_when_the_station_stops_publishing_the_node_stops_commanding_and_says_so(held_and_pushed):
+    run, bus, node = held_and_pushed
+    last_status = T_STOP - 1e-3
+    assert run.stopped_at is not None
+    assert run.stopped_at - last_status == pytest.approx(0.020, abs=1.5e-3)  # 20 missed ticks
+    assert run.link_status["status_lost"] == 1.0 and run.link_status["commanding"] == 0.0
+    assert run.link_status["command_count"] == len(bus.command) == len(run.commands)
+    assert max(c[0] for c in run.commands) < T_STOP  # no command once status stopped
+    node.step(now=DURATION + 1.0)  # and none later
+    assert node.link_status()["command_count"] == len(run.commands)
+
+
+def test_the_rate_limit_holds_in_the_messages_and_acts(panda_mp):
+    """From 0.05 rad off the equilibrium the spring asks for tens of N m at once: 1 N m per tick is sent."""
+    lcm = DrakeLcm("memq://")
+    node = PandaLcmNode(lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, damping=DAMPING), lcm)
+    station = simulated_panda_station(lcm, panda_mp.robot, q0=PANDA_Q_READY + 0.05)
+    run = run_with_station(node, station, 0.4)
+    tau = np.array([c[2] for c in run.commands])
+    steps = np.abs(np.diff(np.vstack([np.zeros(7), tau]), axis=0))  # the first against the zero held before
+    assert steps.max() <= 1.0 + 1e-12  # [N m] per 1 ms tick
+    assert steps.max() == pytest.approx(1.0, abs=1e-12)  # the limit did act
+    assert run.status["rate_saturation_count"] > 5
+    p_c = hand_position(panda_mp, PANDA_Q_READY)
+    start, end = (np.linalg.norm(hand_position(panda_mp, q) - p_c) for q in (run.q[0], run.q[-1]))
+    assert end < 0.2 * start  # and the (stiff) hand goes back; the soft null space takes longer
+
+
+def test_message_fields_follow_drakes_definitions(held_and_pushed, panda_mp):
+    run, bus, _ = held_and_pushed
+    torque_mode = lcmt_panda_status.CONTROL_MODE_TORQUE
+    assert torque_mode == 4  # lcmt_panda_status.lcm; PandaControlMode.kTorque
+    for msg in bus.command:
+        assert msg.control_mode_expected == torque_mode
+        assert (msg.num_joint_position, msg.num_joint_velocity, msg.num_joint_torque) == (0, 0, 7)
+        assert (len(msg.joint_position), len(msg.joint_velocity), len(msg.joint_torque)) == (0, 0, 7)
+    assert len(bus.status) == len(run.status_utimes)
+    for k, (msg, raw) in enumerate(zip(bus.status, bus.raw_status, strict=True)):
+        assert msg.num_joints == 7
+        for name in (
+            "joint_position",
+            "joint_velocity",
+            "joint_torque",
+            "joint_torque_desired",
+            "joint_torque_external",
+        ):
+            assert len(getattr(msg, name)) == 7, name
+        assert abs(msg.utime - 1000 * k) <= 1  # the station's clock [us]
+        assert status_utime(raw) == (msg.utime, 7)  # read in place as the gate does
+    # a status during the push: desired = the command it applied, measured = that + gravity, external = J^T F
+    by_utime = {c.utime: np.array(c.joint_torque) for c in bus.command}
+    k = int(round(2.3 / 1e-3))
+    st, prev = bus.status[k], bus.status[k - 1]
+    q = np.array(st.joint_position)
+    np.testing.assert_allclose(st.joint_torque_desired, by_utime[prev.utime], atol=1e-12)  # answered one tick before
+    g = panda_mp.robot.gravity(q)
+    np.testing.assert_allclose(st.joint_torque, np.array(st.joint_torque_desired) + g, atol=1e-6 * np.abs(g).max())
+    J = panda_mp.jacobian(q)[:3]  # the hand point's translation rows, world axes (Pinocchio)
+    np.testing.assert_allclose(st.joint_torque_external, J.T @ np.array(PUSH), atol=1e-9)
+
+
+def test_no_command_goes_out_before_the_first_status(panda_mp):
+    lcm = DrakeLcm("memq://")
+    bus = Bus(lcm)
+    node = PandaLcmNode(lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm), lcm)
+    for k in range(50):
+        assert not node.step(now=k * 1e-3)
+    lcm.HandleSubscriptions(0)
+    assert bus.command == [] and node.link_status()["status_seen"] == 0.0
+    assert node.status()["ticks"] == 0.0  # the controller never ticked
+
+
+def test_the_diagram_also_runs_in_a_simulator_with_the_station(panda_mp):
+    """Node and station in one Simulator (the station's LcmInterfaceSystem pumps the bus): it controls."""
+    lcm = DrakeLcm("memq://")
+    bus = Bus(lcm)
+    node = lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, damping=DAMPING)
+    station = simulated_panda_station(lcm, panda_mp.robot)
+    builder = DiagramBuilder()
+    builder.AddSystem(node)
+    builder.AddSystem(station.diagram)
+    sim = Simulator(builder.Build())
+    ctx = sim.get_mutable_context()
+    station.set_state(ctx, PANDA_Q_READY + 0.02)
+    sim.AdvanceTo(0.5)
+    lcm.HandleSubscriptions(0)
+    link = node.GetOutputPort("link_status").Eval(node.GetMyContextFromRoot(ctx))
+    assert link[1] == 1.0  # commanding
+    # one per period from the first status on (the gate sees it a tick or two after t = 0)
+    assert 497 <= len(bus.command) <= 501
+    status_utimes = {m.utime for m in bus.status}
+    assert all(m.utime in status_utimes for m in bus.command)  # each answers a status
+    p_c = hand_position(panda_mp, PANDA_Q_READY)
+    start = np.linalg.norm(hand_position(panda_mp, PANDA_Q_READY + 0.02) - p_c)
+    assert np.linalg.norm(hand_position(panda_mp, station.q(ctx)) - p_c) < 0.2 * start  # the hand went back
+    assert all(not command_problems(m, m.utime + 1000, 0.05) for m in bus.command)
+
+
+def test_the_station_applies_only_what_drake_franka_driver_applies(panda):
+    """Torque mode, 7 torques, no positions or velocities, and fresh: else gravity and damping alone."""
+    station = simulated_panda_station(DrakeLcm("memq://"), panda, expire_sec=0.05)
+    driver = station.driver
+    ctx = driver.CreateDefaultContext()
+    ctx.SetTime(1.0)
+    x = np.concatenate([PANDA_Q_READY, 0.1 * np.ones(7)])
+    driver.GetInputPort("state").FixValue(ctx, x)
+
+    def command(**kw):
+        msg = lcmt_panda_command()
+        msg.utime, msg.control_mode_expected = 1_000_000, lcmt_panda_status.CONTROL_MODE_TORQUE
+        msg.num_joint_torque, msg.joint_torque = 7, list(np.arange(1.0, 8.0))
+        for k, v in kw.items():
+            setattr(msg, k, v)
+        driver.GetInputPort("lcmt_panda_command").FixValue(ctx, AbstractValue.Make(msg))
+        return np.array(driver.GetOutputPort("torque_measured").Eval(ctx))
+
+    g = panda.gravity(PANDA_Q_READY)
+    np.testing.assert_allclose(command(), np.arange(1.0, 8.0) + g, atol=1e-9)
+    np.testing.assert_allclose(command(utime=1_040_000), np.arange(1.0, 8.0) + g, atol=1e-9)  # 40 ms: fresh
+    hold = g - np.array(DRIVER_DAMPING) * 0.1
+    np.testing.assert_allclose(command(utime=900_000), hold, atol=1e-9)  # 100 ms old: expired
+    np.testing.assert_allclose(command(control_mode_expected=1), hold, atol=1e-9)  # position mode
+    np.testing.assert_allclose(command(num_joint_torque=6, joint_torque=[0.0] * 6), hold, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(gravity_compensation=True), "gravity_compensation"),
+        (dict(torque_rate_limit=2000.0), "torque_rate_limit"),
+        (dict(plant=None), "plant"),
+        (dict(command_channel="PANDA_STATUS"), "command_channel"),
+    ],
+)
+def test_the_node_refuses_what_the_robot_cannot_take(panda_mp, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        lcm_controller_diagram(panda_mp, PANDA_Q_READY, DrakeLcm("memq://"), **kwargs)
+
+
+def test_the_node_refuses_an_arm_that_is_not_the_panda(paper_mp, paper_q):
+    with pytest.raises(InputError, match="7 joints"):
+        lcm_controller_diagram(paper_mp, paper_q, DrakeLcm("memq://"))
