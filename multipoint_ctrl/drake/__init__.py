@@ -12,6 +12,9 @@ The only package of multipoint_ctrl that imports pydrake.
   (``results``) whose point displacements come from a :class:`PointObserver` (``observer``), that
   is from Drake's kinematics.
 - :func:`register_obstacles` (``obstacles``) and :func:`write_animation_html` (``animation``).
+- :func:`lcm_controller_diagram` and :class:`PandaLcmNode` (``lcm``): the controller as an LCM node
+  for a Franka Panda on drake-franka-driver; :func:`simulated_panda_station` (``lcm_station``), the
+  simulated robot on the other end of the bus.
 
 ``active_stiffness`` (Salisbury's baseline: the end-point alone) lives in
 :mod:`multipoint_ctrl.kinematics.multipoint` (also ``multipoint_ctrl.active_stiffness``); it is
@@ -28,6 +31,8 @@ from ..kinematics.multipoint import active_stiffness
 from .animation import write_animation_html
 from .controller import DEFAULT_DAMPING, GAINS, STATUS_FIELDS, MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource, Pulse, Step
+from .lcm import LINK_STATUS_FIELDS, PandaCommandGate, PandaLcmNode, lcm_controller_diagram
+from .lcm_station import PandaStation, run_with_station, simulated_panda_station
 from .observer import PointObserver
 from .obstacles import register_obstacles
 from .plant import JointMap, add_arm_plant, drake_frame, urdf_for_drake
@@ -55,4 +60,11 @@ __all__ = [
     "JointMap",
     "write_animation_html",
     "register_obstacles",
+    "lcm_controller_diagram",
+    "PandaLcmNode",
+    "PandaCommandGate",
+    "LINK_STATUS_FIELDS",
+    "simulated_panda_station",
+    "PandaStation",
+    "run_with_station",
 ]

@@ -41,7 +41,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 from drake import lcmt_panda_command, lcmt_panda_status  # type: ignore[import-untyped]
-from pydrake.lcm import DrakeLcmInterface
+from pydrake.lcm import DrakeLcm, DrakeLcmInterface
 from pydrake.manipulation import PandaCommandSender, PandaControlMode, PandaStatusReceiver
 from pydrake.systems.framework import (
     BasicVector,
@@ -78,6 +78,7 @@ __all__ = [
     "wait_for_status",
     "command_problems",
     "add_named",
+    "make_lcm",
 ]
 
 PANDA_STATUS_CHANNEL = "PANDA_STATUS"  #: drake-franka-driver's default ``--lcm_status_channel``
@@ -418,6 +419,14 @@ class PandaLcmNode:
         """The torque last computed (7,) [N m] (the one the last command carried)."""
         value: Any = self.diagram.GetOutputPort("actuation").Eval(self.context)
         return np.array(value)
+
+
+def make_lcm(url: str | None = None) -> DrakeLcm:
+    """A ``DrakeLcm`` on ``url``: None is LCM's default (``$LCM_DEFAULT_URL`` or UDP multicast).
+
+    ``"memq://"`` is an in-process bus.
+    """
+    return DrakeLcm() if url is None else DrakeLcm(url)
 
 
 def wait_for_status(lcm: DrakeLcmInterface, channel: str, timeout: float) -> Any:

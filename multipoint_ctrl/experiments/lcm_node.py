@@ -22,7 +22,14 @@ from ..errors import InputError, MultipointCtrlError
 from ..kinematics.robots import PANDA_Q_READY
 from ..points_file import PointsFile
 
-__all__ = ["run_panda_node", "run_simulated", "point_position", "MAX_START_OFFSET", "FIRST_STATUS_TIMEOUT"]
+__all__ = [
+    "run_panda_node",
+    "run_simulated",
+    "point_position",
+    "status_line",
+    "MAX_START_OFFSET",
+    "FIRST_STATUS_TIMEOUT",
+]
 
 #: The largest joint offset [rad] between the file's equilibrium and the arm's pose at start.
 MAX_START_OFFSET = 0.1
@@ -41,9 +48,10 @@ def point_position(pf: PointsFile, mp: Any, q: np.ndarray, k: int = 0) -> np.nda
     return out
 
 
-def _line(
+def status_line(
     t: float, link: dict[str, float], status: dict[str, float], tau: np.ndarray, rates: tuple[float, float]
 ) -> str:
+    """The node's line of each second: time [s], statuses and commands per second, torque, events."""
     return (
         f"t {t:7.1f} s | status {rates[0]:5.0f}/s | commands {rates[1]:5.0f}/s | max |tau| {np.abs(tau).max():5.2f} N m"
         f" | rate-limited {int(status['rate_saturation_count'])} | faults {int(status['fault_count'])}"
@@ -68,12 +76,10 @@ def run_panda_node(
     Raises:
         InputError: no status arrives, or the file's equilibrium is far from the arm's pose.
     """
-    from pydrake.lcm import DrakeLcm
-
-    from ..drake.lcm import PandaLcmNode, lcm_controller_diagram, wait_for_status
+    from ..drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm, wait_for_status
 
     mp = pf.compliance()
-    lcm = DrakeLcm() if lcm_url is None else DrakeLcm(lcm_url)
+    lcm = make_lcm(lcm_url)
     say(f"LCM {lcm.get_lcm_url() or 'default URL'}: status on {status_channel}, commands on {command_channel}, 1 kHz")
     say(f"waiting up to {FIRST_STATUS_TIMEOUT:.0f} s for drake-franka-driver's first status (torque mode)")
     first = wait_for_status(lcm, status_channel, FIRST_STATUS_TIMEOUT)
@@ -110,7 +116,7 @@ def run_panda_node(
             if now >= next_line:
                 link, status = node.link_status(), node.status()
                 counts = (link["status_count"], link["command_count"])
-                say(_line(now - t0, link, status, node.torque(), (counts[0] - last[0], counts[1] - last[1])))
+                say(status_line(now - t0, link, status, node.torque(), (counts[0] - last[0], counts[1] - last[1])))
                 last, next_line = counts, next_line + 1.0
             if node.link_status()["status_lost"]:
                 say(
@@ -141,17 +147,15 @@ def run_simulated(
     force ``push`` [N] (world axes) acts on the file's first point; at ``duration - 0.2`` s the station
     stops publishing. Returns the figures it prints.
     """
-    from pydrake.lcm import DrakeLcm
-
     from ..drake import Disturbance, Step
-    from ..drake.lcm import PandaLcmNode, lcm_controller_diagram
+    from ..drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm
     from ..drake.lcm_station import run_with_station, simulated_panda_station
 
     if not math.isfinite(duration) or duration < 1.0:
         raise InputError(f"duration: expected at least 1 s for --simulated, got {duration!r}")
     mp = pf.compliance()
     q_c = PANDA_Q_READY.copy() if pf.q_equilibrium is None else pf.q_equilibrium
-    lcm = DrakeLcm("memq://")
+    lcm = make_lcm("memq://")
     t_push, t_stop = duration / 3.0, duration - 0.2
     first = pf.points[0]
     disturbance = Disturbance(first.frame, offset=first.offset, force=np.asarray(push, float), profile=Step(t_push))
