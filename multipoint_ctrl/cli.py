@@ -5,6 +5,7 @@ Subcommands:
               figures, summary (JSON and text), statics check and an offline Meshcat animation
   cases       print the Fig. 2 table (seven-link arm: under-constrained, over-constrained, singular)
   demo        the Panda beside a pipe, or the paper's scene with obstacle-driven virtual points
+  sweep       many scenarios on Dask: multi-point control against active stiffness, Parquet, figures, report
   lcm         the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)
 
 A run's folder receives its files only once the run is complete, with ``run_complete.json`` last;
@@ -74,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_cases)
     _add_demo_parser(sub)
+    _add_sweep_parser(sub)
     _add_lcm_parser(sub)
     return parser
 
@@ -186,6 +188,66 @@ def _cmd_lcm(args: argparse.Namespace) -> int:
         duration=args.duration,
         say=lambda m: print(m, flush=True),
     )
+
+
+# ---------------------------------------------------------------------- sweeps on Dask
+
+
+def _add_sweep_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="run many scenarios on Dask: multi-point control against active stiffness",
+        description="Draw --n scenarios of a space, run each (multi-point control and its active-stiffness "
+        "baseline) on a Dask cluster, stream the records to OUT/sweep.parquet/ and write figures, "
+        "summary.json, worse_than_baseline.csv and report.html. Run the same command again to resume.",
+    )
+    p.add_argument("--n", type=int, default=1000, help="how many scenarios (default 1000)")
+    p.add_argument("--space", choices=("paper", "panda", "arms"), default="paper", help="the scenario space")
+    p.add_argument("--out", default="out/sweep", help="output folder (default: ./out/sweep)")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler's address, e.g. tcp://host:8786")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    p.add_argument("--seed", type=int, default=0, help="the sweep's seed (default 0)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time of each run [s] (default 3)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .experiments.sweep import read_records, run_sweep
+    from .experiments.sweep_report import write_outputs
+    from .experiments.sweep_space import sample_scenarios
+
+    t0 = time.perf_counter()
+    if args.n < 1 or (args.workers is not None and args.workers < 1):
+        raise SystemExit("multipoint-ctrl sweep: error: --n and --workers expect positive numbers")
+    out = Path(args.out)
+    scenarios = sample_scenarios(args.space, args.n, args.seed, duration=args.duration)
+    print(f"[{time.perf_counter() - t0:6.1f} s] drew {len(scenarios)} {args.space} scenarios", flush=True)
+    try:
+        res = run_sweep(
+            scenarios, args.scheduler, out=out / "sweep.parquet", workers=args.workers, progress=not args.no_progress
+        )
+    except KeyboardInterrupt:
+        print(
+            f"multipoint-ctrl: interrupted; the finished runs are kept in {out / 'sweep.parquet'}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    wanted = {s.id for s in scenarios}
+    records = [r for r in read_records(out / "sweep.parquet") if r["id"] in wanted]
+    print(
+        f"[{time.perf_counter() - t0:6.1f} s] {len(res.records)} runs in {res.elapsed:.1f} s on {res.workers} "
+        f"workers ({res.failed} failed), {len(res.skipped)} already recorded",
+        flush=True,
+    )
+    paths = write_outputs(out, records, command=args.command_line, elapsed=res.elapsed, space=args.space)
+    summary = json.loads(paths["summary"].read_text())
+    print(f"\n{summary['answer']}\n\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    print(f"  {'table':<12} {out / 'sweep.parquet'}")
+    for key, path in paths.items():
+        print(f"  {key:<12} {path}")
+    return 0
 
 
 def _check_out(parser: argparse.ArgumentParser, out: str) -> None:

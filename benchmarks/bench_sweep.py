@@ -1,0 +1,218 @@
+#!/usr/bin/env python
+"""Sweep benchmark: runs per minute on 1 and 2 Dask workers, Dask's per-run overhead, memory, MonteCarloSimulation.
+
+On ``N`` paper-arm scenarios (``sample_scenarios("paper", N, seed=1)``, 3 s simulated each, two
+closed loops per run: multi-point control and its baseline):
+
+* ``bare``: ``run_scenario`` one after the other in this process (warmed up first);
+* ``dask_1`` and ``dask_2``: ``run_sweep`` on a ``LocalCluster`` of 1 and 2 worker processes
+  (started and warmed up before the clock starts; the start-up is reported on its own). The
+  speedup is ``dask_1`` time / ``dask_2`` time; Dask's per-run overhead is ``dask_1`` time /
+  ``bare`` time - 1 (the same runs, one process each);
+* memory: the resident set of each worker after its sweep (psutil, through ``client.run``);
+* ``montecarlo``: pydrake's ``MonteCarloSimulation`` on the multi-point closed loops of the same
+  scenarios (``make_simulator`` builds scenario k's diagram), against the same closed loops on 2
+  Dask workers. pydrake 1.51 binds no ``parallelism`` argument, so it runs one simulation at a time.
+
+Usage::
+
+    python benchmarks/bench_sweep.py            # N = 200 (about 4 minutes on 2 cores)
+    python benchmarks/bench_sweep.py --quick    # N = 40
+
+Writes ``bench_sweep.json`` into ``--out`` (default ``benchmarks/out/``, git-ignored); the tracked
+``benchmarks/results/`` changes only with ``--update-results``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+
+
+def mp_closed_loop(sc):
+    """The multi-point closed loop of a scenario as a Simulator, at ``q_c`` (no logging)."""
+    from pydrake.systems.analysis import Simulator
+
+    from multipoint_ctrl.drake import Disturbance, Pulse, Step
+    from multipoint_ctrl.drake.simulation import build_diagram
+    from multipoint_ctrl.experiments.sweep_space import PULSE_DURATION, T_ON, build
+
+    b = build(sc)
+    p = b.multi_point.point(sc.disturbance_point)
+    prof = Pulse(T_ON, PULSE_DURATION) if sc.profile == "pulse" else Step(T_ON, None)
+    arm = build_diagram(
+        b.multi_point,
+        np.array(sc.q_c),
+        disturbance=Disturbance(p.frame, p.offset, force=sc.force, profile=prof),
+        damping=sc.damping,
+        gains=sc.gains,
+        period=sc.period,
+        gravity_compensation=sc.gravity_compensation,
+    )
+    sim = Simulator(arm.diagram)
+    arm.set_state(sim.get_mutable_context(), np.array(sc.q_c))
+    return sim, arm
+
+
+def mp_final_error(sc) -> float:
+    """One multi-point closed loop of ``sc`` run to its end: ``|q - q_c|`` at the end [rad]."""
+    sim, arm = mp_closed_loop(sc)
+    sim.AdvanceTo(sc.duration)
+    q = arm.plant.GetPositions(arm.plant.GetMyContextFromRoot(sim.get_context()))
+    return float(np.linalg.norm(np.asarray(q)[arm.joint_map.q_index] - np.array(sc.q_c)))
+
+
+def local_client(n):
+    from dask.distributed import Client, LocalCluster
+
+    from multipoint_ctrl.experiments.sweep import run_scenario
+    from multipoint_ctrl.experiments.sweep_space import sample_scenario
+
+    t0 = time.perf_counter()
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+    client = Client(cluster)
+    warm = sample_scenario("paper", 99, 1, duration=0.2)  # imports pydrake and loads the arm on every worker
+    client.gather(
+        [client.submit(run_scenario, warm, pure=False, workers=[w]) for w in client.scheduler_info()["workers"]]
+    )
+    return client, cluster, time.perf_counter() - t0
+
+
+def worker_memory(client) -> list[float]:
+    import psutil
+
+    return sorted(v / 2**20 for v in client.run(lambda: psutil.Process().memory_info().rss).values())
+
+
+def run(n: int) -> dict:
+    from pydrake.common import RandomGenerator
+    from pydrake.systems.analysis import MonteCarloSimulation
+
+    from multipoint_ctrl.experiments.sweep import run_scenario, run_sweep
+    from multipoint_ctrl.experiments.sweep_space import sample_scenario, sample_scenarios
+
+    scs = sample_scenarios("paper", n, seed=1)
+    out: dict = {"n": n, "space": "paper", "seed": 1, "duration_s": scs[0].duration}
+
+    run_scenario(sample_scenario("paper", 99, 1, duration=0.2))
+    t0 = time.perf_counter()
+    bare = [run_scenario(s) for s in scs]
+    out["bare_s"] = time.perf_counter() - t0
+    out["bare_runs_per_min"] = 60 * n / out["bare_s"]
+
+    for workers in (1, 2):
+        client, cluster, start = local_client(workers)
+        res = run_sweep(scs, client, progress=False)
+        out[f"dask_{workers}"] = {
+            "startup_s": start,
+            "elapsed_s": res.elapsed,
+            "runs_per_min": 60 * n / res.elapsed,
+            "in_worker_s": float(sum(r["wall_time"] for r in res.records)),
+            "failed": res.failed,
+            "worker_rss_MiB": worker_memory(client),
+        }
+        if workers == 1:
+            same = {r["id"]: r for r in res.records}
+            out["dask_1"]["records_equal_bare"] = all(
+                all(same[b["id"]][k] == b[k] or b[k] != b[k] for k in b if k not in ("wall_time", "worker"))
+                for b in bare
+            )
+        if workers == 2:
+            t0 = time.perf_counter()
+            finals = client.gather([client.submit(mp_final_error, s, pure=False) for s in scs])
+            out["montecarlo_dask_2_s"] = time.perf_counter() - t0
+        client.close()
+        cluster.close()
+    out["speedup_2_over_1"] = out["dask_1"]["elapsed_s"] / out["dask_2"]["elapsed_s"]
+    out["dask_overhead_per_run"] = out["dask_1"]["elapsed_s"] / out["bare_s"] - 1
+    out["dask_overhead_per_run_ms"] = 1e3 * (out["dask_1"]["elapsed_s"] - out["bare_s"]) / n
+
+    # pydrake's MonteCarloSimulation: make_simulator builds the k-th scenario's closed loop
+    k = iter(range(n))
+    arms = {}
+
+    def make_simulator(generator):
+        i = next(k)
+        sim, arm = mp_closed_loop(scs[i])
+        arms[id(arm.diagram)] = (i, arm)
+        return sim
+
+    def output(system, context):
+        i, arm = arms[id(system)]
+        q = arm.plant.GetPositions(arm.plant.GetMyContextFromRoot(context))
+        return float(np.linalg.norm(np.asarray(q)[arm.joint_map.q_index] - np.array(scs[i].q_c)))
+
+    try:
+        MonteCarloSimulation(make_simulator, output, 0.01, 1, RandomGenerator(0), parallelism=True)
+        out["montecarlo_parallelism_bound"] = True
+    except TypeError:
+        out["montecarlo_parallelism_bound"] = False
+    k = iter(range(n))
+    arms.clear()
+    t0 = time.perf_counter()
+    results = MonteCarloSimulation(make_simulator, output, scs[0].duration, n, RandomGenerator(0))
+    out["montecarlo_s"] = time.perf_counter() - t0
+    mc = np.array([r.output for r in results])
+    out["montecarlo_equals_dask"] = bool(np.allclose(mc, finals, rtol=1e-9, atol=1e-12))
+    out["montecarlo_runs_per_min"] = 60 * n / out["montecarlo_s"]
+    out["montecarlo_dask_2_runs_per_min"] = 60 * n / out["montecarlo_dask_2_s"]
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="40 scenarios instead of 200")
+    ap.add_argument("--n", type=int, default=None, help="the number of scenarios (default 200, --quick 40)")
+    ap.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default: benchmarks/out)")
+    ap.add_argument(
+        "--update-results", action="store_true", help="also copy the results into the tracked benchmarks/results/"
+    )
+    args = ap.parse_args(argv)
+    n = args.n or (40 if args.quick else 200)
+    t0 = time.perf_counter()
+    r = run(n)
+    r.update(
+        wall_time_s=time.perf_counter() - t0,
+        python=platform.python_version(),
+        cores=os.cpu_count(),
+        machine=f"{platform.system()} {platform.machine()} ({platform.processor() or platform.platform()})",
+    )
+    path = args.out / "bench_sweep.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(r, indent=1))
+    d1, d2 = r["dask_1"], r["dask_2"]
+    print(f"{n} paper-arm runs ({r['duration_s']:g} s simulated, two closed loops each)")
+    print(f"  bare run_scenario, one process:  {r['bare_runs_per_min']:7.1f} runs/min")
+    print(f"  Dask, 1 worker:                  {d1['runs_per_min']:7.1f} runs/min (start-up {d1['startup_s']:.1f} s)")
+    print(f"  Dask, 2 workers:                 {d2['runs_per_min']:7.1f} runs/min (start-up {d2['startup_s']:.1f} s)")
+    print(f"  speedup 2 / 1 workers:           {r['speedup_2_over_1']:.2f}x (target >= 1.7x)")
+    print(
+        f"  Dask overhead per run:           {100 * r['dask_overhead_per_run']:+.1f} % "
+        f"({r['dask_overhead_per_run_ms']:+.1f} ms; target < 10 %); records equal: {d1['records_equal_bare']}"
+    )
+    print(f"  worker memory [MiB]:             1 worker {d1['worker_rss_MiB']}, 2 workers {d2['worker_rss_MiB']}")
+    print(
+        f"  MonteCarloSimulation (multi-point loops only): {r['montecarlo_runs_per_min']:.1f} loops/min, "
+        f"Dask 2 workers {r['montecarlo_dask_2_runs_per_min']:.1f} loops/min; same outputs: "
+        f"{r['montecarlo_equals_dask']}; parallelism bound in pydrake: {r['montecarlo_parallelism_bound']}"
+    )
+    print(f"wrote {path} ({r['wall_time_s']:.0f} s)")
+    if args.update_results:
+        results_dir = HERE / "results"
+        results_dir.mkdir(exist_ok=True)
+        shutil.copy2(path, results_dir / path.name)
+        print(f"updated {results_dir / path.name}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,245 @@
+"""Sweeps on Dask: a real LocalCluster and a real scheduler with two worker processes on 127.0.0.1."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from multipoint_ctrl.cli import main
+from multipoint_ctrl.experiments import sweep_report
+from multipoint_ctrl.experiments.scenarios import (
+    PAPER_FORCE,
+    PAPER_LINK_THICKNESS,
+    PAPER_OBSTACLE_CLEARANCE,
+    PAPER_Q_C,
+)
+from multipoint_ctrl.experiments.sweep import (
+    SCHEMA_FIELDS,
+    VOLATILE,
+    finished_ids,
+    read_records,
+    run_scenario,
+    run_sweep,
+)
+from multipoint_ctrl.experiments.sweep_space import Scenario, sample_scenario, sample_scenarios
+
+distributed = pytest.importorskip("distributed")
+
+DURATION = 0.4  # [s]: short runs; the pulse is over at 0.2 s
+
+
+def _same(a: dict, b: dict) -> list[str]:
+    """The columns where two records differ (NaN equals NaN), volatile columns aside."""
+    out = []
+    for k, _ in SCHEMA_FIELDS:
+        if k in VOLATILE:
+            continue
+        x, y = a[k], b[k]
+        if not (x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))):
+            out.append(k)
+    return out
+
+
+@pytest.fixture(scope="module")
+def scenarios() -> list[Scenario]:
+    return sample_scenarios("paper", 4, seed=3, duration=DURATION)
+
+
+@pytest.fixture(scope="module")
+def one_by_one(scenarios: list[Scenario]) -> dict[str, dict]:
+    return {s.id: run_scenario(s) for s in scenarios}
+
+
+@pytest.fixture(scope="module")
+def client():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", host="127.0.0.1"
+    ) as cluster, Client(cluster, timeout=60) as c:  # fmt: skip
+        c.wait_for_workers(2, timeout=60)
+        yield c
+
+
+# ---------------------------------------------------------------------------------- the scenario space
+def test_scenarios_are_reproducible_from_their_seed_and_index():
+    a = sample_scenarios("panda", 3, seed=5)
+    assert a == sample_scenarios("panda", 3, seed=5)
+    assert sample_scenario("panda", 5, 2) == a[2]  # scenario i does not depend on how many are drawn
+    assert sample_scenarios("panda", 3, seed=6) != a
+    for s in a:
+        assert Scenario.from_json(s.to_json()) == s
+        assert s.gravity_compensation and s.points[0].name == "end"
+
+
+def test_paper_scenario_zero_is_the_papers_setup():
+    s = sample_scenario("paper", 0, 0)
+    assert s.q_c == tuple(PAPER_Q_C)
+    assert np.allclose(s.force, PAPER_FORCE)
+    assert s.profile == "pulse" and s.damping == 1.0 and [p.name for p in s.points] == ["end", "v1"]
+    assert s.cond_J == pytest.approx(61, abs=1)  # DESIGN.md section 2
+
+
+def test_paper_run_records_the_papers_claim_and_clearance():
+    r = run_scenario(sample_scenario("paper", 0, 0, duration=1.0))
+    assert r["status"] == "ok", r["error"]
+    assert (r["mp_case"], r["mp_rank"], r["as_case"], r["as_rank"]) == ("square", 6, "under-constrained", 3)
+    # boxes 50 mm from link 3's centreline, the link box 30 mm thick
+    assert r["clearance_rest"] == pytest.approx(PAPER_OBSTACLE_CLEARANCE - PAPER_LINK_THICKNESS / 2, abs=1e-9)
+    assert r["ratio_v1"] < 0.5  # the README's table: 12.2 mm against 47-48 mm at b = 1
+    assert r["ratio_v1"] == pytest.approx(r["mp_peak_v1"] / r["as_peak_v1"])
+    assert r["mp_min_clearance"] <= r["clearance_rest"] and not r["mp_collided"]
+
+
+def test_spaces_draw_the_documented_arms():
+    assert {s.arm for s in sample_scenarios("arms", 10, seed=1)} >= {"planar_6link", "panda", "ur5", "kinova"}
+    assert "tiago_arm" not in {s.arm for s in sample_scenarios("arms", 10, seed=1)}
+    with pytest.raises(ValueError, match="space"):
+        sample_scenario("moon", 0, 1)
+
+
+# ---------------------------------------------------------------------------------- on Dask
+def test_local_cluster_gives_the_records_of_one_by_one(client, scenarios, one_by_one, tmp_path):
+    res = run_sweep(scenarios, client, out=tmp_path / "t", progress=False)
+    assert res.failed == 0 and res.workers == 2 and not res.skipped
+    recs = read_records(tmp_path / "t")
+    assert [r["id"] for r in recs] == [s.id for s in scenarios]
+    for r in recs:
+        assert r["status"] == "ok", r["error"]
+        assert _same(r, one_by_one[r["id"]]) == []
+    assert {r["worker"] for r in recs}.isdisjoint({one_by_one[s.id]["worker"] for s in scenarios})
+
+
+def test_interrupted_sweep_resumes_skipping_finished_ids(client, scenarios, one_by_one, tmp_path):
+    out = tmp_path / "t"
+    seen = []
+
+    def stop_after_two(rec: dict) -> None:
+        seen.append(rec["id"])
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(scenarios, client, out=out, progress=False, flush_every=100, on_record=stop_after_two)
+    done = finished_ids(out)
+    assert done == set(seen)  # what arrived before the stop was written on the way out
+    res = run_sweep(scenarios, client, out=out, progress=False)
+    assert res.skipped == done
+    assert {r["id"] for r in res.records} == {s.id for s in scenarios} - done
+    recs = read_records(out)
+    assert len(recs) == len(scenarios)
+    assert all(_same(r, one_by_one[r["id"]]) == [] for r in recs)
+
+
+def test_a_scenario_that_raises_is_recorded_and_the_sweep_goes_on(client, scenarios, one_by_one, tmp_path):
+    good = scenarios[0]
+    bad_point = dataclasses.replace(good.points[1], frame="no_such_link")
+    bad = dataclasses.replace(good, id="bad-0", points=(good.points[0], bad_point))
+    res = run_sweep([bad, good], client, out=tmp_path / "t", progress=False)
+    assert res.failed == 1
+    by_id = {r["id"]: r for r in read_records(tmp_path / "t")}
+    assert by_id["bad-0"]["status"] == "error"
+    assert "no_such_link" in by_id["bad-0"]["error"]
+    assert Scenario.from_json(by_id["bad-0"]["scenario"]) == bad  # the scenario travels with its error
+    assert _same(by_id[good.id], one_by_one[good.id]) == []
+
+
+def test_duplicate_ids_are_refused(client, scenarios):
+    with pytest.raises(ValueError, match="distinct ids"):
+        run_sweep([scenarios[0], scenarios[0]], client, progress=False)
+
+
+def _start(cmd: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def test_scheduler_and_two_worker_processes_started_on_localhost(scenarios, one_by_one, tmp_path):
+    from distributed import Client
+
+    dask = str(Path(sys.executable).with_name("dask"))  # the dask CLI of this venv
+    sched_file = tmp_path / "scheduler.json"
+    procs = [
+        _start(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
+             "--no-dashboard", "--scheduler-file", str(sched_file), "--idle-timeout", "120"],
+            tmp_path / "scheduler.log",
+        )
+    ]  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert sched_file.exists(), (tmp_path / "scheduler.log").read_text()
+        for k in range(2):
+            procs.append(
+                _start(
+                    [dask, "worker", "--scheduler-file", str(sched_file),
+                     "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                     "--death-timeout", "30", "--lifetime", "300", "--name", f"w{k}"],
+                    tmp_path / f"worker{k}.log",
+                )
+            )  # fmt: skip
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        with Client(address, timeout=60) as c:
+            c.wait_for_workers(2, timeout=90)
+            pids = set(c.run(os.getpid).values())
+        res = run_sweep(scenarios, address, out=tmp_path / "t", progress=False)
+        assert res.workers == 2 and res.failed == 0
+        recs = read_records(tmp_path / "t")
+        assert len(recs) == len(scenarios)
+        assert {int(r["worker"].rsplit(":", 1)[1]) for r in recs} <= pids
+        assert all(_same(r, one_by_one[r["id"]]) == [] for r in recs)
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10)
+
+
+# ---------------------------------------------------------------------------------- analysis and the command
+def _record(i: int, ratio: float, mp_hit: bool = False, as_hit: bool = False, case: str = "square") -> dict:
+    r = {k: None for k, _ in SCHEMA_FIELDS}
+    r.update(
+        id=f"x-{i}", space="paper", seed=0, index=i, arm="planar_6link", status="ok", mp_case=case, cond_J=50.0,
+        force_magnitude=10.0, gap=0.06, disturbance_point="end", gains="desired", profile="pulse", ratio_v1=ratio,
+        ratio_end=1.0, mp_collided=mp_hit, as_collided=as_hit, mp_finite=True, as_finite=True,
+        mp_fallback_count=0, mp_saturation_count=0,
+    )  # fmt: skip
+    return r
+
+
+def test_analysis_finds_every_scenario_worse_than_the_baseline():
+    recs = [_record(i, 0.3) for i in range(8)]
+    recs += [_record(8, 1.4), _record(9, 0.5, mp_hit=True), _record(10, 0.5, mp_hit=True, as_hit=True)]
+    worse = sweep_report.worse_than_baseline(recs)
+    assert [r["id"] for r, _ in worse] == ["x-8", "x-9"]
+    a = sweep_report.analyse(recs)
+    assert a["overall"]["share_ratio_below_1"] == pytest.approx(10 / 11)
+    assert a["overall"]["mp_only_collided"] == 1 and a["worse_than_baseline"] == 2
+    assert "91 %" in a["answer"]
+
+
+def test_sweep_command_writes_table_figures_note_and_report(tmp_path):
+    out = tmp_path / "s"
+    argv = ["sweep", "--n", "3", "--space", "paper", "--out", str(out), "--workers", "1"]
+    assert main([*argv, "--duration", str(DURATION), "--no-progress"]) == 0
+    assert len(read_records(out / "sweep.parquet")) == 3
+    for name in sweep_report.FILES.values():
+        assert (out / name).stat().st_size > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 3 and summary["errors"] == 0
+    assert summary["answer"] in (out / "report.html").read_text().replace("&#39;", "'")
