@@ -58,6 +58,10 @@ def mp_closed_loop(sc):
         period=sc.period,
         gravity_compensation=sc.gravity_compensation,
     )
+    # q_c as the plant's default: MonteCarloSimulation resets each context with SetRandomContext
+    q = np.zeros(arm.plant.num_positions())
+    q[arm.joint_map.q_index] = sc.q_c
+    arm.plant.SetDefaultPositions(q)
     sim = Simulator(arm.diagram)
     arm.set_state(sim.get_mutable_context(), np.array(sc.q_c))
     return sim, arm

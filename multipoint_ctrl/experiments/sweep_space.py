@@ -23,19 +23,16 @@ the layouts that are singular at ``q_c`` in a share :data:`FULL_RANK_SHARE` of t
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from ..core.points import CompliancePoint
 from ..errors import InputError
 from ..kinematics import robots
 from ..kinematics.multipoint import MultiPointCompliance, active_stiffness
-from ..kinematics.obstacles import Box, ObstacleScene, Sphere, normal_task_frame
+from ..kinematics.obstacles import ObstacleScene, normal_task_frame
 from ..kinematics.robot_model import RobotModel
 from .scenarios import (
     PAPER_COMPLIANCE_END,
@@ -48,6 +45,7 @@ from .scenarios import (
     PAPER_V1_OFFSET,
     link3_rotation,
 )
+from .sweep_records import DEFAULT_DURATION, ObstacleSpec, PointSpec, Scenario, as_matrix3, as_tuple
 
 __all__ = [
     "SPACES",
@@ -77,151 +75,6 @@ FULL_RANK_SHARE = 0.8
 PLANAR_ARMS = ("planar_6link", "planar_7link")
 #: the pulse: on from 0.1 s for 0.1 s (as in ``reproduce``); the step is held from 0.1 s [s]
 T_ON, PULSE_DURATION = 0.1, 0.1
-#: simulated time of a run [s]
-DEFAULT_DURATION = 3.0
-Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
-
-
-def _t(a: Any) -> tuple[float, ...]:
-    return tuple(float(x) for x in np.asarray(a, dtype=float).ravel())
-
-
-def _m3(R: Any) -> Matrix3:
-    R = np.asarray(R, dtype=float)
-    return (_t(R[0]), _t(R[1]), _t(R[2]))  # type: ignore[return-value]
-
-
-@dataclass(frozen=True)
-class PointSpec:
-    """One compliance point of a scenario, as plain numbers.
-
-    Attributes:
-        name: "end" (the end-point), "v1", "v2" (virtual end-points).
-        frame: the link frame it is fixed on.
-        offset: its position in that frame [m].
-        axes: "planar", "spatial", "translation", or row indices into (vx, vy, vz, wx, wy, wz).
-        compliance: the diagonal of ``C*_i`` in the task frame [m/N, rad/(N m)].
-        weight: its weight in eq. (11).
-        R_WT: its task frame's rotation (rows of the 3 x 3 matrix), or None for world axes.
-    """
-
-    name: str
-    frame: str
-    offset: tuple[float, ...]
-    axes: str | tuple[int, ...]
-    compliance: tuple[float, ...]
-    weight: float = 1.0
-    R_WT: Matrix3 | None = None
-
-    def point(self) -> CompliancePoint:
-        """The :class:`~multipoint_ctrl.CompliancePoint` it describes."""
-        return CompliancePoint(
-            self.name,
-            self.frame,
-            offset=np.array(self.offset),
-            axes=self.axes if isinstance(self.axes, str) else list(self.axes),
-            compliance=np.array(self.compliance),
-            weight=self.weight,
-            task_frame="world" if self.R_WT is None else np.array(self.R_WT),
-        )
-
-
-@dataclass(frozen=True)
-class ObstacleSpec:
-    """An obstacle: ``kind`` "box" (``size``: three side lengths) or "sphere" (``size``: the radius) [m]."""
-
-    name: str
-    kind: str
-    size: tuple[float, ...]
-    R_WO: Matrix3
-    p_WO: tuple[float, ...]
-
-    def obstacle(self) -> Box | Sphere:
-        """The :class:`~multipoint_ctrl.kinematics.obstacles.Box` or ``Sphere``."""
-        pose = (np.array(self.R_WO), np.array(self.p_WO))
-        if self.kind == "box":
-            return Box(self.name, size=np.array(self.size), X_WO=pose)
-        if self.kind == "sphere":
-            return Sphere(self.name, radius=self.size[0], X_WO=pose)
-        raise InputError(f"kind: expected 'box' or 'sphere', got {self.kind!r}")
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One closed-loop comparison: multi-point control and its active-stiffness baseline.
-
-    Attributes:
-        id: unique within a sweep: ``"<space>-s<seed>-<index>"``.
-        space, seed, index: where it was drawn from.
-        arm: a name of :data:`multipoint_ctrl.kinematics.robots.ARMS`.
-        q_c: the equilibrium [rad].
-        cond_J: the condition number of the stacked Jacobian at ``q_c`` (inf where singular).
-        points: the end-point first, then the virtual points.
-        null_compliance: both controllers' self-motion compliance [rad/(N m)].
-        gap: the first virtual point to the near face of each obstacle at ``q_c`` [m].
-        obstacles: the obstacles.
-        disturbance_point: the point the force acts at.
-        force_direction: its unit direction, world axes.
-        force_magnitude: its magnitude [N].
-        profile: "pulse" (``T_ON`` for ``PULSE_DURATION``) or "step" (held from ``T_ON``).
-        damping: ``B_j = b I`` [N m s/rad], the same for both controllers.
-        gains: the controller's gains mode ("desired", "measured", "fixed").
-        period: the sampled controller's period [s], or None (continuous).
-        gravity_compensation: the controller adds ``g(q)``.
-        duration: simulated time [s].
-    """
-
-    id: str
-    space: str
-    seed: int
-    index: int
-    arm: str
-    q_c: tuple[float, ...]
-    cond_J: float
-    points: tuple[PointSpec, ...]
-    null_compliance: float
-    gap: float
-    obstacles: tuple[ObstacleSpec, ...]
-    disturbance_point: str
-    force_direction: tuple[float, ...]
-    force_magnitude: float
-    profile: str
-    damping: float
-    gains: str
-    period: float | None
-    gravity_compensation: bool
-    duration: float = DEFAULT_DURATION
-
-    def to_json(self) -> str:
-        """The scenario as one JSON object (:meth:`from_json` reads it back)."""
-        return json.dumps(asdict(self), allow_nan=True)
-
-    @classmethod
-    def from_json(cls, text: str) -> Scenario:
-        """The scenario written by :meth:`to_json`."""
-        d = json.loads(text)
-        d["q_c"], d["force_direction"] = tuple(d["q_c"]), tuple(d["force_direction"])
-        pts = []
-        for p in d["points"]:
-            axes = p["axes"] if isinstance(p["axes"], str) else tuple(p["axes"])
-            R = None if p["R_WT"] is None else tuple(tuple(r) for r in p["R_WT"])
-            pts.append(
-                PointSpec(
-                    **{**p, "offset": tuple(p["offset"]), "compliance": tuple(p["compliance"]), "axes": axes, "R_WT": R}
-                )
-            )
-        obs = [
-            ObstacleSpec(
-                **{**o, "size": tuple(o["size"]), "p_WO": tuple(o["p_WO"]), "R_WO": tuple(tuple(r) for r in o["R_WO"])}
-            )
-            for o in d["obstacles"]
-        ]
-        return cls(**{**d, "points": tuple(pts), "obstacles": tuple(obs)})
-
-    @property
-    def force(self) -> np.ndarray:
-        """The disturbance force, world axes [N]."""
-        return self.force_magnitude * np.array(self.force_direction)
 
 
 @dataclass(eq=False)
@@ -253,7 +106,7 @@ def arm_links(robot: RobotModel, end_frame: str) -> list[str]:
     model = robot.model
     out = []
     for j in range(1, model.njoints):
-        body = next(f.name for f in model.frames if f.parentJoint == j and f.type == pin.FrameType.BODY)
+        body = next(f.name for f in model.frames if f.parentJoint == j and f.type.name == "BODY")
         out.append(body)
     return [*out, end_frame]
 
@@ -293,14 +146,16 @@ def _paper_scenario(seed: int) -> Scenario:
     robot = _robot("planar_6link")
     q = np.array(PAPER_Q_C)
     R = link3_rotation(q)
-    end = PointSpec("end", "tip", (0.0, 0.0, 0.0), "planar", _t(PAPER_COMPLIANCE_END))
-    v1 = PointSpec("v1", PAPER_V1_FRAME, _t(PAPER_V1_OFFSET), "planar", _t(PAPER_COMPLIANCE_V1), R_WT=_m3(R))
+    end = PointSpec("end", "tip", (0.0, 0.0, 0.0), "planar", as_tuple(PAPER_COMPLIANCE_END))
+    v1 = PointSpec(
+        "v1", PAPER_V1_FRAME, as_tuple(PAPER_V1_OFFSET), "planar", as_tuple(PAPER_COMPLIANCE_V1), R_WT=as_matrix3(R)
+    )
     obstacles = _planar_boxes(robot, q, v1, PAPER_OBSTACLE_CLEARANCE, PAPER_OBSTACLE_SIZE)
     force = np.array(PAPER_FORCE)
     mp = MultiPointCompliance(robot, [end.point(), v1.point()], null_compliance=0.1)
     return Scenario(
-        f"paper-s{seed}-{0:06d}", "paper", seed, 0, "planar_6link", _t(q), _cond(mp, q), (end, v1), 0.1,
-        PAPER_OBSTACLE_CLEARANCE, obstacles, "end", _t(force / np.linalg.norm(force)),
+        f"paper-s{seed}-{0:06d}", "paper", seed, 0, "planar_6link", as_tuple(q), _cond(mp, q), (end, v1), 0.1,
+        PAPER_OBSTACLE_CLEARANCE, obstacles, "end", as_tuple(force / np.linalg.norm(force)),
         float(np.linalg.norm(force)), "pulse", 1.0, "desired", None, False,
     )  # fmt: skip
 
@@ -314,8 +169,8 @@ def _planar_boxes(robot: RobotModel, q: np.ndarray, v1: PointSpec, gap: float, s
     s = np.asarray(size, dtype=float)
     off = gap + s[1] / 2
     return (
-        ObstacleSpec("obstacle_left", "box", _t(s), _m3(R_WL), _t(p_WV + off * y)),
-        ObstacleSpec("obstacle_right", "box", _t(s), _m3(R_WL), _t(p_WV - off * y)),
+        ObstacleSpec("obstacle_left", "box", as_tuple(s), as_matrix3(R_WL), as_tuple(p_WV + off * y)),
+        ObstacleSpec("obstacle_right", "box", as_tuple(s), as_matrix3(R_WL), as_tuple(p_WV - off * y)),
     )
 
 
@@ -341,13 +196,13 @@ def _draw_geometry(
     # the end-point, then one or two virtual points on distinct links, each on a link moved by at
     # least as many joints as the point has rows
     if planar:
-        end = PointSpec("end", spec.end_frame, (0.0,) * 3, "planar", _t(_loguniform(rng, 0.005, 0.05, 3)))
+        end = PointSpec("end", spec.end_frame, (0.0,) * 3, "planar", as_tuple(_loguniform(rng, 0.005, 0.05, 3)))
     else:
         axes = "spatial" if rng.uniform() < 0.5 else "translation"
         c = _loguniform(rng, 0.001, 0.01, 3)
         if axes == "spatial":
             c = np.concatenate([c, _loguniform(rng, 0.01, 0.1, 3)])
-        end = PointSpec("end", spec.end_frame, (0.0,) * 3, axes, _t(c))
+        end = PointSpec("end", spec.end_frame, (0.0,) * 3, axes, as_tuple(c))
     n_virtual = 1 if rng.uniform() < 0.7 else 2
     model = robot.model
     behind = [model.frames[model.getFrameId(seg[0])].parentJoint for seg in segs]
@@ -381,7 +236,7 @@ def _draw_geometry(
         c = c if wide else [c[1]]
         weight = float(_loguniform(rng, 0.1, 10.0))
         offset = R_WL.T @ (p_WV - p_WL)
-        virtual.append(PointSpec(f"v{k}", name, _t(offset), rows, _t(c), weight, _m3(R_WT)))
+        virtual.append(PointSpec(f"v{k}", name, as_tuple(offset), rows, as_tuple(c), weight, as_matrix3(R_WT)))
     gap = float(rng.uniform(0.03, 0.12))
     if planar:
         obstacles = _planar_boxes(robot, q, virtual[0], gap, (0.1, 0.1, 0.1))
@@ -390,7 +245,9 @@ def _draw_geometry(
         R_WL, p_WL = robot.frame_pose(robot.frame_id(virtual[0].frame))
         p_WV = p_WL + R_WL @ np.array(virtual[0].offset)
         r = float(rng.uniform(0.03, 0.08))
-        obstacles = (ObstacleSpec("obstacle", "sphere", (r,), _m3(np.eye(3)), _t(p_WV + (gap + r) * normal)),)
+        obstacles = (
+            ObstacleSpec("obstacle", "sphere", (r,), as_matrix3(np.eye(3)), as_tuple(p_WV + (gap + r) * normal)),
+        )
     return q, end, virtual, gap, obstacles
 
 
@@ -450,14 +307,14 @@ def sample_scenario(space: str, seed: int, index: int, *, duration: float | None
         seed=seed,
         index=index,
         arm=arm,
-        q_c=_t(q),
+        q_c=as_tuple(q),
         cond_J=_cond(mp, q),
         points=(end, *virtual),
         null_compliance=null,
         gap=gap,
         obstacles=obstacles,
         disturbance_point="end" if at_end else "v1",
-        force_direction=_t(direction),
+        force_direction=as_tuple(direction),
         force_magnitude=magnitude,
         profile="pulse" if rng.uniform() < 0.5 else "step",
         damping=damping,
