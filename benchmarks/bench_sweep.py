@@ -76,13 +76,13 @@ def mp_final_error(sc) -> float:
 
 
 def local_client(n):
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
-    from multipoint_ctrl.experiments.sweep import run_scenario
+    from multipoint_ctrl.experiments.sweep import local_cluster, run_scenario
     from multipoint_ctrl.experiments.sweep_space import sample_scenario
 
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+    cluster = local_cluster(n)  # run_sweep's own: quiet workers
     client = Client(cluster)
     warm = sample_scenario("paper", 99, 1, duration=0.2)  # imports pydrake and loads the arm on every worker
     client.gather(

@@ -38,6 +38,8 @@ __all__ = [
     "SCHEMA_FIELDS",
     "run_scenario",
     "run_sweep",
+    "local_cluster",
+    "QUIET_WORKERS",
     "SweepResult",
     "read_records",
     "finished_ids",
@@ -254,12 +256,34 @@ class SweepResult:
     workers: int
 
 
+#: Dask settings for the workers of a sweep. A run is pure Python driving Drake, so the worker's
+#: own event loop competes with it for the interpreter lock: the statistical profiler (a stack
+#: sample every 10 ms), the 20 ms admin tick and the 0.5 s system monitor cost about 15 % of
+#: every run. These settings quiet them (measured: Dask's overhead per run from about +20 % to
+#: under +10 %); a cluster of your own takes them as environment variables, e.g.
+#: ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``.
+QUIET_WORKERS: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
+def local_cluster(workers: int | None = None) -> Any:
+    """A ``LocalCluster`` of ``workers`` processes (default one per core), one thread each, quiet."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    n = workers or os.cpu_count() or 1
+    with dask.config.set(QUIET_WORKERS):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+
+
 def _client(client: Any, workers: int | None) -> tuple[Any, Callable[[], None]]:
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if client is None:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+        cluster = local_cluster(workers)
         c = Client(cluster)
 
         def close() -> None:

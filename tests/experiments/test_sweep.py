@@ -243,3 +243,17 @@ def test_sweep_command_writes_table_figures_note_and_report(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 3 and summary["errors"] == 0
     assert summary["answer"] in (out / "report.html").read_text().replace("&#39;", "'")
+
+
+def test_run_sweeps_own_cluster_has_quiet_workers():
+    """The profiler and the fast admin tick are off in the workers run_sweep starts (they cost runs
+    about 15 % of their time in the interpreter lock)."""
+    import dask
+    from distributed import Client
+
+    from multipoint_ctrl.experiments.sweep import QUIET_WORKERS, local_cluster
+
+    with local_cluster(1) as cluster, Client(cluster, timeout=60) as c:
+        c.wait_for_workers(1, timeout=60)
+        got = c.run(lambda: {k: dask.config.get(k) for k in QUIET_WORKERS})
+    assert list(got.values()) == [QUIET_WORKERS]
