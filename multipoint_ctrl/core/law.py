@@ -8,6 +8,8 @@ implementation; the Drake controller calls it at every evaluation. :func:`modal_
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg
 
@@ -17,6 +19,7 @@ from . import validate as V
 __all__ = [
     "impedance_torque",
     "impedance_torque_unchecked",
+    "impedance_terms",
     "modal_damping",
     "modal_damping_unchecked",
     "clip_torque",
@@ -67,15 +70,32 @@ def impedance_torque_unchecked(
     v_d: np.ndarray | None = None,
 ) -> np.ndarray:
     """:func:`impedance_torque` without the size checks (float arrays of one size): the per-step path."""
-    tau: np.ndarray = K @ (q_d - q)  # = -K (q - q_d), exactly
-    dv = v if v_d is None else v - v_d
-    if isinstance(B, float):
-        tau -= B * dv
-    else:
-        tau -= B @ dv
+    _, tau, _, damping = impedance_terms(K, B, q, v, q_d, v_d)
+    tau -= damping
     if gravity is not None:
         tau += gravity
     return tau
+
+
+def impedance_terms(
+    K: np.ndarray,
+    B: np.ndarray | float,
+    q: np.ndarray,
+    v: np.ndarray,
+    q_d: np.ndarray,
+    v_d: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The parts of eq. (19), unchecked: ``(d, K d, dv, B dv)``, ``d = q_d - q``, ``dv = v - v_d``.
+
+    The torque is ``K d - B dv (+ g)``; the energy tank reads the parts (the spring's deflection and
+    torque, the damper's power ``dv^T B dv``). ``K d`` and ``B dv`` are new arrays. (``ndarray.dot``,
+    not ``@``: for an arm's m ~ 10 joints, numpy's ``matmul`` costs twice ``dot``'s call overhead.)
+    """
+    d = q_d - q
+    spring: np.ndarray = K.dot(d)
+    dv = v if v_d is None else v - v_d
+    damping: np.ndarray = B * dv if isinstance(B, float) else B.dot(dv)
+    return d, spring, dv, damping
 
 
 def modal_damping(K: np.ndarray, M: np.ndarray, zeta: float) -> np.ndarray:
@@ -156,25 +176,52 @@ class TorqueLimiter:
         limit: per-joint torque limits (m,) [N m], or None.
         max_step: per-joint change allowed per tick (m,) [N m], or None.
 
-    Most ticks are within the limits: a sufficient test against the smallest limit and step
-    (``max``/``min`` over Python floats, cheaper than numpy's per-call overhead for an arm's m ~ 10
-    joints) settles them; the others go through :func:`clip_torque`, exact per joint.
+    Most ticks are within the limits. A norm over Python floats settles them in one call each
+    (``math.hypot`` of the torque against the smallest limit, ``math.dist`` to the last torque
+    against the smallest step: ``|x_i| <= |x|_2``), cheaper than numpy's per-call overhead for an
+    arm's m ~ 10 joints. Where a norm is over, the test is exact per joint; the clipping is
+    :func:`clip_torque`.
     """
 
     def __init__(self, limit: np.ndarray | None, max_step: np.ndarray | None) -> None:
         self.limit, self.max_step = limit, max_step
-        self._L = None if limit is None else float(limit.min())
-        self._S = None if max_step is None else float(max_step.min())
+        self._L, self._Ls = _bound(limit)
+        self._S, self._Ss = _bound(max_step)
+
+    def check(self, t: list[float], tau: np.ndarray, previous: np.ndarray | None) -> bool:
+        """Whether a limit acts on ``tau`` (``t``: ``tau.tolist()``, finite; ``previous``: the last tick's)."""
+        L = self._L
+        if L is not None and not math.hypot(*t) <= L and _over(t, self._Ls):
+            return True
+        S = self._S
+        if S is not None and previous is not None:
+            p = previous.tolist()
+            if not math.dist(t, p) <= S:
+                return _over([x - y for x, y in zip(t, p, strict=True)], self._Ss)
+        return False
+
+    def clip(self, tau: np.ndarray, previous: np.ndarray | None) -> tuple[np.ndarray, bool, bool]:
+        """:func:`clip_torque` with these limits: ``(tau, saturated, rate_saturated)``, exact per joint."""
+        return clip_torque(tau, self.limit, previous, self.max_step)
 
     def apply(self, tau: np.ndarray, previous: np.ndarray | None) -> tuple[np.ndarray, bool, bool]:
         """``(tau, saturated, rate_saturated)``, ``tau`` clipped in place (``previous``: the last tick's)."""
-        L, S = self._L, self._S
-        if L is not None:
-            t = tau.tolist()
-            if max(t) > L or min(t) < -L:
-                return clip_torque(tau, self.limit, previous, self.max_step)
-        if S is not None and previous is not None:
-            d = (tau - previous).tolist()
-            if max(d) > S or min(d) < -S:
-                return clip_torque(tau, self.limit, previous, self.max_step)
+        if self.check(tau.tolist(), tau, previous):
+            return self.clip(tau, previous)
         return tau, False, False
+
+
+def _bound(limit: np.ndarray | None) -> tuple[float | None, list[float]]:
+    """``(bound, limits)``: the bound of :class:`TorqueLimiter`'s norm test, and the limits as floats.
+
+    The bound is the smallest limit less 4 ulps: ``math.hypot`` and ``math.dist`` are within an ulp
+    of the norm, so a rounding can only send a tick to the exact test.
+    """
+    if limit is None:
+        return None, []
+    return float(limit.min()) * (1.0 - 4.0 * float(np.finfo(float).eps)), limit.tolist()
+
+
+def _over(x: list[float], limits: list[float]) -> bool:
+    """Whether some ``|x_i| > limits_i``."""
+    return any(a > b or a < -b for a, b in zip(x, limits, strict=True))

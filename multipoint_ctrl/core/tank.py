@@ -91,6 +91,7 @@ def tank_step(
     K_new: np.ndarray,
     e: np.ndarray,
     dissipated: float,
+    Ke_new: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, bool]:
     """One tick of the tank: ``(K, level, limited)``.
 
@@ -99,19 +100,27 @@ def tank_step(
         capacity: its capacity [J].
         K_old: the gains applied over the last tick (m x m) [N m/rad].
         K_new: the gains the law asks for now (m x m).
-        e: the spring's deflection ``q - q_d`` now (m,) [rad].
+        e: the spring's deflection ``q - q_d`` now (m,) [rad] (or ``q_d - q``: the cost is quadratic).
         dissipated: the energy the damping dissipated over the last tick [J], ``>= 0``.
+        Ke_new: ``K_new e`` where the caller has it (the spring torque), or None.
 
     Returns:
-        The gains to apply (``K_new``, or the part of the change the tank can pay), the new level,
-        and whether the change was limited.
+        The gains to apply (``K_new`` itself, or the part of the change the tank can pay), the new
+        level, and whether the change was limited.
+
+    The cost is ``1/2 e^T (K_new e - K_old e)``: two products with ``e``, no m x m difference.
     """
-    level = min(capacity, level + max(dissipated, 0.0))
-    dK = K_new - K_old
-    cost = 0.5 * float(e @ dK @ e)
+    if dissipated > 0.0:  # (plain comparisons: this runs once per tick)
+        level += dissipated
+        if level > capacity:
+            level = capacity
+    if Ke_new is None:
+        Ke_new = K_new.dot(e)
+    cost = 0.5 * float(e.dot(Ke_new - K_old.dot(e)))
     if not math.isfinite(cost):  # keep the gains in use: nothing to pay, nothing changed
         return K_old, level, True
     if cost <= level:
-        return K_new, min(capacity, level - cost), False
+        level -= cost
+        return K_new, (level if level < capacity else capacity), False
     s = level / cost  # 0 <= s < 1: the fraction of the change the tank pays
-    return K_old + s * dK, 0.0, True
+    return K_old + s * (K_new - K_old), 0.0, True

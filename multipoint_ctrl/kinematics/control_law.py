@@ -43,7 +43,13 @@ from typing import Any
 import numpy as np
 
 from ..core import validate as V
-from ..core.law import TorqueLimiter, impedance_torque_unchecked, modal_damping, modal_damping_unchecked
+from ..core.law import (
+    TorqueLimiter,
+    impedance_terms,
+    impedance_torque_unchecked,
+    modal_damping,
+    modal_damping_unchecked,
+)
 from ..core.tank import EnergyTank, tank_step
 from ..errors import InputError
 from .multipoint import MultiPointCompliance
@@ -192,6 +198,7 @@ class ComplianceLaw:
         self._limiter = TorqueLimiter(self.torque_limit, self.max_step)  # the sampled tick's
         self._limiter_continuous = TorqueLimiter(self.torque_limit, None)
         self.tank = tank
+        self._T = float(self.period or 0.0)
         # the memory: [tau (m) | K in use (m*m) | tank level | K is K_c | q_last (m) | flags | counts (5) | ticks]
         self._i_K = m
         self._i_tank = m + m * m
@@ -337,11 +344,13 @@ class ComplianceLaw:
             flags |= FAULT_DESIRED
         if flags:
             return self._hold(memory, flags, tick)
-        if not math.isfinite(sum(v.tolist())):
+        vl = v.tolist()
+        if not math.isfinite(sum(vl)):
             flags |= FAULT_VELOCITY
             bad = ~np.isfinite(v)
             v = v.copy()
             v[bad] = 0.0 if v_d is None else v_d[bad]  # that joint's damping drops out
+            vl = v.tolist()
         if gains is None:
             if self.gains == "measured":
                 gains = self.gains_at(q)
@@ -352,41 +361,50 @@ class ComplianceLaw:
         K, B, fallback = gains
         if fallback:
             flags |= FALLBACK
+        d, spring, dv, damping = impedance_terms(K, B, q, v, q_d, v_d)
         tank = self.tank
         if tick and tank is not None:
             assert not callable(memory)  # a tick writes the memory
-            level = float(memory[self._i_tank])
-            same = K is self.K_c and memory[self._i_Kc] == 1.0  # the same gains: nothing to pay
-            if same and level >= tank.capacity:
-                pass  # a full tank and nothing to pay: the steady state at a fixed set-point
-            else:
-                dv = v if v_d is None else v - v_d
-                power = B * float(dv @ dv) if isinstance(B, float) else float(dv @ B @ dv)  # dv^T B dv >= 0
-                dissipated = float(self.period or 0.0) * power
-            if same:
-                if level < tank.capacity:
-                    memory[self._i_tank] = min(tank.capacity, level + dissipated)
-            else:
-                K_old = memory[self._i_K : self._i_tank].reshape(self.m, self.m)
-                K, memory[self._i_tank], limited = tank_step(level, tank.capacity, K_old, K, q - q_d, dissipated)
-                if limited:
-                    flags |= TANK_LIMITED
-                memory[self._i_K : self._i_tank] = K.ravel()
-                memory[self._i_Kc] = 1.0 if K is self.K_c else 0.0
+            i, cap = self._i_tank, tank.capacity
+            level = float(memory[i])
+            same = K is self.K_c and memory[i + 1] == 1.0  # the gains in use are K_c: nothing to pay
+            if not same or level < cap:  # (a full tank, nothing to pay: the steady state at a set-point)
+                # T dv^T B dv >= 0 (b |v|^2 for B = b I and v_d = 0: one call on Python floats)
+                if v_d is None and isinstance(B, float):
+                    dissipated = self._T * B * math.hypot(*vl) ** 2
+                else:
+                    dissipated = self._T * float(dv.dot(damping))
+                if same:
+                    memory[i] = dissipated + level if dissipated + level < cap else cap
+                else:
+                    K_old = memory[self._i_K : i].reshape(self.m, self.m)
+                    K, memory[i], limited = tank_step(level, cap, K_old, K, d, dissipated, spring)
+                    if limited:  # the part of the change the tank could pay (or the gains in use)
+                        flags |= TANK_LIMITED
+                        spring = K.dot(d)
+                    memory[self._i_K : i] = K.ravel()
+                    memory[i + 1] = 1.0 if K is self.K_c else 0.0
+        tau = spring
+        tau -= damping
         g = self.mp.robot.gravity(q) if self.gravity_compensation else None
-        tau = impedance_torque_unchecked(K, B, q, v, q_d, g, v_d)
-        if not math.isfinite(sum(tau.tolist())):  # K or B not finite (a stiffness that broke its promise)
+        if g is not None:
+            tau += g
+        t = tau.tolist()
+        if not math.isfinite(sum(t)):  # K or B not finite (a stiffness that broke its promise)
             flags |= FALLBACK
             K, B, _ = self.constant_gains()
             tau = impedance_torque_unchecked(K, B, q, v, q_d, g, v_d)
-            if not math.isfinite(sum(tau.tolist())):
+            t = tau.tolist()
+            if not math.isfinite(sum(t)):
                 return self._hold(memory, flags, tick)
         if tick and self.max_step is not None:
             assert not callable(memory)  # a tick writes the memory
-            tau, sat, rate_sat = self._limiter.apply(tau, memory[: self.m])
-            flags |= (SATURATED if sat else 0) | (RATE_SATURATED if rate_sat else 0)
-        elif self.torque_limit is not None:
-            tau, sat, _ = self._limiter_continuous.apply(tau, None)
+            hit = self._limiter.check(t, tau, memory[: self.m])
+            if hit:
+                tau, sat, rate_sat = self._limiter.clip(tau, memory[: self.m])
+                flags |= (SATURATED if sat else 0) | (RATE_SATURATED if rate_sat else 0)
+        elif self.torque_limit is not None and self._limiter_continuous.check(t, tau, None):
+            tau, sat, _ = self._limiter_continuous.clip(tau, None)
             flags |= SATURATED if sat else 0
         if tick:
             assert not callable(memory)

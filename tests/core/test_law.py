@@ -114,3 +114,33 @@ def test_a_tick_never_leaves_the_torque_limit_under_gravity(panda):
     for _ in range(3):
         tau, _ = law.evaluate(PANDA_Q_READY, np.zeros(7), law.q_c, None, memory, tick=True)
         assert np.abs(tau).max() <= 5.0
+
+
+@pytest.mark.parametrize("uniform", [True, False])
+def test_the_limiters_quick_test_is_exact_at_the_limits(rng, uniform):
+    """The norm test settles most ticks; at and one ulp around every limit, with the other joints
+    quiet or not, ``check`` says exactly whether some joint is over its limit or its step."""
+    m = 7
+    limit = np.full(m, 12.0) if uniform else np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
+    step = np.full(m, 1.0) if uniform else np.linspace(0.5, 2.0, m)
+    lim = TorqueLimiter(limit, step)
+    cases = 0
+    for _ in range(400):
+        previous = rng.uniform(-0.9, 0.9, m) * limit * rng.choice([0.0, 1.0], m)
+        tau = previous + rng.uniform(-0.5, 0.5, m) * step * rng.choice([0.0, 1.0], m)
+        j = rng.integers(m)
+        where = rng.choice(["limit", "step"])
+        edge = limit[j] if where == "limit" else previous[j] + step[j]
+        for x in (np.nextafter(edge, -np.inf), edge, np.nextafter(edge, np.inf)):
+            t = tau.copy()
+            t[j] = x
+            over = bool(np.any(np.abs(t) > limit) or np.any(np.abs(t - previous) > step))
+            assert lim.check(t.tolist(), t, previous) == over, (t, previous)
+            got, sat, rate = lim.apply(t.copy(), previous)
+            exact, sat_exact, rate_exact = clip_torque(t.copy(), limit, previous, step)
+            assert (sat, rate) == (sat_exact, rate_exact) and (sat or rate) == over
+            np.testing.assert_array_equal(got, exact)
+            cases += 1
+    quiet = np.zeros(m)
+    assert not lim.check(quiet.tolist(), quiet, quiet)  # the norm test alone settles a quiet tick
+    assert cases == 1200

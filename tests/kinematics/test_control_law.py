@@ -191,3 +191,35 @@ def test_the_tank_bounds_what_gain_changes_supply_over_50_driven_loops(paper_mp,
     net = tank["W"] - tank["Z"] + tank["dH"]
     assert net <= E0 + abs(tank["filled"] + tank["damping"]) + 1e-9
     assert free["W"] - free["Z"] + free["dH"] > E0 + 10.0
+
+
+def test_the_tank_level_follows_its_books_tick_by_tick(paper_mp, paper_q):
+    """The level the law keeps equals the tank's rule recomputed here from the gains it applied:
+    fill ``T b |v|^2`` up to capacity, then pay ``1/2 e^T (K_asked - K_used) e`` or empty."""
+    cap, b, T = 0.05, 0.05, 1e-3
+    law = ComplianceLaw(paper_mp, paper_q, gains="measured", damping=b, period=T, energy_tank=cap)
+    memory = law.initial_memory()
+    level, K_used = cap, law.K_c
+    t = np.arange(3000) * T
+    limited = 0
+    for k, tk in enumerate(t):
+        q = law.q_c.copy()
+        q[2] += 0.3 * (np.cos(2 * np.pi * tk) - 1.0)
+        q[3] += 0.3 * np.sin(2 * np.pi * tk)
+        v = np.zeros(6)
+        v[2], v[3] = -0.6 * np.pi * np.sin(2 * np.pi * tk), 0.6 * np.pi * np.cos(2 * np.pi * tk)
+        tau, _ = law.evaluate(q, v, law.q_c, None, memory, tick=True)
+        K_asked = law.gains_at(q)[0]
+        e = q - law.q_c
+        level = min(cap, level + T * b * float(v @ v))
+        cost = 0.5 * float(e @ (K_asked - K_used) @ e)
+        if cost <= level:
+            level, K_used = min(cap, level - cost), K_asked
+        else:
+            K_used, level, limited = K_used + level / cost * (K_asked - K_used), 0.0, limited + 1
+        status = status_dict(law.status(memory))
+        assert status["ticks"] == k + 1
+        assert status["tank_energy"] == pytest.approx(level, abs=1e-12)
+        np.testing.assert_allclose(law.gains_in_use(memory), K_used, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(tau, -K_used @ e - b * v, rtol=1e-12, atol=1e-10)  # the gains it paid for
+    assert 0 < limited == status_dict(law.status(memory))["tank_limited_count"]
