@@ -164,7 +164,8 @@ def bench_output(arm: dict, args) -> dict:
     x0 = np.concatenate([q0, 0.1 * rng.standard_normal(m)])
     x1 = x0 + 1e-9  # a different state: the cache entries are recomputed, the arithmetic the same
     grav = arm["gravity"]
-    limits = dict(torque_limit=1e3, torque_rate_limit=1e6)  # limits that are checked, never reached
+    # the URDF's effort limits and Franka's rate limit (1000 N m/s: 1 N m a tick): checked every tick
+    limits = dict(torque_limit="urdf", torque_rate_limit=1000.0)
     ours = {
         "multi-point (desired)": dict(damping=DAMPING, gravity_compensation=grav),
         "multi-point (desired, gravity comp.)": dict(damping=DAMPING, gravity_compensation=True),

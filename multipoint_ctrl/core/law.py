@@ -9,6 +9,7 @@ implementation; the Drake controller calls it at every evaluation. :func:`modal_
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 import scipy.linalg
@@ -179,25 +180,26 @@ class TorqueLimiter:
     Most ticks are within the limits. A norm over Python floats settles them in one call each
     (``math.hypot`` of the torque against the smallest limit, ``math.dist`` to the last torque
     against the smallest step: ``|x_i| <= |x|_2``), cheaper than numpy's per-call overhead for an
-    arm's m ~ 10 joints. Where a norm is over, the test is exact per joint; the clipping is
+    arm's m ~ 10 joints. Unequal limits (a Panda's 87 and 12 N m) get a second norm, of ``x_i /
+    limit_i`` against 1. Where the norms are over, the test is exact per joint; the clipping is
     :func:`clip_torque`.
     """
 
     def __init__(self, limit: np.ndarray | None, max_step: np.ndarray | None) -> None:
         self.limit, self.max_step = limit, max_step
-        self._L, self._Ls = _bound(limit)
-        self._S, self._Ss = _bound(max_step)
+        self._L, self._Ls, self._invL = _bound(limit)
+        self._S, self._Ss, self._invS = _bound(max_step)
 
     def check(self, t: list[float], tau: np.ndarray, previous: np.ndarray | None) -> bool:
         """Whether a limit acts on ``tau`` (``t``: ``tau.tolist()``, finite; ``previous``: the last tick's)."""
         L = self._L
-        if L is not None and not math.hypot(*t) <= L and _over(t, self._Ls):
+        if L is not None and not math.hypot(*t) <= L and _over(t, self._Ls, self._invL):
             return True
         S = self._S
         if S is not None and previous is not None:
             p = previous.tolist()
             if not math.dist(t, p) <= S:
-                return _over([x - y for x, y in zip(t, p, strict=True)], self._Ss)
+                return _over([x - y for x, y in zip(t, p, strict=True)], self._Ss, self._invS)
         return False
 
     def clip(self, tau: np.ndarray, previous: np.ndarray | None) -> tuple[np.ndarray, bool, bool]:
@@ -211,17 +213,26 @@ class TorqueLimiter:
         return tau, False, False
 
 
-def _bound(limit: np.ndarray | None) -> tuple[float | None, list[float]]:
-    """``(bound, limits)``: the bound of :class:`TorqueLimiter`'s norm test, and the limits as floats.
+#: a norm of ``x_i / limit_i`` at most this is within every limit: the quotients are within 2 ulps
+_SCALED_BOUND = 1.0 - 8.0 * float(np.finfo(float).eps)
+
+
+def _bound(limit: np.ndarray | None) -> tuple[float | None, list[float], list[float] | None]:
+    """``(bound, limits, inverses)`` of :class:`TorqueLimiter`'s tests.
 
     The bound is the smallest limit less 4 ulps: ``math.hypot`` and ``math.dist`` are within an ulp
-    of the norm, so a rounding can only send a tick to the exact test.
+    of the norm, so a rounding can only send a tick to the exact test. The inverses of unequal
+    limits scale the second norm test (None where the limits are equal: the first is exact enough).
     """
     if limit is None:
-        return None, []
-    return float(limit.min()) * (1.0 - 4.0 * float(np.finfo(float).eps)), limit.tolist()
+        return None, [], None
+    bound = float(limit.min()) * (1.0 - 4.0 * float(np.finfo(float).eps))
+    inverses = None if np.all(limit == limit[0]) else (1.0 / limit).tolist()
+    return bound, limit.tolist(), inverses
 
 
-def _over(x: list[float], limits: list[float]) -> bool:
-    """Whether some ``|x_i| > limits_i``."""
+def _over(x: list[float], limits: list[float], inverses: list[float] | None) -> bool:
+    """Whether some ``|x_i| > limits_i`` (first, where given: the norm of ``x_i / limits_i``)."""
+    if inverses is not None and math.hypot(*map(operator.mul, x, inverses)) <= _SCALED_BOUND:
+        return False
     return any(a > b or a < -b for a, b in zip(x, limits, strict=True))
