@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 import operator
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from ..errors import ShapeError
+from ..errors import InputError, ShapeError
 from . import validate as V
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "modal_damping_unchecked",
     "clip_torque",
     "TorqueLimiter",
+    "damping_matrix",
 ]
 
 
@@ -236,3 +238,21 @@ def _over(x: list[float], limits: list[float], inverses: list[float] | None) -> 
     if inverses is not None and math.hypot(*map(operator.mul, x, inverses)) <= _SCALED_BOUND:
         return False
     return any(a > b or a < -b for a, b in zip(x, limits, strict=True))
+
+
+def damping_matrix(damping: Any, m: int) -> tuple[np.ndarray, float | None]:
+    """``(B, b)``: the damping matrix [N m s/rad], and the scalar ``b`` where it is ``b I``."""
+    arr = V.as_float_array(damping, "damping")
+    if arr.ndim == 0:
+        b = float(arr)
+        if not math.isfinite(b) or b < 0.0:
+            raise InputError(f"damping: expected a non-negative finite number [N m s/rad], got {b!r}")
+        return b * np.eye(m), b
+    if arr.ndim == 1:
+        d = V.vector(arr, "damping", m)
+        if np.any(d < 0.0):
+            raise InputError(f"damping: expected non-negative diagonal entries [N m s/rad], got {d.tolist()}")
+        return np.diag(d), None
+    if arr.ndim == 2:
+        return np.array(V.symmetric_psd(arr, "damping", m, definite=False)), None
+    raise InputError(f"damping: expected a scalar, a ({m},) vector or a ({m}, {m}) matrix, got shape {arr.shape}")

@@ -18,7 +18,9 @@ Billard, T-RO 2016, give the conditions on ``K'``) keeps the books, once per con
   change); the tank is then empty.
 
 So over any run the energy the gain changes put into the arm is at most the initial level plus what
-the damping dissipated: the controller supplies no net energy beyond what the tank held. What the
+the damping dissipated: the controller supplies no net energy beyond what the tank held. (The law,
+:mod:`~multipoint_ctrl.kinematics.control_law`, also pays from it what its torque and rate limits'
+deviation from the spring did on the arm.) What the
 tank does not cover is the sampling itself (a spring held over a tick does ``~ 1/2 dq^T K dq`` more
 work than the continuous one), which damping above ``~ K T / 2`` absorbs.
 """

@@ -30,7 +30,10 @@ never dropped.
 clips each joint's change per tick to ``rate * period``. Both are flagged when they act.
 
 **Energy tank** (sampled mode, :mod:`~multipoint_ctrl.core.tank`): every gain change is paid from a
-tank that damping fills; what the tank cannot pay is not applied.
+tank that damping fills; what the tank cannot pay is not applied. The limits are paid for too: where
+one held the torque away from the law's, the next tick pays the deviation's work over the motion
+since, ``(tau - tau_law) . dq``; where the tank cannot, the gains in use drop by :data:`GAIN_DROP`
+(a held torque that lags a stiff law feeds a fast mode energy: lower gains ask less of the limits).
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ import numpy as np
 from ..core import validate as V
 from ..core.law import (
     TorqueLimiter,
+    damping_matrix,
     impedance_terms,
     impedance_torque_unchecked,
     modal_damping,
@@ -66,7 +70,12 @@ __all__ = [
     "SATURATED",
     "RATE_SATURATED",
     "TANK_LIMITED",
+    "GAIN_DROP",
 ]
+
+#: With an energy tank, the factor on the gains in use at a tick whose limits' deviation the tank
+#: could not pay (the limits make the law non-passive; lower gains ask less of them).
+GAIN_DROP = 0.9
 
 #: The accepted values of ``gains`` (``"every_step"`` is a deprecated alias of ``"measured"``).
 GAINS = ("desired", "measured", "fixed")
@@ -199,7 +208,8 @@ class ComplianceLaw:
         self._limiter_continuous = TorqueLimiter(self.torque_limit, None)
         self.tank = tank
         self._T = float(self.period or 0.0)
-        # the memory: [tau (m) | K in use (m*m) | tank level | K is K_c | q_last (m) | flags | counts (5) | ticks]
+        # the memory: [tau (m) | K in use (m*m) | tank level | K is K_c | q_last (m) | flags | counts (5) | ticks
+        # | tau - tau_law at the last limited tick (m)]
         self._i_K = m
         self._i_tank = m + m * m
         self._i_Kc = self._i_tank + 1  # 1.0 while the gains in use are K_j(q_c) itself
@@ -207,7 +217,8 @@ class ComplianceLaw:
         self._i_flags = self._i_q + m
         self._i_counts = self._i_flags + 1
         self._i_ticks = self._i_counts + len(_FLAG_OF_FIELD)
-        self.memory_size = self._i_ticks + 1
+        self._i_dev = self._i_ticks + 1  # the limits' deviation from the law's torque at the last tick (m)
+        self.memory_size = self._i_dev + m
 
     def _limits(self, value: Any, name: str, *, urdf: bool) -> np.ndarray | None:
         if value is None:
@@ -367,6 +378,19 @@ class ComplianceLaw:
             assert not callable(memory)  # a tick writes the memory
             i, cap = self._i_tank, tank.capacity
             level = float(memory[i])
+            last = memory[self._i_flags]
+            if last and int(last) & (SATURATED | RATE_SATURATED):
+                # a limit held the last tick's torque away from the law's: the tank pays what that
+                # deviation did on the arm since (refilled by what it took); beyond the tank, the gains drop
+                dq = q - memory[self._i_q : self._i_flags]
+                level -= float(memory[self._i_dev : self.memory_size].dot(dq))
+                if level > cap:
+                    level = cap
+                if level < 0.0:
+                    level = 0.0
+                    K = GAIN_DROP * memory[self._i_K : i].reshape(self.m, self.m)
+                    spring = K.dot(d)
+                    flags |= TANK_LIMITED
             same = K is self.K_c and memory[i + 1] == 1.0  # the gains in use are K_c: nothing to pay
             if not same or level < cap:  # (a full tank, nothing to pay: the steady state at a set-point)
                 # T dv^T B dv >= 0 (b |v|^2 for B = b I and v_d = 0: one call on Python floats)
@@ -399,18 +423,30 @@ class ComplianceLaw:
                 return self._hold(memory, flags, tick)
         if tick and self.max_step is not None:
             assert not callable(memory)  # a tick writes the memory
-            hit = self._limiter.check(t, tau, memory[: self.m])
-            if hit:
-                tau, sat, rate_sat = self._limiter.clip(tau, memory[: self.m])
-                flags |= (SATURATED if sat else 0) | (RATE_SATURATED if rate_sat else 0)
+            if self._limiter.check(t, tau, memory[: self.m]):
+                tau, hit = self._clip(self._limiter, tau, memory)
+                flags |= hit
         elif self.torque_limit is not None and self._limiter_continuous.check(t, tau, None):
-            tau, sat, _ = self._limiter_continuous.clip(tau, None)
-            flags |= SATURATED if sat else 0
+            tau, hit = self._clip(self._limiter_continuous, tau, None if callable(memory) or not tick else memory)
+            flags |= hit
         if tick:
             assert not callable(memory)
             memory[: self.m] = tau
             self.record(memory, flags, q)
         return tau, flags
+
+    def _clip(self, limiter: TorqueLimiter, tau: np.ndarray, memory: np.ndarray | None) -> tuple[np.ndarray, int]:
+        """``(tau, flags)``: ``tau`` within the limits, and which acted.
+
+        With a tick's ``memory``: against the last torque, and the deviation from the law's torque kept
+        for the tank.
+        """
+        law_tau = tau.copy()
+        previous = None if memory is None or limiter.max_step is None else memory[: self.m]
+        tau, sat, rate_sat = limiter.clip(tau, previous)
+        if memory is not None:
+            memory[self._i_dev : self.memory_size] = tau - law_tau
+        return tau, (SATURATED if sat else 0) | (RATE_SATURATED if rate_sat else 0)
 
     def _hold(self, memory: MemoryLike, flags: int, tick: bool) -> tuple[np.ndarray, int]:
         """The torque where the state cannot be used.
@@ -444,24 +480,6 @@ class ComplianceLaw:
             f"torque_limit={'set' if self.torque_limit is not None else None}, "
             f"torque_rate_limit={'set' if self.torque_rate_limit is not None else None}, tank={self.tank})"
         )
-
-
-def damping_matrix(damping: Any, m: int) -> tuple[np.ndarray, float | None]:
-    """``(B, b)``: the damping matrix [N m s/rad], and the scalar ``b`` where it is ``b I``."""
-    arr = V.as_float_array(damping, "damping")
-    if arr.ndim == 0:
-        b = float(arr)
-        if not math.isfinite(b) or b < 0.0:
-            raise InputError(f"damping: expected a non-negative finite number [N m s/rad], got {b!r}")
-        return b * np.eye(m), b
-    if arr.ndim == 1:
-        d = V.vector(arr, "damping", m)
-        if np.any(d < 0.0):
-            raise InputError(f"damping: expected non-negative diagonal entries [N m s/rad], got {d.tolist()}")
-        return np.diag(d), None
-    if arr.ndim == 2:
-        return np.array(V.symmetric_psd(arr, "damping", m, definite=False)), None
-    raise InputError(f"damping: expected a scalar, a ({m},) vector or a ({m}, {m}) matrix, got shape {arr.shape}")
 
 
 def status_dict(status: Sequence[float]) -> dict[str, float]:

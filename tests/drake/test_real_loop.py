@@ -99,6 +99,37 @@ class VelocityFault(LeafSystem):
         output.SetFromVector(x)
 
 
+def test_a_rate_limited_stiff_wrist_diverges_without_a_tank_and_settles_with_one(panda):
+    """Franka's 1 N m per tick against a stiff hand (2000 N/m, 200 N m/rad) on the light wrist: once
+    a 10 N m twist makes the rate limit act, the held torque lags the law's, the wrist's mode gains
+    energy every cycle and, without a tank, the arm winds up (joints tens of radians from q_c). With
+    a tank, what the limits' deviation does on the arm is paid from it, and the gains drop where it
+    cannot pay: the arm settles back to q_c."""
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.0005] * 3 + [0.005] * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+    twist = Disturbance("panda_hand", force=(80.0, 0.0, 0.0), torque=(0.0, 0.0, 10.0), profile=Step(0.05, 0.1))
+    runs = {
+        tank: simulate(
+            mp,
+            PANDA_Q_READY,
+            1.5,
+            twist,
+            damping=2.0,
+            gravity_compensation=True,
+            period=1e-3,
+            torque_limit="urdf",
+            torque_rate_limit=1000.0,
+            energy_tank=tank,
+        )
+        for tank in (None, 1.0)
+    }
+    free, tanked = runs[None], runs[1.0]
+    assert np.abs(free.q[-1] - PANDA_Q_READY).max() > 5.0  # wound up: the failure without a tank
+    assert free.meta["rate_saturation_count"] > 1000  # the rate limit acted on most ticks
+    assert np.abs(tanked.q[-1] - PANDA_Q_READY).max() < 0.02  # back at q_c within 1.35 s of the twist
+    assert 0 < tanked.meta["tank_limited_count"] < 300 and tanked.meta["rate_saturation_count"] < 300
+
+
 def test_a_nan_velocity_keeps_the_panda_hanging(panda_mp):
     """One joint's velocity reading goes NaN for half a second: gravity compensation and the spring
     stay, only that joint's damping drops; the hand stays within millimetres."""

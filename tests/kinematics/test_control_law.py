@@ -223,3 +223,34 @@ def test_the_tank_level_follows_its_books_tick_by_tick(paper_mp, paper_q):
         np.testing.assert_allclose(law.gains_in_use(memory), K_used, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(tau, -K_used @ e - b * v, rtol=1e-12, atol=1e-10)  # the gains it paid for
     assert 0 < limited == status_dict(law.status(memory))["tank_limited_count"]
+
+
+def test_the_tank_pays_what_a_limit_deviation_does_and_drops_the_gains_beyond(paper_mp, paper_q):
+    """A rate-limited tick holds a torque away from the law's; at the next tick the tank pays the
+    work of that deviation over the motion since, ``(tau - tau_law) . dq``, and where it cannot,
+    the gains in use drop by GAIN_DROP (which releases spring energy into the tank)."""
+    from multipoint_ctrl.kinematics.control_law import GAIN_DROP, TANK_LIMITED
+
+    E0 = 0.01
+    law = ComplianceLaw(paper_mp, paper_q, damping=0.0, period=1e-3, torque_rate_limit=500.0, energy_tank=E0)
+    memory = law.initial_memory()
+    q1 = law.q_c + 0.3
+    tau1, flags = law.evaluate(q1, np.zeros(6), law.q_c, None, memory, tick=True)
+    assert flags & RATE_SATURATED
+    deviation = tau1 - (-law.K_c @ (q1 - law.q_c))
+    dq = 1e-6 * np.sign(deviation)  # a motion the deviation pushes: it does positive work
+    q2 = q1 + dq
+    law.evaluate(q2, np.zeros(6), law.q_c, None, memory, tick=True)
+    level2 = status_dict(law.status(memory))["tank_energy"]
+    assert level2 == pytest.approx(E0 - float(deviation @ dq), rel=1e-12)
+    assert 0.0 < level2 < E0
+    np.testing.assert_array_equal(law.gains_in_use(memory), law.K_c)  # paid: the gains stay
+    deviation2 = memory[law.memory_size - 6 :].copy()
+    q3 = q2 + 50 * dq  # more work than the tank holds
+    assert float(deviation2 @ (q3 - q2)) > level2
+    _, flags = law.evaluate(q3, np.zeros(6), law.q_c, None, memory, tick=True)
+    assert flags & TANK_LIMITED
+    np.testing.assert_allclose(law.gains_in_use(memory), GAIN_DROP * law.K_c, rtol=1e-15)
+    e = q3 - law.q_c
+    released = 0.5 * (1.0 - GAIN_DROP) * float(e @ law.K_c @ e)  # the drop's spring energy
+    assert status_dict(law.status(memory))["tank_energy"] == pytest.approx(min(E0, released), rel=1e-12)
