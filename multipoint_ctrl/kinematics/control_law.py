@@ -92,7 +92,7 @@ FAULT_DESIRED = 4  #: a non-finite desired state
 FALLBACK = 8  #: no usable K_j where the gains mode asks for it: K_j(q_c) stood in
 SATURATED = 16  #: the torque limit clipped the torque
 RATE_SATURATED = 32  #: the torque-rate limit clipped the change
-TANK_LIMITED = 64  #: the tank could not pay the whole gain change
+TANK_LIMITED = 64  #: the tank could not pay the whole gain change, or a limit's deviation (the gains dropped)
 _FAULT = FAULT_POSITION | FAULT_VELOCITY | FAULT_DESIRED
 
 #: The entries of the controller's ``status`` output, in order: the flags of the last evaluation
