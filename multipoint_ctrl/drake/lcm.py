@@ -70,6 +70,7 @@ __all__ = [
     "PandaLcmNode",
     "LINK_STATUS_FIELDS",
     "FRANKA_TORQUE_RATE_LIMIT",
+    "DEFAULT_ENERGY_TANK",
     "PANDA_STATUS_CHANNEL",
     "PANDA_COMMAND_CHANNEL",
     "PANDA_NUM_JOINTS",
@@ -86,6 +87,9 @@ PANDA_COMMAND_CHANNEL = "PANDA_COMMAND"  #: drake-franka-driver's default ``--lc
 PANDA_NUM_JOINTS = 7
 #: libfranka's ``kMaxTorqueRate`` [N m/s]: 1 N m per 1 ms tick.
 FRANKA_TORQUE_RATE_LIMIT = 1000.0
+#: The node's energy tank [J] where none is given: a rate-limited loop with stiff gains can wind up,
+#: and the tank pays for the limit's deviation (dropping the gains where it cannot); None disables it.
+DEFAULT_ENERGY_TANK = 1.0
 #: Missed status ticks after which the node stops commanding (the robot's own limit is 20 packets).
 STATUS_TIMEOUT_TICKS = 20
 
@@ -254,8 +258,9 @@ def lcm_controller_diagram(
         period: the control period [s] (drake-franka-driver runs libfranka's 1 kHz loop).
         status_timeout: the longest wait for a new status [s]; default ``STATUS_TIMEOUT_TICKS * period``.
         **controller_kwargs: :class:`MultiPointComplianceController` options (``damping``, ``gains``,
-            ``damping_ratio``, ``torque_limit``, ``energy_tank``, and a ``torque_rate_limit`` of at
-            most 1000 N m/s). ``gravity_compensation`` and ``plant`` are refused.
+            ``damping_ratio``, ``torque_limit``, ``energy_tank`` (default :data:`DEFAULT_ENERGY_TANK`;
+            None for none), and a ``torque_rate_limit`` of at most 1000 N m/s). ``gravity_compensation``
+            and ``plant`` are refused.
 
     Returns:
         The Diagram. Exported output ports: ``status`` (the controller's :data:`STATUS_FIELDS`),
@@ -299,6 +304,7 @@ def lcm_controller_diagram(
             f"(the Franka's), got {np.asarray(rate).tolist()}"
         )
 
+    controller_kwargs.setdefault("energy_tank", DEFAULT_ENERGY_TANK)
     ctrl = MultiPointComplianceController(
         mp, q_equilibrium, period=period, gravity_compensation=False, torque_rate_limit=rate, **controller_kwargs
     )

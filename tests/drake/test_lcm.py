@@ -266,3 +266,18 @@ def test_the_node_refuses_what_the_robot_cannot_take(panda_mp, kwargs, match):
 def test_the_node_refuses_an_arm_that_is_not_the_panda(paper_mp, paper_q):
     with pytest.raises(InputError, match="7 joints"):
         lcm_controller_diagram(paper_mp, paper_q, DrakeLcm("memq://"))
+
+
+def test_the_node_has_an_energy_tank_unless_told_otherwise(panda_mp):
+    """A rate-limited loop can wind up with stiff gains (tests/drake/test_real_loop.py): the node
+    runs with a tank that pays for the limit's deviation; ``energy_tank=None`` turns it off."""
+    from multipoint_ctrl.core.tank import EnergyTank
+    from multipoint_ctrl.drake.lcm import DEFAULT_ENERGY_TANK
+
+    def tank_of(**kwargs):
+        diagram = lcm_controller_diagram(panda_mp, PANDA_Q_READY, DrakeLcm("memq://"), **kwargs)
+        return diagram.GetSubsystemByName("multipoint_compliance_controller").law.tank
+
+    assert tank_of() == EnergyTank(DEFAULT_ENERGY_TANK)
+    assert tank_of(energy_tank=None) is None
+    assert tank_of(energy_tank=0.2) == EnergyTank(0.2)
