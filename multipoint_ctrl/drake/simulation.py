@@ -9,6 +9,7 @@ loggers and Meshcat); ``simulate`` runs Drake's Simulator on it and returns a
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -18,8 +19,8 @@ from numpy.typing import ArrayLike
 from pydrake.geometry import Meshcat, MeshcatVisualizer, SceneGraph
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, EventStatus, OutputPort
 from pydrake.systems.primitives import VectorLogSink
 
 from ..core import validate as V
@@ -32,7 +33,26 @@ from .observer import PointObserver, observed_points
 from .plant import JointMap, add_arm_plant
 from .results import SimulationResult
 
-__all__ = ["ArmDiagram", "build_diagram", "simulate"]
+__all__ = ["ArmDiagram", "build_diagram", "simulate", "INTEGRATORS", "FIXED_STEP_INTEGRATORS", "WallTimeExceeded"]
+
+#: the integrator schemes ``simulate`` takes (Drake's ``GetIntegrationSchemes()``); the default is "runge_kutta3"
+INTEGRATORS: tuple[str, ...] = tuple(GetIntegrationSchemes())
+#: the schemes without error control: ``max_step`` is their step
+FIXED_STEP_INTEGRATORS = ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
+
+
+class WallTimeExceeded(RuntimeError):
+    """A simulation ran longer in wall-clock time than its ``wall_time_limit``.
+
+    Args:
+        message: what ran over, and by how much.
+        simulated: the simulated time it had reached [s].
+        duration: the simulated time asked for [s].
+    """
+
+    def __init__(self, message: str, simulated: float, duration: float) -> None:
+        super().__init__(message)
+        self.simulated, self.duration = simulated, duration
 
 
 @dataclass(eq=False)
@@ -77,6 +97,20 @@ class ArmDiagram:
         x[jm.q_index] = q
         x[jm.v_index] = v
         self.plant.SetPositionsAndVelocities(ctx, x)
+
+    def release(self) -> None:
+        """Drop what the diagram's Python systems hold; the diagram is unusable afterwards.
+
+        pydrake (1.51) keeps a LeafSystem written in Python alive for good once it has declared a
+        port or an event on one of its own methods: the callback, held in C++, refers back to the
+        system, a cycle Python's garbage collector cannot see (Drake issue #22515). Through the
+        system's attributes (the plant, the arm's model, the logs) every diagram built in a loop of
+        runs then stays in memory, 2.3 MiB a paper-arm run. Emptying those systems' attributes
+        leaves only their small shells behind.
+        """
+        for system in self.diagram.GetSystems():
+            if not type(system).__module__.startswith("pydrake."):
+                vars(system).clear()
 
 
 def build_diagram(
@@ -190,6 +224,9 @@ def simulate(
     sample_dt: float = 5e-3,
     time_step: float = 0.0,
     accuracy: float | None = None,
+    integrator: str = "runge_kutta3",
+    max_step: float | None = None,
+    wall_time_limit: float | None = None,
     collisions: bool = False,
     visuals: bool = True,
     joint_damping: str = "zero",
@@ -212,6 +249,13 @@ def simulate(
             sample ends an integrator step: 1 ms makes the paper's 2 s run ~4x slower than 5 ms.
         time_step: plant time step [s]; 0 (default) is continuous (error-controlled RK3).
         accuracy: the integrator's target accuracy (continuous plant); default Drake's (RK3, 1e-4).
+        integrator: the integrator scheme, one of :data:`INTEGRATORS`: "runge_kutta3" (default,
+            error-controlled), "implicit_euler", "radau3" (implicit: for stiff loops, such as arms
+            with light wrist links), ... or a fixed-step one of :data:`FIXED_STEP_INTEGRATORS`.
+        max_step: the integrator's largest step [s] (the step of a fixed-step scheme, which needs
+            one); default Drake's (0.1 s; each logged sample ends a step).
+        wall_time_limit: stop with :class:`WallTimeExceeded` when the run has taken this long in
+            wall-clock time [s] (checked after every integrator step); default no limit.
         collisions: keep collision geometry (default off).
         visuals: keep visual geometry (default on).
         joint_damping: ``"zero"`` or ``"urdf"`` (see :func:`build_diagram`).
@@ -235,6 +279,15 @@ def simulate(
             "desired_state source), got True"
         )
     sample_dt = V.positive_scalar(sample_dt, "sample_dt")
+    if integrator not in INTEGRATORS:
+        raise InputError(f"integrator: expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+    if max_step is not None:
+        max_step = V.positive_scalar(max_step, "max_step")
+    elif integrator in FIXED_STEP_INTEGRATORS:
+        raise InputError(f"max_step: expected a step [s] for the fixed-step integrator {integrator!r}, got None")
+    if wall_time_limit is not None:
+        wall_time_limit = V.positive_scalar(wall_time_limit, "wall_time_limit")
+    t_start = time.perf_counter()
     points = observed_points(observe, mp)
     arm = build_diagram(
         mp,
@@ -255,14 +308,33 @@ def simulate(
     observer = PointObserver(arm.plant, points, q_c, arm.joint_map, arm.instance)
 
     simulator = Simulator(arm.diagram)
+    if integrator != "runge_kutta3" or max_step is not None:
+        step = simulator.get_integrator().get_maximum_step_size() if max_step is None else max_step
+        ResetIntegratorFromFlags(simulator, integrator, step)
     if accuracy is not None:
         simulator.get_mutable_integrator().set_target_accuracy(V.positive_scalar(accuracy, "accuracy"))
+    if wall_time_limit is not None:
+        deadline = t_start + wall_time_limit
+
+        def monitor(root: Context) -> EventStatus:
+            if time.perf_counter() < deadline:
+                return EventStatus.Succeeded()
+            return EventStatus.ReachedTermination(None, "wall-clock time limit reached")
+
+        simulator.set_monitor(monitor)
     context = simulator.get_mutable_context()
     arm.set_state(context, q0, v0)
     if arm.visualizer is not None:
         arm.visualizer.StartRecording()
     simulator.Initialize()
     simulator.AdvanceTo(duration)
+    if wall_time_limit is not None and context.get_time() < duration:
+        raise WallTimeExceeded(
+            f"wall_time_limit: expected the run to end within {wall_time_limit:g} s of wall-clock time, "
+            f"got {time.perf_counter() - t_start:.3g} s for {context.get_time():.4g} of {duration:g} s simulated",
+            context.get_time(),
+            duration,
+        )
     for sink in arm.loggers.values():  # a last sample at ``duration`` when k * sample_dt fell short of it
         times = sink.FindLog(context).sample_times()
         if times.size == 0 or times[-1] < duration - 1e-9 * max(1.0, duration):
@@ -304,6 +376,8 @@ def simulate(
         "duration": duration,
         "sample_dt": sample_dt,
         "accuracy": accuracy,
+        "integrator": integrator,
+        "max_step": max_step,
         "period": ctrl.period,
         **{k: v for k, v in ctrl.status(context).items() if k.endswith("_count") or k == "ticks"},
     }
@@ -322,7 +396,7 @@ def simulate(
                 **_profile_meta(disturbance),
             }
         )
-    return SimulationResult(
+    result = SimulationResult(
         t=t,
         q=q,
         v=v,
@@ -336,3 +410,5 @@ def simulate(
         joint_names=tuple(mp.robot.joint_names),
         meta=meta,
     )
+    arm.release()
+    return result

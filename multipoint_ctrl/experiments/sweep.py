@@ -116,8 +116,20 @@ def _ratio(a: float | None, b: float | None) -> float | None:
     return float(a / b) if b > 0 else float("nan")
 
 
-def _measure(sc: Scenario) -> dict[str, Any]:
+def _measure(sc: Scenario, time_limit: float | None) -> dict[str, Any]:
     from ..drake import Disturbance, Pulse, Step, simulate
+    from ..drake.simulation import WallTimeExceeded
+
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + time_limit
+
+    def over(c: str, simulated: float) -> WallTimeExceeded:
+        return WallTimeExceeded(
+            f"time_limit: expected the run to end within {time_limit:g} s of wall-clock time, got "
+            f"{time.perf_counter() - t0:.3g} s with the {c!r} loop at {simulated:.4g} of {sc.duration:g} s simulated",
+            simulated,
+            sc.duration,
+        )
 
     built = build(sc)
     mp, baseline, scene = built.multi_point, built.baseline, built.scene
@@ -136,17 +148,25 @@ def _measure(sc: Scenario) -> dict[str, Any]:
     profile = Pulse(T_ON, PULSE_DURATION) if sc.profile == "pulse" else Step(T_ON, None)
     disturbance = Disturbance(point.frame, point.offset, force=sc.force, profile=profile)
     for c, ctrl in (("mp", mp), ("as", baseline)):
-        res = simulate(
-            ctrl,
-            q_c,
-            sc.duration,
-            disturbance=disturbance,
-            observe=mp,
-            damping=sc.damping,
-            gains=sc.gains,
-            period=sc.period,
-            gravity_compensation=sc.gravity_compensation,
-        )
+        left = None if deadline is None else deadline - time.perf_counter()
+        if left is not None and left <= 0.0:
+            raise over(c, 0.0)
+        try:
+            res = simulate(
+                ctrl,
+                q_c,
+                sc.duration,
+                disturbance=disturbance,
+                observe=mp,
+                damping=sc.damping,
+                gains=sc.gains,
+                period=sc.period,
+                gravity_compensation=sc.gravity_compensation,
+                integrator=sc.integrator,
+                wall_time_limit=left,
+            )
+        except WallTimeExceeded as exc:
+            raise over(c, exc.simulated) from None
         for name, d in res.displacements.items():
             trans = [i for i, r in enumerate(res.row_names[name]) if r in ("x", "y", "z")]
             norms = np.linalg.norm(d[:, trans], axis=1)
@@ -165,21 +185,29 @@ def _measure(sc: Scenario) -> dict[str, Any]:
     return out
 
 
-def run_scenario(sc: Scenario) -> dict[str, Any]:
+def run_scenario(sc: Scenario, time_limit: float | None = None) -> dict[str, Any]:
     """Run one scenario: multi-point control and its baseline, and their record (never raises).
 
     Args:
         sc: the scenario.
+        time_limit: the run's wall-clock limit [s], both closed loops together; None: no limit.
 
     Returns:
-        A dict with every column of :data:`SCHEMA_FIELDS`: status "ok", or "error" with the
-        error's type, message and the last frames of its traceback.
+        A dict with every column of :data:`SCHEMA_FIELDS`: status "ok"; "timeout" for a run
+        stopped at ``time_limit`` (its error says how far it got); or "error" with the error's
+        type, message and the last frames of its traceback.
     """
     t0 = time.perf_counter()
     try:
-        measured = _measure(sc)
+        if time_limit is not None and not time_limit > 0.0:
+            raise InputError(f"time_limit: expected a positive time [s] or None, got {time_limit!r}")
+        measured = _measure(sc, time_limit)
     except Exception as exc:  # a run that raises is a record, not the end of the sweep
-        return error_record(sc, exc, time.perf_counter() - t0)
+        from ..drake.simulation import WallTimeExceeded
+
+        rec = error_record(sc, exc, time.perf_counter() - t0)
+        rec["status"] = "timeout" if isinstance(exc, WallTimeExceeded) else "error"
+        return rec
     rec = _blank(sc)
     rec.update(measured, status="ok", wall_time=time.perf_counter() - t0)
     rec["worker"] = f"{socket.gethostname()}:{os.getpid()}"
@@ -242,7 +270,7 @@ class SweepResult:
     Attributes:
         records: the records of the runs of this call, in the order they finished.
         skipped: the ids found already recorded in ``out`` and not run again.
-        failed: how many of this call's runs are "error" records.
+        failed: how many of this call's runs are "error" or "timeout" records.
         elapsed: wall time from the first submission to the last record [s].
         out: the Parquet folder, or None.
         workers: the number of Dask workers at the start.
@@ -309,6 +337,7 @@ def run_sweep(
     flush_every: int = 25,
     flush_seconds: float = 10.0,
     on_record: Callable[[dict[str, Any]], None] | None = None,
+    time_limit: float | None = None,
 ) -> SweepResult:
     """Run scenarios on Dask, streaming their records to a Parquet folder as they finish.
 
@@ -323,12 +352,15 @@ def run_sweep(
         flush_every: write a part file after this many new records ...
         flush_seconds: ... or after this long [s], whichever comes first.
         on_record: called in this process with each record as it arrives.
+        time_limit: each run's wall-clock limit [s] (see :func:`run_scenario`): a run over it is
+            recorded with status "timeout" and the sweep goes on; None (default): no limit.
 
     Returns:
         The records of this call and what was skipped.
 
     Raises:
-        InputError: duplicate scenario ids, or a client that is none of the above.
+        InputError: duplicate scenario ids, a time limit that is not positive, or a client that is
+            none of the above.
 
     Records not yet written when the sweep stops (Ctrl-C, an error in ``on_record``) are written
     before it returns or raises; the runs still in flight are cancelled.
@@ -341,6 +373,8 @@ def run_sweep(
     if len(set(ids)) != len(ids):
         dup = sorted({i for i in ids if ids.count(i) > 1})[:5]
         raise InputError(f"scenarios: expected distinct ids, got duplicates {dup}")
+    if time_limit is not None and not time_limit > 0.0:
+        raise InputError(f"time_limit: expected a positive time [s] or None, got {time_limit!r}")
     folder = None if out is None else Path(out)
     done_before = finished_ids(folder) if folder is not None else set()
     todo = [s for s in todo_all if s.id not in done_before]
@@ -359,7 +393,7 @@ def run_sweep(
     by_key: dict[str, Scenario] = {}
 
     def submit(sc: Scenario) -> Any:
-        fut = c.submit(run_scenario, sc, key=f"multipoint-sweep-{sc.id}", pure=False)
+        fut = c.submit(run_scenario, sc, time_limit, key=f"multipoint-sweep-{sc.id}", pure=False)
         by_key[fut.key] = sc
         return fut
 

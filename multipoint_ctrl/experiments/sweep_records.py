@@ -112,6 +112,7 @@ class Scenario:
         period: the sampled controller's period [s], or None (continuous).
         gravity_compensation: the controller adds ``g(q)``.
         duration: simulated time [s].
+        integrator: the integrator scheme of both closed loops (``simulate``'s ``integrator``).
     """
 
     id: str
@@ -134,6 +135,7 @@ class Scenario:
     period: float | None
     gravity_compensation: bool
     duration: float = DEFAULT_DURATION
+    integrator: str = "runge_kutta3"
 
     def to_json(self) -> str:
         """The scenario as one JSON object (:meth:`from_json` reads it back)."""

@@ -13,8 +13,11 @@ Spaces (:data:`SPACES`):
 - ``"paper"``: the paper's six-link arm; scenario 0 is the paper's own setup (Fig. 3-5);
 - ``"panda"``: the Panda, gravity compensated, a sphere near a virtual point;
 - ``"arms"``: the arms of :data:`ARMS_SPACE` in turn: every arm of
-  :data:`multipoint_ctrl.kinematics.robots.ARMS` but the TIAGo arm, whose light wrist links make
-  the closed loop stiff for the error-controlled integrator (35 s for 0.1 s simulated at b = 9).
+  :data:`multipoint_ctrl.kinematics.robots.ARMS`. The TIAGo arm's light wrist links make its closed
+  loop stiff: the default explicit integrator (RK3) takes 35 s for 0.1 s simulated at b = 9, so its
+  scenarios run on the integrator of :data:`STIFF_ARMS` (Radau3, implicit: 0.8-2.7 s a run of two
+  3 s loops) with the continuous controller (sampled at 1 kHz, no integrator got past 10 ms of
+  simulated time in 15 s).
 
 The obstacles are placed around the first virtual point at ``q_c``; where they overlap another
 link at rest, ``q_c`` and the points are drawn again (up to :data:`ATTEMPTS` times), and so are
@@ -50,6 +53,7 @@ from .sweep_records import DEFAULT_DURATION, ObstacleSpec, PointSpec, Scenario, 
 __all__ = [
     "SPACES",
     "ARMS_SPACE",
+    "STIFF_ARMS",
     "ATTEMPTS",
     "FULL_RANK_SHARE",
     "PLANAR_ARMS",
@@ -65,7 +69,9 @@ __all__ = [
 
 SPACES = ("paper", "panda", "arms")
 #: the arms of the "arms" space
-ARMS_SPACE = tuple(a for a in robots.ARMS if a != "tiago_arm")
+ARMS_SPACE = tuple(robots.ARMS)
+#: the arms whose closed loops are stiff, and the integrator their scenarios run on (continuous controller)
+STIFF_ARMS = {"tiago_arm": "radau3"}
 #: draws of ``q_c`` and the points before a scenario whose obstacles overlap the arm at rest is kept
 ATTEMPTS = 20
 #: the share of scenarios drawn again until the stacked Jacobian has full rank at ``q_c``; the
@@ -319,9 +325,10 @@ def sample_scenario(space: str, seed: int, index: int, *, duration: float | None
         profile="pulse" if rng.uniform() < 0.5 else "step",
         damping=damping,
         gains=str(rng.choice(["desired", "measured", "fixed"], p=[0.5, 0.3, 0.2])),
-        period=None if rng.uniform() < 0.8 else 1e-3,
+        period=None if rng.uniform() < 0.8 or arm in STIFF_ARMS else 1e-3,
         gravity_compensation=not planar,
         duration=dur,
+        integrator=STIFF_ARMS.get(arm, "runge_kutta3"),
     )
 
 

@@ -30,7 +30,8 @@ from multipoint_ctrl.experiments.sweep import (
     run_scenario,
     run_sweep,
 )
-from multipoint_ctrl.experiments.sweep_space import Scenario, sample_scenario, sample_scenarios
+from multipoint_ctrl.experiments.sweep_space import ARMS_SPACE, STIFF_ARMS, Scenario, sample_scenario, sample_scenarios
+from multipoint_ctrl.kinematics import robots
 
 distributed = pytest.importorskip("distributed")
 
@@ -101,10 +102,32 @@ def test_paper_run_records_the_papers_claim_and_clearance():
 
 
 def test_spaces_draw_the_documented_arms():
-    assert {s.arm for s in sample_scenarios("arms", 10, seed=1)} >= {"planar_6link", "panda", "ur5", "kinova"}
-    assert "tiago_arm" not in {s.arm for s in sample_scenarios("arms", 10, seed=1)}
+    arms = sample_scenarios("arms", 10, seed=1)
+    assert [s.arm for s in arms] == list(ARMS_SPACE) == list(robots.ARMS)
+    for s in arms:
+        assert s.integrator == STIFF_ARMS.get(s.arm, "runge_kutta3")
+    assert STIFF_ARMS == {"tiago_arm": "radau3"}
+    assert all(sample_scenario("arms", 1, i).period is None for i in (9, 19, 29))  # TIAGo: continuous
     with pytest.raises(ValueError, match="space"):
         sample_scenario("moon", 0, 1)
+
+
+def test_tiago_runs_on_its_implicit_integrator_in_reasonable_time():
+    tiago = sample_scenario("arms", 1, 9, duration=DURATION)
+    assert tiago.arm == "tiago_arm"
+    r = run_scenario(tiago, time_limit=30.0)  # 0.4 s with RK3: minutes; with Radau3: about 0.2 s
+    assert r["status"] == "ok", r["error"]
+    assert r["wall_time"] < 5.0 and r["mp_finite"] and r["as_finite"] and 0.0 < r["ratio_v1"] < 2.0
+
+
+def test_a_run_over_its_time_limit_is_recorded_as_a_timeout():
+    sc = sample_scenario("paper", 0, 0, duration=20.0)
+    r = run_scenario(sc, time_limit=0.2)  # the multi-point loop alone takes about 1 s
+    assert r["status"] == "timeout" and 0.2 <= r["wall_time"] < 1.0
+    assert r["error"].startswith("WallTimeExceeded: time_limit: expected the run to end within 0.2 s of wall-clock")
+    assert "with the 'mp' loop at" in r["error"]
+    assert r["mp_peak_end"] is None and Scenario.from_json(r["scenario"]) == sc
+    assert run_scenario(sc, time_limit=0.0)["error"].startswith("InputError: time_limit: expected a positive")
 
 
 # ---------------------------------------------------------------------------------- on Dask
@@ -151,6 +174,18 @@ def test_a_scenario_that_raises_is_recorded_and_the_sweep_goes_on(client, scenar
     assert "no_such_link" in by_id["bad-0"]["error"]
     assert Scenario.from_json(by_id["bad-0"]["scenario"]) == bad  # the scenario travels with its error
     assert _same(by_id[good.id], one_by_one[good.id]) == []
+
+
+def test_a_run_over_the_sweeps_time_limit_is_a_timeout_and_the_sweep_goes_on(client, scenarios, tmp_path):
+    slow = dataclasses.replace(scenarios[1], id="slow-0", duration=20.0)  # about 3 s of wall-clock time
+    res = run_sweep([slow, scenarios[0]], client, out=tmp_path / "t", progress=False, time_limit=1.0)
+    assert res.failed == 1
+    by_id = {r["id"]: r for r in read_records(tmp_path / "t")}
+    assert by_id["slow-0"]["status"] == "timeout" and "WallTimeExceeded" in by_id["slow-0"]["error"]
+    assert 1.0 <= by_id["slow-0"]["wall_time"] < 2.0
+    assert by_id[scenarios[0].id]["status"] == "ok"
+    with pytest.raises(ValueError, match="time_limit"):
+        run_sweep(scenarios, client, progress=False, time_limit=-1.0)
 
 
 def test_duplicate_ids_are_refused(client, scenarios):
