@@ -287,8 +287,8 @@ class SweepResult:
 #: Dask settings for the workers of a sweep. A run is pure Python driving Drake, so the worker's
 #: own event loop competes with it for the interpreter lock: the statistical profiler (a stack
 #: sample every 10 ms), the 20 ms admin tick and the 0.5 s system monitor cost about 15 % of
-#: every run. These settings quiet them (measured: Dask's overhead per run from about +20 % to
-#: under +10 %); a cluster of your own takes them as environment variables, e.g.
+#: every run. These settings quiet them (measured over 200 paper-arm runs: Dask's overhead per run
+#: from +18 % to +13 %); a cluster of your own takes them as environment variables, e.g.
 #: ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``.
 QUIET_WORKERS: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
