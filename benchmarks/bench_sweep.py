@@ -82,12 +82,13 @@ def mp_final_error(sc) -> float:
 def local_client(n):
     from dask.distributed import Client
 
-    from multipoint_ctrl.experiments.sweep import local_cluster, run_scenario
+    from multipoint_ctrl.experiments.sweep import local_cluster, pin_workers, run_scenario
     from multipoint_ctrl.experiments.sweep_space import sample_scenario
 
     t0 = time.perf_counter()
-    cluster = local_cluster(n)  # run_sweep's own: quiet workers
+    cluster = local_cluster(n)  # run_sweep's own: quiet workers, each on a core of its own
     client = Client(cluster)
+    pin_workers(client)
     warm = sample_scenario("paper", 99, 1, duration=0.2)  # imports pydrake and loads the arm on every worker
     client.gather(
         [client.submit(run_scenario, warm, pure=False, workers=[w]) for w in client.scheduler_info()["workers"]]

@@ -39,6 +39,7 @@ __all__ = [
     "run_scenario",
     "run_sweep",
     "local_cluster",
+    "pin_workers",
     "QUIET_WORKERS",
     "SweepResult",
     "read_records",
@@ -307,12 +308,37 @@ def local_cluster(workers: int | None = None) -> Any:
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
 
 
+def pin_workers(client: Any, spare: int = 1) -> dict[str, list[int]]:
+    """Pin each worker process of a ``LocalCluster``'s ``client`` to a core of its own, ``spare`` left free.
+
+    A worker's event loop wakes up several times a second (memory monitor, heartbeat); left free,
+    the OS moves the run's thread between cores at those wake-ups and it comes back to a cold
+    cache. With fewer than ``spare`` cores left over (as many workers as cores, say), placement is
+    left to the OS: the client, the scheduler and the nannies need a core at times. Linux only.
+
+    Returns:
+        Each pinned worker's cores; empty where nothing was pinned.
+    """
+    workers = sorted(client.scheduler_info()["workers"])
+    n = os.cpu_count() or 1
+    if not hasattr(os, "sched_setaffinity") or len(workers) > n - spare:
+        return {}
+    return {w: client.run(_pin_process, n - 1 - k, workers=[w])[w] for k, w in enumerate(workers)}
+
+
+def _pin_process(core: int) -> list[int]:
+    for tid in os.listdir("/proc/self/task"):  # every thread now; later ones inherit the mask
+        os.sched_setaffinity(int(tid), {core})
+    return sorted(os.sched_getaffinity(0))
+
+
 def _client(client: Any, workers: int | None) -> tuple[Any, Callable[[], None]]:
     from dask.distributed import Client
 
     if client is None:
         cluster = local_cluster(workers)
         c = Client(cluster)
+        pin_workers(c)
 
         def close() -> None:
             c.close()

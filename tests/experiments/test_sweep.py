@@ -292,3 +292,26 @@ def test_run_sweeps_own_cluster_has_quiet_workers():
         c.wait_for_workers(1, timeout=60)
         got = c.run(lambda: {k: dask.config.get(k) for k in QUIET_WORKERS})
     assert list(got.values()) == [QUIET_WORKERS]
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="pinning needs Linux's sched_setaffinity")
+def test_run_sweeps_workers_get_a_core_of_their_own_where_one_stays_free():
+    """A free worker is moved between cores at its event loop's wake-ups and its run comes back to a
+    cold cache (a 1-worker sweep ran 13 % slower than a bare loop here; pinned, 4 %). A worker of
+    run_sweep's cluster gets one core, and the thread that runs its tasks, made later, inherits it;
+    with as many workers as cores (no core left for the client), the OS places them."""
+    from distributed import Client
+
+    from multipoint_ctrl.experiments.sweep import local_cluster, pin_workers
+
+    def task_cores() -> list[int]:
+        return sorted(os.sched_getaffinity(0))  # the calling thread's: the task thread's
+
+    n = os.cpu_count() or 1
+    with local_cluster(1) as cluster, Client(cluster, timeout=60) as c:
+        c.wait_for_workers(1, timeout=60)
+        pinned = pin_workers(c, spare=0)  # one worker, pinned even on a 1-core machine
+        (w,) = pinned
+        assert pinned[w] == [n - 1]
+        assert c.submit(task_cores, pure=False).result(timeout=60) == [n - 1]
+        assert pin_workers(c, spare=n) == {}  # no core would be left: nothing pinned
