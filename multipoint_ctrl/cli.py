@@ -208,6 +208,12 @@ def _add_sweep_parser(sub: Any) -> None:
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--seed", type=int, default=0, help="the sweep's seed (default 0)")
     p.add_argument("--duration", type=float, default=None, help="simulated time of each run [s] (default 3)")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        help="wall-clock limit of each run [s]: a run still going is recorded as a timeout (default: none)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
@@ -220,12 +226,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if args.n < 1 or (args.workers is not None and args.workers < 1):
         raise SystemExit("multipoint-ctrl sweep: error: --n and --workers expect positive numbers")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise SystemExit(
+            f"multipoint-ctrl sweep: error: --time-limit expects a positive time [s], got {args.time_limit}"
+        )
     out = Path(args.out)
     scenarios = sample_scenarios(args.space, args.n, args.seed, duration=args.duration)
     print(f"[{time.perf_counter() - t0:6.1f} s] drew {len(scenarios)} {args.space} scenarios", flush=True)
     try:
         res = run_sweep(
-            scenarios, args.scheduler, out=out / "sweep.parquet", workers=args.workers, progress=not args.no_progress
+            scenarios,
+            args.scheduler,
+            out=out / "sweep.parquet",
+            workers=args.workers,
+            progress=not args.no_progress,
+            time_limit=args.time_limit,
         )
     except KeyboardInterrupt:
         print(

@@ -219,9 +219,10 @@ def _figures(out: Path, records: Sequence[Rec]) -> dict[str, Path]:
             ax.scatter(x[~hit], y[~hit], s=10, color=colours[c], alpha=0.6, label=c)
             ax.scatter(x[hit], y[hit], s=30, color=colours[c], marker="x")
         ax.axhline(1.0, color="k", lw=1)
-        ax.set_yscale("log")
-        if xlog:
-            ax.set_xscale("log")
+        if ok:  # (log axes need data: a sweep with no valid run draws empty linear ones)
+            ax.set_yscale("log")
+            if xlog:
+                ax.set_xscale("log")
         ax.set_xlabel(label)
     axes[0].set_ylabel("peak virtual-point ratio, multi-point / baseline")
     axes[0].legend(title="case (x: multi-point collided)", fontsize=8)

@@ -315,3 +315,25 @@ def test_run_sweeps_workers_get_a_core_of_their_own_where_one_stays_free():
         assert pinned[w] == [n - 1]
         assert c.submit(task_cores, pure=False).result(timeout=60) == [n - 1]
         assert pin_workers(c, spare=n) == {}  # no core would be left: nothing pinned
+
+
+def test_a_sweep_where_no_run_finished_still_writes_its_report(tmp_path):
+    """Every run over its time limit: the figures, the table and the report say so; nothing raises
+    (the scatter on log axes had no data to scale)."""
+    records = [run_scenario(s, time_limit=1e-3) for s in sample_scenarios("paper", 2, seed=5, duration=DURATION)]
+    assert {r["status"] for r in records} == {"timeout"}
+    paths = sweep_report.write_outputs(tmp_path, records, command="test")
+    for path in paths.values():
+        assert path.stat().st_size > 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["answer"].startswith("No valid run among 2")
+
+
+def test_sweep_command_takes_a_time_limit_per_run(tmp_path):
+    out = tmp_path / "t"
+    argv = ["sweep", "--n", "2", "--space", "paper", "--out", str(out), "--workers", "1", "--no-progress"]
+    assert main([*argv, "--duration", str(DURATION), "--time-limit", "0.001"]) == 0
+    assert {r["status"] for r in read_records(out / "sweep.parquet")} == {"timeout"}
+    assert json.loads((out / "summary.json").read_text())["answer"].startswith("No valid run among 2")
+    with pytest.raises(SystemExit, match="--time-limit expects a positive time"):
+        main([*argv, "--time-limit", "-1"])
