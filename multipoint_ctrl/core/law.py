@@ -180,11 +180,10 @@ class TorqueLimiter:
         max_step: per-joint change allowed per tick (m,) [N m], or None.
 
     Most ticks are within the limits. A norm over Python floats settles them in one call each
-    (``math.hypot`` of the torque against the smallest limit, ``math.dist`` to the last torque
-    against the smallest step: ``|x_i| <= |x|_2``), cheaper than numpy's per-call overhead for an
-    arm's m ~ 10 joints. Unequal limits (a Panda's 87 and 12 N m) get a second norm, of ``x_i /
-    limit_i`` against 1. Where the norms are over, the test is exact per joint; the clipping is
-    :func:`clip_torque`.
+    (``math.hypot`` of the torque against the limit, ``math.dist`` to the last torque against the
+    step: ``|x_i| <= |x|_2``), cheaper than numpy's per-call overhead for an arm's m ~ 10 joints.
+    Unequal limits (a Panda's 87 and 12 N m) take the norm of ``x_i / limit_i`` against 1 instead.
+    Where a norm is over, the test is exact per joint; the clipping is :func:`clip_torque`.
     """
 
     def __init__(self, limit: np.ndarray | None, max_step: np.ndarray | None) -> None:
@@ -194,14 +193,20 @@ class TorqueLimiter:
 
     def check(self, t: list[float], tau: np.ndarray, previous: np.ndarray | None) -> bool:
         """Whether a limit acts on ``tau`` (``t``: ``tau.tolist()``, finite; ``previous``: the last tick's)."""
-        L = self._L
-        if L is not None and not math.hypot(*t) <= L and _over(t, self._Ls, self._invL):
-            return True
-        S = self._S
+        L, inv = self._L, self._invL
+        if L is not None:
+            fine = math.hypot(*t) <= L if inv is None else math.hypot(*map(operator.mul, t, inv)) <= _SCALED_BOUND
+            if not fine and _over(t, self._Ls):
+                return True
+        S, inv = self._S, self._invS
         if S is not None and previous is not None:
             p = previous.tolist()
-            if not math.dist(t, p) <= S:
-                return _over([x - y for x, y in zip(t, p, strict=True)], self._Ss, self._invS)
+            if inv is None and math.dist(t, p) <= S:
+                return False
+            step = [x - y for x, y in zip(t, p, strict=True)]
+            if inv is not None and math.hypot(*map(operator.mul, step, inv)) <= _SCALED_BOUND:
+                return False
+            return _over(step, self._Ss)
         return False
 
     def clip(self, tau: np.ndarray, previous: np.ndarray | None) -> tuple[np.ndarray, bool, bool]:
@@ -224,7 +229,7 @@ def _bound(limit: np.ndarray | None) -> tuple[float | None, list[float], list[fl
 
     The bound is the smallest limit less 4 ulps: ``math.hypot`` and ``math.dist`` are within an ulp
     of the norm, so a rounding can only send a tick to the exact test. The inverses of unequal
-    limits scale the second norm test (None where the limits are equal: the first is exact enough).
+    limits scale their norm test instead (None where the limits are equal).
     """
     if limit is None:
         return None, [], None
@@ -233,10 +238,8 @@ def _bound(limit: np.ndarray | None) -> tuple[float | None, list[float], list[fl
     return bound, limit.tolist(), inverses
 
 
-def _over(x: list[float], limits: list[float], inverses: list[float] | None) -> bool:
-    """Whether some ``|x_i| > limits_i`` (first, where given: the norm of ``x_i / limits_i``)."""
-    if inverses is not None and math.hypot(*map(operator.mul, x, inverses)) <= _SCALED_BOUND:
-        return False
+def _over(x: list[float], limits: list[float]) -> bool:
+    """Whether some ``|x_i| > limits_i`` (exact)."""
     return any(a > b or a < -b for a, b in zip(x, limits, strict=True))
 
 
