@@ -20,6 +20,7 @@ __all__ = [
     "FrameNotFound",
     "DuplicateNameError",
     "UnknownRobotError",
+    "SampledLoopWarning",
 ]
 
 
@@ -135,3 +136,7 @@ class UnknownRobotError(MultipointCtrlError, KeyError):
 
     def __str__(self) -> str:
         return self.message
+
+
+class SampledLoopWarning(UserWarning):
+    """A sampled controller whose loop, linearised at its set-point, diverges at its period."""

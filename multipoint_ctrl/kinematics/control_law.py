@@ -53,9 +53,10 @@ from ..core.law import (
     impedance_torque_unchecked,
     modal_damping,
     modal_damping_unchecked,
+    sampled_loop_check,
 )
 from ..core.tank import EnergyTank, tank_step
-from ..errors import InputError
+from ..errors import InputError, SampledLoopWarning
 from .multipoint import MultiPointCompliance
 
 __all__ = [
@@ -194,6 +195,11 @@ class ComplianceLaw:
         else:
             self.B_c, self.b = damping_matrix(DEFAULT_DAMPING if damping is None else damping, m)
         self.B_c.setflags(write=False)
+        self.sampled_radius: float | None = None  # the linearised sampled loop's spectral radius at q_c
+        if self.period is not None:
+            self.sampled_radius, problem = sampled_loop_check(K_c, self.B_c, robot.mass_matrix(q_c), self.period)
+            if problem is not None:
+                warnings.warn(SampledLoopWarning(f"period: {problem}"), stacklevel=3)
         self.torque_limit = self._limits(torque_limit, "torque_limit", urdf=True)
         rate = self._limits(torque_rate_limit, "torque_rate_limit", urdf=False)
         tank = EnergyTank.coerce(energy_tank)

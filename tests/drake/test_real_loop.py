@@ -4,6 +4,7 @@ a plant that does not match, one System on many Contexts (drake/controller.py in
 from __future__ import annotations
 
 import sys
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -97,6 +98,30 @@ class VelocityFault(LeafSystem):
         if self.window[0] <= context.get_time() < self.window[1]:
             x[self.index] = np.nan
         output.SetFromVector(x)
+
+
+def test_the_sampled_loops_radius_says_where_the_closed_loop_diverges(paper_mp, paper_q):
+    """The linearised sampled loop's spectral radius at q_c puts the paper arm's largest stable
+    period near 10.2 ms (bench_sampling: stable at 8 ms, unstable at 16 ms). In closed loop, from
+    0.01 rad off q_c: at 0.9 of it the arm settles, at 1.12 of it it does not, and the controller
+    warns of the second only."""
+    from multipoint_ctrl.core.law import largest_stable_period
+    from multipoint_ctrl.errors import SampledLoopWarning
+
+    law_B = np.eye(6)  # damping=1.0
+    K = MultiPointComplianceController(paper_mp, paper_q).K_equilibrium
+    T_star = largest_stable_period(K, law_B, paper_mp.robot.mass_matrix(paper_q), 0.032)
+    assert 8e-3 < T_star < 16e-3
+    runs = {}
+    for factor in (0.9, 1.12):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            T = factor * T_star
+            res = simulate(paper_mp, paper_q, 4.0, q0=paper_q + 0.01, damping=1.0, period=T, sample_dt=T)
+        err = np.abs(res.q - paper_q).max(axis=1)
+        runs[factor] = (err[-len(err) // 4 :].max(), [w for w in caught if issubclass(w.category, SampledLoopWarning)])
+    assert runs[0.9][0] < 5e-3 and not runs[0.9][1]  # settled (the offset was 1e-2)
+    assert runs[1.12][0] > 0.1 and "stable below about" in str(runs[1.12][1][0].message)
 
 
 def test_a_rate_limited_stiff_wrist_diverges_without_a_tank_and_settles_with_one(panda):

@@ -30,7 +30,14 @@ from multipoint_ctrl.experiments.sweep import (
     run_scenario,
     run_sweep,
 )
-from multipoint_ctrl.experiments.sweep_space import ARMS_SPACE, STIFF_ARMS, Scenario, sample_scenario, sample_scenarios
+from multipoint_ctrl.experiments.sweep_space import (
+    ARMS_SPACE,
+    STIFF_ARMS,
+    Scenario,
+    build,
+    sample_scenario,
+    sample_scenarios,
+)
 from multipoint_ctrl.kinematics import robots
 
 distributed = pytest.importorskip("distributed")
@@ -337,3 +344,19 @@ def test_sweep_command_takes_a_time_limit_per_run(tmp_path):
     assert json.loads((out / "summary.json").read_text())["answer"].startswith("No valid run among 2")
     with pytest.raises(SystemExit, match="--time-limit expects a positive time"):
         main([*argv, "--time-limit", "-1"])
+
+
+def test_tiago_sampled_at_1khz_diverges_and_the_controller_says_so():
+    """Why the arms space runs TIAGo continuously: its wrist links weigh next to nothing (inertias
+    ~1e-8 kg m^2), and at 1 kHz the linearised sampled loop's radius is in the hundreds: the loop
+    diverges, and an error-controlled integrator crawls after it. The controller says so."""
+    from multipoint_ctrl.errors import SampledLoopWarning
+    from multipoint_ctrl.kinematics.control_law import ComplianceLaw
+
+    sc = sample_scenario("arms", 1, 9)
+    assert sc.arm == "tiago_arm"
+    built = build(sc)
+    with pytest.warns(SampledLoopWarning, match="diverges at its set-point at 1 ms") as caught:
+        law = ComplianceLaw(built.multi_point, np.array(sc.q_c), damping=sc.damping, period=1e-3)
+    assert law.sampled_radius > 100.0
+    assert "stable below about" in str(caught[0].message)

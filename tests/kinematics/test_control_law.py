@@ -229,10 +229,12 @@ def test_the_tank_pays_what_a_limit_deviation_does_and_drops_the_gains_beyond(pa
     """A rate-limited tick holds a torque away from the law's; at the next tick the tank pays the
     work of that deviation over the motion since, ``(tau - tau_law) . dq``, and where it cannot,
     the gains in use drop by GAIN_DROP (which releases spring energy into the tank)."""
+    from multipoint_ctrl.errors import SampledLoopWarning
     from multipoint_ctrl.kinematics.control_law import GAIN_DROP, TANK_LIMITED
 
     E0 = 0.01
-    law = ComplianceLaw(paper_mp, paper_q, damping=0.0, period=1e-3, torque_rate_limit=500.0, energy_tank=E0)
+    with pytest.warns(SampledLoopWarning, match="at any period: some mode has no damping"):  # (no fill)
+        law = ComplianceLaw(paper_mp, paper_q, damping=0.0, period=1e-3, torque_rate_limit=500.0, energy_tank=E0)
     memory = law.initial_memory()
     q1 = law.q_c + 0.3
     tau1, flags = law.evaluate(q1, np.zeros(6), law.q_c, None, memory, tick=True)
