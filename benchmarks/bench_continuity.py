@@ -47,8 +47,8 @@ from pathlib import Path
 import numpy as np
 
 from multipoint_ctrl import MultiPointCompliance, robots
+from multipoint_ctrl.apps.scenarios import PAPER_Q_C, paper_points
 from multipoint_ctrl.core.continuous import DEFAULT_BAND, ContinuousSolver
-from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, paper_points
 
 HERE = Path(__file__).resolve().parent
 Q_DIR = np.array([0.3, 0.5, -0.4, 0.6, -0.3, 0.4])  # straighten: q(t) = (2t - 1) Q_DIR

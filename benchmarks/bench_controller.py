@@ -58,12 +58,12 @@ from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink  # noqa: E402
 
 import multipoint_ctrl as mpc  # noqa: E402
+from multipoint_ctrl.apps.paper.experiment import paper_controllers  # noqa: E402
+from multipoint_ctrl.apps.scenarios import PAPER_FORCE, PAPER_Q_C  # noqa: E402
 from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse  # noqa: E402
 from multipoint_ctrl.drake.disturbance import DisturbanceSource  # noqa: E402
 from multipoint_ctrl.drake.plant import add_arm_plant  # noqa: E402
 from multipoint_ctrl.drake.simulation import build_diagram  # noqa: E402
-from multipoint_ctrl.experiments.paper import paper_controllers  # noqa: E402
-from multipoint_ctrl.experiments.scenarios import PAPER_FORCE, PAPER_Q_C  # noqa: E402
 from multipoint_ctrl.kinematics import robots  # noqa: E402
 
 RESULTS = HERE / "results"

@@ -47,10 +47,10 @@ import bench_solver as BS  # noqa: E402  (machine info, shared)
 from drake import lcmt_panda_status  # noqa: E402
 from pydrake.lcm import DrakeLcm  # noqa: E402
 
+from multipoint_ctrl.apps.nodes.lcm_panda import status_line  # noqa: E402
+from multipoint_ctrl.apps.nodes.points_file import load_points_file  # noqa: E402
 from multipoint_ctrl.drake.lcm import PandaLcmNode, lcm_controller_diagram  # noqa: E402
-from multipoint_ctrl.experiments.lcm_node import status_line  # noqa: E402
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY  # noqa: E402
-from multipoint_ctrl.points_file import load_points_file  # noqa: E402
 
 OUT = HERE / "out"
 RESULTS = HERE / "results"

@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.paper.experiment import paper_controllers
+from multipoint_ctrl.apps.scenarios import PAPER_FORCE, PAPER_Q_C
 from multipoint_ctrl.drake import Disturbance, Pulse, Step, simulate
-from multipoint_ctrl.experiments.paper import paper_controllers
-from multipoint_ctrl.experiments.scenarios import PAPER_FORCE, PAPER_Q_C
 from multipoint_ctrl.kinematics import robots
 
 HERE = Path(__file__).resolve().parent

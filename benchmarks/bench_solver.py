@@ -62,10 +62,10 @@ import scipy
 import scipy.optimize
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.paper.cases import FIG2_Q, fig2_points
+from multipoint_ctrl.apps.scenarios import PAPER_Q_C, rot_z
 from multipoint_ctrl.core.points import CompliancePoint
 from multipoint_ctrl.core.solver import prepare, solve, solve_joint_compliance
-from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
-from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, rot_z
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.multipoint import MultiPointCompliance
 from multipoint_ctrl.kinematics.robot_model import RobotModel

@@ -46,9 +46,9 @@ def mp_closed_loop(sc):
     """The multi-point closed loop of a scenario as a Simulator, at ``q_c`` (no logging)."""
     from pydrake.systems.analysis import Simulator
 
+    from multipoint_ctrl.apps.sweep.space import PULSE_DURATION, T_ON, build
     from multipoint_ctrl.drake import Disturbance, Pulse, Step
     from multipoint_ctrl.drake.simulation import build_diagram
-    from multipoint_ctrl.experiments.sweep_space import PULSE_DURATION, T_ON, build
 
     b = build(sc)
     p = b.multi_point.point(sc.disturbance_point)
@@ -82,8 +82,8 @@ def mp_final_error(sc) -> float:
 def local_client(n):
     from dask.distributed import Client
 
-    from multipoint_ctrl.experiments.sweep import local_cluster, pin_workers, run_scenario
-    from multipoint_ctrl.experiments.sweep_space import sample_scenario
+    from multipoint_ctrl.apps.sweep.run import local_cluster, pin_workers, run_scenario
+    from multipoint_ctrl.apps.sweep.space import sample_scenario
 
     t0 = time.perf_counter()
     cluster = local_cluster(n)  # run_sweep's own: quiet workers, each on a core of its own
@@ -110,15 +110,15 @@ def rss_MiB() -> float:
 
 def bare_warm_up() -> None:
     """The bare process's start: pydrake imported and the arm loaded, as on a warmed-up worker."""
-    from multipoint_ctrl.experiments.sweep import run_scenario
-    from multipoint_ctrl.experiments.sweep_space import sample_scenario
+    from multipoint_ctrl.apps.sweep.run import run_scenario
+    from multipoint_ctrl.apps.sweep.space import sample_scenario
 
     run_scenario(sample_scenario("paper", 99, 1, duration=0.2))
 
 
 def bare_runs(scs) -> tuple[float, list[dict], float]:
     """``run_scenario`` on each scenario in turn: (elapsed [s], records, resident set after [MiB])."""
-    from multipoint_ctrl.experiments.sweep import run_scenario
+    from multipoint_ctrl.apps.sweep.run import run_scenario
 
     t0 = time.perf_counter()
     recs = [run_scenario(s) for s in scs]
@@ -129,8 +129,8 @@ def run(n: int, chunks: int = 4) -> dict:
     from pydrake.common import RandomGenerator
     from pydrake.systems.analysis import MonteCarloSimulation
 
-    from multipoint_ctrl.experiments.sweep import run_sweep
-    from multipoint_ctrl.experiments.sweep_space import sample_scenarios
+    from multipoint_ctrl.apps.sweep.run import run_sweep
+    from multipoint_ctrl.apps.sweep.space import sample_scenarios
 
     scs = sample_scenarios("paper", n, seed=1)
     out: dict = {"n": n, "space": "paper", "seed": 1, "duration_s": scs[0].duration}

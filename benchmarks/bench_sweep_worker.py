@@ -37,7 +37,7 @@ HERE = Path(__file__).resolve().parent
 
 def block(scenarios) -> float:
     """Run the scenarios one after the other (a task on the worker): the wall time [s]."""
-    from multipoint_ctrl.experiments.sweep import run_scenario
+    from multipoint_ctrl.apps.sweep.run import run_scenario
 
     t0 = time.perf_counter()
     for s in scenarios:
@@ -83,8 +83,8 @@ def paired(client, scenarios, pairs: int, setup) -> dict:
 def run(runs: int, pairs: int) -> dict:
     from dask.distributed import Client
 
-    from multipoint_ctrl.experiments.sweep import local_cluster
-    from multipoint_ctrl.experiments.sweep_space import sample_scenarios
+    from multipoint_ctrl.apps.sweep.run import local_cluster
+    from multipoint_ctrl.apps.sweep.space import sample_scenarios
 
     scenarios = sample_scenarios("paper", runs, seed=1)
     out: dict = {"runs_per_block": runs, "pairs": pairs}

@@ -9,8 +9,8 @@ clearance under a 20 N pulse, with and without them.
 import numpy as np
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.scenarios import paper_obstacles
 from multipoint_ctrl.drake import Disturbance, Pulse, simulate
-from multipoint_ctrl.experiments.scenarios import paper_obstacles
 from multipoint_ctrl.kinematics.obstacles import ObstacleScene
 
 robot = mpc.robots.load("planar_6link")

@@ -5,16 +5,15 @@ compliance (and stiffness) that achieves it as closely as the arm allows (multi-
 control: concatenated Jacobian, maximum rank decomposition, weighted least squares, general
 solution with a null-space term), and run it in a Drake simulation.
 
-Layers, imports one way: ``core`` (numpy and scipy) <- ``kinematics`` (Pinocchio, Coal) <- ``drake``
-(the only package importing pydrake); ``experiments``, ``plotting`` and ``cli`` on top. The names
-below that need Pinocchio are loaded lazily, so that ``import multipoint_ctrl`` loads neither
-Pinocchio nor pydrake.
+The library, imports one way: ``core`` (numpy and scipy) <- ``kinematics`` (Pinocchio, Coal) <-
+``drake`` (the only package importing pydrake). The applications built on it (the paper's
+experiments, demos, sweeps, reports, robot nodes and the ``multipoint-ctrl`` command) live in
+``multipoint_ctrl.apps``, which nothing here imports. The names below that need Pinocchio are
+loaded lazily, so that ``import multipoint_ctrl`` loads neither Pinocchio nor pydrake.
 """
 
-from __future__ import annotations
-
-import importlib.metadata
-from typing import Any
+from importlib import import_module as _import_module
+from importlib import metadata as _metadata
 
 from .core.points import CompliancePoint
 from .core.solver import ComplianceSolution, ConstraintCase, solve_joint_compliance
@@ -31,7 +30,7 @@ from .errors import (
     UnknownRobotError,
 )
 
-__version__ = importlib.metadata.version("multipoint_ctrl")
+__version__ = _metadata.version("multipoint_ctrl")
 
 _LAZY = {
     "Problem": ("core.problem", "Problem"),
@@ -41,8 +40,6 @@ _LAZY = {
     "modal_damping": ("core.law", "modal_damping"),
     "active_stiffness": ("kinematics.multipoint", "active_stiffness"),
     "robots": ("kinematics.robots", None),
-    "experiments": ("experiments", None),
-    "plotting": ("plotting", None),
     "ObstaclePoints": ("kinematics.obstacle_points", "ObstaclePoints"),
     "PointSource": ("kinematics.sources", "PointSource"),
     "StaticPoints": ("kinematics.sources", "StaticPoints"),
@@ -69,10 +66,10 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     if name in _LAZY:
         module, attr = _LAZY[name]
-        mod = importlib.import_module(f".{module}", __name__)
+        mod = _import_module(f".{module}", __name__)
         value = mod if attr is None else getattr(mod, attr)
         globals()[name] = value
         return value

@@ -1,17 +1,31 @@
-"""Shared fixtures: a seeded generator, the paper's six-link set-up (Fig. 3) and Drake plants.
+"""Shared fixtures: a seeded generator, the paper's six-link set-up (Fig. 3), Drake plants and one reproduce run.
 
 Robots and Drake plants are session-scoped (they are read-only here); anything a test mutates is
-built per test.
+built per test. This file imports the core layer only: Pinocchio, pydrake and the applications are
+imported inside the fixtures that need them, so that the core tests run without them.
 """
 
 from __future__ import annotations
+
+import contextlib
+import io
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl.experiments.scenarios import PAPER_COMPLIANCE, PAPER_Q_C, rot_z
-from multipoint_ctrl.kinematics import robots
+
+#: The paper's equilibrium (Fig. 3) and compliance (each point: x, y [m/N], rotation [rad/(N m)]),
+#: as the paper gives them; tests/apps/test_scenarios.py checks that the applications use the same.
+PAPER_Q_C = np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0])
+PAPER_COMPLIANCE = (0.05, 0.01, 0.01)
+
+
+def rot_z(angle: float) -> np.ndarray:
+    """The rotation by ``angle`` [rad] about z (3 x 3)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @pytest.fixture
@@ -22,16 +36,22 @@ def rng() -> np.random.Generator:
 
 @pytest.fixture(scope="session")
 def planar6() -> mpc.RobotModel:
+    from multipoint_ctrl.kinematics import robots
+
     return robots.load("planar_6link")
 
 
 @pytest.fixture(scope="session")
 def planar7() -> mpc.RobotModel:
+    from multipoint_ctrl.kinematics import robots
+
     return robots.load("planar_7link")
 
 
 @pytest.fixture(scope="session")
 def panda() -> mpc.RobotModel:
+    from multipoint_ctrl.kinematics import robots
+
     return robots.load("panda")
 
 
@@ -81,8 +101,8 @@ def fig2_paper() -> dict:
 
 @pytest.fixture(scope="session")
 def fig2_results() -> dict:
-    """The three solved cases of Fig. 2 (:func:`~multipoint_ctrl.experiments.fig2_cases`) by label."""
-    from multipoint_ctrl.experiments import fig2_cases
+    """The three solved cases of Fig. 2 (:func:`~multipoint_ctrl.apps.paper.fig2_cases`) by label."""
+    from multipoint_ctrl.apps.paper import fig2_cases
 
     return {c.label: c for c in fig2_cases()}
 
@@ -96,6 +116,8 @@ class DrakeArm:
     def __init__(self, name: str):
         from pydrake.multibody.parsing import Parser
         from pydrake.multibody.plant import MultibodyPlant
+
+        from multipoint_ctrl.kinematics import robots
 
         self.plant = MultibodyPlant(0.0)  # no SceneGraph: geometry (and .stl meshes) is not loaded
         parser = Parser(self.plant)
@@ -175,3 +197,26 @@ def random_q(rng):
         return [rng.uniform(lo + margin, hi - margin) for _ in range(count)]
 
     return draw
+
+
+# ---------------------------------------------------------------------- one reproduce run for the session
+
+
+@pytest.fixture(scope="session")
+def quick_reproduce(tmp_path_factory) -> dict:
+    """``multipoint-ctrl reproduce --quick --out OUT``, run once for the whole test run.
+
+    ``{"out": folder, "paths": {key: file} as the command listed them, "stdout": what it printed}``.
+    The README's tables, the report page's browser tests and the experiment's own tests all read it.
+    """
+    from multipoint_ctrl.apps import cli
+
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        status = cli.main(["reproduce", "--quick", "--out", str(out)])
+    assert status == 0, printed.getvalue()
+    stdout = printed.getvalue()
+    listed = stdout.split("wrote:", 1)[1].splitlines()
+    paths = {key: Path(path) for key, path in (line.split(None, 1) for line in listed if line.strip())}
+    return {"out": out, "paths": paths, "stdout": stdout}

@@ -9,8 +9,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pydrake")
-
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 

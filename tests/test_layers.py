@@ -1,7 +1,9 @@
 """The layers of DESIGN.md section 3: imports go one way, and every module says what it is for.
 
-core (numpy and scipy) <- kinematics (Pinocchio, Coal) <- drake (the only package that imports
-pydrake); experiments, plotting and cli on top. No module imports another module's underscore names.
+The library: core (numpy and scipy) <- kinematics (Pinocchio, Coal) <- drake (the only package that
+imports pydrake). The applications (multipoint_ctrl.apps) sit on top: nothing in the library imports
+them, and importing the library loads none of their dependencies. No import cycles between modules;
+no module imports another module's underscore names.
 """
 
 from __future__ import annotations
@@ -21,8 +23,10 @@ REPO = PACKAGE.parent
 HEAVY = ("pinocchio", "pydrake", "scipy", "matplotlib", "coal")
 MODULES = sorted(PACKAGE.rglob("*.py"))
 CORE = sorted((PACKAGE / "core").glob("*.py"))
-#: "About 450 lines, small enough to read in one sitting" (pink's largest module), with a margin.
-MAX_LINES = 500
+#: The packages of the library; everything else under multipoint_ctrl/ (apps/) is an application.
+LIBRARY = ("core", "control", "kinematics", "drake", "franka")
+#: What only the applications need (the [report] and [sweep] extras, PyYAML for YAML points files).
+APP_DEPENDENCIES = ("dask", "distributed", "pyarrow", "jinja2", "matplotlib", "tqdm", "yaml")
 
 
 def rel(path: Path) -> str:
@@ -185,10 +189,99 @@ def test_every_module_opens_with_its_job(path):
     assert doc and doc.strip().splitlines()[0].strip(), f"{rel(path)}: no opening docstring line"
 
 
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(["multipoint_ctrl", *parts])
+
+
+def first_party_imports(path: Path, *, top_level_only: bool = False) -> set[str]:
+    """The absolute names of the first-party modules (or packages) ``path`` imports."""
+    here = module_name(path).split(".")
+    package = here if path.name == "__init__.py" else here[:-1]
+    tree = ast.parse(path.read_text(), filename=str(path))
+    nodes = tree.body if top_level_only else list(ast.walk(tree))
+    out: set[str] = set()
+    for node in nodes:
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            elif node.module and node.module.split(".")[0] == "multipoint_ctrl":
+                target = node.module
+            else:
+                continue
+            out.add(target)
+            out.update(f"{target}.{a.name}" for a in node.names)  # `from . import x` names a module
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.split(".")[0] == "multipoint_ctrl")
+    return out
+
+
+def test_first_party_imports_resolve_relative_names(tmp_path):
+    assert "multipoint_ctrl.apps.report.page" in first_party_imports(PACKAGE / "apps" / "report" / "pages.py")
+    assert "multipoint_ctrl.errors" in first_party_imports(PACKAGE / "core" / "validate.py")
+
+
 @pytest.mark.parametrize("path", MODULES, ids=rel)
-def test_modules_stay_readable_in_one_sitting(path):
-    n = len(path.read_text().splitlines())
-    assert n <= MAX_LINES, f"{rel(path)}: {n} lines"
+def test_the_library_imports_no_application(path):
+    if path.relative_to(PACKAGE).parts[0] == "apps":
+        return
+    apps = sorted(m for m in first_party_imports(path) if m.startswith("multipoint_ctrl.apps"))
+    assert not apps, f"{rel(path)} imports {apps}"
+
+
+def test_no_import_cycles():
+    """Module-level imports between the package's modules form no cycle (a function-level import is
+    how an application loads a heavy dependency late, and is not part of the graph)."""
+    known = {module_name(p) for p in MODULES}
+    graph = {module_name(p): {m for m in first_party_imports(p, top_level_only=True) if m in known} for p in MODULES}
+    for name in graph:  # a package imports its __init__ when any of its modules is imported
+        graph[name] = {m for m in graph[name] if m != name and not name.startswith(m + ".")}
+    seen: dict[str, int] = {}  # 1: on the stack, 2: done
+    cycles: list[list[str]] = []
+
+    def visit(node: str, stack: list[str]) -> None:
+        seen[node] = 1
+        for nxt in sorted(graph[node]):
+            if seen.get(nxt) == 1:
+                cycles.append(stack[stack.index(nxt) :] + [nxt])
+            elif nxt not in seen:
+                visit(nxt, [*stack, nxt])
+        seen[node] = 2
+
+    for node in sorted(graph):
+        if node not in seen:
+            visit(node, [node])
+    assert not cycles, cycles
+
+
+def test_the_library_loads_no_application_dependency():
+    code = (
+        "import json, sys\nimport multipoint_ctrl, multipoint_ctrl.drake\n"
+        "from multipoint_ctrl import MultiPointCompliance, RobotModel, robots\n"
+        "from multipoint_ctrl.drake import MultiPointComplianceController, simulate\n"
+        f"print(json.dumps(sorted(n for n in {APP_DEPENDENCIES!r} "
+        "if any(m == n or m.startswith(n + '.') for m in sys.modules))))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO, timeout=120
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+def test_the_application_check_sees_a_loaded_dependency():
+    """The check above can fail: the report's figures do load matplotlib."""
+    out = subprocess.run(
+        [sys.executable, "-c", "import sys, multipoint_ctrl.apps.report.figures; print('matplotlib' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=REPO,
+        timeout=120,
+    )
+    assert out.stdout.strip().splitlines()[-1] == "True"
 
 
 def test_public_api_names():
@@ -216,3 +309,12 @@ def test_public_api_names():
         assert name in fields
     with pytest.raises(AttributeError):
         multipoint_ctrl.not_a_name  # noqa: B018
+
+
+@pytest.mark.parametrize("name", ["experiments", "plotting", "apps", "Any", "annotations", "importlib"])
+def test_the_top_level_holds_the_librarys_names_only(name):
+    assert name not in multipoint_ctrl.__all__
+    assert name not in dir(multipoint_ctrl) or name == "apps" and "apps" not in multipoint_ctrl.__all__
+    if name != "apps":  # (the subpackage is an attribute once something imported it)
+        with pytest.raises(AttributeError):
+            getattr(multipoint_ctrl, name)

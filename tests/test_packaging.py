@@ -59,12 +59,13 @@ def test_wheel_holds_the_urdfs_and_the_packages(wheel):
         "multipoint_ctrl/core/solver.py",
         "multipoint_ctrl/kinematics/multipoint.py",
         "multipoint_ctrl/drake/controller.py",
-        "multipoint_ctrl/experiments/paper.py",
+        "multipoint_ctrl/apps/paper/experiment.py",
+        "multipoint_ctrl/apps/report/templates/report.html.j2",
         "multipoint_ctrl/py.typed",
     ):
         assert f in names, f
     entry = next(n for n in names if n.endswith("entry_points.txt"))
-    assert "multipoint-ctrl = multipoint_ctrl.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
+    assert "multipoint-ctrl = multipoint_ctrl.apps.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
 
 
 def test_wheel_holds_every_module(wheel):
@@ -91,22 +92,59 @@ def test_wheel_metadata_version_license_and_dependencies(wheel):
 CMEEL_DISTRIBUTIONS = {"pinocchio": "pin", "coal": "coal"}
 
 
-def test_every_direct_import_is_declared():
-    """Each third-party module the package imports comes from a distribution in [project] dependencies."""
-    declared = {re.split(r"[ ;<>=!~\[]", d, maxsplit=1)[0] for d in pyproject()["project"]["dependencies"]}
-    known = importlib.metadata.packages_distributions()
+def third_party_imports(paths) -> set[str]:
     imported = set()
-    for path in (ROOT / "multipoint_ctrl").rglob("*.py"):
+    for path in paths:
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.Import):
                 imported |= {a.name.split(".")[0] for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                 imported.add(node.module.split(".")[0])
-    third_party = imported - set(sys.stdlib_module_names) - {"multipoint_ctrl", "__future__"}
+    return imported - set(sys.stdlib_module_names) - {"multipoint_ctrl", "__future__"}
+
+
+def distribution_of(module: str) -> str | None:
+    return CMEEL_DISTRIBUTIONS.get(module) or importlib.metadata.packages_distributions().get(module, [None])[0]
+
+
+def names(requirements) -> set[str]:
+    return {re.split(r"[ ;<>=!~\[]", d, maxsplit=1)[0].lower() for d in requirements}
+
+
+def test_every_direct_import_is_declared():
+    """The library imports only its [project] dependencies; an application may import an extra's too."""
+    project = pyproject()["project"]
+    base = names(project["dependencies"])
+    extras = set().union(*(names(v) for v in project["optional-dependencies"].values()))
+    package = ROOT / "multipoint_ctrl"
+    apps = sorted((package / "apps").rglob("*.py"))
+    library = sorted(set(package.rglob("*.py")) - set(apps))
+    third_party = third_party_imports(library)
     assert {"numpy", "pinocchio", "pydrake", "coal"} <= third_party, third_party
     for module in sorted(third_party):
-        dists = CMEEL_DISTRIBUTIONS.get(module) or known.get(module, [None])[0]
-        assert dists in declared, f"{module} (distribution {dists}) is imported but not a dependency"
+        dist = distribution_of(module)
+        assert dist and dist.lower() in base, (
+            f"{module} (distribution {dist}) is imported by the library but not a dependency"
+        )
+    app_modules = third_party_imports(apps)
+    assert {"matplotlib", "dask", "jinja2"} <= app_modules, app_modules
+    for module in sorted(app_modules):
+        dist = distribution_of(module)
+        if module == "yaml":  # PyYAML, for YAML points files: Drake requires it
+            assert "pyyaml" in names(importlib.metadata.requires("drake") or []), "drake no longer requires PyYAML"
+            continue
+        assert dist and dist.lower() in base | extras, f"{module} (distribution {dist}) is imported but in no extra"
+
+
+def test_the_base_dependencies_are_the_librarys():
+    assert names(pyproject()["project"]["dependencies"]) == {
+        "numpy",
+        "scipy",
+        "pin",
+        "coal",
+        "drake",
+        "example-robot-data",
+    }
 
 
 def test_installed_layout_finds_the_urdfs(wheel, tmp_path, monkeypatch):

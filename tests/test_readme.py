@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from multipoint_ctrl.experiments import fig2_cases
+from multipoint_ctrl.apps.paper import fig2_cases
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 ROUND_OFF = 1e-13
@@ -27,7 +27,6 @@ def section(title: str) -> str:
 
 
 def test_python_blocks_run_and_print_what_their_comments_say(tmp_path, monkeypatch):
-    pytest.importorskip("pydrake")
     monkeypatch.chdir(tmp_path)
     blocks = re.findall(r"```python\n(.*?)```", README, re.S)
     assert len(blocks) >= 2
@@ -64,13 +63,8 @@ def test_fig2_table_matches_a_fresh_run():
 
 
 @pytest.fixture(scope="module")
-def quick_summary(tmp_path_factory):
-    pytest.importorskip("pydrake")
-    from multipoint_ctrl import cli
-
-    out = tmp_path_factory.mktemp("readme") / "out"
-    assert cli.main(["reproduce", "--quick", "--no-animation", "--out", str(out)]) == 0
-    return json.loads((out / "summary.json").read_text())
+def quick_summary(quick_reproduce):
+    return json.loads((quick_reproduce["out"] / "summary.json").read_text())
 
 
 def mm(text: str) -> float:

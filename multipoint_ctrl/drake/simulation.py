@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -227,6 +227,7 @@ def simulate(
     integrator: str = "runge_kutta3",
     max_step: float | None = None,
     wall_time_limit: float | None = None,
+    clock: Callable[[], float] | None = None,
     collisions: bool = False,
     visuals: bool = True,
     joint_damping: str = "zero",
@@ -256,6 +257,8 @@ def simulate(
             one); default Drake's (0.1 s; each logged sample ends a step).
         wall_time_limit: stop with :class:`WallTimeExceeded` when the run has taken this long in
             wall-clock time [s] (checked after every integrator step); default no limit.
+        clock: the wall clock [s] that ``wall_time_limit`` is measured on; default
+            ``time.perf_counter`` (a test passes one of its own, to time out the same way on any machine).
         collisions: keep collision geometry (default off).
         visuals: keep visual geometry (default on).
         joint_damping: ``"zero"`` or ``"urdf"`` (see :func:`build_diagram`).
@@ -287,7 +290,8 @@ def simulate(
         raise InputError(f"max_step: expected a step [s] for the fixed-step integrator {integrator!r}, got None")
     if wall_time_limit is not None:
         wall_time_limit = V.positive_scalar(wall_time_limit, "wall_time_limit")
-    t_start = time.perf_counter()
+    now = time.perf_counter if clock is None else clock
+    t_start = now()
     points = observed_points(observe, mp)
     arm = build_diagram(
         mp,
@@ -317,7 +321,7 @@ def simulate(
         deadline = t_start + wall_time_limit
 
         def monitor(root: Context) -> EventStatus:
-            if time.perf_counter() < deadline:
+            if now() < deadline:
                 return EventStatus.Succeeded()
             return EventStatus.ReachedTermination(None, "wall-clock time limit reached")
 
@@ -331,7 +335,7 @@ def simulate(
     if wall_time_limit is not None and context.get_time() < duration:
         raise WallTimeExceeded(
             f"wall_time_limit: expected the run to end within {wall_time_limit:g} s of wall-clock time, "
-            f"got {time.perf_counter() - t_start:.3g} s for {context.get_time():.4g} of {duration:g} s simulated",
+            f"got {now() - t_start:.3g} s for {context.get_time():.4g} of {duration:g} s simulated",
             context.get_time(),
             duration,
         )

@@ -14,7 +14,7 @@ as the point of the arm closest to an obstacle. This module gives
 
 The obstacle specs (:class:`Box`, :class:`Sphere`, :class:`Cylinder`) live in
 :mod:`multipoint_ctrl.kinematics.shapes` and are importable from here too. The paper's scene (two
-boxes around link 3) is :func:`multipoint_ctrl.experiments.scenarios.paper_obstacles`. The same
+boxes around link 3) is :func:`multipoint_ctrl.apps.scenarios.paper_obstacles`. The same
 obstacles go into Drake's SceneGraph through ``multipoint_ctrl.drake.obstacles.register_obstacles``;
 nothing here imports pydrake.
 """

@@ -18,8 +18,8 @@ import pytest
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint, MultiPointCompliance, solve_joint_compliance
+from multipoint_ctrl.apps.paper.experiment import PAPER_Q_C, paper_points
 from multipoint_ctrl.core.continuous import DEFAULT_BAND, ContinuousSolver, retention, smoothstep, solve_continuous
-from multipoint_ctrl.experiments.paper import PAPER_Q_C, paper_points
 
 
 def random_J(rng, rows, m, s_values=None):

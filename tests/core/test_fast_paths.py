@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.paper.cases import FIG2_Q, fig2_points
 from multipoint_ctrl.core import solver as cm
 from multipoint_ctrl.core.fast_paths import solve_fast
 from multipoint_ctrl.core.problem import FAST_COND_NORMAL, FAST_COND_SQUARE
-from multipoint_ctrl.experiments.cases import FIG2_Q, fig2_points
 
 EPS = np.finfo(float).eps
 CASES = mpc.ConstraintCase
@@ -372,7 +372,7 @@ def test_point_poses_after_a_solve(paper_mp, paper_q, rng):
 
 def stiffness_cases(planar6, planar7, paper_mp, paper_q, rng):
     """``(label, mp, q)``: square, under- and over-constrained (with W), singular, Z, moving frame."""
-    from multipoint_ctrl.experiments.paper import paper_points
+    from multipoint_ctrl.apps.paper.experiment import paper_points
 
     end, _ = paper_points(paper_q)
     out = [

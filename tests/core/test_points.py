@@ -9,8 +9,8 @@ import pytest
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint
+from multipoint_ctrl.apps.scenarios import rot_z
 from multipoint_ctrl.core.points import AXES, check_rotation, parse_axes
-from multipoint_ctrl.experiments.scenarios import rot_z
 
 
 def point(**kwargs) -> CompliancePoint:

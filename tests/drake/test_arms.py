@@ -8,16 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
 
-pytest.importorskip("pydrake")
-
-from pydrake.multibody.plant import MultibodyPlant  # noqa: E402
-from pydrake.multibody.tree import JacobianWrtVariable  # noqa: E402
-
-import multipoint_ctrl as mpc  # noqa: E402
-from multipoint_ctrl.drake import simulate  # noqa: E402
-from multipoint_ctrl.drake.plant import JointMap, add_arm_plant, drake_frame  # noqa: E402
-from multipoint_ctrl.kinematics import robots  # noqa: E402
+import multipoint_ctrl as mpc
+from multipoint_ctrl.drake import simulate
+from multipoint_ctrl.drake.plant import JointMap, add_arm_plant, drake_frame
+from multipoint_ctrl.kinematics import robots
 
 EPS = np.finfo(float).eps
 ARMS = ["ur3", "ur5", "ur10", "xarm7", "kinova", "panda", "talos_left_arm", "tiago_arm"]

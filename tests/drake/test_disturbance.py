@@ -7,10 +7,8 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip("pydrake")
-
-import multipoint_ctrl as mpc  # noqa: E402
-from multipoint_ctrl.drake import Disturbance, simulate  # noqa: E402
+import multipoint_ctrl as mpc
+from multipoint_ctrl.drake import Disturbance, simulate
 
 
 def late_nan(t: float) -> float:

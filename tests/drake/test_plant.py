@@ -7,22 +7,19 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
 
-pytest.importorskip("pydrake")
-
-from pydrake.multibody.parsing import Parser  # noqa: E402
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant  # noqa: E402
-from pydrake.systems.framework import DiagramBuilder  # noqa: E402
-
-import multipoint_ctrl as mpc  # noqa: E402
-from multipoint_ctrl.drake.plant import (  # noqa: E402
+import multipoint_ctrl as mpc
+from multipoint_ctrl.drake.plant import (
     JointDampingNotice,
     JointMap,
     add_arm_plant,
     root_link,
     urdf_for_drake,
 )
-from multipoint_ctrl.kinematics import robots  # noqa: E402
+from multipoint_ctrl.kinematics import robots
 
 
 def parsed_plant(robot: mpc.RobotModel, *, weld: bool, extra: str | None = None) -> MultibodyPlant:

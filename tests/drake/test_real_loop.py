@@ -16,10 +16,10 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.scenarios import PAPER_FORCE
 from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse, Step, simulate, urdf_for_drake
 from multipoint_ctrl.drake.plant import add_arm_plant
 from multipoint_ctrl.errors import InputError
-from multipoint_ctrl.experiments.scenarios import PAPER_FORCE
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
 

@@ -14,6 +14,7 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.scenarios import PAPER_Q_C, rot_z
 from multipoint_ctrl.drake import (
     Disturbance,
     DisturbanceSource,
@@ -28,7 +29,6 @@ from multipoint_ctrl.drake import (
     simulate,
 )
 from multipoint_ctrl.errors import FrameNotFound, InputError
-from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, rot_z
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.scenarios import PAPER_Q_C
 from multipoint_ctrl.drake import Disturbance, Pulse, simulate
 from multipoint_ctrl.drake.simulation import INTEGRATORS, WallTimeExceeded
 from multipoint_ctrl.errors import InputError
-from multipoint_ctrl.experiments.scenarios import PAPER_Q_C
 from multipoint_ctrl.kinematics import robots
 
 DURATION = 0.3  # [s]: a 20 N pulse on the paper arm's end-point from 0.05 s to 0.1 s, and its decay

@@ -21,7 +21,7 @@ import scipy.linalg
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint, MultiPointCompliance, impedance_torque, modal_damping
-from multipoint_ctrl.experiments.scenarios import rot_z
+from multipoint_ctrl.apps.scenarios import rot_z
 from multipoint_ctrl.kinematics import robots
 
 EPS = np.finfo(float).eps
@@ -229,11 +229,17 @@ def test_jacobian_order_and_slices(planar6, rng):
     mp_rev = MultiPointCompliance(planar6, points[::-1])
     q = rng.uniform(-np.pi, np.pi, 6)
     J, J_rev = mp.jacobian(q), mp_rev.jacobian(q)
+    # The two orders compute each point's rows in another stacking, and the two need not round alike
+    # (on an AVX-512 machine they differ by one rounding step): an entry, a sum of three products of a
+    # rotation entry and a Jacobian entry, agrees to a few rounding steps of the largest entry. A wrong
+    # row order is off by whole entries (O(0.1) m).
+    tol = 4 * np.finfo(float).eps * max(1.0, float(np.abs(J).max()))
     start = 0
     for p in points:
         assert mp.slices[p.name] == slice(start, start + p.n_rows)
         start += p.n_rows
-        np.testing.assert_array_equal(J[mp.slices[p.name]], J_rev[mp_rev.slices[p.name]])
+        np.testing.assert_allclose(J[mp.slices[p.name]], J_rev[mp_rev.slices[p.name]], rtol=0, atol=tol)
+    assert not np.allclose(J[mp.slices[points[0].name]], J[mp.slices[points[1].name]], atol=1e-3)
 
 
 def test_callable_task_frame_gets_q_and_is_checked(planar6, rng):

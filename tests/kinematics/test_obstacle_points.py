@@ -17,8 +17,8 @@ import pytest
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import MultiPointCompliance, robots
+from multipoint_ctrl.apps.scenarios import PAPER_Q_C, paper_obstacles
 from multipoint_ctrl.core.continuous import ContinuousSolver
-from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, paper_obstacles
 from multipoint_ctrl.kinematics.obstacle_points import ActivePoint, ObstaclePoints, ObstaclePointSource
 from multipoint_ctrl.kinematics.obstacles import Box, ClosestPoint, ObstacleScene, Sphere
 
@@ -415,7 +415,6 @@ def test_source_validation(planar6):
 
 
 def test_drake_controller_output_with_obstacle_points(planar6, end):
-    pytest.importorskip("pydrake")
     from multipoint_ctrl.drake import MultiPointComplianceController
 
     mp = obstacle_mp(planar6, end, [sphere_at(planar6, 0.03)])
@@ -432,7 +431,6 @@ def test_drake_controller_output_with_obstacle_points(planar6, end):
 
 
 def test_short_closed_loop_run(planar6, end, paper_virtual_point):
-    pytest.importorskip("pydrake")
     from multipoint_ctrl.drake import Disturbance, Pulse, simulate
 
     mp = obstacle_mp(planar6, end, [sphere_at(planar6, 0.03)])

@@ -39,8 +39,8 @@ import pytest
 from scipy.optimize import lsq_linear
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.apps.scenarios import PAPER_Q_C, paper_obstacles
 from multipoint_ctrl.errors import DuplicateNameError, FrameNotFound, InputError, NotFiniteError, ShapeError
-from multipoint_ctrl.experiments.scenarios import PAPER_Q_C, paper_obstacles
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.obstacles import (
     EPA_TOLERANCE,
@@ -156,7 +156,6 @@ def generic_scene(planar6):
 
 @pytest.fixture(scope="module")
 def generic_drake(planar6):
-    pytest.importorskip("pydrake")
     return DrakeScene(planar6.urdf_path, "base_link", generic_obstacles(), planar6.joint_names)
 
 
@@ -507,7 +506,6 @@ def test_closest_points_match_drake(generic_scene, generic_drake):
 def test_panda_collision_urdf_matches_drake(panda):
     """The Panda with example-robot-data's panda_collision.urdf (spheres and cylinders; Drake cannot
     use the STL meshes of panda.urdf) against Drake, fingers at 0 in both."""
-    pytest.importorskip("pydrake")
     urdf = panda.urdf_path.with_name("panda_collision.urdf")
     obstacles = [
         Sphere("ball", 0.06, X_WO=(0.45, 0.1, 0.45)),
@@ -760,7 +758,6 @@ class TestPandaGeometry:
 class TestRegisterObstacles:
     @pytest.fixture
     def plant_and_sg(self):
-        pytest.importorskip("pydrake")
         from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
         from pydrake.systems.framework import DiagramBuilder
 
@@ -808,7 +805,6 @@ class TestRegisterObstacles:
         assert set(ids["t"]) == {"visual"}
 
     def test_registers_plant_with_scene_graph(self):
-        pytest.importorskip("pydrake")
         from pydrake.geometry import SceneGraph
         from pydrake.multibody.plant import MultibodyPlant
 

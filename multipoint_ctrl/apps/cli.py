@@ -1,0 +1,331 @@
+"""multipoint-ctrl: the paper's experiment, the Fig. 2 table and demos beyond the paper.
+
+Subcommands:
+  reproduce   the paper's obstacle experiment (Fig. 3-5) in Drake, with the Fig. 2 table: report.html,
+              figures, summary (JSON and text), statics check and an offline Meshcat animation
+  cases       print the Fig. 2 table (seven-link arm: under-constrained, over-constrained, singular)
+  demo        the Panda beside a pipe, or the paper's scene with obstacle-driven virtual points
+  sweep       many scenarios on Dask: multi-point control against active stiffness, Parquet, figures, report
+  lcm         the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)
+
+A run's folder receives its files only once the run is complete, with ``run_complete.json`` last;
+Ctrl-C leaves the folder as it was and exits with status 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..errors import MultipointCtrlError
+
+
+def _cmd_cases(args: argparse.Namespace) -> int:
+    from .paper import fig2_cases, format_fig2_table
+
+    cases = fig2_cases()
+    if args.json:
+        print(json.dumps([c.as_dict() for c in cases], indent=2))
+    else:
+        print("Fig. 2: seven-link planar arm, every point C* = diag(0.05, 0.01, 0.01), world axes")
+        print(format_fig2_table(cases))
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .paper.experiment import ExperimentConfig
+    from .paper.reproduce import reproduce
+
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}" if "\n" not in msg else msg, flush=True)
+
+    cfg = ExperimentConfig()
+    if args.quick:
+        cfg = ExperimentConfig(dampings=(1.0,), as_null_compliances=(0.1,))
+    paths = reproduce(args.out, cfg=cfg, progress=say, animation=not args.no_animation, command=args.command_line)
+    print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    for key, path in paths.items():
+        print(f"  {key:<12} {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command's argument parser: the subcommands reproduce, cases and demo.
+
+    Returns:
+        The parser; each subcommand sets ``args.func``, the function that runs it.
+    """
+    parser = argparse.ArgumentParser(prog="multipoint-ctrl", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("reproduce", help="run the paper's obstacle experiment and write figures and a summary")
+    p.add_argument("--out", default="out", help="output folder (default: ./out)")
+    p.add_argument("--quick", action="store_true", help="one damping and one baseline setting instead of the sweep")
+    p.add_argument("--no-animation", action="store_true", help="skip the Meshcat HTML animation")
+    p.set_defaults(func=_cmd_reproduce)
+    p = sub.add_parser("cases", help="print the Fig. 2 table of the three constraint cases")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=_cmd_cases)
+    _add_demo_parser(sub)
+    _add_sweep_parser(sub)
+    _add_lcm_parser(sub)
+    return parser
+
+
+# ---------------------------------------------------------------------- demos beyond the paper
+
+DEMOS = {
+    "panda": "the Panda beside a pipe: hand disturbance, multi-point (fixed and obstacle-driven elbow) vs "
+    "active stiffness; clearance figure, summary JSON, Meshcat HTML",
+    "obstacle-scene": "the paper's planar scene with real boxes: fixed vs obstacle-driven virtual points vs "
+    "active stiffness; clearance and response figures, summary",
+}
+
+
+def _add_demo_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="run a demo beyond the paper (obstacle-driven virtual end-points)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="\n".join(f"{k}: {v}" for k, v in DEMOS.items()),
+    )
+    p.add_argument("name", choices=list(DEMOS), help="which demo")
+    p.add_argument("--out", default="out", help="output folder (default: ./out)")
+    p.add_argument(
+        "--profile",
+        choices=("step", "pulse"),
+        default=None,
+        help="panda: the hand disturbance held from 0.1 s (the default) or a 0.2 s pulse; "
+        "obstacle-scene: run this profile only (default: both)",
+    )
+    p.add_argument("--no-animation", action="store_true", help="skip the Meshcat HTML animation")
+    p.set_defaults(func=_cmd_demo)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}" if "\n" not in msg else msg, flush=True)
+
+    if args.name == "panda":
+        from .demos.panda_demo import PandaDemoConfig, panda_demo
+
+        paths = panda_demo(
+            args.out,
+            PandaDemoConfig(profile=args.profile or "step"),
+            progress=say,
+            animation=not args.no_animation,
+            command=args.command_line,
+        )
+    else:
+        from .demos.obstacle_scene import ObstacleSceneConfig, obstacle_scene
+
+        cfg = ObstacleSceneConfig() if args.profile is None else ObstacleSceneConfig(profiles=(args.profile,))
+        paths = obstacle_scene(args.out, cfg, progress=say, animation=not args.no_animation, command=args.command_line)
+    results = paths.pop("results")
+    print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    for key, path in paths.items():
+        print(f"  {key:<18} {path}")
+    if args.name == "panda":
+        print(
+            "minimum clearance to the pipe [mm]: "
+            + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in results["min_clearance"].items())
+        )
+    return 0
+
+
+# ---------------------------------------------------------------------- the LCM node
+
+
+def _add_lcm_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "lcm",
+        help="run the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)",
+        description="Answer each lcmt_panda_status with an lcmt_panda_command (torque mode, gravity excluded: "
+        "the Franka adds it; 1 N m per tick at most; no command before the first status, none once status "
+        "stops). Ctrl-C stops it.",
+    )
+    p.add_argument("robot", choices=["panda"], help="the arm (drake-franka-driver's Panda)")
+    p.add_argument("--points", required=True, help="the compliance points: a TOML or YAML file (examples/)")
+    p.add_argument(
+        "--simulated",
+        action="store_true",
+        help="run the node against a simulated Panda in-process (memq://) and report what happened",
+    )
+    p.add_argument("--lcm-url", default=None, help="the LCM URL (default: LCM's default, the driver's)")
+    p.add_argument("--status-channel", default="PANDA_STATUS", help="lcmt_panda_status channel (default PANDA_STATUS)")
+    p.add_argument(
+        "--command-channel", default="PANDA_COMMAND", help="lcmt_panda_command channel (default PANDA_COMMAND)"
+    )
+    p.add_argument(
+        "--duration", type=float, default=None, help="stop after this many seconds (default: until Ctrl-C; 3 simulated)"
+    )
+    p.set_defaults(func=_cmd_lcm)
+
+
+def _cmd_lcm(args: argparse.Namespace) -> int:
+    from .nodes.lcm_panda import run_panda_node, run_simulated
+    from .nodes.points_file import load_points_file
+
+    pf = load_points_file(args.points)
+    if args.simulated:
+        run_simulated(pf, duration=3.0 if args.duration is None else args.duration, say=lambda m: print(m, flush=True))
+        return 0
+    return run_panda_node(
+        pf,
+        lcm_url=args.lcm_url,
+        status_channel=args.status_channel,
+        command_channel=args.command_channel,
+        duration=args.duration,
+        say=lambda m: print(m, flush=True),
+    )
+
+
+# ---------------------------------------------------------------------- sweeps on Dask
+
+
+def _add_sweep_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="run many scenarios on Dask: multi-point control against active stiffness",
+        description="Draw --n scenarios of a space, run each (multi-point control and its active-stiffness "
+        "baseline) on a Dask cluster, stream the records to OUT/sweep.parquet/ and write figures, "
+        "summary.json, worse_than_baseline.csv and report.html. Run the same command again to resume.",
+    )
+    p.add_argument("--n", type=int, default=1000, help="how many scenarios (default 1000)")
+    p.add_argument("--space", choices=("paper", "panda", "arms"), default="paper", help="the scenario space")
+    p.add_argument("--out", default="out/sweep", help="output folder (default: ./out/sweep)")
+    p.add_argument("--scheduler", default=None, help="a Dask scheduler's address, e.g. tcp://host:8786")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    p.add_argument("--seed", type=int, default=0, help="the sweep's seed (default 0)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time of each run [s] (default 3)")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        help="wall-clock limit of each run [s]: a run still going is recorded as a timeout (default: none)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .report.sweep import write_outputs
+    from .sweep.run import read_records, run_sweep
+    from .sweep.space import sample_scenarios
+
+    t0 = time.perf_counter()
+    if args.n < 1 or (args.workers is not None and args.workers < 1):
+        raise SystemExit("multipoint-ctrl sweep: error: --n and --workers expect positive numbers")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise SystemExit(
+            f"multipoint-ctrl sweep: error: --time-limit expects a positive time [s], got {args.time_limit}"
+        )
+    out = Path(args.out)
+    scenarios = sample_scenarios(args.space, args.n, args.seed, duration=args.duration)
+    print(f"[{time.perf_counter() - t0:6.1f} s] drew {len(scenarios)} {args.space} scenarios", flush=True)
+    try:
+        res = run_sweep(
+            scenarios,
+            args.scheduler,
+            out=out / "sweep.parquet",
+            workers=args.workers,
+            progress=not args.no_progress,
+            time_limit=args.time_limit,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"multipoint-ctrl: interrupted; the finished runs are kept in {out / 'sweep.parquet'}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    wanted = {s.id for s in scenarios}
+    records = [r for r in read_records(out / "sweep.parquet") if r["id"] in wanted]
+    print(
+        f"[{time.perf_counter() - t0:6.1f} s] {len(res.records)} runs in {res.elapsed:.1f} s on {res.workers} "
+        f"workers ({res.failed} failed), {len(res.skipped)} already recorded",
+        flush=True,
+    )
+    paths = write_outputs(out, records, command=args.command_line, elapsed=res.elapsed, space=args.space)
+    summary = json.loads(paths["summary"].read_text())
+    print(f"\n{summary['answer']}\n\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    print(f"  {'table':<12} {out / 'sweep.parquet'}")
+    for key, path in paths.items():
+        print(f"  {key:<12} {path}")
+    return 0
+
+
+def _check_out(parser: argparse.ArgumentParser, out: str) -> None:
+    """Fail early, with a one-line message, where the output folder is empty, or cannot be made or written."""
+    if not out.strip():
+        parser.error(f"--out: expected a folder name (e.g. out), got {out!r}")
+    path = Path(out)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".multipoint-ctrl-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        parser.error(f"--out: expected a folder that can be created and written, got {str(out)!r} ({exc.strerror})")
+
+
+#: The optional dependencies of the applications, and the extra that installs each.
+EXTRA_OF_MODULE = {
+    "matplotlib": "report",
+    "jinja2": "report",
+    "dask": "sweep",
+    "distributed": "sweep",
+    "pyarrow": "sweep",
+    "tqdm": "sweep",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command.
+
+    Args:
+        argv: the arguments after the program's name (default: ``sys.argv[1:]``).
+
+    Returns:
+        The exit status: 0 on success, 2 for an error of the arguments or of the library (reported
+        in one line on stderr), 130 when interrupted (Ctrl-C).
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    args.command_line = shlex.join(["multipoint-ctrl", *(sys.argv[1:] if argv is None else argv)])
+    if getattr(args, "out", None) is not None:
+        _check_out(parser, args.out)
+    try:
+        status: int = args.func(args)
+        return status
+    except MultipointCtrlError as exc:
+        print(f"multipoint-ctrl: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        extra = EXTRA_OF_MODULE.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(
+            f"multipoint-ctrl: error: {args.command} needs {exc.name}, which is not installed: "
+            f'pip install "multipoint_ctrl[{extra}]"',
+            file=sys.stderr,
+        )
+        return 2
+    except KeyboardInterrupt:
+        where = f"; {args.out} holds what it held before" if getattr(args, "out", None) else ""
+        print(f"multipoint-ctrl: interrupted{where}", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

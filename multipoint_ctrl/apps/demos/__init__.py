@@ -1,0 +1,1 @@
+"""Demos beyond the paper: obstacle-driven virtual end-points on the planar arm and on the Franka Panda."""

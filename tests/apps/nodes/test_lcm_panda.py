@@ -1,0 +1,44 @@
+"""``multipoint-ctrl lcm panda`` (experiments/lcm_node.py): --simulated end to end; the robot path's refusals.
+
+The real-robot path needs drake-franka-driver and a Panda: here only its refusal without a status.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from multipoint_ctrl.apps.cli import main
+from multipoint_ctrl.apps.nodes import lcm_panda as lcm_node
+from multipoint_ctrl.apps.nodes.points_file import load_points_file
+
+EXAMPLE = str(Path(__file__).resolve().parents[3] / "examples" / "panda_points.toml")
+
+
+def test_lcm_panda_simulated_runs_end_to_end_and_reports(capsys):
+    assert main(["lcm", "panda", "--points", EXAMPLE, "--simulated", "--duration", "1.5"]) == 0
+    out = capsys.readouterr().out
+    assert "memq://" in out and "PANDA_STATUS" in out and "PANDA_COMMAND" in out
+    assert "1300 commands for 1300 statuses, each answering its status's utime: True" in out
+    assert "refused by the driver's checks: 0" in out
+    assert "flagged status_lost = 1" in out
+
+
+def test_run_simulated_figures(capsys):
+    out = lcm_node.run_simulated(load_points_file(EXAMPLE), duration=1.2, say=lambda m: None)
+    assert out["commands"] == out["statuses"] == 1000
+    assert out["commands_answer_their_status"] and out["commands_refused_by_driver_checks"] == 0
+    assert out["max_torque_step_Nm"] <= 1.0
+    assert out["hold_max_joint_offset_rad"] < 1e-6
+    # 10 N for 0.6 s on a hand of 0.002 m/N: about the static 20 mm (with B_j = 2 I it overshoots)
+    assert 10.0 < out["push_point_displacement_mm"] < 30.0
+    assert out["status_lost_flagged"] and out["stopped_after_ms"] == pytest.approx(20.0, abs=1.5)
+
+
+def test_lcm_panda_without_a_driver_says_so(monkeypatch, capsys):
+    monkeypatch.setattr(lcm_node, "FIRST_STATUS_TIMEOUT", 0.05)
+    code = main(["lcm", "panda", "--points", EXAMPLE, "--lcm-url", "memq://", "--duration", "0.1"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "PANDA_STATUS" in err and "drake-franka-driver" in err

@@ -1,0 +1,98 @@
+"""Points files (points_file.py): the shipped example, TOML and YAML alike, and the refusals."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from multipoint_ctrl.apps.nodes.points_file import load_points_file, parse_points
+from multipoint_ctrl.errors import InputError
+from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
+
+EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "panda_points.toml"
+
+YAML = """
+robot: panda
+null_compliance: 0.1
+damping: 2.0
+points:
+  - name: hand
+    frame: panda_hand
+    offset: [0.0, 0.0, 0.1]
+    axes: spatial
+    compliance: [0.002, 0.002, 0.002, 0.05, 0.05, 0.05]
+    weight: 1.0
+    task_frame: world
+  - name: elbow
+    frame: panda_link4
+    axes: [y]
+    compliance: [0.001]
+"""
+
+
+def test_the_example_describes_a_square_panda_problem():
+    pf = load_points_file(EXAMPLE)
+    assert [p.name for p in pf.points] == ["hand", "elbow"]
+    assert pf.q_equilibrium is None and pf.controller == {"damping": 2.0}
+    mp = pf.compliance()
+    sol = mp.solve(PANDA_Q_READY)
+    assert sol.case.value == "square" and sol.K_joint is not None
+    J = mp.jacobian(PANDA_Q_READY)
+    np.testing.assert_allclose(J @ sol.C_joint @ J.T, mp.C_des, atol=1e-12)  # met exactly
+    assert pf.points[1].rows == (1,)  # "y": the world y row
+
+
+def test_yaml_says_the_same_as_toml(tmp_path):
+    path = tmp_path / "points.yaml"
+    path.write_text(YAML)
+    a, b = load_points_file(path), load_points_file(EXAMPLE)
+    assert [p.rows for p in a.points] == [p.rows for p in b.points]
+    for p, q in zip(a.points, b.points, strict=True):
+        np.testing.assert_array_equal(p.compliance, q.compliance)
+        np.testing.assert_array_equal(p.offset, q.offset)
+    assert (a.null_compliance, a.controller) == (b.null_compliance, b.controller)
+
+
+def test_a_rotation_task_frame_and_an_equilibrium_are_read():
+    R = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    pf = parse_points(
+        {
+            "q_equilibrium": list(PANDA_Q_READY),
+            "points": [
+                {"name": "h", "frame": "panda_hand", "axes": [0, 1], "compliance": [0.01, 0.02], "task_frame": R}
+            ],
+        }
+    )
+    np.testing.assert_array_equal(pf.q_equilibrium, PANDA_Q_READY)
+    np.testing.assert_array_equal(pf.points[0].task_frame, np.array(R))
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"points": [{"name": "h", "frame": "panda_hand", "compliance": [0.1] * 6}], "dampng": 1.0}, "dampng"),
+        ({"points": []}, "points"),
+        ({"robot": "kuka", "points": [{"name": "h", "frame": "panda_hand", "compliance": [0.1] * 6}]}, "robot"),
+        ({"points": [{"name": "h", "frame": "panda_hand", "compliance": [0.1] * 6, "stiffness": 1}]}, "stiffness"),
+        ({"points": [{"name": "h", "frame": "panda_hand"}]}, "compliance"),
+        ({"points": [{"name": "h", "frame": "panda_hand", "axes": ["q"], "compliance": [0.1]}]}, "axes"),
+        ({"points": [{"name": "h", "frame": "panda_hand", "compliance": [0.1] * 5}]}, "points\\[0\\]"),
+        ({"points": [{"name": "h", "frame": "panda_hand", "compliance": [0.1] * 6}], "damping": True}, "damping"),
+    ],
+)
+def test_what_is_refused_is_named(data, match):
+    with pytest.raises(InputError, match=match):
+        parse_points(data)
+
+
+def test_a_file_that_does_not_parse_is_an_input_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("points = [\n")
+    with pytest.raises(InputError, match="bad.toml"):
+        load_points_file(bad)
+    with pytest.raises(InputError, match=r"\.toml, \.yaml"):
+        load_points_file(tmp_path / "points.json")
+    with pytest.raises(InputError, match="readable"):
+        load_points_file(tmp_path / "absent.toml")
