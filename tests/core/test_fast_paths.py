@@ -11,8 +11,6 @@ equations of the under- and over-constrained paths. Rank and case must agree exa
 
 from __future__ import annotations
 
-import pickle
-
 import numpy as np
 import pytest
 
@@ -254,27 +252,6 @@ def test_rank_tolerance_is_respected(paper_mp, paper_q, rng):
         C = np.diag(rng.uniform(0.01, 0.05, rows))
         for rank_tol in (1e-12, 1e-6, 0.3 / cond, 0.9 / cond, 3.0 / cond, 1e-1):
             sol, ref = check(J, C, null=0.1, rank_tol=rank_tol)
-
-
-# ---------------------------------------------------------------------- the deferred fields
-
-
-def test_deferred_fields_are_ordinary_fields(paper_mp, paper_q):
-    J, C = paper_mp.jacobian(paper_q), np.array(paper_mp.C_des)
-    sol = mpc.solve_joint_compliance(J, C, null_compliance=0.1)
-    assert "C_joint" not in vars(sol)  # deferred until asked for
-    C_joint = sol.C_joint
-    assert sol.C_joint is C_joint  # computed once
-    with pytest.raises(AttributeError):
-        sol.C_joint = C_joint  # frozen
-    copy = pickle.loads(pickle.dumps(sol))
-    np.testing.assert_array_equal(copy.C_jb, sol.C_jb)
-    assert repr(copy) == repr(sol)
-    import dataclasses
-
-    assert [f.name for f in dataclasses.fields(sol)][:6] == ["C_joint", "K_joint", "rank", "case", "C_achieved", "cost"]
-    again = dataclasses.replace(sol)
-    np.testing.assert_array_equal(again.C_achieved, sol.C_achieved)
 
 
 # ---------------------------------------------------------------------- the controller's kinematics

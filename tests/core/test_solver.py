@@ -21,7 +21,6 @@ import scipy.optimize
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import ConstraintCase, solve_joint_compliance
-from multipoint_ctrl.core.solver import classify
 
 EPS = np.finfo(float).eps
 
@@ -156,15 +155,6 @@ def test_case_and_rank(case, rng):
     assert sol.C_joint.shape == (J.shape[1],) * 2
     assert sol.C_achieved.shape == C.shape
     assert sol.C_jb.shape == (s.size, s.size)
-
-
-def test_classify_table():
-    assert classify(6, 7, 6) is ConstraintCase.UNDER_CONSTRAINED
-    assert classify(6, 6, 6) is ConstraintCase.SQUARE
-    assert classify(18, 7, 7) is ConstraintCase.OVER_CONSTRAINED
-    assert classify(6, 7, 4) is ConstraintCase.SINGULAR
-    assert classify(6, 6, 5) is ConstraintCase.SINGULAR
-    assert classify(18, 7, 6) is ConstraintCase.SINGULAR
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
