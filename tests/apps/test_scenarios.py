@@ -86,7 +86,7 @@ class TestPaperObstacles:
             np.testing.assert_allclose(box.R_WO, X_WL[:3, :3], atol=1e-15)
             # centre: 0.05 clearance + half the 0.1 thickness from the midpoint, across link 3, z = 0
             np.testing.assert_allclose(box.p_WO, p_WM + side * 0.1 * X_WL[:3, 1], atol=1e-15)
-            assert box.p_WO[2] == 0.0
+            assert box.p_WO[2] == 0.0  # exact: a planar chain's z entries are sums of products with exact zeros
 
     def test_clearance_and_size(self, planar6):
         boxes = paper_obstacles(clearance=0.08, size=(0.05, 0.02, 0.3))

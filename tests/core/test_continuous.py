@@ -179,6 +179,7 @@ def test_mp_with_continuous_solver_is_exact_at_the_paper_configuration(planar6):
     # solve_jacobian uses the solver too
     mp = MultiPointCompliance(planar6, [end, v1], solver=ContinuousSolver((0.1, 0.2)))
     J = mp.jacobian(PAPER_Q_C)
+    # exact: solve(q) is the same solver on the same J (static.jacobian(q)), not another computation
     np.testing.assert_allclose(mp.solve_jacobian(J).K_joint, mp.solve(PAPER_Q_C).K_joint, rtol=0, atol=0)
     assert rel(mp.solve(PAPER_Q_C).K_joint, exact.K_joint) > 1e-3  # a band above s_min changes it
 

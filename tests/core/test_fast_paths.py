@@ -56,6 +56,7 @@ def assert_same(sol, ref, J, C, W=None):
     assert sol.K_joint_reason == ref.K_joint_reason
     if ref.K_joint is not None:
         assert rel(sol.K_joint, ref.K_joint) <= tol
+        # exact by construction: Y^T Y (one syrk, one triangle mirrored) or K += K^T; K *= 0.5
         np.testing.assert_array_equal(sol.K_joint, sol.K_joint.T)
     assert rel(sol.C_joint, ref.C_joint) <= tol
     assert rel(sol.C_achieved, ref.C_achieved) <= tol
@@ -318,6 +319,7 @@ def test_update_jacobians_keeps_the_kinematics_cache_consistent(planar6, rng):
     fresh.update(q2)
     robot.update(q1)
     robot.update_jacobians(q2)  # Jacobians at q2, frame placements still at q1
+    # exact below: both robots run the same Pinocchio calls (computeJointJacobians, updateFramePlacements) on q
     np.testing.assert_array_equal(robot.frame_jacobian(fid), fresh.frame_jacobian(fid))
     assert robot._q_cached is None
     robot.update(q2)  # completes the placements
@@ -388,11 +390,12 @@ def test_stiffness_equals_solve(planar6, planar7, paper_mp, paper_q, rng):
             if sol.K_joint is None:
                 assert K is None, label
                 continue
-            np.testing.assert_array_equal(K, K.T)
+            np.testing.assert_array_equal(K, K.T)  # exact: syrk products (Y^T Y, Z^T Z) and + I / n
             assert rel(K, sol.K_joint) <= tolerance(J, np.array(mp.C_des)), label
             kernel = mp.kernel
             if kernel is not None and kernel.evaluate(mp.static.update(q)) is not None:
                 lean_kinds.add(kernel.kind)
+                # stiffness(q) returned this very evaluation: the same code on the same q, exact
                 np.testing.assert_array_equal(kernel.evaluate(mp.static.update(q)), K)
     assert lean_kinds == {"square", "under", "over"}
 
@@ -472,7 +475,7 @@ def test_stiffness_non_finite_q_raises_as_solve_does(paper_mp, paper_q):
     with pytest.raises(mpc.errors.ShapeError):
         paper_mp.stiffness(paper_q[:5])
     K, reason = paper_mp.stiffness(list(paper_q))  # a list is validated, then solved
-    np.testing.assert_array_equal(K, paper_mp.stiffness(paper_q)[0])
+    np.testing.assert_array_equal(K, paper_mp.stiffness(paper_q)[0])  # the list validates to the same array: same path
     assert reason is None
 
 
@@ -485,4 +488,4 @@ def test_stiffness_keeps_the_kinematics_cache_consistent(planar6, paper_mp, pape
     for name in poses:
         np.testing.assert_allclose(poses[name][1], fresh[name][1], rtol=0, atol=1e-14)
     paper_mp.point_poses(paper_q)
-    np.testing.assert_array_equal(paper_mp.stiffness(q)[0], paper_mp.stiffness(q)[0])
+    np.testing.assert_array_equal(paper_mp.stiffness(q)[0], paper_mp.stiffness(q)[0])  # same call twice: exact

@@ -376,7 +376,7 @@ def test_null_compliance_scalar(case, rng):
     assert sol.K_joint is not None and sol.K_joint_reason is None
     kappa_C = np.linalg.cond(sol.C_joint)
     np.testing.assert_allclose(sol.K_joint @ sol.C_joint, np.eye(m), rtol=0, atol=100 * m * EPS * kappa_C)
-    np.testing.assert_allclose(sol.K_joint, sol.K_joint.T, rtol=0, atol=0)
+    np.testing.assert_allclose(sol.K_joint, sol.K_joint.T, rtol=0, atol=0)  # exact: every path symmetrises K
     null_dirs = scipy.linalg.null_space(J)
     if null_dirs.size:
         np.testing.assert_allclose(

@@ -574,7 +574,7 @@ def test_stiffness_of_valid_equals_stiffness(paper_mp, paper_q, rng):
         q = paper_q + rng.uniform(-0.3, 0.3, 6)
         K, reason = paper_mp.stiffness(q)
         K2, reason2 = paper_mp.stiffness_of_valid(q)
-        np.testing.assert_array_equal(K2, K)
+        np.testing.assert_array_equal(K2, K)  # both evaluate the same kernel on the same q: exact
         assert reason2 == reason
     straight = np.zeros(6)  # where the certificate declines: the general path, as stiffness
     np.testing.assert_allclose(paper_mp.stiffness_of_valid(straight)[0], paper_mp.stiffness(straight)[0])

@@ -316,7 +316,7 @@ def test_failed_coal_queries_are_skipped(planar6, end, monkeypatch):
     )
     monkeypatch.setattr(src.scene, "closest_points", lambda q: [bad])
     K0 = MultiPointCompliance(planar6, [end]).solve(Q_C).K_joint
-    np.testing.assert_array_equal(mp.solve(Q_C).K_joint, K0)
+    np.testing.assert_array_equal(mp.solve(Q_C).K_joint, K0)  # no point left: the same solve of the same rows
     assert src.stats["invalid"] == 1
 
 

@@ -313,7 +313,7 @@ def test_mass_matrix_and_gravity_vs_drake(name, random_q, drake_arm):
     arm = drake_arm(name)
     for q in random_q(robot, 3):
         M = robot.mass_matrix(q)
-        np.testing.assert_array_equal(M, M.T)
+        np.testing.assert_array_equal(M, M.T)  # exact: the upper triangle mirrored (np.where)
         M_d = arm.mass_matrix(q)
         np.testing.assert_allclose(M, M_d, rtol=0, atol=100 * robot.nv * EPS * np.abs(M_d).max())
         g = robot.gravity(q)
@@ -333,4 +333,4 @@ def test_dynamics_do_not_disturb_kinematics(planar6, rng):
     before = robot.frame_jacobian(fid).copy()
     robot.mass_matrix(q2)
     robot.gravity(q2)
-    np.testing.assert_array_equal(robot.frame_jacobian(fid), before)
+    np.testing.assert_array_equal(robot.frame_jacobian(fid), before)  # not recomputed: exact
