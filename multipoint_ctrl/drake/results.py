@@ -162,6 +162,6 @@ class SimulationResult:
             )
 
     def __repr__(self) -> str:
-        pk = ", ".join(f"{k}: {np.round(v, 4).tolist()}" for k, v in self.peak.items())
+        pk = ", ".join(f"{k}: {np.round(v, 4).tolist()}" for k, v in self.peak.items()) if len(self) else ""
         span = f"{self.t[0]:.3g}-{self.t[-1]:.3g} s" if len(self) else "empty"
         return f"SimulationResult(N={len(self)}, t={span}, m={self.q.shape[1]}, peak={{{pk}}})"

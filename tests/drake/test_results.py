@@ -126,12 +126,6 @@ def test_repr(rng):
     assert text.startswith("SimulationResult(N=5, t=0-0.4 s, m=3, peak={end: [")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason="repr of a result with no samples raises ValueError from peak (np.max of an empty array) "
-    "before it can say 't=empty'; fix: in __repr__, compute the peaks only where len(self) > 0",
-)
 def test_repr_of_an_empty_result(rng):
     empty = make_result(rng, N=0)
     assert "N=0, t=empty" in repr(empty)
