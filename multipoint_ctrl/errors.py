@@ -21,6 +21,14 @@ __all__ = [
     "DuplicateNameError",
     "UnknownRobotError",
     "SampledLoopWarning",
+    "JointLimitError",
+    "TaskFrameError",
+    "Notice",
+    "JointDampingNotice",
+    "ArmJointsNotice",
+    "JointLimitNotice",
+    "GravityEffortNotice",
+    "PointRowsNotice",
 ]
 
 
@@ -106,11 +114,15 @@ class FrameNotFound(MultipointCtrlError, KeyError):
         name: the frame name that came.
         frames: the model's frame names.
         argument: the name of the argument that held ``name``.
+        expected: what was expected, as text; default "one of the model's frames".
     """
 
-    def __init__(self, name: str, frames: Iterable[str], argument: str = "frame") -> None:
+    def __init__(
+        self, name: str, frames: Iterable[str], argument: str = "frame", *, expected: str | None = None
+    ) -> None:
         self.name, self.frames = name, list(frames)
-        self.message = f"{argument}: expected one of the model's frames, got {name!r}; frames: {', '.join(self.frames)}"
+        what = expected or "one of the model's frames"
+        self.message = f"{argument}: expected {what}, got {name!r}; frames: {', '.join(self.frames)}"
         super().__init__(self.message)
 
     def __str__(self) -> str:  # KeyError would quote the message
@@ -140,3 +152,52 @@ class UnknownRobotError(MultipointCtrlError, KeyError):
 
 class SampledLoopWarning(UserWarning):
     """A sampled controller whose loop, linearised at its set-point, diverges at its period."""
+
+
+class JointLimitError(InputError):
+    """A configuration lies outside the arm's joint limits.
+
+    Args:
+        name: the argument's name (``"q_c"``, ``"q_equilibrium"``).
+        violations: ``(joint, "lower" or "upper", limit, value)`` of each joint outside its limits.
+    """
+
+    def __init__(self, name: str, violations: Iterable[tuple[str, str, float, float]]) -> None:
+        self.name, self.violations = name, list(violations)
+        parts = [f"{j!r} = {v:.6g} beyond its {side} limit {lim:.6g}" for j, side, lim, v in self.violations]
+        super().__init__(
+            f"{name}: expected joint positions within the URDF's limits [rad or m], got {'; '.join(parts)}"
+        )
+
+
+class TaskFrameError(InputError):
+    """A compliance point's ``task_frame`` callable raised or gave no rotation at a configuration."""
+
+
+# ---------------------------------------------------------------------------------------------- notices
+# What multipoint_ctrl tells a user about an input it accepts but that may not do what they expect.
+# Logged once per cause (multipoint_ctrl.notices); raised as these classes inside notices.raising().
+
+
+class Notice(MultipointCtrlError):
+    """A notice, raised as an error inside :func:`multipoint_ctrl.notices.raising` (else logged once)."""
+
+
+class JointDampingNotice(Notice):
+    """The URDF's joint damping (or friction) was left out of the Drake plant."""
+
+
+class ArmJointsNotice(Notice):
+    """``RobotModel.from_urdf`` took a gripper, finger or wheel joint as a joint of the arm."""
+
+
+class JointLimitNotice(Notice):
+    """A configuration (an initial ``q0``) lies outside the arm's joint limits."""
+
+
+class GravityEffortNotice(Notice):
+    """Holding the arm against gravity at a configuration needs more torque than the URDF's effort limits."""
+
+
+class PointRowsNotice(Notice):
+    """A compliance point has rows that the joints before it cannot move independently at any configuration."""
