@@ -360,18 +360,19 @@ class ObstaclePointSource(BoundPointSource):
         if links is None:
             probe = ObstacleScene(robot, spec.obstacles, collision_urdf=spec.collision_urdf, meshes=spec.meshes)
             model = probe.robot.model
-            links = [ln for ln in probe.available_links if model.frames[model.getFrameId(ln)].parentJoint != 0]
+            body = probe.robot.frame_id
+            links = [ln for ln in probe.available_links if model.frames[body(ln, frame_type="body")].parentJoint != 0]
             if not links:
                 raise InputError("links: expected links with collision geometry that move, got none in the robot")
         self.scene = ObstacleScene(robot, spec.obstacles, links, collision_urdf=spec.collision_urdf, meshes=spec.meshes)
         model = self.scene.robot.model
         for i, ln in enumerate(self.scene.links):
-            if model.frames[model.getFrameId(ln)].parentJoint == 0:
+            if model.frames[self.scene.robot.frame_id(ln, frame_type="body")].parentJoint == 0:
                 raise InputError(
                     f"links[{i}]: expected a link that moves, got {ln!r}, which is fixed to the base "
                     "(its Jacobian is zero)"
                 )
-        self._fid = {ln: model.getFrameId(ln) for ln in self.scene.links}
+        self._fid = {ln: self.scene.robot.frame_id(ln, frame_type="body") for ln in self.scene.links}
         self.m = self.scene.robot.nv
         self._rows = list(spec.rows)
         self._reference = np.asarray(spec.reference, dtype=float) / np.linalg.norm(spec.reference)

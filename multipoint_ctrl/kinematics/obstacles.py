@@ -237,7 +237,7 @@ class ObstacleScene:
         by_link: dict[str, list[int]] = {}
         for i, g in enumerate(gm.geometryObjects):
             by_link.setdefault(model.frames[g.parentFrame].name, []).append(i)
-        available = [f.name for f in model.frames if f.name in by_link]
+        available = [n for n in self.robot.frame_names if n in by_link]
         if links is None:
             chosen = available
         else:
@@ -284,7 +284,7 @@ class ObstacleScene:
         self._flipped = np.array(flipped, dtype=bool)
         self._group_link = np.array(group_link, dtype=int)
         self._single = all(len(by_link[ln]) == 1 for ln in self.links)
-        self._link_frames = [model.getFrameId(ln) for ln in self.links]
+        self._link_frames = [self.robot.frame_id(ln, frame_type="body") for ln in self.links]
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
         for req in self.geometry_data.distanceRequests:

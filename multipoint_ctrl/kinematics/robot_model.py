@@ -22,7 +22,16 @@ from ..core import validate as V
 from ..errors import FrameNotFound, InputError
 from . import urdf as U
 
-__all__ = ["RobotModel"]
+__all__ = ["RobotModel", "FRAME_TYPES"]
+
+#: The ``frame_type`` names of :meth:`RobotModel.frame_id` and Pinocchio's frame types.
+FRAME_TYPES: dict[str, pin.FrameType] = {
+    "body": pin.FrameType.BODY,
+    "joint": pin.FrameType.JOINT,
+    "fixed_joint": pin.FrameType.FIXED_JOINT,
+    "op_frame": pin.FrameType.OP_FRAME,
+    "sensor": pin.FrameType.SENSOR,
+}
 
 
 def _joint_dofs(model: pin.Model) -> list[tuple[str, int, int]]:
@@ -230,8 +239,12 @@ class RobotModel:
 
     @property
     def frame_names(self) -> list[str]:
-        """Names of every frame of the model, in index order."""
-        return [f.name for f in self.model.frames]
+        """Names of the model's frames, each once, in the order of their first frame.
+
+        A URDF link and a fixed joint of the same name make two Pinocchio frames of that name (a
+        ``BODY`` and a ``FIXED_JOINT``); the name is listed once, and :meth:`frame_id` resolves it.
+        """
+        return list(dict.fromkeys(f.name for f in self.model.frames))
 
     @property
     def joint_names(self) -> list[str]:
@@ -248,12 +261,53 @@ class RobotModel:
         """Upper joint position limits [rad or m] (a copy; ``inf`` for continuous joints)."""
         return self._limits[1].copy()
 
-    def frame_id(self, name: str, argument: str = "frame") -> int:
-        """Index of frame ``name``; :class:`FrameNotFound` (listing the frames) if there is none."""
-        if not isinstance(name, str) or not self.model.existFrame(name):
+    def frame_id(self, name: str, argument: str = "frame", *, frame_type: str | None = None) -> int:
+        """Index of frame ``name``, of type ``frame_type`` when given.
+
+        A name that several frames share (a URDF link and a fixed joint of the same name) means the
+        link's ``BODY`` frame; ``frame_type`` (:data:`FRAME_TYPES`: "body", "joint", "fixed_joint",
+        "op_frame", "sensor") picks another.
+
+        Raises:
+            FrameNotFound: no frame of that name (and type); the message lists the frames.
+            InputError: an unknown ``frame_type``, or a name that several frames share, none of
+                them a body, without ``frame_type``.
+        """
+        if not isinstance(name, str):
             raise FrameNotFound(name, self.frame_names, argument)
-        fid: int = self.model.getFrameId(name)
-        return fid
+        if frame_type is not None and frame_type not in FRAME_TYPES:
+            raise InputError(f"frame_type: expected one of {', '.join(map(repr, FRAME_TYPES))}, got {frame_type!r}")
+        ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
+        if frame_type is not None:
+            wanted = FRAME_TYPES[frame_type]
+            ids = [i for i in ids if self.model.frames[i].type == wanted]
+            if not ids:
+                raise FrameNotFound(
+                    name,
+                    [f"{f.name} ({f.type.name.lower()})" for f in self.model.frames],
+                    argument,
+                    expected=f"a frame of type {frame_type!r} named {name!r}",
+                )
+        if not ids:
+            raise FrameNotFound(name, self.frame_names, argument)
+        if len(ids) > 1:
+            bodies = [i for i in ids if self.model.frames[i].type == pin.FrameType.BODY]
+            if len(bodies) == 1:
+                return bodies[0]
+            kinds = ", ".join(self.model.frames[i].type.name.lower() for i in ids)
+            raise InputError(
+                f"{argument}: expected a frame name that names one frame, got {name!r}, which names {len(ids)} "
+                f"frames ({kinds}) and no link: pass frame_type= one of them"
+            )
+        return ids[0]
+
+    def _frame_index(self, frame: int | str) -> int:
+        """``frame`` as a frame index: an index, or a name (:meth:`frame_id`)."""
+        if isinstance(frame, str):
+            return self.frame_id(frame)
+        if isinstance(frame, (int, np.integer)) and not isinstance(frame, bool) and 0 <= frame < self.model.nframes:
+            return int(frame)
+        raise InputError(f"frame: expected a frame name or index (0..{self.model.nframes - 1}), got {frame!r}")
 
     def add_point_frame(self, name: str, parent: str, offset: npt.ArrayLike = (0.0, 0.0, 0.0)) -> int:
         """Add an ``OP_FRAME`` named ``name`` on frame ``parent`` at ``offset`` [m] (in ``parent``).
@@ -326,9 +380,14 @@ class RobotModel:
         self._q_jac_key = key
         self._q_cached = None  # frame placements are not at q
 
-    def frame_jacobian(self, frame_id: int) -> np.ndarray:
-        """6 x nv Jacobian (linear; angular), ``LOCAL_WORLD_ALIGNED``, at the last ``update``."""
-        J: np.ndarray = pin.getFrameJacobian(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+    def frame_jacobian(self, frame: int | str) -> np.ndarray:
+        """6 x nv Jacobian (linear; angular), ``LOCAL_WORLD_ALIGNED``, at the last ``update``.
+
+        Args:
+            frame: the frame's name or index (:meth:`frame_id`).
+        """
+        fid = frame if type(frame) is int else self._frame_index(frame)
+        J: np.ndarray = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
         return J
 
     def stack_frame_jacobians(self, frame_ids: Sequence[int], out: np.ndarray) -> np.ndarray:
@@ -351,9 +410,9 @@ class RobotModel:
         J[:3] -= pin.skew(np.asarray(p_WP, dtype=float) - self.data.oMf[frame_id].translation) @ J[3:]
         return J
 
-    def frame_pose(self, frame_id: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(R_WF, p_WF)`` of the frame at the last ``update``."""
-        X = self.data.oMf[frame_id]
+    def frame_pose(self, frame: int | str) -> tuple[np.ndarray, np.ndarray]:
+        """``(R_WF, p_WF)`` of the frame (its name or index) at the last ``update``."""
+        X = self.data.oMf[frame if type(frame) is int else self._frame_index(frame)]
         return X.rotation.copy(), X.translation.copy()
 
     def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:

@@ -334,3 +334,84 @@ def test_dynamics_do_not_disturb_kinematics(planar6, rng):
     robot.mass_matrix(q2)
     robot.gravity(q2)
     np.testing.assert_array_equal(robot.frame_jacobian(fid), before)
+
+
+# ---------------------------------------------------------------------- arms users bring (tiny URDFs)
+
+
+def tiny_arm(
+    tmp_path,
+    *,
+    tool: str = "<joint name='tool0' type='fixed'><parent link='link2'/><child link='tool0'/>"
+    "<origin xyz='0.5 0 0'/></joint><link name='tool0'/>",
+    effort: float = 30.0,
+    extra: str = "",
+) -> str:
+    """A two-joint spatial arm: joint1 about z, joint2 (the shoulder) about y at 0.3 m, a 10 kg link2
+    whose centre of mass is 0.47 m out along x (46.1 N m of gravity at joint2 with q = 0), effort limits
+    ``effort`` [N m], joint limits +-2 rad; ``tool`` adds a frame, ``extra`` more joints and links."""
+    text = f"""<robot name='tiny'>
+      <link name='base_link'/>
+      <link name='link1'><inertial><mass value='1'/>
+        <inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial></link>
+      <link name='link2'><inertial><origin xyz='0.47 0 0'/><mass value='10'/>
+        <inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial></link>
+      <joint name='joint1' type='revolute'><parent link='base_link'/><child link='link1'/><axis xyz='0 0 1'/>
+        <limit lower='-2' upper='2' effort='{effort}' velocity='1'/></joint>
+      <joint name='joint2' type='revolute'><parent link='link1'/><child link='link2'/><origin xyz='0 0 0.3'/>
+        <axis xyz='0 1 0'/><limit lower='-2' upper='2' effort='{effort}' velocity='1'/></joint>
+      {tool}
+      {extra}
+    </robot>"""
+    path = tmp_path / "tiny.urdf"
+    path.write_text(text)
+    return str(path)
+
+
+def test_ambiguous_frame_name_resolves_to_the_body(tmp_path):
+    """'tool0' is both a link (a BODY frame) and a fixed joint (a FIXED_JOINT frame): the body wins."""
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    matches = [f for f in robot.model.frames if f.name == "tool0"]
+    assert {f.type for f in matches} == {pin.FrameType.BODY, pin.FrameType.FIXED_JOINT}
+    fid = robot.frame_id("tool0")
+    assert robot.model.frames[fid].type == pin.FrameType.BODY
+    assert robot.model.frames[robot.frame_id("tool0", frame_type="fixed_joint")].type == pin.FrameType.FIXED_JOINT
+    assert robot.frame_names.count("tool0") == 1
+    assert len(robot.frame_names) == len(set(robot.frame_names))
+    with pytest.raises(mpc.FrameNotFound, match=r"^frame: expected a frame of type 'op_frame' named 'tool0'"):
+        robot.frame_id("tool0", frame_type="op_frame")
+    with pytest.raises(mpc.InputError, match=r"^frame_type: expected one of 'body', 'joint', .*got 'link'"):
+        robot.frame_id("tool0", frame_type="link")
+    # a point on it, and the Drake layer's name for it
+    p = mpc.CompliancePoint("hand", "tool0", axes="translation", compliance=[1e-3] * 3)
+    mp = mpc.MultiPointCompliance(robot, [p], null_compliance=0.1)
+    assert mp.jacobian(np.array([0.2, 0.3])).shape == (3, 2)
+
+
+def test_ambiguous_frame_name_without_a_body_is_a_clear_error(tmp_path):
+    """A revolute joint and a fixed joint cannot share a name, but a joint and an added frame can."""
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    robot.model.addFrame(pin.Frame("joint2", 2, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME), False)
+    robot.data = robot.model.createData()
+    with pytest.raises(
+        mpc.InputError, match=r"^frame: expected a frame name that names one frame, got 'joint2', which names 2 "
+    ) as info:
+        robot.frame_id("joint2")
+    assert "frame_type=" in str(info.value) and "Several frames" not in str(info.value)
+    assert robot.model.frames[robot.frame_id("joint2", frame_type="joint")].type == pin.FrameType.JOINT
+
+
+def test_frame_pose_and_jacobian_take_names(planar6, rng):
+    robot = planar6.copy()
+    q = rng.uniform(-1, 1, 6)
+    robot.update(q)
+    fid = robot.frame_id("tip")
+    R, p = robot.frame_pose("tip")
+    R_id, p_id = robot.frame_pose(fid)
+    np.testing.assert_array_equal(R, R_id)
+    np.testing.assert_array_equal(p, p_id)
+    np.testing.assert_array_equal(robot.frame_jacobian("tip"), robot.frame_jacobian(fid))
+    with pytest.raises(mpc.FrameNotFound, match="^frame: expected one of the model's frames, got 'tool9'"):
+        robot.frame_pose("tool9")
+    with pytest.raises(mpc.InputError, match=r"^frame: expected a frame name or index \(0\.\.15\), got 2\.5"):
+        robot.frame_jacobian(2.5)
