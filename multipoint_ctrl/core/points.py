@@ -8,6 +8,7 @@ rows are expressed in, its desired compliance ``C*_i`` in that frame and its wei
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,7 +19,7 @@ import numpy.typing as npt
 from ..errors import InputError
 from . import validate as V
 
-__all__ = ["CompliancePoint", "AXES", "AXIS_NAMES", "parse_axes", "check_rotation"]
+__all__ = ["CompliancePoint", "AXES", "AXIS_NAMES", "MAX_OFFSET", "parse_axes", "check_rotation"]
 
 #: Rows of the 6-D twist (vx, vy, vz, wx, wy, wz) selected by each named ``axes`` value.
 AXES: dict[str, tuple[int, ...]] = {
@@ -28,26 +29,50 @@ AXES: dict[str, tuple[int, ...]] = {
     "rotation": (3, 4, 5),
 }
 AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+#: The largest distance [m] of a point from its frame. Arms reach 0.5-4 m (example-robot-data's
+#: largest, the UR10, 1.3 m), so 100 m is beyond any point on or near an arm by more than an order
+#: of magnitude; what it refuses is a unit slip (millimetres given as metres put a 0.1 m offset at
+#: 100 m) or garbage (1e300 m overflows ``J`` and every product after it).
+MAX_OFFSET = 100.0
 _TASK_FRAMES = ("world", "local")
 
 
 def parse_axes(axes: str | Iterable[Any]) -> tuple[int, ...]:
-    """The twist rows of an ``axes`` value: a name of :data:`AXES` or a sequence of indices 0..5."""
+    """The twist rows of an ``axes`` value.
+
+    A name of :data:`AXES` ("planar", "spatial", "translation", "rotation"), a row name of
+    :data:`AXIS_NAMES` ("x", "y", "z", "rx", "ry", "rz"), or a sequence of distinct rows, each an
+    index 0..5 into (vx, vy, vz, wx, wy, wz) or a row name. Booleans are no rows (``(True, False)``
+    would read as y, x) and are refused.
+    """
+    expected = (
+        f"a name ({', '.join(AXES)}) or distinct rows, each an index 0..5 or a name among {', '.join(AXIS_NAMES)}"
+    )
     if isinstance(axes, str):
-        if axes not in AXES:
-            raise InputError(
-                f"axes: expected one of {', '.join(map(repr, AXES))} or indices into "
-                f"(vx, vy, vz, wx, wy, wz), got {axes!r}"
-            )
-        return AXES[axes]
+        if axes in AXES:
+            return AXES[axes]
+        if axes in AXIS_NAMES:
+            return (AXIS_NAMES.index(axes),)
+        raise InputError(f"axes: expected {expected}, got {axes!r}")
     try:
-        rows = tuple(int(a) for a in axes)
-        ok = all(float(a) == int(a) for a in axes)
-    except (TypeError, ValueError):
-        rows, ok = (), False
-    if not ok or not rows or any(r < 0 or r > 5 for r in rows) or len(set(rows)) != len(rows):
-        raise InputError(f"axes: expected a name ({', '.join(AXES)}) or distinct indices in 0..5, got {axes!r}")
-    return rows
+        items = list(axes)
+    except TypeError:
+        raise InputError(f"axes: expected {expected}, got {axes!r}") from None
+    rows: list[int] = []
+    for a in items:
+        if isinstance(a, (bool, np.bool_)):
+            raise InputError(f"axes: expected {expected}, got {axes!r}, which holds booleans (no row is a boolean)")
+        if isinstance(a, (str, np.str_)) and str(a) in AXIS_NAMES:
+            rows.append(AXIS_NAMES.index(str(a)))
+        elif isinstance(a, (int, np.integer)) and 0 <= a <= 5:
+            rows.append(int(a))
+        elif isinstance(a, (float, np.floating)) and float(a).is_integer() and 0 <= a <= 5:
+            rows.append(int(a))
+        else:
+            raise InputError(f"axes: expected {expected}, got {axes!r}")
+    if not rows or len(set(rows)) != len(rows):
+        raise InputError(f"axes: expected {expected}, got {axes!r}")
+    return tuple(rows)
 
 
 def check_rotation(R: npt.ArrayLike, name: str, atol: float = 1e-6) -> np.ndarray:
@@ -75,9 +100,10 @@ class CompliancePoint:
     Args:
         name: unique name of the point (e.g. "end", "v1").
         frame: name of the robot frame the point is fixed on (e.g. "link3", "tip").
-        offset: position of the point in that frame ``p_FP`` [m].
-        axes: controlled rows: "planar" (vx, vy, wz), "spatial", "translation", "rotation", or a
-            sequence of indices into (vx, vy, vz, wx, wy, wz).
+        offset: position of the point in that frame ``p_FP`` [m], at most :data:`MAX_OFFSET` from it.
+        axes: controlled rows: "planar" (vx, vy, wz), "spatial", "translation", "rotation", a row
+            name, or a sequence of rows, each an index into (vx, vy, vz, wx, wy, wz) or a name of
+            :data:`AXIS_NAMES` ("x", "y", "z", "rx", "ry", "rz"); booleans are refused.
         compliance: desired compliance ``C*_i`` in the task frame [m/N, rad/(N m)]: a vector (its
             diagonal, one entry per row, all positive) or a symmetric positive definite matrix.
         weight: weight in eq. (11): a positive scalar or one positive value per row.
@@ -92,7 +118,7 @@ class CompliancePoint:
     name: str
     frame: str
     offset: np.ndarray
-    axes: str | Sequence[int]
+    axes: str | Sequence[int | str]
     compliance: np.ndarray
     weight: np.ndarray
     task_frame: str | np.ndarray | Callable[[np.ndarray], npt.ArrayLike]
@@ -103,7 +129,7 @@ class CompliancePoint:
         name: str,
         frame: str,
         offset: npt.ArrayLike = (0.0, 0.0, 0.0),
-        axes: str | Sequence[int] = "spatial",
+        axes: str | Sequence[int | str] = "spatial",
         compliance: npt.ArrayLike | None = None,
         weight: npt.ArrayLike = 1.0,
         task_frame: str | npt.ArrayLike | Callable[[np.ndarray], npt.ArrayLike] = "world",
@@ -115,7 +141,14 @@ class CompliancePoint:
         set_ = object.__setattr__
         set_(self, "name", name)
         set_(self, "frame", frame)
-        set_(self, "offset", _readonly(V.vector(offset, "offset", 3)))
+        p_FP = V.vector(offset, "offset", 3)
+        distance = math.hypot(*p_FP.tolist())  # no overflow on the way
+        if not distance <= MAX_OFFSET:
+            raise InputError(
+                f"offset: expected a point within {MAX_OFFSET:g} m of its frame (MAX_OFFSET; no arm is larger), "
+                f"got {p_FP.tolist()}, {distance:.3g} m away: offsets are in metres"
+            )
+        set_(self, "offset", _readonly(p_FP))
         set_(self, "axes", axes)
         rows = parse_axes(axes)
         set_(self, "rows", rows)

@@ -10,7 +10,7 @@ import pytest
 import multipoint_ctrl as mpc
 from multipoint_ctrl import CompliancePoint
 from multipoint_ctrl.apps.scenarios import rot_z
-from multipoint_ctrl.core.points import AXES, check_rotation, parse_axes
+from multipoint_ctrl.core.points import AXES, MAX_OFFSET, check_rotation, parse_axes
 
 
 def point(**kwargs) -> CompliancePoint:
@@ -57,9 +57,46 @@ def test_named_axes_table():
     assert set(AXES) == {"planar", "spatial", "translation", "rotation"}
 
 
-@pytest.mark.parametrize("axes", ["plane", "xyz", "", (), (0, 6), (-1, 2), (0, 0), (0.5, 1), ("x", "y"), None, 3])
+@pytest.mark.parametrize(
+    "axes, rows",
+    [(["y"], (1,)), ("y", (1,)), (("x", "y", "rz"), (0, 1, 5)), (["rx", 2], (3, 2)), (np.array(["z", "ry"]), (2, 4))],
+)
+def test_axes_by_row_name(axes, rows):
+    """Row names (x, y, z, rx, ry, rz) as the points file takes them, alone or mixed with indices."""
+    p = point(axes=axes, compliance=np.full(len(rows), 0.02))
+    assert p.rows == rows
+    assert parse_axes(axes) == rows
+
+
+@pytest.mark.parametrize(
+    "axes",
+    [
+        "plane",
+        "xyz",
+        "",
+        (),
+        (0, 6),
+        (-1, 2),
+        (0, 0),
+        (0.5, 1),
+        ("x", "w"),
+        ("x", "x"),
+        ("y", 1),
+        None,
+        3,
+        (True, False),
+        [np.True_, np.False_],
+        np.array([True, False]),
+    ],
+)
 def test_bad_axes(axes):
-    _raises("axes", axes=axes, compliance=[0.05, 0.01, 0.01])
+    _raises("axes", axes=axes, compliance=[0.05, 0.01, 0.01][: max(1, len(axes) if hasattr(axes, "__len__") else 3)])
+
+
+def test_boolean_axes_are_refused_with_their_meaning():
+    """``(True, False)`` would read as rows 1 and 0 (y, x): the message says booleans are no rows."""
+    err = _raises("axes", axes=(True, False), compliance=[0.05, 0.01])
+    assert "boolean" in str(err)
 
 
 # ---------------------------------------------------------------------- compliance
@@ -119,6 +156,20 @@ def test_weight_not_positive(weight):
 
 def test_weight_wrong_size():
     assert isinstance(_raises("weight", weight=[1.0, 2.0]), mpc.ShapeError)
+
+
+# ---------------------------------------------------------------------- offset
+
+
+@pytest.mark.parametrize("offset", [(1e300, 0.0, 0.0), (0.0, -150.0, 0.0), (80.0, 80.0, 0.0)])
+def test_offset_no_arm_could_have_is_refused(offset):
+    """A point more than MAX_OFFSET (100 m) from its frame: a unit slip (mm as m) or garbage, refused."""
+    err = _raises("offset", offset=offset)
+    assert "100 m" in str(err)
+
+
+def test_offset_up_to_the_bound_is_taken():
+    assert point(offset=(0.0, 0.0, MAX_OFFSET)).offset[2] == MAX_OFFSET
 
 
 # ---------------------------------------------------------------------- task frame
