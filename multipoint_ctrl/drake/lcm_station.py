@@ -22,7 +22,6 @@ lockstep on one in-process bus: each 1 ms the station publishes a status, the no
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,7 +51,7 @@ from .lcm import (
     add_named,
     command_problems,
 )
-from .plant import JointDampingNotice, JointMap, add_arm_plant
+from .plant import JointMap, add_arm_plant
 
 __all__ = [
     "simulated_panda_station",
@@ -247,9 +246,7 @@ def simulated_panda_station(
     q0_arr = robots.PANDA_Q_READY.copy() if q0 is None else robot.check_q(q0, "q0").copy()
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step)
-    with warnings.catch_warnings():  # its joints undamped, as in simulate(): the notice says nothing new
-        warnings.simplefilter("ignore", JointDampingNotice)
-        instance = add_arm_plant(plant, robot, visuals=False)
+    instance = add_arm_plant(plant, robot, visuals=False)  # undamped, as in simulate() (one notice for both)
     plant.Finalize()
     jm = JointMap.from_plant(plant, robot)
     n = PANDA_NUM_JOINTS

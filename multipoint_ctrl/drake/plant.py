@@ -12,7 +12,6 @@ controller does not drive (a floating base, a free body, an unlocked gripper).
 
 from __future__ import annotations
 
-import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -24,11 +23,12 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, FrameIndex, JointIndex, ModelInstanceIndex
+from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
-from ..errors import FrameNotFound, InputError
+from ..errors import FrameNotFound, InputError, JointDampingNotice
 from ..kinematics import urdf as U
 from ..kinematics.robot_model import RobotModel
+from ..notices import notify
 
 __all__ = [
     "add_arm_plant",
@@ -41,13 +41,9 @@ __all__ = [
 ]
 
 #: ``joint_damping`` of :func:`add_arm_plant`: "zero" (Drake's joints undamped, as Pinocchio's
-#: dynamics; a :class:`JointDampingNotice` names what the URDF had) or "urdf" (Drake applies the
-#: URDF's damping, which ``robot.joint_damping`` reports).
+#: dynamics; a :class:`JointDampingNotice` on this module's logger says what the URDF had) or
+#: "urdf" (Drake applies the URDF's damping, which ``robot.joint_damping`` reports).
 JOINT_DAMPING = ("zero", "urdf")
-
-
-class JointDampingNotice(UserWarning):
-    """The URDF's joint damping (or friction) was left out of the Drake plant."""
 
 
 def root_link(urdf_text: str) -> str:
@@ -184,21 +180,34 @@ def _add_package_dirs(parser: Parser, package_dirs: Iterable[str | Path]) -> Non
                 pm.Add(sub.name, sub)
 
 
+def _range(values: list[float]) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+
+
 def _damping_notice(robot: RobotModel, joint_damping: str) -> None:
+    """One :class:`JointDampingNotice` per URDF and joints: what the Drake plant leaves out, in one line."""
     if robot.urdf_path is None or joint_damping != "zero":
         return
     info = U.joints(U.parse_urdf(robot.urdf_path))
     kept = [info[n] for n in robot.joint_names if n in info]
-    damped = {j.name: j.damping for j in kept if j.damping != 0.0}
-    friction = {j.name: j.friction for j in kept if j.friction != 0.0}
-    if damped or friction:
-        warnings.warn(
-            f"{robot.name}: the URDF's joint damping {damped} [N m s/rad] and friction {friction} are left out "
-            "of the Drake plant (Pinocchio's dynamics have none); add_arm_plant(..., joint_damping='urdf') "
-            "keeps the damping (robot.joint_damping reports it)",
-            JointDampingNotice,
-            stacklevel=3,
-        )
+    damped = [j.damping for j in kept if j.damping != 0.0]
+    friction = [j.friction for j in kept if j.friction != 0.0]
+    if not (damped or friction):
+        return
+    parts = []
+    if damped:
+        parts.append(f"damping of {len(damped)} of its {len(kept)} joints ({_range(damped)} N m s/rad)")
+    if friction:
+        parts.append(f"friction of {len(friction)} ({_range(friction)} N m)")
+    notify(
+        __name__,
+        JointDampingNotice,
+        (str(robot.urdf_path), tuple(robot.joint_names)),
+        f"{robot.name}: the URDF's joint {' and '.join(parts)} is left out of the Drake plant, as Pinocchio's "
+        "dynamics have none; add_arm_plant(..., joint_damping='urdf') keeps the damping (robot.joint_damping "
+        "reports it). Logged once per arm.",
+    )
 
 
 def add_arm_plant(
@@ -216,8 +225,9 @@ def add_arm_plant(
         robot: the arm, loaded from a URDF.
         collisions: keep the URDF's collision geometry.
         visuals: keep the URDF's visual geometry (False where Drake cannot read a URDF's visuals).
-        joint_damping: "zero" (default: Drake's joints undamped like Pinocchio's dynamics, with a
-            :class:`JointDampingNotice` when the URDF had damping or friction) or "urdf" (Drake applies
+        joint_damping: "zero" (default: Drake's joints undamped like Pinocchio's dynamics; when the
+            URDF had damping or friction, a :class:`JointDampingNotice` on the logger
+            ``multipoint_ctrl.drake.plant``, once per arm) or "urdf" (Drake applies
             the URDF's damping; ``robot.joint_damping`` holds the same values).
 
     Returns:
@@ -253,8 +263,8 @@ def _check_driven(plant: MultibodyPlant, robot: RobotModel) -> None:
     ours = set(robot.joint_names)
     floating = sorted(plant.get_body(b).name() for b in plant.GetFloatingBaseBodies())
     loose = []
-    for i in range(plant.num_joints()):
-        joint = plant.get_joint(JointIndex(i))
+    for i in plant.GetJointIndices():  # not range(num_joints()): removed joints leave gaps
+        joint = plant.get_joint(i)
         if joint.num_positions() == 0 or joint.name() in ours:
             continue
         child = joint.child_body()
@@ -312,7 +322,8 @@ def drake_frame(
 def _frame_names(plant: MultibodyPlant, instance: ModelInstanceIndex | None) -> list[str]:
     if instance is not None:
         return [plant.get_frame(i).name() for i in plant.GetFrameIndices(instance)]
-    return [plant.get_frame(FrameIndex(i)).name() for i in range(plant.num_frames())]
+    instances = [ModelInstanceIndex(m) for m in range(plant.num_model_instances())]
+    return [plant.get_frame(i).name() for m in instances for i in plant.GetFrameIndices(m)]
 
 
 @dataclass(frozen=True)

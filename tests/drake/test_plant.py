@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import re
 import warnings
 import xml.etree.ElementTree as ET
 
@@ -12,6 +14,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import notices
 from multipoint_ctrl.drake.plant import (
     JointDampingNotice,
     JointMap,
@@ -20,6 +23,8 @@ from multipoint_ctrl.drake.plant import (
     urdf_for_drake,
 )
 from multipoint_ctrl.kinematics import robots
+
+PLANT_LOGGER = "multipoint_ctrl.drake.plant"
 
 
 def parsed_plant(robot: mpc.RobotModel, *, weld: bool, extra: str | None = None) -> MultibodyPlant:
@@ -79,6 +84,48 @@ def test_undriven_joint_is_refused(panda):
         JointMap.from_plant(plant, panda)
 
 
+def panda_with_welded_fingers(panda: mpc.RobotModel) -> MultibodyPlant:
+    """The Panda's URDF as Drake parses it, its fingers locked the Drake way: RemoveJoint + WeldFrames.
+
+    The removed joints leave gaps in the plant's joint indices (JointIndex 10 and 11 are gone)."""
+    from pydrake.math import RigidTransform
+
+    plant = MultibodyPlant(0.0)
+    root = ET.parse(robots.urdf_path("panda")).getroot()
+    for link in root.findall("link"):
+        for tag in ("visual", "collision"):
+            for c in link.findall(tag):
+                link.remove(c)
+    for joint in root.findall("joint"):  # Drake makes a mimic a constraint, which RemoveJoint refuses
+        for c in joint.findall("mimic"):
+            joint.remove(c)
+    (inst,) = Parser(plant).AddModelsFromString(ET.tostring(root, encoding="unicode"), "urdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("panda_link0", inst))
+    for name in robots.PANDA_FINGER_JOINTS:
+        joint = plant.GetJointByName(name)
+        parent, child = joint.frame_on_parent(), joint.frame_on_child()
+        plant.RemoveJoint(joint)
+        plant.WeldFrames(parent, child, RigidTransform())
+    actuate(plant, panda)
+    plant.Finalize()
+    return plant
+
+
+def test_joints_removed_and_welded_leave_gaps_the_map_skips(panda):
+    """A plant with removed joints: its indices have gaps, and the map and the controller take it."""
+    from multipoint_ctrl.drake import MultiPointComplianceController
+
+    plant = panda_with_welded_fingers(panda)
+    indices = [int(i) for i in plant.GetJointIndices()]
+    assert len(indices) < plant.num_joints() or max(indices) >= len(indices)  # gaps
+    jm = JointMap.from_plant(plant, panda)
+    assert jm.identity  # the seven arm joints, in order, and nothing else moves
+    hand = mpc.CompliancePoint("hand", "panda_hand_tcp", axes="spatial", compliance=[2e-3] * 3 + [2e-2] * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand], null_compliance=0.05)
+    ctrl = MultiPointComplianceController(mp, robots.PANDA_Q_READY, plant=plant)
+    assert ctrl.get_output_port_actuation().size() == 7
+
+
 def test_welded_plant_is_accepted(planar6):
     jm = JointMap.from_plant(parsed_plant(planar6, weld=True), planar6)
     assert jm.identity and jm.n_state == 12
@@ -113,15 +160,25 @@ def test_clashing_materials_are_renamed():
     assert all(len(v) == 1 for v in colours.values())
 
 
-def test_joint_damping_zeroed_with_a_notice_or_kept():
+def test_joint_damping_zeroed_with_a_notice_or_kept(caplog):
+    """Zeroed with one notice in one line on the module's logger, once per arm; kept without one."""
     xarm = robots.load("xarm7")
     np.testing.assert_array_equal(xarm.joint_damping, [10, 10, 5, 5, 5, 2, 2])
-    with pytest.warns(JointDampingNotice, match=r"joint1.*10.*joint_damping='urdf'"):
+    notices.forget()
+    with caplog.at_level(logging.WARNING, logger=PLANT_LOGGER), warnings.catch_warnings():
+        warnings.simplefilter("error")  # a notice is no Python warning
         plant = scene_plant(xarm)
+        scene_plant(xarm)  # the same arm again: the cause was told
+    records = [r for r in caplog.records if r.name == PLANT_LOGGER]
+    assert len(records) == 1 and records[0].notice == "JointDampingNotice"
+    text = records[0].getMessage()
+    assert "\n" not in text and "{" not in text, text  # one line, no dict of joints
+    assert re.search(r"^xarm7: .*damping of 7 of its 7 joints \(2-10 N m s/rad\).*joint_damping='urdf'", text), text
     zero = [plant.GetJointByName(n).default_damping_vector()[0] for n in xarm.joint_names]
     assert zero == [0.0] * 7
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", JointDampingNotice)
+    with notices.raising():
+        with pytest.raises(JointDampingNotice, match="^xarm7: "):
+            scene_plant(xarm)
         kept = scene_plant(xarm, joint_damping="urdf")
     np.testing.assert_array_equal(
         [kept.GetJointByName(n).default_damping_vector()[0] for n in xarm.joint_names], [10, 10, 5, 5, 5, 2, 2]
