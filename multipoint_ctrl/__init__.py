@@ -21,6 +21,7 @@ from .errors import (
     DuplicateNameError,
     FrameNotFound,
     InputError,
+    JointLimitError,
     MultipointCtrlError,
     NotFiniteError,
     NotPositiveDefiniteError,
@@ -62,6 +63,7 @@ __all__ = [
     "FrameNotFound",
     "DuplicateNameError",
     "UnknownRobotError",
+    "JointLimitError",
     *_LAZY,
 ]
 

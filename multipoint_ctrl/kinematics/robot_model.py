@@ -9,7 +9,9 @@ continuous joint's angle becomes Pinocchio's (cos, sin) pair inside.
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import threading
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -19,10 +21,20 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from ..core import validate as V
-from ..errors import FrameNotFound, InputError
+from ..errors import (
+    ArmJointsNotice,
+    FrameNotFound,
+    GravityEffortNotice,
+    InputError,
+    JointLimitError,
+    JointLimitNotice,
+)
+from ..notices import notify
 from . import urdf as U
 
-__all__ = ["RobotModel", "FRAME_TYPES"]
+__all__ = ["RobotModel", "FRAME_TYPES", "NOT_ARM_WORDS"]
+
+_EPS = float(np.finfo(float).eps)
 
 #: The ``frame_type`` names of :meth:`RobotModel.frame_id` and Pinocchio's frame types.
 FRAME_TYPES: dict[str, pin.FrameType] = {
@@ -32,6 +44,12 @@ FRAME_TYPES: dict[str, pin.FrameType] = {
     "op_frame": pin.FrameType.OP_FRAME,
     "sensor": pin.FrameType.SENSOR,
 }
+
+
+#: Joint names that say a joint is not the arm's (matched as words, any case): a gripper, a finger,
+#: a wheel. ``from_urdf`` without ``joints=`` keeps them, with an :class:`ArmJointsNotice`.
+NOT_ARM_WORDS = ("gripper", "finger", "wheel", "caster", "jaw", "knuckle", "thumb", "claw")
+_NOT_ARM = re.compile(r"(^|[^a-z])(" + "|".join(NOT_ARM_WORDS) + r")", re.IGNORECASE)
 
 
 def _joint_dofs(model: pin.Model) -> list[tuple[str, int, int]]:
@@ -46,6 +64,22 @@ def _check_arm(model: pin.Model) -> None:
                 f"model: expected a fixed-base arm of revolute, continuous and prismatic joints, got joint "
                 f"{name!r} ({nq} positions, {nv} velocities): weld the base (a fixed root link) or lock the joint"
             )
+
+
+def _tell_arm_joints(name: str, urdf: Path, keep: list[str]) -> None:
+    """An :class:`ArmJointsNotice` where the joints kept without ``joints=`` include a gripper, finger or wheel."""
+    odd = [j for j in keep if _NOT_ARM.search(j)]
+    if not odd:
+        return
+    arm = [j for j in keep if j not in odd]
+    notify(
+        __name__,
+        ArmJointsNotice,
+        (str(urdf), tuple(keep)),
+        f"{name}: took every moving joint as the arm (q): {keep}, among them "
+        f"{', '.join(repr(j) for j in odd)} (a gripper, finger or wheel joint by its name); to lock "
+        f"{'it' if len(odd) == 1 else 'them'}, pass RobotModel.from_urdf(..., joints={arm})",
+    )
 
 
 class RobotModel:
@@ -184,6 +218,8 @@ class RobotModel:
             q_ref = pin.integrate(full, pin.neutral(full), angles)
             model = pin.buildReducedModel(full, [full.getJointId(j) for j in locked], q_ref)
         _check_arm(model)
+        if joints is None:
+            _tell_arm_joints(name or urdf.stem, urdf, keep)
         damping = [info[n].damping if n in info else 0.0 for n, _, _ in _joint_dofs(model)]
         return cls(
             model,
@@ -260,6 +296,123 @@ class RobotModel:
     def q_upper(self) -> np.ndarray:
         """Upper joint position limits [rad or m] (a copy; ``inf`` for continuous joints)."""
         return self._limits[1].copy()
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Each joint's effort limit [N m or N] from the URDF (``<limit effort>``); inf where it gives none (or 0)."""
+        e = np.array(self.model.effortLimit, dtype=float)
+        return np.where((e > 0.0) & (e < 1e300), e, np.inf)
+
+    @property
+    def gravity_free(self) -> bool:
+        """True where gravity loads no joint at any configuration (``g(q) = 0``).
+
+        An arm whose joints all turn about the vertical (the paper's planar arms, lying in the
+        horizontal plane), or move along the horizontal. Judged on ``g`` at the neutral and three
+        seeded configurations, against the round-off of ``g`` (100 nv eps times the largest
+        gravity torque one body could exert about the base, ``m_b |g0| (1 + |p_b|)``).
+        """
+        cached: bool | None = getattr(self, "_gravity_free", None)
+        if cached is not None:
+            return cached
+        rng = np.random.default_rng(0)
+        lo, hi = self._limits
+        lo, hi = np.where(np.isfinite(lo), lo, -math.pi), np.where(np.isfinite(hi), hi, math.pi)
+        free = True
+        g0 = float(np.linalg.norm(self.model.gravity.linear))
+        data = self.model.createData()
+        for q in [self.neutral(), *(rng.uniform(lo, hi) for _ in range(3))]:
+            g = self.gravity(q)
+            pin.forwardKinematics(self.model, data, self.configuration(q))
+            scale = sum(
+                self.model.inertias[i].mass
+                * g0
+                * (1.0 + float(np.linalg.norm(data.oMi[i].act(self.model.inertias[i].lever))))
+                for i in range(1, self.model.njoints)
+            )
+            if float(np.max(np.abs(g), initial=0.0)) > 100.0 * self.nv * _EPS * max(scale, 1e-300):
+                free = False
+                break
+        self._gravity_free = free
+        return free
+
+    def limit_violations(self, q: npt.ArrayLike) -> list[tuple[str, str, float, float]]:
+        """``(joint, "lower" or "upper", limit, value)`` of each joint of ``q`` outside the URDF's limits.
+
+        A joint at its limit is within it (the comparison allows the round-off of the limit itself,
+        4 eps max(1, |limit|)); continuous joints have none.
+        """
+        qa = self.check_q(q)
+        lo, hi = self._limits
+        out = []
+        for k, name in enumerate(self.joint_names):
+            v = float(qa[k])
+            if v < lo[k] - 4.0 * _EPS * max(1.0, abs(lo[k])):
+                out.append((name, "lower", float(lo[k]), v))
+            elif v > hi[k] + 4.0 * _EPS * max(1.0, abs(hi[k])):
+                out.append((name, "upper", float(hi[k]), v))
+        return out
+
+    def check_within_limits(self, q: npt.ArrayLike, name: str = "q_c") -> np.ndarray:
+        """``q`` (:meth:`check_q`), refused where a joint lies outside its limits.
+
+        For a configuration the arm must reach and hold: a controller's equilibrium ``q_c``.
+
+        Raises:
+            JointLimitError: naming ``name``, each joint outside, its limit and its value.
+        """
+        qa = self.check_q(q, name)
+        bad = self.limit_violations(qa)
+        if bad:
+            raise JointLimitError(name, bad)
+        return qa
+
+    def notice_outside_limits(self, q: npt.ArrayLike, name: str = "q0") -> bool:
+        """A :class:`JointLimitNotice` where ``q`` lies outside the limits (a start the arm is pushed back from).
+
+        Returns:
+            True where the notice was logged now.
+        """
+        bad = self.limit_violations(q)
+        if not bad:
+            return False
+        parts = "; ".join(f"{j!r} = {v:.6g} beyond its {side} limit {lim:.6g}" for j, side, lim, v in bad)
+        return notify(
+            __name__,
+            JointLimitNotice,
+            (self.name, name, tuple(bad)),
+            f"{self.name}: {name} lies outside the URDF's joint limits: {parts} [rad or m]; the limits are not "
+            "modelled, so the arm starts where no real one can",
+        )
+
+    def gravity_beyond_effort(self, q: npt.ArrayLike) -> dict[str, tuple[float, float]]:
+        """``{joint: (g_i(q), effort limit)}`` of each joint whose gravity torque at ``q`` exceeds its limit.
+
+        ``g(q)`` is the torque that holds the arm still at ``q`` [N m or N]; a joint whose motor
+        cannot give it sags, whoever commands it (the controller's gravity term, or its spring).
+        """
+        qa = self.check_q(q)
+        g = self.gravity(qa)
+        limit = self.effort_limits
+        return {n: (float(g[k]), float(limit[k])) for k, n in enumerate(self.joint_names) if abs(g[k]) > limit[k]}
+
+    def notice_gravity_beyond_effort(self, q: npt.ArrayLike, name: str = "q_c") -> bool:
+        """A :class:`GravityEffortNotice` where gravity at ``q`` needs more than the effort limits (joints, torques).
+
+        Returns:
+            True where the notice was logged now.
+        """
+        over = self.gravity_beyond_effort(q)
+        if not over:
+            return False
+        parts = ", ".join(f"{j!r} {abs(g):.3g} N m > its effort limit {lim:.3g} N m" for j, (g, lim) in over.items())
+        return notify(
+            __name__,
+            GravityEffortNotice,
+            (self.name, name, tuple(np.round(np.asarray(q, dtype=float), 9).tolist())),
+            f"{self.name}: holding {name} against gravity needs {parts}; the arm sags there "
+            "(a torque limit from the URDF clips it): choose another configuration or check the URDF's masses",
+        )
 
     def frame_id(self, name: str, argument: str = "frame", *, frame_type: str | None = None) -> int:
         """Index of frame ``name``, of type ``frame_type`` when given.

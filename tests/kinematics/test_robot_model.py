@@ -6,12 +6,15 @@ same URDF (an independent implementation), and Jacobians also with central finit
 
 from __future__ import annotations
 
+import logging
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import RobotModel, robots
+from multipoint_ctrl import RobotModel, notices, robots
 
 EPS = np.finfo(float).eps
 H = 1e-5  # central-difference step [rad]: truncation ~ H^2/6 * reach, round-off ~ eps/H * reach
@@ -415,3 +418,84 @@ def test_frame_pose_and_jacobian_take_names(planar6, rng):
         robot.frame_pose("tool9")
     with pytest.raises(mpc.InputError, match=r"^frame: expected a frame name or index \(0\.\.15\), got 2\.5"):
         robot.frame_jacobian(2.5)
+
+
+ROBOT_LOGGER = "multipoint_ctrl.kinematics.robot_model"
+
+
+@pytest.fixture
+def told(caplog):
+    """The notices logged by robot_model during the test (each cause afresh)."""
+    notices.forget()
+    caplog.set_level(logging.WARNING, logger=ROBOT_LOGGER)
+    yield lambda: [r for r in caplog.records if r.name == ROBOT_LOGGER]
+    notices.forget()
+
+
+def test_joint_limits_refuse_q_c_and_tell_of_q0(tmp_path, told):
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    np.testing.assert_array_equal(robot.check_within_limits(np.array([2.0, -2.0]), "q_c"), [2.0, -2.0])
+    with pytest.raises(mpc.JointLimitError) as info:
+        robot.check_within_limits(np.array([0.1, 2.5]), "q_c")
+    err = info.value
+    assert isinstance(err, mpc.InputError)
+    assert str(err) == (
+        "q_c: expected joint positions within the URDF's limits [rad or m], got 'joint2' = 2.5 beyond its upper limit 2"
+    )
+    assert err.violations == [("joint2", "upper", 2.0, 2.5)]
+    assert robot.limit_violations(np.array([-2.1, 0.0])) == [("joint1", "lower", -2.0, -2.1)]
+    assert robot.notice_outside_limits(np.array([-2.1, 0.0]), "q0")
+    assert not robot.notice_outside_limits(np.array([-2.1, 0.0]), "q0")  # once per cause
+    assert not robot.notice_outside_limits(np.zeros(2), "q0")
+    (record,) = told()
+    assert record.notice == "JointLimitNotice"
+    assert record.getMessage().startswith("tiny: q0 lies outside the URDF's joint limits: 'joint1' = -2.1 beyond its")
+    kinova = robots.load("kinova")  # continuous joints have no limits
+    assert kinova.limit_violations(np.array([10.0, 2.9, 1.3, -20.0, 1.4, 0.2])) == []
+
+
+def test_gravity_beyond_the_effort_limits_is_told(tmp_path, told):
+    """The shoulder (joint2) holds 10 kg at 0.47 m: 46.1 N m against a 30 N m limit at q = 0."""
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    np.testing.assert_array_equal(robot.effort_limits, [30.0, 30.0])
+    over = robot.gravity_beyond_effort(np.zeros(2))
+    assert list(over) == ["joint2"]
+    g, limit = over["joint2"]
+    assert g == pytest.approx(-10 * 9.81 * 0.47, rel=1e-12) and limit == 30.0  # holds it up: about -y
+    assert robot.gravity_beyond_effort(np.array([0.0, np.pi / 2])) == {}  # the link hangs straight
+    assert robot.notice_gravity_beyond_effort(np.zeros(2), "q_c")
+    (record,) = told()
+    assert record.notice == "GravityEffortNotice"
+    assert re.match(
+        r"^tiny: holding q_c against gravity needs 'joint2' 46\.1 N m > its effort limit 30 N m", record.getMessage()
+    )
+    strong = RobotModel.from_urdf(tiny_arm(tmp_path, effort=50.0))
+    assert strong.gravity_beyond_effort(np.zeros(2)) == {}
+    for name in ("panda", "ur5", "xarm7", "kinova", "tiago_arm"):  # the known arms hold their home pose
+        arm = robots.load(name)
+        assert arm.gravity_beyond_effort(np.array(robots.ARMS[name].q_home)) == {}, name
+
+
+def test_from_urdf_tells_which_joints_it_took_with_a_gripper(tmp_path, told):
+    gripper = """<link name='finger'/>
+      <joint name='gripper_finger_joint' type='prismatic'><parent link='tool0'/><child link='finger'/>
+        <axis xyz='0 1 0'/><limit lower='0' upper='0.04' effort='20' velocity='0.1'/></joint>"""
+    path = tiny_arm(tmp_path, extra=gripper)
+    robot = RobotModel.from_urdf(path)
+    assert robot.joint_names == ["joint1", "joint2", "gripper_finger_joint"]
+    (record,) = told()
+    assert record.notice == "ArmJointsNotice"
+    text = record.getMessage()
+    assert text.startswith("tiny: took every moving joint as the arm (q): ['joint1', 'joint2', 'gripper_finger_joint']")
+    assert "'gripper_finger_joint' (a gripper, finger or wheel joint by its name)" in text
+    assert "joints=['joint1', 'joint2']" in text
+    RobotModel.from_urdf(path, joints=["joint1", "joint2"])
+    RobotModel.from_urdf(tiny_arm(tmp_path))
+    assert len(told()) == 1  # chosen joints, or no such joint: nothing to tell
+
+
+def test_gravity_free_arms(tmp_path, planar6):
+    """The paper's arms turn about the vertical: gravity never loads them; the spatial ones it does."""
+    assert planar6.gravity_free and robots.load("planar_7link").gravity_free
+    assert not RobotModel.from_urdf(tiny_arm(tmp_path)).gravity_free
+    assert not robots.load("ur5").gravity_free

@@ -63,8 +63,16 @@ class PointsFile:
     controller: dict[str, Any] = field(default_factory=dict)
 
     def compliance(self) -> MultiPointCompliance:
-        """The arm (loaded) with these points."""
+        """The arm (loaded) with these points.
+
+        Raises:
+            JointLimitError: ``q_equilibrium`` lies outside the arm's joint limits.
+        """
         robot = robots.load(self.robot)
+        if self.q_equilibrium is not None:
+            name = f"{self.path or 'points file'}: q_equilibrium"
+            robot.check_within_limits(self.q_equilibrium, name)
+            robot.notice_gravity_beyond_effort(self.q_equilibrium, name)
         if self.null_compliance is None:
             return MultiPointCompliance(robot, list(self.points))
         return MultiPointCompliance(robot, list(self.points), null_compliance=self.null_compliance)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from multipoint_ctrl.apps.nodes.points_file import load_points_file, parse_points
-from multipoint_ctrl.errors import InputError
+from multipoint_ctrl.errors import InputError, JointLimitError
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "panda_points.toml"
@@ -96,3 +96,16 @@ def test_a_file_that_does_not_parse_is_an_input_error(tmp_path):
         load_points_file(tmp_path / "points.json")
     with pytest.raises(InputError, match="readable"):
         load_points_file(tmp_path / "absent.toml")
+
+
+def test_an_equilibrium_outside_the_joint_limits_is_refused():
+    """The Panda's joint 4 lives in [-3.07, -0.07] rad: a q_equilibrium at +0.5 is an error naming it."""
+    q = list(PANDA_Q_READY)
+    q[3] = 0.5
+    pf = parse_points(
+        {"q_equilibrium": q, "points": [{"name": "h", "frame": "panda_hand", "compliance": [0.01] * 6}]},
+        "arm.toml",
+        Path("arm.toml"),
+    )
+    with pytest.raises(JointLimitError, match=r"^arm.toml: q_equilibrium: expected .*'panda_joint4' = 0\.5 beyond"):
+        pf.compliance()
