@@ -22,9 +22,10 @@ from ..core.points import CompliancePoint
 from ..core.problem import Problem
 from ..core.solution import ComplianceSolution
 from ..core.solver import solve as exact_solve
-from ..errors import InputError
+from ..errors import InputError, PointRowsNotice
+from ..notices import notify
 from .robot_model import RobotModel
-from .sources import FRAME_PREFIX, BoundPointSource, PointSource, StaticPoints
+from .sources import FRAME_PREFIX, BoundPointSource, BoundStaticPoints, PointSource, StaticPoints
 
 __all__ = ["MultiPointCompliance", "DEFAULT_NULL_COMPLIANCE", "active_stiffness"]
 
@@ -35,6 +36,76 @@ DEFAULT_NULL_COMPLIANCE = 0.1
 
 _SAME: Any = object()
 _F64 = np.dtype(np.float64)
+#: Below this fraction of the arm's largest singular value (and of 1), a singular value of a point's
+#: rows is structurally zero: such zeros come out at round-off (~1e-16) at every configuration, a
+#: generic singular value at a random configuration is of the order of the links, and sqrt(eps)
+#: lies far from both.
+_STRUCTURAL_TOL = float(np.sqrt(np.finfo(float).eps))
+
+
+def _tell_point_rows(robot: RobotModel, static: BoundStaticPoints) -> None:
+    """A :class:`PointRowsNotice` for each point whose rows have less than full rank at every configuration.
+
+    The rank of a point's rows is judged at three seeded configurations within the limits (the
+    largest of the three: the generic rank); a point whose task frame is a callable is not
+    judged (user code is not called when the problem is built). The cause named: no joint moves
+    the point (its frame is fixed to the base), fewer joints than rows move it, or it lies on the
+    axis of its own joint (at a joint's origin), which then turns it without moving it.
+    """
+    judged = [k for k, p in enumerate(static.points) if isinstance(p.task_frame, (str, np.ndarray))]
+    if not judged:
+        return
+    lo, hi = robot.q_lower, robot.q_upper
+    lo, hi = np.where(np.isfinite(lo), lo, -math.pi), np.where(np.isfinite(hi), hi, math.pi)
+    rng = np.random.default_rng(0)
+    rank = dict.fromkeys(judged, 0)
+    moved = {k: np.zeros(static.points[k].n_rows, dtype=bool) for k in judged}
+    on_axis = dict.fromkeys(judged, True)
+    for _ in range(3):
+        q = rng.uniform(lo, hi)
+        J = static.jacobian(q)
+        J6 = static.J6
+        tol = _STRUCTURAL_TOL * max(1.0, float(np.linalg.norm(J, 2)))
+        for k in judged:
+            p = static.points[k]
+            Ji = J[static.slices[p.name]]
+            s = np.linalg.svd(Ji, compute_uv=False)
+            rank[k] = max(rank[k], int(np.count_nonzero(s > tol)))
+            moved[k] |= np.linalg.norm(Ji, axis=1) > tol
+            joint = robot.model.frames[static.frame_ids[k]].parentJoint
+            if joint > 0:
+                col = J6[6 * k : 6 * k + 6, robot.model.joints[joint].idx_v]
+                on_axis[k] &= bool(np.linalg.norm(col[:3]) <= tol < np.linalg.norm(col[3:]))
+    model = robot.model
+    for k in judged:
+        p = static.points[k]
+        if rank[k] == p.n_rows:
+            continue
+        joint = model.frames[static.frame_ids[k]].parentJoint
+        before = [model.names[j] for j in model.supports[joint].tolist()[1:]] if joint > 0 else []
+        if not before:
+            cause = "no joint moves it: its frame is fixed to the base"
+        elif on_axis[k] and any(r < 3 for r in p.rows):
+            cause = (
+                f"it lies on the axis of {before[-1]!r}, which turns it without moving it, so only the joints before "
+                f"that one ({', '.join(map(repr, before[:-1])) or 'none'}) move its position"
+            )
+        elif len(before) < p.n_rows:
+            cause = f"only {len(before)} joints move it ({', '.join(map(repr, before))}), fewer than its rows"
+        else:
+            cause = f"the joints that move it ({', '.join(map(repr, before))}) cannot move these rows independently"
+        still = [p.row_names[i] for i in range(p.n_rows) if not moved[k][i]]
+        if still:
+            cause += f"; rows {', '.join(still)} never move"
+        notify(
+            __name__,
+            PointRowsNotice,
+            (robot.name, p.name, p.frame, tuple(p.offset.tolist()), p.rows),
+            f"{robot.name}: point {p.name!r} (frame {p.frame!r}, offset {p.offset.tolist()}): its rows "
+            f"{', '.join(p.row_names)} have rank {rank[k]} < {p.n_rows} at every configuration: {cause}. The "
+            "problem is singular (or over-constrained) wherever the point is used, and its C* cannot be met: "
+            "move the point off the joint (offset) or control fewer rows (axes)",
+        )
 
 
 class MultiPointCompliance:
@@ -133,6 +204,8 @@ class MultiPointCompliance:
         self._q_shape = (self.robot.nq,)
         #: Held by every per-configuration call (the arm's Pinocchio data and the ``J6`` buffer are shared).
         self.lock = self.robot.lock
+        with self.lock:
+            _tell_point_rows(self.robot, self.static)
 
     # ------------------------------------------------------------------ properties
     @property

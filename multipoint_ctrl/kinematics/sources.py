@@ -26,7 +26,7 @@ import scipy.linalg
 from ..core import validate as V
 from ..core.blend import BlendInfo, FadingRows
 from ..core.points import CompliancePoint, check_rotation
-from ..errors import InputError
+from ..errors import InputError, TaskFrameError
 from .robot_model import RobotModel
 
 __all__ = ["PointSource", "BoundPointSource", "StaticPoints", "BoundStaticPoints", "PointRows", "FRAME_PREFIX"]
@@ -181,7 +181,14 @@ class BoundStaticPoints(BoundPointSource):
                 return None
             R: np.ndarray = self.robot.data.oMf[self.frame_ids[k]].rotation
             return R
-        return check_rotation(tf(q.copy()), f"points[{p.name!r}].task_frame(q)")
+        try:
+            R_WT = tf(q.copy())
+        except Exception as exc:  # the user's code: say which point and where, keep its error as the cause
+            raise TaskFrameError(
+                f"points[{p.name!r}].task_frame: expected a callable q -> R_WT, got one that raised "
+                f"{type(exc).__name__}: {exc} at q = {q.tolist()}"
+            ) from exc
+        return check_rotation(R_WT, f"points[{p.name!r}].task_frame(q)")
 
     def update(self, q: np.ndarray) -> np.ndarray:
         """Kinematics at ``q`` (validated) and the stacked frame Jacobians ``J6`` (returned, reused)."""

@@ -11,6 +11,7 @@ active stiffness) control does not give.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import sys
 import threading
 
@@ -20,8 +21,9 @@ import pytest
 import scipy.linalg
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import CompliancePoint, MultiPointCompliance, impedance_torque, modal_damping
+from multipoint_ctrl import CompliancePoint, MultiPointCompliance, impedance_torque, modal_damping, notices
 from multipoint_ctrl.apps.scenarios import rot_z
+from multipoint_ctrl.errors import TaskFrameError
 from multipoint_ctrl.kinematics import robots
 
 EPS = np.finfo(float).eps
@@ -260,6 +262,69 @@ def test_callable_task_frame_gets_q_and_is_checked(planar6, rng):
     )
     with pytest.raises(mpc.InputError, match=r"points\['e'\].task_frame"):
         bad.jacobian(q)
+
+
+def test_a_task_frame_that_raises_names_the_point_and_q(planar6):
+    """As disturbance profiles are: the error names the point and q, the callable's error is its cause."""
+    mp = MultiPointCompliance(
+        planar6,
+        [CompliancePoint("e", "tip", axes="planar", compliance=[1, 1, 1], task_frame=lambda q: 1 / 0)],
+        null_compliance=0.1,
+    )
+    q = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    for call in (mp.solve, mp.jacobian, mp.stiffness, mp.task_rotations):
+        with pytest.raises(TaskFrameError) as info:
+            call(q)
+        text = str(info.value)
+        assert text.startswith("points['e'].task_frame: expected a callable q -> R_WT"), text
+        assert "raised ZeroDivisionError: division by zero at q = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]" in text
+        assert isinstance(info.value, mpc.InputError) and isinstance(info.value.__cause__, ZeroDivisionError)
+
+
+MP_LOGGER = "multipoint_ctrl.kinematics.multipoint"
+
+
+@pytest.fixture
+def told(caplog):
+    """The notices logged by multipoint during the test (each cause afresh)."""
+    notices.forget()
+    caplog.set_level(logging.WARNING, logger=MP_LOGGER)
+    yield lambda: [r for r in caplog.records if r.name == MP_LOGGER]
+    notices.forget()
+
+
+def test_a_point_at_a_joints_origin_is_told(told):
+    """UR5: a point at forearm_link's origin lies on the elbow's axis; only the shoulder's two joints move
+    it, so its three translation rows have rank 2, and with the hand's three the problem is singular, rank 5."""
+    ur5 = robots.load("ur5")
+    hand = CompliancePoint("hand", "tool0", axes="translation", compliance=[1e-3] * 3)
+    elbow = CompliancePoint("elbow", "forearm_link", axes="translation", compliance=[1e-3] * 3)
+    mp = MultiPointCompliance(ur5, [hand, elbow], null_compliance=0.1)
+    sol = mp.solve(np.array(robots.ARMS["ur5"].q_home))
+    assert (sol.case, sol.rank) == ("singular", 5)
+    (record,) = told()
+    assert record.notice == "PointRowsNotice"
+    text = record.getMessage()
+    assert text.startswith("ur5: point 'elbow' (frame 'forearm_link', offset [0.0, 0.0, 0.0]): its rows x, y, z have")
+    assert "rank 2 < 3 at every configuration" in text
+    assert "lies on the axis of 'elbow_joint'" in text and "'shoulder_pan_joint', 'shoulder_lift_joint'" in text
+    assert "offset" in text and "axes" in text
+    off = CompliancePoint("elbow", "forearm_link", offset=(0.2, 0.0, 0.05), axes="translation", compliance=[1e-3] * 3)
+    MultiPointCompliance(ur5, [hand, off], null_compliance=0.1)
+    assert len(told()) == 1  # off the axis: three joints move it, nothing to tell
+
+
+def test_rows_no_joint_moves_are_named(planar6, told):
+    """A planar point at joint1's origin: x and y never move, only rz does."""
+    MultiPointCompliance(planar6, [CompliancePoint("root", "link1", axes="planar", compliance=[1, 1, 1])])
+    (record,) = told()
+    text = record.getMessage()
+    assert "its rows x, y, rz have rank 1 < 3 at every configuration" in text
+    assert "rows x, y never move" in text and "'joint1'" in text
+    MultiPointCompliance(
+        planar6, [CompliancePoint("v1", "link3", offset=(0.1, 0, 0), axes="planar", compliance=[1, 1, 1])]
+    )
+    assert len(told()) == 1
 
 
 # ---------------------------------------------------------------------- C*, W, solve
