@@ -33,7 +33,10 @@ singular to working precision: the fast paths require ``C*`` (resp. ``W C* W^T``
 margin over that tolerance (:data:`~multipoint_ctrl.core.problem.DEFINITE_MARGIN`), which decides
 the same, and leave the rest (semidefinite ``C*``, a raw ``Z``, a matrix ``N`` in the
 under-constrained case, a full matrix ``W`` in the over-constrained case) to the general path.
-``rank`` and ``case`` therefore always agree with it. NaN or inf anywhere fails every certificate.
+``rank`` and ``case`` therefore always agree with it. NaN or inf anywhere fails every certificate,
+and so does an overflowing ``K_j``. The under-constrained path also needs the points' part of
+``K_j`` and ``1/n`` close enough in scale for their sum (``mixed_stiffness_reason``, with the same
+margin), bounding the former by ``sigma_min(J)^2 / lambda_max(C*)`` and ``||F J||_F^2``.
 
 This is the only module that calls BLAS and LAPACK directly.
 """
@@ -46,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import Factor, Problem
+from .problem import DEFINITE_MARGIN, Factor, Problem
 from .solution import ComplianceSolution, ConstraintCase
 
 __all__ = ["solve_fast", "StiffnessKernel", "stiffness_kernel", "REASON_NO_NULL"]
@@ -95,6 +98,8 @@ def _square(J: np.ndarray, pb: Problem, limit: float) -> ComplianceSolution | No
         return None
     Y = fac.F * J if fac.diagonal else fac.F @ J  # F J (fac.times, inlined on this per-call path)
     K = Y.T @ Y  # J^T C*^-1 J, symmetric by construction (one syrk)
+    if not math.isfinite(K.sum()):  # overflow: the general path says why
+        return None
     m = J.shape[1]
     return ComplianceSolution.deferred(K, m, ConstraintCase.SQUARE, None, _Rest(J, pb, m, "square", inv[0], None))
 
@@ -114,11 +119,18 @@ def _under(J: np.ndarray, pb: Problem, limit: float) -> ComplianceSolution | Non
     if null is None:
         K, reason = None, REASON_NO_NULL.format(p=rows, m=m)
     else:
-        n = float(null)  # a scalar here (solve_fast declines a matrix N)
+        n_inv = 1.0 / float(null)  # a scalar here (solve_fast declines a matrix N)
         Y = fac.times(J)
         K = Y.T @ Y
-        K -= (J.T @ X) * (1.0 / n)  # - P / n
-        K.ravel()[:: m + 1] += 1.0 / n  # + I / n
+        # K's spectrum: the points' part within [sigma_min(J)^2 / c_max, ||Y||_F^2], and 1/n; where the
+        # spread is too wide for the sum below (mixed_stiffness_reason), the general path decides
+        Gi = inv[0]
+        lo = min(1.0 / (math.sqrt(float(np.vdot(Gi, Gi))) * pb.c_max), n_inv)
+        hi = max(float(np.vdot(Y, Y)), n_inv)
+        if not hi * (100.0 * m * _EPS) < lo * DEFINITE_MARGIN:  # NaN and overflow fail too
+            return None
+        K -= (J.T @ X) * n_inv  # - P / n
+        K.ravel()[:: m + 1] += n_inv  # + I / n
         K += K.T
         K *= 0.5
         reason = None
@@ -145,6 +157,8 @@ def _over(J: np.ndarray, pb: Problem, limit: float) -> ComplianceSolution | None
     K = H @ inv[0] @ H
     K += K.T
     K *= 0.5
+    if not math.isfinite(K.sum()):  # overflow: the general path says why
+        return None
     return ComplianceSolution.deferred(K, m, ConstraintCase.OVER_CONSTRAINED, None, _Rest(J, pb, m, "over", H, S))
 
 
@@ -269,6 +283,10 @@ def stiffness_kernel(pb: Problem, T: np.ndarray, m: int) -> StiffnessKernel | No
 
     delta = 2.0 * (r + k + 1) * _EPS
     kappa2_max = min(cond_bound * cond_bound, 0.25 / delta)
+    # under: K's points' part has eigenvalues >= sigma_min(J)^2 / c_max >= 0.75 / (||R^-1||_F^2 c_max)
+    # (delta kappa^2 <= 1/4) and <= ||Y||_F^2; with 1/n, their spread must leave the sum room
+    mix = 100.0 * m * _EPS / DEFINITE_MARGIN
+    lo_scale = 0.75 / pb.c_max
     Tmap = np.ascontiguousarray(np.vstack(maps))
     eye_n = np.eye(m) * n_inv
     dpotrf, dtrtri, nrm2 = lapack.dpotrf, lapack.dtrtri, blas.dnrm2
@@ -297,6 +315,10 @@ def stiffness_kernel(pb: Problem, T: np.ndarray, m: int) -> StiffnessKernel | No
         if kind == "square":
             return K
         if kind == "under":
+            r_inv = nrm2(Ri.ravel("K"))
+            y = nrm2(Y.ravel())
+            if not max(y * y, n_inv) * mix < min(lo_scale / (r_inv * r_inv), n_inv):
+                return None
             Zt = Ri.T @ X  # R^-T J
             K = Y.T @ Y
             K -= (Zt.T @ Zt) * n_inv  # - P / n

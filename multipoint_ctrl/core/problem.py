@@ -18,6 +18,8 @@ from . import validate as V
 
 __all__ = [
     "Problem",
+    "W_RANGE",
+    "mixed_stiffness_reason",
     "Factor",
     "validate_weight",
     "validate_null",
@@ -37,11 +39,31 @@ FAST_COND_NORMAL = 1e4
 DEFINITE_MARGIN = 1e-2
 
 
+#: The magnitudes ``W`` may have (its entries, or its singular values). ``W`` sets only the
+#: priorities between rows: scaling it leaves ``C_j`` unchanged. The solver forms products with
+#: ``W`` to the fourth power (``S = A^T W C* W^T A`` with ``A = W J`` on the over-constrained path),
+#: and 1e+-50 to the fourth keeps them about 100 orders of magnitude inside the floating-point
+#: range (1e+-308) for any ``J`` and ``C*`` of an arm; ``W = 1e155`` overflowed to a zero ``K_j``.
+W_RANGE = (1e-50, 1e50)
+
+
+def _check_w_range(magnitudes: np.ndarray) -> None:
+    lo, hi = float(magnitudes.min()), float(magnitudes.max())
+    if not (W_RANGE[0] <= lo and hi <= W_RANGE[1]):
+        bad = f"largest {hi:.3g}" if hi > W_RANGE[1] else f"smallest {lo:.3g}"
+        raise InputError(
+            f"W: expected weights of magnitude {W_RANGE[0]:g} to {W_RANGE[1]:g} (W_RANGE: W sets only the rows' "
+            f"priorities, and its fourth power meets floating-point overflow beyond), got {bad}: divide W by its "
+            "largest entry, which changes no C_joint"
+        )
+
+
 def validate_weight(W: Any, rows: int) -> np.ndarray | None:
     """``W`` of eq. (11) as its diagonal (rows,) or a matrix (rows x rows); None for the identity.
 
     Raises:
         SingularWeightError: a zero diagonal entry, or a matrix singular to working precision.
+        InputError: magnitudes outside :data:`W_RANGE`.
     """
     if W is None:
         return None
@@ -50,6 +72,7 @@ def validate_weight(W: Any, rows: int) -> np.ndarray | None:
         arr = V.vector(arr, "W", rows)
         if np.any(arr == 0.0):
             raise SingularWeightError("W", f"zero diagonal entries at rows {np.flatnonzero(arr == 0).tolist()}")
+        _check_w_range(np.abs(arr))
         return arr
     arr = V.matrix(arr, "W", (rows, rows))
     if V.is_diagonal(arr):
@@ -57,7 +80,32 @@ def validate_weight(W: Any, rows: int) -> np.ndarray | None:
     s = np.linalg.svd(arr, compute_uv=False)
     if s[-1] <= rows * _EPS * s[0]:
         raise SingularWeightError("W", f"condition number {s[0] / s[-1] if s[-1] > 0 else np.inf:.3g}")
+    _check_w_range(s)
     return arr
+
+
+def mixed_stiffness_reason(
+    row: tuple[float, float], null: tuple[float, float], m: int, s_max: float, margin: float = 1.0
+) -> str | None:
+    """Why ``K_j = V_p C_jb^-1 V_p^T + (self-motion term)`` is singular to working precision, or None where it is not.
+
+    ``K_j``'s eigenvalues are the points' (``row``: the smallest and largest of ``C_jb^-1``) and the
+    self-motion's (``null``: of ``(V_perp^T N V_perp)^-1``, ``1/n`` for a scalar). Formed as a sum
+    (with ``- P / n`` on the fast path), the round-off of the larger part lands on the smaller one;
+    where the spread of all of them is beyond ``1 / (100 m eps)`` (the rule of
+    :func:`~multipoint_ctrl.core.solution.spd_inverse`) ``K_j`` may come out indefinite. ``margin``
+    (< 1) asks for that much room: the fast paths use ``DEFINITE_MARGIN`` so that, where they take
+    ``K_j``, the general path does too.
+    """
+    lo, hi = min(row[0], null[0]), max(row[1], null[1])
+    if lo > 0.0 and hi * (100.0 * m * _EPS) < lo * margin:
+        return None
+    return (
+        f"K_joint is singular to working precision: its stiffness spans {lo:.3g} to {hi:.3g} N m/rad, the points' "
+        f"{row[0]:.3g} to {row[1]:.3g} against the self-motion's {null[0]:.3g} to {null[1]:.3g} (1 / null_compliance), "
+        f"beyond 1 / (100 m eps) = {1.0 / (100.0 * m * _EPS):.3g}: J (largest singular value {s_max:.3g}) and "
+        "null_compliance are on scales too far apart (check their units)"
+    )
 
 
 def validate_null(null_compliance: Any, Z: Any, m: int) -> tuple[float | np.ndarray | None, np.ndarray | None]:
@@ -220,6 +268,16 @@ class Problem:
             D = C if Wv is None else Wv[:, None] * C * Wv[None, :]  # W C* W^T, diagonal where C* is
             cache[key] = definite_factor(D, m, inverse=False)
         out: Factor | None = cache[key]
+        return out
+
+    @property
+    def c_max(self) -> float:
+        """The largest eigenvalue of ``C*`` (kept)."""
+        cache = self._cache
+        if "c_max" not in cache:
+            C = self.C
+            cache["c_max"] = float(C.diagonal().max() if V.is_diagonal(C) else np.linalg.eigvalsh(C)[-1])
+        out: float = cache["c_max"]
         return out
 
     @property

@@ -186,8 +186,15 @@ class ComplianceSolution:
         m = self.C_joint.shape[0]
         return (
             f"ComplianceSolution(case={self.case.value!r}, rows={self.C_achieved.shape[0]}, m={m}, "
-            f"rank={self.rank}, cost={self.cost:.3g}, K_joint={'None' if self.K_joint is None else 'ok'})"
+            f"rank={self.rank}, cost={self.cost:.3g}, K_joint={_state(self.K_joint)})"
         )
+
+
+def _state(K: np.ndarray | None) -> str:
+    """How a repr shows ``K_joint``: "None", "ok", or "not finite" (never "ok" for NaN or inf)."""
+    if K is None:
+        return "None"
+    return "ok" if bool(np.isfinite(K).all()) else "not finite"
 
 
 def describe(

@@ -27,7 +27,10 @@ The general path (:func:`solve_svd`) takes one SVD and no m x m inversion:
   ``K_joint`` is None where ``C_j`` is singular to working precision: ``C*`` only semidefinite in
   the directions ``J`` reaches (judged on ``U_p^T C* U_p``, resp. ``Q^T W C* W^T Q``, so that an
   ill-conditioned ``J`` does not count), or with a raw ``Z`` a ``C_j`` that is not positive
-  definite or has ``cond_F(C_j) > 1 / (100 m eps)``.
+  definite or has ``cond_F(C_j) > 1 / (100 m eps)``; also where the points' stiffness and the
+  self-motion's (``null_compliance``) span more than ``1 / (100 m eps)`` together, so that their
+  sum may come out indefinite (:func:`~multipoint_ctrl.core.problem.mixed_stiffness_reason`: a ``J``
+  1e-9 of an arm's against ``null_compliance = 0.1``), and where ``K_joint`` overflows.
 
 Where ``J`` has full rank with a certified margin, :func:`solve` takes a closed form of
 :mod:`~multipoint_ctrl.core.fast_paths` instead: the same solution to round-off.
@@ -42,7 +45,7 @@ import numpy as np
 from ..errors import InputError
 from . import validate as V
 from .fast_paths import solve_fast
-from .problem import Problem
+from .problem import Problem, mixed_stiffness_reason
 from .solution import ComplianceSolution, ConstraintCase, classify, numerical_rank, spd_inverse, weighted_cost
 
 __all__ = ["solve_joint_compliance", "solve", "solve_svd", "prepare", "ConstraintCase", "ComplianceSolution"]
@@ -92,6 +95,14 @@ def solve(J: np.ndarray, pb: Problem) -> ComplianceSolution:
     """
     sol = solve_fast(J, pb)
     return sol if sol is not None else solve_svd(J, pb)
+
+
+def _mixed_reason(Cjb_inv: np.ndarray, null: tuple[float, float], p: int, m: int, s: np.ndarray) -> str | None:
+    """:func:`~multipoint_ctrl.core.problem.mixed_stiffness_reason` of ``C_jb^-1`` and the self-motion's stiffness."""
+    if p == m or p == 0:
+        return None  # one part only: no sum of two scales
+    lam = np.linalg.eigvalsh(0.5 * (Cjb_inv + Cjb_inv.T))
+    return mixed_stiffness_reason((float(lam[0]), float(lam[-1])), null, m, float(s[0]))
 
 
 def solve_svd(J: np.ndarray, pb: Problem) -> ComplianceSolution:
@@ -161,16 +172,30 @@ def solve_svd(J: np.ndarray, pb: Problem) -> ComplianceSolution:
             C_joint = C_joint - null * P  # + null (I - P), the identity added on the diagonal
             C_joint.ravel()[:: m + 1] += null
             if Cjb_inv is not None:
-                K_joint = Vp_t.T @ Cjb_inv @ Vp_t - P * (1.0 / null)  # + (I - P) / null
-                K_joint.ravel()[:: m + 1] += 1.0 / null
+                n_inv = 1.0 / float(null)
+                reason = _mixed_reason(Cjb_inv, (n_inv, n_inv), p, m, s)
+                if reason is None:
+                    K_joint = Vp_t.T @ Cjb_inv @ Vp_t - P * (1.0 / null)  # + (I - P) / null
+                    K_joint.ravel()[:: m + 1] += 1.0 / null
         else:
             Vperp = Vt[p:].T  # m x (m - p)
             N_perp = Vperp.T @ null @ Vperp
             C_joint = C_joint + Vperp @ N_perp @ Vperp.T
             if Cjb_inv is not None:
-                K_joint = Vp_t.T @ Cjb_inv @ Vp_t + Vperp @ np.linalg.inv(N_perp) @ Vperp.T
+                n_eig = np.linalg.eigvalsh(N_perp) if p < m else np.ones(1)
+                reason = _mixed_reason(Cjb_inv, (1.0 / float(n_eig[-1]), 1.0 / float(n_eig[0])), p, m, s)
+                if reason is None:
+                    K_joint = Vp_t.T @ Cjb_inv @ Vp_t + Vperp @ np.linalg.inv(N_perp) @ Vperp.T
         if K_joint is not None:
             K_joint = 0.5 * (K_joint + K_joint.T)
+    if K_joint is not None and not np.isfinite(K_joint).all():
+        K_joint, reason = (
+            None,
+            (
+                f"K_joint is not finite: it overflows floating point (J's largest singular value {s[0]:.3g}, "
+                f"C*'s largest entry {np.abs(C).max():.3g}); check their units"
+            ),
+        )
     if p < min(rows, m):
         # the rank cut dropped singular values of J that may be far from zero (rank_tol): describe
         # the C_joint returned through the J given, not through its truncation J_a J_b

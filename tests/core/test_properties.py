@@ -114,9 +114,13 @@ def test_valid_input_gives_a_finite_symmetric_psd_solution_of_the_right_case(cas
         cond_C = np.linalg.norm(sol.K_joint, 2) * np.linalg.norm(C, 2)
         err = np.abs(sol.K_joint @ C - np.eye(case.m)).max()
         assert err <= c_tol(case) * cond_C  # the error of C_j (~ eps cond(J)^2) amplified by cond(C_j)
+        if case.null is not None and case.rank < case.m:  # a sum of the points' and the self-motion's parts
+            assert np.linalg.eigvalsh(sol.K_joint).min() > 0
     else:
         assert sol.K_joint_reason
-        assert case.null is None and case.rank < case.m
+        # the particular solution of a redundant arm, or a self-motion stiffness on a scale too far
+        # from the points' (cond(J) 1e8 here) for the sum to stay definite
+        assert (case.null is None and case.rank < case.m) or "working precision" in sol.K_joint_reason
 
 
 @PROFILE

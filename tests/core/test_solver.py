@@ -21,6 +21,9 @@ import scipy.optimize
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl import ConstraintCase, solve_joint_compliance
+from multipoint_ctrl.core.fast_paths import stiffness_kernel
+from multipoint_ctrl.core.problem import Problem
+from multipoint_ctrl.core.solution import describe
 from multipoint_ctrl.core.solver import classify
 
 EPS = np.finfo(float).eps
@@ -652,3 +655,50 @@ def test_unweighted_optimum_is_projection(case, rng):
     tol = 100 * J.shape[0] * EPS * cond(s) ** 2 * np.abs(C).max()
     np.testing.assert_allclose(J @ sol.C_joint @ J.T, Pi @ C @ Pi, rtol=0, atol=tol)
     assert sol.cost == pytest.approx(np.linalg.norm(C - Pi @ C @ Pi), abs=tol * J.shape[0])
+
+
+# ---------------------------------------------------------------------- inputs at the edge of floating point (fuzzed)
+
+
+def test_weights_beyond_the_floating_point_range_are_refused(rng):
+    """W = 1e155 overflowed W C* W^T: K_joint came out ~0 and the cost NaN. W sets priorities only."""
+    J, C = rng.standard_normal((9, 6)), np.diag(rng.uniform(0.01, 0.05, 9))
+    ref = solve_joint_compliance(J, C, np.ones(9))
+    for W in (np.full(9, 1e155), np.full(9, 1e-60), 1e60 * np.diag(rng.uniform(1, 2, 9)) + 1e58):
+        with pytest.raises(mpc.InputError, match=r"^W: expected weights of magnitude 1e-50 to 1e\+50") as info:
+            solve_joint_compliance(J, C, W)
+        assert "largest" in str(info.value) or "smallest" in str(info.value)
+    for scale in (1e50, 1e-50):  # at the bound: the same C_j, K_j as unit weights
+        sol = solve_joint_compliance(J, C, np.full(9, scale))
+        assert np.isfinite(sol.cost)
+        np.testing.assert_allclose(sol.K_joint, ref.K_joint, rtol=1e-10, atol=1e-10 * np.abs(ref.K_joint).max())
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-12])
+def test_a_tiny_jacobian_against_a_null_compliance_gives_no_K_and_a_reason(scale, rng):
+    """J 1e-9 of a real arm's with null_compliance 0.1: the points' stiffness (1e-16 N m/rad) is below the
+    round-off of the self-motion's (10 N m/rad): K_joint came out indefinite (eigenvalues +-6e-18)."""
+    J = jacobian_with(3, 7, [1.0, 0.6, 0.3], rng)
+    C = np.diag([0.05, 0.01, 0.01])
+    fine = solve_joint_compliance(J * 1e-3, C, null_compliance=0.1)
+    assert np.linalg.eigvalsh(fine.K_joint).min() > 0
+    for null in (0.1, 0.1 * np.eye(7)):
+        sol = solve_joint_compliance(J * scale, C, null_compliance=null)
+        assert sol.K_joint is None, np.linalg.eigvalsh(sol.K_joint)
+        assert "working precision" in sol.K_joint_reason and "null_compliance" in sol.K_joint_reason
+    # the per-step kernel declines too, and the exact solver decides
+    pb = Problem(C, null_compliance=0.1, m=7)
+    kernel = stiffness_kernel(pb, np.eye(3), 7)
+    assert kernel.evaluate(J * 1e-3) is not None and kernel.evaluate(J * scale) is None
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
+def test_a_result_that_overflows_is_not_ok(rng):
+    """J 1e200: J^T C*^-1 J overflows; K_joint is None with the reason, and no repr calls it ok."""
+    J = rng.standard_normal((6, 6)) * 1e200
+    sol = solve_joint_compliance(J, np.eye(6) * 0.01)
+    assert sol.K_joint is None and "not finite" in sol.K_joint_reason
+    assert "K_joint=None" in repr(sol)
+    good = solve_joint_compliance(J / 1e200, np.eye(6) * 0.01)
+    broken = describe(J, np.eye(6), None, None, good.C_joint, np.full((6, 6), np.inf))
+    assert "K_joint=not finite" in repr(broken) and "K_joint=ok" not in repr(broken)
