@@ -125,3 +125,20 @@ def test_bundled_urdf_dir():
     d = robots.urdf_dir()
     assert (d / "planar_6link.urdf").is_file() and (d / "planar_7link.urdf").is_file()
     assert (robots.example_robot_data_root() / "example-robot-data").is_dir()
+
+
+@pytest.mark.parametrize("name", robots.NAMES)
+def test_known_arms_load_and_take_points_without_a_notice(name):
+    """Every known arm at its home pose: inside its limits, gravity within its efforts, its end frame
+    and a point on it with six rows (full rank at every configuration); a notice would raise here."""
+    from multipoint_ctrl import notices
+
+    arm = robots.ARMS[name]
+    with notices.raising():
+        robot = robots.load(name)
+        q = robot.check_within_limits(np.array(arm.q_home), "q_home")
+        robot.notice_gravity_beyond_effort(q, "q_home")
+        axes = "planar" if name.startswith("planar") else "spatial"
+        hand = mpc.CompliancePoint("hand", arm.end_frame, axes=axes, compliance=[1e-3] * (3 if axes == "planar" else 6))
+        sol = mpc.MultiPointCompliance(robot, [hand], null_compliance=0.1).solve(q)
+    assert sol.K_joint is not None and np.linalg.eigvalsh(sol.K_joint).min() > 0
