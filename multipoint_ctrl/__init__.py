@@ -21,12 +21,14 @@ from .errors import (
     DuplicateNameError,
     FrameNotFound,
     InputError,
+    JointLimitError,
     MultipointCtrlError,
     NotFiniteError,
     NotPositiveDefiniteError,
     NotSymmetricError,
     ShapeError,
     SingularWeightError,
+    TaskFrameError,
     UnknownRobotError,
 )
 
@@ -62,6 +64,8 @@ __all__ = [
     "FrameNotFound",
     "DuplicateNameError",
     "UnknownRobotError",
+    "JointLimitError",
+    "TaskFrameError",
     *_LAZY,
 ]
 

@@ -51,9 +51,16 @@ def test_value_errors_are_input_errors_and_key_errors_are_not():
 
 
 def test_the_top_level_exports_every_error():
-    names = [n for n in errors.__all__ if n.endswith(("Error", "NotFound"))]
-    assert len(names) == 10
+    names = [
+        n
+        for n in errors.__all__
+        if isinstance(getattr(errors, n), type)
+        and issubclass(getattr(errors, n), MultipointCtrlError)
+        and not issubclass(getattr(errors, n), errors.Notice)
+    ]
+    assert {"MultipointCtrlError", "InputError", "ShapeError", "FrameNotFound", "JointLimitError"} <= set(names)
     for name in names:
+        assert name in mpc.__all__, name
         assert getattr(mpc, name) is getattr(errors, name), name
 
 
@@ -128,12 +135,6 @@ def test_errors_without_extra_arguments_pickle(err):
     assert type(back) is type(err) and str(back) == str(err)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the errors with structured arguments do not unpickle: Exception.__reduce__ passes only the "
-    "message back to __init__, which wants (name, expected, got) etc., so a process pool raises a raw "
-    "TypeError instead of the clear error; fix: a __reduce__ per class returning (cls, its arguments)",
-)
 @pytest.mark.parametrize(
     "err",
     [
@@ -144,9 +145,14 @@ def test_errors_without_extra_arguments_pickle(err):
         SingularWeightError("W", "condition number inf"),
         FrameNotFound("lnk3", ["link1"]),
         UnknownRobotError("pandas", ["panda"]),
+        FrameNotFound("tool0", ["tool0"], "frame", expected="a frame of type 'op_frame' named 'tool0'"),
+        errors.JointLimitError("q_c", [("joint2", "upper", 2.0, 2.5)]),
+        errors.TaskFrameError("points['e'].task_frame: raised ZeroDivisionError at q = [0.0]"),
     ],
     ids=lambda e: type(e).__name__,
 )
 def test_errors_with_structured_arguments_pickle(err):
+    """Across a process pool (or a Dask worker) the error arrives as itself, fields and all."""
     back = pickle.loads(pickle.dumps(err))
     assert type(back) is type(err) and str(back) == str(err)
+    assert vars(back) == vars(err)

@@ -9,7 +9,9 @@ continuous joint's angle becomes Pinocchio's (cos, sin) pair inside.
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import threading
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -19,10 +21,35 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from ..core import validate as V
-from ..errors import FrameNotFound, InputError
+from ..errors import (
+    ArmJointsNotice,
+    FrameNotFound,
+    GravityEffortNotice,
+    InputError,
+    JointLimitError,
+    JointLimitNotice,
+)
+from ..notices import notify
 from . import urdf as U
 
-__all__ = ["RobotModel"]
+__all__ = ["RobotModel", "FRAME_TYPES", "NOT_ARM_WORDS"]
+
+_EPS = float(np.finfo(float).eps)
+
+#: The ``frame_type`` names of :meth:`RobotModel.frame_id` and Pinocchio's frame types.
+FRAME_TYPES: dict[str, pin.FrameType] = {
+    "body": pin.FrameType.BODY,
+    "joint": pin.FrameType.JOINT,
+    "fixed_joint": pin.FrameType.FIXED_JOINT,
+    "op_frame": pin.FrameType.OP_FRAME,
+    "sensor": pin.FrameType.SENSOR,
+}
+
+
+#: Joint names that say a joint is not the arm's (matched as words, any case): a gripper, a finger,
+#: a wheel. ``from_urdf`` without ``joints=`` keeps them, with an :class:`ArmJointsNotice`.
+NOT_ARM_WORDS = ("gripper", "finger", "wheel", "caster", "jaw", "knuckle", "thumb", "claw")
+_NOT_ARM = re.compile(r"(^|[^a-z])(" + "|".join(NOT_ARM_WORDS) + r")", re.IGNORECASE)
 
 
 def _joint_dofs(model: pin.Model) -> list[tuple[str, int, int]]:
@@ -37,6 +64,22 @@ def _check_arm(model: pin.Model) -> None:
                 f"model: expected a fixed-base arm of revolute, continuous and prismatic joints, got joint "
                 f"{name!r} ({nq} positions, {nv} velocities): weld the base (a fixed root link) or lock the joint"
             )
+
+
+def _tell_arm_joints(name: str, urdf: Path, keep: list[str]) -> None:
+    """An :class:`ArmJointsNotice` where the joints kept without ``joints=`` include a gripper, finger or wheel."""
+    odd = [j for j in keep if _NOT_ARM.search(j)]
+    if not odd:
+        return
+    arm = [j for j in keep if j not in odd]
+    notify(
+        __name__,
+        ArmJointsNotice,
+        (str(urdf), tuple(keep)),
+        f"{name}: took every moving joint as the arm (q): {keep}, among them "
+        f"{', '.join(repr(j) for j in odd)} (a gripper, finger or wheel joint by its name); to lock "
+        f"{'it' if len(odd) == 1 else 'them'}, pass RobotModel.from_urdf(..., joints={arm})",
+    )
 
 
 class RobotModel:
@@ -175,6 +218,8 @@ class RobotModel:
             q_ref = pin.integrate(full, pin.neutral(full), angles)
             model = pin.buildReducedModel(full, [full.getJointId(j) for j in locked], q_ref)
         _check_arm(model)
+        if joints is None:
+            _tell_arm_joints(name or urdf.stem, urdf, keep)
         damping = [info[n].damping if n in info else 0.0 for n, _, _ in _joint_dofs(model)]
         return cls(
             model,
@@ -230,8 +275,12 @@ class RobotModel:
 
     @property
     def frame_names(self) -> list[str]:
-        """Names of every frame of the model, in index order."""
-        return [f.name for f in self.model.frames]
+        """Names of the model's frames, each once, in the order of their first frame.
+
+        A URDF link and a fixed joint of the same name make two Pinocchio frames of that name (a
+        ``BODY`` and a ``FIXED_JOINT``); the name is listed once, and :meth:`frame_id` resolves it.
+        """
+        return list(dict.fromkeys(f.name for f in self.model.frames))
 
     @property
     def joint_names(self) -> list[str]:
@@ -248,12 +297,170 @@ class RobotModel:
         """Upper joint position limits [rad or m] (a copy; ``inf`` for continuous joints)."""
         return self._limits[1].copy()
 
-    def frame_id(self, name: str, argument: str = "frame") -> int:
-        """Index of frame ``name``; :class:`FrameNotFound` (listing the frames) if there is none."""
-        if not isinstance(name, str) or not self.model.existFrame(name):
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Each joint's effort limit [N m or N] from the URDF (``<limit effort>``); inf where it gives none (or 0)."""
+        e = np.array(self.model.effortLimit, dtype=float)
+        return np.where((e > 0.0) & (e < 1e300), e, np.inf)
+
+    @property
+    def gravity_free(self) -> bool:
+        """True where gravity loads no joint at any configuration (``g(q) = 0``).
+
+        An arm whose joints all turn about the vertical (the paper's planar arms, lying in the
+        horizontal plane), or move along the horizontal. Judged on ``g`` at the neutral and three
+        seeded configurations, against the round-off of ``g`` (100 nv eps times the largest
+        gravity torque one body could exert about the base, ``m_b |g0| (1 + |p_b|)``).
+        """
+        cached: bool | None = getattr(self, "_gravity_free", None)
+        if cached is not None:
+            return cached
+        rng = np.random.default_rng(0)
+        lo, hi = self._limits
+        lo, hi = np.where(np.isfinite(lo), lo, -math.pi), np.where(np.isfinite(hi), hi, math.pi)
+        free = True
+        g0 = float(np.linalg.norm(self.model.gravity.linear))
+        data = self.model.createData()
+        for q in [self.neutral(), *(rng.uniform(lo, hi) for _ in range(3))]:
+            g = self.gravity(q)
+            pin.forwardKinematics(self.model, data, self.configuration(q))
+            scale = sum(
+                self.model.inertias[i].mass
+                * g0
+                * (1.0 + float(np.linalg.norm(data.oMi[i].act(self.model.inertias[i].lever))))
+                for i in range(1, self.model.njoints)
+            )
+            if float(np.max(np.abs(g), initial=0.0)) > 100.0 * self.nv * _EPS * max(scale, 1e-300):
+                free = False
+                break
+        self._gravity_free = free
+        return free
+
+    def limit_violations(self, q: npt.ArrayLike) -> list[tuple[str, str, float, float]]:
+        """``(joint, "lower" or "upper", limit, value)`` of each joint of ``q`` outside the URDF's limits.
+
+        A joint at its limit is within it (the comparison allows the round-off of the limit itself,
+        4 eps max(1, |limit|)); continuous joints have none.
+        """
+        qa = self.check_q(q)
+        lo, hi = self._limits
+        out = []
+        for k, name in enumerate(self.joint_names):
+            v = float(qa[k])
+            if v < lo[k] - 4.0 * _EPS * max(1.0, abs(lo[k])):
+                out.append((name, "lower", float(lo[k]), v))
+            elif v > hi[k] + 4.0 * _EPS * max(1.0, abs(hi[k])):
+                out.append((name, "upper", float(hi[k]), v))
+        return out
+
+    def check_within_limits(self, q: npt.ArrayLike, name: str = "q_c") -> np.ndarray:
+        """``q`` (:meth:`check_q`), refused where a joint lies outside its limits.
+
+        For a configuration the arm must reach and hold: a controller's equilibrium ``q_c``.
+
+        Raises:
+            JointLimitError: naming ``name``, each joint outside, its limit and its value.
+        """
+        qa = self.check_q(q, name)
+        bad = self.limit_violations(qa)
+        if bad:
+            raise JointLimitError(name, bad)
+        return qa
+
+    def notice_outside_limits(self, q: npt.ArrayLike, name: str = "q0") -> bool:
+        """A :class:`JointLimitNotice` where ``q`` lies outside the limits (a start the arm is pushed back from).
+
+        Returns:
+            True where the notice was logged now.
+        """
+        bad = self.limit_violations(q)
+        if not bad:
+            return False
+        parts = "; ".join(f"{j!r} = {v:.6g} beyond its {side} limit {lim:.6g}" for j, side, lim, v in bad)
+        return notify(
+            __name__,
+            JointLimitNotice,
+            (self.name, name, tuple(bad)),
+            f"{self.name}: {name} lies outside the URDF's joint limits: {parts} [rad or m]; the limits are not "
+            "modelled, so the arm starts where no real one can",
+        )
+
+    def gravity_beyond_effort(self, q: npt.ArrayLike) -> dict[str, tuple[float, float]]:
+        """``{joint: (g_i(q), effort limit)}`` of each joint whose gravity torque at ``q`` exceeds its limit.
+
+        ``g(q)`` is the torque that holds the arm still at ``q`` [N m or N]; a joint whose motor
+        cannot give it sags, whoever commands it (the controller's gravity term, or its spring).
+        """
+        qa = self.check_q(q)
+        g = self.gravity(qa)
+        limit = self.effort_limits
+        return {n: (float(g[k]), float(limit[k])) for k, n in enumerate(self.joint_names) if abs(g[k]) > limit[k]}
+
+    def notice_gravity_beyond_effort(self, q: npt.ArrayLike, name: str = "q_c") -> bool:
+        """A :class:`GravityEffortNotice` where gravity at ``q`` needs more than the effort limits (joints, torques).
+
+        Returns:
+            True where the notice was logged now.
+        """
+        over = self.gravity_beyond_effort(q)
+        if not over:
+            return False
+        parts = ", ".join(f"{j!r} {abs(g):.3g} N m > its effort limit {lim:.3g} N m" for j, (g, lim) in over.items())
+        return notify(
+            __name__,
+            GravityEffortNotice,
+            (self.name, name, tuple(np.round(np.asarray(q, dtype=float), 9).tolist())),
+            f"{self.name}: holding {name} against gravity needs {parts}; the arm sags there "
+            "(a torque limit from the URDF clips it): choose another configuration or check the URDF's masses",
+        )
+
+    def frame_id(self, name: str, argument: str = "frame", *, frame_type: str | None = None) -> int:
+        """Index of frame ``name``, of type ``frame_type`` when given.
+
+        A name that several frames share (a URDF link and a fixed joint of the same name) means the
+        link's ``BODY`` frame; ``frame_type`` (:data:`FRAME_TYPES`: "body", "joint", "fixed_joint",
+        "op_frame", "sensor") picks another.
+
+        Raises:
+            FrameNotFound: no frame of that name (and type); the message lists the frames.
+            InputError: an unknown ``frame_type``, or a name that several frames share, none of
+                them a body, without ``frame_type``.
+        """
+        if not isinstance(name, str):
             raise FrameNotFound(name, self.frame_names, argument)
-        fid: int = self.model.getFrameId(name)
-        return fid
+        if frame_type is not None and frame_type not in FRAME_TYPES:
+            raise InputError(f"frame_type: expected one of {', '.join(map(repr, FRAME_TYPES))}, got {frame_type!r}")
+        ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
+        if frame_type is not None:
+            wanted = FRAME_TYPES[frame_type]
+            ids = [i for i in ids if self.model.frames[i].type == wanted]
+            if not ids:
+                raise FrameNotFound(
+                    name,
+                    [f"{f.name} ({f.type.name.lower()})" for f in self.model.frames],
+                    argument,
+                    expected=f"a frame of type {frame_type!r} named {name!r}",
+                )
+        if not ids:
+            raise FrameNotFound(name, self.frame_names, argument)
+        if len(ids) > 1:
+            bodies = [i for i in ids if self.model.frames[i].type == pin.FrameType.BODY]
+            if len(bodies) == 1:
+                return bodies[0]
+            kinds = ", ".join(self.model.frames[i].type.name.lower() for i in ids)
+            raise InputError(
+                f"{argument}: expected a frame name that names one frame, got {name!r}, which names {len(ids)} "
+                f"frames ({kinds}) and no link: pass frame_type= one of them"
+            )
+        return ids[0]
+
+    def _frame_index(self, frame: int | str) -> int:
+        """``frame`` as a frame index: an index, or a name (:meth:`frame_id`)."""
+        if isinstance(frame, str):
+            return self.frame_id(frame)
+        if isinstance(frame, (int, np.integer)) and not isinstance(frame, bool) and 0 <= frame < self.model.nframes:
+            return int(frame)
+        raise InputError(f"frame: expected a frame name or index (0..{self.model.nframes - 1}), got {frame!r}")
 
     def add_point_frame(self, name: str, parent: str, offset: npt.ArrayLike = (0.0, 0.0, 0.0)) -> int:
         """Add an ``OP_FRAME`` named ``name`` on frame ``parent`` at ``offset`` [m] (in ``parent``).
@@ -326,9 +533,14 @@ class RobotModel:
         self._q_jac_key = key
         self._q_cached = None  # frame placements are not at q
 
-    def frame_jacobian(self, frame_id: int) -> np.ndarray:
-        """6 x nv Jacobian (linear; angular), ``LOCAL_WORLD_ALIGNED``, at the last ``update``."""
-        J: np.ndarray = pin.getFrameJacobian(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+    def frame_jacobian(self, frame: int | str) -> np.ndarray:
+        """6 x nv Jacobian (linear; angular), ``LOCAL_WORLD_ALIGNED``, at the last ``update``.
+
+        Args:
+            frame: the frame's name or index (:meth:`frame_id`).
+        """
+        fid = frame if type(frame) is int else self._frame_index(frame)
+        J: np.ndarray = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
         return J
 
     def stack_frame_jacobians(self, frame_ids: Sequence[int], out: np.ndarray) -> np.ndarray:
@@ -351,9 +563,9 @@ class RobotModel:
         J[:3] -= pin.skew(np.asarray(p_WP, dtype=float) - self.data.oMf[frame_id].translation) @ J[3:]
         return J
 
-    def frame_pose(self, frame_id: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(R_WF, p_WF)`` of the frame at the last ``update``."""
-        X = self.data.oMf[frame_id]
+    def frame_pose(self, frame: int | str) -> tuple[np.ndarray, np.ndarray]:
+        """``(R_WF, p_WF)`` of the frame (its name or index) at the last ``update``."""
+        X = self.data.oMf[frame if type(frame) is int else self._frame_index(frame)]
         return X.rotation.copy(), X.translation.copy()
 
     def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:

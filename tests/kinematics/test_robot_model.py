@@ -6,12 +6,15 @@ same URDF (an independent implementation), and Jacobians also with central finit
 
 from __future__ import annotations
 
+import logging
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import RobotModel, robots
+from multipoint_ctrl import RobotModel, notices, robots
 
 EPS = np.finfo(float).eps
 H = 1e-5  # central-difference step [rad]: truncation ~ H^2/6 * reach, round-off ~ eps/H * reach
@@ -334,3 +337,165 @@ def test_dynamics_do_not_disturb_kinematics(planar6, rng):
     robot.mass_matrix(q2)
     robot.gravity(q2)
     np.testing.assert_array_equal(robot.frame_jacobian(fid), before)  # not recomputed: exact
+
+
+# ---------------------------------------------------------------------- arms users bring (tiny URDFs)
+
+
+def tiny_arm(
+    tmp_path,
+    *,
+    tool: str = "<joint name='tool0' type='fixed'><parent link='link2'/><child link='tool0'/>"
+    "<origin xyz='0.5 0 0'/></joint><link name='tool0'/>",
+    effort: float = 30.0,
+    extra: str = "",
+) -> str:
+    """A two-joint spatial arm: joint1 about z, joint2 (the shoulder) about y at 0.3 m, a 10 kg link2
+    whose centre of mass is 0.47 m out along x (46.1 N m of gravity at joint2 with q = 0), effort limits
+    ``effort`` [N m], joint limits +-2 rad; ``tool`` adds a frame, ``extra`` more joints and links."""
+    text = f"""<robot name='tiny'>
+      <link name='base_link'/>
+      <link name='link1'><inertial><mass value='1'/>
+        <inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial></link>
+      <link name='link2'><inertial><origin xyz='0.47 0 0'/><mass value='10'/>
+        <inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial></link>
+      <joint name='joint1' type='revolute'><parent link='base_link'/><child link='link1'/><axis xyz='0 0 1'/>
+        <limit lower='-2' upper='2' effort='{effort}' velocity='1'/></joint>
+      <joint name='joint2' type='revolute'><parent link='link1'/><child link='link2'/><origin xyz='0 0 0.3'/>
+        <axis xyz='0 1 0'/><limit lower='-2' upper='2' effort='{effort}' velocity='1'/></joint>
+      {tool}
+      {extra}
+    </robot>"""
+    path = tmp_path / "tiny.urdf"
+    path.write_text(text)
+    return str(path)
+
+
+def test_ambiguous_frame_name_resolves_to_the_body(tmp_path):
+    """'tool0' is both a link (a BODY frame) and a fixed joint (a FIXED_JOINT frame): the body wins."""
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    matches = [f for f in robot.model.frames if f.name == "tool0"]
+    assert {f.type for f in matches} == {pin.FrameType.BODY, pin.FrameType.FIXED_JOINT}
+    fid = robot.frame_id("tool0")
+    assert robot.model.frames[fid].type == pin.FrameType.BODY
+    assert robot.model.frames[robot.frame_id("tool0", frame_type="fixed_joint")].type == pin.FrameType.FIXED_JOINT
+    assert robot.frame_names.count("tool0") == 1
+    assert len(robot.frame_names) == len(set(robot.frame_names))
+    with pytest.raises(mpc.FrameNotFound, match=r"^frame: expected a frame of type 'op_frame' named 'tool0'"):
+        robot.frame_id("tool0", frame_type="op_frame")
+    with pytest.raises(mpc.InputError, match=r"^frame_type: expected one of 'body', 'joint', .*got 'link'"):
+        robot.frame_id("tool0", frame_type="link")
+    # a point on it, and the Drake layer's name for it
+    p = mpc.CompliancePoint("hand", "tool0", axes="translation", compliance=[1e-3] * 3)
+    mp = mpc.MultiPointCompliance(robot, [p], null_compliance=0.1)
+    assert mp.jacobian(np.array([0.2, 0.3])).shape == (3, 2)
+
+
+def test_ambiguous_frame_name_without_a_body_is_a_clear_error(tmp_path):
+    """A revolute joint and a fixed joint cannot share a name, but a joint and an added frame can."""
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    robot.model.addFrame(pin.Frame("joint2", 2, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME), False)
+    robot.data = robot.model.createData()
+    with pytest.raises(
+        mpc.InputError, match=r"^frame: expected a frame name that names one frame, got 'joint2', which names 2 "
+    ) as info:
+        robot.frame_id("joint2")
+    assert "frame_type=" in str(info.value) and "Several frames" not in str(info.value)
+    assert robot.model.frames[robot.frame_id("joint2", frame_type="joint")].type == pin.FrameType.JOINT
+
+
+def test_frame_pose_and_jacobian_take_names(planar6, rng):
+    robot = planar6.copy()
+    q = rng.uniform(-1, 1, 6)
+    robot.update(q)
+    fid = robot.frame_id("tip")
+    R, p = robot.frame_pose("tip")
+    R_id, p_id = robot.frame_pose(fid)
+    np.testing.assert_array_equal(R, R_id)
+    np.testing.assert_array_equal(p, p_id)
+    np.testing.assert_array_equal(robot.frame_jacobian("tip"), robot.frame_jacobian(fid))
+    with pytest.raises(mpc.FrameNotFound, match="^frame: expected one of the model's frames, got 'tool9'"):
+        robot.frame_pose("tool9")
+    with pytest.raises(mpc.InputError, match=r"^frame: expected a frame name or index \(0\.\.15\), got 2\.5"):
+        robot.frame_jacobian(2.5)
+
+
+ROBOT_LOGGER = "multipoint_ctrl.kinematics.robot_model"
+
+
+@pytest.fixture
+def told(caplog):
+    """The notices logged by robot_model during the test (each cause afresh)."""
+    notices.forget()
+    caplog.set_level(logging.WARNING, logger=ROBOT_LOGGER)
+    yield lambda: [r for r in caplog.records if r.name == ROBOT_LOGGER]
+    notices.forget()
+
+
+def test_joint_limits_refuse_q_c_and_tell_of_q0(tmp_path, told):
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    np.testing.assert_array_equal(robot.check_within_limits(np.array([2.0, -2.0]), "q_c"), [2.0, -2.0])
+    with pytest.raises(mpc.JointLimitError) as info:
+        robot.check_within_limits(np.array([0.1, 2.5]), "q_c")
+    err = info.value
+    assert isinstance(err, mpc.InputError)
+    assert str(err) == (
+        "q_c: expected joint positions within the URDF's limits [rad or m], got 'joint2' = 2.5 beyond its upper limit 2"
+    )
+    assert err.violations == [("joint2", "upper", 2.0, 2.5)]
+    assert robot.limit_violations(np.array([-2.1, 0.0])) == [("joint1", "lower", -2.0, -2.1)]
+    assert robot.notice_outside_limits(np.array([-2.1, 0.0]), "q0")
+    assert not robot.notice_outside_limits(np.array([-2.1, 0.0]), "q0")  # once per cause
+    assert not robot.notice_outside_limits(np.zeros(2), "q0")
+    (record,) = told()
+    assert record.notice == "JointLimitNotice"
+    assert record.getMessage().startswith("tiny: q0 lies outside the URDF's joint limits: 'joint1' = -2.1 beyond its")
+    kinova = robots.load("kinova")  # continuous joints have no limits
+    assert kinova.limit_violations(np.array([10.0, 2.9, 1.3, -20.0, 1.4, 0.2])) == []
+
+
+def test_gravity_beyond_the_effort_limits_is_told(tmp_path, told):
+    """The shoulder (joint2) holds 10 kg at 0.47 m: 46.1 N m against a 30 N m limit at q = 0."""
+    robot = RobotModel.from_urdf(tiny_arm(tmp_path))
+    np.testing.assert_array_equal(robot.effort_limits, [30.0, 30.0])
+    over = robot.gravity_beyond_effort(np.zeros(2))
+    assert list(over) == ["joint2"]
+    g, limit = over["joint2"]
+    assert g == pytest.approx(-10 * 9.81 * 0.47, rel=1e-12) and limit == 30.0  # holds it up: about -y
+    assert robot.gravity_beyond_effort(np.array([0.0, np.pi / 2])) == {}  # the link hangs straight
+    assert robot.notice_gravity_beyond_effort(np.zeros(2), "q_c")
+    (record,) = told()
+    assert record.notice == "GravityEffortNotice"
+    assert re.match(
+        r"^tiny: holding q_c against gravity needs 'joint2' 46\.1 N m > its effort limit 30 N m", record.getMessage()
+    )
+    strong = RobotModel.from_urdf(tiny_arm(tmp_path, effort=50.0))
+    assert strong.gravity_beyond_effort(np.zeros(2)) == {}
+    for name in ("panda", "ur5", "xarm7", "kinova", "tiago_arm"):  # the known arms hold their home pose
+        arm = robots.load(name)
+        assert arm.gravity_beyond_effort(np.array(robots.ARMS[name].q_home)) == {}, name
+
+
+def test_from_urdf_tells_which_joints_it_took_with_a_gripper(tmp_path, told):
+    gripper = """<link name='finger'/>
+      <joint name='gripper_finger_joint' type='prismatic'><parent link='tool0'/><child link='finger'/>
+        <axis xyz='0 1 0'/><limit lower='0' upper='0.04' effort='20' velocity='0.1'/></joint>"""
+    path = tiny_arm(tmp_path, extra=gripper)
+    robot = RobotModel.from_urdf(path)
+    assert robot.joint_names == ["joint1", "joint2", "gripper_finger_joint"]
+    (record,) = told()
+    assert record.notice == "ArmJointsNotice"
+    text = record.getMessage()
+    assert text.startswith("tiny: took every moving joint as the arm (q): ['joint1', 'joint2', 'gripper_finger_joint']")
+    assert "'gripper_finger_joint' (a gripper, finger or wheel joint by its name)" in text
+    assert "joints=['joint1', 'joint2']" in text
+    RobotModel.from_urdf(path, joints=["joint1", "joint2"])
+    RobotModel.from_urdf(tiny_arm(tmp_path))
+    assert len(told()) == 1  # chosen joints, or no such joint: nothing to tell
+
+
+def test_gravity_free_arms(tmp_path, planar6):
+    """The paper's arms turn about the vertical: gravity never loads them; the spatial ones it does."""
+    assert planar6.gravity_free and robots.load("planar_7link").gravity_free
+    assert not RobotModel.from_urdf(tiny_arm(tmp_path)).gravity_free
+    assert not robots.load("ur5").gravity_free
