@@ -7,6 +7,8 @@ import json
 import pytest
 
 from multipoint_ctrl.apps import cli
+from multipoint_ctrl.apps.report import sweep as sweep_report
+from multipoint_ctrl.apps.sweep.run import read_records
 
 
 @pytest.mark.parametrize("command", [["reproduce"], ["demo", "panda"]])
@@ -155,3 +157,29 @@ def test_offline_export_prints_no_meshcat_server_line():
     )
     assert "listening for connections" in plain.stderr + plain.stdout  # the line the check looks for
     assert "listening for connections" not in ours.stderr + ours.stdout
+
+
+# ---------------------------------------------------------------------- sweep: scenarios on Dask
+SWEEP_DURATION = 0.4  # [s]: short runs; the pulse is over at 0.2 s
+
+
+def test_sweep_command_writes_table_figures_note_and_report(tmp_path):
+    out = tmp_path / "s"
+    argv = ["sweep", "--n", "3", "--space", "paper", "--out", str(out), "--workers", "1"]
+    assert cli.main([*argv, "--duration", str(SWEEP_DURATION), "--no-progress"]) == 0
+    assert len(read_records(out / "sweep.parquet")) == 3
+    for name in sweep_report.FILES.values():
+        assert (out / name).stat().st_size > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 3 and summary["errors"] == 0
+    assert summary["answer"] in (out / "report.html").read_text().replace("&#39;", "'")
+
+
+def test_sweep_command_takes_a_time_limit_per_run(tmp_path):
+    out = tmp_path / "t"
+    argv = ["sweep", "--n", "2", "--space", "paper", "--out", str(out), "--workers", "1", "--no-progress"]
+    assert cli.main([*argv, "--duration", str(SWEEP_DURATION), "--time-limit", "0.001"]) == 0
+    assert {r["status"] for r in read_records(out / "sweep.parquet")} == {"timeout"}
+    assert json.loads((out / "summary.json").read_text())["answer"].startswith("No valid run among 2")
+    with pytest.raises(SystemExit, match="--time-limit expects a positive time"):
+        cli.main([*argv, "--time-limit", "-1"])

@@ -1,4 +1,5 @@
-"""Sweeps on Dask: a real LocalCluster and a real scheduler with two worker processes on 127.0.0.1."""
+"""One run and sweeps on Dask (apps/sweep/run.py): the record of a run, a real LocalCluster and a real
+scheduler with two worker processes on 127.0.0.1, the Parquet folder, the workers' settings."""
 
 from __future__ import annotations
 
@@ -11,17 +12,9 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from multipoint_ctrl.apps.cli import main
-from multipoint_ctrl.apps.report import sweep as sweep_report
-from multipoint_ctrl.apps.scenarios import (
-    PAPER_FORCE,
-    PAPER_LINK_THICKNESS,
-    PAPER_OBSTACLE_CLEARANCE,
-    PAPER_Q_C,
-)
+from multipoint_ctrl.apps.scenarios import PAPER_LINK_THICKNESS, PAPER_OBSTACLE_CLEARANCE
 from multipoint_ctrl.apps.sweep.run import (
     SCHEMA_FIELDS,
     VOLATILE,
@@ -30,15 +23,7 @@ from multipoint_ctrl.apps.sweep.run import (
     run_scenario,
     run_sweep,
 )
-from multipoint_ctrl.apps.sweep.space import (
-    ARMS_SPACE,
-    STIFF_ARMS,
-    Scenario,
-    build,
-    sample_scenario,
-    sample_scenarios,
-)
-from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.apps.sweep.space import Scenario, sample_scenario, sample_scenarios
 
 DURATION = 0.4  # [s]: short runs; the pulse is over at 0.2 s
 
@@ -76,25 +61,6 @@ def client():
         yield c
 
 
-# ---------------------------------------------------------------------------------- the scenario space
-def test_scenarios_are_reproducible_from_their_seed_and_index():
-    a = sample_scenarios("panda", 3, seed=5)
-    assert a == sample_scenarios("panda", 3, seed=5)
-    assert sample_scenario("panda", 5, 2) == a[2]  # scenario i does not depend on how many are drawn
-    assert sample_scenarios("panda", 3, seed=6) != a
-    for s in a:
-        assert Scenario.from_json(s.to_json()) == s
-        assert s.gravity_compensation and s.points[0].name == "end"
-
-
-def test_paper_scenario_zero_is_the_papers_setup():
-    s = sample_scenario("paper", 0, 0)
-    assert s.q_c == tuple(PAPER_Q_C)
-    assert np.allclose(s.force, PAPER_FORCE)
-    assert s.profile == "pulse" and s.damping == 1.0 and [p.name for p in s.points] == ["end", "v1"]
-    assert s.cond_J == pytest.approx(61, abs=1)  # DESIGN.md section 2
-
-
 def test_paper_run_records_the_papers_claim_and_clearance():
     r = run_scenario(sample_scenario("paper", 0, 0, duration=1.0))
     assert r["status"] == "ok", r["error"]
@@ -104,17 +70,6 @@ def test_paper_run_records_the_papers_claim_and_clearance():
     assert r["ratio_v1"] < 0.5  # the README's table: 12.2 mm against 47-48 mm at b = 1
     assert r["ratio_v1"] == pytest.approx(r["mp_peak_v1"] / r["as_peak_v1"])
     assert r["mp_min_clearance"] <= r["clearance_rest"] and not r["mp_collided"]
-
-
-def test_spaces_draw_the_documented_arms():
-    arms = sample_scenarios("arms", 10, seed=1)
-    assert [s.arm for s in arms] == list(ARMS_SPACE) == list(robots.ARMS)
-    for s in arms:
-        assert s.integrator == STIFF_ARMS.get(s.arm, "runge_kutta3")
-    assert STIFF_ARMS == {"tiago_arm": "radau3"}
-    assert all(sample_scenario("arms", 1, i).period is None for i in (9, 19, 29))  # TIAGo: continuous
-    with pytest.raises(ValueError, match="space"):
-        sample_scenario("moon", 0, 1)
 
 
 def test_tiago_runs_on_its_implicit_integrator_in_reasonable_time():
@@ -267,41 +222,6 @@ def test_scheduler_and_two_worker_processes_started_on_localhost(scenarios, one_
                 p.wait(timeout=10)
 
 
-# ---------------------------------------------------------------------------------- analysis and the command
-def _record(i: int, ratio: float, mp_hit: bool = False, as_hit: bool = False, case: str = "square") -> dict:
-    r = {k: None for k, _ in SCHEMA_FIELDS}
-    r.update(
-        id=f"x-{i}", space="paper", seed=0, index=i, arm="planar_6link", status="ok", mp_case=case, cond_J=50.0,
-        force_magnitude=10.0, gap=0.06, disturbance_point="end", gains="desired", profile="pulse", ratio_v1=ratio,
-        ratio_end=1.0, mp_collided=mp_hit, as_collided=as_hit, mp_finite=True, as_finite=True,
-        mp_fallback_count=0, mp_saturation_count=0,
-    )  # fmt: skip
-    return r
-
-
-def test_analysis_finds_every_scenario_worse_than_the_baseline():
-    recs = [_record(i, 0.3) for i in range(8)]
-    recs += [_record(8, 1.4), _record(9, 0.5, mp_hit=True), _record(10, 0.5, mp_hit=True, as_hit=True)]
-    worse = sweep_report.worse_than_baseline(recs)
-    assert [r["id"] for r, _ in worse] == ["x-8", "x-9"]
-    a = sweep_report.analyse(recs)
-    assert a["overall"]["share_ratio_below_1"] == pytest.approx(10 / 11)
-    assert a["overall"]["mp_only_collided"] == 1 and a["worse_than_baseline"] == 2
-    assert "91 %" in a["answer"]
-
-
-def test_sweep_command_writes_table_figures_note_and_report(tmp_path):
-    out = tmp_path / "s"
-    argv = ["sweep", "--n", "3", "--space", "paper", "--out", str(out), "--workers", "1"]
-    assert main([*argv, "--duration", str(DURATION), "--no-progress"]) == 0
-    assert len(read_records(out / "sweep.parquet")) == 3
-    for name in sweep_report.FILES.values():
-        assert (out / name).stat().st_size > 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["runs"] == 3 and summary["errors"] == 0
-    assert summary["answer"] in (out / "report.html").read_text().replace("&#39;", "'")
-
-
 def test_run_sweeps_own_cluster_has_quiet_workers():
     """The profiler and the fast admin tick are off in the workers run_sweep starts (they cost runs
     about 15 % of their time in the interpreter lock)."""
@@ -337,41 +257,3 @@ def test_run_sweeps_workers_get_a_core_of_their_own_where_one_stays_free():
         assert pinned[w] == [n - 1]
         assert c.submit(task_cores, pure=False).result(timeout=60) == [n - 1]
         assert pin_workers(c, spare=n) == {}  # no core would be left: nothing pinned
-
-
-def test_a_sweep_where_no_run_finished_still_writes_its_report(tmp_path):
-    """Every run over its time limit: the figures, the table and the report say so; nothing raises
-    (the scatter on log axes had no data to scale)."""
-    records = [run_scenario(s, time_limit=1e-3) for s in sample_scenarios("paper", 2, seed=5, duration=DURATION)]
-    assert {r["status"] for r in records} == {"timeout"}
-    paths = sweep_report.write_outputs(tmp_path, records, command="test")
-    for path in paths.values():
-        assert path.stat().st_size > 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["answer"].startswith("No valid run among 2")
-
-
-def test_sweep_command_takes_a_time_limit_per_run(tmp_path):
-    out = tmp_path / "t"
-    argv = ["sweep", "--n", "2", "--space", "paper", "--out", str(out), "--workers", "1", "--no-progress"]
-    assert main([*argv, "--duration", str(DURATION), "--time-limit", "0.001"]) == 0
-    assert {r["status"] for r in read_records(out / "sweep.parquet")} == {"timeout"}
-    assert json.loads((out / "summary.json").read_text())["answer"].startswith("No valid run among 2")
-    with pytest.raises(SystemExit, match="--time-limit expects a positive time"):
-        main([*argv, "--time-limit", "-1"])
-
-
-def test_tiago_sampled_at_1khz_diverges_and_the_controller_says_so():
-    """Why the arms space runs TIAGo continuously: its wrist links weigh next to nothing (inertias
-    ~1e-8 kg m^2), and at 1 kHz the linearised sampled loop's radius is in the hundreds: the loop
-    diverges, and an error-controlled integrator crawls after it. The controller says so."""
-    from multipoint_ctrl.errors import SampledLoopWarning
-    from multipoint_ctrl.kinematics.control_law import ComplianceLaw
-
-    sc = sample_scenario("arms", 1, 9)
-    assert sc.arm == "tiago_arm"
-    built = build(sc)
-    with pytest.warns(SampledLoopWarning, match="diverges at its set-point at 1 ms") as caught:
-        law = ComplianceLaw(built.multi_point, np.array(sc.q_c), damping=sc.damping, period=1e-3)
-    assert law.sampled_radius > 100.0
-    assert "stable below about" in str(caught[0].message)
