@@ -1,0 +1,229 @@
+"""Matplotlib figures of the experiments (apps/report/figures.py): files written, and the figures' axes, labels
+and data read back from matplotlib's objects.
+
+The functions return the PNG's path; the figure itself is caught on its way to ``savefig``.
+Drawn data are the inputs times a unit factor (1e3 for mm, 180/pi for degrees), so they compare to
+a few ulps: rtol 1e-12.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import textwrap
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from multipoint_ctrl.apps.report.figures import DEG, MM, plot_clearance, plot_response, plot_sweep
+
+RTOL = 1e-12
+
+
+@contextlib.contextmanager
+def _recording_savefig():
+    figures: list[Figure] = []
+    savefig = Figure.savefig
+
+    def recording(self, *args, **kwargs):
+        figures.append(self)
+        return savefig(self, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Figure, "savefig", recording)
+        yield figures
+
+
+@pytest.fixture
+def saved():
+    """The figures saved during the test, in order (each is still whole after ``plt.close``)."""
+    with _recording_savefig() as figures:
+        yield figures
+
+
+def _is_png(path) -> bool:
+    return path.is_file() and path.stat().st_size > 1000 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _line(ax, label: str):
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label() == label]
+    return line
+
+
+# ---------------------------------------------------------------------------------- plot_response
+def _run(scale: float, n: int = 11) -> dict:
+    t = np.linspace(0.0, 1.0, n)
+    s = np.sin(np.pi * t)
+    chain = np.stack([np.column_stack((0.2 * np.arange(7), scale * s[i] * np.arange(7) / 60)) for i in range(n)])
+    return {
+        "t": t,
+        "chain_xy": chain,  # (n, 7, 2) [m]
+        "displacements": {
+            "end": np.column_stack((0.01 * scale * s, -0.02 * scale * s, 0.05 * scale * s)),
+            "v1": np.column_stack((0.002 * scale * s, 0.004 * scale * s, 0.01 * scale * s)),
+        },
+        "row_names": {"end": ("x", "y", "rz"), "v1": ("x", "y", "rz")},
+        "virtual_xy": chain[:, 3],
+    }
+
+
+@pytest.fixture(scope="module")
+def response(tmp_path_factory):
+    """``(path, figure, runs, obstacle)`` of one Fig. 4/5 analogue of two synthetic runs (drawn once: ~1 s)."""
+    runs = {"multi-point": _run(1.0), "active stiffness": _run(3.0)}
+    box = np.array([[0.2, 0.1], [0.3, 0.1], [0.3, 0.2], [0.2, 0.2]])
+    out = tmp_path_factory.mktemp("response")
+    with _recording_savefig() as saved:
+        path = plot_response(out / "sub" / "fig.png", runs, obstacles=[box], title="Multi-point control wins")
+    (fig,) = saved
+    return out, path, fig, runs, box
+
+
+def test_the_response_figure_is_written_with_one_column_per_controller(response):
+    out, path, fig, _, _ = response
+    assert path == out / "sub" / "fig.png" and _is_png(path)  # its folder made
+    axes = np.array(fig.axes).reshape(4, 2)
+    assert [ax.get_title() for ax in axes[:, 0]] == [
+        "(a) multi-point",
+        "(c) end-point translation, multi-point",
+        "(e) virtual end-point translation, multi-point",
+        "(g) rotation, multi-point",
+    ]
+    assert axes[0, 1].get_title() == "(b) active stiffness"
+    assert (axes[0, 0].get_xlabel(), axes[0, 0].get_ylabel()) == ("x [mm]", "y [mm]")
+    assert [ax.get_ylabel() for ax in axes[1:, 1]] == [
+        "end-point translation [mm]",
+        "virtual end-point translation [mm]",
+        "rotation [deg]",
+    ]
+    assert all(ax.get_xlabel() == "t [s]" for ax in axes[1:].ravel())
+    assert fig.get_suptitle() == "Multi-point control wins"
+
+
+def test_the_response_draws_translations_in_mm_and_rotations_in_degrees(response):
+    _, _, fig, runs, _ = response
+    axes = np.array(fig.axes).reshape(4, 2)
+    for c, run in enumerate(runs.values()):
+        end, v1 = run["displacements"]["end"], run["displacements"]["v1"]
+        # rows the points do not have (z) are left out
+        assert [ln.get_label() for ln in axes[1, c].get_lines()[:2]] == ["end-point x", "end-point y"]
+        np.testing.assert_allclose(_line(axes[1, c], "end-point x").get_ydata(), end[:, 0] * 1e3, rtol=RTOL)
+        np.testing.assert_allclose(_line(axes[1, c], "end-point y").get_ydata(), end[:, 1] * 1e3, rtol=RTOL)
+        np.testing.assert_allclose(_line(axes[2, c], "virtual y").get_ydata(), v1[:, 1] * 1e3, rtol=RTOL)
+        np.testing.assert_allclose(_line(axes[3, c], "end-point φ").get_ydata(), end[:, 2] * 180 / np.pi, rtol=RTOL)
+        np.testing.assert_allclose(_line(axes[3, c], "virtual φ").get_ydata(), v1[:, 2] * 180 / np.pi, rtol=RTOL)
+        np.testing.assert_allclose(_line(axes[3, c], "virtual φ").get_xdata(), run["t"], rtol=RTOL)
+    assert (MM, DEG) == (1e3, pytest.approx(180 / np.pi, rel=1e-15))
+
+
+def test_the_response_shares_each_rows_axes_across_the_columns(response):
+    _, _, fig, _, _ = response
+    axes = np.array(fig.axes).reshape(4, 2)
+    for left, right in axes:
+        assert left.get_xlim() == right.get_xlim() and left.get_ylim() == right.get_ylim()
+    # the larger run (active stiffness, 3x) sets the range of the end-point row
+    assert axes[1, 0].get_ylim()[0] <= -0.02 * 3 * 1e3
+
+
+def test_the_response_stick_figures_obstacles_and_virtual_path(response):
+    _, _, fig, runs, box = response
+    ax = fig.axes[0]
+    run = runs["multi-point"]
+    (patch,) = ax.patches
+    np.testing.assert_allclose(patch.get_xy()[:4], box * 1e3, rtol=RTOL)  # the obstacle, in mm
+    sticks = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    # 8 snapshots of 11 samples: samples 0, 1, 2, 4, 5, 7, 8, 10 (evenly spread, first and last)
+    assert len(sticks) == 8
+    np.testing.assert_allclose(sticks[0].get_xydata(), run["chain_xy"][0] * 1e3, rtol=RTOL)
+    np.testing.assert_allclose(sticks[3].get_xydata(), run["chain_xy"][4] * 1e3, rtol=RTOL)
+    np.testing.assert_allclose(sticks[-1].get_xydata(), run["chain_xy"][-1] * 1e3, rtol=RTOL)
+    assert [s.get_label() for s in sticks if not s.get_label().startswith("_")] == [
+        "arm at t = 0.0 s",
+        "arm at t = 1.0 s",
+    ]
+    path = _line(ax, "virtual end-point path")
+    np.testing.assert_allclose(path.get_xydata(), run["virtual_xy"] * 1e3, rtol=RTOL)
+
+
+# ---------------------------------------------------------------------------------- plot_sweep
+def _sweep_rows(clearance: bool = True) -> list[dict]:
+    rows = []
+    for profile, sign in (("pulse", 1.0), ("step", -1.0)):
+        for b in (2.0, 0.5, 1.0):  # out of order: the lines are drawn in damping order
+            for ctrl, null, peak, clear in (("multi-point", None, 0.01, 0.02), ("active stiffness", 0.1, 0.05, -0.01)):
+                r = {"profile": profile, "controller": ctrl, "damping": b, "null_compliance": null,
+                     "peak_virtual_y": sign * peak / b}  # fmt: skip
+                if clearance:
+                    r["min_clearance"] = clear * b
+                rows.append(r)
+    return rows
+
+
+def test_the_sweep_figure_draws_peaks_and_clearances_against_damping(saved, tmp_path):
+    path = plot_sweep(
+        tmp_path / "s.png", _sweep_rows(), title="Multi-point stays", clearance_at_rest=0.035, floor=-0.065
+    )
+    assert _is_png(path)
+    (fig,) = saved
+    axes = np.array(fig.axes).reshape(2, 2)
+    assert [ax.get_title() for ax in axes.ravel()] == [
+        "(a) peak |y_v1|, pulse",
+        "(b) peak |y_v1|, step",
+        "(c) minimum link-obstacle clearance, pulse",
+        "(d) minimum link-obstacle clearance, step",
+    ]
+    assert axes[0, 0].get_ylabel() == "peak |y_v1| towards the obstacles [mm]"
+    assert axes[1, 1].get_ylabel() == "minimum clearance [mm] (< 0: collision)"
+    assert [ax.get_xlabel() for ax in axes[1]] == ["damping B_j = b I, b [N m s/rad]"] * 2
+    b = np.array([0.5, 1.0, 2.0])
+    for c in range(2):  # |peak| in mm, whatever its sign (the step's are negative here)
+        curves = sorted(ln.get_ydata().tolist() for ln in axes[0, c].get_lines())
+        assert curves == [pytest.approx(10 / b, rel=RTOL), pytest.approx(50 / b, rel=RTOL)]
+        assert all(ln.get_xdata().tolist() == b.tolist() for ln in axes[0, c].get_lines())
+        assert axes[0, c].get_ylim()[0] == 0.0
+        levels = sorted(np.asarray(ln.get_ydata(), dtype=float).tolist() for ln in axes[1, c].get_lines())
+        assert levels == [[-65.0, -65.0], pytest.approx(-10 * b, rel=RTOL), [0.0, 0.0], pytest.approx(20 * b, rel=RTOL),
+                          pytest.approx([35.0, 35.0], rel=RTOL)]  # fmt: skip
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "active stiffness (null 0.1 rad/(N m))",
+        "multi-point",
+        "contact (clearance 0)",
+        "clearance at rest (35 mm)",
+        "floor -65 mm: a link fully inside an obstacle",
+    ]
+    assert fig.get_suptitle() == "Multi-point stays"
+
+
+def test_the_sweep_figure_without_clearances_has_one_row(saved, tmp_path):
+    assert _is_png(plot_sweep(tmp_path / "s.png", _sweep_rows(clearance=False)))
+    (fig,) = saved
+    assert len(fig.axes) == 2
+    assert [ax.get_xlabel() for ax in fig.axes] == ["damping B_j = b I, b [N m s/rad]"] * 2
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [
+        "active stiffness (null 0.1 rad/(N m))",
+        "multi-point",
+    ]
+    assert fig.get_suptitle() == ""
+
+
+# ---------------------------------------------------------------------------------- plot_clearance
+def test_the_clearance_figure_draws_each_controller_in_mm_with_its_minimum(saved, tmp_path):
+    t = np.linspace(0.0, 2.0, 21)
+    series = {"multi-point": (t, 0.035 - 0.01 * np.sin(t)), "active stiffness": (t, 0.035 - 0.05 * np.sin(t))}
+    title = "Only active stiffness control reaches the obstacles under the pulse; multi-point control keeps 25 mm"
+    path = plot_clearance(tmp_path / "c.png", series, title=title)
+    assert _is_png(path)
+    (fig,) = saved
+    (ax,) = fig.axes
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("t [s]", "minimum clearance [mm] (< 0: collision)")
+    assert ax.get_title() == textwrap.fill(title, 70) and "\n" in ax.get_title()
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    m_mp, m_as = (1e3 * float(np.min(d)) for _, d in series.values())
+    assert labels == [
+        f"multi-point (min {m_mp:.1f} mm)",
+        f"active stiffness (min {m_as:.1f} mm)",
+        "contact (clearance 0)",
+    ]
+    assert labels[:2] == ["multi-point (min 25.0 mm)", "active stiffness (min -15.0 mm)"]  # sin(1.6) = 0.99957
+    np.testing.assert_allclose(_line(ax, labels[1]).get_ydata(), series["active stiffness"][1] * 1e3, rtol=RTOL)
