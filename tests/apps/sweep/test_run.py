@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -18,12 +19,14 @@ from multipoint_ctrl.apps.scenarios import PAPER_LINK_THICKNESS, PAPER_OBSTACLE_
 from multipoint_ctrl.apps.sweep.run import (
     SCHEMA_FIELDS,
     VOLATILE,
+    error_record,
     finished_ids,
     read_records,
     run_scenario,
     run_sweep,
 )
 from multipoint_ctrl.apps.sweep.space import Scenario, sample_scenario, sample_scenarios
+from multipoint_ctrl.errors import InputError
 
 DURATION = 0.4  # [s]: short runs; the pulse is over at 0.2 s
 
@@ -104,6 +107,71 @@ def test_a_run_over_its_time_limit_is_recorded_as_a_timeout():
     assert "with the 'mp' loop at" in r["error"]
     assert r["mp_peak_end"] is None and Scenario.from_json(r["scenario"]) == sc
     assert run_scenario(sc, time_limit=0.0)["error"].startswith("InputError: time_limit: expected a positive")
+
+
+def test_a_record_holds_every_column_and_what_the_runs_gave(scenarios, one_by_one):
+    """The records of the scenarios run here: every column of SCHEMA_FIELDS, the scenario's own columns, the
+    ratios of the peaks they hold, this process as the worker."""
+    names = [n for n, _ in SCHEMA_FIELDS]
+    for sc in scenarios:
+        r = one_by_one[sc.id]
+        assert list(r) == names and r["status"] == "ok" and r["error"] is None, r["error"]
+        assert (r["id"], r["arm"], r["m"], r["n_points"]) == (sc.id, sc.arm, len(sc.q_c), len(sc.points))
+        assert r["rows"] == sum(len(p.compliance) for p in sc.points)
+        assert (r["gap"], r["damping"], r["profile"], r["duration"]) == (sc.gap, sc.damping, sc.profile, DURATION)
+        assert Scenario.from_json(r["scenario"]) == sc
+        for ratio, num, den in (("ratio_v1", "mp_peak_v1", "as_peak_v1"), ("ratio_end", "mp_peak_end", "as_peak_end"),
+                                ("ratio_v1_settled", "mp_settled_v1", "as_settled_v1")):  # fmt: skip
+            assert r[ratio] == pytest.approx(r[num] / r[den], rel=1e-15), ratio
+        assert r["mp_finite"] and r["as_finite"] and 0.0 < r["mp_max_abs_tau"]
+        assert r["mp_collided"] == (r["mp_min_clearance"] < 0.0 <= r["clearance_rest"])
+        assert r["worker"] == f"{socket.gethostname()}:{os.getpid()}"
+        if len(sc.points) < 3:
+            assert r["mp_peak_v2"] is None and r["mp_settled_v2"] is None  # no such point: no number
+
+
+def test_a_run_that_raises_is_an_error_record_and_does_not_raise():
+    sc = sample_scenario("paper", 0, 0, duration=DURATION)
+    bad = dataclasses.replace(sc, id="bad-1", points=(sc.points[0], dataclasses.replace(sc.points[1], frame="nope")))
+    clock = TickingClock(0.5)
+    r = run_scenario(bad, clock=clock)
+    assert list(r) == [n for n, _ in SCHEMA_FIELDS]
+    assert r["status"] == "error"
+    assert r["error"].startswith("FrameNotFound: points['v1'].frame: expected one of the model's frames, got 'nope'")
+    assert "\nTraceback (most recent call last):\n" in r["error"]  # and the last frames of its traceback
+    assert r["error"].count('\n  File "') <= 4
+    assert r["wall_time"] == pytest.approx(clock.now - 0.5)  # first read to last, on the injected clock
+    assert r["mp_case"] is None and r["ratio_v1"] is None and r["id"] == "bad-1"
+    assert Scenario.from_json(r["scenario"]) == bad
+
+
+def test_records_are_read_one_per_id_the_last_part_winning_in_scenario_order(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = pa.schema([(n, getattr(pa, "bool_" if t == "bool" else t)()) for n, t in SCHEMA_FIELDS])
+    first = [sample_scenario("paper", 7, i, duration=DURATION) for i in (2, 0, 1)]
+    arms = sample_scenario("arms", 7, 0, duration=DURATION)
+    parts = [
+        [error_record(sc, RuntimeError("first")) for sc in first],
+        [error_record(first[0], RuntimeError("again")), error_record(arms, RuntimeError("arms"))],
+    ]
+    assert read_records(tmp_path / "none") == [] and finished_ids(tmp_path / "none") == set()
+    for k, recs in enumerate(parts):
+        pq.write_table(pa.Table.from_pylist(recs, schema=schema), tmp_path / f"part-{k:05d}.parquet")
+    (tmp_path / ".part-00002.parquet.123.tmp").write_bytes(b"half a file")  # a writer stopped mid-way
+    recs = read_records(tmp_path)
+    assert [r["id"] for r in recs] == [arms.id] + [f"paper-s7-00000{i}" for i in (0, 1, 2)]  # (space, seed, index)
+    by_id = {r["id"]: r for r in recs}
+    assert by_id[first[0].id]["error"].startswith("RuntimeError: again")  # recorded twice: the last part's
+    assert by_id[first[1].id]["error"].startswith("RuntimeError: first")
+    assert finished_ids(tmp_path) == {arms.id, *(s.id for s in first)}
+    assert Scenario.from_json(by_id[arms.id]["scenario"]) == arms
+
+
+def test_a_client_of_no_known_kind_is_refused(scenarios):
+    with pytest.raises(InputError, match="client: expected None, a scheduler address or a dask.distributed.Client"):
+        run_sweep(scenarios[:1], 42, progress=False)
 
 
 # ---------------------------------------------------------------------------------- on Dask
