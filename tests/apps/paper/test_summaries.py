@@ -91,7 +91,7 @@ def test_the_ratio_lines_give_both_peaks_in_mm_and_their_ratio():
     pattern = re.compile(
         r"  (\w+) +B_j = (\S+) I N m s/rad, baseline null compliance (\S+) rad/\(N m\): +(\S+) mm / +(\S+) mm = (\S+)"
     )
-    got = [pattern.fullmatch(line).groups() for line in lines]  # type: ignore[union-attr]
+    got = [pattern.fullmatch(line).groups() for line in lines]
     assert got == [("pulse", "1", "0.1", "12.2", "48.2", "0.254"), ("step", "0.5", "0.02", "121.1", "539.0", "0.225")]
 
 
