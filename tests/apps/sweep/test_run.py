@@ -1,4 +1,5 @@
-"""Sweeps on Dask: a real LocalCluster and a real scheduler with two worker processes on 127.0.0.1."""
+"""One run and sweeps on Dask (apps/sweep/run.py): the record of a run, a real LocalCluster and a real
+scheduler with two worker processes on 127.0.0.1, the Parquet folder, the workers' settings."""
 
 from __future__ import annotations
 
@@ -6,39 +7,26 @@ import dataclasses
 import json
 import math
 import os
+import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from multipoint_ctrl.apps.cli import main
-from multipoint_ctrl.apps.report import sweep as sweep_report
-from multipoint_ctrl.apps.scenarios import (
-    PAPER_FORCE,
-    PAPER_LINK_THICKNESS,
-    PAPER_OBSTACLE_CLEARANCE,
-    PAPER_Q_C,
-)
+from multipoint_ctrl.apps.scenarios import PAPER_LINK_THICKNESS, PAPER_OBSTACLE_CLEARANCE
 from multipoint_ctrl.apps.sweep.run import (
     SCHEMA_FIELDS,
     VOLATILE,
+    error_record,
     finished_ids,
     read_records,
     run_scenario,
     run_sweep,
 )
-from multipoint_ctrl.apps.sweep.space import (
-    ARMS_SPACE,
-    STIFF_ARMS,
-    Scenario,
-    build,
-    sample_scenario,
-    sample_scenarios,
-)
-from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.apps.sweep.space import Scenario, sample_scenario, sample_scenarios
+from multipoint_ctrl.errors import InputError
 
 DURATION = 0.4  # [s]: short runs; the pulse is over at 0.2 s
 
@@ -76,25 +64,6 @@ def client():
         yield c
 
 
-# ---------------------------------------------------------------------------------- the scenario space
-def test_scenarios_are_reproducible_from_their_seed_and_index():
-    a = sample_scenarios("panda", 3, seed=5)
-    assert a == sample_scenarios("panda", 3, seed=5)
-    assert sample_scenario("panda", 5, 2) == a[2]  # scenario i does not depend on how many are drawn
-    assert sample_scenarios("panda", 3, seed=6) != a
-    for s in a:
-        assert Scenario.from_json(s.to_json()) == s
-        assert s.gravity_compensation and s.points[0].name == "end"
-
-
-def test_paper_scenario_zero_is_the_papers_setup():
-    s = sample_scenario("paper", 0, 0)
-    assert s.q_c == tuple(PAPER_Q_C)
-    assert np.allclose(s.force, PAPER_FORCE)
-    assert s.profile == "pulse" and s.damping == 1.0 and [p.name for p in s.points] == ["end", "v1"]
-    assert s.cond_J == pytest.approx(61, abs=1)  # DESIGN.md section 2
-
-
 def test_paper_run_records_the_papers_claim_and_clearance():
     r = run_scenario(sample_scenario("paper", 0, 0, duration=1.0))
     assert r["status"] == "ok", r["error"]
@@ -104,17 +73,6 @@ def test_paper_run_records_the_papers_claim_and_clearance():
     assert r["ratio_v1"] < 0.5  # the README's table: 12.2 mm against 47-48 mm at b = 1
     assert r["ratio_v1"] == pytest.approx(r["mp_peak_v1"] / r["as_peak_v1"])
     assert r["mp_min_clearance"] <= r["clearance_rest"] and not r["mp_collided"]
-
-
-def test_spaces_draw_the_documented_arms():
-    arms = sample_scenarios("arms", 10, seed=1)
-    assert [s.arm for s in arms] == list(ARMS_SPACE) == list(robots.ARMS)
-    for s in arms:
-        assert s.integrator == STIFF_ARMS.get(s.arm, "runge_kutta3")
-    assert STIFF_ARMS == {"tiago_arm": "radau3"}
-    assert all(sample_scenario("arms", 1, i).period is None for i in (9, 19, 29))  # TIAGo: continuous
-    with pytest.raises(ValueError, match="space"):
-        sample_scenario("moon", 0, 1)
 
 
 def test_tiago_runs_on_its_implicit_integrator_in_reasonable_time():
@@ -149,6 +107,71 @@ def test_a_run_over_its_time_limit_is_recorded_as_a_timeout():
     assert "with the 'mp' loop at" in r["error"]
     assert r["mp_peak_end"] is None and Scenario.from_json(r["scenario"]) == sc
     assert run_scenario(sc, time_limit=0.0)["error"].startswith("InputError: time_limit: expected a positive")
+
+
+def test_a_record_holds_every_column_and_what_the_runs_gave(scenarios, one_by_one):
+    """The records of the scenarios run here: every column of SCHEMA_FIELDS, the scenario's own columns, the
+    ratios of the peaks they hold, this process as the worker."""
+    names = [n for n, _ in SCHEMA_FIELDS]
+    for sc in scenarios:
+        r = one_by_one[sc.id]
+        assert list(r) == names and r["status"] == "ok" and r["error"] is None, r["error"]
+        assert (r["id"], r["arm"], r["m"], r["n_points"]) == (sc.id, sc.arm, len(sc.q_c), len(sc.points))
+        assert r["rows"] == sum(len(p.compliance) for p in sc.points)
+        assert (r["gap"], r["damping"], r["profile"], r["duration"]) == (sc.gap, sc.damping, sc.profile, DURATION)
+        assert Scenario.from_json(r["scenario"]) == sc
+        for ratio, num, den in (("ratio_v1", "mp_peak_v1", "as_peak_v1"), ("ratio_end", "mp_peak_end", "as_peak_end"),
+                                ("ratio_v1_settled", "mp_settled_v1", "as_settled_v1")):  # fmt: skip
+            assert r[ratio] == pytest.approx(r[num] / r[den], rel=1e-15), ratio
+        assert r["mp_finite"] and r["as_finite"] and 0.0 < r["mp_max_abs_tau"]
+        assert r["mp_collided"] == (r["mp_min_clearance"] < 0.0 <= r["clearance_rest"])
+        assert r["worker"] == f"{socket.gethostname()}:{os.getpid()}"
+        if len(sc.points) < 3:
+            assert r["mp_peak_v2"] is None and r["mp_settled_v2"] is None  # no such point: no number
+
+
+def test_a_run_that_raises_is_an_error_record_and_does_not_raise():
+    sc = sample_scenario("paper", 0, 0, duration=DURATION)
+    bad = dataclasses.replace(sc, id="bad-1", points=(sc.points[0], dataclasses.replace(sc.points[1], frame="nope")))
+    clock = TickingClock(0.5)
+    r = run_scenario(bad, clock=clock)
+    assert list(r) == [n for n, _ in SCHEMA_FIELDS]
+    assert r["status"] == "error"
+    assert r["error"].startswith("FrameNotFound: points['v1'].frame: expected one of the model's frames, got 'nope'")
+    assert "\nTraceback (most recent call last):\n" in r["error"]  # and the last frames of its traceback
+    assert r["error"].count('\n  File "') <= 4
+    assert r["wall_time"] == pytest.approx(clock.now - 0.5)  # first read to last, on the injected clock
+    assert r["mp_case"] is None and r["ratio_v1"] is None and r["id"] == "bad-1"
+    assert Scenario.from_json(r["scenario"]) == bad
+
+
+def test_records_are_read_one_per_id_the_last_part_winning_in_scenario_order(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = pa.schema([(n, getattr(pa, "bool_" if t == "bool" else t)()) for n, t in SCHEMA_FIELDS])
+    first = [sample_scenario("paper", 7, i, duration=DURATION) for i in (2, 0, 1)]
+    arms = sample_scenario("arms", 7, 0, duration=DURATION)
+    parts = [
+        [error_record(sc, RuntimeError("first")) for sc in first],
+        [error_record(first[0], RuntimeError("again")), error_record(arms, RuntimeError("arms"))],
+    ]
+    assert read_records(tmp_path / "none") == [] and finished_ids(tmp_path / "none") == set()
+    for k, recs in enumerate(parts):
+        pq.write_table(pa.Table.from_pylist(recs, schema=schema), tmp_path / f"part-{k:05d}.parquet")
+    (tmp_path / ".part-00002.parquet.123.tmp").write_bytes(b"half a file")  # a writer stopped mid-way
+    recs = read_records(tmp_path)
+    assert [r["id"] for r in recs] == [arms.id] + [f"paper-s7-00000{i}" for i in (0, 1, 2)]  # (space, seed, index)
+    by_id = {r["id"]: r for r in recs}
+    assert by_id[first[0].id]["error"].startswith("RuntimeError: again")  # recorded twice: the last part's
+    assert by_id[first[1].id]["error"].startswith("RuntimeError: first")
+    assert finished_ids(tmp_path) == {arms.id, *(s.id for s in first)}
+    assert Scenario.from_json(by_id[arms.id]["scenario"]) == arms
+
+
+def test_a_client_of_no_known_kind_is_refused(scenarios):
+    with pytest.raises(InputError, match="client: expected None, a scheduler address or a dask.distributed.Client"):
+        run_sweep(scenarios[:1], 42, progress=False)
 
 
 # ---------------------------------------------------------------------------------- on Dask
@@ -267,41 +290,6 @@ def test_scheduler_and_two_worker_processes_started_on_localhost(scenarios, one_
                 p.wait(timeout=10)
 
 
-# ---------------------------------------------------------------------------------- analysis and the command
-def _record(i: int, ratio: float, mp_hit: bool = False, as_hit: bool = False, case: str = "square") -> dict:
-    r = {k: None for k, _ in SCHEMA_FIELDS}
-    r.update(
-        id=f"x-{i}", space="paper", seed=0, index=i, arm="planar_6link", status="ok", mp_case=case, cond_J=50.0,
-        force_magnitude=10.0, gap=0.06, disturbance_point="end", gains="desired", profile="pulse", ratio_v1=ratio,
-        ratio_end=1.0, mp_collided=mp_hit, as_collided=as_hit, mp_finite=True, as_finite=True,
-        mp_fallback_count=0, mp_saturation_count=0,
-    )  # fmt: skip
-    return r
-
-
-def test_analysis_finds_every_scenario_worse_than_the_baseline():
-    recs = [_record(i, 0.3) for i in range(8)]
-    recs += [_record(8, 1.4), _record(9, 0.5, mp_hit=True), _record(10, 0.5, mp_hit=True, as_hit=True)]
-    worse = sweep_report.worse_than_baseline(recs)
-    assert [r["id"] for r, _ in worse] == ["x-8", "x-9"]
-    a = sweep_report.analyse(recs)
-    assert a["overall"]["share_ratio_below_1"] == pytest.approx(10 / 11)
-    assert a["overall"]["mp_only_collided"] == 1 and a["worse_than_baseline"] == 2
-    assert "91 %" in a["answer"]
-
-
-def test_sweep_command_writes_table_figures_note_and_report(tmp_path):
-    out = tmp_path / "s"
-    argv = ["sweep", "--n", "3", "--space", "paper", "--out", str(out), "--workers", "1"]
-    assert main([*argv, "--duration", str(DURATION), "--no-progress"]) == 0
-    assert len(read_records(out / "sweep.parquet")) == 3
-    for name in sweep_report.FILES.values():
-        assert (out / name).stat().st_size > 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["runs"] == 3 and summary["errors"] == 0
-    assert summary["answer"] in (out / "report.html").read_text().replace("&#39;", "'")
-
-
 def test_run_sweeps_own_cluster_has_quiet_workers():
     """The profiler and the fast admin tick are off in the workers run_sweep starts (they cost runs
     about 15 % of their time in the interpreter lock)."""
@@ -337,41 +325,3 @@ def test_run_sweeps_workers_get_a_core_of_their_own_where_one_stays_free():
         assert pinned[w] == [n - 1]
         assert c.submit(task_cores, pure=False).result(timeout=60) == [n - 1]
         assert pin_workers(c, spare=n) == {}  # no core would be left: nothing pinned
-
-
-def test_a_sweep_where_no_run_finished_still_writes_its_report(tmp_path):
-    """Every run over its time limit: the figures, the table and the report say so; nothing raises
-    (the scatter on log axes had no data to scale)."""
-    records = [run_scenario(s, time_limit=1e-3) for s in sample_scenarios("paper", 2, seed=5, duration=DURATION)]
-    assert {r["status"] for r in records} == {"timeout"}
-    paths = sweep_report.write_outputs(tmp_path, records, command="test")
-    for path in paths.values():
-        assert path.stat().st_size > 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["answer"].startswith("No valid run among 2")
-
-
-def test_sweep_command_takes_a_time_limit_per_run(tmp_path):
-    out = tmp_path / "t"
-    argv = ["sweep", "--n", "2", "--space", "paper", "--out", str(out), "--workers", "1", "--no-progress"]
-    assert main([*argv, "--duration", str(DURATION), "--time-limit", "0.001"]) == 0
-    assert {r["status"] for r in read_records(out / "sweep.parquet")} == {"timeout"}
-    assert json.loads((out / "summary.json").read_text())["answer"].startswith("No valid run among 2")
-    with pytest.raises(SystemExit, match="--time-limit expects a positive time"):
-        main([*argv, "--time-limit", "-1"])
-
-
-def test_tiago_sampled_at_1khz_diverges_and_the_controller_says_so():
-    """Why the arms space runs TIAGo continuously: its wrist links weigh next to nothing (inertias
-    ~1e-8 kg m^2), and at 1 kHz the linearised sampled loop's radius is in the hundreds: the loop
-    diverges, and an error-controlled integrator crawls after it. The controller says so."""
-    from multipoint_ctrl.errors import SampledLoopWarning
-    from multipoint_ctrl.kinematics.control_law import ComplianceLaw
-
-    sc = sample_scenario("arms", 1, 9)
-    assert sc.arm == "tiago_arm"
-    built = build(sc)
-    with pytest.warns(SampledLoopWarning, match="diverges at its set-point at 1 ms") as caught:
-        law = ComplianceLaw(built.multi_point, np.array(sc.q_c), damping=sc.damping, period=1e-3)
-    assert law.sampled_radius > 100.0
-    assert "stable below about" in str(caught[0].message)
