@@ -66,7 +66,7 @@ def summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
     line = join(RUN_COLUMNS)
     out = [line, "-" * len(line)] + [join(c) for c in cells]
     out.append(
-        "peak: the largest |displacement| during the run, signed; e: the end-point (world axes), v1: the virtual "
+        "peak: the largest |displacement| during the run; e: the end-point (world axes), v1: the virtual "
         "end-point (x_v1 along link 3, y_v1 towards the obstacles); min clearance: the smallest link-obstacle "
         "distance (< 0: collision); in collision: the time with clearance < 0."
     )

@@ -124,7 +124,7 @@ def paper_report(out: Path, summary: Mapping[str, Any], paths: Mapping[str, Path
         "Every closed-loop run",
         list(RUN_COLUMNS),
         [run_cells(r) for r in summary["runs"]],
-        note="peak: the largest |displacement| during the run, signed; e: the end-point (world axes); v1: the "
+        note="peak: the largest |displacement| during the run; e: the end-point (world axes); v1: the "
         "virtual end-point (x_v1 along link 3, y_v1 towards the obstacles); min clearance: the smallest "
         f"link-obstacle distance, < 0 is a collision; it cannot go below {summary['clearance_floor'] * 1e3:.0f} mm, "
         "a link fully inside a box, so runs that pass through the boxes all read that floor and are ranked by "

@@ -6,8 +6,6 @@ from __future__ import annotations
 import json
 import re
 
-import pytest
-
 from multipoint_ctrl.apps.paper.summaries import (
     RUN_COLUMNS,
     claims_text,
@@ -68,11 +66,6 @@ def test_the_table_of_runs_aligns_every_column():
     assert not summary_table(rows).endswith("\n")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: the key says peaks are signed, but a run's peaks are SimulationResult.peak, max |displacement| "
-    "(never negative); fix: drop ', signed' from the key in summaries.summary_table and pages.paper_report",
-)
 def test_the_key_calls_peaks_what_they_are(quick_reproduce):
     runs = json.loads(quick_reproduce["paths"]["summary"].read_text())["runs"]
     assert all(min(r["peak_end"] + r["peak_virtual"]) >= 0.0 for r in runs)  # magnitudes, as SimulationResult.peak

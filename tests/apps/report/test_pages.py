@@ -84,11 +84,6 @@ def test_the_paper_pages_runs_table_holds_every_run_in_mm(paper_page):
     assert f"it cannot go below {summary['clearance_floor'] * 1e3:.0f} mm" in page.text
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: the runs table's note says peaks are signed, but they are max |displacement| (SimulationResult.peak); "
-    "fix: drop ', signed' from the note in pages.paper_report (and the key of summaries.summary_table)",
-)
 def test_the_runs_note_calls_peaks_what_they_are(paper_page):
     summary, _, page = paper_page
     assert all(min(r["peak_end"] + r["peak_virtual"]) >= 0.0 for r in summary["runs"])  # magnitudes
