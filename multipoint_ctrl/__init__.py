@@ -26,9 +26,11 @@ from .errors import (
     NotFiniteError,
     NotPositiveDefiniteError,
     NotSymmetricError,
+    SampledLoopWarning,
     ShapeError,
     SingularWeightError,
     TaskFrameError,
+    UnknownOptionError,
     UnknownRobotError,
 )
 
@@ -38,8 +40,10 @@ _LAZY = {
     "Problem": ("core.problem", "Problem"),
     "RobotModel": ("kinematics.robot_model", "RobotModel"),
     "MultiPointCompliance": ("kinematics.multipoint", "MultiPointCompliance"),
-    "impedance_torque": ("core.law", "impedance_torque"),
-    "modal_damping": ("core.law", "modal_damping"),
+    "ControllerConfig": ("control.config", "ControllerConfig"),
+    "EnergyTank": ("control.tank", "EnergyTank"),
+    "impedance_torque": ("control.law", "impedance_torque"),
+    "modal_damping": ("control.law", "modal_damping"),
     "active_stiffness": ("kinematics.multipoint", "active_stiffness"),
     "robots": ("kinematics.robots", None),
     "ObstaclePoints": ("kinematics.obstacle_points", "ObstaclePoints"),
@@ -66,6 +70,8 @@ __all__ = [
     "UnknownRobotError",
     "JointLimitError",
     "TaskFrameError",
+    "UnknownOptionError",
+    "SampledLoopWarning",
     *_LAZY,
 ]
 

@@ -21,6 +21,7 @@ __all__ = [
     "FrameNotFound",
     "DuplicateNameError",
     "UnknownRobotError",
+    "UnknownOptionError",
     "SampledLoopWarning",
     "JointLimitError",
     "TaskFrameError",
@@ -176,6 +177,23 @@ class UnknownRobotError(MultipointCtrlError, KeyError):
 
     def __str__(self) -> str:
         return self.message
+
+
+class UnknownOptionError(InputError, TypeError):
+    """A keyword (or a mapping's key) that a function does not take; the message names the closest option.
+
+    Also a ``TypeError``, which Python raises for an unexpected keyword argument.
+
+    Args:
+        message: the whole message.
+        where: the function or mapping that was given it.
+        name: the keyword that came.
+        closest: the closest option, or None.
+    """
+
+    def __init__(self, message: str, where: str, name: str, closest: str | None) -> None:
+        super().__init__(message)
+        self.where, self.name, self.closest = where, name, closest
 
 
 class SampledLoopWarning(UserWarning):

@@ -1,18 +1,23 @@
 """MultiPointComplianceController: the multi-point compliance law (eq. 19) as a Drake LeafSystem.
 
 Thin by design: it turns the ``estimated_state`` (and optional ``desired_state``) port into arrays,
-hands them to a :class:`~multipoint_ctrl.kinematics.control_law.ComplianceLaw` (gains mode, bad
-readings, limits, energy tank) and writes the torque to ``actuation`` and what happened to
-``status``. What the law carries from tick to tick (the last torque, the gains in use, the tank's
-level, the last finite position, the event counts) is the system's discrete state, in the Context:
-one controller may be evaluated on several Contexts, in turn or from several threads.
+hands them to the framework-free tick, a :class:`~multipoint_ctrl.control.tick.ComplianceLaw` (gains
+mode, bad readings, limits, energy tank, all set by a
+:class:`~multipoint_ctrl.control.config.ControllerConfig`), and writes the torque to ``actuation``
+and what happened to ``status``. What the tick carries from one tick to the next
+(:class:`~multipoint_ctrl.control.tick.TickMemory`: the last torque, the gains in use, the tank's
+level, the last finite position, the limits' deviation, the event counts) is the system's discrete
+state, one group per piece, in the Context: one controller may be evaluated on several Contexts, in
+turn or from several threads.
 
 Two modes:
 
-* continuous (``period=None``): ``actuation`` is the law at the current state; the counts are kept
-  once per simulator step (a per-step discrete update);
+* continuous (``period=None``): one cache entry, ``evaluation``, holds the law's torque and flags at
+  the current inputs; ``actuation``, ``status`` and the per-step update (which counts the events
+  once per simulator step) all read it, so the law runs once per evaluation of a new state;
 * sampled (``period=T``): a periodic discrete update samples the state every ``T`` seconds and holds
   the torque (zero-order hold), as a robot's 1 kHz loop does; the rate limit and the tank act there.
+  The same tick runs on demand (``CalcForcedDiscreteVariableUpdate``) for a driver-paced loop.
 """
 
 from __future__ import annotations
@@ -33,114 +38,101 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from ..errors import InputError
-from ..kinematics.control_law import (
-    DEFAULT_DAMPING,
+from ..control.config import DEFAULT_DAMPING, GAINS, ControllerConfig, checked_keywords
+from ..control.tick import (
     FALLBACK,
     FAULT_DESIRED,
     FAULT_POSITION,
     FAULT_VELOCITY,
-    GAINS,
     SATURATED,
     STATUS_FIELDS,
     ComplianceLaw,
+    Evaluation,
+    Gains,
+    TickMemory,
     status_dict,
 )
+from ..errors import InputError
 from ..kinematics.multipoint import MultiPointCompliance
 from .diagnostics import WarnOnce
 from .plant import JointMap
 
 __all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS", "STATUS_FIELDS"]
 
-_Gains = tuple[np.ndarray, "np.ndarray | float", bool]
-
 
 class MultiPointComplianceController(LeafSystem):
     """Joint torque of multi-point compliance control, eq. (19) written as a restoring law.
 
     ``tau = -K_j (q - q_d) - B_j (v - v_d) + [g(q)]`` [N m], ``K_j = C_j^{-1}`` from
-    :meth:`MultiPointCompliance.solve` (eq. 14-16), ``q_d`` the equilibrium ``q_c`` (``v_d = 0``) or
-    the ``desired_state`` input. See :mod:`~multipoint_ctrl.kinematics.control_law` for the gains
-    modes, the handling of bad readings, the limits and the tank.
+    :meth:`MultiPointCompliance.stiffness` (eq. 14-16), ``q_d`` the equilibrium ``q_c`` (``v_d = 0``)
+    or the ``desired_state`` input. See :mod:`~multipoint_ctrl.control.tick` for the gains modes, the
+    handling of bad readings, the limits and the tank.
 
     Args:
         mp: the arm and its compliance points.
         q_equilibrium: the equilibrium ``q_c`` (m,) [rad]; ``K_j(q_c)`` must exist.
-        damping: ``B_j`` [N m s/rad]: a non-negative scalar (times identity), a vector (its diagonal)
-            or a symmetric positive semidefinite m x m matrix; default :data:`DEFAULT_DAMPING`.
-        gains: ``"desired"`` (default: ``K_j`` at the desired configuration, re-solved when it
-            moves), ``"measured"`` (``K_j`` at the measured ``q``) or ``"fixed"`` (``K_j(q_c)``).
-        gravity_compensation: add Pinocchio's ``g(q)``.
-        damping_ratio: ``zeta`` > 0: ``B_j = modal_damping(K_j, M, zeta)`` where ``K_j`` is solved.
-        desired_state_port: declare a ``desired_state`` input ``[q_d; v_d]`` (a moving equilibrium).
+        config: the controller's options (:class:`~multipoint_ctrl.control.config.ControllerConfig`:
+            gains mode, damping or damping ratio, gravity compensation, period, torque and rate
+            limits, energy tank); None is ``ControllerConfig()``.
         plant: the finalized MultibodyPlant the controller drives: its state is then the
             ``estimated_state`` (and ``desired_state``) layout and its actuators the ``actuation``
             order, joints matched by name; a plant with joints the controller does not drive (a
             floating base) is refused. Without it the ports are ``[q; v]`` (2m) and ``actuation`` (m)
             in the order of ``mp.robot``'s ``q``.
-        period: the control period [s] of sampled mode, or None (continuous).
-        torque_limit: None, ``"urdf"`` (the effort limits) or per-joint limits [N m].
-        torque_rate_limit: per-joint limits of the torque's rate [N m/s] (sampled mode).
-        energy_tank: None, an energy [J] (the tank's initial and maximum level) or an
-            :class:`~multipoint_ctrl.core.tank.EnergyTank` (sampled mode).
+        desired_state_port: declare a ``desired_state`` input ``[q_d; v_d]`` (a moving equilibrium).
 
     Output ports: ``actuation`` (the plant's actuator order, never NaN or infinite) and ``status``
     (:data:`STATUS_FIELDS`: fault, fallback, torque_saturated, rate_saturated, tank_limited (1 or 0),
     tank_energy [J], and the counts of each event in the Context).
+
+    Raises:
+        InputError: an argument that is not what is expected; a keyword it does not take is an
+            :class:`~multipoint_ctrl.errors.UnknownOptionError` (a ControllerConfig field among them:
+            it goes into ``config``).
     """
 
+    @checked_keywords(config="config")
     def __init__(
         self,
         mp: MultiPointCompliance,
         q_equilibrium: Any,
-        damping: Any = None,
-        gains: str = "desired",
-        gravity_compensation: bool = False,
+        config: ControllerConfig | None = None,
         *,
-        damping_ratio: float | None = None,
-        desired_state_port: bool = False,
         plant: MultibodyPlant | None = None,
-        period: float | None = None,
-        torque_limit: Any = None,
-        torque_rate_limit: Any = None,
-        energy_tank: Any = None,
+        desired_state_port: bool = False,
     ) -> None:
         super().__init__()
+        if not isinstance(mp, MultiPointCompliance):
+            raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
+        if config is not None and not isinstance(config, ControllerConfig):
+            raise InputError(
+                f"config: expected a ControllerConfig or None, got {config!r} ({type(config).__name__}); the "
+                "options go in one object: MultiPointComplianceController(mp, q_c, ControllerConfig(damping=...))"
+            )
         if not isinstance(desired_state_port, bool | np.bool_):
             raise InputError(f"desired_state_port: expected True or False, got {desired_state_port!r}")
         if plant is not None and not isinstance(plant, MultibodyPlant):
             raise InputError(f"plant: expected a pydrake MultibodyPlant, got {type(plant).__name__}")
-        law = ComplianceLaw(
-            mp,
-            q_equilibrium,
-            damping,
-            gains,
-            gravity_compensation,
-            damping_ratio=damping_ratio,
-            torque_limit=torque_limit,
-            torque_rate_limit=torque_rate_limit,
-            energy_tank=energy_tank,
-            period=period,
-        )
-        self._law = law
-        self._m = law.m
-        self._map = JointMap.trivial(law.m) if plant is None else JointMap.from_plant(plant, mp.robot)
+        law = ComplianceLaw(mp, q_equilibrium, config)
+        self._law, self._mp = law, mp
+        self._m = m = law.m
+        self._map = JointMap.trivial(m) if plant is None else JointMap.from_plant(plant, mp.robot)
         self._warn = WarnOnce("MultiPointComplianceController")
 
         n_x, n_u = self._map.n_state, self._map.n_actuation
         self._state_port = self.DeclareVectorInputPort("estimated_state", n_x)
         self._desired_port = self.DeclareVectorInputPort("desired_state", n_x) if desired_state_port else None
-        initial: Any = law.initial_memory()  # Any: pydrake's stubs match no numpy array
-        self._memory_index = int(self.DeclareDiscreteState(initial))
-        tickets = {self.input_port_ticket(self._state_port.get_index()), self.xd_ticket()}
+        # the tick's memory, one discrete state group per piece (TickMemory.PIECES)
+        initial = law.initial_memory().flat()
+        self._groups = tuple(int(self.DeclareDiscreteState(np.array(a))) for a in initial)
+        inputs = {self.input_port_ticket(self._state_port.get_index())}
         # With a desired_state port, the gains live in a cache entry of their own, so that they are
         # solved again only when their configuration moves: the desired one ("desired"), or the
         # measured one ("measured": a new desired state alone does not solve again). Without one,
-        # "measured" gains are solved in the output's own cache entry (prerequisite: the state).
+        # "measured" gains are solved within the evaluation (prerequisite: the state).
         self._gains_entry: CacheEntry | None = None
         if self._desired_port is not None:
-            desired_ticket = self.input_port_ticket(self._desired_port.get_index())
-            tickets.add(desired_ticket)
+            inputs.add(self.input_port_ticket(self._desired_port.get_index()))
             if law.gains != "fixed":
                 source = self._desired_port if law.gains == "desired" else self._state_port
                 calc: Any = self._calc_gains  # Any: pydrake's stubs type a calc as (object, object)
@@ -150,19 +142,31 @@ class MultiPointComplianceController(LeafSystem):
                     ValueProducer(allocate=AbstractValue.Make(law.constant_gains()).Clone, calc=calc),
                     {self.input_port_ticket(source.get_index())},
                 )
-                tickets.add(self._gains_entry.ticket())
+                inputs.add(self._gains_entry.ticket())
         n_s = len(STATUS_FIELDS)
+        self._evaluation: CacheEntry | None = None
         if law.period is None:
-            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_actuation, tickets)
-            self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_status, tickets)
+            calc = self._calc_evaluation
+            self._evaluation = self.DeclareCacheEntry(
+                "evaluation",
+                ValueProducer(allocate=AbstractValue.Make(Evaluation(np.zeros(m), 0)).Clone, calc=calc),
+                inputs,
+            )
+            evaluated = {self._evaluation.ticket()}
+            # the torque reads the memory only to hold gravity at the last finite position
+            held = evaluated | {self.xd_ticket()} if law.gravity_compensation else evaluated
+            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_actuation, held)
+            self._status_port = self.DeclareVectorOutputPort(
+                "status", n_s, self._calc_status, evaluated | {self.xd_ticket()}
+            )
             self.DeclarePerStepDiscreteUpdateEvent(self._count_step)
         else:
             self.DeclarePeriodicDiscreteUpdateEvent(law.period, 0.0, self._tick)
             # the same tick on demand (CalcForcedDiscreteVariableUpdate): a driver-paced loop
             self.DeclareForcedDiscreteUpdateEvent(self._tick)
-            held = {self.xd_ticket()}
-            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_held, held)
-            self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_held_status, held)
+            memory = {self.xd_ticket()}
+            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_held, memory)
+            self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_held_status, memory)
 
     # ------------------------------------------------------------------ ports
     def get_input_port_estimated_state(self) -> InputPort:
@@ -190,6 +194,10 @@ class MultiPointComplianceController(LeafSystem):
         """The status vector (:data:`STATUS_FIELDS`)."""
         return self._status_port
 
+    def get_cache_entry_evaluation(self) -> CacheEntry | None:
+        """The continuous mode's ``evaluation`` cache entry (an ``Evaluation(torque, flags)``); None when sampled."""
+        return self._evaluation
+
     def status(self, context: Context) -> dict[str, float]:
         """The ``status`` output in ``context`` (this system's or the diagram's) as ``{field: value}``."""
         try:
@@ -199,16 +207,25 @@ class MultiPointComplianceController(LeafSystem):
         value: Any = self._status_port.Eval(ctx)
         return status_dict(value)
 
+    def memory(self, context: Context) -> TickMemory:
+        """The tick's memory in this system's ``context`` (a copy)."""
+        return self._memory(context).copy()
+
     # ------------------------------------------------------------------ properties
     @property
     def law(self) -> ComplianceLaw:
-        """The framework-free law this system evaluates."""
+        """The framework-free tick this system evaluates."""
         return self._law
+
+    @property
+    def config(self) -> ControllerConfig:
+        """The controller's options."""
+        return self._law.config
 
     @property
     def mp(self) -> MultiPointCompliance:
         """The arm and its compliance points."""
-        return self._law.mp
+        return self._mp
 
     @property
     def q_equilibrium(self) -> np.ndarray:
@@ -241,18 +258,18 @@ class MultiPointComplianceController(LeafSystem):
         return self._map
 
     # ------------------------------------------------------------------ inputs
-    def _states(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-        """``(q, v, q_d, v_d)`` in joint order."""
+    def _states(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """``(q, v, q_d, v_d)`` in joint order (``q_d`` None: ``q_c``)."""
         x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
         jm, m = self._map, self._m
         q, v = (x[:m], x[m:]) if jm.identity else (x[jm.q_index], x[jm.v_index])
         if self._desired_port is None:
-            return q, v, self._law.q_c, None
+            return q, v, None, None
         xd: Any = self._desired_port.Eval(context)
         q_d, v_d = (xd[:m], xd[m:]) if jm.identity else (xd[jm.q_index], xd[jm.v_index])
         return q, v, q_d, v_d
 
-    def _gains(self, context: Context) -> _Gains | None:
+    def _gains(self, context: Context) -> Gains | None:
         if self._gains_entry is None:
             return None
         gains: Any = self._gains_entry.Eval(context)
@@ -265,9 +282,14 @@ class MultiPointComplianceController(LeafSystem):
         q = x[: self._m] if jm.identity else x[jm.q_index]
         value.set_value(self._law.gains_at(q) if np.isfinite(q).all() else self._law.constant_gains())
 
-    def _memory(self, context: Context) -> np.ndarray:
-        value: Any = context.get_discrete_state(self._memory_index).value()
-        return value
+    def _memory(self, context: Context) -> TickMemory:
+        state = context.get_discrete_state()
+        pieces: Any = [state.get_vector(i).value() for i in self._groups]
+        return TickMemory.of_flat(pieces, self._m)
+
+    def _mutable_memory(self, discrete_state: DiscreteValues) -> TickMemory:
+        pieces: Any = [discrete_state.get_mutable_vector(i).get_mutable_value() for i in self._groups]
+        return TickMemory.of_flat(pieces, self._m)
 
     def _output(self, tau: np.ndarray, output: BasicVector) -> None:
         u: Any = tau if self._map.identity else tau[self._map.u_index]  # Any: pydrake's stubs match no array
@@ -284,43 +306,52 @@ class MultiPointComplianceController(LeafSystem):
             self._warn.warn("saturation", "the torque limit clipped the torque")
 
     # ------------------------------------------------------------------ continuous mode
-    def _evaluate(self, context: Context) -> tuple[np.ndarray, int]:
+    def _calc_evaluation(self, context: Context, value: AbstractValue) -> None:
         q, v, q_d, v_d = self._states(context)
-        law = self._law
-        tau, flags = law.evaluate(q, v, q_d, v_d, lambda: self._memory(context), self._gains(context))
-        return tau, flags
+        evaluation = self._law.evaluate(q, v, q_d, v_d, self._gains(context))
+        if evaluation.flags:
+            self._note(evaluation.flags)
+        value.set_value(evaluation)
+
+    def _evaluated(self, context: Context) -> Evaluation:
+        """The evaluation at the current inputs, the hold resolved against the memory where needed."""
+        assert self._evaluation is not None
+        evaluation: Any = self._evaluation.Eval(context)
+        if evaluation.torque is None:
+            return self._law.hold(self._memory(context), evaluation.flags)
+        return evaluation  # type: ignore[no-any-return]
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:
-        tau, flags = self._evaluate(context)
-        if flags:
-            self._note(flags)
-        self._output(tau, output)
+        torque = self._evaluated(context).torque
+        assert torque is not None
+        self._output(torque, output)
 
     def _calc_status(self, context: Context, output: BasicVector) -> None:
-        _, flags = self._evaluate(context)
+        flags = self._evaluated(context).flags
         value: Any = self._law.status(self._memory(context), flags)
         output.SetFromVector(value)
 
     def _count_step(self, context: Context, discrete_state: DiscreteValues) -> None:
-        q, v, q_d, v_d = self._states(context)
-        memory: Any = discrete_state.get_mutable_vector(self._memory_index).get_mutable_value()
-        _, flags = self._law.evaluate(q, v, q_d, v_d, memory, self._gains(context))
-        self._law.record(memory, flags, q)
+        flags = self._evaluated(context).flags
+        q = self._states(context)[0]
+        self._law.record(self._mutable_memory(discrete_state), flags, q)
 
     # ------------------------------------------------------------------ sampled mode
     def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
         q, v, q_d, v_d = self._states(context)
-        memory: Any = discrete_state.get_mutable_vector(self._memory_index).get_mutable_value()
-        _, flags = self._law.evaluate(q, v, q_d, v_d, memory, self._gains(context), tick=True)
+        flags = self._law.tick(q, v, q_d, v_d, self._mutable_memory(discrete_state), self._gains(context)).flags
         if flags:
             self._note(flags)
 
     def _calc_held(self, context: Context, output: BasicVector) -> None:
-        self._output(self._memory(context)[: self._m], output)
+        self._output(self._memory(context).torque, output)
 
     def _calc_held_status(self, context: Context, output: BasicVector) -> None:
         value: Any = self._law.status(self._memory(context))
         output.SetFromVector(value)
 
     def __repr__(self) -> str:
-        return f"MultiPointComplianceController({self._law!r}, desired_state_port={self._desired_port is not None})"
+        return (
+            f"MultiPointComplianceController(points={self._mp.point_names}, {self._law.config!r}, "
+            f"desired_state_port={self._desired_port is not None})"
+        )

@@ -58,9 +58,10 @@ from pydrake.systems.lcm import LcmSubscriberSystem
 from pydrake.systems.lcm import _Serializer_ as Serializer  # type: ignore[attr-defined]  # noqa: PLC2701
 from pydrake.systems.primitives import Multiplexer
 
+from ..control.config import ControllerConfig, checked_keywords
+from ..control.tick import status_dict
 from ..core import validate as V
 from ..errors import InputError
-from ..kinematics.control_law import status_dict
 from ..kinematics.multipoint import MultiPointCompliance
 from .controller import MultiPointComplianceController
 
@@ -71,6 +72,7 @@ __all__ = [
     "LINK_STATUS_FIELDS",
     "FRANKA_TORQUE_RATE_LIMIT",
     "DEFAULT_ENERGY_TANK",
+    "node_controller",
     "PANDA_STATUS_CHANNEL",
     "PANDA_COMMAND_CHANNEL",
     "PANDA_NUM_JOINTS",
@@ -87,9 +89,10 @@ PANDA_COMMAND_CHANNEL = "PANDA_COMMAND"  #: drake-franka-driver's default ``--lc
 PANDA_NUM_JOINTS = 7
 #: libfranka's ``kMaxTorqueRate`` [N m/s]: 1 N m per 1 ms tick.
 FRANKA_TORQUE_RATE_LIMIT = 1000.0
-#: The node's energy tank [J] where none is given: a rate-limited loop with stiff gains can wind up,
-#: and the tank pays for the limit's deviation (dropping the gains where it cannot); None disables it.
+#: The node's energy tank [J] where no config is given: a rate-limited loop with stiff gains can wind
+#: up, and the tank pays for the limit's deviation (dropping the gains where it cannot).
 DEFAULT_ENERGY_TANK = 1.0
+
 #: Missed status ticks after which the node stops commanding (the robot's own limit is 20 packets).
 STATUS_TIMEOUT_TICKS = 20
 
@@ -226,6 +229,50 @@ class PandaCommandGate(LeafSystem):
         output.SetFromVector(s[: len(LINK_STATUS_FIELDS)])
 
 
+def node_controller(controller: ControllerConfig | None = None, *, period: float = 1e-3) -> ControllerConfig:
+    """The controller an LCM node for the Franka runs: ``controller`` at the node's period, within the robot's rules.
+
+    Args:
+        controller: the options asked for; None is the node's defaults: an energy tank of
+            :data:`DEFAULT_ENERGY_TANK` (a config given is taken as it says: ``energy_tank=None``
+            there is no tank).
+        period: the node's control period [s].
+
+    Returns:
+        ``controller`` with ``period`` set to the node's (where it had none) and ``torque_rate_limit``
+        set to :data:`FRANKA_TORQUE_RATE_LIMIT` (where it had none); gravity compensation stays off
+        (the Franka adds gravity itself in torque mode).
+
+    Raises:
+        InputError: gravity compensation asked for, another period than the node's, a rate limit
+            above the Franka's.
+    """
+    period = V.positive_scalar(period, "period")
+    if controller is None:
+        controller = ControllerConfig(period=period, energy_tank=DEFAULT_ENERGY_TANK)
+    if not isinstance(controller, ControllerConfig):
+        raise InputError(f"controller: expected a ControllerConfig or None, got {type(controller).__name__}")
+    if controller.gravity_compensation:
+        raise InputError(
+            "controller.gravity_compensation: expected False (in torque mode the Franka compensates gravity "
+            "itself; the command excludes it), got True"
+        )
+    if controller.period is not None and controller.period != period:
+        raise InputError(
+            f"controller.period: expected None or the node's period {period:g} s (set the node's with "
+            f"period=...), got {controller.period:g} s"
+        )
+    rate = FRANKA_TORQUE_RATE_LIMIT if controller.torque_rate_limit is None else controller.torque_rate_limit
+    rate_arr = np.broadcast_to(np.asarray(rate, dtype=float), (PANDA_NUM_JOINTS,))
+    if np.any(rate_arr > FRANKA_TORQUE_RATE_LIMIT):
+        raise InputError(
+            f"controller.torque_rate_limit: expected positive limits of at most {FRANKA_TORQUE_RATE_LIMIT} N m/s "
+            f"(the Franka's), got {np.asarray(rate).tolist()}"
+        )
+    return controller.replace(period=period, torque_rate_limit=rate)
+
+
+@checked_keywords(config="controller")
 def lcm_controller_diagram(
     mp: MultiPointCompliance,
     q_equilibrium: Any,
@@ -235,7 +282,7 @@ def lcm_controller_diagram(
     command_channel: str = PANDA_COMMAND_CHANNEL,
     period: float = 1e-3,
     status_timeout: float | None = None,
-    **controller_kwargs: Any,
+    controller: ControllerConfig | None = None,
 ) -> Diagram:
     """The multi-point controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode).
 
@@ -243,7 +290,8 @@ def lcm_controller_diagram(
     :class:`PandaStatusReceiver` (``position_measured``, ``velocity_measured``), runs
     :class:`MultiPointComplianceController` in sampled mode at ``period`` without gravity
     compensation (the Franka adds gravity itself) and with the torque-rate limit of 1 N m per 1 ms
-    tick (:data:`FRANKA_TORQUE_RATE_LIMIT`), and publishes ``lcmt_panda_command`` in torque mode
+    tick (:data:`FRANKA_TORQUE_RATE_LIMIT`): :func:`node_controller` sets these on the config. It
+    publishes ``lcmt_panda_command`` in torque mode
     (``PandaControlMode.kTorque``) through :class:`PandaCommandSender` on ``command_channel``, at
     ``period``, only after the first status and only while status keeps arriving
     (:class:`PandaCommandGate`). Run it with :class:`PandaLcmNode` (one tick per status, as on the
@@ -257,10 +305,10 @@ def lcm_controller_diagram(
         command_channel: the channel of ``lcmt_panda_command``.
         period: the control period [s] (drake-franka-driver runs libfranka's 1 kHz loop).
         status_timeout: the longest wait for a new status [s]; default ``STATUS_TIMEOUT_TICKS * period``.
-        **controller_kwargs: :class:`MultiPointComplianceController` options (``damping``, ``gains``,
-            ``damping_ratio``, ``torque_limit``, ``energy_tank`` (default :data:`DEFAULT_ENERGY_TANK`;
-            None for none), and a ``torque_rate_limit`` of at most 1000 N m/s). ``gravity_compensation``
-            and ``plant`` are refused.
+        controller: the controller's options (:class:`~multipoint_ctrl.control.config.ControllerConfig`);
+            None is an energy tank of :data:`DEFAULT_ENERGY_TANK`. Its ``period`` is the node's (None,
+            or the same), its ``torque_rate_limit`` at most 1000 N m/s (None: that), and
+            ``gravity_compensation`` is refused (:func:`node_controller`).
 
     Returns:
         The Diagram. Exported output ports: ``status`` (the controller's :data:`STATUS_FIELDS`),
@@ -277,15 +325,6 @@ def lcm_controller_diagram(
     n = PANDA_NUM_JOINTS
     if mp.robot.nv != n:
         raise InputError(f"mp.robot: expected the Panda's {n} joints (fingers locked), got {mp.robot.nv}")
-    if controller_kwargs.get("gravity_compensation", False):
-        raise InputError(
-            "gravity_compensation: expected False (in torque mode the Franka compensates gravity itself; "
-            "the command excludes it), got True"
-        )
-    controller_kwargs.pop("gravity_compensation", None)
-    for key in ("plant", "period", "desired_state_port"):
-        if key in controller_kwargs:
-            raise InputError(f"{key}: expected none (the node sets it), got {controller_kwargs[key]!r}")
     for name, channel in (("status_channel", status_channel), ("command_channel", command_channel)):
         if not isinstance(channel, str) or not channel:
             raise InputError(f"{name}: expected a channel name, got {channel!r}")
@@ -295,19 +334,8 @@ def lcm_controller_diagram(
     timeout = (
         STATUS_TIMEOUT_TICKS * period if status_timeout is None else V.positive_scalar(status_timeout, "status_timeout")
     )
-    rate = controller_kwargs.pop("torque_rate_limit", None)
-    rate = FRANKA_TORQUE_RATE_LIMIT if rate is None else rate
-    rate_arr = np.broadcast_to(np.asarray(rate, dtype=float), (n,))
-    if not np.all(np.isfinite(rate_arr)) or np.any(rate_arr <= 0) or np.any(rate_arr > FRANKA_TORQUE_RATE_LIMIT):
-        raise InputError(
-            f"torque_rate_limit: expected positive limits of at most {FRANKA_TORQUE_RATE_LIMIT} N m/s "
-            f"(the Franka's), got {np.asarray(rate).tolist()}"
-        )
-
-    controller_kwargs.setdefault("energy_tank", DEFAULT_ENERGY_TANK)
-    ctrl = MultiPointComplianceController(
-        mp, q_equilibrium, period=period, gravity_compensation=False, torque_rate_limit=rate, **controller_kwargs
-    )
+    config = node_controller(controller, period=period)
+    ctrl = MultiPointComplianceController(mp, q_equilibrium, config)
     builder = DiagramBuilder()
     sub = add_named(
         builder,

@@ -23,11 +23,12 @@ from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromF
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, EventStatus, OutputPort
 from pydrake.systems.primitives import VectorLogSink
 
+from ..control.config import DEFAULT_DAMPING, ControllerConfig, checked_keywords
 from ..core import validate as V
 from ..core.points import AXIS_NAMES, CompliancePoint
 from ..errors import InputError
 from ..kinematics.multipoint import MultiPointCompliance
-from .controller import DEFAULT_DAMPING, MultiPointComplianceController
+from .controller import MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource
 from .observer import PointObserver, observed_points
 from .plant import JointMap, add_arm_plant
@@ -113,10 +114,13 @@ class ArmDiagram:
                 vars(system).clear()
 
 
+@checked_keywords(config="controller")
 def build_diagram(
     mp: MultiPointCompliance,
     q_equilibrium: ArrayLike,
     *,
+    controller: ControllerConfig | None = None,
+    desired_state_port: bool = False,
     time_step: float = 0.0,
     disturbance: Disturbance | None = None,
     collisions: bool = False,
@@ -124,13 +128,15 @@ def build_diagram(
     joint_damping: str = "zero",
     sample_dt: float | None = None,
     meshcat: Meshcat | None = None,
-    **controller_kwargs: Any,
 ) -> ArmDiagram:
     """The diagram of ``mp``'s arm under multi-point compliance control.
 
     Args:
         mp: the arm (its ``robot.urdf_path`` is parsed into the plant) and compliance points.
         q_equilibrium: the controller's equilibrium ``q_c`` [rad].
+        controller: the controller's options (:class:`~multipoint_ctrl.control.config.ControllerConfig`);
+            None is the defaults.
+        desired_state_port: give the controller a ``desired_state`` input, exported by the diagram.
         time_step: the plant's time step [s]; 0 (default) is a continuous plant.
         disturbance: a :class:`Disturbance` on the arm, or None.
         collisions: keep the URDF's collision geometry (default off: no contact, as in the paper).
@@ -139,20 +145,16 @@ def build_diagram(
             dropped) or ``"urdf"`` (Drake applies the URDF's joint damping); see ``add_arm_plant``.
         sample_dt: add VectorLogSinks (state, actuation, wrench) publishing every ``sample_dt`` [s].
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the arm in (adds a MeshcatVisualizer).
-        **controller_kwargs: passed to :class:`MultiPointComplianceController` (``damping``,
-            ``gains``, ``gravity_compensation``, ``damping_ratio``, ``desired_state_port``,
-            ``period``, ``torque_limit``, ``torque_rate_limit``, ``energy_tank``).
 
     Returns:
         The diagram and handles into it.
 
     Raises:
-        InputError: an argument is not what is expected (the controller checks its own).
+        InputError: an argument is not what is expected (the controller checks its own); an unknown
+            keyword is an :class:`~multipoint_ctrl.errors.UnknownOptionError` naming the closest option.
     """
     if not isinstance(mp, MultiPointCompliance):
         raise InputError(f"mp: expected a MultiPointCompliance, got {type(mp).__name__}")
-    if "plant" in controller_kwargs:
-        raise InputError("plant: expected no plant argument (build_diagram makes the plant), got one")
     time_step = float(time_step)
     if not math.isfinite(time_step) or time_step < 0.0:
         raise InputError(f"time_step: expected a non-negative time step [s] (0 for continuous), got {time_step!r}")
@@ -164,13 +166,15 @@ def build_diagram(
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     instance = add_arm_plant(plant, mp.robot, collisions=collisions, visuals=visuals, joint_damping=joint_damping)
     plant.Finalize()
-    controller = MultiPointComplianceController(mp, q_equilibrium, plant=plant, **controller_kwargs)
-    builder.AddSystem(controller)
-    controller.set_name("multipoint_compliance_controller")
-    builder.Connect(plant.get_state_output_port(), controller.get_input_port_estimated_state())
-    builder.Connect(controller.get_output_port_actuation(), plant.get_actuation_input_port())
-    if controller_kwargs.get("desired_state_port", False):
-        builder.ExportInput(controller.get_input_port_desired_state(), "desired_state")
+    system = MultiPointComplianceController(
+        mp, q_equilibrium, controller, plant=plant, desired_state_port=desired_state_port
+    )
+    builder.AddSystem(system)
+    system.set_name("multipoint_compliance_controller")
+    builder.Connect(plant.get_state_output_port(), system.get_input_port_estimated_state())
+    builder.Connect(system.get_output_port_actuation(), plant.get_actuation_input_port())
+    if desired_state_port:
+        builder.ExportInput(system.get_input_port_desired_state(), "desired_state")
     source = None
     if disturbance is not None:
         source = DisturbanceSource(plant, disturbance, instance)
@@ -189,16 +193,14 @@ def build_diagram(
             loggers[name] = sink
 
         log(plant.get_state_output_port(), "state")
-        log(controller.get_output_port_actuation(), "actuation")
+        log(system.get_output_port_actuation(), "actuation")
         if source is not None:
             log(source.get_output_port_wrench(), "wrench")
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
     diagram = builder.Build()
-    return ArmDiagram(
-        diagram, plant, scene_graph, instance, controller, source, loggers, visualizer, controller.joint_map
-    )
+    return ArmDiagram(diagram, plant, scene_graph, instance, system, source, loggers, visualizer, system.joint_map)
 
 
 def _profile_meta(d: Disturbance) -> dict[str, Any]:
@@ -212,12 +214,14 @@ def _profile_meta(d: Disturbance) -> dict[str, Any]:
     return out
 
 
+@checked_keywords(config="controller")
 def simulate(
     mp: MultiPointCompliance,
     q_equilibrium: ArrayLike,
     duration: float,
     disturbance: Disturbance | None = None,
     *,
+    controller: ControllerConfig | None = None,
     observe: MultiPointCompliance | CompliancePoint | Iterable[CompliancePoint] | None = None,
     q0: ArrayLike | None = None,
     v0: ArrayLike | None = None,
@@ -232,7 +236,6 @@ def simulate(
     visuals: bool = True,
     joint_damping: str = "zero",
     meshcat: Meshcat | None = None,
-    **controller_kwargs: Any,
 ) -> SimulationResult:
     """Run the closed loop of ``mp``'s controller for ``duration`` [s] and return its samples.
 
@@ -241,6 +244,8 @@ def simulate(
         q_equilibrium: ``q_c`` [rad]; displacements are measured from the points' poses there.
         duration: simulated time [s].
         disturbance: a :class:`Disturbance`, or None.
+        controller: the controller's options (:class:`~multipoint_ctrl.control.config.ControllerConfig`);
+            None is the defaults.
         observe: the points whose displacements are logged: a MultiPointCompliance (its points), a
             sequence of CompliancePoints, or None (``mp``'s points). The baseline passes the full
             multi-point ``mp`` here, so that its virtual points are logged too.
@@ -263,24 +268,18 @@ def simulate(
         visuals: keep visual geometry (default on).
         joint_damping: ``"zero"`` or ``"urdf"`` (see :func:`build_diagram`).
         meshcat: a Meshcat to record the run in (published as an animation after the run).
-        **controller_kwargs: :class:`MultiPointComplianceController` options (``damping``,
-            ``gains``, ``gravity_compensation``, ``damping_ratio``, ``period``, ``torque_limit``,
-            ``torque_rate_limit``, ``energy_tank``).
 
     Returns:
         The samples: state, torque, disturbance, and every observed point's displacement.
 
     Raises:
-        InputError: an argument is not what is expected.
+        InputError: an argument is not what is expected; an unknown keyword is an
+            :class:`~multipoint_ctrl.errors.UnknownOptionError` naming the closest option (a
+            ControllerConfig field among them: it goes into ``controller``).
     """
     duration = float(duration)
     if not math.isfinite(duration) or duration <= 0.0:
         raise InputError(f"duration: expected a positive time [s], got {duration!r}")
-    if controller_kwargs.get("desired_state_port", False):
-        raise InputError(
-            "desired_state_port: expected False in simulate (use build_diagram and connect a "
-            "desired_state source), got True"
-        )
     sample_dt = V.positive_scalar(sample_dt, "sample_dt")
     if integrator not in INTEGRATORS:
         raise InputError(f"integrator: expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
@@ -303,7 +302,7 @@ def simulate(
         joint_damping=joint_damping,
         sample_dt=sample_dt,
         meshcat=meshcat,
-        **controller_kwargs,
+        controller=controller,
     )
     q_c = arm.controller.q_equilibrium
     m = q_c.size
@@ -363,18 +362,15 @@ def simulate(
     disp, pos = observer.trajectory(q)
 
     ctrl = arm.controller
+    cfg = ctrl.config
     null = mp.null_compliance
     meta: dict[str, Any] = {
         "robot": mp.robot.name,
         "controller_points": mp.point_names,
         "gains": ctrl.gains,
-        "damping": (
-            DEFAULT_DAMPING
-            if controller_kwargs.get("damping") is None and controller_kwargs.get("damping_ratio") is None
-            else controller_kwargs.get("damping")
-        ),
-        "damping_ratio": controller_kwargs.get("damping_ratio"),
-        "gravity_compensation": bool(controller_kwargs.get("gravity_compensation", False)),
+        "damping": DEFAULT_DAMPING if cfg.damping is None and cfg.damping_ratio is None else cfg.damping,
+        "damping_ratio": cfg.damping_ratio,
+        "gravity_compensation": cfg.gravity_compensation,
         "null_compliance": "matrix" if isinstance(null, np.ndarray) and null.ndim > 0 else null,
         "time_step": float(time_step),
         "duration": duration,

@@ -4,7 +4,9 @@ It binds the points to its own copy of the arm (:mod:`~multipoint_ctrl.kinematic
 stacks each point's rows of the concatenated Jacobian (eq. 6) in the point's task frame, builds the
 block-diagonal ``C*`` and the diagonal ``W`` from the points, prepares the J-independent part of the
 problem once (:class:`~multipoint_ctrl.core.problem.Problem`) and solves eq. (14)-(16) at each
-configuration. :meth:`MultiPointCompliance.stiffness` is the controllers' lean per-step ``K_j(q)``.
+configuration. :meth:`MultiPointCompliance.stiffness` is the controllers' lean per-step ``K_j(q)``; with
+:meth:`~MultiPointCompliance.mass_matrix` and :meth:`~MultiPointCompliance.gravity` it is the arm model a
+control tick needs (:class:`~multipoint_ctrl.control.tick.ArmModel`).
 """
 
 from __future__ import annotations
@@ -214,6 +216,24 @@ class MultiPointCompliance:
         return self.robot.nq
 
     @property
+    def nv(self) -> int:
+        """The number of joint velocities (the number of joints of a fixed-base arm)."""
+        return self.robot.nv
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """The joints' torque limits [N m], the URDF's ``<limit effort>`` (a copy)."""
+        return np.array(self.robot.model.effortLimit, dtype=float)
+
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """The joint-space inertia ``M(q)`` (nv x nv) [kg m^2] (:meth:`RobotModel.mass_matrix`)."""
+        return self.robot.mass_matrix(q)
+
+    def gravity(self, q: Any) -> np.ndarray:
+        """The gravity torque ``g(q)`` (nv,) [N m] (:meth:`RobotModel.gravity`)."""
+        return self.robot.gravity(q)
+
+    @property
     def W(self) -> np.ndarray:
         """The weighting matrix of eq. (11) (rows x rows)."""
         return self.problem.W
@@ -331,19 +351,6 @@ class MultiPointCompliance:
         if K is not None and not np.isfinite(K).all():
             return None, "K_joint is not finite"
         return K, sol.K_joint_reason
-
-    def stiffness_of_valid(self, q: np.ndarray) -> tuple[np.ndarray | None, str | None]:
-        """:meth:`stiffness` of a ``q`` the caller has checked: a finite float64 vector of ``nq`` angles.
-
-        The per-tick path of a controller that validates its state anyway; no argument checks.
-        """
-        kernel = self.kernel
-        if kernel is not None:
-            with self.lock:
-                K = kernel.evaluate(self.static.update(q))
-            if K is not None:
-                return K, None
-        return self.stiffness(q)
 
     def solve_jacobian(self, J: Any) -> ComplianceSolution:
         """The solution for a given concatenated Jacobian (already in the points' task frames).

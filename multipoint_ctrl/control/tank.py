@@ -1,4 +1,4 @@
-"""The energy tank: a passivity budget for joint gains that change (numpy only).
+"""The energy tank: a passivity budget for joint gains that change, paid once per control tick (numpy).
 
 A spring ``tau = -K e`` (``e = q - q_d``) with a constant ``K`` stores ``H = 1/2 e^T K e`` and gives
 back no more than it stored. Changing ``K`` while ``e != 0`` changes ``H`` by ``1/2 e^T (K_new - K_old)
@@ -19,7 +19,7 @@ Billard, T-RO 2016, give the conditions on ``K'``) keeps the books, once per con
 
 So over any run the energy the gain changes put into the arm is at most the initial level plus what
 the damping dissipated: the controller supplies no net energy beyond what the tank held. (The law,
-:mod:`~multipoint_ctrl.kinematics.control_law`, also pays from it what its torque and rate limits'
+:mod:`~multipoint_ctrl.control.tick`, also pays from it what its torque and rate limits'
 deviation from the spring did on the arm.) What the
 tank does not cover is the sampling itself (a spring held over a tick does ``~ 1/2 dq^T K dq`` more
 work than the continuous one), which damping above ``~ K T / 2`` absorbs.
