@@ -19,6 +19,11 @@ are the result):
   fixed gains (``kp = diag K_j(q_c)``, ``kd = 1.0``); real-time factors and integrator steps;
 * the same for the Franka Panda (hand, spatial, and a virtual point at the elbow, translation:
   9 x 7, over-constrained; gravity compensation on, as Drake's controller always has it).
+* bare closed loop (the six-link arm): the plant and the controller alone, 2 s from 0.05 rad off
+  ``q_c`` on every joint, no logging, no disturbance, the default ``ControllerConfig()``, against
+  ``JointStiffnessController`` on the same plant (``kp = diag K_j(q_c)``, the same damping): the
+  controller's own cost in a simulation, which logging and a pulse dilute above. Runs alternate;
+  the ratio is the median over pairs.
 
 Timing: ``time.perf_counter`` around loops of many calls; every function of a comparison runs once
 per batch, in an order rotated from batch to batch, and the result is the median over batches (the
@@ -58,6 +63,7 @@ from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink  # noqa: E402
 
 import multipoint_ctrl as mpc  # noqa: E402
+from multipoint_ctrl import ControllerConfig  # noqa: E402
 from multipoint_ctrl.apps.paper.experiment import paper_controllers  # noqa: E402
 from multipoint_ctrl.apps.scenarios import PAPER_FORCE, PAPER_Q_C  # noqa: E402
 from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse  # noqa: E402
@@ -72,12 +78,13 @@ OUT = HERE / "out"
 #: Targets: the output calculation and the closed loop against JointStiffnessController.
 TARGET_OUTPUT_DESIRED = 1.2  # output calc, gains="desired" at a fixed set-point / JSC's
 TARGET_OUTPUT_MEASURED = 2.5  # output calc, gains="measured" / JSC's
-TARGET_SIM_SPEED = 0.9  # closed-loop speed, gains="desired" / JSC's
+TARGET_SIM_SPEED = 0.9  # closed-loop speed, gains="desired" / JSC's (with logging and a pulse, and bare)
 TARGET_TANK_LIMITS = 1.2  # sampled tick with the tank and both limits / the plain tick
 PERIOD = 1e-3  # [s], the sampled mode's tick
 
 DAMPING = 1.0  # B_j = b I [N m s/rad], the paper experiment's reference damping
 DURATION = 2.0  # [s]
+BARE_OFFSET = 0.05  # [rad], every joint: the bare loop's start off q_c
 SAMPLE_DT = 5e-3  # [s]
 
 
@@ -188,7 +195,10 @@ def bench_output(arm: dict, args) -> dict:
             gains="measured", damping=DAMPING, gravity_compensation=grav, period=PERIOD, energy_tank=1.0, **limits
         ),
     }
-    systems = {k: MultiPointComplianceController(mp, q_c, plant=plant, **kw) for k, kw in {**ours, **ticks}.items()}
+    systems = {
+        k: MultiPointComplianceController(mp, q_c, ControllerConfig(**kw), plant=plant)
+        for k, kw in {**ours, **ticks}.items()
+    }
     K_c = systems["multi-point (desired)"].K_equilibrium
     jsc = JointStiffnessController(plant, np.diag(K_c).copy(), np.full(m, DAMPING))
     xd = np.concatenate([q_c, np.zeros(m)])
@@ -241,8 +251,12 @@ def bench_output(arm: dict, args) -> dict:
 # closed loop
 
 
-def jsc_diagram(arm: dict, kp, kd):
-    """The diagram of ``build_diagram`` with JointStiffnessController (fixed gains) instead of ours."""
+def jsc_diagram(arm: dict, kp, kd, *, bare: bool = False):
+    """The diagram of ``build_diagram`` with JointStiffnessController (fixed gains) instead of ours.
+
+    ``bare``: the plant and the controller alone (no disturbance, no loggers), as ``build_diagram``
+    without ``disturbance`` and ``sample_dt``.
+    """
     mp, q_c = arm["mp"], arm["q_c"]
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
@@ -254,6 +268,8 @@ def jsc_diagram(arm: dict, kp, kd):
     builder.Connect(plant.get_state_output_port(), ctrl.get_input_port_estimated_state())
     builder.Connect(xd.get_output_port(), ctrl.get_input_port_desired_state())
     builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port())
+    if bare:
+        return builder.Build(), plant
     source = builder.AddSystem(DisturbanceSource(plant, arm["disturbance"], instance))
     builder.Connect(source.get_output_port_spatial_forces(), plant.get_applied_spatial_force_input_port())
     for port in (plant.get_state_output_port(), ctrl.get_output_port_actuation(), source.get_output_port_wrench()):
@@ -262,11 +278,11 @@ def jsc_diagram(arm: dict, kp, kd):
     return builder.Build(), plant
 
 
-def _run(diagram, plant, q_c, m) -> dict:
+def _run(diagram, plant, q_c, m, q0=None) -> dict:
     simulator = Simulator(diagram)
     ctx = simulator.get_mutable_context()
     pctx = plant.GetMyMutableContextFromRoot(ctx)
-    plant.SetPositions(pctx, q_c)
+    plant.SetPositions(pctx, q_c if q0 is None else q0)
     plant.SetVelocities(pctx, np.zeros(m))
     simulator.Initialize()
     t0 = time.perf_counter()
@@ -284,9 +300,11 @@ def _run(diagram, plant, q_c, m) -> dict:
 def bench_closed_loop(arm: dict, args) -> dict:
     mp, q_c = arm["mp"], arm["q_c"]
     m = mp.robot.nv
-    kw = dict(damping=DAMPING, gravity_compensation=arm["gravity"])
-    desired = build_diagram(mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, **kw)
-    measured = build_diagram(mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, gains="measured", **kw)
+    cfg = ControllerConfig(damping=DAMPING, gravity_compensation=arm["gravity"])
+    desired = build_diagram(mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, controller=cfg)
+    measured = build_diagram(
+        mp, q_c, disturbance=arm["disturbance"], sample_dt=SAMPLE_DT, controller=cfg.replace(gains="measured")
+    )
     K_c = desired.controller.K_equilibrium
     jsc, jsc_plant = jsc_diagram(arm, np.diag(K_c).copy(), np.full(m, DAMPING))
     diagrams = {
@@ -328,6 +346,55 @@ def bench_closed_loop(arm: dict, args) -> dict:
     }
 
 
+def bench_bare_loop(arm: dict, args) -> dict:
+    """The closed loop alone: the plant and the controller, 2 s from ``BARE_OFFSET`` off ``q_c``.
+
+    No logging, no disturbance, the default controller (``ControllerConfig()``: ``"desired"`` gains,
+    ``B_j = 1.0 I``) against JointStiffnessController on the same plant with ``kp = diag K_j(q_c)``
+    and the same damping: what the controller's own cost does to a simulation.
+    """
+    mp, q_c = arm["mp"], arm["q_c"]
+    m = mp.robot.nv
+    ours = build_diagram(mp, q_c)
+    assert ours.controller.config == ControllerConfig()
+    jsc, jsc_plant = jsc_diagram(arm, np.diag(ours.controller.K_equilibrium).copy(), np.full(m, DAMPING), bare=True)
+    q0 = q_c + BARE_OFFSET
+    diagrams = {"multi-point (default)": (ours.diagram, ours.plant), "JointStiffnessController": (jsc, jsc_plant)}
+    runs: dict[str, list] = {name: [] for name in diagrams}
+    for r in range(args.bare_reps):
+        order = list(diagrams.items())
+        for name, (d, p) in order[r % 2 :] + order[: r % 2]:
+            runs[name].append(_run(d, p, q_c, m, q0))
+    out = {}
+    for name, rs in runs.items():
+        walls = np.array([x["wall_s"] for x in rs])
+        out[name] = {
+            "median_wall_s": float(np.median(walls)),
+            "min_wall_s": float(walls.min()),
+            "real_time_factor": DURATION / float(np.median(walls)),
+            "steps": rs[0]["steps"],
+            "derivative_evaluations": rs[0]["derivative_evaluations"],
+            "median_wall_per_derivative_us": float(np.median(walls)) / rs[0]["derivative_evaluations"] * 1e6,
+            "runs": len(rs),
+        }
+    a, b = out["multi-point (default)"], out["JointStiffnessController"]
+    # the runs alternate: the ratio of each pair, then the median (the load moves between pairs)
+    pairs = [
+        j["wall_s"] / o["wall_s"]
+        for o, j in zip(runs["multi-point (default)"], runs["JointStiffnessController"], strict=True)
+    ]
+    return {
+        "label": arm["label"],
+        "duration_s": DURATION,
+        "offset_rad": BARE_OFFSET,
+        "results": out,
+        "speed_ratio": b["median_wall_s"] / a["median_wall_s"],
+        "speed_ratio_of_pairs": float(np.median(pairs)),
+        "speed_ratio_per_derivative_evaluation": b["median_wall_per_derivative_us"]
+        / a["median_wall_per_derivative_us"],
+    }
+
+
 # ---------------------------------------------------------------------------------------------
 # report
 
@@ -360,6 +427,23 @@ def print_sim(s: dict) -> None:
         print(f"  speed {k} / JSC: {v:.2f} (per derivative evaluation {per_eval:.2f})")
 
 
+def print_bare(s: dict) -> None:
+    print(
+        f"\n{s['label']}: bare closed loop, {s['duration_s']} s from {s['offset_rad']} rad off q_c, continuous plant "
+        "(RK3), no logging, no disturbance, default controller"
+    )
+    print(f"  {'diagram':<42} {'wall [s]':>9} {'x real time':>12} {'steps':>7} {'f evals':>8} {'us / f eval':>12}")
+    for k, v in s["results"].items():
+        print(
+            f"  {k:<42} {v['median_wall_s']:9.3f} {v['real_time_factor']:12.1f} {v['steps']:7d} "
+            f"{v['derivative_evaluations']:8d} {v['median_wall_per_derivative_us']:12.1f}"
+        )
+    print(
+        f"  speed / JSC: {s['speed_ratio']:.2f} (median of paired runs {s['speed_ratio_of_pairs']:.2f}; per derivative "
+        f"evaluation {s['speed_ratio_per_derivative_evaluation']:.2f})"
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="a short run")
@@ -370,6 +454,7 @@ def main(argv=None) -> int:
     folder = RESULTS if args.update_results else OUT
     args.out = args.out or folder / f"bench_controller{'_quick' if args.quick else ''}.json"
     args.batches, args.batch_s, args.sim_reps = (5, 0.01, 2) if args.quick else (15, 0.04, 5)
+    args.bare_reps = 2 if args.quick else 10
 
     t_start = time.perf_counter()
     info = BS.machine_info()
@@ -404,6 +489,8 @@ def main(argv=None) -> int:
         s = bench_closed_loop(arm, args)
         sims.append(s)
         print_sim(s)
+    bare = bench_bare_loop(arms[0], args)  # the six-link arm's
+    print_bare(bare)
 
     targets = []
 
@@ -450,6 +537,12 @@ def main(argv=None) -> int:
                 True,
                 beside,
             )
+    target(
+        f"six-link: bare 2 s closed loop, default controller, speed >= {TARGET_SIM_SPEED} x JSC",
+        bare["speed_ratio_of_pairs"],
+        TARGET_SIM_SPEED,
+        False,
+    )
     print("\ntargets")
     for t in targets:
         verdict = ("pass" if t["pass"] else "over") if t["info"] else ("PASS" if t["pass"] else "FAIL")
@@ -470,6 +563,7 @@ def main(argv=None) -> int:
             "damping": DAMPING,
             "duration_s": DURATION,
             "sample_dt": SAMPLE_DT,
+            "bare_reps": args.bare_reps,
             "threads": "left as they are (OPENBLAS_NUM_THREADS not set): no matrix here reaches "
             "OpenBLAS's threading threshold",
             "timer": "time.perf_counter; median over batches, functions interleaved per batch; "
@@ -478,6 +572,7 @@ def main(argv=None) -> int:
         "panda_skipped": panda_error,
         "output": outputs,
         "closed_loop": sims,
+        "bare_closed_loop": bare,
         "targets": targets,
         "elapsed_s": elapsed,
     }

@@ -49,7 +49,7 @@ from pydrake.lcm import DrakeLcm  # noqa: E402
 
 from multipoint_ctrl.apps.nodes.lcm_panda import status_line  # noqa: E402
 from multipoint_ctrl.apps.nodes.points_file import load_points_file  # noqa: E402
-from multipoint_ctrl.drake.lcm import PandaLcmNode, lcm_controller_diagram  # noqa: E402
+from multipoint_ctrl.drake.lcm import PandaLcmNode, lcm_controller_diagram, node_controller  # noqa: E402
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY  # noqa: E402
 
 OUT = HERE / "out"
@@ -99,10 +99,10 @@ class Collections:
 
 def run(mp, pf, gains: str | None, gc_mode: str, n_ticks: int, templates: list[bytearray]) -> dict:
     lcm = DrakeLcm("memq://")
-    kwargs = dict(pf.controller)
+    config = pf.controller_config(node_controller())
     if gains is not None:
-        kwargs["gains"] = gains
-    node = PandaLcmNode(lcm_controller_diagram(mp, PANDA_Q_READY, lcm, **kwargs), lcm)
+        config = config.replace(gains=gains)
+    node = PandaLcmNode(lcm_controller_diagram(mp, PANDA_Q_READY, lcm, controller=config), lcm)
     pack = struct.Struct(">q").pack_into
     dt = np.empty(n_ticks, dtype=np.int64)
     for k in range(200):  # warm-up: caches, first solves
@@ -161,7 +161,9 @@ def run(mp, pf, gains: str | None, gc_mode: str, n_ticks: int, templates: list[b
 def time_status_line(mp, pf, reps: int = 2000) -> float:
     """The per-second line of ``multipoint-ctrl lcm panda`` (evaluations and formatting) [us]."""
     lcm = DrakeLcm("memq://")
-    node = PandaLcmNode(lcm_controller_diagram(mp, PANDA_Q_READY, lcm, **pf.controller), lcm)
+    node = PandaLcmNode(
+        lcm_controller_diagram(mp, PANDA_Q_READY, lcm, controller=pf.controller_config(node_controller())), lcm
+    )
     sink = io.StringIO()
     t0 = time.perf_counter()
     for _ in range(reps):

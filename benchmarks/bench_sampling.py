@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig  # noqa: E402
 from multipoint_ctrl.apps.paper.experiment import paper_controllers
 from multipoint_ctrl.apps.scenarios import PAPER_FORCE, PAPER_Q_C
 from multipoint_ctrl.drake import Disturbance, Pulse, Step, simulate
@@ -48,7 +49,7 @@ def arms() -> list[dict]:
             mp=mp,
             q_c=np.array(PAPER_Q_C),
             disturbance=Disturbance("tip", force=PAPER_FORCE, profile=Pulse(0.1, 0.1)),
-            kwargs=dict(damping=1.0),
+            config=ControllerConfig(damping=1.0),
             duration=2.0,
         ),
         dict(
@@ -56,7 +57,7 @@ def arms() -> list[dict]:
             mp=panda,
             q_c=robots.PANDA_Q_READY.copy(),
             disturbance=Disturbance("panda_hand", force=(10.0, 0.0, 0.0), profile=Step(0.05, 0.3)),
-            kwargs=dict(damping=2.0, gravity_compensation=True),
+            config=ControllerConfig(damping=2.0, gravity_compensation=True),
             duration=1.5,
         ),
     ]
@@ -75,12 +76,20 @@ PLANT_STEP = 2.5e-4
 
 
 def sweep(arm: dict) -> dict:
-    common = dict(sample_dt=1e-3, time_step=PLANT_STEP, **arm["kwargs"])
-    ref = simulate(arm["mp"], arm["q_c"], arm["duration"], arm["disturbance"], **common)
+    common = dict(sample_dt=1e-3, time_step=PLANT_STEP)
+    config = arm["config"]
+    ref = simulate(arm["mp"], arm["q_c"], arm["duration"], arm["disturbance"], controller=config, **common)
     rows = []
     for T in PERIODS:
         try:
-            run = simulate(arm["mp"], arm["q_c"], arm["duration"], arm["disturbance"], period=T, **common)
+            run = simulate(
+                arm["mp"],
+                arm["q_c"],
+                arm["duration"],
+                arm["disturbance"],
+                controller=config.replace(period=T),
+                **common,
+            )
             dev = deviation(run, ref) if np.isfinite(run.q).all() else float("inf")
         except RuntimeError as exc:  # the plant gave up: unstable
             dev = float("inf")

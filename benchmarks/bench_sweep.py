@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from multipoint_ctrl import ControllerConfig  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 
 
@@ -57,10 +59,9 @@ def mp_closed_loop(sc):
         b.multi_point,
         np.array(sc.q_c),
         disturbance=Disturbance(p.frame, p.offset, force=sc.force, profile=prof),
-        damping=sc.damping,
-        gains=sc.gains,
-        period=sc.period,
-        gravity_compensation=sc.gravity_compensation,
+        controller=ControllerConfig(
+            damping=sc.damping, gains=sc.gains, period=sc.period, gravity_compensation=sc.gravity_compensation
+        ),
     )
     # q_c as the plant's default: MonteCarloSimulation resets each context with SetRandomContext
     q = np.zeros(arm.plant.num_positions())

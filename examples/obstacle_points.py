@@ -9,6 +9,7 @@ clearance under a 20 N pulse, with and without them.
 import numpy as np
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.apps.scenarios import paper_obstacles
 from multipoint_ctrl.drake import Disturbance, Pulse, simulate
 from multipoint_ctrl.kinematics.obstacles import ObstacleScene
@@ -39,6 +40,8 @@ print(f"at rest: {found}, {sol.case.value}, rank {sol.rank}")
 scene = ObstacleScene(robot, boxes)
 push = Disturbance("tip", force=[-20.0, -20.0, 0.0], profile=Pulse(0.1, 0.1))  # [N], world axes
 for label, mp in controllers.items():
-    res = simulate(mp, q_c, 2.0, disturbance=push, damping=1.0, time_step=1e-3, sample_dt=0.01)
+    res = simulate(
+        mp, q_c, 2.0, disturbance=push, time_step=1e-3, sample_dt=0.01, controller=ControllerConfig(damping=1.0)
+    )
     clearance = min(scene.min_distance(q) for q in res.q)
     print(f"{label:<36} minimum clearance {clearance * 1e3:6.1f} mm (35 mm at rest, < 0: collision)")

@@ -12,6 +12,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.drake import Disturbance, DisturbanceSource, MultiPointComplianceController, Pulse, add_arm_plant
 
 # The arm and its points: the end-point and a virtual end-point at the middle of link 3.
@@ -33,7 +34,7 @@ plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
 arm = add_arm_plant(plant, robot)
 plant.Finalize()
 
-ctrl = builder.AddSystem(MultiPointComplianceController(mp, q_c, damping=1.0, plant=plant))
+ctrl = builder.AddSystem(MultiPointComplianceController(mp, q_c, ControllerConfig(damping=1.0), plant=plant))
 builder.Connect(plant.get_state_output_port(), ctrl.get_input_port_estimated_state())
 builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port())
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.drake import Disturbance, Step, simulate
 
 
@@ -72,6 +73,13 @@ with tempfile.TemporaryDirectory() as folder:
 
     # a small force: the compliance is a linear property, met where the displacement is small
     push = Disturbance("tip", force=[0.0, 0.2, 0.0], profile=Step(0.1, None))  # [N], world axes
-    res = simulate(mp, q_c, 6.0, disturbance=push, damping_ratio=1.0, gravity_compensation=True, sample_dt=0.01)
+    res = simulate(
+        mp,
+        q_c,
+        6.0,
+        disturbance=push,
+        sample_dt=0.01,
+        controller=ControllerConfig(damping_ratio=1.0, gravity_compensation=True),
+    )
     dy = res.final["hand"][1]  # [m], the hand's displacement along y at the end
     print(f"hand compliance along y: measured {dy / 0.2:.4f} m/N, desired 0.0100 m/N")

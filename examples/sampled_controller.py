@@ -14,6 +14,7 @@ Run: ``python examples/sampled_controller.py``
 import numpy as np
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.drake import Disturbance, Step, simulate
 
 PERIOD = 1e-3  # [s]: a 1 kHz loop
@@ -30,12 +31,10 @@ res = simulate(
     q_c,
     1.0,
     push,
-    damping=2.0,
-    gravity_compensation=True,
-    period=PERIOD,
-    torque_limit="urdf",
-    torque_rate_limit=RATE_LIMIT,
-    sample_dt=PERIOD,  # log every tick
+    sample_dt=PERIOD,
+    controller=ControllerConfig(
+        damping=2.0, gravity_compensation=True, period=PERIOD, torque_limit="urdf", torque_rate_limit=RATE_LIMIT
+    ),
 )
 steps = np.abs(np.diff(res.tau, axis=0)).max()
 print(f"gains = {res.meta['gains']!r}, period = {res.meta['period'] * 1e3:g} ms, {res.meta['ticks']:.0f} ticks")

@@ -23,6 +23,8 @@ REPO = PACKAGE.parent
 HEAVY = ("pinocchio", "pydrake", "scipy", "matplotlib", "coal")
 MODULES = sorted(PACKAGE.rglob("*.py"))
 CORE = sorted((PACKAGE / "core").glob("*.py"))
+#: The control layer: numpy and scipy, the core and the errors, as the core.
+CONTROL = sorted((PACKAGE / "control").glob("*.py"))
 #: The packages of the library; everything else under multipoint_ctrl/ (apps/) is an application.
 LIBRARY = ("core", "control", "kinematics", "drake", "franka")
 #: What only the applications need (the [report] and [sweep] extras, PyYAML for YAML points files).
@@ -61,11 +63,16 @@ def test_the_solver_loads_numpy_alone(statement):
     assert not any(loaded.values()), (statement, loaded)
 
 
-@pytest.mark.parametrize("module", [p.stem for p in CORE if p.stem != "__init__"])
-def test_core_loads_no_pinocchio_or_drake(module):
-    loaded = loaded_after(f"import multipoint_ctrl.core.{module}")
+@pytest.mark.parametrize("module", [f"{p.parent.name}.{p.stem}" for p in CORE + CONTROL if p.stem != "__init__"])
+def test_core_and_control_load_no_pinocchio_or_drake(module):
+    loaded = loaded_after(f"import multipoint_ctrl.{module}")
     assert not loaded["pinocchio"] and not loaded["pydrake"] and not loaded["coal"], module
     assert not loaded["matplotlib"], module
+
+
+def test_the_controller_config_loads_numpy_alone():
+    loaded = loaded_after("from multipoint_ctrl import ControllerConfig, EnergyTank; ControllerConfig(damping=1.0)")
+    assert not any(loaded.values()), loaded
 
 
 @pytest.mark.parametrize(
@@ -132,14 +139,15 @@ def test_imports_of_sees_every_form(tmp_path):
     assert (1, "validate", ["matrix", "_x"]) in imports_of(src)
 
 
-@pytest.mark.parametrize("path", CORE, ids=rel)
-def test_core_imports_only_numpy_scipy_stdlib_and_core(path):
+@pytest.mark.parametrize("path", CORE + CONTROL, ids=rel)
+def test_core_and_control_import_only_numpy_scipy_stdlib_and_below(path):
+    below = ("errors",) if path.parent.name == "core" else ("errors", "core")
     for level, module, _ in imports_of(path):
         top = module.split(".")[0]
         if level == 1:
-            continue  # another core module
+            continue  # a module of the same layer
         if level == 2:
-            assert top == "errors", f"{rel(path)}: from ..{module}"
+            assert top in below, f"{rel(path)}: from ..{module}"
         else:
             assert level == 0, f"{rel(path)}: from {'.' * level}{module}"
             assert top in ("numpy", "scipy") or top in sys.stdlib_module_names, f"{rel(path)}: import {module}"
@@ -295,6 +303,12 @@ def test_public_api_names():
         "MultiPointCompliance",
         "robots",
         "MultipointCtrlError",
+        "ControllerConfig",
+        "EnergyTank",
+        "SampledLoopWarning",
+        "UnknownOptionError",
+        "impedance_torque",
+        "modal_damping",
     ):
         assert name in multipoint_ctrl.__all__
         assert getattr(multipoint_ctrl, name) is not None

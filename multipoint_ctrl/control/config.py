@@ -79,7 +79,7 @@ class ControllerConfig:
     period: float | None = None
     torque_limit: str | PerJoint | None = None
     torque_rate_limit: PerJoint | None = None
-    energy_tank: EnergyTank | None = None
+    energy_tank: EnergyTank | float | None = None
 
     def __post_init__(self) -> None:
         gains = self.gains
@@ -103,15 +103,15 @@ class ControllerConfig:
             raise InputError(f"gravity_compensation: expected True or False, got {self.gravity_compensation!r}")
         set_("gravity_compensation", bool(self.gravity_compensation))
         if self.period is not None:
-            set_("period", V.positive_scalar(self.period, "period [s]"))
+            set_("period", V.positive_scalar(self.period, "period"))
         limit = self.torque_limit
         if isinstance(limit, bytes) or (isinstance(limit, str) and limit != "urdf"):
-            raise InputError(f'torque_limit: expected None, "urdf" or positive limits [N m], got {limit!r}')
-        if limit is not None and limit != "urdf":
+            raise InputError(f'torque_limit: expected None, "urdf" or per-joint limits [N m], got {limit!r}')
+        if limit is not None and not isinstance(limit, str):
             set_("torque_limit", _per_joint(limit, "torque_limit", "N m"))
         rate = self.torque_rate_limit
         if isinstance(rate, str | bytes):
-            raise InputError(f"torque_rate_limit: expected None or positive limits [N m/s], got {rate!r}")
+            raise InputError(f"torque_rate_limit: expected None or per-joint limits [N m/s], got {rate!r}")
         if rate is not None:
             set_("torque_rate_limit", _per_joint(rate, "torque_rate_limit", "N m/s"))
         tank = self.energy_tank

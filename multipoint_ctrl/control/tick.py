@@ -232,7 +232,10 @@ class TickMemory:
     def copy(self) -> TickMemory:
         """A memory of its own with the same contents."""
         return TickMemory(
-            *(np.array(a) for a in (self.torque, self.gains, self.tank, self.last_q)),
+            np.array(self.torque),
+            np.array(self.gains),
+            np.array(self.tank),
+            np.array(self.last_q),
             np.array(self.deviation),
             np.array(self.events),
         )
@@ -330,6 +333,7 @@ class ComplianceLaw:
         self.B_c.setflags(write=False)
         self._B: np.ndarray | float = self.B_c if self.b is None else self.b
         self._constant = Gains(self.K_c, self._B, False)
+        self._constant_at_q_c = self.gains != "measured"  # "desired" at the default set-point, and "fixed"
         self._fallback = Gains(self.K_c, self._B, True)
         self.sampled_radius: float | None = None  # the linearised sampled loop's spectral radius at q_c
         if self.period is not None:
@@ -342,13 +346,13 @@ class ComplianceLaw:
         self.max_step = None if rate is None else rate * float(self.period or 0.0)
         self._limiter = TorqueLimiter(self.torque_limit, self.max_step)  # the sampled tick's
         self._limiter_continuous = TorqueLimiter(self.torque_limit, None)
-        self.tank: EnergyTank | None = config.energy_tank
+        self.tank: EnergyTank | None = EnergyTank.coerce(config.energy_tank)  # (already one: the config's)
         self._T = float(self.period or 0.0)
 
     def _limits(self, value: Any, name: str) -> np.ndarray | None:
         if value is None:
             return None
-        if value == "urdf":
+        if isinstance(value, str):  # "urdf" (the config allows no other string)
             lim = np.array(self.model.effort_limits, dtype=float)
             if lim.shape != (self.m,) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
                 raise InputError(f"{name}: expected positive effort limits in the URDF, got {lim.tolist()}")
@@ -387,15 +391,19 @@ class ComplianceLaw:
 
     def record(self, memory: TickMemory, flags: int, q: np.ndarray | None) -> None:
         """Count one evaluation's events into ``memory`` (and keep ``q`` as the last finite position)."""
-        ev = memory.events
-        ev[_EV_FLAGS] = flags
+        self.count(memory.events, memory.last_q, flags, q)
+
+    @staticmethod
+    def count(events: np.ndarray, last_q: np.ndarray, flags: int, q: np.ndarray | None) -> None:
+        """:meth:`record` on the two pieces it writes (``TickMemory.events`` and ``TickMemory.last_q``)."""
+        events[_EV_FLAGS] = flags
         if flags:
             for k, bit in enumerate(_FLAG_OF_FIELD):
                 if flags & bit:
-                    ev[_EV_COUNT0 + k] += 1.0
-        ev[_EV_TICKS] += 1.0
+                    events[_EV_COUNT0 + k] += 1.0
+        events[_EV_TICKS] += 1.0
         if q is not None and not flags & (FAULT_POSITION | FAULT_DESIRED):
-            memory.last_q[:] = q
+            last_q[:] = q
 
     # ---------------------------------------------------------------- gains
     def gains_at(self, q: np.ndarray) -> Gains:
@@ -470,7 +478,9 @@ class ComplianceLaw:
             v = v.copy()
             v[bad] = 0.0 if v_d is None else v_d[bad]  # that joint's damping drops out
             vl = v.tolist()
-        K, B, fallback = self._gains(q, q_d) if gains is None else gains
+        if gains is None:
+            gains = self._constant if self._constant_at_q_c and q_d is self.q_c else self._gains(q, q_d)
+        K, B, fallback = gains
         if fallback:
             flags |= FALLBACK
         # eq. (19)'s parts, as law.impedance_terms computes them: d = q_d - q, K d, dv = v - v_d, B dv

@@ -60,6 +60,29 @@ from .plant import JointMap
 __all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS", "STATUS_FIELDS"]
 
 
+_TORQUE, _LAST_Q, _EVENTS = (TickMemory.PIECES.index(p) for p in ("torque", "last_q", "events"))
+
+
+class _Evaluated:
+    """The value of the ``evaluation`` cache entry: the law's torque and flags, and the inputs they came from.
+
+    One object per Context, written in place by each calculation (the cache entry owns it).
+    """
+
+    __slots__ = ("torque", "flags", "key")
+
+    def __init__(self) -> None:
+        self.torque: np.ndarray | None = None  # None: the state cannot be used (the actuation holds)
+        self.flags = 0
+        self.key: bytes | None = None  # the input vectors' bytes (None: not computed yet)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> _Evaluated:  # (a Context's clone copies its cache)
+        out = _Evaluated()
+        out.torque = None if self.torque is None else self.torque.copy()
+        out.flags, out.key = self.flags, self.key
+        return out
+
+
 class MultiPointComplianceController(LeafSystem):
     """Joint torque of multi-point compliance control, eq. (19) written as a restoring law.
 
@@ -117,14 +140,15 @@ class MultiPointComplianceController(LeafSystem):
         self._law, self._mp = law, mp
         self._m = m = law.m
         self._map = JointMap.trivial(m) if plant is None else JointMap.from_plant(plant, mp.robot)
+        self._identity = self._map.identity
         self._warn = WarnOnce("MultiPointComplianceController")
 
         n_x, n_u = self._map.n_state, self._map.n_actuation
         self._state_port = self.DeclareVectorInputPort("estimated_state", n_x)
         self._desired_port = self.DeclareVectorInputPort("desired_state", n_x) if desired_state_port else None
         # the tick's memory, one discrete state group per piece (TickMemory.PIECES)
-        initial = law.initial_memory().flat()
-        self._groups = tuple(int(self.DeclareDiscreteState(np.array(a))) for a in initial)
+        initial: Any = law.initial_memory().flat()  # Any: pydrake's stubs match no numpy array
+        self._groups = tuple(int(self.DeclareDiscreteState(piece)) for piece in initial)
         inputs = {self.input_port_ticket(self._state_port.get_index())}
         # With a desired_state port, the gains live in a cache entry of their own, so that they are
         # solved again only when their configuration moves: the desired one ("desired"), or the
@@ -149,7 +173,7 @@ class MultiPointComplianceController(LeafSystem):
             calc = self._calc_evaluation
             self._evaluation = self.DeclareCacheEntry(
                 "evaluation",
-                ValueProducer(allocate=AbstractValue.Make(Evaluation(np.zeros(m), 0)).Clone, calc=calc),
+                ValueProducer(allocate=AbstractValue.Make(_Evaluated()).Clone, calc=calc),
                 inputs,
             )
             evaluated = {self._evaluation.ticket()}
@@ -195,8 +219,19 @@ class MultiPointComplianceController(LeafSystem):
         return self._status_port
 
     def get_cache_entry_evaluation(self) -> CacheEntry | None:
-        """The continuous mode's ``evaluation`` cache entry (an ``Evaluation(torque, flags)``); None when sampled."""
+        """The continuous mode's ``evaluation`` cache entry (the law's torque and flags); None when sampled."""
         return self._evaluation
+
+    def evaluation(self, context: Context) -> Evaluation:
+        """The law's ``Evaluation(torque, flags)`` at the inputs in this system's ``context`` (continuous mode).
+
+        Raises:
+            InputError: the controller is sampled (its torque is the held one: see :meth:`memory`).
+        """
+        if self._evaluation is None:
+            raise InputError("period: expected None (continuous mode) for an evaluation at the inputs, got a period")
+        out = self._evaluated(context)
+        return Evaluation(None if out.torque is None else out.torque.copy(), out.flags)
 
     def status(self, context: Context) -> dict[str, float]:
         """The ``status`` output in ``context`` (this system's or the diagram's) as ``{field: value}``."""
@@ -260,12 +295,21 @@ class MultiPointComplianceController(LeafSystem):
     # ------------------------------------------------------------------ inputs
     def _states(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
         """``(q, v, q_d, v_d)`` in joint order (``q_d`` None: ``q_c``)."""
+        return self._split(*self._inputs(context))
+
+    def _inputs(self, context: Context) -> tuple[np.ndarray, np.ndarray | None]:
+        """The ``estimated_state`` and ``desired_state`` vectors (None without that port)."""
         x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
+        xd: Any = None if self._desired_port is None else self._desired_port.Eval(context)
+        return x, xd
+
+    def _split(
+        self, x: np.ndarray, xd: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
         jm, m = self._map, self._m
         q, v = (x[:m], x[m:]) if jm.identity else (x[jm.q_index], x[jm.v_index])
-        if self._desired_port is None:
+        if xd is None:
             return q, v, None, None
-        xd: Any = self._desired_port.Eval(context)
         q_d, v_d = (xd[:m], xd[m:]) if jm.identity else (xd[jm.q_index], xd[jm.v_index])
         return q, v, q_d, v_d
 
@@ -284,11 +328,11 @@ class MultiPointComplianceController(LeafSystem):
 
     def _memory(self, context: Context) -> TickMemory:
         state = context.get_discrete_state()
-        pieces: Any = [state.get_vector(i).value() for i in self._groups]
+        pieces: Any = [state.get_value(i) for i in self._groups]
         return TickMemory.of_flat(pieces, self._m)
 
     def _mutable_memory(self, discrete_state: DiscreteValues) -> TickMemory:
-        pieces: Any = [discrete_state.get_mutable_vector(i).get_mutable_value() for i in self._groups]
+        pieces: Any = [discrete_state.get_mutable_value(i) for i in self._groups]
         return TickMemory.of_flat(pieces, self._m)
 
     def _output(self, tau: np.ndarray, output: BasicVector) -> None:
@@ -307,24 +351,42 @@ class MultiPointComplianceController(LeafSystem):
 
     # ------------------------------------------------------------------ continuous mode
     def _calc_evaluation(self, context: Context, value: AbstractValue) -> None:
-        q, v, q_d, v_d = self._states(context)
-        evaluation = self._law.evaluate(q, v, q_d, v_d, self._gains(context))
-        if evaluation.flags:
-            self._note(evaluation.flags)
-        value.set_value(evaluation)
+        """The law at the current inputs, kept with the inputs it was computed from.
+
+        Drake marks the entry out of date when anything upstream may have changed, also where the
+        inputs come back the same (between the per-step update, which reads the evaluation at the
+        step's state, and the integrator's first stage at that state): inputs equal to the last
+        evaluation's, bit for bit, keep its result, so that the law runs once per state.
+        """
+        x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
+        xd: Any = None if self._desired_port is None else self._desired_port.Eval(context)
+        key = x.tobytes() if xd is None else x.tobytes() + xd.tobytes()
+        box: Any = value  # Any: pydrake's stubs type get_value as returning None
+        held: _Evaluated = box.get_value()
+        if held.key == key:
+            return
+        q, v, q_d, v_d = self._split(x, xd)
+        gains = None if self._gains_entry is None else self._gains(context)
+        held.torque, held.flags = self._law.evaluate(q, v, q_d, v_d, gains)
+        held.key = key
+        if held.flags:
+            self._note(held.flags)
 
     def _evaluated(self, context: Context) -> Evaluation:
         """The evaluation at the current inputs, the hold resolved against the memory where needed."""
         assert self._evaluation is not None
-        evaluation: Any = self._evaluation.Eval(context)
-        if evaluation.torque is None:
-            return self._law.hold(self._memory(context), evaluation.flags)
-        return evaluation  # type: ignore[no-any-return]
+        held: Any = self._evaluation.Eval(context)
+        if held.torque is None:
+            return self._law.hold(self._memory(context), held.flags)
+        return Evaluation(held.torque, held.flags)
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:
-        torque = self._evaluated(context).torque
-        assert torque is not None
-        self._output(torque, output)
+        held: Any = self._evaluation.Eval(context)  # type: ignore[union-attr]  # (continuous mode: declared)
+        torque = held.torque
+        if torque is None:
+            torque = self._law.hold(self._memory(context), held.flags).torque
+        u: Any = torque if self._identity else torque[self._map.u_index]  # Any: pydrake's stubs match no array
+        output.SetFromVector(u)
 
     def _calc_status(self, context: Context, output: BasicVector) -> None:
         flags = self._evaluated(context).flags
@@ -332,9 +394,16 @@ class MultiPointComplianceController(LeafSystem):
         output.SetFromVector(value)
 
     def _count_step(self, context: Context, discrete_state: DiscreteValues) -> None:
-        flags = self._evaluated(context).flags
-        q = self._states(context)[0]
-        self._law.record(self._mutable_memory(discrete_state), flags, q)
+        held: Any = self._evaluation.Eval(context)  # type: ignore[union-attr]  # (continuous mode: declared)
+        flags = held.flags
+        if held.torque is None and self._law.gravity_compensation:  # (the hold can add the limit's flag)
+            flags = self._law.hold(self._memory(context), flags).flags
+        x: Any = self._state_port.Eval(context)
+        jm = self._map
+        q = x[: self._m] if self._identity else x[jm.q_index]
+        events: Any = discrete_state.get_mutable_value(self._groups[_EVENTS])
+        last_q: Any = discrete_state.get_mutable_value(self._groups[_LAST_Q])
+        self._law.count(events, last_q, flags, q)
 
     # ------------------------------------------------------------------ sampled mode
     def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
@@ -344,7 +413,8 @@ class MultiPointComplianceController(LeafSystem):
             self._note(flags)
 
     def _calc_held(self, context: Context, output: BasicVector) -> None:
-        self._output(self._memory(context).torque, output)
+        torque: Any = context.get_discrete_state().get_value(self._groups[_TORQUE])
+        self._output(torque, output)
 
     def _calc_held_status(self, context: Context, output: BasicVector) -> None:
         value: Any = self._law.status(self._memory(context))

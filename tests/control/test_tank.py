@@ -1,11 +1,11 @@
-"""The energy tank (core/tank.py): it pays gain changes exactly, never below empty, never above full."""
+"""The energy tank (control/tank.py): it pays gain changes exactly, never below empty, never above full."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from multipoint_ctrl.core.tank import EnergyTank, tank_step
+from multipoint_ctrl.control.tank import EnergyTank, tank_step
 from multipoint_ctrl.errors import InputError
 
 

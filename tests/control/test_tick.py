@@ -1,12 +1,12 @@
-"""The controller's law (kinematics/control_law.py): gains modes, bad readings, limits, memory."""
+"""The control tick (control/tick.py): gains modes, bad readings, limits, the tank, the memory."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from multipoint_ctrl.errors import InputError
-from multipoint_ctrl.kinematics.control_law import (
+from multipoint_ctrl import ControllerConfig
+from multipoint_ctrl.control.tick import (
     FAULT_DESIRED,
     FAULT_POSITION,
     FAULT_VELOCITY,
@@ -16,6 +16,7 @@ from multipoint_ctrl.kinematics.control_law import (
     ComplianceLaw,
     status_dict,
 )
+from multipoint_ctrl.errors import InputError
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
 
@@ -32,28 +33,27 @@ def test_gains_modes(paper_mp, paper_q, rng):
     q_d = paper_q + rng.uniform(-0.1, 0.1, 6)
     K_q, K_d, K_c = (paper_mp.solve(x).K_joint for x in (q, q_d, paper_q))
     for gains, K in (("desired", K_d), ("measured", K_q), ("fixed", K_c)):
-        law = ComplianceLaw(paper_mp, paper_q, gains=gains, damping=1.5)
-        tau, flags = law.evaluate(q, v, q_d, None, law.initial_memory())
+        law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(gains=gains, damping=1.5))
+        tau, flags = law.evaluate(q, v, q_d)
         np.testing.assert_allclose(tau, -K @ (q - q_d) - 1.5 * v, rtol=1e-10, atol=1e-12)
         assert flags == 0
         # the default set-point: desired gains are K_j(q_c), as fixed ones
-        tau_c, _ = law.evaluate(q, v, law.q_c, None, law.initial_memory())
+        tau_c, _ = law.evaluate(q, v, law.q_c)
         K0 = K_q if gains == "measured" else K_c
         np.testing.assert_allclose(tau_c, -K0 @ (q - paper_q) - 1.5 * v, rtol=1e-10, atol=1e-12)
 
 
-def test_every_step_is_a_deprecated_alias(paper_mp, paper_q):
-    with pytest.warns(DeprecationWarning, match="every_step"):
-        law = ComplianceLaw(paper_mp, paper_q, gains="every_step")
-    assert law.gains == "measured"
+def test_every_step_is_refused_with_its_new_name():
+    with pytest.raises(InputError, match="gains: expected one of .*got 'every_step'.*\"measured\""):
+        ControllerConfig(gains="every_step")
 
 
 def test_non_finite_velocity_drops_that_joints_damping_only(panda_mp):
-    law = ComplianceLaw(panda_mp, PANDA_Q_READY, damping=2.0, gravity_compensation=True)
+    law = ComplianceLaw(panda_mp, PANDA_Q_READY, ControllerConfig(damping=2.0, gravity_compensation=True))
     q, v = PANDA_Q_READY + 0.05, np.full(7, 0.3)
     v_bad = v.copy()
     v_bad[3] = np.nan
-    tau, flags = law.evaluate(q, v_bad, law.q_c, None, law.initial_memory())
+    tau, flags = law.evaluate(q, v_bad, law.q_c)
     v_ref = v.copy()
     v_ref[3] = 0.0
     expected = -law.K_c @ (q - PANDA_Q_READY) - 2.0 * v_ref + panda_mp.robot.gravity(q)
@@ -62,20 +62,22 @@ def test_non_finite_velocity_drops_that_joints_damping_only(panda_mp):
 
 
 def test_non_finite_position_keeps_gravity_at_the_last_finite_position(panda_mp):
-    law = ComplianceLaw(panda_mp, PANDA_Q_READY, gravity_compensation=True)
+    law = ComplianceLaw(panda_mp, PANDA_Q_READY, ControllerConfig(gravity_compensation=True))
     memory = law.initial_memory()
     q_good = PANDA_Q_READY + 0.1
     law.record(memory, 0, q_good)  # the last finite reading
     q_bad = q_good.copy()
     q_bad[1] = np.inf
-    tau, flags = law.evaluate(q_bad, np.zeros(7), law.q_c, None, memory)
+    evaluation = law.evaluate(q_bad, np.zeros(7), law.q_c)
+    assert evaluation.torque is None and evaluation.flags == FAULT_POSITION  # the caller holds
+    tau, flags = law.hold(memory, evaluation.flags)
     np.testing.assert_allclose(tau, panda_mp.robot.gravity(q_good), rtol=1e-14)
     assert flags == FAULT_POSITION
     # sampled mode holds the last torque it computed from a finite state
-    sampled = ComplianceLaw(panda_mp, PANDA_Q_READY, gravity_compensation=True, period=1e-3)
+    sampled = ComplianceLaw(panda_mp, PANDA_Q_READY, ControllerConfig(gravity_compensation=True, period=1e-3))
     memory = sampled.initial_memory()
-    tau_good, _ = sampled.evaluate(q_good, np.zeros(7), sampled.q_c, None, memory, tick=True)
-    tau_held, flags = sampled.evaluate(q_bad, np.zeros(7), sampled.q_c, None, memory, tick=True)
+    tau_good, _ = sampled.tick(q_good, np.zeros(7), sampled.q_c, None, memory)
+    tau_held, flags = sampled.tick(q_bad, np.zeros(7), sampled.q_c, None, memory)
     np.testing.assert_array_equal(tau_held, tau_good)
     assert flags == FAULT_POSITION
     assert status_dict(sampled.status(memory))["fault_count"] == 1.0
@@ -85,17 +87,19 @@ def test_non_finite_desired_state_holds(paper_mp, paper_q):
     law = ComplianceLaw(paper_mp, paper_q)
     q_d = paper_q.copy()
     q_d[0] = np.nan
-    tau, flags = law.evaluate(paper_q + 0.1, np.zeros(6), q_d, None, law.initial_memory())
+    evaluation = law.evaluate(paper_q + 0.1, np.zeros(6), q_d)
+    assert evaluation.torque is None  # the caller holds
+    tau, flags = law.hold(law.initial_memory(), evaluation.flags)
     np.testing.assert_array_equal(tau, np.zeros(6))  # no gravity compensation on the planar arm
     assert flags == FAULT_DESIRED
 
 
 def test_limits_in_a_tick(paper_mp, paper_q):
-    law = ComplianceLaw(paper_mp, paper_q, period=1e-3, torque_limit=2.0, torque_rate_limit=500.0)
+    law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(period=1e-3, torque_limit=2.0, torque_rate_limit=500.0))
     memory = law.initial_memory()
     previous = np.zeros(6)
     for _ in range(10):  # a large deflection: the rate limit ramps the torque, then the limit holds it
-        tau, flags = law.evaluate(paper_q + 0.5, np.zeros(6), law.q_c, None, memory, tick=True)
+        tau, flags = law.tick(paper_q + 0.5, np.zeros(6), law.q_c, None, memory)
         assert np.all(np.abs(tau) <= 2.0) and np.all(np.abs(tau - previous) <= 0.5 + 1e-15)
         assert flags & (SATURATED | RATE_SATURATED)
         previous = tau
@@ -104,13 +108,13 @@ def test_limits_in_a_tick(paper_mp, paper_q):
 
 
 def test_urdf_torque_limits(panda_mp):
-    law = ComplianceLaw(panda_mp, PANDA_Q_READY, torque_limit="urdf")
+    law = ComplianceLaw(panda_mp, PANDA_Q_READY, ControllerConfig(torque_limit="urdf"))
     np.testing.assert_array_equal(law.torque_limit, panda_mp.robot.model.effortLimit)
     assert law.torque_limit[0] == pytest.approx(87.0)
 
 
 def test_status_layout(paper_mp, paper_q):
-    law = ComplianceLaw(paper_mp, paper_q, period=1e-3, energy_tank=0.5)
+    law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(period=1e-3, energy_tank=0.5))
     s = law.status(law.initial_memory())
     assert s.shape == (len(STATUS_FIELDS),)
     d = status_dict(s)
@@ -133,7 +137,7 @@ def test_status_layout(paper_mp, paper_q):
 )
 def test_law_validation(paper_mp, paper_q, kwargs, match):
     with pytest.raises(InputError, match=match):
-        ComplianceLaw(paper_mp, paper_q, **kwargs)
+        ComplianceLaw(paper_mp, paper_q, ControllerConfig(**kwargs))
 
 
 def driven_loops(law, loops, omega, r, direction):
@@ -156,8 +160,8 @@ def driven_loops(law, loops, omega, r, direction):
     K_prev = law.K_c
     H0 = 0.0
     for k in range(n):
-        tau, _ = law.evaluate(q[k], v[k], law.q_c, None, memory, tick=True)
-        K = law.gains_in_use(memory).copy() if law.tank is not None else law.gains_at(q[k])[0]
+        tau, _ = law.tick(q[k], v[k], law.q_c, None, memory)
+        K = memory.gains.copy() if law.tank is not None else law.gains_at(q[k])[0]
         e, dq = q[k] - law.q_c, q[k + 1] - q[k]
         books["W"] += float(tau @ dq)
         books["G"] += 0.5 * float(e @ (K - K_prev) @ e)
@@ -177,7 +181,7 @@ def test_the_tank_bounds_what_gain_changes_supply_over_50_driven_loops(paper_mp,
     loops, omega, r, b, E0 = 50, 2 * np.pi, 0.3, 0.05, 0.5
     runs = {}
     for label, kwargs in (("measured", {}), ("tank", dict(energy_tank=E0))):
-        law = ComplianceLaw(paper_mp, paper_q, gains="measured", damping=b, period=1e-3, **kwargs)
+        law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(gains="measured", damping=b, period=1e-3, **kwargs))
         runs[label] = driven_loops(law, loops, omega, r, direction=-1)
     for books in runs.values():  # the books balance: W = G - dH + Z + damping, to round-off
         parts = books["G"] - books["dH"] + books["Z"] + books["damping"]
@@ -197,7 +201,7 @@ def test_the_tank_level_follows_its_books_tick_by_tick(paper_mp, paper_q):
     """The level the law keeps equals the tank's rule recomputed here from the gains it applied:
     fill ``T b |v|^2`` up to capacity, then pay ``1/2 e^T (K_asked - K_used) e`` or empty."""
     cap, b, T = 0.05, 0.05, 1e-3
-    law = ComplianceLaw(paper_mp, paper_q, gains="measured", damping=b, period=T, energy_tank=cap)
+    law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(gains="measured", damping=b, period=T, energy_tank=cap))
     memory = law.initial_memory()
     level, K_used = cap, law.K_c
     t = np.arange(3000) * T
@@ -208,7 +212,7 @@ def test_the_tank_level_follows_its_books_tick_by_tick(paper_mp, paper_q):
         q[3] += 0.3 * np.sin(2 * np.pi * tk)
         v = np.zeros(6)
         v[2], v[3] = -0.6 * np.pi * np.sin(2 * np.pi * tk), 0.6 * np.pi * np.cos(2 * np.pi * tk)
-        tau, _ = law.evaluate(q, v, law.q_c, None, memory, tick=True)
+        tau, _ = law.tick(q, v, law.q_c, None, memory)
         K_asked = law.gains_at(q)[0]
         e = q - law.q_c
         level = min(cap, level + T * b * float(v @ v))
@@ -220,7 +224,7 @@ def test_the_tank_level_follows_its_books_tick_by_tick(paper_mp, paper_q):
         status = status_dict(law.status(memory))
         assert status["ticks"] == k + 1
         assert status["tank_energy"] == pytest.approx(level, abs=1e-12)
-        np.testing.assert_allclose(law.gains_in_use(memory), K_used, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(memory.gains, K_used, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(tau, -K_used @ e - b * v, rtol=1e-12, atol=1e-10)  # the gains it paid for
     assert 0 < limited == status_dict(law.status(memory))["tank_limited_count"]
 
@@ -229,30 +233,51 @@ def test_the_tank_pays_what_a_limit_deviation_does_and_drops_the_gains_beyond(pa
     """A rate-limited tick holds a torque away from the law's; at the next tick the tank pays the
     work of that deviation over the motion since, ``(tau - tau_law) . dq``, and where it cannot,
     the gains in use drop by GAIN_DROP (which releases spring energy into the tank)."""
+    from multipoint_ctrl.control.tick import GAIN_DROP, TANK_LIMITED
     from multipoint_ctrl.errors import SampledLoopWarning
-    from multipoint_ctrl.kinematics.control_law import GAIN_DROP, TANK_LIMITED
 
     E0 = 0.01
     with pytest.warns(SampledLoopWarning, match="at any period: some mode has no damping"):  # (no fill)
-        law = ComplianceLaw(paper_mp, paper_q, damping=0.0, period=1e-3, torque_rate_limit=500.0, energy_tank=E0)
+        law = ComplianceLaw(
+            paper_mp, paper_q, ControllerConfig(damping=0.0, period=1e-3, torque_rate_limit=500.0, energy_tank=E0)
+        )
     memory = law.initial_memory()
     q1 = law.q_c + 0.3
-    tau1, flags = law.evaluate(q1, np.zeros(6), law.q_c, None, memory, tick=True)
+    tau1, flags = law.tick(q1, np.zeros(6), law.q_c, None, memory)
     assert flags & RATE_SATURATED
     deviation = tau1 - (-law.K_c @ (q1 - law.q_c))
     dq = 1e-6 * np.sign(deviation)  # a motion the deviation pushes: it does positive work
     q2 = q1 + dq
-    law.evaluate(q2, np.zeros(6), law.q_c, None, memory, tick=True)
+    law.tick(q2, np.zeros(6), law.q_c, None, memory)
     level2 = status_dict(law.status(memory))["tank_energy"]
     assert level2 == pytest.approx(E0 - float(deviation @ dq), rel=1e-12)
     assert 0.0 < level2 < E0
-    np.testing.assert_array_equal(law.gains_in_use(memory), law.K_c)  # paid: the gains stay
-    deviation2 = memory[law.memory_size - 6 :].copy()
+    np.testing.assert_array_equal(memory.gains, law.K_c)  # paid: the gains stay
+    deviation2 = memory.deviation.copy()
     q3 = q2 + 50 * dq  # more work than the tank holds
     assert float(deviation2 @ (q3 - q2)) > level2
-    _, flags = law.evaluate(q3, np.zeros(6), law.q_c, None, memory, tick=True)
+    _, flags = law.tick(q3, np.zeros(6), law.q_c, None, memory)
     assert flags & TANK_LIMITED
-    np.testing.assert_allclose(law.gains_in_use(memory), GAIN_DROP * law.K_c, rtol=1e-15)
+    np.testing.assert_allclose(memory.gains, GAIN_DROP * law.K_c, rtol=1e-15)
     e = q3 - law.q_c
     released = 0.5 * (1.0 - GAIN_DROP) * float(e @ law.K_c @ e)  # the drop's spring energy
     assert status_dict(law.status(memory))["tank_energy"] == pytest.approx(min(E0, released), rel=1e-12)
+
+
+def test_a_tick_never_leaves_the_torque_limit_under_gravity(panda):
+    import multipoint_ctrl as mpc
+    from multipoint_ctrl.control.tick import ComplianceLaw
+    from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
+
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[0.002] * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+    law = ComplianceLaw(
+        mp,
+        PANDA_Q_READY,
+        ControllerConfig(gravity_compensation=True, period=1e-3, torque_limit=5.0, torque_rate_limit=1000.0),
+    )
+    assert np.abs(panda.gravity(PANDA_Q_READY)).max() > 5.0  # gravity alone is beyond the limit
+    memory = law.initial_memory()
+    for _ in range(3):
+        tau, _ = law.tick(PANDA_Q_READY, np.zeros(7), law.q_c, None, memory)
+        assert np.abs(tau).max() <= 5.0

@@ -12,6 +12,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.drake import simulate
 from multipoint_ctrl.drake.plant import JointMap, add_arm_plant, drake_frame
 from multipoint_ctrl.kinematics import robots
@@ -125,7 +126,13 @@ def test_short_closed_loop_is_passive(arm):
     q_c = np.array(robots.ARMS[name].q_home)
     q0 = q_c + 0.05 * np.where(np.arange(robot.nv) % 2 == 0, 1.0, -1.0)
     res = simulate(
-        mp, q_c, 0.2, q0=q0, gains="fixed", damping=0.5, gravity_compensation=True, accuracy=1e-7, sample_dt=0.01
+        mp,
+        q_c,
+        0.2,
+        q0=q0,
+        accuracy=1e-7,
+        sample_dt=0.01,
+        controller=ControllerConfig(gains="fixed", damping=0.5, gravity_compensation=True),
     )
     K = mp.solve(q_c).K_joint
     e = res.q - q_c

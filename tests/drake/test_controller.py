@@ -18,6 +18,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.controllers import JointStiffnessController
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
+from multipoint_ctrl.control.tick import TickMemory
 from multipoint_ctrl.drake import MultiPointComplianceController, add_arm_plant, urdf_for_drake
 from multipoint_ctrl.drake.controller import DEFAULT_DAMPING
 from multipoint_ctrl.errors import InputError, MultipointCtrlError
@@ -123,7 +125,7 @@ def test_output_matches_numpy_law(paper_mp, paper_q, rng, gains, damping):
         B = damping
     else:
         B = (1.0 if damping is None else damping) * np.eye(m)
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping=damping, gains=gains)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(damping=damping, gains=gains))
     K_c = paper_mp.solve(paper_q).K_joint
     for x in random_states(rng, paper_q, 4):
         q, v = x[:m], x[m:]
@@ -134,7 +136,7 @@ def test_output_matches_numpy_law(paper_mp, paper_q, rng, gains, damping):
 @pytest.mark.parametrize("gains", ["measured", "fixed", "desired"])
 def test_damping_ratio_designs_modal_damping(paper_mp, paper_q, rng, gains):
     zeta = 0.7
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains=gains, damping_ratio=zeta)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(gains=gains, damping_ratio=zeta))
     robot = paper_mp.robot
     for x in random_states(rng, paper_q, 3):
         q, v = x[:6], x[6:]
@@ -154,7 +156,9 @@ def test_damping_ratio_designs_modal_damping(paper_mp, paper_q, rng, gains):
 def test_gravity_compensation_adds_pinocchio_gravity(panda, rng):
     pt = mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.01] * 3 + [0.1] * 3)
     mp = mpc.MultiPointCompliance(panda, [pt])
-    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, gravity_compensation=True, damping=3.0, gains="measured")
+    ctrl = MultiPointComplianceController(
+        mp, PANDA_Q_READY, ControllerConfig(gravity_compensation=True, damping=3.0, gains="measured")
+    )
     for x in random_states(rng, PANDA_Q_READY, 3, dq=0.2):
         q, v = x[:7], x[7:]
         K = mp.solve(q).K_joint
@@ -170,11 +174,11 @@ def test_fixed_diagonal_gains_equal_joint_stiffness_controller_planar(planar6, p
     d = np.array([30.0, 20.0, 12.0, 8.0, 5.0, 3.0])
     kd = np.array([1.0, 0.9, 0.8, 0.7, 0.6, 0.5])
     mp = diagonal_stiffness_mp(planar6, paper_q, "link3", "planar", d, m_dep=3)
-    ctrl0 = MultiPointComplianceController(mp, paper_q, gains="fixed", damping=kd)
+    ctrl0 = MultiPointComplianceController(mp, paper_q, ControllerConfig(gains="fixed", damping=kd))
     np.testing.assert_allclose(ctrl0.K_equilibrium, np.diag(d), atol=1e-9 * d.max())
 
     plant = arm_plant(planar6)
-    ctrl = MultiPointComplianceController(mp, paper_q, gains="fixed", damping=kd, plant=plant)
+    ctrl = MultiPointComplianceController(mp, paper_q, ControllerConfig(gains="fixed", damping=kd), plant=plant)
     jsc = JointStiffnessController(plant, np.diag(ctrl.K_equilibrium).copy(), kd)
     jctx = jsc.CreateDefaultContext()
     jsc.get_input_port_desired_state().FixValue(jctx, np.concatenate((paper_q, np.zeros(6))))
@@ -190,7 +194,7 @@ def test_fixed_diagonal_gains_equal_joint_stiffness_controller_panda_with_gravit
     mp = diagonal_stiffness_mp(panda, PANDA_Q_READY, "panda_link6", "spatial", d, m_dep=6)
     plant = arm_plant(panda)
     ctrl = MultiPointComplianceController(
-        mp, PANDA_Q_READY, gains="fixed", damping=2.0, gravity_compensation=True, plant=plant
+        mp, PANDA_Q_READY, ControllerConfig(gains="fixed", damping=2.0, gravity_compensation=True), plant=plant
     )
     np.testing.assert_allclose(ctrl.K_equilibrium, np.diag(d), atol=1e-8 * d.max())
     jsc = JointStiffnessController(plant, np.diag(ctrl.K_equilibrium).copy(), np.full(7, 2.0))
@@ -218,9 +222,9 @@ def test_plant_joint_map_reorders_actuators(planar6, paper_mp, paper_q, rng, kwa
     for name in reversed(planar6.joint_names):
         plant.AddJointActuator(f"{name}_motor", plant.GetJointByName(name))
     plant.Finalize()
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, plant=plant, **kwargs)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(**kwargs), plant=plant)
     assert not ctrl.joint_map.identity
-    plain = MultiPointComplianceController(paper_mp, paper_q, **kwargs)
+    plain = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(**kwargs))
     for x in random_states(rng, paper_q, 2):
         np.testing.assert_allclose(output(ctrl, x), output(plain, x)[::-1], rtol=1e-12, atol=1e-12)
 
@@ -229,7 +233,9 @@ def test_plant_joint_map_reorders_actuators(planar6, paper_mp, paper_q, rng, kwa
 
 
 def test_desired_state_moves_the_equilibrium(paper_mp, paper_q, rng):
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, damping=1.5, gains="measured", desired_state_port=True)
+    ctrl = MultiPointComplianceController(
+        paper_mp, paper_q, ControllerConfig(damping=1.5, gains="measured"), desired_state_port=True
+    )
     for x, xd in zip(random_states(rng, paper_q, 3), random_states(rng, paper_q, 3, dq=0.1), strict=True):
         q, v, qd, vd = x[:6], x[6:], xd[:6], xd[6:]
         K = paper_mp.solve(q).K_joint
@@ -247,8 +253,9 @@ def test_cache_entry_depends_on_estimated_state_only(paper_mp, paper_q, monkeypa
         return stiffness(q)
 
     monkeypatch.setattr(paper_mp, "stiffness", counting_stiffness)
-    monkeypatch.setattr(paper_mp, "stiffness_of_valid", counting_stiffness)  # the per-tick entry point
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains="measured", desired_state_port=True)
+    ctrl = MultiPointComplianceController(
+        paper_mp, paper_q, ControllerConfig(gains="measured"), desired_state_port=True
+    )
     calls.clear()
     ctx = ctrl.CreateDefaultContext()
     x = np.concatenate((paper_q + 0.05, np.zeros(6)))
@@ -264,14 +271,13 @@ def test_cache_entry_depends_on_estimated_state_only(paper_mp, paper_q, monkeypa
 
 
 def test_fixed_gains_without_gravity_need_no_solve(paper_mp, paper_q, monkeypatch):
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains="fixed")
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(gains="fixed"))
 
     def fail(q):
         raise AssertionError("solve called per step")
 
     monkeypatch.setattr(paper_mp, "solve", fail)
     monkeypatch.setattr(paper_mp, "stiffness", fail)
-    monkeypatch.setattr(paper_mp, "stiffness_of_valid", fail)
     x = np.concatenate((paper_q + 0.1, np.ones(6)))
     np.testing.assert_allclose(output(ctrl, x), -ctrl.K_equilibrium @ np.full(6, 0.1) - np.ones(6), rtol=1e-12)
 
@@ -283,7 +289,9 @@ def test_fixed_gains_without_gravity_need_no_solve(paper_mp, paper_q, monkeypatc
 def test_one_controller_two_contexts_two_threads(paper_mp, paper_q, rng, kwargs):
     """One System, two Contexts with different states, CalcOutput from two threads: the torques are
     those of a single thread (a System keeps no per-evaluation state of its own)."""
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, **kwargs)
+    options = dict(kwargs)
+    port = options.pop("desired_state_port", False)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(**options), desired_state_port=port)
     states = [random_states(rng, paper_q, 20), random_states(rng, paper_q, 20)]
     x_d = np.concatenate((paper_q, np.zeros(6)))
     desired = x_d if kwargs.get("desired_state_port") else None
@@ -328,7 +336,7 @@ def test_singular_configuration_falls_back_to_equilibrium_gains(
     q_straight = np.zeros(6)
     sol = mp.solve(q_straight)
     assert sol.K_joint is None and sol.rank < 6
-    ctrl = MultiPointComplianceController(mp, paper_q, damping=2.0, gains="measured")
+    ctrl = MultiPointComplianceController(mp, paper_q, ControllerConfig(damping=2.0, gains="measured"))
     x = np.concatenate((q_straight, np.full(6, 0.1)))
     with caplog.at_level(logging.WARNING, logger=LOGGER):
         tau, status = evaluate(ctrl, x)
@@ -352,7 +360,7 @@ def test_singular_configuration_falls_back_to_equilibrium_gains(
 @pytest.mark.parametrize("failure", ["raises", "nan", "none"])
 def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, monkeypatch, caplog, failure, kwargs):
     """Gains solved at the measured state fall back to K_j(q_c), with or without modal damping."""
-    ctrl = MultiPointComplianceController(paper_mp, paper_q, gains="measured", **kwargs)
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(gains="measured", **kwargs))
     good = paper_mp.solve(paper_q)
 
     class Broken:
@@ -370,7 +378,6 @@ def test_failed_solve_gives_finite_torque_and_one_warning(paper_mp, paper_q, mon
 
     monkeypatch.setattr(paper_mp, "solve", broken_solve)
     monkeypatch.setattr(paper_mp, "stiffness", broken_stiffness)
-    monkeypatch.setattr(paper_mp, "stiffness_of_valid", broken_stiffness)
     with caplog.at_level(logging.WARNING, logger=LOGGER):
         for k in range(3):
             tau, status = evaluate(ctrl, np.concatenate((paper_q + 0.01 * (k + 1), np.full(6, 0.2))))
@@ -407,7 +414,7 @@ def test_non_finite_position_without_gravity_compensation_gives_zero_torque(pape
         (dict(damping=-np.ones(6)), "damping: expected non-negative"),
         (dict(damping=np.triu(np.ones((6, 6)))), "damping: expected a symmetric"),
         (dict(damping=-np.eye(6)), "damping: expected a symmetric positive semidefinite"),
-        (dict(damping=np.ones((2, 3, 3))), "damping: expected a scalar"),
+        (dict(damping=np.ones((2, 3, 3))), "damping: expected a number, a vector .* or a square matrix"),
         (dict(damping="lots"), "damping: expected .*numbers"),
         (dict(damping=1.0, damping_ratio=0.7), "damping, damping_ratio: expected at most one"),
         (dict(damping_ratio=0.0), "damping_ratio: expected a positive"),
@@ -417,10 +424,13 @@ def test_non_finite_position_without_gravity_compensation_gives_zero_torque(pape
     ],
 )
 def test_constructor_validation(paper_mp, paper_q, kwargs, match):
+    """Each bad option is refused where it can be told: by ControllerConfig (what needs no arm) or
+    when the controller is built (what does: lengths, q_equilibrium, the plant)."""
     kwargs = dict(kwargs)
     q = kwargs.pop("q_equilibrium", paper_q)
+    options = {k: kwargs.pop(k) for k in list(kwargs) if k in ControllerConfig.fields()}
     with pytest.raises(InputError, match=match) as info:
-        MultiPointComplianceController(paper_mp, q, **kwargs)
+        MultiPointComplianceController(paper_mp, q, ControllerConfig(**options), **kwargs)
     assert isinstance(info.value, (MultipointCtrlError, ValueError))
 
 
@@ -437,3 +447,74 @@ def test_constructor_needs_stiffness_at_equilibrium(planar6, paper_end_point):
     mp = mpc.MultiPointCompliance(planar6, [paper_end_point], null_compliance=None)  # Z = 0, redundant: no K_j
     with pytest.raises(InputError, match="mp, q_equilibrium: expected a joint stiffness"):
         MultiPointComplianceController(mp, np.full(6, 0.3))
+
+
+# ---------------------------------------------------------------------------------- one evaluation per state
+
+
+@pytest.mark.parametrize(
+    "config, port",
+    [
+        (ControllerConfig(), False),
+        (ControllerConfig(gains="measured", damping_ratio=1.0, torque_limit=50.0), False),
+        (ControllerConfig(gravity_compensation=True), True),
+    ],
+    ids=["desired", "measured", "desired_state"],
+)
+def test_the_law_runs_once_per_state_in_a_continuous_simulation(paper_mp, paper_q, config, port):
+    """The actuation, the status and the per-step update read one cache entry: over a short run the
+    law is evaluated once per derivative evaluation (each at a new state), not once more per step
+    for the counts, and every step is counted."""
+    from pydrake.systems.analysis import Simulator
+
+    from multipoint_ctrl.drake.simulation import build_diagram
+
+    arm = build_diagram(paper_mp, paper_q, controller=config, desired_state_port=port)
+    law = arm.controller.law
+    calls = []
+    evaluate = law.evaluate
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return evaluate(*args, **kwargs)
+
+    law.evaluate = counting  # the tick's entry point, on this controller's own law
+    simulator = Simulator(arm.diagram)
+    ctx = simulator.get_mutable_context()
+    if port:
+        arm.diagram.GetInputPort("desired_state").FixValue(ctx, np.concatenate((paper_q, np.zeros(6))))
+    arm.set_state(ctx, paper_q + 0.05)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.2)
+    integrator = simulator.get_integrator()
+    steps, derivatives = integrator.get_num_steps_taken(), integrator.get_num_derivative_evaluations()
+    assert steps > 50
+    assert len(calls) == derivatives  # (it was derivatives + steps: the per-step update evaluated again)
+    status = arm.controller.status(ctx)
+    assert status["ticks"] == steps
+    # the status output and a second read of the actuation come from the same entry
+    before = len(calls)
+    sub = arm.controller.GetMyContextFromRoot(ctx)
+    arm.controller.get_output_port_status().Eval(sub)
+    arm.controller.get_output_port_actuation().Eval(sub)
+    arm.controller.evaluation(sub)
+    assert len(calls) - before <= 1
+
+
+def test_the_memory_is_in_named_pieces(paper_mp, paper_q):
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(period=1e-3, energy_tank=0.5))
+    ctx = ctrl.CreateDefaultContext()
+    assert ctx.num_discrete_state_groups() == len(TickMemory.PIECES)
+    ctrl.get_input_port_estimated_state().FixValue(ctx, np.concatenate((paper_q + 0.01, np.zeros(6))))
+    update = ctx.get_discrete_state().Clone()
+    for _ in range(3):
+        ctrl.CalcForcedDiscreteVariableUpdate(ctx, update)
+        ctx.SetDiscreteState(update)
+    memory = ctrl.memory(ctx)
+    assert memory.ticks == 3 and isinstance(memory.ticks, int) and isinstance(memory.flags, int)
+    assert memory.counts == dict.fromkeys(mpc.drake.STATUS_FIELDS[6:11], 0)
+    assert memory.tank_level == pytest.approx(0.5) and memory.gains.shape == (6, 6)
+    np.testing.assert_array_equal(memory.torque, ctrl.get_output_port_actuation().Eval(ctx))
+    np.testing.assert_array_equal(memory.last_q, paper_q + 0.01)
+    with pytest.raises(InputError, match="period: expected None"):
+        ctrl.evaluation(ctx)

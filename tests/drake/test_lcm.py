@@ -16,12 +16,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.drake import Disturbance, Step, simulate
 from multipoint_ctrl.drake.lcm import (
     FRANKA_TORQUE_RATE_LIMIT,
     PandaLcmNode,
     command_problems,
     lcm_controller_diagram,
+    node_controller,
     status_utime,
 )
 from multipoint_ctrl.drake.lcm_station import DRIVER_DAMPING, run_with_station, simulated_panda_station
@@ -68,7 +70,9 @@ def held_and_pushed(panda_mp):
     """One lockstep run: 2 s of hold, a 10 N push on the hand, the station stops at 2.6 s."""
     lcm = DrakeLcm("memq://")
     bus = Bus(lcm)
-    node = PandaLcmNode(lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, damping=DAMPING), lcm)
+    node = PandaLcmNode(
+        lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, controller=node_controller().replace(damping=DAMPING)), lcm
+    )
     station = simulated_panda_station(lcm, panda_mp.robot, q0=PANDA_Q_READY, disturbance=push())
     run = run_with_station(node, station, DURATION, status_stops_at=T_STOP)
     return run, bus, node
@@ -93,12 +97,11 @@ def test_a_push_moves_the_hand_as_the_direct_simulation_does(held_and_pushed, pa
         PANDA_Q_READY,
         T_STOP,
         push(),
-        period=1e-3,
         time_step=1e-3,
         sample_dt=1e-3,
-        damping=DAMPING,
-        gravity_compensation=True,  # the direct simulation's controller adds gravity; the node leaves it to the arm
-        torque_rate_limit=FRANKA_TORQUE_RATE_LIMIT,
+        controller=ControllerConfig(
+            period=1e-3, damping=DAMPING, gravity_compensation=True, torque_rate_limit=FRANKA_TORQUE_RATE_LIMIT
+        ),
     )
     n = run.t.size
     np.testing.assert_allclose(ref.t[:n], run.t, atol=1e-12)
@@ -139,7 +142,9 @@ def test_when_the_station_stops_publishing_the_node_stops_commanding_and_says_so
 def test_the_rate_limit_holds_in_the_messages_and_acts(panda_mp):
     """From 0.05 rad off the equilibrium the spring asks for tens of N m at once: 1 N m per tick is sent."""
     lcm = DrakeLcm("memq://")
-    node = PandaLcmNode(lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, damping=DAMPING), lcm)
+    node = PandaLcmNode(
+        lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, controller=node_controller().replace(damping=DAMPING)), lcm
+    )
     station = simulated_panda_station(lcm, panda_mp.robot, q0=PANDA_Q_READY + 0.05)
     run = run_with_station(node, station, 0.4)
     tau = np.array([c[2] for c in run.commands])
@@ -200,7 +205,7 @@ def test_the_diagram_also_runs_in_a_simulator_with_the_station(panda_mp):
     """Node and station in one Simulator (the station's LcmInterfaceSystem pumps the bus): it controls."""
     lcm = DrakeLcm("memq://")
     bus = Bus(lcm)
-    node = lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, damping=DAMPING)
+    node = lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, controller=node_controller().replace(damping=DAMPING))
     station = simulated_panda_station(lcm, panda_mp.robot)
     builder = DiagramBuilder()
     builder.AddSystem(node)
@@ -252,9 +257,11 @@ def test_the_station_applies_only_what_drake_franka_driver_applies(panda):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        (dict(gravity_compensation=True), "gravity_compensation"),
-        (dict(torque_rate_limit=2000.0), "torque_rate_limit"),
+        (dict(controller=ControllerConfig(gravity_compensation=True)), "gravity_compensation"),
+        (dict(controller=ControllerConfig(period=1e-3, torque_rate_limit=2000.0)), "torque_rate_limit"),
+        (dict(controller=ControllerConfig(period=2e-3)), "controller.period: expected None or the node's period"),
         (dict(plant=None), "plant"),
+        (dict(damping=2.0), r"controller=ControllerConfig\(damping=\.\.\.\)"),
         (dict(command_channel="PANDA_STATUS"), "command_channel"),
     ],
 )
@@ -271,13 +278,16 @@ def test_the_node_refuses_an_arm_that_is_not_the_panda(paper_mp, paper_q):
 def test_the_node_has_an_energy_tank_unless_told_otherwise(panda_mp):
     """A rate-limited loop can wind up with stiff gains (tests/drake/test_real_loop.py): the node
     runs with a tank that pays for the limit's deviation; ``energy_tank=None`` turns it off."""
-    from multipoint_ctrl.core.tank import EnergyTank
-    from multipoint_ctrl.drake.lcm import DEFAULT_ENERGY_TANK
+    from multipoint_ctrl import EnergyTank
+    from multipoint_ctrl.drake.lcm import DEFAULT_ENERGY_TANK, FRANKA_TORQUE_RATE_LIMIT
 
-    def tank_of(**kwargs):
-        diagram = lcm_controller_diagram(panda_mp, PANDA_Q_READY, DrakeLcm("memq://"), **kwargs)
-        return diagram.GetSubsystemByName("multipoint_compliance_controller").law.tank
+    def law_of(controller=None):
+        diagram = lcm_controller_diagram(panda_mp, PANDA_Q_READY, DrakeLcm("memq://"), controller=controller)
+        return diagram.GetSubsystemByName("multipoint_compliance_controller").law
 
-    assert tank_of() == EnergyTank(DEFAULT_ENERGY_TANK)
-    assert tank_of(energy_tank=None) is None
-    assert tank_of(energy_tank=0.2) == EnergyTank(0.2)
+    assert law_of().tank == EnergyTank(DEFAULT_ENERGY_TANK)
+    assert law_of(ControllerConfig(damping=2.0)).tank is None  # a config is taken as it says
+    assert law_of(ControllerConfig(period=1e-3, energy_tank=0.2)).tank == EnergyTank(0.2)
+    law = law_of(ControllerConfig(damping=2.0))  # the node sets its period and Franka's rate limit
+    assert law.period == 1e-3 and np.all(law.torque_rate_limit == FRANKA_TORQUE_RATE_LIMIT)
+    assert not law.gravity_compensation

@@ -16,6 +16,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.apps.scenarios import PAPER_FORCE
 from multipoint_ctrl.drake import Disturbance, MultiPointComplianceController, Pulse, Step, simulate, urdf_for_drake
 from multipoint_ctrl.drake.plant import add_arm_plant
@@ -32,8 +33,10 @@ def panda_mp(panda):
 def test_default_gains_do_not_stall_where_measured_gains_do(paper_mp, paper_q):
     """From the straight (singular) arm: K_j(q) loses stiffness along q - q_c, K_j(q_c) does not."""
     straight = np.zeros(6)
-    default = simulate(paper_mp, paper_q, 100.0, q0=straight, damping=1.0, sample_dt=0.5)
-    measured = simulate(paper_mp, paper_q, 100.0, q0=straight, damping=1.0, sample_dt=0.5, gains="measured")
+    default = simulate(paper_mp, paper_q, 100.0, q0=straight, sample_dt=0.5, controller=ControllerConfig(damping=1.0))
+    measured = simulate(
+        paper_mp, paper_q, 100.0, q0=straight, sample_dt=0.5, controller=ControllerConfig(damping=1.0, gains="measured")
+    )
     assert default.meta["gains"] == "desired"
     assert np.abs(default.q[-1] - paper_q).max() < 1e-3
     assert np.abs(measured.q[-1] - paper_q).max() > 0.5  # the stall the default removes
@@ -43,7 +46,14 @@ def test_default_gains_do_not_stall_where_measured_gains_do(paper_mp, paper_q):
 def test_sampled_1khz_is_close_to_continuous_on_the_paper_arm(paper_mp, paper_q, gains):
     push = Disturbance("tip", force=PAPER_FORCE, profile=Pulse(0.1, 0.1))
     runs = {
-        period: simulate(paper_mp, paper_q, 1.0, push, damping=1.0, gains=gains, period=period, sample_dt=1e-3)
+        period: simulate(
+            paper_mp,
+            paper_q,
+            1.0,
+            push,
+            sample_dt=1e-3,
+            controller=ControllerConfig(damping=1.0, gains=gains, period=period),
+        )
         for period in (None, 1e-3)
     }
     for point in ("end", "v1"):
@@ -55,9 +65,9 @@ def test_sampled_1khz_is_close_to_continuous_on_the_paper_arm(paper_mp, paper_q,
 
 def test_sampled_1khz_is_close_to_continuous_on_the_panda(panda_mp):
     push = Disturbance("panda_hand", force=(10.0, 0.0, 0.0), profile=Step(0.05, 0.3))
-    kw = dict(damping=2.0, gravity_compensation=True, sample_dt=1e-3)
-    cont = simulate(panda_mp, PANDA_Q_READY, 0.6, push, **kw)
-    samp = simulate(panda_mp, PANDA_Q_READY, 0.6, push, period=1e-3, **kw)
+    cfg = ControllerConfig(damping=2.0, gravity_compensation=True)
+    cont = simulate(panda_mp, PANDA_Q_READY, 0.6, push, sample_dt=1e-3, controller=cfg)
+    samp = simulate(panda_mp, PANDA_Q_READY, 0.6, push, sample_dt=1e-3, controller=cfg.replace(period=1e-3))
     scale = np.abs(cont.displacements["hand"][:, :3]).max()
     assert scale > 5e-3  # the hand does move
     assert np.abs(samp.displacements["hand"] - cont.displacements["hand"]).max() < 0.03 * scale
@@ -71,11 +81,8 @@ def test_limits_are_never_exceeded_in_closed_loop(paper_mp, paper_q):
         paper_q,
         1.0,
         push,
-        damping=1.0,
-        period=period,
-        torque_limit=limit,
-        torque_rate_limit=rate,
         sample_dt=period,
+        controller=ControllerConfig(damping=1.0, period=period, torque_limit=limit, torque_rate_limit=rate),
     )
     tau = res.tau
     assert np.abs(tau).max() <= limit
@@ -105,7 +112,7 @@ def test_the_sampled_loops_radius_says_where_the_closed_loop_diverges(paper_mp, 
     period near 10.2 ms (bench_sampling: stable at 8 ms, unstable at 16 ms). In closed loop, from
     0.01 rad off q_c: at 0.9 of it the arm settles, at 1.12 of it it does not, and the controller
     warns of the second only."""
-    from multipoint_ctrl.core.law import largest_stable_period
+    from multipoint_ctrl.control.sampling import largest_stable_period
     from multipoint_ctrl.errors import SampledLoopWarning
 
     law_B = np.eye(6)  # damping=1.0
@@ -117,7 +124,14 @@ def test_the_sampled_loops_radius_says_where_the_closed_loop_diverges(paper_mp, 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             T = factor * T_star
-            res = simulate(paper_mp, paper_q, 4.0, q0=paper_q + 0.01, damping=1.0, period=T, sample_dt=T)
+            res = simulate(
+                paper_mp,
+                paper_q,
+                4.0,
+                q0=paper_q + 0.01,
+                sample_dt=T,
+                controller=ControllerConfig(damping=1.0, period=T),
+            )
         err = np.abs(res.q - paper_q).max(axis=1)
         runs[factor] = (err[-len(err) // 4 :].max(), [w for w in caught if issubclass(w.category, SampledLoopWarning)])
     assert runs[0.9][0] < 5e-3 and not runs[0.9][1]  # settled (the offset was 1e-2)
@@ -139,12 +153,14 @@ def test_a_rate_limited_stiff_wrist_diverges_without_a_tank_and_settles_with_one
             PANDA_Q_READY,
             1.5,
             twist,
-            damping=2.0,
-            gravity_compensation=True,
-            period=1e-3,
-            torque_limit="urdf",
-            torque_rate_limit=1000.0,
-            energy_tank=tank,
+            controller=ControllerConfig(
+                damping=2.0,
+                gravity_compensation=True,
+                period=1e-3,
+                torque_limit="urdf",
+                torque_rate_limit=1000.0,
+                energy_tank=tank,
+            ),
         )
         for tank in (None, 1.0)
     }
@@ -165,7 +181,7 @@ def test_a_nan_velocity_keeps_the_panda_hanging(panda_mp):
     m = panda_mp.robot.nv
     ctrl = builder.AddSystem(
         MultiPointComplianceController(
-            panda_mp, PANDA_Q_READY, damping=2.0, gravity_compensation=True, period=1e-3, plant=plant
+            panda_mp, PANDA_Q_READY, ControllerConfig(damping=2.0, gravity_compensation=True, period=1e-3), plant=plant
         )
     )
     fault = builder.AddSystem(VelocityFault(2 * m, m + 3, 0.2, 0.7))
@@ -223,13 +239,15 @@ def run_walk(ctrl, walk):
 def test_one_controller_on_two_contexts_equals_two_controllers(paper_mp, paper_q, rng, threads):
     """Sampled mode with memory (tank, rate limit, measured gains): one System ticked in two Contexts,
     interleaved or from two threads, gives each Context what a controller of its own gives."""
-    kw = dict(gains="measured", damping=0.5, period=1e-3, energy_tank=0.02, torque_limit=20.0, torque_rate_limit=2000.0)
+    cfg = ControllerConfig(
+        gains="measured", damping=0.5, period=1e-3, energy_tank=0.02, torque_limit=20.0, torque_rate_limit=2000.0
+    )
     walks = []
     for _ in range(2):
         q = paper_q + np.cumsum(rng.normal(0, 0.01, (60, 6)), axis=0)
         walks.append([np.concatenate((qk, rng.normal(0, 0.3, 6))) for qk in q])
-    expected = [run_walk(MultiPointComplianceController(paper_mp, paper_q, **kw), w) for w in walks]
-    shared = MultiPointComplianceController(paper_mp, paper_q, **kw)
+    expected = [run_walk(MultiPointComplianceController(paper_mp, paper_q, cfg), w) for w in walks]
+    shared = MultiPointComplianceController(paper_mp, paper_q, cfg)
     if threads:
         interval = sys.getswitchinterval()
         sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows

@@ -14,10 +14,12 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.apps.scenarios import PAPER_Q_C, rot_z
 from multipoint_ctrl.drake import (
     Disturbance,
     DisturbanceSource,
+    MultiPointComplianceController,
     PointObserver,
     Pulse,
     SimulationResult,
@@ -28,7 +30,7 @@ from multipoint_ctrl.drake import (
     drake_frame,
     simulate,
 )
-from multipoint_ctrl.errors import FrameNotFound, InputError
+from multipoint_ctrl.errors import FrameNotFound, InputError, UnknownOptionError
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
@@ -146,7 +148,7 @@ def test_short_pulse_is_not_stepped_over():
     """A 5 ms pulse between 0.05 s samples still reaches the arm (the source declares its jumps)."""
     mp = paper_mp()
     d = Disturbance.at_point(mp, "end", [-20.0, 0.0, 0.0], profile=Pulse(0.112, 0.005))
-    res = simulate(mp, PAPER_Q_C, 0.3, d, gains="fixed", sample_dt=0.05)
+    res = simulate(mp, PAPER_Q_C, 0.3, d, sample_dt=0.05, controller=ControllerConfig(gains="fixed"))
     assert np.all(res.force == 0.0)  # no sample falls in the pulse ...
     assert res.peak["end"][0] > 1e-3  # ... but the arm got the impulse of 0.1 N s
 
@@ -162,7 +164,7 @@ def test_build_diagram_planar(planar6):
         disturbance=Disturbance("tip", force=[1, 0, 0]),
         sample_dt=0.01,
         desired_state_port=True,
-        gains="fixed",
+        controller=ControllerConfig(gains="fixed"),
     )
     assert arm.plant.time_step() == 0.0 and arm.plant.num_positions() == 6
     assert arm.plant.num_actuated_dofs() == 6 and arm.joint_map.identity
@@ -173,7 +175,7 @@ def test_build_diagram_planar(planar6):
     }
     with pytest.raises(InputError, match="time_step: expected a non-negative"):
         build_diagram(mp, PAPER_Q_C, time_step=-1.0)
-    with pytest.raises(InputError, match="plant: expected no plant argument"):
+    with pytest.raises(InputError, match="build_diagram: .*unknown keyword 'plant'"):  # it makes the plant
         build_diagram(mp, PAPER_Q_C, plant=arm.plant)
 
 
@@ -189,7 +191,9 @@ def test_panda_holds_still_with_gravity_compensation(panda):
     mp = mpc.MultiPointCompliance(
         panda, [mpc.CompliancePoint("hand", "panda_hand", axes="spatial", compliance=[0.01] * 3 + [0.1] * 3)]
     )
-    res = simulate(mp, PANDA_Q_READY, 0.3, gravity_compensation=True, damping=5.0, sample_dt=0.05)
+    res = simulate(
+        mp, PANDA_Q_READY, 0.3, sample_dt=0.05, controller=ControllerConfig(gravity_compensation=True, damping=5.0)
+    )
     assert np.abs(res.q - PANDA_Q_READY).max() < 1e-5
     assert res.q.shape == (7, 7) and res.tau.shape == (7, 7)
 
@@ -197,7 +201,7 @@ def test_panda_holds_still_with_gravity_compensation(panda):
 def test_discrete_plant_runs():
     mp = paper_mp()
     d = Disturbance.at_point(mp, "end", F_HELD)
-    res = simulate(mp, PAPER_Q_C, 0.2, d, time_step=1e-3, gains="fixed", sample_dt=0.01)
+    res = simulate(mp, PAPER_Q_C, 0.2, d, time_step=1e-3, sample_dt=0.01, controller=ControllerConfig(gains="fixed"))
     assert len(res) == 21 and np.isfinite(res.q).all() and res.peak["end"][0] > 0
 
 
@@ -207,7 +211,7 @@ def test_discrete_plant_runs():
 def test_result_fields_save_and_load(tmp_path):
     mp = paper_mp()
     d = Disturbance.at_point(mp, "end", [-2.0, 0.0, 0.0], profile=Step(0.02, 0.12))
-    res = simulate(mp, PAPER_Q_C, 0.2, d, gains="fixed", sample_dt=0.01)
+    res = simulate(mp, PAPER_Q_C, 0.2, d, sample_dt=0.01, controller=ControllerConfig(gains="fixed"))
     N = 21
     np.testing.assert_allclose(res.t, np.linspace(0.0, 0.2, N), atol=1e-12)
     assert res.q.shape == res.v.shape == res.tau.shape == (N, 6)
@@ -251,7 +255,7 @@ def test_simulate_validation():
         simulate(mp, PAPER_Q_C, 0.1, sample_dt=-1)
     with pytest.raises(InputError, match="observe\\[0\\]: expected a CompliancePoint"):
         simulate(mp, PAPER_Q_C, 0.1, observe=["end"])
-    with pytest.raises(InputError, match="desired_state_port: expected False in simulate"):
+    with pytest.raises(InputError, match="simulate: .*unknown keyword 'desired_state_port'"):  # build_diagram has it
         simulate(mp, PAPER_Q_C, 0.1, desired_state_port=True)
     with pytest.raises(InputError, match="disturbance: expected a Disturbance"):
         simulate(mp, PAPER_Q_C, 0.1, disturbance=[1, 0, 0])
@@ -321,7 +325,13 @@ def statics_runs():
         for sign in (1, -1):
             d = Disturbance.at_point(mp, "end", sign * F_HELD)
             runs[label, sign] = simulate(
-                ctrl, PAPER_Q_C, SETTLE, d, observe=mp, damping_ratio=1.0, sample_dt=0.02, gains="measured"
+                ctrl,
+                PAPER_Q_C,
+                SETTLE,
+                d,
+                observe=mp,
+                sample_dt=0.02,
+                controller=ControllerConfig(damping_ratio=1.0, gains="measured"),
             )
     return mp, base, runs
 
@@ -414,3 +424,38 @@ def test_build_diagram_passes_visuals_and_joint_damping_on(panda):
         return sum(len(inspector.GetGeometries(f, Role.kIllustration)) for f in inspector.GetAllFrameIds())
 
     assert illustration(kept) > 0 and illustration(bare) == 0
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda mp: simulate(mp, PAPER_Q_C, 1.0, dampng=1.0),
+        lambda mp: build_diagram(mp, PAPER_Q_C, dampng=1.0),
+        lambda mp: MultiPointComplianceController(mp, PAPER_Q_C, dampng=1.0),
+    ],
+    ids=["simulate", "build_diagram", "controller"],
+)
+def test_a_misspelt_option_names_the_closest_and_where_it_goes(call):
+    with pytest.raises(
+        UnknownOptionError,
+        match=r"unknown keyword 'dampng'; did you mean the ControllerConfig field "
+        r"'damping'\? pass (controller|config)=ControllerConfig\(damping=\.\.\.\)",
+    ) as info:
+        call(paper_mp())
+    assert isinstance(info.value, TypeError) and info.value.closest == "damping"
+
+
+def test_a_controller_option_passed_alone_says_to_put_it_in_the_config():
+    mp = paper_mp()
+    with pytest.raises(
+        UnknownOptionError,
+        match=r"simulate: expected controller options in one object, got "
+        r"damping=\.\.\.; 'damping' is a ControllerConfig field: pass controller=ControllerConfig",
+    ):
+        simulate(mp, PAPER_Q_C, 1.0, damping=1.0)
+    with pytest.raises(UnknownOptionError, match=r"'gains' is a ControllerConfig field: pass config=ControllerConfig"):
+        MultiPointComplianceController(mp, PAPER_Q_C, gains="fixed")
+    with pytest.raises(UnknownOptionError, match="did you mean 'sample_dt'"):
+        simulate(mp, PAPER_Q_C, 1.0, sampl_dt=0.01)
+    with pytest.raises(InputError, match=r"config: expected a ControllerConfig or None, got 2.0 \(float\)"):
+        MultiPointComplianceController(mp, PAPER_Q_C, 2.0)  # the former positional damping

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.apps.scenarios import PAPER_Q_C
 from multipoint_ctrl.drake import Disturbance, Pulse, simulate
 from multipoint_ctrl.drake.simulation import INTEGRATORS, WallTimeExceeded
@@ -32,7 +33,7 @@ def pulse(mp) -> Disturbance:
 @pytest.fixture(scope="module")
 def reference(mp, pulse):
     """The run on the default integrator (RK3) at a target accuracy of 1e-6."""
-    return simulate(mp, PAPER_Q_C, DURATION, pulse, gains="fixed", accuracy=1e-6)
+    return simulate(mp, PAPER_Q_C, DURATION, pulse, accuracy=1e-6, controller=ControllerConfig(gains="fixed"))
 
 
 def test_unknown_integrator_and_a_fixed_step_without_its_step_are_refused(mp):
@@ -59,7 +60,9 @@ def test_unknown_integrator_and_a_fixed_step_without_its_step_are_refused(mp):
     ],
 )
 def test_other_integrators_give_the_same_motion(mp, pulse, reference, integrator, options, rel, atol):
-    res = simulate(mp, PAPER_Q_C, DURATION, pulse, gains="fixed", integrator=integrator, **options)
+    res = simulate(
+        mp, PAPER_Q_C, DURATION, pulse, integrator=integrator, controller=ControllerConfig(gains="fixed"), **options
+    )
     assert res.meta["integrator"] == integrator
     assert not np.array_equal(res.q, reference.q)  # another integrator ran
     for name in ("end", "v1"):
@@ -69,7 +72,15 @@ def test_other_integrators_give_the_same_motion(mp, pulse, reference, integrator
 
 def test_a_run_over_its_wall_clock_limit_stops_with_a_clear_error(mp, pulse):
     with pytest.raises(WallTimeExceeded, match=r"wall_time_limit: expected the run to end within 0.001 s .* of 5 s"):
-        simulate(mp, PAPER_Q_C, 5.0, pulse, gains="measured", wall_time_limit=1e-3, sample_dt=1e-3)
+        simulate(
+            mp,
+            PAPER_Q_C,
+            5.0,
+            pulse,
+            wall_time_limit=1e-3,
+            sample_dt=1e-3,
+            controller=ControllerConfig(gains="measured"),
+        )
 
 
 def _diagrams() -> int:

@@ -634,12 +634,16 @@ def test_modal_damping_bad_ratio(paper_mp, paper_q):
             modal_damping(K, M, bad)
 
 
-def test_stiffness_of_valid_equals_stiffness(paper_mp, paper_q, rng):
-    for _ in range(5):
-        q = paper_q + rng.uniform(-0.3, 0.3, 6)
-        K, reason = paper_mp.stiffness(q)
-        K2, reason2 = paper_mp.stiffness_of_valid(q)
-        np.testing.assert_array_equal(K2, K)  # both evaluate the same kernel on the same q: exact
-        assert reason2 == reason
-    straight = np.zeros(6)  # where the certificate declines: the general path, as stiffness
-    np.testing.assert_allclose(paper_mp.stiffness_of_valid(straight)[0], paper_mp.stiffness(straight)[0])
+def test_it_is_the_arm_model_a_control_tick_needs(paper_mp, paper_q, panda):
+    from multipoint_ctrl.control.tick import ArmModel
+
+    assert isinstance(paper_mp, ArmModel)
+    assert (paper_mp.nq, paper_mp.nv) == (6, 6)
+    # exact: the model's methods hand the arm's own calls through
+    np.testing.assert_array_equal(paper_mp.mass_matrix(paper_q), paper_mp.robot.mass_matrix(paper_q))
+    np.testing.assert_array_equal(paper_mp.gravity(paper_q), paper_mp.robot.gravity(paper_q))
+    mp = mpc.MultiPointCompliance(
+        panda, [mpc.CompliancePoint("h", "panda_hand", axes="translation", compliance=[1, 1, 1])]
+    )
+    np.testing.assert_array_equal(mp.effort_limits, panda.model.effortLimit)
+    assert mp.effort_limits[0] == 87.0

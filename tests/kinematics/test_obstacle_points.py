@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 import multipoint_ctrl as mpc
-from multipoint_ctrl import MultiPointCompliance, robots
+from multipoint_ctrl import ControllerConfig, MultiPointCompliance, robots
 from multipoint_ctrl.apps.scenarios import PAPER_Q_C, paper_obstacles
 from multipoint_ctrl.core.continuous import ContinuousSolver
 from multipoint_ctrl.kinematics.obstacle_points import ActivePoint, ObstaclePoints, ObstaclePointSource
@@ -418,7 +418,7 @@ def test_drake_controller_output_with_obstacle_points(planar6, end):
     from multipoint_ctrl.drake import MultiPointComplianceController
 
     mp = obstacle_mp(planar6, end, [sphere_at(planar6, 0.03)])
-    ctrl = MultiPointComplianceController(mp, Q_C, damping=1.5, gains="measured")
+    ctrl = MultiPointComplianceController(mp, Q_C, ControllerConfig(damping=1.5, gains="measured"))
     context = ctrl.CreateDefaultContext()
     rng = np.random.default_rng(1)
     for _ in range(3):

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ...control.config import ControllerConfig
 from ...core.points import CompliancePoint
 from ...errors import InputError
 from ...kinematics import robots
@@ -225,8 +226,8 @@ def run_obstacle_scene(
             cfg.duration,
             _disturbance(cfg, profile),
             observe=[end, v1],
-            damping=cfg.damping,
-            gains="measured",  # obstacle-driven points follow the measured configuration
+            # obstacle-driven points follow the measured configuration
+            controller=ControllerConfig(gains="measured", damping=cfg.damping),
             time_step=cfg.time_step,
             sample_dt=cfg.sample_dt,
         )

@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ...control.config import ControllerConfig
 from ...core.points import CompliancePoint
 from ...errors import InputError
 from ...kinematics import robots
@@ -262,9 +263,8 @@ def run_panda_demo(
             cfg.duration,
             _disturbance(cfg),
             observe=[hand, elbow],
-            damping=cfg.damping,
-            gains="measured",  # obstacle-driven points follow the measured configuration
-            gravity_compensation=True,
+            # obstacle-driven points follow the measured configuration
+            controller=ControllerConfig(gains="measured", damping=cfg.damping, gravity_compensation=True),
             time_step=cfg.time_step,
             sample_dt=cfg.sample_dt,
         )

@@ -76,7 +76,7 @@ def run_panda_node(
     Raises:
         InputError: no status arrives, or the file's equilibrium is far from the arm's pose.
     """
-    from ...drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm, wait_for_status
+    from ...drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm, node_controller, wait_for_status
 
     mp = pf.compliance()
     lcm = make_lcm(lcm_url)
@@ -101,7 +101,12 @@ def run_panda_node(
                 f"{off:.3f} rad away (move the arm there first, or leave q_equilibrium out to hold the pose)"
             )
     diagram = lcm_controller_diagram(
-        mp, q_c, lcm, status_channel=status_channel, command_channel=command_channel, **pf.controller
+        mp,
+        q_c,
+        lcm,
+        status_channel=status_channel,
+        command_channel=command_channel,
+        controller=pf.controller_config(node_controller()),
     )
     node = PandaLcmNode(diagram, lcm, status_channel)
     gc.collect()
@@ -148,7 +153,7 @@ def run_simulated(
     stops publishing. Returns the figures it prints.
     """
     from ...drake import Disturbance, Step
-    from ...drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm
+    from ...drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm, node_controller
     from ...drake.lcm_station import run_with_station, simulated_panda_station
 
     if not math.isfinite(duration) or duration < 1.0:
@@ -161,7 +166,7 @@ def run_simulated(
     disturbance = Disturbance(first.frame, offset=first.offset, force=np.asarray(push, float), profile=Step(t_push))
     say(f"in-process bus memq://: status on PANDA_STATUS, commands on PANDA_COMMAND, 1 kHz, {duration:g} s simulated")
     say(f"push {list(push)} N on {first.name!r} from {t_push:.2f} s; the station stops publishing at {t_stop:.2f} s")
-    node = PandaLcmNode(lcm_controller_diagram(mp, q_c, lcm, **pf.controller), lcm)
+    node = PandaLcmNode(lcm_controller_diagram(mp, q_c, lcm, controller=pf.controller_config(node_controller())), lcm)
     station = simulated_panda_station(lcm, mp.robot, q0=q_c, disturbance=disturbance)
     t0 = time.perf_counter()
     run = run_with_station(node, station, duration, status_stops_at=t_stop)

@@ -6,7 +6,10 @@ A points file describes what ``multipoint-ctrl lcm panda --points FILE`` control
     robot = "panda"              # a name robots.load knows (default "panda")
     q_equilibrium = [...]        # [rad], optional: default the pose the robot is in when the node starts
     null_compliance = 0.1        # [rad/(N m)], optional
-    damping = 2.0                # B_j [N m s/rad], optional (or damping_ratio)
+    damping = 2.0                # B_j [N m s/rad], optional (or damping_ratio, torque_limit)
+
+    [controller]                 # optional: any option of ControllerConfig (gains, damping,
+    energy_tank = 2.0            # damping_ratio, torque_limit, torque_rate_limit, energy_tank, ...)
 
     [[points]]
     name = "hand"
@@ -18,7 +21,11 @@ A points file describes what ``multipoint-ctrl lcm panda --points FILE`` control
     task_frame = "world"         # "world", "local" or a 3 x 3 rotation R_WT (rows of the matrix)
 
 Rows in ``axes`` lists are indices 0..5 into (vx, vy, vz, wx, wy, wz) or the names
-``x, y, z, rx, ry, rz``. Unknown keys are errors (a typo on a robot is not a default).
+``x, y, z, rx, ry, rz``. Unknown keys are errors (a typo on a robot is not a default); a misspelt
+controller option names the closest one. The controller's options (``damping``, ``damping_ratio``
+and ``torque_limit`` at the top, or any :class:`~multipoint_ctrl.control.config.ControllerConfig`
+field in the ``[controller]`` table, not both for one option) load into a ControllerConfig; the
+options the file does not give are the node's (:meth:`PointsFile.controller_config`).
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ...control.config import ControllerConfig
 from ...core.points import AXIS_NAMES, CompliancePoint
 from ...errors import InputError
 from ...kinematics import robots
@@ -38,7 +46,11 @@ from ...kinematics.multipoint import MultiPointCompliance
 
 __all__ = ["PointsFile", "load_points_file", "parse_points"]
 
-_TOP_KEYS = ("robot", "q_equilibrium", "null_compliance", "damping", "damping_ratio", "torque_limit", "points")
+#: the controller's options a file may give at its top level (any other goes in its [controller] table)
+_TOP_CONTROLLER_KEYS = ("damping", "damping_ratio", "torque_limit")
+_TOP_KEYS = ("robot", "q_equilibrium", "null_compliance", *_TOP_CONTROLLER_KEYS, "controller", "points")
+#: the period the file's controller options are checked with (the node's 1 kHz loop; energy_tank needs one)
+_CHECK_PERIOD = 1e-3
 _POINT_KEYS = ("name", "frame", "offset", "axes", "compliance", "weight", "task_frame")
 
 
@@ -52,7 +64,8 @@ class PointsFile:
         points: the compliance points.
         q_equilibrium: ``q_c`` [rad], or None (the node takes the pose at start).
         null_compliance: the null-space compliance [rad/(N m)], or None (the default).
-        controller: controller options given (``damping``, ``damping_ratio``, ``torque_limit``).
+        controller: the controller options the file gives, ``{ControllerConfig field: value}``
+            (checked when the file is read).
     """
 
     path: Path | None
@@ -61,6 +74,12 @@ class PointsFile:
     q_equilibrium: np.ndarray | None = None
     null_compliance: float | None = None
     controller: dict[str, Any] = field(default_factory=dict)
+
+    def controller_config(self, base: ControllerConfig | None = None) -> ControllerConfig:
+        """The file's controller options over ``base`` (default ``ControllerConfig()``; a node passes its own)."""
+        return ControllerConfig.from_mapping(
+            self.controller, base=base, source=f"{self.path or 'points file'}: controller"
+        )
 
     def compliance(self) -> MultiPointCompliance:
         """The arm (loaded) with these points.
@@ -163,15 +182,21 @@ def parse_points(data: Any, source: str = "points file", path: Path | None = Non
     null = (
         None if "null_compliance" not in data else _number(data["null_compliance"], _where(source, "null_compliance"))
     )
-    controller: dict[str, Any] = {}
-    for key in ("damping", "damping_ratio", "torque_limit"):
-        if key in data:
-            value = data[key]
-            controller[key] = (
-                [_number(x, _where(source, key)) for x in value]
-                if isinstance(value, list)
-                else _number(value, _where(source, key))
-            )
+    controller: dict[str, Any] = {k: data[k] for k in _TOP_CONTROLLER_KEYS if k in data}
+    section = data.get("controller", {})
+    if not isinstance(section, dict):
+        raise InputError(f"{_where(source, 'controller')}: expected a table of controller options, got {section!r}")
+    twice = sorted(set(section) & set(controller))
+    if twice:
+        raise InputError(
+            f"{_where(source, 'controller')}: expected each option once, got {', '.join(twice)} at the top and "
+            "in the [controller] table"
+        )
+    controller.update(section)
+    # checked now (names and values), so that a bad option fails when the file is read
+    ControllerConfig.from_mapping(
+        controller, base=ControllerConfig(period=_CHECK_PERIOD), source=_where(source, "controller")
+    )
     return PointsFile(path, robot, points, q_c, null, controller)
 
 

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ...control.config import ControllerConfig
 from ...kinematics import robots
 from ...kinematics.multipoint import MultiPointCompliance
 from ...kinematics.robot_model import RobotModel
@@ -251,8 +252,7 @@ def run_paper_experiment(
             PAPER_Q_C,
             duration,
             disturbance=_disturbance(cfg, profile, cfg.force),
-            damping=b,
-            gains=cfg.gains,
+            controller=ControllerConfig(gains=cfg.gains, damping=b),
             observe=mp,
             sample_dt=cfg.sample_dt,
         )
@@ -296,8 +296,7 @@ def statics_check(
                 PAPER_Q_C,
                 settle_time,
                 disturbance=dist,
-                damping_ratio=damping_ratio,
-                gains="measured",
+                controller=ControllerConfig(gains="measured", damping_ratio=damping_ratio),
                 observe=mp,
                 sample_dt=0.01,
             )

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ...control.config import ControllerConfig
 from ...errors import InputError
 from .space import PULSE_DURATION, T_ON, Scenario, build
 
@@ -159,10 +160,9 @@ def _measure(sc: Scenario, time_limit: float | None, now: Callable[[], float]) -
                 sc.duration,
                 disturbance=disturbance,
                 observe=mp,
-                damping=sc.damping,
-                gains=sc.gains,
-                period=sc.period,
-                gravity_compensation=sc.gravity_compensation,
+                controller=ControllerConfig(
+                    gains=sc.gains, damping=sc.damping, period=sc.period, gravity_compensation=sc.gravity_compensation
+                ),
                 integrator=sc.integrator,
                 wall_time_limit=left,
                 clock=now,

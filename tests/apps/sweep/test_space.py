@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from multipoint_ctrl import ControllerConfig
 from multipoint_ctrl.apps.scenarios import PAPER_FORCE, PAPER_OBSTACLE_CLEARANCE, PAPER_Q_C
 from multipoint_ctrl.apps.sweep.records import DEFAULT_DURATION
 from multipoint_ctrl.apps.sweep.space import (
@@ -55,14 +56,14 @@ def test_tiago_sampled_at_1khz_diverges_and_the_controller_says_so():
     """Why the arms space runs TIAGo continuously: its wrist links weigh next to nothing (inertias
     ~1e-8 kg m^2), and at 1 kHz the linearised sampled loop's radius is in the hundreds: the loop
     diverges, and an error-controlled integrator crawls after it. The controller says so."""
+    from multipoint_ctrl.control.tick import ComplianceLaw
     from multipoint_ctrl.errors import SampledLoopWarning
-    from multipoint_ctrl.kinematics.control_law import ComplianceLaw
 
     sc = sample_scenario("arms", 1, 9)
     assert sc.arm == "tiago_arm"
     built = build(sc)
     with pytest.warns(SampledLoopWarning, match="diverges at its set-point at 1 ms") as caught:
-        law = ComplianceLaw(built.multi_point, np.array(sc.q_c), damping=sc.damping, period=1e-3)
+        law = ComplianceLaw(built.multi_point, np.array(sc.q_c), ControllerConfig(damping=sc.damping, period=1e-3))
     assert law.sampled_radius > 100.0
     assert "stable below about" in str(caught[0].message)
 
