@@ -109,3 +109,37 @@ def test_an_equilibrium_outside_the_joint_limits_is_refused():
     )
     with pytest.raises(JointLimitError, match=r"^arm.toml: q_equilibrium: expected .*'panda_joint4' = 0\.5 beyond"):
         pf.compliance()
+
+
+POINT = {"name": "h", "frame": "panda_hand", "compliance": [0.1] * 6}
+
+
+def test_the_controller_options_load_into_a_controller_config():
+    from multipoint_ctrl import ControllerConfig, EnergyTank
+    from multipoint_ctrl.drake.lcm import node_controller
+
+    pf = parse_points({"points": [POINT], "damping": 2.0, "controller": {"gains": "fixed", "energy_tank": 0.5}})
+    assert pf.controller == {"damping": 2.0, "gains": "fixed", "energy_tank": 0.5}
+    node = pf.controller_config(node_controller())  # over the node's own: its period and rate limit kept
+    assert node == ControllerConfig(
+        gains="fixed", damping=2.0, period=1e-3, torque_rate_limit=1000.0, energy_tank=EnergyTank(0.5)
+    )
+    # the example: damping 2 over the node's defaults, which keep their 1 J tank
+    example = load_points_file(EXAMPLE).controller_config(node_controller())
+    assert example.damping == 2.0 and example.energy_tank == EnergyTank(1.0)
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"controller": {"dampng": 1.0}}, r"points file: controller: .*'dampng'; did you mean 'damping'"),
+        ({"controller": {"energy_tank": {"capacty": 1.0}}}, "did you mean 'capacity'"),
+        ({"controller": {"gains": "every_step"}}, "no longer accepted"),
+        ({"controller": {"damping": -1.0}}, "damping: expected a non-negative"),
+        ({"controller": [1.0]}, "controller: expected a table of controller options"),
+        ({"damping": 1.0, "controller": {"damping": 2.0}}, "expected each option once, got damping"),
+    ],
+)
+def test_controller_options_are_checked_when_the_file_is_read(data, match):
+    with pytest.raises(InputError, match=match):
+        parse_points({"points": [POINT], **data})
