@@ -365,9 +365,12 @@ class MultiPointComplianceController(LeafSystem):
         held: _Evaluated = box.get_value()
         if held.key == key:
             return
-        q, v, q_d, v_d = self._split(x, xd)
-        gains = None if self._gains_entry is None else self._gains(context)
-        held.torque, held.flags = self._law.evaluate(q, v, q_d, v_d, gains)
+        if xd is None and self._identity:  # (the common case, without the calls of _split)
+            m = self._m
+            held.torque, held.flags = self._law.evaluate(x[:m], x[m:])
+        else:
+            q, v, q_d, v_d = self._split(x, xd)
+            held.torque, held.flags = self._law.evaluate(q, v, q_d, v_d, self._gains(context))
         held.key = key
         if held.flags:
             self._note(held.flags)
