@@ -187,12 +187,14 @@ class TickMemory:
         tank: ``[level]`` [J] (0 without a tank).
         last_q: the last finite measured position (m,) [rad].
         deviation: ``tau - tau_law`` at the last tick a limit acted on (m,) [N m].
-        events: whole numbers: the flags of the last evaluation, whether the gains in use are
+        events: integers: the flags of the last evaluation, whether the gains in use are
             ``K_j(q_c)`` itself (1 or 0), the counts of :data:`STATUS_FIELDS` (5) and the ticks;
-            read them as ints through :attr:`flags`, :attr:`counts` and :attr:`ticks`.
+            read them through :attr:`flags`, :attr:`counts` and :attr:`ticks`.
 
-    The arrays may be views of a framework's own storage (the Drake controller's discrete state
-    groups): the law writes into them in place.
+    The arrays may be views of a framework's own storage, which the law writes in place: the Drake
+    controller keeps each piece in a discrete state group, whose values are doubles (``events``
+    there holds whole numbers, exact to 2^53); :meth:`ComplianceLaw.initial_memory` gives ``events``
+    as int64.
     """
 
     __slots__ = ("torque", "gains", "tank", "last_q", "deviation", "events")
@@ -374,8 +376,8 @@ class ComplianceLaw:
         if self.gravity_compensation:
             g = self.model.gravity(self.q_c)
             torque[:] = g if self.torque_limit is None else np.clip(g, -self.torque_limit, self.torque_limit)
-        events = np.zeros(TickMemory.N_EVENTS)
-        events[_EV_AT_EQ] = 1.0
+        events = np.zeros(TickMemory.N_EVENTS, dtype=np.int64)
+        events[_EV_AT_EQ] = 1
         tank = np.array([0.0 if self.tank is None else self.tank.level0])
         return TickMemory(torque, np.array(self.K_c), tank, np.array(self.q_c), np.zeros(m), events)
 
@@ -400,8 +402,8 @@ class ComplianceLaw:
         if flags:
             for k, bit in enumerate(_FLAG_OF_FIELD):
                 if flags & bit:
-                    events[_EV_COUNT0 + k] += 1.0
-        events[_EV_TICKS] += 1.0
+                    events[_EV_COUNT0 + k] += 1
+        events[_EV_TICKS] += 1
         if q is not None and not flags & (FAULT_POSITION | FAULT_DESIRED):
             last_q[:] = q
 
@@ -534,7 +536,7 @@ class ComplianceLaw:
                 K = GAIN_DROP * memory.gains
                 spring = K.dot(d)
                 flags |= TANK_LIMITED
-        same = K is self.K_c and ev[_EV_AT_EQ] == 1.0  # the gains in use are K_c: nothing to pay
+        same = K is self.K_c and ev[_EV_AT_EQ] == 1  # the gains in use are K_c: nothing to pay
         if not same or level < cap:  # (a full tank, nothing to pay: the steady state at a set-point)
             # T dv^T B dv >= 0 (b |v|^2 for B = b I and v_d = 0: one call on Python floats)
             if v_d is None and isinstance(B, float):
@@ -549,7 +551,7 @@ class ComplianceLaw:
                     flags |= TANK_LIMITED
                     spring = K.dot(d)
                 memory.gains[:] = K
-                ev[_EV_AT_EQ] = 1.0 if K is self.K_c else 0.0
+                ev[_EV_AT_EQ] = 1 if K is self.K_c else 0
         else:
             memory.tank[0] = level
         return K, spring, flags

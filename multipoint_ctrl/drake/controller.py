@@ -147,7 +147,8 @@ class MultiPointComplianceController(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("estimated_state", n_x)
         self._desired_port = self.DeclareVectorInputPort("desired_state", n_x) if desired_state_port else None
         # the tick's memory, one discrete state group per piece (TickMemory.PIECES)
-        initial: Any = law.initial_memory().flat()  # Any: pydrake's stubs match no numpy array
+        # (a group holds doubles: the events' counts are whole numbers there, exact to 2^53 ticks)
+        initial: Any = [piece.astype(float) for piece in law.initial_memory().flat()]  # Any: pydrake's stubs
         self._groups = tuple(int(self.DeclareDiscreteState(piece)) for piece in initial)
         inputs = {self.input_port_ticket(self._state_port.get_index())}
         # With a desired_state port, the gains live in a cache entry of their own, so that they are

@@ -281,3 +281,20 @@ def test_a_tick_never_leaves_the_torque_limit_under_gravity(panda):
     for _ in range(3):
         tau, _ = law.tick(PANDA_Q_READY, np.zeros(7), law.q_c, None, memory)
         assert np.abs(tau).max() <= 5.0
+
+
+def test_the_memory_is_named_and_counts_in_integers(paper_mp, paper_q):
+    law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(period=1e-3, torque_limit=1.0, energy_tank=0.3))
+    memory = law.initial_memory()
+    assert memory.events.dtype == np.int64 and memory.gains_at_equilibrium
+    assert (memory.ticks, memory.flags, memory.tank_level) == (0, 0, 0.3)
+    for _ in range(2):
+        law.tick(paper_q + 0.3, np.zeros(6), None, None, memory)  # beyond the 1 N m limit
+    assert memory.ticks == 2 and memory.flags == SATURATED
+    assert memory.counts["saturation_count"] == 2 and isinstance(memory.counts["saturation_count"], int)
+    np.testing.assert_array_equal(memory.last_q, paper_q + 0.3)
+    assert np.abs(memory.torque).max() == 1.0 and np.abs(memory.deviation).max() > 0.0
+    copy = memory.copy()
+    law.tick(paper_q, np.zeros(6), None, None, memory)
+    assert copy.ticks == 2 and memory.ticks == 3  # a copy of its own
+    assert "ticks=3" in repr(memory)
