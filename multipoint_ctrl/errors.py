@@ -192,6 +192,7 @@ class UnknownOptionError(InputError, TypeError):
     """
 
     def __init__(self, message: str, where: str, name: str, closest: str | None) -> None:
+        self._init = (message, where, name, closest), {}
         super().__init__(message)
         self.where, self.name, self.closest = where, name, closest
 

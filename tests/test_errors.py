@@ -64,6 +64,17 @@ def test_the_top_level_exports_every_error():
         assert getattr(mpc, name) is getattr(errors, name), name
 
 
+def test_an_unknown_option_is_an_input_error_and_a_type_error():
+    from multipoint_ctrl.errors import UnknownOptionError
+
+    err = UnknownOptionError("simulate: ... 'dampng'; did you mean 'damping'?", "simulate", "dampng", "damping")
+    assert isinstance(err, InputError) and isinstance(err, ValueError) and isinstance(err, TypeError)
+    assert (err.where, err.name, err.closest) == ("simulate", "dampng", "damping")
+    assert str(err) == "simulate: ... 'dampng'; did you mean 'damping'?"
+    back = pickle.loads(pickle.dumps(err))  # (through a process pool)
+    assert type(back) is UnknownOptionError and (str(back), back.closest) == (str(err), "damping")
+
+
 def test_sampled_loop_warning_is_a_warning_not_an_error():
     assert issubclass(SampledLoopWarning, UserWarning) and not issubclass(SampledLoopWarning, MultipointCtrlError)
     with pytest.warns(SampledLoopWarning, match="diverges"):
