@@ -61,6 +61,8 @@ __all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS", "STATUS
 
 
 _TORQUE, _LAST_Q, _EVENTS = (TickMemory.PIECES.index(p) for p in ("torque", "last_q", "events"))
+_NONE = np.empty(0)  # a piece a tick of this configuration does not use
+_NONE.setflags(write=False)
 
 
 class _Evaluated:
@@ -150,6 +152,14 @@ class MultiPointComplianceController(LeafSystem):
         # (a group holds doubles: the events' counts are whole numbers there, exact to 2^53 ticks)
         initial: Any = [piece.astype(float) for piece in law.initial_memory().flat()]  # Any: pydrake's stubs
         self._groups = tuple(int(self.DeclareDiscreteState(piece)) for piece in initial)
+        used = {"torque", "last_q", "events"}
+        if law.tank is not None:
+            used |= {"gains", "tank", "deviation"}
+        if law.torque_limit is not None or law.max_step is not None:
+            used.add("deviation")
+        self._tick_groups = tuple(
+            g if p in used else None for p, g in zip(TickMemory.PIECES, self._groups, strict=True)
+        )
         inputs = {self.input_port_ticket(self._state_port.get_index())}
         # With a desired_state port, the gains live in a cache entry of their own, so that they are
         # solved again only when their configuration moves: the desired one ("desired"), or the
@@ -332,9 +342,16 @@ class MultiPointComplianceController(LeafSystem):
         pieces: Any = [state.get_value(i) for i in self._groups]
         return TickMemory.of_flat(pieces, self._m)
 
-    def _mutable_memory(self, discrete_state: DiscreteValues) -> TickMemory:
-        pieces: Any = [discrete_state.get_mutable_value(i) for i in self._groups]
-        return TickMemory.of_flat(pieces, self._m)
+    def _tick_memory(self, discrete_state: DiscreteValues) -> TickMemory:
+        """The memory a tick writes: the pieces this configuration's tick uses, each from its group.
+
+        A tick without a tank never reads the gains in use or the tank's level, and one without
+        limits the deviation; those pieces stay empty arrays (a write into one would fail).
+        """
+        pieces: Any = [_NONE if i is None else discrete_state.get_mutable_value(i) for i in self._tick_groups]
+        torque, gains, tank, last_q, deviation, events = pieces
+        m = self._m
+        return TickMemory(torque, gains.reshape(m, m) if gains.size else gains, tank, last_q, deviation, events)
 
     def _output(self, tau: np.ndarray, output: BasicVector) -> None:
         u: Any = tau if self._map.identity else tau[self._map.u_index]  # Any: pydrake's stubs match no array
@@ -412,7 +429,7 @@ class MultiPointComplianceController(LeafSystem):
     # ------------------------------------------------------------------ sampled mode
     def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
         q, v, q_d, v_d = self._states(context)
-        flags = self._law.tick(q, v, q_d, v_d, self._mutable_memory(discrete_state), self._gains(context)).flags
+        flags = self._law.tick(q, v, q_d, v_d, self._tick_memory(discrete_state), self._gains(context)).flags
         if flags:
             self._note(flags)
 
