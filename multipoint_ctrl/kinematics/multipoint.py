@@ -222,8 +222,8 @@ class MultiPointCompliance:
 
     @property
     def effort_limits(self) -> np.ndarray:
-        """The joints' torque limits [N m], the URDF's ``<limit effort>`` (a copy)."""
-        return np.array(self.robot.model.effortLimit, dtype=float)
+        """The joints' torque limits [N m] (:attr:`RobotModel.effort_limits`: the URDF's, inf where it gives none)."""
+        return self.robot.effort_limits
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """The joint-space inertia ``M(q)`` (nv x nv) [kg m^2] (:meth:`RobotModel.mass_matrix`)."""

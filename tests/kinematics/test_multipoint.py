@@ -645,5 +645,5 @@ def test_it_is_the_arm_model_a_control_tick_needs(paper_mp, paper_q, panda):
     mp = mpc.MultiPointCompliance(
         panda, [mpc.CompliancePoint("h", "panda_hand", axes="translation", compliance=[1, 1, 1])]
     )
-    np.testing.assert_array_equal(mp.effort_limits, panda.model.effortLimit)
+    np.testing.assert_array_equal(mp.effort_limits, panda.effort_limits)
     assert mp.effort_limits[0] == 87.0
