@@ -62,6 +62,11 @@ def test_wheel_holds_the_urdfs_and_the_packages(wheel):
         "multipoint_ctrl/apps/paper/experiment.py",
         "multipoint_ctrl/apps/report/templates/report.html.j2",
         "multipoint_ctrl/py.typed",
+        "multipoint_ctrl/urdf/drake_models/package.xml",
+        "multipoint_ctrl/urdf/drake_models/iiwa_description/urdf/iiwa14_no_collision.urdf",
+        "multipoint_ctrl/urdf/drake_models/iiwa_description/meshes/iiwa14/visual/link_7.bin",
+        "multipoint_ctrl/urdf/drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf",
+        "multipoint_ctrl/urdf/drake_models/wsg_50_description/LICENSE",
     ):
         assert f in names, f
     entry = next(n for n in names if n.endswith("entry_points.txt"))

@@ -29,6 +29,7 @@ from pydrake.multibody.tree import Frame, FrameIndex, JointIndex, ModelInstanceI
 from ..errors import FrameNotFound, InputError
 from ..kinematics import urdf as U
 from ..kinematics.robot_model import RobotModel
+from .models import DRAKE_MODELS_PACKAGE
 
 __all__ = [
     "add_arm_plant",
@@ -173,14 +174,22 @@ def urdf_for_drake(
 
 
 def _add_package_dirs(parser: Parser, package_dirs: Iterable[str | Path]) -> None:
-    """Make ``package://NAME/...`` resolve as Pinocchio's ``package_dirs`` do: ``DIR/NAME/...``."""
+    """Make ``package://NAME/...`` resolve as Pinocchio's ``package_dirs`` do: ``DIR/NAME/...``.
+
+    A ``drake_models`` folder among them replaces Drake's default entry of that name (a remote
+    archive, downloaded on first use): the robot was loaded from those files.
+    """
     pm = parser.package_map()
     for entry in package_dirs:
         d = Path(entry)
         if not d.is_dir():
             continue
         for sub in sorted(d.iterdir()):
-            if sub.is_dir() and not pm.Contains(sub.name):
+            if not sub.is_dir():
+                continue
+            if sub.name == DRAKE_MODELS_PACKAGE and pm.Contains(sub.name):
+                pm.Remove(sub.name)
+            if not pm.Contains(sub.name):
                 pm.Add(sub.name, sub)
 
 

@@ -1,9 +1,10 @@
 """The arms that come with multipoint_ctrl: the paper's planar arms and serial arms of example-robot-data.
 
 ``load("planar_6link")`` and ``load("planar_7link")`` read the URDFs bundled in ``urdf/`` (Table 1
-of the paper). The others read a URDF of example-robot-data through ``RobotModel.from_urdf`` with
-the joints that are the arm (:data:`ARMS`): every other joint (fingers, grippers, torso, head,
-wheels) is locked at 0.
+of the paper); ``load("iiwa14")`` (also ``"iiwa"``) reads Drake's own KUKA iiwa 14 URDF, bundled in
+``urdf/drake_models/`` with its licence (``package://drake_models/...`` in Drake). The others read
+a URDF of example-robot-data through ``RobotModel.from_urdf`` with the joints that are the arm
+(:data:`ARMS`): every other joint (fingers, grippers, torso, head, wheels) is locked at 0.
 """
 
 from __future__ import annotations
@@ -17,7 +18,21 @@ import numpy as np
 from ..errors import InputError, UnknownRobotError
 from .robot_model import RobotModel
 
-__all__ = ["load", "urdf_path", "urdf_dir", "example_robot_data_root", "Arm", "ARMS", "NAMES", "PANDA_Q_READY"]
+__all__ = [
+    "load",
+    "urdf_path",
+    "urdf_dir",
+    "example_robot_data_root",
+    "Arm",
+    "ARMS",
+    "NAMES",
+    "ALIASES",
+    "PANDA_Q_READY",
+    "DRAKE_MODELS",
+]
+
+#: The folder of ``urdf/`` that holds the files of Drake's ``drake_models`` package this project bundles.
+DRAKE_MODELS = "drake_models"
 
 
 @dataclass(frozen=True)
@@ -38,8 +53,8 @@ class Arm:
 
     @property
     def bundled(self) -> bool:
-        """True for the URDFs that ship with multipoint_ctrl."""
-        return "/" not in self.urdf
+        """True for the URDFs that ship with multipoint_ctrl (``urdf/``, Drake's models included)."""
+        return "/" not in self.urdf or self.urdf.startswith(DRAKE_MODELS + "/")
 
 
 def _names(prefix: str, n: int, suffix: str = "_joint", start: int = 1) -> tuple[str, ...]:
@@ -59,6 +74,14 @@ ARMS: dict[str, Arm] = {
         _names("panda_joint", 7, ""),
         "panda_hand_tcp",
         (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398),
+    ),
+    # Drake's iiwa 14 (drake_models at the commit Drake 1.51 pins); q_home bends the elbow away from
+    # the straight arm's singularity.
+    "iiwa14": Arm(
+        f"{DRAKE_MODELS}/iiwa_description/urdf/iiwa14_no_collision.urdf",
+        None,
+        "iiwa_link_7",
+        (0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0),
     ),
     "ur3": Arm("ur_description/urdf/ur3_robot.urdf", None, "tool0", _UR_HOME),
     "ur5": Arm("ur_description/urdf/ur5_robot.urdf", None, "tool0", _UR_HOME),
@@ -84,6 +107,8 @@ ARMS: dict[str, Arm] = {
     ),
 }
 NAMES = tuple(ARMS)
+#: Other names :func:`load` and :func:`urdf_path` take.
+ALIASES: dict[str, str] = {"iiwa": "iiwa14"}
 
 #: The Panda's "ready" pose (joints 1..7) [rad], away from joint limits and singularities.
 PANDA_Q_READY = np.array(ARMS["panda"].q_home)
@@ -111,6 +136,7 @@ def example_robot_data_root() -> Path:
 
 
 def _arm(name: str) -> Arm:
+    name = ALIASES.get(name, name) if isinstance(name, str) else name
     if not isinstance(name, str) or name not in ARMS:
         raise UnknownRobotError(str(name), NAMES)
     return ARMS[name]
@@ -129,4 +155,4 @@ def load(name: str) -> RobotModel:
     arm = _arm(name)
     path = urdf_path(name)
     dirs = [] if arm.bundled else [example_robot_data_root()]
-    return RobotModel.from_urdf(path, package_dirs=dirs, name=name, joints=arm.joints)
+    return RobotModel.from_urdf(path, package_dirs=dirs, name=ALIASES.get(name, name), joints=arm.joints)

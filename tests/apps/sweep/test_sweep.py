@@ -107,7 +107,7 @@ def test_paper_run_records_the_papers_claim_and_clearance():
 
 
 def test_spaces_draw_the_documented_arms():
-    arms = sample_scenarios("arms", 10, seed=1)
+    arms = sample_scenarios("arms", len(robots.ARMS), seed=1)
     assert [s.arm for s in arms] == list(ARMS_SPACE) == list(robots.ARMS)
     for s in arms:
         assert s.integrator == STIFF_ARMS.get(s.arm, "runge_kutta3")
