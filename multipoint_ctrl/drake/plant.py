@@ -24,7 +24,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, FrameIndex, JointIndex, ModelInstanceIndex
+from pydrake.multibody.tree import Frame, FrameIndex, ModelInstanceIndex
 
 from ..errors import FrameNotFound, InputError
 from ..kinematics import urdf as U
@@ -257,13 +257,77 @@ def add_arm_plant(
     return instance
 
 
-def _check_driven(plant: MultibodyPlant, robot: RobotModel) -> None:
-    """Refuse a plant with positions ``robot``'s joints do not cover: a floating base, a free body, a loose joint."""
+def _instance_name(plant: MultibodyPlant, instance: ModelInstanceIndex) -> str:
+    return plant.GetModelInstanceName(instance)
+
+
+def _arm_instance(
+    plant: MultibodyPlant, robot: RobotModel, model_instance: ModelInstanceIndex | str | None
+) -> ModelInstanceIndex:
+    """The model instance that holds ``robot``'s joints: the one given (by index or name), or the one found by name."""
+    names = robot.joint_names
+    if model_instance is not None:
+        if isinstance(model_instance, str):
+            if not plant.HasModelInstanceNamed(model_instance):
+                known = [_instance_name(plant, ModelInstanceIndex(i)) for i in range(plant.num_model_instances())]
+                raise InputError(
+                    f"model_instance: expected one of the plant's model instances {known}, got {model_instance!r}"
+                )
+            instance = plant.GetModelInstanceByName(model_instance)
+        elif isinstance(model_instance, ModelInstanceIndex):
+            if int(model_instance) >= plant.num_model_instances():
+                raise InputError(
+                    f"model_instance: expected a model instance of the plant (0..{plant.num_model_instances() - 1}), "
+                    f"got {int(model_instance)}"
+                )
+            instance = model_instance
+        else:
+            raise InputError(
+                "model_instance: expected a ModelInstanceIndex or a model instance name, got "
+                f"{type(model_instance).__name__}"
+            )
+        missing = [n for n in names if not plant.HasJointNamed(n, instance)]
+        if missing:
+            raise InputError(
+                f"model_instance: expected the instance that holds the joints of mp.robot, got "
+                f"{_instance_name(plant, instance)!r}, which lacks {missing}"
+            )
+        return instance
+    holders: dict[str, list[ModelInstanceIndex]] = {n: [] for n in names}
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.name() in holders:
+            holders[joint.name()].append(joint.model_instance())
+    missing = [n for n, where in holders.items() if not where]
+    if missing:
+        raise InputError(f"plant: expected a joint named {missing[0]!r} (a joint of mp.robot), found none")
+    candidates = set.intersection(*(set(where) for where in holders.values()))
+    if len(candidates) > 1:
+        found = sorted(_instance_name(plant, i) for i in candidates)
+        raise InputError(
+            f"model_instance: expected one model instance with the joints of mp.robot, got {len(found)}: {found}; "
+            "give model_instance= (an index or a name) to choose the arm"
+        )
+    if not candidates:
+        spread = {n: sorted(_instance_name(plant, i) for i in where) for n, where in holders.items()}
+        raise InputError(f"plant: expected the joints of mp.robot in one model instance, got them spread: {spread}")
+    return next(iter(candidates))
+
+
+def _check_driven(plant: MultibodyPlant, robot: RobotModel, instance: ModelInstanceIndex) -> None:
+    """Refuse an arm's instance with positions ``robot``'s joints do not cover: a floating base, a loose joint.
+
+    Other model instances (a gripper, a table, free objects) are not the controller's: they are not checked.
+    """
     ours = set(robot.joint_names)
-    floating = sorted(plant.get_body(b).name() for b in plant.GetFloatingBaseBodies())
+    floating = sorted(
+        plant.get_body(b).name()
+        for b in plant.GetFloatingBaseBodies()
+        if plant.get_body(b).model_instance() == instance
+    )
     loose = []
-    for i in range(plant.num_joints()):
-        joint = plant.get_joint(JointIndex(i))
+    for j in plant.GetJointIndices(instance):
+        joint = plant.get_joint(j)
         if joint.num_positions() == 0 or joint.name() in ours:
             continue
         child = joint.child_body()
@@ -274,16 +338,18 @@ def _check_driven(plant: MultibodyPlant, robot: RobotModel) -> None:
             loose.append(f"{joint.name()!r} ({joint.type_name()}, {joint.num_positions()} positions)")
     if floating:
         raise InputError(
-            f"plant: expected every body welded to the world or moved by a joint of mp.robot, got free (floating) "
-            f"bodies {floating}: the controller cannot hold them (an arm whose base is free falls). Weld the base "
-            f"before Finalize: plant.WeldFrames(plant.world_frame(), plant.GetFrameByName({floating[0]!r})), "
-            "or build the plant with multipoint_ctrl.drake.add_arm_plant(plant, mp.robot)"
+            f"plant: expected every body of the arm's model instance welded to the world or moved by a joint of "
+            f"mp.robot, got free (floating) bodies {floating}: the controller cannot hold them (an arm whose base is "
+            f"free falls). Weld the base before Finalize: plant.WeldFrames(plant.world_frame(), "
+            f"plant.GetFrameByName({floating[0]!r})), or build the plant with "
+            "multipoint_ctrl.drake.add_arm_plant(plant, mp.robot)"
         )
     if loose:
         raise InputError(
-            f"plant: expected only the joints of mp.robot ({len(ours)}) to move, got joints the controller does "
-            f"not drive: {', '.join(loose)}. Lock them in both models: RobotModel.from_urdf(path, "
-            "joints=[the arm's joints]) locks the others, and add_arm_plant(plant, robot) makes them fixed in Drake"
+            f"plant: expected only the joints of mp.robot ({len(ours)}) to move in the arm's model instance "
+            f"{_instance_name(plant, instance)!r}, got joints the controller does not drive: {', '.join(loose)}. "
+            "Lock them in both models: RobotModel.from_urdf(path, joints=[the arm's joints]) locks the others, and "
+            "add_arm_plant(plant, robot) makes them fixed in Drake; or put them in a model instance of their own"
         )
 
 
@@ -351,55 +417,97 @@ class JointMap:
         return cls(i, m + i, i, 2 * m, m, True)
 
     @classmethod
-    def from_plant(cls, plant: MultibodyPlant, robot: RobotModel) -> JointMap:
+    def from_plant(
+        cls, plant: MultibodyPlant, robot: RobotModel, model_instance: ModelInstanceIndex | str | None = None
+    ) -> JointMap:
         """The map of ``robot``'s joints in a finalized ``plant``, matched by name.
 
+        Two layouts:
+
+        * ``model_instance`` given (an index or a name): the arm's instance alone, the layout of
+          ``plant.get_state_output_port(model_instance)`` and ``plant.get_actuation_input_port(model_instance)``
+          (a station's ``<arm>.state_estimated`` and ``<arm>.torque``). Other instances (a gripper, a
+          table, objects) may hold anything.
+        * None: the plant's full state and actuation, the arm being the one instance that holds every
+          joint of ``robot``. Other instances may move (a free object, a gripper's passive joints)
+          but may have no actuators: the full actuation vector would need their commands.
+
         Args:
-            plant: a finalized MultibodyPlant with a joint of each name in ``robot.joint_names``,
-                one position and one velocity each, and one actuator on each of them.
+            plant: a finalized MultibodyPlant; the arm's instance has a joint of each name in
+                ``robot.joint_names`` (one position and one velocity each, one actuator each) and no
+                other moving joint, and its base is welded.
             robot: the Pinocchio model.
+            model_instance: the arm's model instance (a ``ModelInstanceIndex`` or its name), or None.
 
         Returns:
             The map.
 
         Raises:
-            InputError: the plant is not finalized or does not match ``robot``.
+            InputError: the plant is not finalized, does not match ``robot``, holds the arm's joints in
+                several instances (give ``model_instance``), or has what the controller cannot drive:
+                a free base, a loose joint in the arm's instance, an arm joint without its actuator,
+                actuators of other instances in the full layout.
         """
+        if not isinstance(plant, MultibodyPlant):
+            raise InputError(f"plant: expected a pydrake MultibodyPlant, got {type(plant).__name__}")
         if not plant.is_finalized():
             raise InputError("plant: expected a finalized MultibodyPlant, got one that is not finalized")
-        _check_driven(plant, robot)
-        nq, nv = plant.num_positions(), plant.num_velocities()
+        instance = _arm_instance(plant, robot, model_instance)
+        _check_driven(plant, robot, instance)
         names = robot.joint_names
-        q_list: list[int] = []
-        v_list: list[int] = []
-        for name in names:
-            if not plant.HasJointNamed(name):
-                raise InputError(f"plant: expected a joint named {name!r} (a joint of mp.robot), found none")
-            joint = plant.GetJointByName(name)
+        joints = [plant.GetJointByName(name, instance) for name in names]
+        for name, joint in zip(names, joints, strict=True):
             if joint.num_positions() != 1 or joint.num_velocities() != 1:
                 raise InputError(
                     f"plant: expected joint {name!r} with one position and one velocity, "
                     f"got {joint.num_positions()} and {joint.num_velocities()}"
                 )
-            q_list.append(joint.position_start())
-            v_list.append(nq + joint.velocity_start())
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        per_instance = model_instance is not None
+        if per_instance:
+            # where each of the plant's positions and velocities sits in the instance's own vectors
+            q_all: Any = np.arange(nq, dtype=float)  # Any: pydrake's stubs match no numpy array
+            v_all: Any = np.arange(nv, dtype=float)
+            q_local = {int(k): i for i, k in enumerate(plant.GetPositionsFromArray(instance, q_all))}
+            v_local = {int(k): i for i, k in enumerate(plant.GetVelocitiesFromArray(instance, v_all))}
+            nq_out, nv_out = plant.num_positions(instance), plant.num_velocities(instance)
+            q_list = [q_local[j.position_start()] for j in joints]
+            v_list = [nq_out + v_local[j.velocity_start()] for j in joints]
+            actuators = list(plant.GetJointActuatorIndices(instance))
+            n_actuation = plant.num_actuated_dofs(instance)
+        else:
+            nq_out, nv_out = nq, nv
+            q_list = [j.position_start() for j in joints]
+            v_list = [nq + j.velocity_start() for j in joints]
+            actuators = list(plant.GetJointActuatorIndices())
+            n_actuation = plant.num_actuated_dofs()
         pin_of = {name: k for k, name in enumerate(names)}
         u_list: list[int] = []
-        for a in plant.GetJointActuatorIndices():
-            jname = plant.get_joint_actuator(a).joint().name()
-            if jname not in pin_of:
-                raise InputError(f"plant: expected actuators only on the joints of mp.robot, got one on {jname!r}")
-            u_list.append(pin_of[jname])
+        for a in actuators:
+            joint = plant.get_joint_actuator(a).joint()
+            if joint.model_instance() != instance or joint.name() not in pin_of:
+                where = _instance_name(plant, joint.model_instance())
+                hint = (
+                    f"; give model_instance={_instance_name(plant, instance)!r} and connect the controller to "
+                    "plant.get_actuation_input_port(that instance)"
+                    if joint.model_instance() != instance
+                    else ""
+                )
+                raise InputError(
+                    f"plant: expected actuators only on the joints of mp.robot, got one on {joint.name()!r} "
+                    f"(model instance {where!r}){hint}"
+                )
+            u_list.append(pin_of[joint.name()])
         if sorted(u_list) != list(range(len(names))):
             missing = sorted(set(names) - {names[k] for k in u_list})
             raise InputError(f"plant: expected one actuator per joint of mp.robot, got none on {missing}")
         q_index, v_index, u_index = (np.array(a, dtype=int) for a in (q_list, v_list, u_list))
         m = len(names)
         identity = (
-            nq == m
-            and nv == m
+            nq_out == m
+            and nv_out == m
             and np.array_equal(q_index, np.arange(m))
             and np.array_equal(v_index, m + np.arange(m))
             and np.array_equal(u_index, np.arange(m))
         )
-        return cls(q_index, v_index, u_index, nq + nv, plant.num_actuated_dofs(), identity)
+        return cls(q_index, v_index, u_index, nq_out + nv_out, n_actuation, identity)

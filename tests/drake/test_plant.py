@@ -56,9 +56,27 @@ def test_floating_base_is_refused_with_the_fix(planar6):
         JointMap.from_plant(plant, planar6)
 
 
-def test_free_body_is_refused(planar6):
+def test_free_body_of_another_instance_is_not_the_arms(planar6):
+    """A free object in a model instance of its own moves on its own; the map covers the arm's joints."""
     plant = parsed_plant(planar6, weld=True, extra=BOX)
-    with pytest.raises(mpc.InputError, match=r"plant: expected .*'box'"):
+    assert plant.num_positions() == 13
+    jm = JointMap.from_plant(plant, planar6)
+    assert jm.n_state == 13 + 12 and not jm.identity
+    names = [plant.GetJointByName(n).position_start() for n in planar6.joint_names]
+    np.testing.assert_array_equal(jm.q_index, names)
+
+
+def test_free_body_in_the_arms_instance_is_refused(planar6):
+    from pydrake.multibody.tree import SpatialInertia
+
+    plant = MultibodyPlant(0.0)
+    text = urdf_for_drake(planar6)
+    (inst,) = Parser(plant).AddModelsFromString(text, "urdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(root_link(text), inst))
+    plant.AddRigidBody("loose_box", inst, SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
+    actuate(plant, planar6)
+    plant.Finalize()
+    with pytest.raises(mpc.InputError, match=r"plant: expected .*arm's model instance.*'loose_box'"):
         JointMap.from_plant(plant, planar6)
 
 
