@@ -175,6 +175,11 @@ class RobotModel:
             q_ref = pin.integrate(full, pin.neutral(full), angles)
             model = pin.buildReducedModel(full, [full.getJointId(j) for j in locked], q_ref)
         _check_arm(model)
+        # Drake's reflected rotor inertia (<drake:rotor_inertia> x <drake:gear_ratio>^2) is Pinocchio's armature
+        for n, value in U.reflected_inertia(root).items():
+            if model.existJointName(n):
+                joint = model.joints[model.getJointId(n)]
+                model.armature[joint.idx_v : joint.idx_v + joint.nv] = value
         damping = [info[n].damping if n in info else 0.0 for n, _, _ in _joint_dofs(model)]
         return cls(
             model,

@@ -104,6 +104,30 @@ def joints(root: ET.Element) -> dict[str, UrdfJoint]:
     return out
 
 
+_DRAKE_NS = "{http://drake.mit.edu}"
+
+
+def reflected_inertia(root: ET.Element) -> dict[str, float]:
+    """Each joint's reflected rotor inertia [kg m^2]: ``rotor_inertia * gear_ratio^2`` of its transmission's actuator.
+
+    Drake reads ``<drake:rotor_inertia>`` and ``<drake:gear_ratio>`` (default 1) and adds their product
+    to the joint's diagonal entry of ``M(q)``; Pinocchio's ``model.armature`` is the same term.
+    Joints without them are left out.
+    """
+    out: dict[str, float] = {}
+    for tr in root.findall("transmission"):
+        joint, actuator = tr.find("joint"), tr.find("actuator")
+        if joint is None or actuator is None:
+            continue
+        rotor = actuator.find(_DRAKE_NS + "rotor_inertia")
+        if rotor is None:
+            continue
+        gear = actuator.find(_DRAKE_NS + "gear_ratio")
+        ratio = 1.0 if gear is None else _float(gear, "value")
+        out[joint.get("name", "")] = _float(rotor, "value") * ratio**2
+    return out
+
+
 def mesh_uris(root: ET.Element) -> list[str]:
     """The ``filename`` of every ``<mesh>`` of the URDF (visual and collision)."""
     return [m.get("filename", "") for m in root.iter("mesh") if m.get("filename")]

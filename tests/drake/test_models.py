@@ -92,7 +92,7 @@ def test_iiwa14_has_drakes_names_and_limits(iiwa, drake_iiwa):
 
 
 def test_iiwa14_jacobians_and_gravity_match_drake(iiwa, drake_iiwa, rng):
-    """Frame Jacobians (hand, and a point off the elbow link's origin) and g(q) at seeded configurations."""
+    """Frame Jacobians (hand, and a point off the elbow link's origin), M(q) and g(q) at seeded configurations."""
     plant = drake_iiwa
     ctx = plant.CreateDefaultContext()
     robot = iiwa.copy()
@@ -117,9 +117,19 @@ def test_iiwa14_jacobians_and_gravity_match_drake(iiwa, drake_iiwa, rng):
             scale = max(1.0, np.abs(Jd).max())
             np.testing.assert_allclose(J[:3], Jd[3:], rtol=0, atol=100 * EPS * scale)
             np.testing.assert_allclose(J[3:], Jd[:3], rtol=0, atol=100 * EPS * scale)
+        # M(q) with the reflected rotor inertia Drake reads from the URDF's transmissions (Pinocchio's armature)
+        M_drake = plant.CalcMassMatrix(ctx)[np.ix_(cols, cols)]
+        np.testing.assert_allclose(robot.mass_matrix(q), M_drake, rtol=0, atol=1e3 * EPS * np.abs(M_drake).max())
         # Drake's generalized gravity force is -g(q) in Pinocchio's sign (the torque that holds the arm)
         g_drake = -plant.CalcGravityGeneralizedForces(ctx)[cols]
         np.testing.assert_allclose(robot.gravity(q), g_drake, rtol=0, atol=1e3 * EPS * max(1.0, np.abs(g_drake).max()))
+
+
+def test_the_rotor_inertia_is_the_armature(iiwa):
+    """160^2 x 1.321e-4 kg m^2 on joints 1-2: 3.38 kg m^2, larger than the links' own share at the wrist."""
+    arm = np.asarray(iiwa.model.armature)
+    assert arm[0] == pytest.approx(160.0**2 * 1.321e-4, rel=1e-12)
+    assert (arm > 0).all()
 
 
 def test_add_arm_plant_reads_the_bundled_meshes(iiwa):
