@@ -1,0 +1,296 @@
+"""``multipoint-ctrl iiwa``: the iiwa LCM node on drake-iiwa-driver, or against a simulated driver in-process.
+
+:func:`simulated_iiwa_driver` is the robot's side built from Drake's own systems: manipulation's
+station (``hardware=False``, examples/iiwa_station.scenario.yaml: the iiwa, a WSG, a table, a
+brick) behind ``IiwaCommandReceiver`` and ``IiwaStatusSender``, with drake-iiwa-driver's command
+expiry (torque-only mode: a command older than 0.05 s is dropped and the arm held by the driver's
+PD gains). :func:`run_simulated` runs :class:`~multipoint_ctrl.drake.lcm_iiwa.IiwaLcmNode` against
+it on ``memq://``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...errors import InputError
+from .points_file import PointsFile
+
+__all__ = [
+    "simulated_iiwa_driver",
+    "IiwaDriverSim",
+    "run_simulated",
+    "run_iiwa_node",
+    "SCENARIO",
+    "TORQUE_ONLY_KP",
+    "TORQUE_ONLY_KD",
+]
+
+#: The scenario of the simulated station.
+SCENARIO = Path(__file__).resolve().parents[3] / "examples" / "iiwa_station.scenario.yaml"
+#: drake-iiwa-driver's holding gains after a command expires (kTorqueOnlyKp [N m/rad], kTorqueOnlyKd [N m s/rad]).
+TORQUE_ONLY_KP = np.array([1000.0, 1000, 1000, 500, 500, 500, 500])
+TORQUE_ONLY_KD = np.array([50.0, 50, 50, 50, 35, 35, 35])
+
+
+@dataclass
+class IiwaDriverSim:
+    """The simulated driver: its Diagram, Simulator, plant, and what it saw."""
+
+    diagram: Any
+    simulator: Any
+    plant: Any
+    period: float
+    expired_at: list[float] = field(default_factory=list)
+
+    def q(self) -> np.ndarray:
+        """The iiwa's joint angles [rad]."""
+        ctx = self.plant.GetMyContextFromRoot(self.simulator.get_context())
+        return np.array(self.plant.GetPositions(ctx, self.plant.GetModelInstanceByName("iiwa")))
+
+    def positions(self, instance: str) -> np.ndarray:
+        """The positions of a model instance of the station's plant."""
+        ctx = self.plant.GetMyContextFromRoot(self.simulator.get_context())
+        return np.array(self.plant.GetPositions(ctx, self.plant.GetModelInstanceByName(instance)))
+
+
+def _expiry_system(mode: str, period: float, n: int = 7) -> Any:
+    """drake-iiwa-driver's command expiry (torque-only): the commanded torque, or a PD hold once it is stale."""
+    from pydrake.systems.framework import BasicVector, LeafSystem
+
+    from ...drake.lcm_iiwa import COMMAND_EXPIRE
+
+    class CommandExpiry(LeafSystem):
+        def __init__(self) -> None:
+            super().__init__()
+            self._torque = self.DeclareVectorInputPort("commanded_torque", n)
+            self._time = self.DeclareVectorInputPort("command_time", 1)
+            self._state = self.DeclareVectorInputPort("state", 2 * n)
+            # [last command time, its receipt time, expired (0/1), seen (0/1), q_hold (n)]
+            self._index = self.DeclareDiscreteState(4 + n)
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            self.DeclareVectorOutputPort("torque", n, self._calc, {self.xd_ticket(), self.all_input_ports_ticket()})
+            self.expired_at: list[float] = []
+
+        def _update(self, context: Any, discrete: Any) -> None:
+            s: Any = discrete.get_mutable_vector(self._index).get_mutable_value()
+            t_cmd: Any = self._time.Eval(context)
+            t_cmd = t_cmd[0]
+            now = context.get_time()
+            if s[3] == 0.0 or t_cmd != s[0]:
+                if t_cmd != 0.0 or s[3]:
+                    s[0], s[1], s[3] = t_cmd, now, 1.0
+                    s[2] = 0.0
+            if mode == "torque_only" and s[3] and not s[2] and now - s[1] > COMMAND_EXPIRE:
+                s[2] = 1.0
+                x: Any = self._state.Eval(context)
+                s[4:] = x[:n]
+                self.expired_at.append(now)
+
+        def _calc(self, context: Any, output: BasicVector) -> None:
+            s: Any = context.get_discrete_state(self._index).value()
+            u: Any = np.zeros(n)
+            if s[2]:
+                x: Any = self._state.Eval(context)
+                u = -TORQUE_ONLY_KP * (x[:n] - s[4:]) - TORQUE_ONLY_KD * x[n:]
+            elif s[3]:
+                u = self._torque.Eval(context)
+            output.SetFromVector(u)
+
+    return CommandExpiry()
+
+
+def simulated_iiwa_driver(
+    lcm: Any,
+    *,
+    control_mode: str = "torque_only",
+    push: Callable[[Any], list[Any]] | None = None,
+    status_channel: str = "IIWA_STATUS",
+    command_channel: str = "IIWA_COMMAND",
+) -> IiwaDriverSim:
+    """The iiwa's driver simulated on ``lcm``: the station behind Drake's IiwaCommandReceiver and IiwaStatusSender.
+
+    Args:
+        lcm: the bus (the node's).
+        control_mode: ``"torque_only"`` (status every 1 ms) or ``"position_and_torque"`` (5 ms).
+        push: ``plant -> [ExternallyAppliedSpatialForce]``, the forces on the arm (fixed for the run), or None.
+        status_channel: the channel it publishes ``lcmt_iiwa_status`` on.
+        command_channel: the channel it reads ``lcmt_iiwa_command`` from.
+    """
+    from drake import lcmt_iiwa_command, lcmt_iiwa_status  # type: ignore[import-untyped]
+    from manipulation.station import LoadScenario, MakeHardwareStation
+    from pydrake.manipulation import IiwaCommandReceiver, IiwaStatusSender
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from ...drake.lcm_iiwa import CONTROL_MODES
+    from ...drake.models import use_bundled_drake_models
+
+    if control_mode not in CONTROL_MODES:
+        raise InputError(f"control_mode: expected one of {', '.join(CONTROL_MODES)}, got {control_mode!r}")
+    mode, period = CONTROL_MODES[control_mode]
+    text = SCENARIO.read_text().replace("control_mode: torque_only", f"control_mode: {control_mode}")
+    builder: Any = DiagramBuilder()  # Any: pydrake's stubs type AddNamedSystem's result as System
+    station = builder.AddNamedSystem(
+        "station", MakeHardwareStation(LoadScenario(data=text), parser_preload_callback=use_bundled_drake_models)
+    )
+    plant = station.GetSubsystemByName("plant")
+    sub = builder.AddNamedSystem(
+        "command_subscriber", LcmSubscriberSystem.Make(command_channel, lcmt_iiwa_command, lcm, use_cpp_serializer=True)
+    )
+    receiver = builder.AddNamedSystem("command_receiver", IiwaCommandReceiver(7, mode))
+    expiry = builder.AddNamedSystem("command_expiry", _expiry_system(control_mode, period))
+    sender = builder.AddNamedSystem("status_sender", IiwaStatusSender(7))
+    pub = builder.AddNamedSystem(
+        "status_publisher",
+        LcmPublisherSystem.Make(status_channel, lcmt_iiwa_status, lcm, publish_period=period, use_cpp_serializer=True),
+    )
+    builder.Connect(sub.get_output_port(), receiver.get_message_input_port())
+    builder.Connect(station.GetOutputPort("iiwa.position_measured"), receiver.get_position_measured_input_port())
+    builder.Connect(receiver.get_commanded_torque_output_port(), expiry.get_input_port(0))
+    builder.Connect(receiver.get_time_output_port(), expiry.get_input_port(1))
+    builder.Connect(station.GetOutputPort("iiwa.state_estimated"), expiry.get_input_port(2))
+    builder.Connect(expiry.get_output_port(), station.GetInputPort("iiwa.torque"))
+    if control_mode == "position_and_torque":
+        builder.Connect(receiver.get_commanded_position_output_port(), station.GetInputPort("iiwa.position"))
+    for port, name in (
+        (sender.get_position_commanded_input_port(), "iiwa.position_commanded"),
+        (sender.get_position_measured_input_port(), "iiwa.position_measured"),
+        (sender.get_velocity_estimated_input_port(), "iiwa.velocity_estimated"),
+        (sender.get_torque_commanded_input_port(), "iiwa.torque_commanded"),
+        (sender.get_torque_measured_input_port(), "iiwa.torque_measured"),
+        (sender.get_torque_external_input_port(), "iiwa.torque_external"),
+    ):
+        builder.Connect(station.GetOutputPort(name), port)
+    builder.Connect(sender.get_output_port(), pub.get_input_port())
+    width_m: Any = np.array([0.05])  # the WSG's opening [m] and force limit [N]
+    limit_n: Any = np.array([40.0])
+    width = builder.AddSystem(ConstantVectorSource(width_m))
+    limit = builder.AddSystem(ConstantVectorSource(limit_n))
+    builder.Connect(width.get_output_port(), station.GetInputPort("wsg.position"))
+    builder.Connect(limit.get_output_port(), station.GetInputPort("wsg.force_limit"))
+    builder.ExportInput(station.GetInputPort("applied_spatial_force"), "push")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    diagram.GetInputPort("push").FixValue(context, [] if push is None else push(plant))
+    driver = IiwaDriverSim(diagram, simulator, plant, period)
+    driver.expired_at = expiry.expired_at
+    return driver
+
+
+def run_with_driver(
+    node: Any, driver: IiwaDriverSim, duration: float, *, node_stops_at: float | None = None
+) -> dict[str, Any]:
+    """Step the simulated driver and the node in turn, a driver period at a time, for ``duration`` [s] (simulated).
+
+    The node's clock is the simulated time. From ``node_stops_at`` the node is no longer stepped (a crashed node).
+    Returns the driver's joint angles per step and the node's counts.
+    """
+    t, qs, ts = 0.0, [], []
+    steps = int(round(duration / driver.period))
+    for k in range(1, steps + 1):
+        t = k * driver.period
+        driver.simulator.AdvanceTo(t)
+        if node_stops_at is None or t < node_stops_at:
+            node.step(now=t)
+        node.lcm.HandleSubscriptions(0)  # deliver the command to the driver's subscriber
+        ts.append(t)
+        qs.append(driver.q())
+    return {"t": np.array(ts), "q": np.array(qs), "statuses": node.statuses, "commands": node.commands}
+
+
+def run_simulated(
+    pf: PointsFile,
+    *,
+    control_mode: str = "torque_only",
+    duration: float = 2.0,
+    push: Sequence[float] = (0.0, 4.0, -3.0),
+    say: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """The node against the simulated driver on ``memq://``: hold, then the push ``push`` [N] on the first point."""
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+    from ...drake.lcm import make_lcm
+    from ...drake.lcm_iiwa import IiwaLcmNode, iiwa_controller_diagram
+    from ...kinematics.robots import ARMS
+
+    if not math.isfinite(duration) or duration < 0.5:
+        raise InputError(f"duration: expected at least 0.5 s for --simulated, got {duration!r}")
+    mp = pf.compliance()
+    q_c = np.array(ARMS["iiwa14"].q_home) if pf.q_equilibrium is None else pf.q_equilibrium
+    first = pf.points[0]
+    lcm = make_lcm("memq://")
+
+    def forces(plant: Any) -> list[Any]:
+        f = ExternallyAppliedSpatialForce()
+        f.body_index = plant.GetBodyByName(first.frame).index()
+        p: Any = np.asarray(first.offset, dtype=float)  # Any: pydrake's stubs match no numpy array
+        zero: Any = np.zeros(3)
+        force: Any = np.asarray(push, dtype=float)
+        f.p_BoBq_B = p
+        f.F_Bq_W = SpatialForce(zero, force)
+        return [f]
+
+    driver = simulated_iiwa_driver(lcm, control_mode=control_mode, push=forces)
+    diagram = iiwa_controller_diagram(mp, q_c, lcm, control_mode=control_mode, controller=pf.controller or None)
+    node = IiwaLcmNode(diagram, lcm, period=driver.period)
+    say(f"in-process bus memq://: {control_mode}, status every {driver.period * 1e3:g} ms, {duration:g} s simulated")
+    t0 = time.perf_counter()
+    run = run_with_driver(node, driver, duration)
+    out = {
+        "statuses": run["statuses"],
+        "commands": run["commands"],
+        "max_joint_motion_rad": float(np.abs(run["q"] - q_c).max()),
+        "wall_s": time.perf_counter() - t0,
+    }
+    say(
+        f"{out['commands']} commands for {out['statuses']} statuses; "
+        f"joints moved up to {out['max_joint_motion_rad']:.4f} rad"
+    )
+    return out
+
+
+def run_iiwa_node(
+    pf: PointsFile,
+    *,
+    control_mode: str = "torque_only",
+    lcm_url: str | None = None,
+    duration: float | None = None,
+    say: Callable[[str], None] = print,
+) -> int:
+    """Run the node on the robot's bus until Ctrl-C or ``duration`` [s]; 3 when status stopped arriving."""
+    from ...drake.lcm import make_lcm
+    from ...drake.lcm_iiwa import CONTROL_MODES, IiwaLcmNode, iiwa_controller_diagram
+
+    mp = pf.compliance()
+    if pf.q_equilibrium is None:
+        raise InputError("q_equilibrium: expected the equilibrium in the points file for the iiwa node, got none")
+    lcm = make_lcm(lcm_url)
+    node = IiwaLcmNode(
+        iiwa_controller_diagram(mp, pf.q_equilibrium, lcm, control_mode=control_mode, controller=pf.controller or None),
+        lcm,
+        period=CONTROL_MODES[control_mode][1],
+    )
+    say(f"LCM {lcm.get_lcm_url() or 'default URL'}: IIWA_STATUS -> IIWA_COMMAND, {control_mode}")
+    t0 = time.monotonic()
+    try:
+        while duration is None or time.monotonic() - t0 < duration:
+            lcm.HandleSubscriptions(1)
+            node.step()
+            if node.status_lost:
+                say(f"status stopped arriving: stopped commanding after {node.commands} commands")
+                return 3
+    except KeyboardInterrupt:
+        say("Ctrl-C: stopped commanding")
+    say(f"{node.commands} commands answered {node.statuses} statuses")
+    return 0
