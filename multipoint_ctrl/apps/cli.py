@@ -7,6 +7,7 @@ Subcommands:
   demo        the Panda beside a pipe, or the paper's scene with obstacle-driven virtual points
   sweep       many scenarios on Dask: multi-point control against active stiffness, Parquet, figures, report
   lcm         the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)
+  iiwa        the controller as an LCM node for a KUKA iiwa on drake-iiwa-driver (lcmt_iiwa_*)
 
 A run's folder receives its files only once the run is complete, with ``run_complete.json`` last;
 Ctrl-C leaves the folder as it was and exits with status 130.
@@ -77,6 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo_parser(sub)
     _add_sweep_parser(sub)
     _add_lcm_parser(sub)
+    _add_iiwa_parser(sub)
     return parser
 
 
@@ -190,6 +192,42 @@ def _cmd_lcm(args: argparse.Namespace) -> int:
     )
 
 
+def _add_iiwa_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "iiwa",
+        help="run the controller as an LCM node for a KUKA iiwa on drake-iiwa-driver",
+        description="Answer each lcmt_iiwa_status with an lcmt_iiwa_command (torque_only: 1 ms, the torque alone; "
+        "position_and_torque: 5 ms, the measured position commanded; gravity excluded: KUKA adds it; no command "
+        "within the driver's 0.25 s start guard, none once status stops). Ctrl-C stops it.",
+    )
+    p.add_argument("--points", required=True, help='the compliance points: a TOML or YAML file (robot = "iiwa")')
+    p.add_argument(
+        "--mode", choices=("torque_only", "position_and_torque"), default="torque_only", help="the driver's mode"
+    )
+    p.add_argument(
+        "--simulated",
+        action="store_true",
+        help="run the node against a simulated driver in-process (memq://; needs multipoint_ctrl[station])",
+    )
+    p.add_argument("--lcm-url", default=None, help="the LCM URL (default: LCM's default, the driver's)")
+    p.add_argument(
+        "--duration", type=float, default=None, help="stop after this many seconds (default: until Ctrl-C; 2 simulated)"
+    )
+    p.set_defaults(func=_cmd_iiwa)
+
+
+def _cmd_iiwa(args: argparse.Namespace) -> int:
+    from .nodes.lcm_iiwa import run_iiwa_node, run_simulated
+    from .nodes.points_file import load_points_file
+
+    pf = load_points_file(args.points)
+    say = lambda m: print(m, flush=True)  # noqa: E731
+    if args.simulated:
+        run_simulated(pf, control_mode=args.mode, duration=2.0 if args.duration is None else args.duration, say=say)
+        return 0
+    return run_iiwa_node(pf, control_mode=args.mode, lcm_url=args.lcm_url, duration=args.duration, say=say)
+
+
 # ---------------------------------------------------------------------- sweeps on Dask
 
 
@@ -287,6 +325,7 @@ EXTRA_OF_MODULE = {
     "distributed": "sweep",
     "pyarrow": "sweep",
     "tqdm": "sweep",
+    "manipulation": "station",
 }
 
 

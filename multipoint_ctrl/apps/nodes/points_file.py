@@ -140,7 +140,7 @@ def parse_points(data: Any, source: str = "points file", path: Path | None = Non
     if unknown:
         raise InputError(f"{source}: expected keys among {', '.join(_TOP_KEYS)}, got {', '.join(unknown)}")
     robot = data.get("robot", "panda")
-    if not isinstance(robot, str) or robot not in robots.NAMES:
+    if not isinstance(robot, str) or (robot not in robots.NAMES and robot not in robots.ALIASES):
         raise InputError(f"{_where(source, 'robot')}: expected one of {', '.join(robots.NAMES)}, got {robot!r}")
     entries = data.get("points")
     if not isinstance(entries, list) or not entries:
