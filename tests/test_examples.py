@@ -27,7 +27,7 @@ def number(pattern: str, text: str) -> float:
 
 
 def test_every_example_is_tested():
-    tested = {"own_diagram.py", "obstacle_points.py", "own_urdf_arm.py", "sampled_controller.py"}
+    tested = {"own_diagram.py", "obstacle_points.py", "own_urdf_arm.py", "sampled_controller.py", "iiwa_station.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -61,3 +61,10 @@ def test_sampled_controller():
     assert number(r"with the rate limit acting = (\d+)", out) > 0  # the limit did act
     assert number(r"peak hand displacement = ([\d.]+) mm", out) < 50.0  # and the hand came back into place
     assert number(r"faults = (\d+)", out) == 0
+
+
+def test_iiwa_station():
+    out = run("iiwa_station.py")
+    assert number(r"max \|q - q_c\| = ([\d.e+-]+) rad", out) < 1e-6
+    assert "C* F = [0.0, 4.0, -3.0] mm" in out
+    assert abs(number(r"held row \(world y\) moved (-?[\d.]+) mm", out)) < 0.05
