@@ -31,6 +31,7 @@ __all__ = [
     "JointLimitNotice",
     "GravityEffortNotice",
     "PointRowsNotice",
+    "GravityOffNotice",
 ]
 
 
@@ -250,3 +251,7 @@ class GravityEffortNotice(Notice):
 
 class PointRowsNotice(Notice):
     """A compliance point has rows that the joints before it cannot move independently at any configuration."""
+
+
+class GravityOffNotice(Notice):
+    """A simulated arm that gravity loads, run without gravity compensation: it sags."""

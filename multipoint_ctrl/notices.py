@@ -12,6 +12,7 @@ logger                                 notices
                                        ``GravityEffortNotice`` (gravity beyond the effort limits)
 ``multipoint_ctrl.kinematics.multipoint``   ``PointRowsNotice`` (a point's rows that no joint before it moves)
 ``multipoint_ctrl.drake.plant``        ``JointDampingNotice`` (the URDF's damping left out of Drake)
+``multipoint_ctrl.drake.simulation``   ``GravityOffNotice`` (an arm gravity loads, simulated without compensation)
 =====================================  ===================================================================
 
 The record carries the notice's class name as ``record.notice``. To silence them, raise the

@@ -62,6 +62,11 @@ def test_wheel_holds_the_urdfs_and_the_packages(wheel):
         "multipoint_ctrl/apps/paper/experiment.py",
         "multipoint_ctrl/apps/report/templates/report.html.j2",
         "multipoint_ctrl/py.typed",
+        "multipoint_ctrl/urdf/drake_models/package.xml",
+        "multipoint_ctrl/urdf/drake_models/iiwa_description/urdf/iiwa14_no_collision.urdf",
+        "multipoint_ctrl/urdf/drake_models/iiwa_description/meshes/iiwa14/visual/link_7.bin",
+        "multipoint_ctrl/urdf/drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf",
+        "multipoint_ctrl/urdf/drake_models/wsg_50_description/LICENSE",
     ):
         assert f in names, f
     entry = next(n for n in names if n.endswith("entry_points.txt"))
@@ -92,10 +97,11 @@ def test_wheel_metadata_version_license_and_dependencies(wheel):
 CMEEL_DISTRIBUTIONS = {"pinocchio": "pin", "coal": "coal"}
 
 
-def third_party_imports(paths) -> set[str]:
+def third_party_imports(paths, *, top_level_only: bool = False) -> set[str]:
     imported = set()
     for path in paths:
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        tree = ast.parse(path.read_text(), str(path))
+        for node in tree.body if top_level_only else ast.walk(tree):
             if isinstance(node, ast.Import):
                 imported |= {a.name.split(".")[0] for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
@@ -112,20 +118,26 @@ def names(requirements) -> set[str]:
 
 
 def test_every_direct_import_is_declared():
-    """The library imports only its [project] dependencies; an application may import an extra's too."""
+    """The library imports only its [project] dependencies at module level; an optional backend (inside a
+    function, as drake/lcm_iiwa_station.py loads manipulation) and an application may import an extra's."""
     project = pyproject()["project"]
     base = names(project["dependencies"])
     extras = set().union(*(names(v) for v in project["optional-dependencies"].values()))
     package = ROOT / "multipoint_ctrl"
     apps = sorted((package / "apps").rglob("*.py"))
     library = sorted(set(package.rglob("*.py")) - set(apps))
-    third_party = third_party_imports(library)
+    third_party = third_party_imports(library, top_level_only=True)
     assert {"numpy", "pinocchio", "pydrake", "coal"} <= third_party, third_party
     for module in sorted(third_party):
         dist = distribution_of(module)
         assert dist and dist.lower() in base, (
             f"{module} (distribution {dist}) is imported by the library but not a dependency"
         )
+    optional = third_party_imports(library) - third_party
+    assert "manipulation" in optional, optional
+    for module in sorted(optional):
+        dist = distribution_of(module)
+        assert dist and dist.lower() in base | extras, f"{module} (distribution {dist}) is imported but in no extra"
     app_modules = third_party_imports(apps)
     assert {"matplotlib", "dask", "jinja2"} <= app_modules, app_modules
     for module in sorted(app_modules):

@@ -139,6 +139,9 @@ class MultiPointComplianceController(LeafSystem):
         if plant is not None and not isinstance(plant, MultibodyPlant):
             raise InputError(f"plant: expected a pydrake MultibodyPlant, got {type(plant).__name__}")
         law = ComplianceLaw(mp, q_equilibrium, config)
+        mp.robot.check_within_limits(law.q_c, "q_equilibrium")  # an equilibrium the arm cannot reach
+        # the motors must give g(q_c) to hold it, by the gravity term or by the spring's sag
+        mp.robot.notice_gravity_beyond_effort(law.q_c, "q_equilibrium")
         self._law, self._mp = law, mp
         self._m = m = law.m
         self._map = JointMap.trivial(m) if plant is None else JointMap.from_plant(plant, mp.robot)

@@ -26,8 +26,9 @@ from pydrake.systems.primitives import VectorLogSink
 from ..control.config import DEFAULT_DAMPING, ControllerConfig, checked_keywords
 from ..core import validate as V
 from ..core.points import AXIS_NAMES, CompliancePoint
-from ..errors import InputError
+from ..errors import GravityOffNotice, InputError
 from ..kinematics.multipoint import MultiPointCompliance
+from ..notices import notify
 from .controller import MultiPointComplianceController
 from .disturbance import Disturbance, DisturbanceSource
 from .observer import PointObserver, observed_points
@@ -307,6 +308,16 @@ def simulate(
     q_c = arm.controller.q_equilibrium
     m = q_c.size
     q0 = q_c.copy() if q0 is None else V.vector(q0, "q0", m)
+    mp.robot.notice_outside_limits(q0, "q0")  # a start the joint limits push back from
+    if not arm.controller.config.gravity_compensation and not mp.robot.gravity_free:
+        notify(
+            __name__,
+            GravityOffNotice,
+            mp.robot.name,
+            f"{mp.robot.name}: simulated under gravity without gravity compensation, so the arm sags from q_c "
+            "until its springs hold its weight; pass controller=ControllerConfig(gravity_compensation=True) "
+            "to hold q_c as a robot's own compensation does",
+        )
     v0 = np.zeros(m) if v0 is None else V.vector(v0, "v0", m)
     observer = PointObserver(arm.plant, points, q_c, arm.joint_map, arm.instance)
 

@@ -220,6 +220,11 @@ class RobotModel:
         _check_arm(model)
         if joints is None:
             _tell_arm_joints(name or urdf.stem, urdf, keep)
+        # Drake's reflected rotor inertia (<drake:rotor_inertia> x <drake:gear_ratio>^2) is Pinocchio's armature
+        for n, value in U.reflected_inertia(root).items():
+            if model.existJointName(n):
+                joint = model.joints[model.getJointId(n)]
+                model.armature[joint.idx_v : joint.idx_v + joint.nv] = value
         damping = [info[n].damping if n in info else 0.0 for n, _, _ in _joint_dofs(model)]
         return cls(
             model,

@@ -104,7 +104,8 @@ def test_actuator_order_equals_q_order_for_bundled_arms(planar6, planar7, panda)
         mp = mpc.MultiPointCompliance(
             robot, [mpc.CompliancePoint("e", robot.frame_names[-1], axes="translation", compliance=[1, 1, 1])]
         )
-        ctrl_map = MultiPointComplianceController(mp, robot.neutral() + 0.3, plant=plant).joint_map
+        q_c = 0.5 * (robot.q_lower + robot.q_upper) + 0.1  # within the limits (the planar arms: +-pi)
+        ctrl_map = MultiPointComplianceController(mp, q_c, plant=plant).joint_map
         assert ctrl_map.identity, robot.name
         assert plant.num_positions() == robot.nq
 
@@ -518,3 +519,52 @@ def test_the_memory_is_in_named_pieces(paper_mp, paper_q):
     np.testing.assert_array_equal(memory.last_q, paper_q + 0.01)
     with pytest.raises(InputError, match="period: expected None"):
         ctrl.evaluation(ctx)
+
+
+# ---------------------------------------------------------------------- equilibria the arm cannot hold
+
+
+def panda_hand_mp(panda):
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[1e-3] * 3)
+    return mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+
+
+def test_an_equilibrium_outside_the_joint_limits_is_refused(panda):
+    q_c = PANDA_Q_READY.copy()
+    q_c[3] = panda.q_lower[3] - 0.1  # joint 4 bent past its lower limit
+    with pytest.raises(mpc.JointLimitError, match=r"^q_equilibrium: .*'panda_joint4' = .* beyond its lower limit"):
+        MultiPointComplianceController(panda_hand_mp(panda), q_c)
+    from multipoint_ctrl.drake import simulate
+
+    with pytest.raises(mpc.JointLimitError, match="q_equilibrium"):
+        simulate(panda_hand_mp(panda), q_c, 0.01)
+
+
+def test_a_start_outside_the_joint_limits_is_noticed(panda, caplog):
+    from multipoint_ctrl import notices
+    from multipoint_ctrl.drake import simulate
+
+    q0 = PANDA_Q_READY.copy()
+    q0[3] = panda.q_lower[3] - 0.05
+    notices.forget()
+    with caplog.at_level(logging.WARNING, logger="multipoint_ctrl"):
+        simulate(
+            panda_hand_mp(panda), PANDA_Q_READY, 0.01, q0=q0, controller=ControllerConfig(gravity_compensation=True)
+        )
+    lines = [r.getMessage() for r in caplog.records if getattr(r, "notice", "") == "JointLimitNotice"]
+    assert len(lines) == 1 and "q0 lies outside" in lines[0] and "'panda_joint4'" in lines[0], lines
+    notices.forget()
+
+
+def test_a_spatial_arm_simulated_without_gravity_compensation_is_noticed(panda, paper_mp, caplog):
+    from multipoint_ctrl import notices
+    from multipoint_ctrl.drake import simulate
+
+    notices.forget()
+    with caplog.at_level(logging.WARNING, logger="multipoint_ctrl"):
+        simulate(panda_hand_mp(panda), PANDA_Q_READY, 0.01)  # the Panda sags
+        simulate(panda_hand_mp(panda), PANDA_Q_READY, 0.01, controller=ControllerConfig(gravity_compensation=True))
+        simulate(paper_mp, np.array([1.2, -0.8, 1.4, -0.6, -1.2, -1.0]), 0.01)  # the paper's arm: g = 0
+    lines = [r.getMessage() for r in caplog.records if getattr(r, "notice", "") == "GravityOffNotice"]
+    assert len(lines) == 1 and lines[0].startswith("panda: simulated under gravity"), lines
+    notices.forget()

@@ -25,7 +25,7 @@ from multipoint_ctrl.apps.sweep.run import (
     run_scenario,
     run_sweep,
 )
-from multipoint_ctrl.apps.sweep.space import Scenario, sample_scenario, sample_scenarios
+from multipoint_ctrl.apps.sweep.space import ARMS_SPACE, Scenario, sample_scenario, sample_scenarios
 from multipoint_ctrl.errors import InputError
 
 DURATION = 0.4  # [s]: short runs; the pulse is over at 0.2 s
@@ -76,7 +76,7 @@ def test_paper_run_records_the_papers_claim_and_clearance():
 
 
 def test_tiago_runs_on_its_implicit_integrator_in_reasonable_time():
-    tiago = sample_scenario("arms", 1, 9, duration=DURATION)
+    tiago = sample_scenario("arms", 1, ARMS_SPACE.index("tiago_arm"), duration=DURATION)
     assert tiago.arm == "tiago_arm"
     r = run_scenario(tiago, time_limit=30.0)  # 0.4 s with RK3: minutes; with Radau3: about 0.2 s
     assert r["status"] == "ok", r["error"]

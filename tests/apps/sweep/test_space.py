@@ -42,12 +42,13 @@ def test_paper_scenario_zero_is_the_papers_setup():
 
 
 def test_spaces_draw_the_documented_arms():
-    arms = sample_scenarios("arms", 10, seed=1)
+    arms = sample_scenarios("arms", len(robots.ARMS), seed=1)
     assert [s.arm for s in arms] == list(ARMS_SPACE) == list(robots.ARMS)
     for s in arms:
         assert s.integrator == STIFF_ARMS.get(s.arm, "runge_kutta3")
     assert STIFF_ARMS == {"tiago_arm": "radau3"}
-    assert all(sample_scenario("arms", 1, i).period is None for i in (9, 19, 29))  # TIAGo: continuous
+    n, tiago = len(ARMS_SPACE), ARMS_SPACE.index("tiago_arm")
+    assert all(sample_scenario("arms", 1, i).period is None for i in (tiago, tiago + n, tiago + 2 * n))  # continuous
     with pytest.raises(ValueError, match="space"):
         sample_scenario("moon", 0, 1)
 
@@ -59,7 +60,7 @@ def test_tiago_sampled_at_1khz_diverges_and_the_controller_says_so():
     from multipoint_ctrl.control.tick import ComplianceLaw
     from multipoint_ctrl.errors import SampledLoopWarning
 
-    sc = sample_scenario("arms", 1, 9)
+    sc = sample_scenario("arms", 1, ARMS_SPACE.index("tiago_arm"))
     assert sc.arm == "tiago_arm"
     built = build(sc)
     with pytest.warns(SampledLoopWarning, match="diverges at its set-point at 1 ms") as caught:
