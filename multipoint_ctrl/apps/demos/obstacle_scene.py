@@ -35,7 +35,6 @@ change of ``K_j`` between logged samples [N m/rad], and ``max_dK_over_dq`` (over
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -53,6 +52,7 @@ from ...kinematics.obstacles import ObstacleScene
 from ...kinematics.robot_model import RobotModel
 from ...kinematics.shapes import Obstacle
 from ..report.planar import chain_positions, obstacle_polygons
+from ..runs import PROFILES, Run, disturbance, run_all, text_table, write_outputs
 from ..scenarios import OBSTACLE_SCENE_PULSE_FORCE, OBSTACLE_SCENE_STEP_FORCE, PAPER_Q_C, paper_obstacles, paper_points
 
 if TYPE_CHECKING:
@@ -152,15 +152,16 @@ def obstacle_controllers(
 
 
 def _disturbance(cfg: ObstacleSceneConfig, profile: str) -> Disturbance:
-    from ...drake import Disturbance, Pulse, Step
-
-    if profile == "pulse":
-        return Disturbance(
-            "tip", force=np.asarray(cfg.pulse_force, dtype=float), profile=Pulse(cfg.pulse_start, cfg.pulse_duration)
-        )
-    if profile == "step":
-        return Disturbance("tip", force=np.asarray(cfg.step_force, dtype=float), profile=Step(cfg.step_start, None))
-    raise InputError(f"profiles: expected 'pulse' or 'step', got {profile!r}")
+    if profile not in PROFILES:
+        raise InputError(f"profiles: expected 'pulse' or 'step', got {profile!r}")
+    pulse = profile == "pulse"
+    return disturbance(
+        "tip",
+        profile,
+        start=cfg.pulse_start if pulse else cfg.step_start,
+        pulse_duration=cfg.pulse_duration,
+        force=cfg.pulse_force if pulse else cfg.step_force,
+    )
 
 
 def _gain_jumps(mp: MultiPointCompliance, qs: np.ndarray, refine: int = 50) -> dict[str, float]:
@@ -205,8 +206,6 @@ def run_obstacle_scene(
     Raises:
         InputError: an unknown profile or controller name.
     """
-    from ...drake import simulate
-
     cfg = cfg or ObstacleSceneConfig()
     say = progress or (lambda msg: None)
     robot = robots.load("planar_6link")
@@ -216,22 +215,25 @@ def run_obstacle_scene(
     end, v1 = paper_points()
     rows: list[dict[str, Any]] = []
     series: dict[str, dict[str, dict[str, Any]]] = {}
-    jobs = [(p, c) for p in cfg.profiles for c in controllers]
-    for k, (profile, label) in enumerate(jobs, start=1):
-        mp = controllers[label]
-        t0 = time.perf_counter()
-        res = simulate(
-            mp,
+    plan = [
+        Run(
+            label,
+            controllers[label],
             PAPER_Q_C,
             cfg.duration,
             _disturbance(cfg, profile),
-            observe=[end, v1],
             # obstacle-driven points follow the measured configuration
-            controller=ControllerConfig(gains="measured", damping=cfg.damping),
+            ControllerConfig(gains="measured", damping=cfg.damping),
+            observe=[end, v1],
             time_step=cfg.time_step,
             sample_dt=cfg.sample_dt,
+            tags={"profile": profile},
         )
-        wall = time.perf_counter() - t0
+        for profile in cfg.profiles
+        for label in controllers
+    ]
+    for counter, run, res, wall in run_all(plan):
+        profile, label, mp = run.tags["profile"], run.label, run.mp
         clearance = np.array([scene.min_distance(q) for q in res.q])
         i = int(np.argmin(clearance))
         row: dict[str, Any] = {
@@ -257,7 +259,7 @@ def run_obstacle_scene(
             "virtual_xy": res.point_positions["v1"][:, :2],
         }
         say(
-            f"[{k}/{len(jobs)}] {profile:<5} {label:<24} min clearance {clearance[i] * 1e3:7.1f} mm "
+            f"{counter} {profile:<5} {label:<24} min clearance {clearance[i] * 1e3:7.1f} mm "
             f"(t = {res.t[i]:.2f} s), {wall:.1f} s"
         )
     return {
@@ -278,26 +280,45 @@ def summary_table(rows: Sequence[dict[str, Any]]) -> str:
     Returns:
         The table under a header (no trailing newline).
     """
-    head = (
-        f"{'profile':<6} {'controller':<24} {'min clear [mm]':>14} {'at t [s]':>8} {'final [mm]':>10} "
-        f"{'peak x_e [mm]':>13} {'peak y_e [mm]':>13} {'peak y_v1 [mm]':>14} {'peak rz_v1 [rad]':>16} "
-        f"{'max dK [N m/rad]':>16} {'share [1]':>9}"
+    header = (
+        "profile",
+        "controller",
+        "min clear [mm]",
+        "at t [s]",
+        "final [mm]",
+        "peak x_e [mm]",
+        "peak y_e [mm]",
+        "peak y_v1 [mm]",
+        "peak rz_v1 [rad]",
+        "max dK [N m/rad]",
+        "share [1]",
     )
-    lines = [head, "-" * len(head)]
+    cells = []
     for r in rows:
         dk, share = r.get("max_dK"), r.get("max_dK_refined_share")
-        lines.append(
-            f"{r['profile']:<6} {r['controller']:<24} {r['min_clearance'] * 1e3:>14.1f} {r['t_min_clearance']:>8.2f} "
-            f"{r['final_clearance'] * 1e3:>10.1f} {r['peak_end'][0] * 1e3:>13.1f} {r['peak_end'][1] * 1e3:>13.1f} "
-            f"{r['peak_virtual'][1] * 1e3:>14.1f} {r['peak_virtual'][2]:>16.4f} {'' if dk is None else f'{dk:>16.2f}'} "
-            f"{'' if share is None else f'{share:>9.3f}'}"
+        cells.append(
+            [
+                r["profile"],
+                r["controller"],
+                f"{r['min_clearance'] * 1e3:.1f}",
+                f"{r['t_min_clearance']:.2f}",
+                f"{r['final_clearance'] * 1e3:.1f}",
+                f"{r['peak_end'][0] * 1e3:.1f}",
+                f"{r['peak_end'][1] * 1e3:.1f}",
+                f"{r['peak_virtual'][1] * 1e3:.1f}",
+                f"{r['peak_virtual'][2]:.4f}",
+                "" if dk is None else f"{dk:.2f}",
+                "" if share is None else f"{share:.3f}",
+            ]
         )
-    lines.append(
-        "min clear: the smallest link-obstacle distance (< 0: collision), at time 'at t'; max dK: the largest change "
-        "of K_j between two logged samples (Frobenius norm); share: that interval cut into 50 sub-steps, the largest "
-        "sub-step's share of the change (about 0.02 for a smooth change, about 1 for a jump)."
+    return text_table(
+        header,
+        cells,
+        left=2,
+        key="min clear: the smallest link-obstacle distance (< 0: collision), at time 'at t'; max dK: the largest "
+        "change of K_j between two logged samples (Frobenius norm); share: that interval cut into 50 sub-steps, the "
+        "largest sub-step's share of the change (about 0.02 for a smooth change, about 1 for a jump).",
     )
-    return "\n".join(lines)
 
 
 def _write_animation(path: Path, results: dict[str, Any], profile: str) -> Path:
@@ -359,14 +380,15 @@ def obstacle_scene(
         ``{what: path}`` plus ``"results"``: the plain results of :func:`run_obstacle_scene`
         (without the time series).
     """
-    from ..output import staged_output
     from ..report.figures import plot_clearance, plot_response
     from ..report.page import command_line
     from ..report.pages import obstacle_scene_report
 
     cfg = cfg or ObstacleSceneConfig()
     command = command or command_line()
-    with staged_output(out_dir, command) as out:
+    made: dict[str, Any] = {}
+
+    def make(out: Path) -> dict[str, Path]:
         results = run_obstacle_scene(cfg, progress=progress)
         robot = robots.load("planar_6link")
         polys = obstacle_polygons(paper_obstacles())
@@ -411,8 +433,9 @@ def obstacle_scene(
             profile = "pulse" if "pulse" in results["series"] else next(iter(results["series"]))
             paths["animation"] = _write_animation(out / "animation.html", results, profile)
         paths["report"] = obstacle_scene_report(out, summary, paths, command)
-        staged = {k: p.relative_to(out) for k, p in paths.items()}
-    final = Path(out_dir)
-    out_paths: dict[str, Any] = {k: final / rel for k, rel in staged.items()}
-    out_paths["results"] = summary
+        made["summary"] = summary
+        return paths
+
+    out_paths: dict[str, Any] = dict(write_outputs(out_dir, command, make))
+    out_paths["results"] = made["summary"]
     return out_paths

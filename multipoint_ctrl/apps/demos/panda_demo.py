@@ -31,7 +31,6 @@ clearance is measured on; the visual meshes would make the page much larger).
 from __future__ import annotations
 
 import json
-import time
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -48,6 +47,7 @@ from ...kinematics.multipoint import MultiPointCompliance
 from ...kinematics.obstacle_points import ObstaclePoints
 from ...kinematics.obstacles import ClosestPoint, Cylinder, Obstacle, ObstacleScene, normal_task_frame
 from ...kinematics.robot_model import RobotModel
+from ..runs import PROFILES, Run, disturbance, run_all, write_outputs
 from ..scenarios import (
     PANDA_CLEARANCE,
     PANDA_ELBOW_COMPLIANCE,
@@ -210,21 +210,16 @@ def panda_setup(
 
 
 def _disturbance(cfg: PandaDemoConfig) -> Disturbance:
-    from ...drake import Disturbance, Pulse, Step
-
-    profile: Step | Pulse
-    if cfg.profile == "step":
-        profile = Step(cfg.t_on, None)
-    elif cfg.profile == "pulse":
-        profile = Pulse(cfg.t_on, cfg.pulse_duration)
-    else:
+    if cfg.profile not in PROFILES:
         raise InputError(f"profile: expected 'step' or 'pulse', got {cfg.profile!r}")
-    return Disturbance(
+    return disturbance(
         PANDA_HAND_FRAME,
-        offset=np.array(PANDA_HAND_OFFSET),
-        force=np.asarray(cfg.force, dtype=float),
-        torque=np.asarray(cfg.torque, dtype=float),
-        profile=profile,
+        cfg.profile,
+        start=cfg.t_on,
+        pulse_duration=cfg.pulse_duration,
+        force=cfg.force,
+        torque=cfg.torque,
+        offset=PANDA_HAND_OFFSET,
     )
 
 
@@ -247,28 +242,29 @@ def run_panda_demo(
     Raises:
         InputError: an unknown profile or controller name.
     """
-    from ...drake import simulate
-
     cfg = cfg or PandaDemoConfig()
     say = progress or (lambda msg: None)
     robot, q_c, pipe, hand, elbow, ctrls = panda_setup(cfg)
     scene = clearance_scene(robot, [pipe])
     rows: list[dict[str, Any]] = []
     series: dict[str, dict[str, Any]] = {}
-    for k, (label, mp) in enumerate(ctrls.items(), start=1):
-        t0 = time.perf_counter()
-        res = simulate(
+    plan = [
+        Run(
+            label,
             mp,
             q_c,
             cfg.duration,
             _disturbance(cfg),
-            observe=[hand, elbow],
             # obstacle-driven points follow the measured configuration
-            controller=ControllerConfig(gains="measured", damping=cfg.damping, gravity_compensation=True),
+            ControllerConfig(gains="measured", damping=cfg.damping, gravity_compensation=True),
+            observe=[hand, elbow],
             time_step=cfg.time_step,
             sample_dt=cfg.sample_dt,
         )
-        wall = time.perf_counter() - t0
+        for label, mp in ctrls.items()
+    ]
+    for counter, run, res, wall in run_all(plan):
+        label = run.label
         closest = [_closest(scene, q) for q in res.q]
         d = np.array([c.distance for c in closest])
         i = int(np.argmin(d))
@@ -288,7 +284,7 @@ def run_panda_demo(
         )
         series[label] = {"t": res.t, "q": res.q, "clearance": d, "closest_link": [c.link for c in closest]}
         say(
-            f"[{k}/{len(ctrls)}] {label:<30} min clearance {d[i] * 1e3:6.1f} mm ({closest[i].link}, "
+            f"{counter} {label:<30} min clearance {d[i] * 1e3:6.1f} mm ({closest[i].link}, "
             f"t = {res.t[i]:.2f} s), {wall:.1f} s"
         )
     return {
@@ -417,7 +413,6 @@ def panda_demo(
     Returns:
         ``{what: path}`` plus ``"results"`` (the summary).
     """
-    from ..output import staged_output
     from ..report.figures import plot_clearance
     from ..report.page import command_line
     from ..report.pages import panda_report
@@ -425,7 +420,9 @@ def panda_demo(
     cfg = cfg or PandaDemoConfig()
     say = progress or (lambda msg: None)
     command = command or command_line()
-    with staged_output(out_dir, command) as out:
+    made: dict[str, Any] = {}
+
+    def make(out: Path) -> dict[str, Path]:
         results = run_panda_demo(cfg, progress=say)
         paths: dict[str, Path] = {}
         what = "held" if cfg.profile == "step" else f"as a {cfg.pulse_duration:g} s pulse"
@@ -449,7 +446,11 @@ def panda_demo(
                 out / "panda_animation.html", results, pipe, run_name=f"Panda beside a pipe, hand wrench {what}"
             )
         paths["report"] = panda_report(out, summary, paths, command)
-        staged = {k: p.relative_to(out) for k, p in paths.items()}
+        made["results"], made["summary"] = results, summary
+        return paths
+
+    out_paths: dict[str, Any] = dict(write_outputs(out_dir, command, make))
+    results, summary = made["results"], made["summary"]
     for r in results["runs"]:
         say(
             f"  {r['controller']:<30} min clearance {r['min_clearance'] * 1e3:6.1f} mm "
@@ -457,7 +458,5 @@ def panda_demo(
             f"hand moved {np.linalg.norm(r['final_hand'][:3]) * 1e3:.1f} mm "
             f"and {np.linalg.norm(r['final_hand'][3:]):.3f} rad"
         )
-    final = Path(out_dir)
-    out_paths: dict[str, Any] = {k: final / rel for k, rel in staged.items()}
     out_paths["results"] = summary
     return out_paths

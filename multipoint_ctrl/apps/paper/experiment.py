@@ -29,6 +29,7 @@ from ...kinematics import robots
 from ...kinematics.multipoint import MultiPointCompliance
 from ...kinematics.robot_model import RobotModel
 from ..report.planar import chain_positions, obstacle_polygons
+from ..runs import Run, disturbance, run_all
 from ..scenarios import (
     PAPER_COMPLIANCE_END,
     PAPER_COMPLIANCE_V1,
@@ -163,10 +164,8 @@ class ExperimentResult:
 
 
 def _disturbance(cfg: ExperimentConfig, profile: str, force: ArrayLike) -> Disturbance:
-    from ...drake import Disturbance, Pulse, Step
-
-    prof = Pulse(cfg.pulse_start, cfg.pulse_duration) if profile == "pulse" else Step(cfg.step_start, None)
-    return Disturbance("tip", np.zeros(3), force=np.asarray(force, dtype=float), profile=prof)
+    start = cfg.pulse_start if profile == "pulse" else cfg.step_start
+    return disturbance("tip", profile, start=start, pulse_duration=cfg.pulse_duration, force=force)
 
 
 def _row(profile: str, controller: str, damping: float, null_as: float | None, res: SimulationResult) -> dict[str, Any]:
@@ -229,8 +228,6 @@ def run_paper_experiment(
     Returns:
         The rows of every run, the reference runs and the linear predictions.
     """
-    from ...drake import simulate
-
     cfg = cfg or ExperimentConfig()
     say = progress or (lambda msg: None)
     robot = robots.load("planar_6link")
@@ -244,26 +241,31 @@ def run_paper_experiment(
             jobs.append((profile, b, "multi-point", None))
             for null in cfg.as_null_compliances:
                 jobs.append((profile, b, "active stiffness", null))
-    for k, (profile, b, ctrl, n) in enumerate(jobs, start=1):
-        controller = mp if n is None else MultiPointCompliance(robot, [mp.points[0]], null_compliance=n)
-        duration = cfg.pulse_sim_time if profile == "pulse" else cfg.step_sim_time
-        res = simulate(
-            controller,
+    plan = [
+        Run(
+            ctrl,
+            mp if n is None else MultiPointCompliance(robot, [mp.points[0]], null_compliance=n),
             PAPER_Q_C,
-            duration,
-            disturbance=_disturbance(cfg, profile, cfg.force),
-            controller=ControllerConfig(gains=cfg.gains, damping=b),
+            cfg.pulse_sim_time if profile == "pulse" else cfg.step_sim_time,
+            _disturbance(cfg, profile, cfg.force),
+            ControllerConfig(gains=cfg.gains, damping=b),
             observe=mp,
             sample_dt=cfg.sample_dt,
+            tags={"profile": profile, "damping": b, "null": n},
         )
-        rows.append(_row(profile, ctrl, b, n, res))
+        for profile, b, ctrl, n in jobs
+    ]
+
+    for counter, run, res, _ in run_all(plan):
+        profile, b, n = run.tags["profile"], run.tags["damping"], run.tags["null"]
+        rows.append(_row(profile, run.label, b, n, res))
         runs.append(res)
         say(
-            f"[{k}/{len(jobs)}] {profile:<5} b={b:<4} {ctrl}{'' if n is None else f' (null {n})'}: "
+            f"{counter} {profile:<5} b={b:<4} {run.label}{'' if n is None else f' (null {n})'}: "
             f"peak |y_v1| = {abs(rows[-1]['peak_virtual_y']) * 1e3:.1f} mm"
         )
         if b == cfg.reference_damping and (n is None or n == cfg.reference_as_null):
-            ref.setdefault(profile, {})[ctrl] = res
+            ref.setdefault(profile, {})[run.label] = res
     return ExperimentResult(cfg, rows, ref, all_runs=runs, predictions=linear_predictions(cfg.force))
 
 

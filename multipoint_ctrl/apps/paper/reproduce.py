@@ -18,8 +18,8 @@ import numpy as np
 
 from ...kinematics import robots
 from ...kinematics.obstacles import Box, ObstacleScene
-from ..output import staged_output
 from ..report.planar import chain_positions, obstacle_polygons
+from ..runs import write_outputs
 from ..scenarios import PAPER_LINK_THICKNESS, PAPER_OBSTACLE_SIZE, PAPER_Q_C, paper_obstacles
 from .cases import fig2_cases, format_fig2_table
 from .claims import paper_claims
@@ -169,7 +169,8 @@ def reproduce(
     say = progress or (lambda msg: None)
     cfg = cfg or ExperimentConfig()
     command = command or command_line()
-    with staged_output(out_dir, command) as out:
+
+    def make(out: Path) -> dict[str, Path]:
         (out / "runs").mkdir(parents=True, exist_ok=True)
         paths: dict[str, Path] = {}
         say("Fig. 2: the three cases on the seven-link arm")
@@ -224,6 +225,6 @@ def reproduce(
             paths["animation"] = _write_animation(out, result, obstacles)
         paths["report"] = paper_report(out, summary, paths, command)
         say(f"report: {paths['report'].name}")
-        staged = {k: p.relative_to(out) for k, p in paths.items()}
-    final = Path(out_dir)
-    return {k: final / rel for k, rel in staged.items()}
+        return paths
+
+    return write_outputs(out_dir, command, make)

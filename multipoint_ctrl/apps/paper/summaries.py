@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ..runs import text_table
+
 __all__ = ["summary_table", "ratio_text", "statics_text", "claims_text", "RUN_COLUMNS", "run_cells"]
 
 #: the columns of the table of runs, units in brackets
@@ -57,20 +59,14 @@ def summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
     Returns:
         The table under a header and above a key to its columns (no trailing newline).
     """
-    cells = [run_cells(r) for r in rows]
-    widths = [max(len(h), *(len(c[k]) for c in cells)) for k, h in enumerate(RUN_COLUMNS)]
-
-    def join(row: Sequence[str]) -> str:
-        return "  ".join(x.ljust(w) if k < 3 else x.rjust(w) for k, (x, w) in enumerate(zip(row, widths, strict=True)))
-
-    line = join(RUN_COLUMNS)
-    out = [line, "-" * len(line)] + [join(c) for c in cells]
-    out.append(
-        "peak: the largest |displacement| during the run; e: the end-point (world axes), v1: the virtual "
+    return text_table(
+        RUN_COLUMNS,
+        (run_cells(r) for r in rows),
+        left=3,
+        key="peak: the largest |displacement| during the run; e: the end-point (world axes), v1: the virtual "
         "end-point (x_v1 along link 3, y_v1 towards the obstacles); min clearance: the smallest link-obstacle "
-        "distance (< 0: collision); in collision: the time with clearance < 0."
+        "distance (< 0: collision); in collision: the time with clearance < 0.",
     )
-    return "\n".join(out)
 
 
 def ratio_text(ratios: Sequence[Mapping[str, Any]]) -> str:
