@@ -26,6 +26,8 @@ __all__ = [
     "SCENARIO",
     "TORQUE_ONLY_KP",
     "TORQUE_ONLY_KD",
+    "WSG_WIDTH",
+    "WSG_FORCE",
 ]
 
 #: The scenario of the simulated station.
@@ -33,6 +35,8 @@ SCENARIO = Path(__file__).resolve().parents[2] / "examples" / "iiwa_station.scen
 #: drake-iiwa-driver's holding gains after a command expires (kTorqueOnlyKp [N m/rad], kTorqueOnlyKd [N m s/rad]).
 TORQUE_ONLY_KP = np.array([1000.0, 1000, 1000, 500, 500, 500, 500])
 TORQUE_ONLY_KD = np.array([50.0, 50, 50, 50, 35, 35, 35])
+#: The WSG's opening [m] and force limit [N] where nothing else commands it.
+WSG_WIDTH, WSG_FORCE = 0.05, 40.0
 
 
 @dataclass
@@ -109,6 +113,7 @@ def simulated_iiwa_driver(
     push: Callable[[Any], list[Any]] | None = None,
     status_channel: str = "IIWA_STATUS",
     command_channel: str = "IIWA_COMMAND",
+    wsg_over_lcm: bool = False,
 ) -> IiwaDriverSim:
     """The iiwa's driver simulated on ``lcm``: the station behind Drake's IiwaCommandReceiver and IiwaStatusSender.
 
@@ -118,10 +123,25 @@ def simulated_iiwa_driver(
         push: ``plant -> [ExternallyAppliedSpatialForce]``, the forces on the arm (fixed for the run), or None.
         status_channel: the channel it publishes ``lcmt_iiwa_status`` on.
         command_channel: the channel it reads ``lcmt_iiwa_command`` from.
+        wsg_over_lcm: also drive the WSG over ``lcm`` (Drake's ``SchunkWsgCommandReceiver`` on
+            ``SCHUNK_WSG_COMMAND``, ``SchunkWsgStatusSender`` on ``SCHUNK_WSG_STATUS`` every 50 ms), as
+            manipulation's LCM interface (``hardware=True``) expects: it waits for both statuses when it
+            starts. Before a command arrives the WSG is held at the opening the other case holds it at.
+            False: the WSG is held open at that opening and nothing of it is on the bus.
     """
-    from drake import lcmt_iiwa_command, lcmt_iiwa_status  # type: ignore[import-untyped]
+    from drake import (  # type: ignore[import-untyped]
+        lcmt_iiwa_command,
+        lcmt_iiwa_status,
+        lcmt_schunk_wsg_command,
+        lcmt_schunk_wsg_status,
+    )
     from manipulation.station import LoadScenario, MakeHardwareStation
-    from pydrake.manipulation import IiwaCommandReceiver, IiwaStatusSender
+    from pydrake.manipulation import (
+        IiwaCommandReceiver,
+        IiwaStatusSender,
+        SchunkWsgCommandReceiver,
+        SchunkWsgStatusSender,
+    )
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
@@ -167,12 +187,32 @@ def simulated_iiwa_driver(
     ):
         builder.Connect(station.GetOutputPort(name), port)
     builder.Connect(sender.get_output_port(), pub.get_input_port())
-    width_m: Any = np.array([0.05])  # the WSG's opening [m] and force limit [N]
-    limit_n: Any = np.array([40.0])
-    width = builder.AddSystem(ConstantVectorSource(width_m))
-    limit = builder.AddSystem(ConstantVectorSource(limit_n))
-    builder.Connect(width.get_output_port(), station.GetInputPort("wsg.position"))
-    builder.Connect(limit.get_output_port(), station.GetInputPort("wsg.force_limit"))
+    if wsg_over_lcm:
+        wsg_sub = builder.AddNamedSystem(
+            "wsg_command_subscriber",
+            LcmSubscriberSystem.Make("SCHUNK_WSG_COMMAND", lcmt_schunk_wsg_command, lcm, use_cpp_serializer=True),
+        )
+        wsg_receiver = builder.AddNamedSystem("wsg_command_receiver", SchunkWsgCommandReceiver(WSG_WIDTH, WSG_FORCE))
+        wsg_sender = builder.AddNamedSystem("wsg_status_sender", SchunkWsgStatusSender())
+        wsg_pub = builder.AddNamedSystem(
+            "wsg_status_publisher",
+            LcmPublisherSystem.Make(
+                "SCHUNK_WSG_STATUS", lcmt_schunk_wsg_status, lcm, publish_period=0.05, use_cpp_serializer=True
+            ),
+        )
+        builder.Connect(wsg_sub.get_output_port(), wsg_receiver.GetInputPort("command_message"))
+        builder.Connect(wsg_receiver.GetOutputPort("position"), station.GetInputPort("wsg.position"))
+        builder.Connect(wsg_receiver.GetOutputPort("force_limit"), station.GetInputPort("wsg.force_limit"))
+        builder.Connect(station.GetOutputPort("wsg.state_measured"), wsg_sender.get_input_port(0))
+        builder.Connect(station.GetOutputPort("wsg.force_measured"), wsg_sender.get_input_port(1))
+        builder.Connect(wsg_sender.get_output_port(), wsg_pub.get_input_port())
+    else:
+        width_m: Any = np.array([WSG_WIDTH])
+        limit_n: Any = np.array([WSG_FORCE])
+        width = builder.AddSystem(ConstantVectorSource(width_m))
+        limit = builder.AddSystem(ConstantVectorSource(limit_n))
+        builder.Connect(width.get_output_port(), station.GetInputPort("wsg.position"))
+        builder.Connect(limit.get_output_port(), station.GetInputPort("wsg.force_limit"))
     builder.ExportInput(station.GetInputPort("applied_spatial_force"), "push")
     diagram = builder.Build()
     simulator = Simulator(diagram)

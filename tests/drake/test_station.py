@@ -3,16 +3,22 @@
 The station is built offline from examples/iiwa_station.scenario.yaml (the bundled drake_models).
 The arm holds under gravity (the station's SimIiwaDriver compensates it), a push on the hand answers
 as the points ask (the statics of eq. 19 with ``K_j(q_c)``, solved here with Pinocchio), and neither
-the gripper nor the brick is driven by the controller.
+the gripper nor the brick is driven by the controller. The same diagram with ``hardware=True``
+(manipulation's LCM interface) runs against the simulated iiwa driver over UDP multicast on
+loopback, with the same statics, one command per status, each carrying the controller's torque.
 """
 
 from __future__ import annotations
 
+import socket
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from drake import lcmt_iiwa_command
 from manipulation.station import LoadScenario, MakeHardwareStation
+from pydrake.lcm import DrakeLcm
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
@@ -21,6 +27,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from scipy.optimize import fsolve
 
 import multipoint_ctrl as mpc
+from multipoint_ctrl.drake.lcm_iiwa_station import push_on, simulated_iiwa_driver
 from multipoint_ctrl.drake.models import use_bundled_drake_models
 from multipoint_ctrl.drake.station import add_compliance_controller, station_arms
 from multipoint_ctrl.kinematics import robots
@@ -30,7 +37,7 @@ Q_C = np.array(robots.ARMS["iiwa14"].q_home)
 HAND_OFFSET = np.array([0.0, 0.0, 0.2])  # [m] in iiwa_link_7: between the WSG's fingertips
 PUSH = np.array([0.0, 4.0, -3.0])  # [N], world axes, on the hand point
 T_PUSH, T_END = 0.5, 5.5  # [s]: the slowest mode's time constant is ~0.45 s
-WSG_WIDTH = 0.05  # [m]
+WSG_WIDTH, WSG_FORCE = 0.05, 40.0  # [m], [N]
 
 
 def iiwa_points() -> mpc.MultiPointCompliance:
@@ -44,21 +51,36 @@ def iiwa_points() -> mpc.MultiPointCompliance:
     return mpc.MultiPointCompliance(robots.load("iiwa14"), points, null_compliance=0.1)
 
 
-def scenario(mode: str):
+def scenario(mode: str, *, lcm_url: str | None = None):
+    """The example's scenario in ``mode``; with ``lcm_url``, its drivers' bus (``default``) on that URL."""
     text = SCENARIO.read_text().replace("control_mode: torque_only", f"control_mode: {mode}")
     assert f"control_mode: {mode}" in text
+    if lcm_url is not None:
+        assert "lcm_buses" not in text
+        text += f"lcm_buses:\n  default:\n    lcm_url: {lcm_url}\n"
     return LoadScenario(data=text)
 
 
-def build(mode: str, mp: mpc.MultiPointCompliance, controller=None):
+def build(mode: str, mp: mpc.MultiPointCompliance, controller=None, *, lcm_url: str | None = None):
+    """The user's diagram: the station, the controller, the WSG held open; over LCM on ``lcm_url`` if given.
+
+    With ``lcm_url`` the station is manipulation's LCM interface (``hardware=True``) on a scenario bus
+    of that URL; the controller and the WSG are wired by the same calls. Only the simulated station
+    takes a push (``push``, its ``applied_spatial_force``).
+    """
     builder = DiagramBuilder()
-    station = builder.AddSystem(MakeHardwareStation(scenario(mode), parser_preload_callback=use_bundled_drake_models))
+    if lcm_url is None:
+        station = MakeHardwareStation(scenario(mode), parser_preload_callback=use_bundled_drake_models)
+    else:
+        station = MakeHardwareStation(scenario(mode, lcm_url=lcm_url), hardware=True)
+    builder.AddSystem(station)
     ctrl = add_compliance_controller(builder, station, mp, Q_C, controller=controller)
     width = builder.AddSystem(ConstantVectorSource([WSG_WIDTH]))
-    limit = builder.AddSystem(ConstantVectorSource([40.0]))
+    limit = builder.AddSystem(ConstantVectorSource([WSG_FORCE]))
     builder.Connect(width.get_output_port(), station.GetInputPort("wsg.position"))
     builder.Connect(limit.get_output_port(), station.GetInputPort("wsg.force_limit"))
-    builder.ExportInput(station.GetInputPort("applied_spatial_force"), "push")
+    if lcm_url is None:
+        builder.ExportInput(station.GetInputPort("applied_spatial_force"), "push")
     diagram = builder.Build()
     return diagram, station, ctrl
 
@@ -199,3 +221,149 @@ def test_what_the_controller_cannot_drive_is_refused():
     )
     with pytest.raises(mpc.InputError, match="takes positions only"):
         add_compliance_controller(builder, position_only, mp, Q_C)
+
+
+# --- The same diagram with hardware=True: manipulation's LCM interface against a simulated driver ---
+#
+# The interface makes its own LCM bus from the scenario (``lcm_buses``), so the simulated driver
+# (tests/drake/test_lcm_iiwa.py's: the station behind Drake's IiwaCommandReceiver / IiwaStatusSender,
+# here with the WSG on the bus too) joins it on a UDP multicast URL of loopback (``ttl=0``), on a
+# port of this test's own. Both sides run in this process, in turn, one driver period at a time:
+# the driver steps to ``k T`` and publishes its status; the user's diagram is pumped until that
+# status is in, steps to ``k T`` and publishes its command; the driver's bus is pumped until that
+# command is in. Each side sees each message of the other at the same simulated time in every run.
+
+LOOP_PERIOD = 1e-3  # [s]: torque_only, drake-iiwa-driver's and the interface's period
+T_PUSH_LCM, T_END_LCM = 0.2, 4.7  # [s]
+LOST = 5.0  # [s] of wall clock without the message just published: the bus lost it (a failure, not a figure)
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def message_count(subscriber) -> int:
+    """An LcmSubscriberSystem's count of messages received (its WaitForMessage, without waiting)."""
+    return subscriber.WaitForMessage(2**31 - 1, None, 1e-9)
+
+
+def run_over_loopback():
+    url = f"udpm://239.241.129.92:{free_udp_port()}?ttl=0"
+    mp = iiwa_points()
+    diagram, station, ctrl = build("torque_only", mp, mpc_config(damping_ratio=1.0), lcm_url=url)
+    status_in = station.GetSubsystemByName("iiwa.status_subscriber")
+    # the interface subscribed when it was made: what the driver publishes from now on waits for it
+    lcm = DrakeLcm(url)
+    commands = []
+    lcm.Subscribe("IIWA_COMMAND", lambda data: commands.append(lcmt_iiwa_command.decode(data)))
+    driver = simulated_iiwa_driver(lcm, wsg_over_lcm=True)
+    command_in = driver.diagram.GetSubsystemByName("command_subscriber")
+    driver.simulator.Initialize()  # the first statuses (iiwa, WSG), at t = 0
+    user = Simulator(diagram)
+    user.Initialize()  # the interface's wait for a first status ends at once: it is in its socket
+    user_ctx = user.get_context()
+    ctrl_ctx = ctrl.GetMyContextFromRoot(user_ctx)
+
+    def pump(more_than: int, subscriber, handle) -> None:
+        start = time.monotonic()
+        while message_count(subscriber) <= more_than:
+            if time.monotonic() - start > LOST:
+                pytest.fail(f"{subscriber.get_name()}: no message {more_than + 1} within {LOST} s on {url}")
+            handle()
+
+    def user_pump() -> None:
+        user.AdvanceTo(user_ctx.get_time())  # a step of no time: the interface polls its bus
+
+    pump(message_count(command_in), command_in, lambda: lcm.HandleSubscriptions(10))  # the command at t = 0
+    torques = [np.asarray(ctrl.get_output_port_actuation().Eval(ctrl_ctx)).copy()]
+    ts, qs = [0.0], [driver.q()]
+    start = {n: driver.positions(n) for n in ("brick", "wsg")}
+    steps = int(round(T_END_LCM / LOOP_PERIOD))
+    for k in range(1, steps + 1):
+        t = k * LOOP_PERIOD
+        if abs(t - T_PUSH_LCM) < LOOP_PERIOD / 2:  # from here the driver's plant is pushed on the hand
+            driver.diagram.GetInputPort("push").FixValue(
+                driver.simulator.get_mutable_context(), push_on("iiwa_link_7", HAND_OFFSET, PUSH)(driver.plant)
+            )
+        n_status, n_command = message_count(status_in), message_count(command_in)
+        driver.simulator.AdvanceTo(t)
+        pump(n_status, status_in, user_pump)
+        user.AdvanceTo(t)
+        torques.append(np.asarray(ctrl.get_output_port_actuation().Eval(ctrl_ctx)).copy())
+        pump(n_command, command_in, lambda: lcm.HandleSubscriptions(10))
+        ts.append(t)
+        qs.append(driver.q())
+    end = {n: driver.positions(n) for n in ("brick", "wsg")}
+    return {
+        "mp": mp,
+        "t": np.array(ts),
+        "q": np.array(qs),
+        "torques": np.array(torques),
+        "commands": commands,
+        "statuses": message_count(status_in),
+        "start": start,
+        "end": end,
+        "expired": list(driver.expired_at),
+    }
+
+
+@pytest.fixture(scope="module")
+def over_loopback():
+    return run_over_loopback()
+
+
+def test_over_lcm_one_command_per_status_carrying_the_controllers_torque(over_loopback):
+    run = over_loopback
+    steps = len(run["t"])
+    assert run["statuses"] == steps  # t = 0, 1 ms, ..., T_END_LCM
+    utimes = [c.utime for c in run["commands"]]
+    assert utimes == [int(t * 1e6) for t in run["t"]]  # the interface's simulated time, truncated (IiwaCommandSender)
+    assert not run["expired"]  # the driver never dropped to its holding gains
+    for c, tau in zip(run["commands"], run["torques"], strict=True):
+        assert c.num_joints == 0 and c.num_torques == 7  # torque_only: no position
+        np.testing.assert_array_equal(c.joint_torque, tau)  # doubles on the wire: bit for bit
+
+
+def test_over_lcm_it_holds_under_gravity(over_loopback):
+    """The same bound as the simulated station: the driver's gravity torque against the plant's step."""
+    run = over_loopback
+    held = run["q"][run["t"] < T_PUSH_LCM - LOOP_PERIOD / 2]
+    assert np.abs(held - Q_C).max() < 1e-6
+    assert np.abs(run["torques"][: len(held)]).max() < 1e-3  # [N m]: the controller's torque at rest
+
+
+def test_over_lcm_a_push_on_the_hand_answers_as_the_points_ask(over_loopback):
+    """The statics of the simulated station's test: the hand moves C*_hand F, the elbow's row holds."""
+    run = over_loopback
+    mp, q, t = run["mp"], run["q"], run["t"]
+    q_star = static_equilibrium(mp, PUSH)
+    # settled: the slowest mode (~0.6 s here, the sampled loop's delay included) leaves ~2e-5 rad after 4.5 s
+    np.testing.assert_allclose(q[-1], q_star, rtol=0, atol=1e-4)
+    assert np.abs(q[-1] - q[-101]).max() / 0.1 < 1e-3  # [rad/s] over the last 0.1 s
+    poses_c, poses, exact = mp.point_poses(Q_C), mp.point_poses(q[-1]), mp.point_poses(q_star)
+    predicted = 1e-3 * PUSH  # C*_hand F: 5 mm
+    remainder = np.linalg.norm(exact["hand"][1] - poses_c["hand"][1] - predicted)  # the statics' second order
+    hand = poses["hand"][1] - poses_c["hand"][1]
+    np.testing.assert_allclose(hand, predicted, rtol=0, atol=remainder + 1e-4)
+    elbow_y = poses["elbow"][1][1] - poses_c["elbow"][1][1]
+    assert abs(elbow_y) < abs(exact["elbow"][1][1] - poses_c["elbow"][1][1]) + 1e-4
+    assert abs(elbow_y) < 0.1 * np.linalg.norm(hand)
+    # the command holds the push: tau = -J_hand(q)^T F at rest (the driver cancels gravity)
+    robot = mp.robot.copy()
+    frame = robot.add_point_frame("hand_point", "iiwa_link_7", HAND_OFFSET)
+    robot.update(q[-1])
+    balance = -robot.frame_jacobian(frame)[:3].T @ PUSH
+    assert np.abs(balance).max() > 1.0  # [N m]: a torque the test can see
+    # what K_j(q_c) makes of the pose tolerance above (measured: ~1e-4 N m)
+    k_norm = np.linalg.norm(mp.solve(Q_C).K_joint, 2)
+    np.testing.assert_allclose(run["torques"][-1], balance, rtol=0, atol=k_norm * 1e-4)
+    assert t[-1] == pytest.approx(T_END_LCM)
+
+
+def test_over_lcm_the_gripper_and_the_brick_are_untouched(over_loopback):
+    run = over_loopback
+    np.testing.assert_allclose(run["end"]["brick"], run["start"]["brick"], rtol=0, atol=1e-5)
+    wsg = run["end"]["wsg"]
+    assert wsg[1] - wsg[0] == pytest.approx(WSG_WIDTH, abs=2e-3)
