@@ -64,6 +64,13 @@ class ControllerConfig:
             per joint); needs ``period``.
         energy_tank: None, an energy [J] (the tank's initial and largest level) or an
             :class:`~multipoint_ctrl.control.tank.EnergyTank`; needs ``period``.
+        actuation_low_pass: the cutoff [Hz] of a first-order filter the robot applies to each torque
+            against the last applied one (libfranka's ``lowpassFilter``; drake-franka-driver's
+            ``--low_pass_freq``), or None (none); needs ``period``. Only the sampled-loop check uses
+            it: the robot filters, not the controller.
+        actuation_delay: the ticks between the state a torque is computed from and the tick the
+            robot applies it at (0: the next hold; drake-franka-driver: 1); needs ``period`` where
+            not 0. Only the sampled-loop check uses it.
 
     Vectors and matrices are kept as tuples (the config is hashable and compares by value).
 
@@ -80,6 +87,8 @@ class ControllerConfig:
     torque_limit: str | PerJoint | None = None
     torque_rate_limit: PerJoint | None = None
     energy_tank: EnergyTank | float | None = None
+    actuation_low_pass: float | None = None
+    actuation_delay: int = 0
 
     def __post_init__(self) -> None:
         gains = self.gains
@@ -118,8 +127,18 @@ class ControllerConfig:
         if isinstance(tank, Mapping):
             tank = _tank_from_mapping(tank)
         set_("energy_tank", EnergyTank.coerce(tank))
+        if self.actuation_low_pass is not None:
+            set_("actuation_low_pass", V.positive_scalar(self.actuation_low_pass, "actuation_low_pass"))
+        delay = self.actuation_delay
+        if isinstance(delay, bool) or not isinstance(delay, int | np.integer) or delay < 0:
+            raise InputError(f"actuation_delay: expected a whole number of ticks >= 0, got {delay!r}")
+        set_("actuation_delay", int(delay))
         if self.period is None:
-            needs = [n for n in ("torque_rate_limit", "energy_tank") if getattr(self, n) is not None]
+            needs = [
+                n for n in ("torque_rate_limit", "energy_tank", "actuation_low_pass") if getattr(self, n) is not None
+            ]
+            if self.actuation_delay:
+                needs.append("actuation_delay")
             if needs:
                 raise InputError(
                     f"period: expected a control period [s] with {' and '.join(needs)} (they act once per tick), "

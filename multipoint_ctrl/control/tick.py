@@ -294,7 +294,8 @@ class ComplianceLaw:
             without ``K_j``, an option that does not fit the arm.
 
     Warns:
-        SampledLoopWarning: a sampled loop whose linearisation at ``q_c`` diverges at its period.
+        SampledLoopWarning: a sampled loop whose linearisation at ``q_c`` diverges at its period
+            (with the robot's filter and delay the config gives), saying what would make it stable.
     """
 
     def __init__(self, model: ArmModel, q_equilibrium: Any, config: ControllerConfig | None = None) -> None:
@@ -339,7 +340,14 @@ class ComplianceLaw:
         self._fallback = Gains(self.K_c, self._B, True)
         self.sampled_radius: float | None = None  # the linearised sampled loop's spectral radius at q_c
         if self.period is not None:
-            self.sampled_radius, problem = sampled_loop_check(K_c, self.B_c, model.mass_matrix(q_c), self.period)
+            self.sampled_radius, problem = sampled_loop_check(
+                K_c,
+                self.B_c,
+                model.mass_matrix(q_c),
+                self.period,
+                low_pass_freq=config.actuation_low_pass,
+                delay=config.actuation_delay,
+            )
             if problem is not None:
                 warnings.warn(SampledLoopWarning(f"period: {problem}"), stacklevel=3)
         self.torque_limit = self._limits(config.torque_limit, "torque_limit")

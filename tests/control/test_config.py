@@ -69,6 +69,11 @@ def test_values_are_kept_normalised_comparable_and_hashable():
         (dict(energy_tank=1.0), "period: expected a control period .* with energy_tank .*, got None"),
         (dict(period=1e-3, energy_tank="full"), "energy_tank: expected None, an energy .* got str"),
         (dict(period=1e-3, energy_tank=-1.0), "energy_tank.capacity: expected a non-negative finite energy"),
+        (dict(period=1e-3, actuation_low_pass=0.0), "actuation_low_pass: expected a positive finite number, got 0.0"),
+        (dict(actuation_low_pass=30.0), "period: expected a control period .* with actuation_low_pass .*, got None"),
+        (dict(period=1e-3, actuation_delay=-1), "actuation_delay: expected a whole number of ticks >= 0, got -1"),
+        (dict(period=1e-3, actuation_delay=1.5), "actuation_delay: expected a whole number of ticks >= 0, got 1.5"),
+        (dict(actuation_delay=1), "period: expected a control period .* with actuation_delay .*, got None"),
     ],
 )
 def test_each_bad_option_names_itself_what_was_expected_and_what_came(kwargs, match):
