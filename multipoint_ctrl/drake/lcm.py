@@ -16,15 +16,28 @@ The real robot's conventions, which this node follows:
 * **Torque rate.** libfranka's ``kMaxTorqueRate`` is 1000 N m/s, 1 N m per 1 ms tick; the
   controller clips each joint's change to that itself (:data:`FRANKA_TORQUE_RATE_LIMIT`), so that
   its memory holds what was sent.
-* **No status.** No command goes out before the first status; when status stops arriving for
-  ``status_timeout`` (default 20 ticks, the number of missed packets after which the robot stops
-  with ``communication_constraints_violation``), the node stops commanding for good and says so
-  (``link_status``: ``status_lost``). drake-franka-driver then falls back to gravity compensation and
-  joint damping once the last command is ``expire_sec`` old.
+* **Robot mode.** The node commands only while the status's ``robot_mode`` is kMove (the driver's
+  control loop runs); kIdle is a driver in ``status_only`` (or a robot not yet moving), kReflex a
+  reflex. The driver never fills ``control_mode``.
+* **Is the command applied?** libfranka filters each torque against the last applied one
+  (``tau_J_d``) at the driver's ``--low_pass_freq`` and limits its rate
+  (:func:`franka_applied_torque`); the status's ``joint_torque_desired`` is that ``tau_J_d``. The
+  gate checks each status's against the filter of one of its last commands, and counts the statuses
+  where none fits (``unapplied_count``): commands that all expire, or a driver whose filter is not
+  the node's.
+* **No status.** No command goes out before the first status. The driver applies its last command
+  again each tick until its ``utime`` is more than ``expire_sec`` from the driver's clock, then holds
+  with gravity and damping: a command answering a status older than that is dropped, so the node
+  stops publishing for good once the last status is ``expire_sec`` old (``link_status``:
+  ``status_stopped``). Status stops when the driver's loop ends (it exits on an exception: a reflex,
+  an invalid command, a communication error).
 * **Time stamps.** drake-franka-driver drops a command whose ``utime`` is more than ``expire_sec``
-  from its own clock (the wall clock, in microseconds). Each command carries the ``utime`` of the
-  status it answers; ``PandaCommandSender`` builds the message (mode, sizes, torques) and the gate
-  writes that ``utime`` into it.
+  from its own clock (the wall clock, in microseconds, about 1.7e15). Each command carries the
+  ``utime`` of the status it answers, exactly; ``PandaCommandSender`` builds the message (mode,
+  sizes, torques) and the gate writes that ``utime`` into it.
+* **Delay and filter in the loop check.** The driver applies the answer to the previous status
+  (one tick of transport delay) through its filter: :func:`node_controller` puts both on the
+  config, and the sampled-loop check warns where they make the loop diverge.
 
 In a Drake Simulator (with an ``LcmInterfaceSystem`` on the same bus) the diagram also runs on its
 own: the controller ticks and the gate publishes every ``period``, the command then answering the
@@ -59,6 +72,7 @@ from pydrake.systems.lcm import _Serializer_ as Serializer  # type: ignore[attr-
 from pydrake.systems.primitives import Multiplexer
 
 from ..control.config import ControllerConfig, checked_keywords
+from ..control.sampling import low_pass_gain
 from ..control.tick import status_dict
 from ..core import validate as V
 from ..errors import InputError
@@ -76,7 +90,12 @@ __all__ = [
     "PANDA_STATUS_CHANNEL",
     "PANDA_COMMAND_CHANNEL",
     "PANDA_NUM_JOINTS",
-    "STATUS_TIMEOUT_TICKS",
+    "DRIVER_EXPIRE_SEC",
+    "DRIVER_LOW_PASS_FREQ",
+    "FRANKA_MAX_CUTOFF_FREQUENCY",
+    "TRANSPORT_DELAY_TICKS",
+    "franka_applied_torque",
+    "external_torque",
     "status_utime",
     "wait_for_status",
     "command_problems",
@@ -93,25 +112,87 @@ FRANKA_TORQUE_RATE_LIMIT = 1000.0
 #: up, and the tank pays for the limit's deviation (dropping the gains where it cannot).
 DEFAULT_ENERGY_TANK = 1.0
 
-#: Missed status ticks after which the node stops commanding (the robot's own limit is 20 packets).
-STATUS_TIMEOUT_TICKS = 20
+#: drake-franka-driver's ``--expire_sec`` default [s] (0.05 in its README's example).
+DRIVER_EXPIRE_SEC = 0.1
+#: drake-franka-driver's ``--low_pass_freq`` default [Hz], handed to libfranka in torque mode.
+DRIVER_LOW_PASS_FREQ = 30.0
+#: libfranka's ``kMaxCutoffFrequency`` [Hz]: a cutoff at or above it turns the filter off.
+FRANKA_MAX_CUTOFF_FREQUENCY = 1000.0
+#: Ticks between the status a command answers and the tick the driver applies it at: it reads its
+#: commands right after publishing the status (``DoTorqueControl``), before the answer can arrive.
+TRANSPORT_DELAY_TICKS = 1
+#: How many of its last commands the gate tries against a status's ``joint_torque_desired``.
+_HISTORY = 3
+#: The largest difference [N m] between ``joint_torque_desired`` and the filter of a command for it
+#: to be that command: libfranka computes in doubles and sends them as they are (rounding ~1e-15).
+_APPLIED_TOL = 1e-6
 
 #: The gate's ``link_status`` output: a status has arrived (1/0), commands are going out (1/0),
-#: status stopped arriving (1/0, latched), the age of the last new status [s] (node clock),
-#: statuses seen, commands published, and the ``utime`` of the last status [us].
+#: status stopped arriving for ``expire_sec`` (1/0, latched), the age of the last new status [s]
+#: (node clock), statuses seen, commands published, the ``utime`` of the last status [us] (exact
+#: below 2^53), its ``robot_mode``, the statuses whose ``joint_torque_desired`` is one of the node's
+#: commands as the driver applies it, and those where none is (while commanding).
 LINK_STATUS_FIELDS = (
     "status_seen",
     "commanding",
-    "status_lost",
+    "status_stopped",
     "status_age",
     "status_count",
     "command_count",
     "status_utime",
+    "robot_mode",
+    "applied_count",
+    "unapplied_count",
 )
-_SEEN, _COMMANDING, _LOST, _AGE, _N_STATUS, _N_COMMAND, _UTIME, _T_LAST = range(8)
+(_SEEN, _COMMANDING, _STOPPED, _AGE, _N_STATUS, _N_COMMAND, _UTIME, _MODE, _N_APPLIED, _N_UNAPPLIED) = range(10)
+_T_LAST, _UTIME_HI, _UTIME_LO, _HAS_PREV, _N_HISTORY, _SENT = range(10, 16)
+_PREV = slice(16, 16 + PANDA_NUM_JOINTS)  # the last status's joint_torque_desired
+_HIST0 = 16 + PANDA_NUM_JOINTS  # then the last commands, newest first
+_GATE_SIZE = _HIST0 + _HISTORY * PANDA_NUM_JOINTS
+_KMOVE = 2  # lcmt_panda_status.kMove
 
 _HEADER = struct.Struct(">qi")  # after the 8-byte fingerprint: utime (int64), num_joints (int32)
 _UTIME_FIELD = struct.Struct(">q")  # the command's utime, at the same place
+_MODE_FIELD = struct.Struct(">b")
+
+
+def _status_offsets(n: int) -> tuple[int, int]:
+    """Byte offsets of ``joint_torque_desired`` and ``robot_mode`` in an encoded ``lcmt_panda_status`` of n joints.
+
+    After the fingerprint (8), ``utime`` (8) and ``num_joints`` (4) come eight arrays of n doubles
+    (position, its desired, velocity, its desired, acceleration desired, torque, torque desired,
+    torque external), ``control_command_success_rate`` (8) and ``robot_mode`` (int8).
+    """
+    return 20 + 6 * 8 * n, 20 + 8 * 8 * n + 8
+
+
+def franka_applied_torque(
+    command: np.ndarray, tau_J_d: np.ndarray, low_pass_freq: float = DRIVER_LOW_PASS_FREQ
+) -> np.ndarray:
+    """The torque libfranka applies for ``command`` after ``tau_J_d`` (joint order) [N m].
+
+    ``ControlLoop<T>::spinControl`` (src/control_loop.cpp): ``lowpassFilter(kDeltaT, command,
+    tau_J_d, fc)`` where ``fc < kMaxCutoffFrequency``, then ``limitRate(kMaxTorqueRate, ., tau_J_d)``
+    (1000 - 1e-3 N m/s over ``kDeltaT`` = 1 ms).
+    """
+    tau = np.asarray(command, dtype=float)
+    last = np.asarray(tau_J_d, dtype=float)
+    if low_pass_freq < FRANKA_MAX_CUTOFF_FREQUENCY:
+        a = low_pass_gain(1e-3, low_pass_freq)
+        tau = a * tau + (1.0 - a) * last
+    step = (1000.0 - 1e-3) * 1e-3
+    out: np.ndarray = last + np.clip(tau - last, -step, step)
+    return out
+
+
+def external_torque(msg: Any) -> np.ndarray:
+    """The torque the environment applies on the arm [N m] in Drake's convention, from a decoded status.
+
+    ``joint_torque_external`` is libfranka's ``tau_ext_hat_filtered``, which Drake's
+    ``lcmt_panda_status`` documents as negated w.r.t. Drake's convention: this is its negation.
+    """
+    out: np.ndarray = -np.asarray(msg.joint_torque_external, dtype=float)
+    return out
 
 
 _S = TypeVar("_S", bound=System)
@@ -131,25 +212,30 @@ def status_utime(data: bytes) -> tuple[int, int]:
 
 
 class PandaCommandGate(LeafSystem):
-    """Holds the controller back until a status arrives, and publishes its command while status keeps coming.
+    """Holds the controller back until a status arrives, and publishes its command while the driver runs.
 
     Input ports: ``lcmt_panda_status`` (the subscriber's message), ``measured_state`` ``[q; v]``
     (2 x 7, from :class:`PandaStatusReceiver`), ``lcmt_panda_command`` (from
-    :class:`PandaCommandSender`). Output ports: ``estimated_state`` (the measured state once a status
-    has arrived, ``[q_c; 0]`` before, so that a controller ticking in a Simulator keeps no torque of a
-    state never measured) and ``link_status`` (:data:`LINK_STATUS_FIELDS`).
+    :class:`PandaCommandSender`) and ``torque_sent`` (the controller's torque, 7). Output ports:
+    ``estimated_state`` (the measured state once a status has arrived, ``[q_c; 0]`` before, so that
+    a controller ticking in a Simulator keeps no torque of a state never measured) and
+    ``link_status`` (:data:`LINK_STATUS_FIELDS`).
 
-    Each tick (periodic at ``period``, or forced) first updates the watch (a new status is one
-    whose ``utime`` differs from the last), then the publish sends the command stamped with the last
-    status's ``utime``, if a status has arrived and the last new one is at most ``status_timeout``
-    old. Once it is older the gate stops for good (``status_lost``).
+    Each tick (periodic at ``period``, or forced) first updates the watch: a new status is one whose
+    ``utime`` differs from the last; its ``robot_mode`` is kept, and its ``joint_torque_desired`` is
+    checked against :func:`franka_applied_torque` of the node's last commands after the previous
+    status's. Then the publish sends the command stamped with the last status's ``utime`` if a
+    status has arrived, its ``robot_mode`` is kMove and it is at most ``expire_sec`` old (node clock).
+    Once it is older the gate stops for good (``status_stopped``): the driver would drop a command
+    answering it.
 
     Args:
         lcm: the bus to publish on.
         command_channel: the channel of ``lcmt_panda_command``.
         period: the tick [s].
-        status_timeout: the longest wait for a new status [s] before the node stops commanding.
+        expire_sec: the driver's ``--expire_sec`` [s]: how long the node answers the last status.
         q_equilibrium: the controller's ``q_c`` [rad], given as its state before the first status.
+        low_pass_freq: the driver's ``--low_pass_freq`` [Hz], to recognise its ``tau_J_d``.
     """
 
     def __init__(
@@ -157,13 +243,16 @@ class PandaCommandGate(LeafSystem):
         lcm: DrakeLcmInterface,
         command_channel: str,
         period: float,
-        status_timeout: float,
+        expire_sec: float,
         q_equilibrium: np.ndarray,
+        low_pass_freq: float = DRIVER_LOW_PASS_FREQ,
     ) -> None:
         super().__init__()
         n = PANDA_NUM_JOINTS
         self._lcm, self._channel = lcm, command_channel
-        self._timeout = float(status_timeout)
+        self._expire = float(expire_sec)
+        self._low_pass_freq = float(low_pass_freq)
+        self._tau_offset, self._mode_offset = _status_offsets(n)
         self._status_serializer = Serializer[lcmt_panda_status]()
         self._command_serializer = Serializer[lcmt_panda_command]()
         self._status_port = self.DeclareAbstractInputPort(
@@ -173,7 +262,8 @@ class PandaCommandGate(LeafSystem):
         self._command_port = self.DeclareAbstractInputPort(
             "lcmt_panda_command", self._command_serializer.CreateDefaultValue()
         )
-        initial: Any = np.zeros(len(LINK_STATUS_FIELDS) + 1)  # + the node time of the last new status
+        self._torque_port = self.DeclareVectorInputPort("torque_sent", n)
+        initial: Any = np.zeros(_GATE_SIZE)
         self._index = int(self.DeclareDiscreteState(initial))
         self._rest: Any = np.concatenate([q_equilibrium, np.zeros(n)])
         self.DeclareVectorOutputPort(
@@ -197,26 +287,48 @@ class PandaCommandGate(LeafSystem):
 
     def _watch(self, context: Context, discrete_state: DiscreteValues, *, every_tick: bool) -> None:
         s: Any = discrete_state.get_mutable_vector(self._index).get_mutable_value()
+        n = PANDA_NUM_JOINTS
         now = context.get_time()
+        if s[_SENT]:  # a command went out after the last watch: the controller's torque since then
+            s[_HIST0 + n :] = s[_HIST0 : _GATE_SIZE - n].copy()
+            s[_HIST0 : _HIST0 + n] = self._torque_port.Eval(context)
+            s[_N_HISTORY] = min(s[_N_HISTORY] + 1.0, float(_HISTORY))
         data = self._status_serializer.Serialize(self._status_port.EvalAbstract(context))
-        utime, n = _HEADER.unpack_from(data, 8)
-        new = n != 0 and (s[_SEEN] == 0.0 or utime != s[_UTIME])
+        utime, count = _HEADER.unpack_from(data, 8)
+        # the utime in two exact halves: a float64 holds integers exactly only below 2^53
+        hi, lo = float(utime >> 32), float(utime & 0xFFFFFFFF)
+        new = count == n and (s[_SEEN] == 0.0 or hi != s[_UTIME_HI] or lo != s[_UTIME_LO])
         if new:
-            s[_SEEN], s[_UTIME], s[_T_LAST] = 1.0, utime, now
+            s[_SEEN], s[_UTIME_HI], s[_UTIME_LO], s[_UTIME], s[_T_LAST] = 1.0, hi, lo, float(utime), now
             s[_N_STATUS] += 1.0
+            s[_MODE] = float(_MODE_FIELD.unpack_from(data, self._mode_offset)[0])
+            tau_J_d = np.frombuffer(data, dtype=">f8", count=n, offset=self._tau_offset)
+            if s[_HAS_PREV] and s[_N_HISTORY] > 0 and s[_MODE] == _KMOVE:
+                prev = s[_PREV]
+                history = s[_HIST0 : _HIST0 + int(s[_N_HISTORY]) * n].reshape(-1, n)
+                fits = any(
+                    np.max(np.abs(franka_applied_torque(c, prev, self._low_pass_freq) - tau_J_d)) <= _APPLIED_TOL
+                    for c in history
+                )
+                s[_N_APPLIED if fits else _N_UNAPPLIED] += 1.0
+            s[_PREV] = tau_J_d
+            s[_HAS_PREV] = 1.0
         s[_AGE] = now - s[_T_LAST] if s[_SEEN] else 0.0
-        if s[_SEEN] and s[_AGE] > self._timeout:
-            s[_LOST] = 1.0
-        s[_COMMANDING] = 1.0 if s[_SEEN] and not s[_LOST] else 0.0
-        if s[_COMMANDING] and (every_tick or new):
-            s[_N_COMMAND] += 1.0
+        if s[_SEEN] and s[_AGE] > self._expire:
+            s[_STOPPED] = 1.0
+        s[_COMMANDING] = 1.0 if s[_SEEN] and not s[_STOPPED] and s[_MODE] == _KMOVE else 0.0
+        if not s[_COMMANDING]:
+            s[_N_HISTORY] = 0.0
+        s[_SENT] = 1.0 if s[_COMMANDING] and (every_tick or new) else 0.0
+        s[_N_COMMAND] += s[_SENT]
 
     def _publish(self, context: Context) -> None:
         s: Any = context.get_discrete_state(self._index).value()
         if not s[_COMMANDING]:
             return
         data = bytearray(self._command_serializer.Serialize(self._command_port.EvalAbstract(context)))
-        _UTIME_FIELD.pack_into(data, 8, int(s[_UTIME]))
+        utime = (int(s[_UTIME_HI]) << 32) | int(s[_UTIME_LO])
+        _UTIME_FIELD.pack_into(data, 8, utime)
         self._lcm.Publish(self._channel, bytes(data))
 
     def _calc_state(self, context: Context, output: BasicVector) -> None:
@@ -229,7 +341,13 @@ class PandaCommandGate(LeafSystem):
         output.SetFromVector(s[: len(LINK_STATUS_FIELDS)])
 
 
-def node_controller(controller: ControllerConfig | None = None, *, period: float = 1e-3) -> ControllerConfig:
+def node_controller(
+    controller: ControllerConfig | None = None,
+    *,
+    period: float = 1e-3,
+    low_pass_freq: float = DRIVER_LOW_PASS_FREQ,
+    transport_delay: int = TRANSPORT_DELAY_TICKS,
+) -> ControllerConfig:
     """The controller an LCM node for the Franka runs: ``controller`` at the node's period, within the robot's rules.
 
     Args:
@@ -237,11 +355,15 @@ def node_controller(controller: ControllerConfig | None = None, *, period: float
             :data:`DEFAULT_ENERGY_TANK` (a config given is taken as it says: ``energy_tank=None``
             there is no tank).
         period: the node's control period [s].
+        low_pass_freq: the driver's ``--low_pass_freq`` [Hz] (its default 30); 1000 or more: no filter.
+        transport_delay: the ticks between a status and the tick its answer is applied at (the
+            driver's 1; 2 where answers often come a tick late).
 
     Returns:
-        ``controller`` with ``period`` set to the node's (where it had none) and ``torque_rate_limit``
-        set to :data:`FRANKA_TORQUE_RATE_LIMIT` (where it had none); gravity compensation stays off
-        (the Franka adds gravity itself in torque mode).
+        ``controller`` with ``period`` set to the node's (where it had none), ``torque_rate_limit``
+        set to :data:`FRANKA_TORQUE_RATE_LIMIT` (where it had none), and the robot's filter and
+        delay for the sampled-loop check (``actuation_low_pass``, ``actuation_delay``); gravity
+        compensation stays off (the Franka adds gravity itself in torque mode).
 
     Raises:
         InputError: gravity compensation asked for, another period than the node's, a rate limit
@@ -269,7 +391,19 @@ def node_controller(controller: ControllerConfig | None = None, *, period: float
             f"controller.torque_rate_limit: expected positive limits of at most {FRANKA_TORQUE_RATE_LIMIT} N m/s "
             f"(the Franka's), got {np.asarray(rate).tolist()}"
         )
-    return controller.replace(period=period, torque_rate_limit=rate)
+    low_pass_freq = V.positive_scalar(low_pass_freq, "low_pass_freq")
+    low_pass = None if low_pass_freq >= FRANKA_MAX_CUTOFF_FREQUENCY else low_pass_freq
+    if isinstance(transport_delay, bool) or not isinstance(transport_delay, int) or transport_delay < 0:
+        raise InputError(f"transport_delay: expected a whole number of ticks >= 0, got {transport_delay!r}")
+    return controller.replace(
+        period=period, torque_rate_limit=rate, actuation_low_pass=low_pass, actuation_delay=transport_delay
+    )
+
+
+def config_low_pass(config: ControllerConfig) -> float:
+    """The driver's ``--low_pass_freq`` a node config stands for [Hz] (1000: none)."""
+    lp = config.actuation_low_pass
+    return FRANKA_MAX_CUTOFF_FREQUENCY if lp is None else float(lp)
 
 
 @checked_keywords(config="controller")
@@ -281,7 +415,9 @@ def lcm_controller_diagram(
     status_channel: str = PANDA_STATUS_CHANNEL,
     command_channel: str = PANDA_COMMAND_CHANNEL,
     period: float = 1e-3,
-    status_timeout: float | None = None,
+    expire_sec: float = DRIVER_EXPIRE_SEC,
+    low_pass_freq: float = DRIVER_LOW_PASS_FREQ,
+    transport_delay: int = TRANSPORT_DELAY_TICKS,
     controller: ControllerConfig | None = None,
 ) -> Diagram:
     """The multi-point controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode).
@@ -293,8 +429,10 @@ def lcm_controller_diagram(
     tick (:data:`FRANKA_TORQUE_RATE_LIMIT`): :func:`node_controller` sets these on the config. It
     publishes ``lcmt_panda_command`` in torque mode
     (``PandaControlMode.kTorque``) through :class:`PandaCommandSender` on ``command_channel``, at
-    ``period``, only after the first status and only while status keeps arriving
-    (:class:`PandaCommandGate`). Run it with :class:`PandaLcmNode` (one tick per status, as on the
+    ``period``, only after the first status, only while its ``robot_mode`` is kMove and only until the
+    last status is ``expire_sec`` old (:class:`PandaCommandGate`). The sampled-loop check includes
+    the driver's filter and transport delay (a :class:`~multipoint_ctrl.errors.SampledLoopWarning`
+    where they make the loop diverge). Run it with :class:`PandaLcmNode` (one tick per status, as on the
     robot) or in a Simulator with an ``LcmInterfaceSystem`` on ``lcm``.
 
     Args:
@@ -304,7 +442,10 @@ def lcm_controller_diagram(
         status_channel: the channel of ``lcmt_panda_status``.
         command_channel: the channel of ``lcmt_panda_command``.
         period: the control period [s] (drake-franka-driver runs libfranka's 1 kHz loop).
-        status_timeout: the longest wait for a new status [s]; default ``STATUS_TIMEOUT_TICKS * period``.
+        expire_sec: the driver's ``--expire_sec`` [s] (its default 0.1): once the last status is older,
+            the driver would drop the answer, and the node stops publishing for good.
+        low_pass_freq: the driver's ``--low_pass_freq`` [Hz] (its default 30; 1000: no filter).
+        transport_delay: the ticks between a status and the tick its answer is applied at (:func:`node_controller`).
         controller: the controller's options (:class:`~multipoint_ctrl.control.config.ControllerConfig`);
             None is an energy tank of :data:`DEFAULT_ENERGY_TANK`. Its ``period`` is the node's (None,
             or the same), its ``torque_rate_limit`` at most 1000 N m/s (None: that), and
@@ -331,10 +472,8 @@ def lcm_controller_diagram(
     if status_channel == command_channel:
         raise InputError(f"command_channel: expected a channel other than the status's, got {command_channel!r}")
     period = V.positive_scalar(period, "period")
-    timeout = (
-        STATUS_TIMEOUT_TICKS * period if status_timeout is None else V.positive_scalar(status_timeout, "status_timeout")
-    )
-    config = node_controller(controller, period=period)
+    expire_sec = V.positive_scalar(expire_sec, "expire_sec")
+    config = node_controller(controller, period=period, low_pass_freq=low_pass_freq, transport_delay=transport_delay)
     ctrl = MultiPointComplianceController(mp, q_equilibrium, config)
     builder = DiagramBuilder()
     sub = add_named(
@@ -345,7 +484,9 @@ def lcm_controller_diagram(
     receiver = add_named(builder, "panda_status_receiver", PandaStatusReceiver(n))
     mux = add_named(builder, "measured_state", Multiplexer([n, n]))
     gate = add_named(
-        builder, "panda_command_gate", PandaCommandGate(lcm, command_channel, period, timeout, ctrl.q_equilibrium)
+        builder,
+        "panda_command_gate",
+        PandaCommandGate(lcm, command_channel, period, expire_sec, ctrl.q_equilibrium, config_low_pass(config)),
     )
     add_named(builder, "multipoint_compliance_controller", ctrl)
     sender = add_named(builder, "panda_command_sender", PandaCommandSender(n, PandaControlMode.kTorque))
@@ -357,6 +498,7 @@ def lcm_controller_diagram(
     builder.Connect(gate.GetOutputPort("estimated_state"), ctrl.get_input_port_estimated_state())
     builder.Connect(ctrl.get_output_port_actuation(), sender.get_torque_input_port())
     builder.Connect(sender.get_output_port(), gate.GetInputPort("lcmt_panda_command"))
+    builder.Connect(ctrl.get_output_port_actuation(), gate.GetInputPort("torque_sent"))
     builder.ExportOutput(ctrl.get_output_port_status(), "status")
     builder.ExportOutput(gate.GetOutputPort("link_status"), "link_status")
     builder.ExportOutput(ctrl.get_output_port_actuation(), "actuation")
@@ -370,7 +512,8 @@ class PandaLcmNode:
 
     On each new status it updates the subscriber, the gate's watch and the controller (forced
     events: the same code the Simulator runs periodically) and publishes the answer at once. When no
-    status comes, :meth:`step` still runs the watch, which stops the commands after the timeout.
+    status comes, :meth:`step` still runs the watch, which stops the commands once the last status is
+    ``expire_sec`` old.
 
     Args:
         diagram: a diagram from :func:`lcm_controller_diagram`.

@@ -22,11 +22,13 @@ from multipoint_ctrl.drake.lcm import (
     FRANKA_TORQUE_RATE_LIMIT,
     PandaLcmNode,
     command_problems,
+    external_torque,
+    franka_applied_torque,
     lcm_controller_diagram,
     node_controller,
     status_utime,
 )
-from multipoint_ctrl.drake.lcm_station import DRIVER_DAMPING, run_with_station, simulated_panda_station
+from multipoint_ctrl.drake.lcm_station import DRIVER_DAMPING, EPOCH_UTIME, run_with_station, simulated_panda_station
 from multipoint_ctrl.errors import InputError
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
@@ -110,8 +112,9 @@ def test_a_push_moves_the_hand_as_the_direct_simulation_does(held_and_pushed, pa
     d_ref = np.array([hand_position(panda_mp, q) - p0 for q in ref.q[:n]])
     scale = np.abs(d_ref).max()
     assert scale > 0.015  # the hand does move (C* 0.002 m/N x 10 N = 20 mm when settled)
-    assert np.abs(d_lcm - d_ref).max() < 0.03 * scale, (np.abs(d_lcm - d_ref).max(), scale)
-    assert np.abs(run.q - ref.q[:n]).max() < 0.03 * np.abs(ref.q[:n] - PANDA_Q_READY).max()
+    # the driver filters at 30 Hz (about 5 ms of lag) and applies each answer a tick late: 3.3 % here
+    assert np.abs(d_lcm - d_ref).max() < 0.05 * scale, (np.abs(d_lcm - d_ref).max(), scale)
+    assert np.abs(run.q - ref.q[:n]).max() < 0.1 * np.abs(ref.q[:n] - PANDA_Q_READY).max()  # 5 % here
 
 
 def test_commands_come_at_1_khz_and_answer_each_status(held_and_pushed):
@@ -131,8 +134,9 @@ def test_when_the_station_stops_publishing_the_node_stops_commanding_and_says_so
     run, bus, node = held_and_pushed
     last_status = T_STOP - 1e-3
     assert run.stopped_at is not None
-    assert run.stopped_at - last_status == pytest.approx(0.020, abs=1.5e-3)  # 20 missed ticks
-    assert run.link_status["status_lost"] == 1.0 and run.link_status["commanding"] == 0.0
+    # the driver's expire_sec (0.1 s): a later answer to the last status would be dropped
+    assert run.stopped_at - last_status == pytest.approx(0.1, abs=1.5e-3)
+    assert run.link_status["status_stopped"] == 1.0 and run.link_status["commanding"] == 0.0
     assert run.link_status["command_count"] == len(bus.command) == len(run.commands)
     assert max(c[0] for c in run.commands) < T_STOP  # no command once status stopped
     node.step(now=DURATION + 1.0)  # and none later
@@ -146,7 +150,7 @@ def test_the_rate_limit_holds_in_the_messages_and_acts(panda_mp):
         lcm_controller_diagram(panda_mp, PANDA_Q_READY, lcm, controller=node_controller().replace(damping=DAMPING)), lcm
     )
     station = simulated_panda_station(lcm, panda_mp.robot, q0=PANDA_Q_READY + 0.05)
-    run = run_with_station(node, station, 0.4)
+    run = run_with_station(node, station, 0.6)
     tau = np.array([c[2] for c in run.commands])
     steps = np.abs(np.diff(np.vstack([np.zeros(7), tau]), axis=0))  # the first against the zero held before
     assert steps.max() <= 1.0 + 1e-12  # [N m] per 1 ms tick
@@ -176,18 +180,25 @@ def test_message_fields_follow_drakes_definitions(held_and_pushed, panda_mp):
             "joint_torque_external",
         ):
             assert len(getattr(msg, name)) == 7, name
-        assert abs(msg.utime - 1000 * k) <= 1  # the station's clock [us]
+        assert msg.utime == EPOCH_UTIME + 1000 * k  # the driver's wall clock [us], epoch-sized, exact
+        assert msg.robot_mode == lcmt_panda_status.kMove and msg.control_mode == 0  # the driver never fills it
         assert status_utime(raw) == (msg.utime, 7)  # read in place as the gate does
-    # a status during the push: desired = the command it applied, measured = that + gravity, external = J^T F
+    # a status during the push: desired = libfranka's filter of the answer to the status two before
+    # (applied over the last tick, a tick late), measured = the torque now + gravity, external = -J^T F
     by_utime = {c.utime: np.array(c.joint_torque) for c in bus.command}
     k = int(round(2.3 / 1e-3))
     st, prev = bus.status[k], bus.status[k - 1]
     q = np.array(st.joint_position)
-    np.testing.assert_allclose(st.joint_torque_desired, by_utime[prev.utime], atol=1e-12)  # answered one tick before
+    expected = franka_applied_torque(by_utime[bus.status[k - 2].utime], np.array(prev.joint_torque_desired))
+    np.testing.assert_allclose(st.joint_torque_desired, expected, rtol=0, atol=1e-12)
     g = panda_mp.robot.gravity(q)
-    np.testing.assert_allclose(st.joint_torque, np.array(st.joint_torque_desired) + g, atol=1e-6 * np.abs(g).max())
+    now = franka_applied_torque(by_utime[prev.utime], np.array(st.joint_torque_desired))  # over the next tick
+    np.testing.assert_allclose(st.joint_torque, now + g, atol=1e-6 * np.abs(g).max())
     J = panda_mp.jacobian(q)[:3]  # the hand point's translation rows, world axes (Pinocchio)
-    np.testing.assert_allclose(st.joint_torque_external, J.T @ np.array(PUSH), atol=1e-9)
+    # tau_ext_hat_filtered is negated w.r.t. Drake's convention (lcmt_panda_status.lcm); the node's
+    # external_torque undoes it: the push's J^T F
+    np.testing.assert_allclose(st.joint_torque_external, -J.T @ np.array(PUSH), atol=1e-9)
+    np.testing.assert_allclose(external_torque(st), J.T @ np.array(PUSH), atol=1e-9)
 
 
 def test_no_command_goes_out_before_the_first_status(panda_mp):
@@ -227,31 +238,49 @@ def test_the_diagram_also_runs_in_a_simulator_with_the_station(panda_mp):
     assert all(not command_problems(m, m.utime + 1000, 0.05) for m in bus.command)
 
 
-def test_the_station_applies_only_what_drake_franka_driver_applies(panda):
-    """Torque mode, 7 torques, no positions or velocities, and fresh: else gravity and damping alone."""
-    station = simulated_panda_station(DrakeLcm("memq://"), panda, expire_sec=0.05)
+@pytest.mark.parametrize("low_pass_freq", [1000.0, 30.0])
+def test_the_station_applies_what_drake_franka_driver_and_libfranka_apply(panda, low_pass_freq):
+    """Torque mode, 7 torques, no positions or velocities, and fresh: else damping alone (gravity is
+    the robot's); then libfranka's filter against tau_J_d and its rate limit (1000 - 1e-3 N m/s)."""
+    station = simulated_panda_station(
+        DrakeLcm("memq://"), panda, expire_sec=0.05, low_pass_freq=low_pass_freq, on_invalid="hold"
+    )
     driver = station.driver
     ctx = driver.CreateDefaultContext()
     ctx.SetTime(1.0)
-    x = np.concatenate([PANDA_Q_READY, 0.1 * np.ones(7)])
-    driver.GetInputPort("state").FixValue(ctx, x)
+    v = 0.1 * np.ones(7)
+    driver.GetInputPort("state").FixValue(ctx, np.concatenate([PANDA_Q_READY, v]))
+    tau_J_d = np.linspace(-3.0, 3.0, 7)
+    ctx.SetDiscreteState(0, np.concatenate([tau_J_d, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]]))
+    now = driver.utime(1.0)
+    wanted = tau_J_d + np.array([0.3, -0.5, 2.0, -4.0, 0.0, 0.9, -0.2])  # two beyond 1 N m from tau_J_d
 
     def command(**kw):
         msg = lcmt_panda_command()
-        msg.utime, msg.control_mode_expected = 1_000_000, lcmt_panda_status.CONTROL_MODE_TORQUE
-        msg.num_joint_torque, msg.joint_torque = 7, list(np.arange(1.0, 8.0))
-        for k, v in kw.items():
-            setattr(msg, k, v)
+        msg.utime, msg.control_mode_expected = now, lcmt_panda_status.CONTROL_MODE_TORQUE
+        msg.num_joint_torque, msg.joint_torque = 7, list(wanted)
+        for k, val in kw.items():
+            setattr(msg, k, val)
         driver.GetInputPort("lcmt_panda_command").FixValue(ctx, AbstractValue.Make(msg))
         return np.array(driver.GetOutputPort("torque_measured").Eval(ctx))
 
+    def libfranka(tau):  # written out from lowpass_filter.cpp and rate_limiting.cpp
+        if low_pass_freq < 1000.0:
+            a = 1e-3 / (1e-3 + 1.0 / (2.0 * np.pi * low_pass_freq))
+            tau = a * tau + (1.0 - a) * tau_J_d
+        return tau_J_d + np.clip((tau - tau_J_d) / 1e-3, -(1000 - 1e-3), 1000 - 1e-3) * 1e-3
+
     g = panda.gravity(PANDA_Q_READY)
-    np.testing.assert_allclose(command(), np.arange(1.0, 8.0) + g, atol=1e-9)
-    np.testing.assert_allclose(command(utime=1_040_000), np.arange(1.0, 8.0) + g, atol=1e-9)  # 40 ms: fresh
-    hold = g - np.array(DRIVER_DAMPING) * 0.1
-    np.testing.assert_allclose(command(utime=900_000), hold, atol=1e-9)  # 100 ms old: expired
-    np.testing.assert_allclose(command(control_mode_expected=1), hold, atol=1e-9)  # position mode
-    np.testing.assert_allclose(command(num_joint_torque=6, joint_torque=[0.0] * 6), hold, atol=1e-9)
+    tol = 1e-9 * (1.0 + np.abs(g).max())
+    np.testing.assert_allclose(command(), libfranka(wanted) + g, rtol=0, atol=tol)
+    np.testing.assert_allclose(command(utime=now + 40_000), libfranka(wanted) + g, rtol=0, atol=tol)  # 40 ms: fresh
+    hold = libfranka(-np.array(DRIVER_DAMPING) * v) + g
+    np.testing.assert_allclose(command(utime=now - 50_001), hold, rtol=0, atol=tol)  # 50.001 ms old: expired
+    np.testing.assert_allclose(command(control_mode_expected=1), hold, rtol=0, atol=tol)  # position mode
+    np.testing.assert_allclose(command(num_joint_torque=6, joint_torque=[0.0] * 6), hold, rtol=0, atol=tol)
+    np.testing.assert_allclose(command(joint_torque=[np.nan] + list(wanted[1:])), hold, rtol=0, atol=tol)
+    if low_pass_freq == 1000.0:
+        assert np.abs(command() - g - tau_J_d).max() == pytest.approx(1.0 - 1e-6, abs=1e-12)  # the rate limit acts
 
 
 @pytest.mark.parametrize(

@@ -33,6 +33,10 @@ def station(panda):
         (dict(expire_sec=-0.1), "expire_sec: expected a positive"),
         (dict(damping=(1.0, 2.0)), r"damping: expected shape \(7,\), got \(2,\)"),
         (dict(q0=np.zeros(6)), r"q0: expected shape \(7,\), got \(6,\)"),
+        (dict(low_pass_freq=0.0), "low_pass_freq: expected a positive"),
+        (dict(on_invalid="ignore"), "on_invalid: expected 'exit' or 'hold', got 'ignore'"),
+        (dict(control_mode="velocity"), "control_mode: expected 'torque' or 'status_only', got 'velocity'"),
+        (dict(utime_start=-1), "utime_start: expected a whole number of microseconds >= 0, got -1"),
     ],
 )
 def test_station_checks_its_arguments(panda, kwargs, match):
@@ -48,18 +52,17 @@ def test_station_refuses_another_arm(planar6):
 def test_before_any_command_the_driver_holds_with_gravity_and_damping(station, panda):
     driver = station.driver
     ctx = driver.CreateDefaultContext()
-    v = np.linspace(-0.3, 0.3, 7)
+    v = np.linspace(-0.03, 0.03, 7)  # the filtered damping within the rate limit's 1 N m
     driver.GetInputPort("state").FixValue(ctx, np.concatenate([PANDA_Q_READY, v]))
     driver.GetInputPort("lcmt_panda_command").FixValue(ctx, AbstractValue.Make(lcmt_panda_command()))
-    tau, valid = driver.applied(ctx)
-    assert not valid
-    np.testing.assert_array_equal(tau, np.zeros(7))
-    np.testing.assert_array_equal(driver.GetOutputPort("torque_commanded").Eval(ctx), np.zeros(7))
-    # Drake's gravity (the station's own) against Pinocchio's, on the same URDF: a few rounding steps of |g|
+    np.testing.assert_array_equal(driver.GetOutputPort("torque_commanded").Eval(ctx), np.zeros(7))  # tau_J_d
+    # Drake's gravity (the station's own) against Pinocchio's, on the same URDF: a few rounding steps of |g|;
+    # the damping through libfranka's 30 Hz filter against tau_J_d = 0
     g = panda.gravity(PANDA_Q_READY)
     measured = np.asarray(driver.GetOutputPort("torque_measured").Eval(ctx))
     tol = 100 * 7 * EPS * np.abs(g).max()
-    np.testing.assert_allclose(measured, g - np.asarray(DRIVER_DAMPING) * v, rtol=0, atol=tol)
+    alpha = 1e-3 / (1e-3 + 1.0 / (2.0 * np.pi * 30.0))
+    np.testing.assert_allclose(measured, g - alpha * np.asarray(DRIVER_DAMPING) * v, rtol=0, atol=tol)
 
 
 def test_state_handles_round_trip(station):
@@ -78,8 +81,8 @@ def test_state_handles_round_trip(station):
 
 
 def test_external_torque_is_J_transpose_F(station, panda, rng):
-    """A force and moment on a point of link 5: ``torque_external`` against ``J^T [f; m]`` with
-    Pinocchio's Jacobian of an operational frame at that point."""
+    """A force and moment on a point of link 5: ``torque_external`` (Drake's convention; the status
+    carries its negation) against ``J^T [f; m]`` with Pinocchio's Jacobian of an operational frame there."""
     plant = station.plant
     ctx = station.diagram.CreateDefaultContext()
     q = PANDA_Q_READY + rng.uniform(-0.3, 0.3, 7)

@@ -48,15 +48,39 @@ def point_position(pf: PointsFile, mp: Any, q: np.ndarray, k: int = 0) -> np.nda
     return out
 
 
+_ROBOT_MODES = {0: "kOther", 1: "kIdle", 2: "kMove", 3: "kGuiding", 4: "kReflex", 5: "kUserStopped"}
+
+
 def status_line(
-    t: float, link: dict[str, float], status: dict[str, float], tau: np.ndarray, rates: tuple[float, float]
+    t: float,
+    link: dict[str, float],
+    status: dict[str, float],
+    tau: np.ndarray,
+    rates: tuple[float, float],
+    unapplied: float = 0.0,
 ) -> str:
-    """The node's line of each second: time [s], statuses and commands per second, torque, events."""
-    return (
+    """The node's line of each second: time [s], statuses and commands per second, torque, events.
+
+    ``unapplied`` is the statuses of the last second whose ``joint_torque_desired`` is none of the
+    node's commands as the driver applies them: the line says so where any is.
+    """
+    mode = _ROBOT_MODES.get(int(link["robot_mode"]), str(int(link["robot_mode"])))
+    if link["commanding"]:
+        state = "commanding"
+    elif link["status_seen"] and mode != "kMove":
+        state = f"NOT commanding: robot_mode {mode} (kIdle: a driver in status_only)"
+    else:
+        state = "NOT commanding"
+    line = (
         f"t {t:7.1f} s | status {rates[0]:5.0f}/s | commands {rates[1]:5.0f}/s | max |tau| {np.abs(tau).max():5.2f} N m"
-        f" | rate-limited {int(status['rate_saturation_count'])} | faults {int(status['fault_count'])}"
-        f" | {'commanding' if link['commanding'] else 'NOT commanding'}"
+        f" | rate-limited {int(status['rate_saturation_count'])} | faults {int(status['fault_count'])} | {state}"
     )
+    if unapplied > 0:
+        line += (
+            f" | {int(unapplied)} statuses show NO command of ours applied (expired: clocks or --expire_sec; or the "
+            "driver's --low_pass_freq is not the node's)"
+        )
+    return line
 
 
 def run_panda_node(
@@ -76,7 +100,14 @@ def run_panda_node(
     Raises:
         InputError: no status arrives, or the file's equilibrium is far from the arm's pose.
     """
-    from ...drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm, node_controller, wait_for_status
+    from ...drake.lcm import (
+        DRIVER_EXPIRE_SEC,
+        PandaLcmNode,
+        lcm_controller_diagram,
+        make_lcm,
+        node_controller,
+        wait_for_status,
+    )
 
     mp = pf.compliance()
     lcm = make_lcm(lcm_url)
@@ -112,7 +143,7 @@ def run_panda_node(
     gc.collect()
     gc.freeze()  # what exists now is never scanned again: the collector's passes in the loop stay short
     t0 = time.monotonic()
-    next_line, last = t0 + 1.0, (0.0, 0.0)
+    next_line, last = t0 + 1.0, (0.0, 0.0, 0.0)
     code = 0
     try:
         while duration is None or time.monotonic() - t0 < duration:
@@ -120,13 +151,16 @@ def run_panda_node(
             now = time.monotonic()
             if now >= next_line:
                 link, status = node.link_status(), node.status()
-                counts = (link["status_count"], link["command_count"])
-                say(status_line(now - t0, link, status, node.torque(), (counts[0] - last[0], counts[1] - last[1])))
+                counts = (link["status_count"], link["command_count"], link["unapplied_count"])
+                rates = (counts[0] - last[0], counts[1] - last[1])
+                say(status_line(now - t0, link, status, node.torque(), rates, counts[2] - last[2]))
                 last, next_line = counts, next_line + 1.0
-            if node.link_status()["status_lost"]:
+            if node.link_status()["status_stopped"]:
                 say(
-                    f"status stopped arriving at t = {now - t0:.3f} s: stopped commanding "
-                    "(the driver holds the arm with gravity compensation and damping once the last command expires)"
+                    f"no status for {DRIVER_EXPIRE_SEC:g} s at t = {now - t0:.3f} s: stopped commanding. "
+                    "drake-franka-driver's control loop has most likely ended (it exits on an exception: a reflex, "
+                    "an invalid command, a communication error; see its log); a driver still running applies "
+                    "its last command until it is --expire_sec old, then holds with gravity and damping"
                 )
                 code = 3
                 break
@@ -189,7 +223,9 @@ def run_simulated(
         "hold_max_joint_offset_rad": float(np.abs(run.q[hold] - q_c).max()),
         "hold_max_point_drift_mm": float(disp[hold].max() * 1e3),
         "push_point_displacement_mm": float(disp[-1] * 1e3),
-        "status_lost_flagged": bool(run.link_status["status_lost"]),
+        "status_stopped_flagged": bool(run.link_status["status_stopped"]),
+        "commands_seen_applied": int(run.link_status["applied_count"]),
+        "commands_seen_unapplied": int(run.link_status["unapplied_count"]),
         "stopped_after_ms": None if run.stopped_at is None else (run.stopped_at - run.t[-1]) * 1e3,
         "wall_s": wall,
     }
@@ -207,6 +243,6 @@ def run_simulated(
         raise MultipointCtrlError("the node kept commanding after the station stopped publishing")
     say(
         f"last status at {run.t[-1]:.3f} s: the node stopped commanding {out['stopped_after_ms']:.0f} ms later and "
-        f"flagged status_lost = {int(out['status_lost_flagged'])}  ({wall:.1f} s wall time)"
+        f"flagged status_stopped = {int(out['status_stopped_flagged'])}  ({wall:.1f} s wall time)"
     )
     return out

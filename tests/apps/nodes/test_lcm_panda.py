@@ -22,7 +22,7 @@ def test_lcm_panda_simulated_runs_end_to_end_and_reports(capsys):
     assert "memq://" in out and "PANDA_STATUS" in out and "PANDA_COMMAND" in out
     assert "1300 commands for 1300 statuses, each answering its status's utime: True" in out
     assert "refused by the driver's checks: 0" in out
-    assert "flagged status_lost = 1" in out
+    assert "flagged status_stopped = 1" in out
 
 
 def test_run_simulated_figures(capsys):
@@ -33,7 +33,9 @@ def test_run_simulated_figures(capsys):
     assert out["hold_max_joint_offset_rad"] < 1e-6
     # 10 N for 0.6 s on a hand of 0.002 m/N: about the static 20 mm (with B_j = 2 I it overshoots)
     assert 10.0 < out["push_point_displacement_mm"] < 30.0
-    assert out["status_lost_flagged"] and out["stopped_after_ms"] == pytest.approx(20.0, abs=1.5)
+    # the driver's expire_sec: an answer to the last status would then be dropped
+    assert out["status_stopped_flagged"] and out["stopped_after_ms"] == pytest.approx(100.0, abs=1.5)
+    assert out["commands_seen_unapplied"] <= 1  # the first: the driver held before any command arrived
 
 
 def test_lcm_panda_without_a_driver_says_so(monkeypatch, capsys):

@@ -122,7 +122,13 @@ def test_the_controller_options_load_into_a_controller_config():
     assert pf.controller == {"damping": 2.0, "gains": "fixed", "energy_tank": 0.5}
     node = pf.controller_config(node_controller())  # over the node's own: its period and rate limit kept
     assert node == ControllerConfig(
-        gains="fixed", damping=2.0, period=1e-3, torque_rate_limit=1000.0, energy_tank=EnergyTank(0.5)
+        gains="fixed",
+        damping=2.0,
+        period=1e-3,
+        torque_rate_limit=1000.0,
+        energy_tank=EnergyTank(0.5),
+        actuation_low_pass=30.0,
+        actuation_delay=1,
     )
     # the example: damping 2 over the node's defaults, which keep their 1 J tank
     example = load_points_file(EXAMPLE).controller_config(node_controller())
