@@ -171,6 +171,16 @@ def _add_lcm_parser(sub: Any) -> None:
     p.add_argument(
         "--duration", type=float, default=None, help="stop after this many seconds (default: until Ctrl-C; 3 simulated)"
     )
+    p.add_argument(
+        "--low_pass_freq",
+        "--low-pass-freq",
+        dest="low_pass_freq",
+        type=float,
+        default=30.0,
+        metavar="HZ",
+        help="the driver's --low_pass_freq, given to it too (default 30, the driver's; 1000: no filter): the "
+        "sampled-loop check includes it, and with --simulated the station filters with it",
+    )
     p.set_defaults(func=_cmd_lcm)
 
 
@@ -180,7 +190,12 @@ def _cmd_lcm(args: argparse.Namespace) -> int:
 
     pf = load_points_file(args.points)
     if args.simulated:
-        run_simulated(pf, duration=3.0 if args.duration is None else args.duration, say=lambda m: print(m, flush=True))
+        run_simulated(
+            pf,
+            duration=3.0 if args.duration is None else args.duration,
+            low_pass_freq=args.low_pass_freq,
+            say=lambda m: print(m, flush=True),
+        )
         return 0
     return run_panda_node(
         pf,
@@ -188,6 +203,7 @@ def _cmd_lcm(args: argparse.Namespace) -> int:
         status_channel=args.status_channel,
         command_channel=args.command_channel,
         duration=args.duration,
+        low_pass_freq=args.low_pass_freq,
         say=lambda m: print(m, flush=True),
     )
 

@@ -29,12 +29,22 @@ __all__ = [
     "status_line",
     "MAX_START_OFFSET",
     "FIRST_STATUS_TIMEOUT",
+    "LOW_PASS_FREQ",
 ]
 
 #: The largest joint offset [rad] between the file's equilibrium and the arm's pose at start.
 MAX_START_OFFSET = 0.1
 #: How long the node waits for the driver's first status [s].
 FIRST_STATUS_TIMEOUT = 5.0
+#: drake-franka-driver's ``--low_pass_freq`` default [Hz] (``drake.lcm.DRIVER_LOW_PASS_FREQ``; this
+#: module imports pydrake only when it runs).
+LOW_PASS_FREQ = 30.0
+
+
+def _filter_words(low_pass_freq: float) -> str:
+    if low_pass_freq >= 1000.0:
+        return f"driver's --low_pass_freq {low_pass_freq:g} Hz: no filter"
+    return f"driver's --low_pass_freq {low_pass_freq:g} Hz: libfranka filters each torque against the last"
 
 
 def point_position(pf: PointsFile, mp: Any, q: np.ndarray, k: int = 0) -> np.ndarray:
@@ -90,9 +100,13 @@ def run_panda_node(
     status_channel: str = "PANDA_STATUS",
     command_channel: str = "PANDA_COMMAND",
     duration: float | None = None,
+    low_pass_freq: float = LOW_PASS_FREQ,
     say: Callable[[str], None] = print,
 ) -> int:
     """Run the node on the robot's bus until Ctrl-C, ``duration`` [s] or the loss of status.
+
+    ``low_pass_freq`` [Hz] is the driver's ``--low_pass_freq`` (the same value: the node checks the
+    loop with that filter, and recognises its commands in ``joint_torque_desired`` through it).
 
     Returns:
         0 when stopped by Ctrl-C or at the end of ``duration``, 3 when status stopped arriving.
@@ -109,9 +123,11 @@ def run_panda_node(
         wait_for_status,
     )
 
+    config = pf.controller_config(node_controller(low_pass_freq=low_pass_freq))
     mp = pf.compliance()
     lcm = make_lcm(lcm_url)
     say(f"LCM {lcm.get_lcm_url() or 'default URL'}: status on {status_channel}, commands on {command_channel}, 1 kHz")
+    say(_filter_words(low_pass_freq))
     say(f"waiting up to {FIRST_STATUS_TIMEOUT:.0f} s for drake-franka-driver's first status (torque mode)")
     first = wait_for_status(lcm, status_channel, FIRST_STATUS_TIMEOUT)
     if first is None:
@@ -137,7 +153,8 @@ def run_panda_node(
         lcm,
         status_channel=status_channel,
         command_channel=command_channel,
-        controller=pf.controller_config(node_controller()),
+        low_pass_freq=low_pass_freq,
+        controller=config,
     )
     node = PandaLcmNode(diagram, lcm, status_channel)
     gc.collect()
@@ -178,13 +195,15 @@ def run_simulated(
     *,
     duration: float = 3.0,
     push: Sequence[float] = (10.0, 0.0, 0.0),
+    low_pass_freq: float = LOW_PASS_FREQ,
     say: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """The node against the simulated station on ``memq://``: hold, push the first point, then lose status.
 
     The arm starts at the equilibrium (the file's, or the ready pose). From ``duration / 3`` a
     force ``push`` [N] (world axes) acts on the file's first point; at ``duration - 0.2`` s the station
-    stops publishing. Returns the figures it prints.
+    stops publishing. ``low_pass_freq`` [Hz] is the driver's ``--low_pass_freq``, the node's and
+    the station's. Returns the figures it prints.
     """
     from ...drake import Disturbance, Step
     from ...drake.lcm import PandaLcmNode, lcm_controller_diagram, make_lcm, node_controller
@@ -192,6 +211,7 @@ def run_simulated(
 
     if not math.isfinite(duration) or duration < 1.0:
         raise InputError(f"duration: expected at least 1 s for --simulated, got {duration!r}")
+    config = pf.controller_config(node_controller(low_pass_freq=low_pass_freq))
     mp = pf.compliance()
     q_c = PANDA_Q_READY.copy() if pf.q_equilibrium is None else pf.q_equilibrium
     lcm = make_lcm("memq://")
@@ -200,8 +220,10 @@ def run_simulated(
     disturbance = Disturbance(first.frame, offset=first.offset, force=np.asarray(push, float), profile=Step(t_push))
     say(f"in-process bus memq://: status on PANDA_STATUS, commands on PANDA_COMMAND, 1 kHz, {duration:g} s simulated")
     say(f"push {list(push)} N on {first.name!r} from {t_push:.2f} s; the station stops publishing at {t_stop:.2f} s")
-    node = PandaLcmNode(lcm_controller_diagram(mp, q_c, lcm, controller=pf.controller_config(node_controller())), lcm)
-    station = simulated_panda_station(lcm, mp.robot, q0=q_c, disturbance=disturbance)
+    say(_filter_words(low_pass_freq))
+    diagram = lcm_controller_diagram(mp, q_c, lcm, low_pass_freq=low_pass_freq, controller=config)
+    node = PandaLcmNode(diagram, lcm)
+    station = simulated_panda_station(lcm, mp.robot, q0=q_c, disturbance=disturbance, low_pass_freq=low_pass_freq)
     t0 = time.perf_counter()
     run = run_with_station(node, station, duration, status_stops_at=t_stop)
     wall = time.perf_counter() - t0
@@ -215,6 +237,7 @@ def run_simulated(
     hold = run.t < t_push
     answered = [c[1] for c in run.commands] == run.status_utimes[: len(run.commands)]
     out: dict[str, Any] = {
+        "low_pass_freq": float(low_pass_freq),
         "statuses": len(run.status_utimes),
         "commands": len(run.commands),
         "commands_answer_their_status": bool(answered),
@@ -233,6 +256,10 @@ def run_simulated(
         f"{out['commands']} commands for {out['statuses']} statuses, each answering its status's utime: "
         f"{out['commands_answer_their_status']}; refused by the driver's checks: "
         f"{out['commands_refused_by_driver_checks']}"
+    )
+    say(
+        f"statuses showing a command of ours applied: {out['commands_seen_applied']}, showing none: "
+        f"{out['commands_seen_unapplied']}"
     )
     say(f"largest torque step between commands {out['max_torque_step_Nm']:.3f} N m (limit 1 N m per tick)")
     say(

@@ -5,6 +5,7 @@ The real-robot path needs drake-franka-driver and a Panda: here only its refusal
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -44,3 +45,47 @@ def test_lcm_panda_without_a_driver_says_so(monkeypatch, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "PANDA_STATUS" in err and "drake-franka-driver" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "hz"), [([], 30.0), (["--low_pass_freq", "1000"], 1000.0), (["--low-pass-freq", "50"], 50.0)]
+)
+def test_low_pass_freq_reaches_the_nodes_loop_check_its_gate_and_the_station(monkeypatch, capsys, argv, hz):
+    """``--low_pass_freq`` (default 30, the driver's) is the node's loop check's filter, the one its gate
+    recognises ``tau_J_d`` through, and the simulated station's: with one of them off, every status
+    would show none of the node's commands applied (the gate matches to 1e-6 N m)."""
+    from multipoint_ctrl.drake import lcm as drake_lcm
+    from multipoint_ctrl.drake import lcm_station
+
+    built = {}
+
+    def diagram_spy(*args, **kwargs):
+        built["diagram"] = d = drake_lcm.lcm_controller_diagram.__wrapped_spy__(*args, **kwargs)
+        return d
+
+    def station_spy(*args, **kwargs):
+        built["station"] = s = lcm_station.simulated_panda_station.__wrapped_spy__(*args, **kwargs)
+        return s
+
+    diagram_spy.__wrapped_spy__ = drake_lcm.lcm_controller_diagram
+    station_spy.__wrapped_spy__ = lcm_station.simulated_panda_station
+    monkeypatch.setattr(drake_lcm, "lcm_controller_diagram", diagram_spy)
+    monkeypatch.setattr(lcm_station, "simulated_panda_station", station_spy)
+    assert main(["lcm", "panda", "--points", EXAMPLE, "--simulated", "--duration", "1.2", *argv]) == 0
+    out = capsys.readouterr().out
+    law = built["diagram"].GetSubsystemByName("multipoint_compliance_controller").law
+    assert law.config.actuation_low_pass == (None if hz >= 1000.0 else hz)
+    assert law.config.actuation_delay == 1
+    assert built["station"].driver.low_pass_freq == hz
+    assert built["station"].driver.filtered == (hz < 1000.0)
+    assert f"driver's --low_pass_freq {hz:g} Hz" in out
+    applied, unapplied = map(int, re.search(r"applied: (\d+), showing none: (\d+)", out).groups())
+    assert applied >= 997 and unapplied <= 1  # at most the first status, whose hold may differ from the first command
+
+
+def test_low_pass_freq_is_checked_before_anything_runs(capsys):
+    from multipoint_ctrl.drake.lcm import DRIVER_LOW_PASS_FREQ
+
+    assert lcm_node.LOW_PASS_FREQ == DRIVER_LOW_PASS_FREQ
+    assert main(["lcm", "panda", "--points", EXAMPLE, "--lcm-url", "memq://", "--low_pass_freq", "0"]) == 2
+    assert "low_pass_freq: expected a positive" in capsys.readouterr().err
