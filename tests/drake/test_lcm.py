@@ -92,8 +92,26 @@ def test_the_panda_holds_its_pose_under_gravity_for_2_s(held_and_pushed, panda_m
     assert drift < 1e-6  # [m]
 
 
+def _lcm_run(panda_mp, low_pass_freq):
+    lcm = DrakeLcm("memq://")
+    diagram = lcm_controller_diagram(
+        panda_mp, PANDA_Q_READY, lcm, low_pass_freq=low_pass_freq, controller=node_controller().replace(damping=DAMPING)
+    )
+    station = simulated_panda_station(
+        lcm, panda_mp.robot, q0=PANDA_Q_READY, disturbance=push(), low_pass_freq=low_pass_freq
+    )
+    return run_with_station(PandaLcmNode(diagram, lcm), station, DURATION, status_stops_at=T_STOP)
+
+
 def test_a_push_moves_the_hand_as_the_direct_simulation_does(held_and_pushed, panda_mp):
-    run, _, _ = held_and_pushed
+    """The LCM run against the same controller in the direct simulation, which has neither the
+    driver's filter nor its tick of delay: a lag ``tau`` of the torque moves the response by about
+    ``tau`` times its speed (first order in ``tau``). The filter's ``tau`` is ``1 / (2 pi 30 Hz)`` =
+    5.3 ms, the delay's one tick: 6.3 ms x the hand's 0.14 m/s at most = 0.86 mm (0.85 measured);
+    with the filter off (``low_pass_freq=1000``), the tick alone: 0.14 mm (0.12 measured). A 25 %
+    margin for the terms of second order; the filter-off run is within 0.6 % of the motion, so a
+    wrong compliance or sign shows there."""
+    run30, _, _ = held_and_pushed
     ref = simulate(
         panda_mp,
         PANDA_Q_READY,
@@ -105,16 +123,17 @@ def test_a_push_moves_the_hand_as_the_direct_simulation_does(held_and_pushed, pa
             period=1e-3, damping=DAMPING, gravity_compensation=True, torque_rate_limit=FRANKA_TORQUE_RATE_LIMIT
         ),
     )
-    n = run.t.size
-    np.testing.assert_allclose(ref.t[:n], run.t, atol=1e-12)
     p0 = hand_position(panda_mp, PANDA_Q_READY)
-    d_lcm = np.array([hand_position(panda_mp, q) - p0 for q in run.q])
-    d_ref = np.array([hand_position(panda_mp, q) - p0 for q in ref.q[:n]])
-    scale = np.abs(d_ref).max()
-    assert scale > 0.015  # the hand does move (C* 0.002 m/N x 10 N = 20 mm when settled)
-    # the driver filters at 30 Hz (about 5 ms of lag) and applies each answer a tick late: 3.3 % here
-    assert np.abs(d_lcm - d_ref).max() < 0.05 * scale, (np.abs(d_lcm - d_ref).max(), scale)
-    assert np.abs(run.q - ref.q[:n]).max() < 0.1 * np.abs(ref.q[:n] - PANDA_Q_READY).max()  # 5 % here
+    for run, lag in ((run30, 1.0 / (2.0 * np.pi * 30.0) + 1e-3), (_lcm_run(panda_mp, 1000.0), 1e-3)):
+        n = run.t.size
+        np.testing.assert_allclose(ref.t[:n], run.t, atol=1e-12)
+        d_lcm = np.array([hand_position(panda_mp, q) - p0 for q in run.q])
+        d_ref = np.array([hand_position(panda_mp, q) - p0 for q in ref.q[:n]])
+        assert np.abs(d_ref).max() > 0.015  # the hand does move (C* 0.002 m/N x 10 N = 20 mm when settled)
+        hand_speed = np.abs(np.diff(d_ref, axis=0)).max() / 1e-3  # [m/s]
+        assert np.abs(d_lcm - d_ref).max() < 1.25 * lag * hand_speed, (lag, np.abs(d_lcm - d_ref).max())
+        joint_speed = np.abs(np.diff(ref.q[:n], axis=0)).max() / 1e-3  # [rad/s]
+        assert np.abs(run.q - ref.q[:n]).max() < 1.25 * lag * joint_speed, (lag, np.abs(run.q - ref.q[:n]).max())
 
 
 def test_commands_come_at_1_khz_and_answer_each_status(held_and_pushed):
