@@ -48,6 +48,7 @@ _LAZY = {
     "StaticPoints": ("kinematics.sources", "StaticPoints"),
     "ContinuousSolver": ("core.continuous", "ContinuousSolver"),
     "solve_continuous": ("core.continuous", "solve_continuous"),
+    "MomentumObserver": ("kinematics.momentum_observer", "MomentumObserver"),
 }
 
 __all__ = [
