@@ -49,6 +49,9 @@ _LAZY = {
     "ContinuousSolver": ("core.continuous", "ContinuousSolver"),
     "solve_continuous": ("core.continuous", "solve_continuous"),
     "MomentumObserver": ("kinematics.momentum_observer", "MomentumObserver"),
+    "ContactLocalizer": ("kinematics.contact_localizer", "ContactLocalizer"),
+    "ContactEstimate": ("kinematics.contact_estimate", "ContactEstimate"),
+    "ContactStatus": ("kinematics.contact_estimate", "ContactStatus"),
 }
 
 __all__ = [

@@ -1,0 +1,442 @@
+"""ContactLocalizer: where on the links' surface one contact force acts, from the external joint torque.
+
+A single contact force ``f`` [N] at a point ``P`` of a link gives the external joint torque
+``tau_ext = J_P(q)^T f`` (``J_P``: the 3 x n translational Jacobian of P, zero for the joints after
+the link). Given ``tau_ext`` (e.g. the :class:`~multipoint_ctrl.kinematics.momentum_observer.
+MomentumObserver`'s residual) the localizer searches the surface samples of the links'
+collision geometry (:mod:`~multipoint_ctrl.kinematics.link_surface`): for each sample P it solves
+the weighted least-squares problem
+
+    min_f  chi2(P, f) = (tau_ext - J_P^T f)^T W (tau_ext - J_P^T f),   W = diag(1 / sigma^2)
+
+(sigma: the torque noise), keeps ``f`` in the friction cone around the inward normal (a contact
+pushes, it does not pull: an ``f`` outside is projected onto the cone), and keeps the sample of
+least ``chi2``. Everything is written in the frame of the link's parent joint, where the samples
+``p`` are fixed: with that joint's ``LOCAL`` Jacobian ``(J_v; J_w)``, ``J_P = J_v - [p]x J_w`` and
+the normal equations are 3 x 3 per sample,
+
+    G(p) = A(p)^T W A(p),   b(p) = A(p)^T W tau,   A(p) = J_v^T + J_w^T [p]x,
+    f = G^{-1} b,   chi2 = tau^T W tau - 2 b^T f + f^T G f,
+
+``G`` quadratic and ``b`` linear in ``p``: their coefficients are formed once per joint and call,
+the monomials of each ``p`` once at construction.
+
+What torques can tell: a force at a surface point has 5 unknowns (3 of force, 2 on the surface).
+A link with fewer than 5 independent joints before it (rank of its Jacobian) leaves a family of
+points that fit exactly: the estimate says "unobservable" and gives no point. With 5, the fit has
+isolated solutions, possibly several; with 6 or more, the force's line of action is fixed and the
+cone picks where it enters the surface. A normal force on a round link centred on a joint's axis
+passes through that axis and gives that joint no torque, so it fits the link before as well.
+Wherever points farther apart than ``tolerance`` fit as well (within the noise), the estimate says
+"ambiguous" and gives no point either.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+from scipy.spatial import cKDTree
+from scipy.stats import chi2 as chi2_dist
+
+from ..core import validate as V
+from ..errors import InputError, ShapeError
+from .contact_estimate import ContactEstimate, ContactStatus
+from .link_surface import LinkSurfaces, sample_link_surfaces
+from .robot_model import RobotModel
+
+__all__ = ["ContactLocalizer", "ContactEstimate", "ContactStatus", "FALSE_ALARM"]
+
+#: Probability that noise alone trips detection (or the inconsistency test) in one call.
+FALSE_ALARM = 1e-6
+#: ``G(p)``'s monomials ``m_A m_B`` (``A <= B``) over ``m = (1, p_x, p_y, p_z)``, and its distinct entries.
+_PAIRS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
+_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+class ContactLocalizer:
+    """Locate one contact on the links from ``(q, tau_ext)``: a least-squares search on surface samples.
+
+    Args:
+        robot: the arm (its Pinocchio model is copied; the localizer has its own data).
+        links: the candidate links (body frame names); default every moving link with collision geometry.
+        collision_urdf: the URDF of the collision geometry (default ``robot.urdf_path``; for the
+            Panda, example-robot-data's ``panda_collision.urdf``, what Drake's contact sees).
+        spacing: surface sample spacing [m] (see :func:`~multipoint_ctrl.kinematics.link_surface.
+            sample_link_surfaces`); the localisation error has a floor of about half of it.
+        torque_noise: ``sigma`` [N m], scalar or per joint: the standard deviation of the noise on
+            ``tau_ext``. It weighs the fit and sets the detection, ambiguity and consistency tests.
+        friction: ``mu``: the force lies in the cone ``|f_t| <= mu f_n`` around the inward normal.
+        tolerance: the largest spread [m] of well-fitting points still called "located".
+        margin: how much larger (in chi2) than the best a point's fit may be and still fit as well
+            (default 9.21: chi-square with 2 degrees of freedom, the surface's two, at 99 %).
+        track_radius: the neighbourhood [m] a warm-started :meth:`locate` searches around ``near``.
+
+    Cost: the full search is two small products and some 50 array operations over every sample
+    (Panda, 1 cm: 15 758 samples), a few ms; the warm-started search is a smaller set of
+    operations (no cone projection: samples facing away from the last force are left out, and the
+    cone is checked at the best point) over the ~100 samples of the neighbourhood.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        links: Sequence[str] | None = None,
+        *,
+        collision_urdf: str | os.PathLike[str] | None = None,
+        spacing: float = 0.01,
+        torque_noise: npt.ArrayLike = 0.2,
+        friction: float = 1.0,
+        tolerance: float = 0.05,
+        margin: float = 9.21,
+        track_radius: float = 0.08,
+    ) -> None:
+        if not isinstance(robot, RobotModel):
+            raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
+        self.robot = robot
+        self._model = pin.Model(robot.model)
+        self._data = self._model.createData()
+        n = robot.nv
+        sigma = V.as_float_array(torque_noise, "torque_noise")
+        sigma = np.full(n, float(sigma)) if sigma.ndim == 0 else sigma
+        if sigma.shape != (n,):
+            raise ShapeError("torque_noise", f"() or ({n},)", sigma.shape)
+        if not (np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
+            raise InputError(f"torque_noise: expected positive finite values [N m], got {sigma.tolist()}")
+        self.torque_noise = sigma
+        self._sqrt_w = 1.0 / sigma
+        self.friction = V.positive_scalar(friction, "friction")
+        self.tolerance = V.positive_scalar(tolerance, "tolerance")
+        self.margin = V.positive_scalar(margin, "margin")
+        self.track_radius = V.positive_scalar(track_radius, "track_radius")
+        surfaces = sample_link_surfaces(robot, collision_urdf=collision_urdf, links=links, spacing=spacing)
+        if surfaces.size == 0:
+            raise InputError("links: expected links with collision geometry, got none")
+        self.surfaces: LinkSurfaces = surfaces
+        self.links = surfaces.links
+        # samples grouped by parent joint (contiguous ranges), in the surfaces' order within a joint
+        joint_of = np.array(surfaces.link_joint)[surfaces.link_of]
+        order = np.argsort(joint_of, kind="stable")
+        #: The samples in the localizer's order (``ContactEstimate.sample`` indexes these), joint frames [m].
+        self.points_J = surfaces.points_J[order]
+        self.normals_J = surfaces.normals_J[order]
+        self.link_of = surfaces.link_of[order]
+        self._joint_of = joint_of[order]
+        for arr in (self.points_J, self.normals_J, self.link_of):
+            arr.setflags(write=False)
+        self._joints = sorted({int(j) for j in surfaces.link_joint})
+        bounds = np.searchsorted(self._joint_of, [*self._joints, self._joints[-1] + 1])
+        self._ranges = {j: (int(bounds[k]), int(bounds[k + 1])) for k, j in enumerate(self._joints)}
+        m = np.column_stack([np.ones(self.size), self.points_J])  # (1, p)
+        self._m = m
+        self._mono = np.column_stack([m[:, a] * m[:, b] for a, b in _PAIRS])  # (N, 10)
+        # coefficient (A, B) entry (i, j) of G = H^T H is gram[3A + i, 3B + j] (+ gram[3B + i, 3A + j], A < B)
+        self._coef_index = (
+            np.array([[3 * a + i for i, _ in _ENTRIES] for a, _ in _PAIRS]),
+            np.array([[3 * b + j for _, j in _ENTRIES] for _, b in _PAIRS]),
+            np.array([[3 * b + i for i, _ in _ENTRIES] for _, b in _PAIRS]),
+            np.array([[3 * a + j for _, j in _ENTRIES] for a, _ in _PAIRS]),
+            np.array([[float(a != b)] for a, b in _PAIRS]),
+        )
+        self._E = np.hstack([pin.skew(e) for e in np.eye(3)])  # [E_x, E_y, E_z], [p]x = sum_a p_a E_a
+        self._grid_term = (surfaces.spacing / 2.0) ** 2 * float(np.max(self._sqrt_w) ** 2)
+        self._detect = float(chi2_dist.isf(FALSE_ALARM, n))
+        # the residual of a point force at a given point has n - 3 degrees of freedom (fewer at the best)
+        self._consistent = float(chi2_dist.isf(FALSE_ALARM, max(n - 3, 1)))
+        self._trees = [cKDTree(self.points_J[self.link_of == li]) for li in range(len(self.links))]
+        self._members = [np.flatnonzero(self.link_of == li) for li in range(len(self.links))]
+        self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
+        self._rank = self._generic_ranks()
+        self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
+
+    def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
+        """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
+        rng = np.random.default_rng(0)
+        lo, hi = self.robot.q_lower, self.robot.q_upper
+        lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+        ranks = dict.fromkeys(self._joints, 0)
+        for _ in range(trials):
+            pin.computeJointJacobians(self._model, self._data, self.robot.configuration(rng.uniform(lo, hi)))
+            for j in self._joints:
+                J = pin.getJointJacobian(self._model, self._data, j, pin.LOCAL)
+                ranks[j] = max(ranks[j], int(np.linalg.matrix_rank(J, tol=1e-9)))
+        return ranks
+
+    @property
+    def size(self) -> int:
+        """Number of surface samples."""
+        return int(self.points_J.shape[0])
+
+    def observable(self, link: str) -> bool:
+        """Whether a contact on ``link`` can be located at all: 5 or more independent joints before it."""
+        li = self.links.index(link) if link in self.links else -1
+        if li < 0:
+            raise InputError(f"link: expected one of the candidate links {list(self.links)}, got {link!r}")
+        return self._rank[self.surfaces.link_joint[li]] >= 5
+
+    # ------------------------------------------------------------------ the search
+    def _joint_terms(self, joint: int, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One joint's ``LOCAL`` Jacobian and ``G``'s (10, 6) and ``b``'s (4, 3) coefficients at the last q.
+
+        With ``H = W^{1/2} [J_v^T, J_w^T E_x, J_w^T E_y, J_w^T E_z]`` (n x 12, blocks ``H_A``) and
+        ``m = (1, p)``: ``G(p) = sum_AB m_A m_B H_A^T H_B`` and ``b(p) = sum_A m_A H_A^T W^{1/2} tau``.
+        """
+        J = pin.getJointJacobian(self._model, self._data, joint, pin.LOCAL)
+        Vt = J[:3].T * self._sqrt_w[:, None]
+        H = np.concatenate([Vt, (J[3:].T * self._sqrt_w[:, None]) @ self._E], axis=1)
+        gram = H.T @ H
+        ai, bj, bi, aj, twice = self._coef_index
+        return J, gram[ai, bj] + twice * gram[bi, aj], (tau_s @ H).reshape(4, 3)
+
+    def _fit(self, sl: slice | np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float) -> tuple[np.ndarray, ...]:
+        """chi2 and the cone-projected force (joint frame) of samples ``sl``."""
+        g = self._mono[sl] @ coef  # G's entries 00, 01, 02, 11, 12, 22
+        b = self._m[sl] @ h
+        n_J = self.normals_J[sl]
+        g00, g01, g02, g11, g12, g22 = g.T
+        eps = 1e-12 * (g00 + g11 + g22)
+        g00, g11, g22 = g00 + eps, g11 + eps, g22 + eps
+        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
+        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
+        det = g00 * c00 + g01 * c01 + g02 * c02
+        b0, b1, b2 = b.T
+        f0 = c00 * b0 + c01 * b1 + c02 * b2
+        f = np.column_stack([f0, c01 * b0 + c11 * b1 + c12 * b2, c02 * b0 + c12 * b1 + c22 * b2])
+        f /= det[:, None]
+        # friction cone around the inward normal -n: keep f inside, else project it onto the cone
+        fn = -np.einsum("si,si->s", f, n_J)
+        ft = f + fn[:, None] * n_J
+        tn = np.sqrt(np.einsum("si,si->s", ft, ft))
+        mu = self.friction
+        d = (mu * ft / np.maximum(tn, 1e-300)[:, None] - n_J) / np.sqrt(1.0 + mu * mu)
+        along = np.maximum(np.einsum("si,si->s", f, d), 0.0)
+        fp = np.where((tn <= mu * fn)[:, None], f, along[:, None] * d)
+        f0, f1, f2 = fp.T
+        quad = g00 * f0 * f0 + g11 * f1 * f1 + g22 * f2 * f2 + 2.0 * (g01 * f0 * f1 + g02 * f0 * f2 + g12 * f1 * f2)
+        return tau_w - 2.0 * np.einsum("si,si->s", b, fp) + quad, fp
+
+    def _fit_free(
+        self, mono: np.ndarray, m: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
+        """chi2 of samples of monomials ``mono``, ``m``, the force unconstrained: ``tau^T W tau - b^T G^{-1} b``.
+
+        Also returns ``G``'s cofactors and determinant and ``b``, from which each sample's force is
+        ``f = adj(G) b / det G``.
+        """
+        g = mono @ coef
+        b = m @ h
+        g00, g01, g02, g11, g12, g22 = g.T
+        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
+        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
+        det = g00 * c00 + g01 * c01 + g02 * c02
+        b0, b1, b2 = b.T
+        bGb = c00 * b0 * b0 + c11 * b1 * b1 + c22 * b2 * b2 + 2.0 * (c01 * b0 * b1 + c02 * b0 * b2 + c12 * b1 * b2)
+        return tau_w - bGb / det, (c00, c01, c02, c11, c12, c22, det), b
+
+    def _grid_scale(self, f: np.ndarray) -> float:
+        """How much the sample grid widens chi2's noise: ``1 + (|f| h / 2)^2 max(1 / sigma^2)``.
+
+        The true point lies up to about half a spacing ``h`` from a sample; there, the force's lever
+        arm is off by that much and each joint's torque by up to ``|f| h / 2``: a model error that
+        adds to the noise.
+        """
+        return 1.0 + float(f @ f) * self._grid_term
+
+    def _cone(self, f: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """``f`` projected onto the friction cone around ``-n`` (one force, joint frame)."""
+        fn = -float(f @ n)
+        ft = f + fn * n
+        tn = float(np.sqrt(ft @ ft))
+        mu = self.friction
+        if tn <= mu * fn:
+            return f
+        d = (mu * ft / max(tn, 1e-300) - n) / np.sqrt(1.0 + mu * mu)
+        out: np.ndarray = max(float(f @ d), 0.0) * d
+        return out
+
+    def locate(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None) -> ContactEstimate:
+        """The contact at configuration ``q`` [rad] that explains ``tau_ext`` [N m].
+
+        Args:
+            q: joint angles (``nv``).
+            tau_ext: the external joint torque (``nv``), e.g. the momentum observer's residual.
+            near: a previous "located" estimate: search only the samples of its link within
+                ``track_radius`` of it that face its force (the per-tick path). Where the
+                well-fitting points reach the neighbourhood's edge, the best force leaves the cone,
+                or the local fit is not "located", the full search runs.
+
+        Returns:
+            A :class:`ContactEstimate`; a non-finite input gives status "fault", never NaN.
+
+        Raises:
+            ShapeError: ``q`` or ``tau_ext`` of the wrong shape.
+        """
+        n = self.robot.nv
+        qa, ta = V.as_float_array(q, "q"), V.as_float_array(tau_ext, "tau_ext")
+        if qa.shape != (n,):
+            raise ShapeError("q", f"({n},)", qa.shape)
+        if ta.shape != (n,):
+            raise ShapeError("tau_ext", f"({n},)", ta.shape)
+        if not (np.isfinite(qa.sum()) and np.isfinite(ta.sum())):
+            return ContactEstimate(ContactStatus.FAULT, message="q or tau_ext has NaN or infinite entries")
+        tau_s = self._sqrt_w * ta
+        tau_w = float(tau_s @ tau_s)
+        if tau_w <= self._detect:
+            return ContactEstimate(
+                ContactStatus.NO_CONTACT,
+                chi2=tau_w,
+                residual=float(np.sqrt(ta @ ta)),
+                message=f"tau_ext within the noise (chi2 {tau_w:.3g} <= {self._detect:.3g})",
+            )
+        pin.computeJointJacobians(self._model, self._data, self.robot.configuration(qa))
+        if near is not None and near.located and near.force_W is not None and 0 <= near.sample < self.size:
+            est = self._track(near, ta, tau_s, tau_w)
+            if est is not None:
+                return est
+        terms = {j: self._joint_terms(j, tau_s) for j in self._joints}
+        parts = [self._fit(slice(*self._ranges[j]), terms[j][1], terms[j][2], tau_w) for j in self._joints]
+        chi = np.concatenate([c for c, _ in parts])
+        f = np.concatenate([x for _, x in parts])
+        best = int(np.argmin(chi))
+        scale = self._grid_scale(f[best])
+        good = np.flatnonzero(chi <= chi[best] + self.margin * scale)
+        p_W = self._world(good)
+        spread = float(np.sqrt(np.max(np.sum((p_W - self._world(np.array([best]))) ** 2, axis=1))))
+        names = sorted({self.links[int(k)] for k in self.link_of[good]})
+        hidden = good[~self._observable[good]]  # well-fitting samples on links torques cannot place a contact on
+        unobservable = int(hidden[np.argmin(chi[hidden])]) if hidden.size else None
+        J = terms[int(self._joint_of[best])][0]
+        return self._estimate(best, float(chi[best]), f[best], spread, names, ta, J, scale, unobservable)
+
+    def _world(self, idx: np.ndarray) -> np.ndarray:
+        """World positions [m] of samples ``idx`` (kinematics at the last q)."""
+        out = np.empty((len(idx), 3))
+        oMi = self._data.oMi
+        for j in np.unique(self._joint_of[idx]):
+            sel = self._joint_of[idx] == j
+            X = oMi[int(j)]
+            out[sel] = self.points_J[idx[sel]] @ X.rotation.T + X.translation
+        return out
+
+    def _track(self, near: ContactEstimate, tau: np.ndarray, tau_s: np.ndarray, tau_w: float) -> ContactEstimate | None:
+        """The warm-started search around ``near``; None where the full search must run."""
+        idx, mono, m, normals, points = self._neighbourhood(near.sample)
+        joint = int(self._joint_of[near.sample])
+        assert near.force_W is not None
+        facing = normals @ (self._data.oMi[joint].rotation.T @ near.force_W) < 0.0  # pushes into the surface
+        J, coef, h = self._joint_terms(joint, tau_s)
+        chi, (c00, c01, c02, c11, c12, c22, det), b = self._fit_free(mono, m, coef, h, tau_w)
+        chi = np.where(facing, chi, np.inf)
+        k = int(np.argmin(chi))
+        if not facing[k]:
+            return None
+        b0, b1, b2 = b[k]
+        adj = ((c00[k], c01[k], c02[k]), (c01[k], c11[k], c12[k]), (c02[k], c12[k], c22[k]))
+        f = np.array([a0 * b0 + a1 * b1 + a2 * b2 for a0, a1, a2 in adj]) / det[k]  # G^{-1} b
+        if self._cone(f, normals[k]) is not f:
+            return None  # the best force leaves the cone: let the constrained search decide
+        scale = self._grid_scale(f)
+        d = points[chi <= chi[k] + self.margin * scale] - points[k]  # one joint: its frame will do
+        spread = float(np.sqrt(np.max(np.einsum("si,si->s", d, d))))
+        if spread > 0.8 * self.track_radius:
+            return None  # the well-fitting set reaches the neighbourhood's edge
+        best = int(idx[k])
+        est = self._estimate(best, float(chi[k]), f, spread, [self.links[int(self.link_of[best])]], tau, J, scale)
+        return est if est.located else None
+
+    def _neighbourhood(self, sample: int) -> tuple[np.ndarray, ...]:
+        """Samples of ``sample``'s link within ``track_radius`` of it: indices, monomials, normals, points (cached)."""
+        out = self._near_cache.get(sample)
+        if out is None:
+            li = int(self.link_of[sample])
+            ids = self._trees[li].query_ball_point(self.points_J[sample], self.track_radius)
+            idx = np.sort(self._members[li][np.asarray(ids, dtype=int)])
+            out = (idx, self._mono[idx], self._m[idx], self.normals_J[idx], self.points_J[idx])
+            self._near_cache[sample] = out
+        return out
+
+    def _estimate(
+        self,
+        s: int,
+        fit: float,
+        f_J: np.ndarray,
+        spread: float,
+        names: list[str],
+        tau: np.ndarray,
+        J: np.ndarray,
+        scale: float,
+        unobservable: int | None = None,
+    ) -> ContactEstimate:
+        """The estimate of best sample ``s`` (force ``f_J`` in its joint frame), judged by rank, fit and spread.
+
+        ``unobservable``: the best well-fitting sample on a link with fewer than 5 independent
+        joints before it, if any: then the contact may be there, and cannot be placed.
+        """
+        li = int(self.link_of[s])
+        link = self.links[li]
+        joint = int(self._joint_of[s])
+        p_J = self.points_J[s]
+        x, y, z = p_J
+        u, v, w = f_J
+        e = tau - f_J @ J[:3] - np.array([y * w - z * v, z * u - x * w, x * v - y * u]) @ J[3:]  # tau - J_P^T f
+        common: dict[str, Any] = {
+            "residual": float(np.sqrt(e @ e)),
+            "chi2": fit,
+            "spread": spread,
+            "sample": s,
+        }
+        if unobservable is None and self._rank[joint] < 5:
+            unobservable = s
+        if unobservable is not None:
+            hidden = self.links[int(self.link_of[unobservable])]
+            rank = self._rank[int(self._joint_of[unobservable])]
+            others = [name for name in names if name != hidden]
+            return ContactEstimate(
+                ContactStatus.UNOBSERVABLE,
+                frame=hidden,
+                message=(
+                    f"{hidden} has {rank} independent joints before it: a force at a surface point has 5 "
+                    "unknowns, so a family of points fits; torques alone cannot place it"
+                    + (f" (points on {others} fit as well)" if others else "")
+                ),
+                **common,
+            )
+        if fit > (self._consistent + self.margin) * scale:
+            return ContactEstimate(
+                ContactStatus.INCONSISTENT,
+                message=(
+                    f"no pushing force at one surface point fits (chi2 {fit:.3g}): several contacts, a "
+                    "moment, a contact off the modelled surface, or noise above torque_noise"
+                ),
+                **common,
+            )
+        if spread > self.tolerance:
+            return ContactEstimate(
+                ContactStatus.AMBIGUOUS,
+                frame=link if len(names) == 1 else None,
+                message=f"points {spread:.3g} m apart on {names} fit within the noise",
+                **common,
+            )
+        X_WJ = self._data.oMi[joint]
+        X_JL = self._model.frames[self.surfaces.link_frame[li]].placement
+        R = X_WJ.rotation
+        return ContactEstimate(
+            ContactStatus.LOCATED,
+            frame=link,
+            p_W=R @ p_J + X_WJ.translation,
+            p_LP=X_JL.actInv(p_J),
+            normal_W=R @ self.normals_J[s],
+            force_W=R @ f_J,
+            message="located",
+            **common,
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"ContactLocalizer({self.robot.name!r}, links={list(self.links)}, samples={self.size}, "
+            f"spacing={self.surfaces.spacing:g} m)"
+        )

@@ -1,0 +1,223 @@
+"""ContactLocalizer on synthetic contacts: tau_ext = J_P^T f + noise at known points of links 3..7
+of the Panda and the xArm7, forces pushing into the surface; what it locates, how far off, and what
+it refuses to locate."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from multipoint_ctrl import InputError, ShapeError
+from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer, ContactStatus
+from multipoint_ctrl.kinematics.link_surface import sample_link_surfaces
+
+PANDA_COLLISION = robots.urdf_path("panda").with_name("panda_collision.urdf")
+#: The noise on tau_ext [N m], per joint: a real arm's joint torque sensing is 0.1-0.5 N m; the
+#: momentum observer at K_O = 250 /s passes about a third of white sensor noise, so 0.2 N m on
+#: tau_ext stands for 0.6 N m of sensor noise.
+SIGMA = 0.2
+FORCE = (20.0, 40.0)  # [N], the contact force's magnitude, uniform
+MU_TRUE = 0.3  # the force within this friction cone around the inward normal, uniform in solid angle
+ARMS = {
+    "panda": {"collision_urdf": PANDA_COLLISION, "prefix": "panda_link", "contacts": 600},
+    "xarm7": {"collision_urdf": None, "prefix": "link", "contacts": 1500},
+}
+#: What the seeded contacts below gave (errors of the "located" estimates [m], the located share of
+#: contacts on links 5..7): the regression bounds are 1.25 x these, so 50 % more error fails.
+MEASURED = {
+    "panda": {"median": 0.0083, "p90": 0.0190, "located": 0.271},
+    "xarm7": {"median": 0.0110, "p90": 0.0303, "located": 0.221},
+}
+
+
+@pytest.fixture(scope="module")
+def arms():
+    out = {}
+    for name, spec in ARMS.items():
+        robot = robots.load(name)
+        loc = ContactLocalizer(robot, collision_urdf=spec["collision_urdf"], torque_noise=SIGMA)
+        out[name] = (robot, loc)
+    return out
+
+
+def synthetic_contacts(robot, collision_urdf, links, count, sigma, seed):
+    """``count`` contacts: a random configuration near the arm's home, a point drawn on the surface
+    of a random link of ``links`` (off the localizer's grid: unthinned samples of another seed), a
+    pushing force; ``tau = J_P^T f + N(0, sigma^2)`` with ``J_P`` from RobotModel.point_jacobian.
+
+    Yields ``(q, tau, link, p_W, f_W)``.
+    """
+    truth = sample_link_surfaces(robot, collision_urdf=collision_urdf, links=links, seed=seed + 1, thin=False)
+    rng = np.random.default_rng(seed)
+    q_home = np.array(robots.ARMS[robot.name].q_home)
+    frames = {link: robot.frame_id(link) for link in links}
+    for _ in range(count):
+        q = q_home + rng.uniform(-0.4, 0.4, robot.nq)
+        link = links[rng.integers(len(links))]
+        i = rng.choice(truth.of_link(link))
+        robot.update(q)
+        joint = truth.link_joint[truth.links.index(link)]
+        X_WJ = robot.data.oMi[joint]
+        p_W = X_WJ.act(truth.points_J[i])
+        n_W = X_WJ.rotation @ truth.normals_J[i]
+        e = np.cross(n_W, rng.normal(size=3))
+        e /= np.linalg.norm(e)
+        tilt = math.atan(MU_TRUE) * math.sqrt(rng.uniform())
+        f_W = rng.uniform(*FORCE) * (-math.cos(tilt) * n_W + math.sin(tilt) * e)
+        J_P = robot.point_jacobian(frames[link], p_W)[:3]
+        yield q, J_P.T @ f_W + rng.normal(0.0, sigma, robot.nv), link, p_W, f_W
+
+
+def score(name, robot, loc, count, sigma=SIGMA, seed=11):
+    spec = ARMS[name]
+    links = [f"{spec['prefix']}{k}" for k in range(3, 8)]
+    rows = []
+    for q, tau, link, p_W, _ in synthetic_contacts(robot, spec["collision_urdf"], links, count, sigma, seed):
+        est = loc.locate(q, tau)
+        err = float(np.linalg.norm(est.p_W - p_W)) if est.located else math.nan
+        rows.append((int(link.removeprefix(spec["prefix"])), est, err))
+    return rows
+
+
+@pytest.fixture(scope="module")
+def scores(arms):
+    return {name: score(name, *arms[name], ARMS[name]["contacts"]) for name in ARMS}
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_located_contacts_are_within_2_cm_median_5_cm_p90(scores, name):
+    rows = scores[name]
+    located = [(k, est, err) for k, est, err in rows if est.located]
+    errors = np.array([err for _, _, err in located])
+    assert len(errors) >= 50
+    median, p90 = float(np.median(errors)), float(np.percentile(errors, 90))
+    distal = [est for k, est, _ in rows if k >= 5]
+    share = sum(e.located for e in distal) / len(distal)
+    print(
+        f"{name}: {len(rows)} contacts on links 3..7, {len(errors)} located: error median {100 * median:.2f} cm, "
+        f"p90 {100 * p90:.2f} cm, max {100 * errors.max():.2f} cm; located {share:.1%} of those on links 5..7; "
+        + ", ".join(
+            f"link {k}: " + "/".join(f"{sum(e.status is s for kk, e, _ in rows if kk == k)}" for s in ContactStatus)
+            for k in range(3, 8)
+        )
+        + " (" + "/".join(s.value for s in ContactStatus) + ")"
+    )  # fmt: skip
+    assert median <= 0.02 and p90 <= 0.05
+    m = MEASURED[name]
+    assert median <= 1.25 * m["median"] and p90 <= 1.25 * m["p90"]  # 50 % more error fails
+    assert share >= 0.8 * m["located"]
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_links_with_fewer_than_5_joints_before_them_are_never_located(scores, arms, name):
+    """Links 3 and 4 (3 and 4 joints before them): a force at a surface point has 5 unknowns."""
+    _, loc = arms[name]
+    prefix = ARMS[name]["prefix"]
+    assert not loc.observable(f"{prefix}3") and not loc.observable(f"{prefix}4")
+    assert loc.observable(f"{prefix}5") and loc.observable(f"{prefix}7")
+    near_base = [est for k, est, _ in scores[name] if k <= 4]
+    assert not any(est.located for est in near_base)
+    unobservable = [est for est in near_base if est.status is ContactStatus.UNOBSERVABLE]
+    assert len(unobservable) > 0.5 * len(near_base)
+    for est in unobservable:
+        assert est.p_W is None and est.force_W is None and est.frame is not None
+        assert "independent joints before it" in est.message
+
+
+def test_a_clear_push_on_link_3_is_unobservable_not_a_guess(arms):
+    robot, loc = arms["panda"]
+    q = robots.PANDA_Q_READY
+    robot.update(q)
+    fid = robot.frame_id("panda_link3")
+    R, p = robot.frame_pose(fid)
+    p_W = p + R @ np.array([0.0, 0.0, -0.05]) + np.array([0.09, 0.0, 0.0])
+    tau = robot.point_jacobian(fid, p_W)[:3].T @ np.array([-40.0, 0.0, 0.0])
+    est = loc.locate(q, tau)
+    assert est.status is ContactStatus.UNOBSERVABLE
+    assert est.frame in ("panda_link3", "panda_link2", "panda_link1")
+    assert est.p_W is None and est.force_W is None
+    assert np.all(np.abs(tau[3:]) < 1e-12)  # a contact on link 3 moves no joint after it
+
+
+def test_noise_alone_is_no_contact_and_a_nan_is_a_fault(arms, rng):
+    robot, loc = arms["panda"]
+    q = robots.PANDA_Q_READY
+    assert loc.locate(q, rng.normal(0.0, SIGMA, 7)).status is ContactStatus.NO_CONTACT
+    bad = np.zeros(7)
+    bad[2] = math.nan
+    est = loc.locate(q, bad)
+    assert est.status is ContactStatus.FAULT and est.p_W is None
+    assert loc.locate(bad, np.ones(7)).status is ContactStatus.FAULT
+
+
+def test_a_pure_moment_is_inconsistent(arms):
+    """A moment on the hand is no force at a point: no point fits."""
+    robot, loc = arms["panda"]
+    q = robots.PANDA_Q_READY
+    robot.update(q)
+    J = robot.frame_jacobian(robot.frame_id("panda_link7"))
+    est = loc.locate(q, J[3:].T @ np.array([0.0, 0.0, 5.0]) + J[3:].T @ np.array([4.0, 0.0, 0.0]))
+    assert est.status is ContactStatus.INCONSISTENT and est.p_W is None
+
+
+def test_a_located_estimate_is_consistent(arms):
+    """The point is on the link, the force pushes in, J_P^T f reproduces tau, p_LP is p_W in the link's frame."""
+    robot, loc = arms["panda"]
+    found = 0
+    for q, tau, _link, _p, _f in synthetic_contacts(
+        robot, PANDA_COLLISION, ["panda_link6", "panda_link7"], 40, 0.0, seed=5
+    ):
+        est = loc.locate(q, tau)
+        if not est.located:
+            continue
+        found += 1
+        robot.update(q)
+        fid = robot.frame_id(est.frame)
+        R, p = robot.frame_pose(fid)
+        assert np.allclose(p + R @ est.p_LP, est.p_W)
+        assert est.force_W @ est.normal_W < 0
+        J_P = robot.point_jacobian(fid, est.p_W)[:3]
+        assert np.linalg.norm(tau - J_P.T @ est.force_W) == pytest.approx(est.residual, abs=1e-9)
+        assert est.spread <= loc.tolerance
+    assert found >= 10
+
+
+def test_warm_start_tracks_the_contact_and_falls_back_when_it_moves(arms):
+    robot, loc = arms["panda"]
+    contacts = list(synthetic_contacts(robot, PANDA_COLLISION, ["panda_link7"], 60, SIGMA, seed=21))
+    located = [(q, tau, p) for q, tau, _, p, _ in contacts if loc.locate(q, tau).located]
+    assert len(located) >= 4
+    (q1, tau1, p1), (q2, tau2, p2) = located[0], located[1]
+    first = loc.locate(q1, tau1)
+    again = loc.locate(q1, tau1, near=first)
+    assert again.located and again.sample == first.sample  # the same point, from the neighbourhood
+    assert np.linalg.norm(p2 - p1) > 0.1  # far from the first: the neighbourhood cannot hold it
+    moved = loc.locate(q2, tau2, near=first)
+    assert moved.located and np.linalg.norm(moved.p_W - p2) < 0.05
+    assert moved.sample == loc.locate(q2, tau2).sample
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "words"),
+    [
+        ({"torque_noise": 0.0}, InputError, "torque_noise: expected positive"),
+        ({"torque_noise": [0.1, 0.2]}, ShapeError, "torque_noise"),
+        ({"friction": -1.0}, InputError, "friction"),
+        ({"tolerance": 0.0}, InputError, "tolerance"),
+        ({"links": ["nowhere"]}, KeyError, r"links\[0\]"),
+    ],
+)
+def test_validation(kwargs, error, words):
+    with pytest.raises(error, match=words):
+        ContactLocalizer(robots.load("panda"), collision_urdf=PANDA_COLLISION, **kwargs)
+
+
+def test_inputs_of_the_wrong_shape(arms):
+    _, loc = arms["panda"]
+    with pytest.raises(ShapeError, match=r"tau_ext: expected shape \(7,\)"):
+        loc.locate(robots.PANDA_Q_READY, np.zeros(6))
+    with pytest.raises(InputError, match="robot: expected a RobotModel"):
+        ContactLocalizer("panda")  # type: ignore[arg-type]
