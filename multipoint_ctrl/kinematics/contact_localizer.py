@@ -77,9 +77,8 @@ class ContactLocalizer:
         track_radius: the neighbourhood [m] a warm-started :meth:`locate` searches around ``near``.
 
     Cost: the full search is two small products and some 50 array operations over every sample
-    (Panda, 1 cm: 15 758 samples), a few ms; the warm-started search is a smaller set of
-    operations (no cone projection: samples facing away from the last force are left out, and the
-    cone is checked at the best point) over the ~100 samples of the neighbourhood.
+    (Panda, 1 cm: 15 758 samples), a few ms; the warm-started search is the same over the ~100-200
+    samples of the neighbourhood.
     """
 
     def __init__(
@@ -109,6 +108,8 @@ class ContactLocalizer:
             raise InputError(f"torque_noise: expected positive finite values [N m], got {sigma.tolist()}")
         self.torque_noise = sigma
         self._sqrt_w = 1.0 / sigma
+        # G ~ sum(w) (0.1 m)^2 on a link: a ridge 1e-12 of sum(w) m^2 moves no fit
+        self._ridge = 1e-12 * float(np.sum(self._sqrt_w**2))
         self.friction = V.positive_scalar(friction, "friction")
         self.tolerance = V.positive_scalar(tolerance, "tolerance")
         self.margin = V.positive_scalar(margin, "margin")
@@ -142,6 +143,14 @@ class ContactLocalizer:
             np.array([[3 * a + j for _, j in _ENTRIES] for a, _ in _PAIRS]),
             np.array([[float(a != b)] for a, b in _PAIRS]),
         )
+        # cofactors of a symmetric G from its entries (00, 01, 02, 11, 12, 22): c = g_P g_Q - g_R g_S
+        self._cofactor_index = (
+            np.array([3, 2, 1, 0, 1, 0]),
+            np.array([5, 4, 4, 5, 2, 3]),
+            np.array([4, 1, 2, 2, 0, 1]),
+            np.array([4, 5, 3, 2, 4, 1]),
+        )
+        self._full = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])  # the 3 x 3 matrix from its distinct entries
         self._E = np.hstack([pin.skew(e) for e in np.eye(3)])  # [E_x, E_y, E_z], [p]x = sum_a p_a E_a
         self._grid_term = (surfaces.spacing / 2.0) ** 2 * float(np.max(self._sqrt_w) ** 2)
         self._detect = float(chi2_dist.isf(FALSE_ALARM, n))
@@ -151,6 +160,15 @@ class ContactLocalizer:
         self._members = [np.flatnonzero(self.link_of == li) for li in range(len(self.links))]
         self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
         self._rank = self._generic_ranks()
+        #: How many calls of :meth:`locate` ran the full search and how many the warm-started one alone.
+        self.searches = {"full": 0, "tracked": 0}
+        # joints with at most 2 joints up to them: G is singular there; chi is the torque of the joints after
+        self._after: dict[int, np.ndarray] = {}
+        for j in self._joints:
+            pin.computeJointJacobians(self._model, self._data, self.robot.configuration(self.robot.neutral()))
+            upstream = np.any(pin.getJointJacobian(self._model, self._data, j, pin.LOCAL) != 0.0, axis=0)
+            if upstream.sum() <= 2:
+                self._after[j] = np.flatnonzero(~upstream)
         self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
 
     def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
@@ -190,52 +208,31 @@ class ContactLocalizer:
         H = np.concatenate([Vt, (J[3:].T * self._sqrt_w[:, None]) @ self._E], axis=1)
         gram = H.T @ H
         ai, bj, bi, aj, twice = self._coef_index
-        return J, gram[ai, bj] + twice * gram[bi, aj], (tau_s @ H).reshape(4, 3)
+        coef = gram[ai, bj] + twice * gram[bi, aj]
+        coef[0, [0, 3, 5]] += self._ridge  # keeps G invertible on links with fewer than 3 joints before them
+        return J, coef, (tau_s @ H).reshape(4, 3)
 
-    def _fit(self, sl: slice | np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float) -> tuple[np.ndarray, ...]:
-        """chi2 and the cone-projected force (joint frame) of samples ``sl``."""
-        g = self._mono[sl] @ coef  # G's entries 00, 01, 02, 11, 12, 22
-        b = self._m[sl] @ h
-        n_J = self.normals_J[sl]
-        g00, g01, g02, g11, g12, g22 = g.T
-        eps = 1e-12 * (g00 + g11 + g22)
-        g00, g11, g22 = g00 + eps, g11 + eps, g22 + eps
-        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
-        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
-        det = g00 * c00 + g01 * c01 + g02 * c02
-        b0, b1, b2 = b.T
-        f0 = c00 * b0 + c01 * b1 + c02 * b2
-        f = np.column_stack([f0, c01 * b0 + c11 * b1 + c12 * b2, c02 * b0 + c12 * b1 + c22 * b2])
-        f /= det[:, None]
+    def _fit(
+        self, mono: np.ndarray, m: np.ndarray, n_J: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """chi2 and the cone-projected force (joint frame) of samples (monomials ``mono``, ``m``; normals ``n_J``)."""
+        N = mono.shape[0]
+        g = mono @ coef  # G's entries 00, 01, 02, 11, 12, 22
+        b = m @ h
+        P, Q, R, S = self._cofactor_index
+        cof = g[:, P] * g[:, Q] - g[:, R] * g[:, S]  # adj(G)'s entries, same order
+        det = np.einsum("si,si->s", g[:, :3], cof[:, :3])
+        f = np.einsum("sij,sj->si", cof[:, self._full].reshape(N, 3, 3), b) / det[:, None]  # G^{-1} b
         # friction cone around the inward normal -n: keep f inside, else project it onto the cone
         fn = -np.einsum("si,si->s", f, n_J)
         ft = f + fn[:, None] * n_J
         tn = np.sqrt(np.einsum("si,si->s", ft, ft))
         mu = self.friction
-        d = (mu * ft / np.maximum(tn, 1e-300)[:, None] - n_J) / np.sqrt(1.0 + mu * mu)
+        d = (mu * ft / np.maximum(tn, 1e-300)[:, None] - n_J) * (1.0 / np.sqrt(1.0 + mu * mu))
         along = np.maximum(np.einsum("si,si->s", f, d), 0.0)
         fp = np.where((tn <= mu * fn)[:, None], f, along[:, None] * d)
-        f0, f1, f2 = fp.T
-        quad = g00 * f0 * f0 + g11 * f1 * f1 + g22 * f2 * f2 + 2.0 * (g01 * f0 * f1 + g02 * f0 * f2 + g12 * f1 * f2)
+        quad = np.einsum("si,sij,sj->s", fp, g[:, self._full].reshape(N, 3, 3), fp)
         return tau_w - 2.0 * np.einsum("si,si->s", b, fp) + quad, fp
-
-    def _fit_free(
-        self, mono: np.ndarray, m: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
-        """chi2 of samples of monomials ``mono``, ``m``, the force unconstrained: ``tau^T W tau - b^T G^{-1} b``.
-
-        Also returns ``G``'s cofactors and determinant and ``b``, from which each sample's force is
-        ``f = adj(G) b / det G``.
-        """
-        g = mono @ coef
-        b = m @ h
-        g00, g01, g02, g11, g12, g22 = g.T
-        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
-        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
-        det = g00 * c00 + g01 * c01 + g02 * c02
-        b0, b1, b2 = b.T
-        bGb = c00 * b0 * b0 + c11 * b1 * b1 + c22 * b2 * b2 + 2.0 * (c01 * b0 * b1 + c02 * b0 * b2 + c12 * b1 * b2)
-        return tau_w - bGb / det, (c00, c01, c02, c11, c12, c22, det), b
 
     def _grid_scale(self, f: np.ndarray) -> float:
         """How much the sample grid widens chi2's noise: ``1 + (|f| h / 2)^2 max(1 / sigma^2)``.
@@ -246,18 +243,6 @@ class ContactLocalizer:
         """
         return 1.0 + float(f @ f) * self._grid_term
 
-    def _cone(self, f: np.ndarray, n: np.ndarray) -> np.ndarray:
-        """``f`` projected onto the friction cone around ``-n`` (one force, joint frame)."""
-        fn = -float(f @ n)
-        ft = f + fn * n
-        tn = float(np.sqrt(ft @ ft))
-        mu = self.friction
-        if tn <= mu * fn:
-            return f
-        d = (mu * ft / max(tn, 1e-300) - n) / np.sqrt(1.0 + mu * mu)
-        out: np.ndarray = max(float(f @ d), 0.0) * d
-        return out
-
     def locate(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None) -> ContactEstimate:
         """The contact at configuration ``q`` [rad] that explains ``tau_ext`` [N m].
 
@@ -265,9 +250,10 @@ class ContactLocalizer:
             q: joint angles (``nv``).
             tau_ext: the external joint torque (``nv``), e.g. the momentum observer's residual.
             near: a previous "located" estimate: search only the samples of its link within
-                ``track_radius`` of it that face its force (the per-tick path). Where the
-                well-fitting points reach the neighbourhood's edge, the best force leaves the cone,
-                or the local fit is not "located", the full search runs.
+                ``track_radius`` of it (the per-tick path), by the same criterion. Where the
+                well-fitting points reach the neighbourhood's edge or no point fits consistently,
+                the full search runs; a local answer of "ambiguous" stands (keep passing the last
+                located estimate).
 
         Returns:
             A :class:`ContactEstimate`; a non-finite input gives status "fault", never NaN.
@@ -296,9 +282,19 @@ class ContactLocalizer:
         if near is not None and near.located and near.force_W is not None and 0 <= near.sample < self.size:
             est = self._track(near, ta, tau_s, tau_w)
             if est is not None:
+                self.searches["tracked"] += 1
                 return est
+        self.searches["full"] += 1
         terms = {j: self._joint_terms(j, tau_s) for j in self._joints}
-        parts = [self._fit(slice(*self._ranges[j]), terms[j][1], terms[j][2], tau_w) for j in self._joints]
+        parts = []
+        for j in self._joints:
+            sl = slice(*self._ranges[j])
+            if j in self._after:  # at most 2 joints before: any torque on them fits, the others' is the residual
+                after = self._after[j]
+                k = sl.stop - sl.start
+                parts.append((np.full(k, float(tau_s[after] @ tau_s[after])), np.zeros((k, 3))))
+                continue
+            parts.append(self._fit(self._mono[sl], self._m[sl], self.normals_J[sl], terms[j][1], terms[j][2], tau_w))
         chi = np.concatenate([c for c, _ in parts])
         f = np.concatenate([x for _, x in parts])
         best = int(np.argmin(chi))
@@ -323,30 +319,28 @@ class ContactLocalizer:
         return out
 
     def _track(self, near: ContactEstimate, tau: np.ndarray, tau_s: np.ndarray, tau_w: float) -> ContactEstimate | None:
-        """The warm-started search around ``near``; None where the full search must run."""
+        """The warm-started search around ``near``; None where the full search must run.
+
+        It gives way where the contact may have left the neighbourhood: the best point or a
+        well-fitting one near its edge, or no consistent fit. Otherwise its answer stands, "located"
+        or "ambiguous" (then ``near`` stays the caller's last located estimate).
+        """
         idx, mono, m, normals, points = self._neighbourhood(near.sample)
         joint = int(self._joint_of[near.sample])
-        assert near.force_W is not None
-        facing = normals @ (self._data.oMi[joint].rotation.T @ near.force_W) < 0.0  # pushes into the surface
         J, coef, h = self._joint_terms(joint, tau_s)
-        chi, (c00, c01, c02, c11, c12, c22, det), b = self._fit_free(mono, m, coef, h, tau_w)
-        chi = np.where(facing, chi, np.inf)
+        chi, f = self._fit(mono, m, normals, coef, h, tau_w)
         k = int(np.argmin(chi))
-        if not facing[k]:
+        scale = self._grid_scale(f[k])
+        if chi[k] > (self._consistent + self.margin) * scale:
             return None
-        b0, b1, b2 = b[k]
-        adj = ((c00[k], c01[k], c02[k]), (c01[k], c11[k], c12[k]), (c02[k], c12[k], c22[k]))
-        f = np.array([a0 * b0 + a1 * b1 + a2 * b2 for a0, a1, a2 in adj]) / det[k]  # G^{-1} b
-        if self._cone(f, normals[k]) is not f:
-            return None  # the best force leaves the cone: let the constrained search decide
-        scale = self._grid_scale(f)
-        d = points[chi <= chi[k] + self.margin * scale] - points[k]  # one joint: its frame will do
-        spread = float(np.sqrt(np.max(np.einsum("si,si->s", d, d))))
-        if spread > 0.8 * self.track_radius:
+        good = chi <= chi[k] + self.margin * scale
+        d = points[good] - self.points_J[near.sample]  # one joint: its frame will do
+        if float(np.max(np.einsum("si,si->s", d, d))) > (0.8 * self.track_radius) ** 2:
             return None  # the well-fitting set reaches the neighbourhood's edge
+        d = points[good] - points[k]
+        spread = float(np.sqrt(np.max(np.einsum("si,si->s", d, d))))
         best = int(idx[k])
-        est = self._estimate(best, float(chi[k]), f, spread, [self.links[int(self.link_of[best])]], tau, J, scale)
-        return est if est.located else None
+        return self._estimate(best, float(chi[k]), f[k], spread, [self.links[int(self.link_of[best])]], tau, J, scale)
 
     def _neighbourhood(self, sample: int) -> tuple[np.ndarray, ...]:
         """Samples of ``sample``'s link within ``track_radius`` of it: indices, monomials, normals, points (cached)."""

@@ -221,3 +221,25 @@ def test_inputs_of_the_wrong_shape(arms):
         loc.locate(robots.PANDA_Q_READY, np.zeros(6))
     with pytest.raises(InputError, match="robot: expected a RobotModel"):
         ContactLocalizer("panda")  # type: ignore[arg-type]
+
+
+def test_warm_start_agrees_with_the_full_search_on_a_held_contact(arms):
+    """The same criterion on the neighbourhood: over noise draws of one held contact, the tracked
+    estimate is the full search's wherever the full search locates it."""
+    robot, loc = arms["panda"]
+    contacts = synthetic_contacts(robot, PANDA_COLLISION, ["panda_link7"], 60, 0.0, seed=21)
+    q, tau0 = next((q, tau) for q, tau, *_ in contacts if loc.locate(q, tau).located)
+    first = loc.locate(q, tau0)
+    rng = np.random.default_rng(4)
+    before = dict(loc.searches)
+    located = same = 0
+    for _ in range(40):
+        tau = tau0 + rng.normal(0.0, SIGMA, 7)
+        full, tracked = loc.locate(q, tau), loc.locate(q, tau, near=first)
+        if full.located:
+            located += 1
+            same += tracked.located and tracked.sample == full.sample
+        else:  # the neighbourhood may still locate it, near the held point
+            assert not tracked.located or np.linalg.norm(tracked.p_W - first.p_W) < loc.track_radius
+    assert loc.searches["tracked"] - before["tracked"] >= 30  # the neighbourhood decided most ticks
+    assert located >= 20 and same >= 0.9 * located, (located, same)

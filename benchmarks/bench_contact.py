@@ -1,0 +1,237 @@
+#!/usr/bin/env python
+"""Per-tick cost of contact estimation: the momentum observer's update and the contact localizer.
+
+For each 7-DOF arm (the Panda with example-robot-data's ``panda_collision.urdf``, the xArm7 with
+its meshes' hulls): a contact force of ~30 N held at a point of link 7 or 6 that the localizer
+locates, the arm moving slowly (``q = q_home + 0.05 sin(2 pi 0.5 t)`` rad on every joint), and
+``tau_ext = J_P(q)^T f + N(0, 0.2^2)`` N m at 1 kHz. A tick is ``MomentumObserver.update(q, v,
+tau)`` (gain 250 /s) and ``ContactLocalizer.locate(q, tau_ext, near=last located estimate)``:
+the warm-started search around the last point, the full search where that cannot decide. Timed per
+tick with ``time.perf_counter_ns`` (wall) and ``time.thread_time_ns`` (this thread's CPU: the wall
+time less what other processes took); the inputs are made before each timed call. The full search
+(the detection tick) is timed on its own over seeded random contacts on links 3..7.
+
+Usage::
+
+    python benchmarks/bench_contact.py            # 20,000 ticks per arm
+    python benchmarks/bench_contact.py --quick    # 2,000
+
+Writes ``benchmarks/results/bench_contact.json`` (``--out`` elsewhere) and prints a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import multipoint_ctrl
+from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer
+from multipoint_ctrl.kinematics.link_surface import sample_link_surfaces
+from multipoint_ctrl.kinematics.momentum_observer import MomentumObserver
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+PERIOD = 1e-3  # [s]
+TARGET_P99_US = 200.0  # observer + localizer, p99
+SIGMA = 0.2  # [N m] noise on tau_ext
+GAIN = 250.0  # [1/s]
+ARMS = {
+    "panda": (robots.urdf_path("panda").with_name("panda_collision.urdf"), "panda_link"),
+    "xarm7": (None, "link"),
+}
+
+
+def machine_info() -> dict:
+    """Platform, CPU, versions and the git commit: what the figures depend on."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), None)
+    except OSError:
+        cpu = None
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=HERE, capture_output=True, text=True, timeout=10)
+        commit = head.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {
+        "platform": platform.platform(),
+        "cpu_model": cpu,
+        "cpu_count": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "pinocchio": pin.__version__,
+        "multipoint_ctrl": multipoint_ctrl.__version__,
+        "package_path": str(Path(multipoint_ctrl.__file__).parent),
+        "env": {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")},
+        "git_head": commit,
+    }
+
+
+def stats(ns: list[int]) -> dict:
+    a = np.asarray(ns, dtype=float) / 1e3
+    return {
+        "p50_us": round(float(np.percentile(a, 50)), 1),
+        "p99_us": round(float(np.percentile(a, 99)), 1),
+        "p999_us": round(float(np.percentile(a, 99.9)), 1),
+        "max_us": round(float(a.max()), 1),
+        "mean_us": round(float(a.mean()), 1),
+    }
+
+
+def located_contact(robot, loc, collision_urdf, prefix, rng):
+    """A point of link 7 (or 6) and a force there that the localizer locates at ``q_home``."""
+    q = np.array(robots.ARMS[robot.name].q_home)
+    for link in (f"{prefix}7", f"{prefix}6"):
+        surf = sample_link_surfaces(robot, collision_urdf=collision_urdf, links=[link], seed=3, thin=False)
+        fid, joint = robot.frame_id(link), surf.link_joint[0]
+        for _ in range(200):
+            i = int(rng.integers(surf.size))
+            robot.update(q)
+            X = robot.data.oMi[joint]
+            p_W, n_W = X.act(surf.points_J[i]), X.rotation @ surf.normals_J[i]
+            t = np.cross(n_W, rng.normal(size=3))
+            f_W = -30.0 * n_W + 8.0 * t / np.linalg.norm(t)
+            est = loc.locate(q, robot.point_jacobian(fid, p_W)[:3].T @ f_W)
+            if est.located:
+                p_JP = surf.points_J[i]
+                return link, fid, joint, p_JP, f_W, est
+    raise RuntimeError(f"{robot.name}: no located contact found")
+
+
+def run_arm(name: str, ticks: int) -> dict:
+    collision_urdf, prefix = ARMS[name]
+    robot = robots.load(name)
+    t0 = time.perf_counter()
+    loc = ContactLocalizer(robot, collision_urdf=collision_urdf, torque_noise=SIGMA)
+    build_s = time.perf_counter() - t0
+    obs = MomentumObserver(robot, GAIN, period=PERIOD)
+    rng = np.random.default_rng(7)
+    link, fid, joint, p_JP, f_W, est = located_contact(robot, loc, collision_urdf, prefix, rng)
+    q_home = np.array(robots.ARMS[name].q_home)
+    inputs = []
+    for k in range(ticks):
+        s = 0.05 * np.sin(2 * np.pi * 0.5 * k * PERIOD)
+        q = q_home + s
+        v = np.full(robot.nv, 0.05 * np.pi * np.cos(2 * np.pi * 0.5 * k * PERIOD))
+        robot.update(q)
+        p_W = robot.data.oMi[joint].act(p_JP)
+        tau_ext = robot.point_jacobian(fid, p_W)[:3].T @ f_W + rng.normal(0.0, SIGMA, robot.nv)
+        inputs.append((q, v, robot.gravity(q) + rng.normal(0.0, 0.1, robot.nv), tau_ext, p_W))
+    for q, v, u, tau, _ in inputs[:200]:  # warm-up
+        obs.update(q, v, u)
+        loc.locate(q, tau, near=est)
+    obs.reset()
+    loc.searches.update(full=0, tracked=0)
+    gc.collect()
+    gc.freeze()
+    wall, cpu, wall_obs, wall_loc = [], [], [], []
+    status: dict[str, int] = {}
+    errors = []
+    near = est
+    pc, tt = time.perf_counter_ns, time.thread_time_ns
+    for q, v, u, tau, p_W in inputs:
+        w0, c0 = pc(), tt()
+        obs.update(q, v, u)
+        w1 = pc()
+        e = loc.locate(q, tau, near=near)
+        w2, c2 = pc(), tt()
+        wall.append(w2 - w0)
+        cpu.append(c2 - c0)
+        wall_obs.append(w1 - w0)
+        wall_loc.append(w2 - w1)
+        status[e.status.value] = status.get(e.status.value, 0) + 1
+        if e.located:
+            near = e
+            errors.append(float(np.linalg.norm(e.p_W - p_W)))
+    gc.unfreeze()
+    # the full search alone (a detection tick): seeded contacts on links 3..7
+    full = []
+    truth = sample_link_surfaces(
+        robot, collision_urdf=collision_urdf, links=[f"{prefix}{k}" for k in range(3, 8)], seed=5, thin=False
+    )
+    for _ in range(300):
+        q = q_home + rng.uniform(-0.4, 0.4, robot.nv)
+        i = int(rng.integers(truth.size))
+        li = int(truth.link_of[i])
+        robot.update(q)
+        X = robot.data.oMi[truth.link_joint[li]]
+        p_W = X.act(truth.points_J[i])
+        f = -25.0 * (X.rotation @ truth.normals_J[i])
+        tau = robot.point_jacobian(robot.frame_id(truth.links[li]), p_W)[:3].T @ f + rng.normal(0, SIGMA, robot.nv)
+        w0 = pc()
+        loc.locate(q, tau)
+        full.append(pc() - w0)
+    total = stats(wall)
+    return {
+        "contact": {
+            "link": link,
+            "force_N": round(float(np.linalg.norm(f_W)), 2),
+            "p_link_joint_frame_m": p_JP.tolist(),
+        },
+        "samples": loc.size,
+        "build_s": round(build_s, 3),
+        "tick_wall": total,
+        "tick_thread_cpu": stats(cpu),
+        "observer_wall": stats(wall_obs),
+        "localizer_wall": stats(wall_loc),
+        "full_search_wall": stats(full),
+        "searches": dict(loc.searches),
+        "statuses": status,
+        "tracking_error_m": {
+            "median": round(float(np.median(errors)), 4) if errors else None,
+            "p90": round(float(np.percentile(errors, 90)), 4) if errors else None,
+        },
+        "meets_target": total["p99_us"] <= TARGET_P99_US,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="2,000 ticks per arm")
+    parser.add_argument("--out", type=Path, default=RESULTS / "bench_contact.json")
+    args = parser.parse_args()
+    ticks = 2000 if args.quick else 20000
+    result = {
+        "benchmark": "bench_contact",
+        "command": "python benchmarks/bench_contact.py" + (" --quick" if args.quick else ""),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "machine": machine_info(),
+        "settings": {
+            "ticks_per_arm": ticks,
+            "period_s": PERIOD,
+            "observer_gain_per_s": GAIN,
+            "torque_noise_Nm": SIGMA,
+            "spacing_m": 0.01,
+            "target_p99_us": TARGET_P99_US,
+        },
+        "arms": {name: run_arm(name, ticks) for name in ARMS},
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
+    for name, r in result["arms"].items():
+        t, c, o, lz, fs = (
+            r[k] for k in ("tick_wall", "tick_thread_cpu", "observer_wall", "localizer_wall", "full_search_wall")
+        )
+        head = f"{name} ({r['samples']} samples, contact on {r['contact']['link']})"
+        print(
+            f"{head}: tick p50/p99 {t['p50_us']}/{t['p99_us']} us wall, {c['p50_us']}/{c['p99_us']} us thread CPU "
+            f"(observer {o['p50_us']}/{o['p99_us']}, localizer {lz['p50_us']}/{lz['p99_us']}); full search p50/p99 "
+            f"{fs['p50_us'] / 1e3:.2f}/{fs['p99_us'] / 1e3:.2f} ms; searches {r['searches']}; statuses "
+            f"{r['statuses']}; target p99 <= {TARGET_P99_US:.0f} us: {'met' if r['meets_target'] else 'NOT met'}"
+        )
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
