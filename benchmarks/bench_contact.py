@@ -11,6 +11,9 @@ tick with ``time.perf_counter_ns`` (wall) and ``time.thread_time_ns`` (this thre
 time less what other processes took); the inputs are made before each timed call. The full search
 (the detection tick) is timed on its own over seeded random contacts on links 3..7.
 
+An accuracy sweep follows: the localizer's full search over seeded contacts on links 3..7 (the
+tests' set-up: 20-40 N within a 0.3 friction cone) at torque noise 0.05-0.5 N m.
+
 Usage::
 
     python benchmarks/bench_contact.py            # 20,000 ticks per arm
@@ -46,6 +49,7 @@ PERIOD = 1e-3  # [s]
 TARGET_P99_US = 200.0  # observer + localizer, p99
 SIGMA = 0.2  # [N m] noise on tau_ext
 GAIN = 250.0  # [1/s]
+NOISE_LEVELS = (0.05, 0.1, 0.2, 0.3, 0.5)  # [N m], the accuracy sweep
 ARMS = {
     "panda": (robots.urdf_path("panda").with_name("panda_collision.urdf"), "panda_link"),
     "xarm7": (None, "link"),
@@ -196,10 +200,59 @@ def run_arm(name: str, ticks: int) -> dict:
     }
 
 
+def synthetic_contact(robot, truth, q_home, rng, sigma):
+    """A random configuration near home, a point of ``truth``'s surface samples, a 20-40 N force
+    within a 0.3 friction cone around the inward normal: ``(q, tau_ext, p_W, link)``."""
+    q = q_home + rng.uniform(-0.4, 0.4, robot.nv)
+    i = int(rng.integers(truth.size))
+    li = int(truth.link_of[i])
+    robot.update(q)
+    X = robot.data.oMi[truth.link_joint[li]]
+    p_W, n_W = X.act(truth.points_J[i]), X.rotation @ truth.normals_J[i]
+    e = np.cross(n_W, rng.normal(size=3))
+    tilt = np.arctan(0.3) * np.sqrt(rng.uniform())
+    f = rng.uniform(20.0, 40.0) * (-np.cos(tilt) * n_W + np.sin(tilt) * e / np.linalg.norm(e))
+    J_P = robot.point_jacobian(robot.frame_id(truth.links[li]), p_W)[:3]
+    return q, J_P.T @ f + rng.normal(0.0, sigma, robot.nv), p_W, truth.links[li]
+
+
+def accuracy(name: str, contacts: int, noise: tuple[float, ...]) -> dict:
+    """Localisation over seeded contacts on links 3..7 at each torque noise level (the tests' set-up)."""
+    collision_urdf, prefix = ARMS[name]
+    robot = robots.load(name)
+    links = [f"{prefix}{k}" for k in range(3, 8)]
+    truth = sample_link_surfaces(robot, collision_urdf=collision_urdf, links=links, seed=12, thin=False)
+    q_home = np.array(robots.ARMS[name].q_home)
+    out = {}
+    for sigma in noise:
+        loc = ContactLocalizer(robot, collision_urdf=collision_urdf, torque_noise=sigma)
+        rng = np.random.default_rng(11)
+        errors, by_link = [], {k: {} for k in range(3, 8)}
+        for _ in range(contacts):
+            q, tau, p_W, link = synthetic_contact(robot, truth, q_home, rng, sigma)
+            est = loc.locate(q, tau)
+            counts = by_link[int(link.removeprefix(prefix))]
+            counts[est.status.value] = counts.get(est.status.value, 0) + 1
+            if est.located:
+                errors.append(float(np.linalg.norm(est.p_W - p_W)))
+        distal = sum(sum(by_link[k].values()) for k in (5, 6, 7))
+        located = sum(by_link[k].get("located", 0) for k in (5, 6, 7))
+        out[f"{sigma:g}"] = {
+            "located": len(errors),
+            "located_share_links_5_7": round(located / max(distal, 1), 3),
+            "error_median_m": round(float(np.median(errors)), 4) if errors else None,
+            "error_p90_m": round(float(np.percentile(errors, 90)), 4) if errors else None,
+            "error_max_m": round(float(np.max(errors)), 4) if errors else None,
+            "statuses_by_link": {str(k): v for k, v in by_link.items()},
+        }
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2,000 ticks per arm")
     parser.add_argument("--out", type=Path, default=RESULTS / "bench_contact.json")
+    parser.add_argument("--no-accuracy", action="store_true", help="skip the accuracy sweep over noise levels")
     args = parser.parse_args()
     ticks = 2000 if args.quick else 20000
     result = {
@@ -217,6 +270,14 @@ def main() -> None:
         },
         "arms": {name: run_arm(name, ticks) for name in ARMS},
     }
+    if not args.no_accuracy:
+        contacts = 150 if args.quick else 600
+        result["accuracy"] = {
+            "contacts_per_level": contacts,
+            "force_N": [20.0, 40.0],
+            "friction_cone_true": 0.3,
+            "arms": {name: accuracy(name, contacts, NOISE_LEVELS) for name in ARMS},
+        }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     for name, r in result["arms"].items():
@@ -230,6 +291,14 @@ def main() -> None:
             f"{fs['p50_us'] / 1e3:.2f}/{fs['p99_us'] / 1e3:.2f} ms; searches {r['searches']}; statuses "
             f"{r['statuses']}; target p99 <= {TARGET_P99_US:.0f} us: {'met' if r['meets_target'] else 'NOT met'}"
         )
+    for name, levels in result.get("accuracy", {}).get("arms", {}).items():
+        for sigma, a in levels.items():
+            med, p90 = a["error_median_m"], a["error_p90_m"]
+            errs = "-" if med is None else f"{100 * med:.2f}/{100 * p90:.2f} cm"
+            print(
+                f"{name} noise {sigma} N m: {a['located']} located, median/p90 {errs}, "
+                f"{a['located_share_links_5_7']:.0%} of contacts on links 5..7 located"
+            )
     print(f"wrote {args.out}")
 
 

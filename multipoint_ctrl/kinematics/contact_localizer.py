@@ -92,7 +92,7 @@ class ContactLocalizer:
         friction: float = 1.0,
         tolerance: float = 0.05,
         margin: float = 9.21,
-        track_radius: float = 0.08,
+        track_radius: float = 0.07,
     ) -> None:
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
@@ -108,8 +108,6 @@ class ContactLocalizer:
             raise InputError(f"torque_noise: expected positive finite values [N m], got {sigma.tolist()}")
         self.torque_noise = sigma
         self._sqrt_w = 1.0 / sigma
-        # G ~ sum(w) (0.1 m)^2 on a link: a ridge 1e-12 of sum(w) m^2 moves no fit
-        self._ridge = 1e-12 * float(np.sum(self._sqrt_w**2))
         self.friction = V.positive_scalar(friction, "friction")
         self.tolerance = V.positive_scalar(tolerance, "tolerance")
         self.margin = V.positive_scalar(margin, "margin")
@@ -132,6 +130,28 @@ class ContactLocalizer:
         self._joints = sorted({int(j) for j in surfaces.link_joint})
         bounds = np.searchsorted(self._joint_of, [*self._joints, self._joints[-1] + 1])
         self._ranges = {j: (int(bounds[k]), int(bounds[k + 1])) for k, j in enumerate(self._joints)}
+        self._build_maps()
+        self._grid_term = (surfaces.spacing / 2.0) ** 2 * float(np.max(self._sqrt_w) ** 2)
+        self._detect = float(chi2_dist.isf(FALSE_ALARM, n))
+        # the residual of a point force at a given point has n - 3 degrees of freedom (fewer at the best)
+        self._consistent = float(chi2_dist.isf(FALSE_ALARM, max(n - 3, 1)))
+        self._trees = [cKDTree(self.points_J[self.link_of == li]) for li in range(len(self.links))]
+        self._members = [np.flatnonzero(self.link_of == li) for li in range(len(self.links))]
+        self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
+        self._rank = self._generic_ranks()
+        #: How many calls of :meth:`locate` ran the full search and how many the warm-started one alone.
+        self.searches = {"full": 0, "tracked": 0}
+        # joints with at most 2 joints up to them: G is singular there; chi is the torque of the joints after
+        self._after: dict[int, np.ndarray] = {}
+        pin.computeJointJacobians(self._model, self._data, self.robot.configuration(self.robot.neutral()))
+        for j in self._joints:
+            upstream = np.any(pin.getJointJacobian(self._model, self._data, j, pin.LOCAL) != 0.0, axis=0)
+            if upstream.sum() <= 2:
+                self._after[j] = np.flatnonzero(~upstream)
+        self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
+
+    def _build_maps(self) -> None:
+        """The per-sample monomials and the constant maps that make ``G(p)``, ``b(p)`` and ``adj G``."""
         m = np.column_stack([np.ones(self.size), self.points_J])  # (1, p)
         self._m = m
         self._mono = np.column_stack([m[:, a] * m[:, b] for a, b in _PAIRS])  # (N, 10)
@@ -151,25 +171,18 @@ class ContactLocalizer:
             np.array([4, 5, 3, 2, 4, 1]),
         )
         self._full = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])  # the 3 x 3 matrix from its distinct entries
-        self._E = np.hstack([pin.skew(e) for e in np.eye(3)])  # [E_x, E_y, E_z], [p]x = sum_a p_a E_a
-        self._grid_term = (surfaces.spacing / 2.0) ** 2 * float(np.max(self._sqrt_w) ** 2)
-        self._detect = float(chi2_dist.isf(FALSE_ALARM, n))
-        # the residual of a point force at a given point has n - 3 degrees of freedom (fewer at the best)
-        self._consistent = float(chi2_dist.isf(FALSE_ALARM, max(n - 3, 1)))
-        self._trees = [cKDTree(self.points_J[self.link_of == li]) for li in range(len(self.links))]
-        self._members = [np.flatnonzero(self.link_of == li) for li in range(len(self.links))]
-        self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
-        self._rank = self._generic_ranks()
-        #: How many calls of :meth:`locate` ran the full search and how many the warm-started one alone.
-        self.searches = {"full": 0, "tracked": 0}
-        # joints with at most 2 joints up to them: G is singular there; chi is the torque of the joints after
-        self._after: dict[int, np.ndarray] = {}
-        for j in self._joints:
-            pin.computeJointJacobians(self._model, self._data, self.robot.configuration(self.robot.neutral()))
-            upstream = np.any(pin.getJointJacobian(self._model, self._data, j, pin.LOCAL) != 0.0, axis=0)
-            if upstream.sum() <= 2:
-                self._after[j] = np.flatnonzero(~upstream)
-        self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
+        B = np.zeros((6, 12))  # J^T B = [J_v^T, J_w^T E_x, J_w^T E_y, J_w^T E_z], [p]x = sum_a p_a E_a
+        B[:3, :3] = np.eye(3)
+        B[3:, 3:] = np.hstack([pin.skew(e) for e in np.eye(3)])
+        self._B = B
+        ai, bj, bi, aj, twice = self._coef_index
+        self._coef_map = np.empty((60, 36))  # coef.ravel() = map @ (J W J^T).ravel()
+        for k in range(36):
+            gram = B.T @ np.eye(36)[k].reshape(6, 6) @ B
+            self._coef_map[:, k] = (gram[ai, bj] + twice * gram[bi, aj]).ravel()
+        self._w = self._sqrt_w**2
+        self._ridge = np.zeros(60)  # G ~ sum(w) (0.1 m)^2 on a link: a ridge 1e-12 sum(w) m^2 moves no fit
+        self._ridge[[0, 3, 5]] = 1e-12 * float(np.sum(self._w))  # constant monomial, diagonal entries
 
     def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
         """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
@@ -197,20 +210,18 @@ class ContactLocalizer:
         return self._rank[self.surfaces.link_joint[li]] >= 5
 
     # ------------------------------------------------------------------ the search
-    def _joint_terms(self, joint: int, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _joint_terms(self, joint: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One joint's ``LOCAL`` Jacobian and ``G``'s (10, 6) and ``b``'s (4, 3) coefficients at the last q.
 
         With ``H = W^{1/2} [J_v^T, J_w^T E_x, J_w^T E_y, J_w^T E_z]`` (n x 12, blocks ``H_A``) and
         ``m = (1, p)``: ``G(p) = sum_AB m_A m_B H_A^T H_B`` and ``b(p) = sum_A m_A H_A^T W^{1/2} tau``.
+        ``H = W^{1/2} J^T B`` with the constant ``B = blockdiag(I_3, [E_x, E_y, E_z])`` (6 x 12), so
+        the coefficients are a constant linear map of ``J W J^T``.
         """
         J = pin.getJointJacobian(self._model, self._data, joint, pin.LOCAL)
-        Vt = J[:3].T * self._sqrt_w[:, None]
-        H = np.concatenate([Vt, (J[3:].T * self._sqrt_w[:, None]) @ self._E], axis=1)
-        gram = H.T @ H
-        ai, bj, bi, aj, twice = self._coef_index
-        coef = gram[ai, bj] + twice * gram[bi, aj]
-        coef[0, [0, 3, 5]] += self._ridge  # keeps G invertible on links with fewer than 3 joints before them
-        return J, coef, (tau_s @ H).reshape(4, 3)
+        Jw = J * self._w  # H = W^{1/2} J^T B: H^T H = B^T (J W J^T) B, linear in J W J^T
+        coef = (self._coef_map @ (Jw @ J.T).ravel() + self._ridge).reshape(10, 6)
+        return J, coef, (self._B.T @ (Jw @ tau)).reshape(4, 3)
 
     def _fit(
         self, mono: np.ndarray, m: np.ndarray, n_J: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
@@ -285,7 +296,7 @@ class ContactLocalizer:
                 self.searches["tracked"] += 1
                 return est
         self.searches["full"] += 1
-        terms = {j: self._joint_terms(j, tau_s) for j in self._joints}
+        terms = {j: self._joint_terms(j, ta) for j in self._joints}
         parts = []
         for j in self._joints:
             sl = slice(*self._ranges[j])
@@ -327,7 +338,7 @@ class ContactLocalizer:
         """
         idx, mono, m, normals, points = self._neighbourhood(near.sample)
         joint = int(self._joint_of[near.sample])
-        J, coef, h = self._joint_terms(joint, tau_s)
+        J, coef, h = self._joint_terms(joint, tau)
         chi, f = self._fit(mono, m, normals, coef, h, tau_w)
         k = int(np.argmin(chi))
         scale = self._grid_scale(f[k])
@@ -376,7 +387,7 @@ class ContactLocalizer:
         p_J = self.points_J[s]
         x, y, z = p_J
         u, v, w = f_J
-        e = tau - f_J @ J[:3] - np.array([y * w - z * v, z * u - x * w, x * v - y * u]) @ J[3:]  # tau - J_P^T f
+        e = tau - np.array([u, v, w, y * w - z * v, z * u - x * w, x * v - y * u]) @ J  # tau - J^T (f; p x f)
         common: dict[str, Any] = {
             "residual": float(np.sqrt(e @ e)),
             "chi2": fit,

@@ -8,11 +8,16 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.systems.analysis import Simulator
 
 from multipoint_ctrl import InputError, ShapeError
+from multipoint_ctrl.drake.plant import add_arm_plant
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer, ContactStatus
 from multipoint_ctrl.kinematics.link_surface import sample_link_surfaces
+from multipoint_ctrl.kinematics.momentum_observer import MomentumObserver
 
 PANDA_COLLISION = robots.urdf_path("panda").with_name("panda_collision.urdf")
 #: The noise on tau_ext [N m], per joint: a real arm's joint torque sensing is 0.1-0.5 N m; the
@@ -243,3 +248,57 @@ def test_warm_start_agrees_with_the_full_search_on_a_held_contact(arms):
             assert not tracked.located or np.linalg.norm(tracked.p_W - first.p_W) < loc.track_radius
     assert loc.searches["tracked"] - before["tracked"] >= 30  # the neighbourhood decided most ticks
     assert located >= 20 and same >= 0.9 * located, (located, same)
+
+
+def test_observer_then_localizer_in_a_drake_closed_loop(arms):
+    """The chain the controller will run: Drake's plant pushed at a point of link 7's collision
+    surface (ExternallyAppliedSpatialForce, 30 N into the surface and 8 N across), PD + gravity
+    at 1 kHz, the momentum observer on q, v and the held torque, the localizer on its residual,
+    warm-started tick after tick: located at the pushed point once the residual has settled."""
+    robot, loc = arms["panda"]
+    q0 = robots.PANDA_Q_READY.copy()
+    link = "panda_link7"
+    # a point of link 7 that the localizer locates from torques alone at q0
+    rng = np.random.default_rng(2)
+    surf = sample_link_surfaces(robot, collision_urdf=PANDA_COLLISION, links=[link], seed=9, thin=False)
+    fid = robot.frame_id(link)
+    robot.update(q0)
+    R_WL, p_WL = robot.frame_pose(fid)
+    for _ in range(100):
+        i = int(rng.integers(surf.size))
+        p_LQ, n_L = surf.points_J[i], surf.normals_J[i]  # link 7's frame is its joint's
+        t = np.cross(n_L, rng.normal(size=3))
+        F_W = R_WL @ (-30.0 * n_L + 8.0 * t / np.linalg.norm(t))
+        if loc.locate(q0, robot.point_jacobian(fid, p_WL + R_WL @ p_LQ)[:3].T @ F_W).located:
+            break
+    plant = MultibodyPlant(0.0)
+    with pytest.warns(UserWarning):  # the URDF's joint damping is left out, as Pinocchio has none
+        add_arm_plant(plant, robot, visuals=False)
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, q0)
+    body = plant.GetBodyByName(link)
+    sim = Simulator(plant, ctx)
+    sim.get_mutable_integrator().set_target_accuracy(1e-8)
+    obs = MomentumObserver(robot, 250.0)
+    push = ExternallyAppliedSpatialForce()
+    push.body_index, push.p_BoBq_B, push.F_Bq_W = body.index(), p_LQ, SpatialForce(np.zeros(3), F_W)
+    plant.get_applied_spatial_force_input_port().FixValue(ctx, [push])
+    u, near, errors = np.zeros(7), None, []
+    tracked = loc.searches["tracked"]
+    for k in range(120):
+        q, v = plant.GetPositions(ctx), plant.GetVelocities(ctx)
+        r = obs.update(q, v, u)
+        if k >= 30:  # 30 ms after the push: the residual within 1 % of J^T F
+            est = loc.locate(q, r, near=near)
+            assert est.located, est
+            near = est
+            robot.update(q)
+            R, p = robot.frame_pose(fid)
+            errors.append(np.linalg.norm(est.p_W - (p + R @ p_LQ)))
+            assert np.linalg.norm(est.force_W - F_W) < 0.1 * np.linalg.norm(F_W)
+        u = -plant.CalcGravityGeneralizedForces(ctx) + 100.0 * (q0 - q) - np.array([10, 10, 10, 10, 3, 3, 1.0]) * v
+        plant.get_actuation_input_port().FixValue(ctx, u)
+        sim.AdvanceTo((k + 1) * 1e-3)
+    assert max(errors) < 0.01  # m: the grid's half-spacing, no torque noise here
+    assert loc.searches["tracked"] - tracked >= 80  # the first tick searched everything, then the neighbourhood
