@@ -153,8 +153,10 @@ class ContactLocalizer:
     def _build_maps(self) -> None:
         """The per-sample monomials and the constant maps that make ``G(p)``, ``b(p)`` and ``adj G``."""
         m = np.column_stack([np.ones(self.size), self.points_J])  # (1, p)
-        self._m = m
-        self._mono = np.column_stack([m[:, a] * m[:, b] for a, b in _PAIRS])  # (N, 10)
+        # rows, contiguous: the per-sample arithmetic runs on (N,) rows, not on strided columns
+        self._mT = np.ascontiguousarray(m.T)  # (4, N)
+        self._monoT = np.array([m[:, a] * m[:, b] for a, b in _PAIRS])  # (10, N)
+        self._nT = np.ascontiguousarray(self.normals_J.T)  # (3, N)
         # coefficient (A, B) entry (i, j) of G = H^T H is gram[3A + i, 3B + j] (+ gram[3B + i, 3A + j], A < B)
         self._coef_index = (
             np.array([[3 * a + i for i, _ in _ENTRIES] for a, _ in _PAIRS]),
@@ -224,26 +226,35 @@ class ContactLocalizer:
         return J, coef, (self._B.T @ (Jw @ tau)).reshape(4, 3)
 
     def _fit(
-        self, mono: np.ndarray, m: np.ndarray, n_J: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
+        self, monoT: np.ndarray, mT: np.ndarray, nT: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """chi2 and the cone-projected force (joint frame) of samples (monomials ``mono``, ``m``; normals ``n_J``)."""
-        N = mono.shape[0]
-        g = mono @ coef  # G's entries 00, 01, 02, 11, 12, 22
-        b = m @ h
-        P, Q, R, S = self._cofactor_index
-        cof = g[:, P] * g[:, Q] - g[:, R] * g[:, S]  # adj(G)'s entries, same order
-        det = np.einsum("si,si->s", g[:, :3], cof[:, :3])
-        f = np.einsum("sij,sj->si", cof[:, self._full].reshape(N, 3, 3), b) / det[:, None]  # G^{-1} b
-        # friction cone around the inward normal -n: keep f inside, else project it onto the cone
-        fn = -np.einsum("si,si->s", f, n_J)
-        ft = f + fn[:, None] * n_J
-        tn = np.sqrt(np.einsum("si,si->s", ft, ft))
+        """chi2 (N,) and the cone-projected force (3, N), joint frame, of samples given by rows.
+
+        ``monoT`` (10, N) and ``mT`` (4, N): the monomials of their points; ``nT`` (3, N): their normals.
+        """
+        g00, g01, g02, g11, g12, g22 = coef.T @ monoT  # G's distinct entries
+        b0, b1, b2 = h.T @ mT
+        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
+        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
+        inv_det = 1.0 / (g00 * c00 + g01 * c01 + g02 * c02)
+        f0 = (c00 * b0 + c01 * b1 + c02 * b2) * inv_det  # G^{-1} b
+        f1 = (c01 * b0 + c11 * b1 + c12 * b2) * inv_det
+        f2 = (c02 * b0 + c12 * b1 + c22 * b2) * inv_det
+        # friction cone around the inward normal -n: keep f inside; else project it onto the cone,
+        # f = fn (-n) + ft -> fp = c (mu ft / |ft| - n), c = max(fn + mu |ft|, 0) / (1 + mu^2)
+        n0, n1, n2 = nT
+        fn = -(f0 * n0 + f1 * n1 + f2 * n2)
+        t0, t1, t2 = f0 + fn * n0, f1 + fn * n1, f2 + fn * n2
+        tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
         mu = self.friction
-        d = (mu * ft / np.maximum(tn, 1e-300)[:, None] - n_J) * (1.0 / np.sqrt(1.0 + mu * mu))
-        along = np.maximum(np.einsum("si,si->s", f, d), 0.0)
-        fp = np.where((tn <= mu * fn)[:, None], f, along[:, None] * d)
-        quad = np.einsum("si,sij,sj->s", fp, g[:, self._full].reshape(N, 3, 3), fp)
-        return tau_w - 2.0 * np.einsum("si,si->s", b, fp) + quad, fp
+        inside = tn <= mu * fn
+        c = np.maximum(fn + mu * tn, 0.0) * (1.0 / (1.0 + mu * mu))
+        alpha = np.where(inside, fn, c)
+        beta = np.where(inside, 1.0, c * mu / np.maximum(tn, 1e-300))
+        p0, p1, p2 = beta * t0 - alpha * n0, beta * t1 - alpha * n1, beta * t2 - alpha * n2
+        quad = g00 * p0 * p0 + g11 * p1 * p1 + g22 * p2 * p2 + 2.0 * (g01 * p0 * p1 + g02 * p0 * p2 + g12 * p1 * p2)
+        chi = tau_w - 2.0 * (b0 * p0 + b1 * p1 + b2 * p2) + quad
+        return chi, np.array([p0, p1, p2])
 
     def _grid_scale(self, f: np.ndarray) -> float:
         """How much the sample grid widens chi2's noise: ``1 + (|f| h / 2)^2 max(1 / sigma^2)``.
@@ -303,13 +314,16 @@ class ContactLocalizer:
             if j in self._after:  # at most 2 joints before: any torque on them fits, the others' is the residual
                 after = self._after[j]
                 k = sl.stop - sl.start
-                parts.append((np.full(k, float(tau_s[after] @ tau_s[after])), np.zeros((k, 3))))
+                parts.append((np.full(k, float(tau_s[after] @ tau_s[after])), np.zeros((3, k))))
                 continue
-            parts.append(self._fit(self._mono[sl], self._m[sl], self.normals_J[sl], terms[j][1], terms[j][2], tau_w))
+            parts.append(
+                self._fit(self._monoT[:, sl], self._mT[:, sl], self._nT[:, sl], terms[j][1], terms[j][2], tau_w)
+            )
         chi = np.concatenate([c for c, _ in parts])
-        f = np.concatenate([x for _, x in parts])
+        f = np.concatenate([x for _, x in parts], axis=1)
         best = int(np.argmin(chi))
-        scale = self._grid_scale(f[best])
+        f_best = f[:, best]
+        scale = self._grid_scale(f_best)
         good = np.flatnonzero(chi <= chi[best] + self.margin * scale)
         p_W = self._world(good)
         spread = float(np.sqrt(np.max(np.sum((p_W - self._world(np.array([best]))) ** 2, axis=1))))
@@ -317,7 +331,7 @@ class ContactLocalizer:
         hidden = good[~self._observable[good]]  # well-fitting samples on links torques cannot place a contact on
         unobservable = int(hidden[np.argmin(chi[hidden])]) if hidden.size else None
         J = terms[int(self._joint_of[best])][0]
-        return self._estimate(best, float(chi[best]), f[best], spread, names, ta, J, scale, unobservable)
+        return self._estimate(best, float(chi[best]), f_best, spread, names, ta, J, scale, unobservable)
 
     def _world(self, idx: np.ndarray) -> np.ndarray:
         """World positions [m] of samples ``idx`` (kinematics at the last q)."""
@@ -336,31 +350,54 @@ class ContactLocalizer:
         well-fitting one near its edge, or no consistent fit. Otherwise its answer stands, "located"
         or "ambiguous" (then ``near`` stays the caller's last located estimate).
         """
-        idx, mono, m, normals, points = self._neighbourhood(near.sample)
+        idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(near.sample)
         joint = int(self._joint_of[near.sample])
         J, coef, h = self._joint_terms(joint, tau)
-        chi, f = self._fit(mono, m, normals, coef, h, tau_w)
-        k = int(np.argmin(chi))
-        scale = self._grid_scale(f[k])
+        chi, f = self._fit(monoT, mT, nT, coef, h, tau_w)
+        k = int(chi.argmin())
+        f_k = f[:, k]
+        scale = self._grid_scale(f_k)
         if chi[k] > (self._consistent + self.margin) * scale:
             return None
         good = chi <= chi[k] + self.margin * scale
-        d = points[good] - self.points_J[near.sample]  # one joint: its frame will do
-        if float(np.max(np.einsum("si,si->s", d, d))) > (0.8 * self.track_radius) ** 2:
+        if from_centre[good].max() > 0.8 * self.track_radius:
             return None  # the well-fitting set reaches the neighbourhood's edge
-        d = points[good] - points[k]
-        spread = float(np.sqrt(np.max(np.einsum("si,si->s", d, d))))
+        spread = float(dist[k][good].max())
         best = int(idx[k])
-        return self._estimate(best, float(chi[k]), f[k], spread, [self.links[int(self.link_of[best])]], tau, J, scale)
+        return self._estimate(best, float(chi[k]), f_k, spread, [self.links[int(self.link_of[best])]], tau, J, scale)
 
     def _neighbourhood(self, sample: int) -> tuple[np.ndarray, ...]:
-        """Samples of ``sample``'s link within ``track_radius`` of it: indices, monomials, normals, points (cached)."""
+        """Samples of ``sample``'s link within ``track_radius`` of it (cached, up to 1024 neighbourhoods).
+
+        All of them within half the radius; beyond, one per cube of twice the spacing, each counted
+        a spacing farther than it is when the well-fitting set's spread is measured (a dropped
+        sample lies about that far from a kept one). Returns the indices, the rows of their
+        monomials and normals, their distances [m] (row ``k``: from sample ``k`` to each, plus that
+        slack) and their distances from ``sample``.
+        """
         out = self._near_cache.get(sample)
         if out is None:
             li = int(self.link_of[sample])
-            ids = self._trees[li].query_ball_point(self.points_J[sample], self.track_radius)
-            idx = np.sort(self._members[li][np.asarray(ids, dtype=int)])
-            out = (idx, self._mono[idx], self._m[idx], self.normals_J[idx], self.points_J[idx])
+            centre = self.points_J[sample]
+            ids = self._members[li][np.asarray(self._trees[li].query_ball_point(centre, self.track_radius), dtype=int)]
+            h = self.surfaces.spacing
+            inner = np.linalg.norm(self.points_J[ids] - centre, axis=1) <= 0.5 * self.track_radius
+            ring = ids[~inner]
+            _, first = np.unique(np.floor(self.points_J[ring] / (2.0 * h)).astype(np.int64), axis=0, return_index=True)
+            idx = np.concatenate([ids[inner], ring[np.sort(first)]])
+            slack = np.concatenate([np.zeros(int(inner.sum())), np.full(len(first), h)])
+            p = self.points_J[idx]
+            dist = np.linalg.norm(p[:, None] - p[None], axis=2) + slack
+            if len(self._near_cache) >= 1024:
+                self._near_cache.clear()
+            out = (
+                idx,
+                self._monoT[:, idx],
+                self._mT[:, idx],
+                self._nT[:, idx],
+                dist,
+                np.linalg.norm(p - centre, axis=1),
+            )
             self._near_cache[sample] = out
         return out
 
