@@ -8,7 +8,8 @@ locates, the arm moving slowly (``q = q_home + 0.05 sin(2 pi 0.5 t)`` rad on eve
 tau)`` (gain 250 /s) and ``ContactLocalizer.locate(q, tau_ext, near=last located estimate)``:
 the warm-started search around the last point, the full search where that cannot decide. Timed per
 tick with ``time.perf_counter_ns`` (wall) and ``time.thread_time_ns`` (this thread's CPU: the wall
-time less what other processes took); the inputs are made before each timed call. The full search
+time less what other processes took); the inputs are made before each timed call. Twice: with
+``gc.freeze()`` after set-up and the collector on, and with ``gc.disable()`` during the loop. The full search
 (the detection tick) is timed on its own over seeded random contacts on links 3..7.
 
 An accuracy sweep follows: the localizer's full search over seeded contacts on links 3..7 (the
@@ -49,6 +50,7 @@ PERIOD = 1e-3  # [s]
 TARGET_P99_US = 200.0  # observer + localizer, p99
 SIGMA = 0.2  # [N m] noise on tau_ext
 GAIN = 250.0  # [1/s]
+GC_MODES = ("frozen", "disabled")
 NOISE_LEVELS = (0.05, 0.1, 0.2, 0.3, 0.5)  # [N m], the accuracy sweep
 ARMS = {
     "panda": (robots.urdf_path("panda").with_name("panda_collision.urdf"), "panda_link"),
@@ -113,6 +115,54 @@ def located_contact(robot, loc, collision_urdf, prefix, rng):
     raise RuntimeError(f"{robot.name}: no located contact found")
 
 
+def timed_loop(obs, loc, inputs, est, gc_mode: str) -> dict:
+    """The ticks on fresh observer state, timed; ``gc_mode``: "frozen" (``gc.freeze()`` after set-up,
+    the collector on) or "disabled" (``gc.disable()`` during the loop, as a real-time loop may)."""
+    obs.reset()
+    loc.searches.update(full=0, tracked=0)
+    gc.collect()
+    gc.freeze()
+    if gc_mode == "disabled":
+        gc.disable()
+    wall, cpu, wall_obs, wall_loc = [], [], [], []
+    status: dict[str, int] = {}
+    errors = []
+    near = est
+    pc, tt = time.perf_counter_ns, time.thread_time_ns
+    try:
+        for q, v, u, tau, p_W in inputs:
+            w0, c0 = pc(), tt()
+            obs.update(q, v, u)
+            w1 = pc()
+            e = loc.locate(q, tau, near=near)
+            w2, c2 = pc(), tt()
+            wall.append(w2 - w0)
+            cpu.append(c2 - c0)
+            wall_obs.append(w1 - w0)
+            wall_loc.append(w2 - w1)
+            status[e.status.value] = status.get(e.status.value, 0) + 1
+            if e.located:
+                near = e
+                errors.append(float(np.linalg.norm(e.p_W - p_W)))
+    finally:
+        gc.enable()
+        gc.unfreeze()
+    total = stats(wall)
+    return {
+        "tick_wall": total,
+        "tick_thread_cpu": stats(cpu),
+        "observer_wall": stats(wall_obs),
+        "localizer_wall": stats(wall_loc),
+        "searches": dict(loc.searches),
+        "statuses": status,
+        "tracking_error_m": {
+            "median": round(float(np.median(errors)), 4) if errors else None,
+            "p90": round(float(np.percentile(errors, 90)), 4) if errors else None,
+        },
+        "meets_target": total["p99_us"] <= TARGET_P99_US,
+    }
+
+
 def run_arm(name: str, ticks: int) -> dict:
     collision_urdf, prefix = ARMS[name]
     robot = robots.load(name)
@@ -135,30 +185,7 @@ def run_arm(name: str, ticks: int) -> dict:
     for q, v, u, tau, _ in inputs[:200]:  # warm-up
         obs.update(q, v, u)
         loc.locate(q, tau, near=est)
-    obs.reset()
-    loc.searches.update(full=0, tracked=0)
-    gc.collect()
-    gc.freeze()
-    wall, cpu, wall_obs, wall_loc = [], [], [], []
-    status: dict[str, int] = {}
-    errors = []
-    near = est
-    pc, tt = time.perf_counter_ns, time.thread_time_ns
-    for q, v, u, tau, p_W in inputs:
-        w0, c0 = pc(), tt()
-        obs.update(q, v, u)
-        w1 = pc()
-        e = loc.locate(q, tau, near=near)
-        w2, c2 = pc(), tt()
-        wall.append(w2 - w0)
-        cpu.append(c2 - c0)
-        wall_obs.append(w1 - w0)
-        wall_loc.append(w2 - w1)
-        status[e.status.value] = status.get(e.status.value, 0) + 1
-        if e.located:
-            near = e
-            errors.append(float(np.linalg.norm(e.p_W - p_W)))
-    gc.unfreeze()
+    runs = {mode: timed_loop(obs, loc, inputs, est, mode) for mode in GC_MODES}
     # the full search alone (a detection tick): seeded contacts on links 3..7
     full = []
     truth = sample_link_surfaces(
@@ -173,10 +200,9 @@ def run_arm(name: str, ticks: int) -> dict:
         p_W = X.act(truth.points_J[i])
         f = -25.0 * (X.rotation @ truth.normals_J[i])
         tau = robot.point_jacobian(robot.frame_id(truth.links[li]), p_W)[:3].T @ f + rng.normal(0, SIGMA, robot.nv)
-        w0 = pc()
+        w0 = time.perf_counter_ns()
         loc.locate(q, tau)
-        full.append(pc() - w0)
-    total = stats(wall)
+        full.append(time.perf_counter_ns() - w0)
     return {
         "contact": {
             "link": link,
@@ -185,18 +211,8 @@ def run_arm(name: str, ticks: int) -> dict:
         },
         "samples": loc.size,
         "build_s": round(build_s, 3),
-        "tick_wall": total,
-        "tick_thread_cpu": stats(cpu),
-        "observer_wall": stats(wall_obs),
-        "localizer_wall": stats(wall_loc),
         "full_search_wall": stats(full),
-        "searches": dict(loc.searches),
-        "statuses": status,
-        "tracking_error_m": {
-            "median": round(float(np.median(errors)), 4) if errors else None,
-            "p90": round(float(np.percentile(errors, 90)), 4) if errors else None,
-        },
-        "meets_target": total["p99_us"] <= TARGET_P99_US,
+        "gc": runs,
     }
 
 
@@ -268,7 +284,9 @@ def main() -> None:
             "spacing_m": 0.01,
             "target_p99_us": TARGET_P99_US,
         },
+        "load_average_before": list(os.getloadavg()),
         "arms": {name: run_arm(name, ticks) for name in ARMS},
+        "load_average_after": list(os.getloadavg()),
     }
     if not args.no_accuracy:
         contacts = 150 if args.quick else 600
@@ -280,17 +298,24 @@ def main() -> None:
         }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
+    print(
+        "load average (1, 5, 15 min) before/after the timed runs: "
+        f"{result['load_average_before']} / {result['load_average_after']} on {os.cpu_count()} CPUs"
+    )
     for name, r in result["arms"].items():
-        t, c, o, lz, fs = (
-            r[k] for k in ("tick_wall", "tick_thread_cpu", "observer_wall", "localizer_wall", "full_search_wall")
-        )
-        head = f"{name} ({r['samples']} samples, contact on {r['contact']['link']})"
+        fs = r["full_search_wall"]
         print(
-            f"{head}: tick p50/p99 {t['p50_us']}/{t['p99_us']} us wall, {c['p50_us']}/{c['p99_us']} us thread CPU "
-            f"(observer {o['p50_us']}/{o['p99_us']}, localizer {lz['p50_us']}/{lz['p99_us']}); full search p50/p99 "
-            f"{fs['p50_us'] / 1e3:.2f}/{fs['p99_us'] / 1e3:.2f} ms; searches {r['searches']}; statuses "
-            f"{r['statuses']}; target p99 <= {TARGET_P99_US:.0f} us: {'met' if r['meets_target'] else 'NOT met'}"
+            f"{name} ({r['samples']} samples, contact on {r['contact']['link']}): full search p50/p99 "
+            f"{fs['p50_us'] / 1e3:.2f}/{fs['p99_us'] / 1e3:.2f} ms"
         )
+        for mode, g in r["gc"].items():
+            t, c, o, lz = (g[k] for k in ("tick_wall", "tick_thread_cpu", "observer_wall", "localizer_wall"))
+            print(
+                f"  gc {mode}: tick p50/p99/p99.9 {t['p50_us']}/{t['p99_us']}/{t['p999_us']} us wall, "
+                f"{c['p50_us']}/{c['p99_us']} us thread CPU (observer {o['p50_us']}/{o['p99_us']}, localizer "
+                f"{lz['p50_us']}/{lz['p99_us']}); searches {g['searches']}; statuses {g['statuses']}; "
+                f"p99 <= {TARGET_P99_US:.0f} us: {'met' if g['meets_target'] else 'NOT met'}"
+            )
     for name, levels in result.get("accuracy", {}).get("arms", {}).items():
         for sigma, a in levels.items():
             med, p90 = a["error_median_m"], a["error_p90_m"]

@@ -127,6 +127,11 @@ class ContactLocalizer:
         self._joint_of = joint_of[order]
         for arr in (self.points_J, self.normals_J, self.link_of):
             arr.setflags(write=False)
+        # each sample in its link's frame (a compliance point's offset on that frame)
+        X_JL = [self._model.frames[f].placement.inverse().homogeneous for f in surfaces.link_frame]
+        self._points_L = np.array(
+            [X_JL[li][:3, :3] @ p + X_JL[li][:3, 3] for p, li in zip(self.points_J, self.link_of, strict=True)]
+        )
         self._joints = sorted({int(j) for j in surfaces.link_joint})
         bounds = np.searchsorted(self._joint_of, [*self._joints, self._joints[-1] + 1])
         self._ranges = {j: (int(bounds[k]), int(bounds[k + 1])) for k, j in enumerate(self._joints)}
@@ -138,6 +143,7 @@ class ContactLocalizer:
         self._trees = [cKDTree(self.points_J[self.link_of == li]) for li in range(len(self.links))]
         self._members = [np.flatnonzero(self.link_of == li) for li in range(len(self.links))]
         self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
+        self._centre = -1  # the sample whose neighbourhood the warm-started search uses
         self._rank = self._generic_ranks()
         #: How many calls of :meth:`locate` ran the full search and how many the warm-started one alone.
         self.searches = {"full": 0, "tracked": 0}
@@ -346,12 +352,21 @@ class ContactLocalizer:
     def _track(self, near: ContactEstimate, tau: np.ndarray, tau_s: np.ndarray, tau_w: float) -> ContactEstimate | None:
         """The warm-started search around ``near``; None where the full search must run.
 
-        It gives way where the contact may have left the neighbourhood: the best point or a
-        well-fitting one near its edge, or no consistent fit. Otherwise its answer stands, "located"
-        or "ambiguous" (then ``near`` stays the caller's last located estimate).
+        The neighbourhood is centred on ``near``'s point, or kept from the last call while that
+        point stays within 0.3 ``track_radius`` of its centre (building one costs some 0.5 ms). The
+        search gives way where the contact may have left it: a well-fitting point near its edge,
+        or no consistent fit. Otherwise its answer stands, "located" or "ambiguous" (then ``near``
+        stays the caller's last located estimate).
         """
-        idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(near.sample)
-        joint = int(self._joint_of[near.sample])
+        centre = self._centre
+        if (
+            centre < 0
+            or self.link_of[centre] != self.link_of[near.sample]
+            or float(np.sum((self.points_J[centre] - self.points_J[near.sample]) ** 2)) > (0.3 * self.track_radius) ** 2
+        ):
+            centre = self._centre = near.sample  # else keep the neighbourhood built: the point has not moved far
+        idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(centre)
+        joint = int(self._joint_of[centre])
         J, coef, h = self._joint_terms(joint, tau)
         chi, f = self._fit(monoT, mT, nT, coef, h, tau_w)
         k = int(chi.argmin())
@@ -464,13 +479,12 @@ class ContactLocalizer:
                 **common,
             )
         X_WJ = self._data.oMi[joint]
-        X_JL = self._model.frames[self.surfaces.link_frame[li]].placement
         R = X_WJ.rotation
         return ContactEstimate(
             ContactStatus.LOCATED,
             frame=link,
             p_W=R @ p_J + X_WJ.translation,
-            p_LP=X_JL.actInv(p_J),
+            p_LP=self._points_L[s].copy(),
             normal_W=R @ self.normals_J[s],
             force_W=R @ f_J,
             message="located",

@@ -11,8 +11,9 @@ obeys ``r' = K_O (tau_ext - r)``: each joint's ``r`` is ``tau_ext`` through a fi
 of time constant ``1 / K_O``. After a step of ``tau_ext`` it is within ``e^{-K_O t}`` of it: 5 %
 after ``3 / K_O`` (20 ms needs ``K_O >= 150 /s``), 1 % after ``4.6 / K_O``.
 
-No acceleration and no inverse of ``M`` is needed. ``M`` (CRBA), ``C`` (``computeCoriolisMatrix``)
-and ``g`` come from Pinocchio.
+No acceleration and no inverse of ``M`` is needed. ``M v`` (RNEA with zero velocity and
+acceleration ``v``, less gravity: the same as CRBA's ``M`` times ``v``), ``C``
+(``computeCoriolisMatrix``) and ``g`` come from Pinocchio.
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ class MomentumObserver:
             raise InputError(f"gain: expected positive finite values [1/s], got {k.tolist()}")
         self.gain = k
         self.gain.setflags(write=False)
-        self._upper = np.triu(np.ones((n, n), dtype=bool))
+        self._zero = np.zeros(n)
         self._r = np.zeros(n)
         self._p0 = np.zeros(n)
         self._integral = np.zeros(n)
@@ -118,7 +119,7 @@ class MomentumObserver:
         self.fault = None
 
     def momentum(self, q: npt.ArrayLike, v: npt.ArrayLike) -> np.ndarray:
-        """``p = M(q) v`` [kg m^2/s] (Pinocchio's CRBA)."""
+        """``p = M(q) v`` [kg m^2/s] (Pinocchio's RNEA at zero velocity, ``a = v``, less gravity)."""
         qa = self.robot.check_q(q)
         va = V.vector(v, "v", self.nv)
         return self._momentum_beta(qa, va)[0]
@@ -127,10 +128,9 @@ class MomentumObserver:
         """``(p, beta) = (M(q) v, C^T(q, v) v - g(q))``."""
         model, data = self._model, self._data
         qc = self.robot.configuration(q)
-        M = pin.crba(model, data, qc)  # upper triangle
-        p = np.where(self._upper, M, M.T) @ v
+        g = pin.computeGeneralizedGravity(model, data, qc).copy()
+        p = pin.rnea(model, data, qc, self._zero, v) - g  # RNEA(q, 0, a = v) = M(q) v + g(q)
         C = pin.computeCoriolisMatrix(model, data, qc, v)
-        g = pin.computeGeneralizedGravity(model, data, qc)
         return p, C.T @ v - g
 
     def _reading(self, value: npt.ArrayLike, name: str) -> np.ndarray | None:

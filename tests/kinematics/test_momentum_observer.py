@@ -242,3 +242,11 @@ def test_misshapen_reading_is_an_error(panda):
     obs = MomentumObserver(panda, GAIN)
     with pytest.raises(ShapeError, match=r"v: expected shape \(7,\), got \(6,\)"):
         obs.update(robots.PANDA_Q_READY, np.zeros(6), np.zeros(7))
+
+
+def test_momentum_is_mass_matrix_times_velocity(panda, rng):
+    obs = MomentumObserver(panda, GAIN)
+    for _ in range(3):
+        q = robots.PANDA_Q_READY + rng.uniform(-0.5, 0.5, 7)
+        v = rng.uniform(-1.0, 1.0, 7)
+        assert np.allclose(obs.momentum(q, v), panda.mass_matrix(q) @ v, atol=1e-12)
