@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from drake_box_contact import run_box_contact
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.systems.analysis import Simulator
@@ -302,3 +303,23 @@ def test_observer_then_localizer_in_a_drake_closed_loop(arms):
         sim.AdvanceTo((k + 1) * 1e-3)
     assert max(errors) < 0.01  # m: the grid's half-spacing, no torque noise here
     assert loc.searches["tracked"] - tracked >= 80  # the first tick searched everything, then the neighbourhood
+
+
+def test_a_real_contact_in_drake(arms):
+    """drake_box_contact: link 6 rests on a box (Drake's point contact). From the observer's residual
+    the contact is located at Drake's contact point, with Drake's force, when tau_ext is trusted to
+    0.01 N m; at a real arm's 0.2 N m it is "ambiguous": the force is normal to link 6's collision
+    sphere, whose centre lies on joints 5 and 6's axes, so it gives them no torque and points on
+    links 5 and 7 fit as well."""
+    run = run_box_contact(250.0)
+    (body, p_W, f_W), *others = run.contacts
+    assert body == "panda_link6" and not others and np.linalg.norm(f_W) > 5.0
+    q, r = run.q[-1], run.r[-1]
+    exact = ContactLocalizer(run.robot, collision_urdf=PANDA_COLLISION, torque_noise=0.01).locate(q, r)
+    assert exact.located and exact.frame == "panda_link6", exact
+    assert np.linalg.norm(exact.p_W - p_W) < 0.01
+    assert np.linalg.norm(exact.force_W - f_W) < 0.05 * np.linalg.norm(f_W)
+    _, loc = arms["panda"]
+    noisy = loc.locate(q, r)
+    assert noisy.status is ContactStatus.AMBIGUOUS and noisy.p_W is None
+    assert "panda_link5" in noisy.message and "panda_link7" in noisy.message

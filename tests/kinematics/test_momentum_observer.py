@@ -8,20 +8,13 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
-from pydrake.math import RigidTransform
+from drake_box_contact import run_box_contact
 from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import (
-    AddMultibodyPlantSceneGraph,
-    CoulombFriction,
-    ExternallyAppliedSpatialForce,
-    MultibodyPlant,
-)
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
-from multipoint_ctrl import InputError, RobotModel, ShapeError
+from multipoint_ctrl import InputError, ShapeError
 from multipoint_ctrl.drake.plant import JointMap, add_arm_plant
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.momentum_observer import MomentumObserver
@@ -110,56 +103,18 @@ def test_residual_tracks_a_step_of_external_force_within_20_ms(panda, body_name,
 
 
 def test_residual_is_drakes_generalized_contact_force_through_the_observers_filter():
-    """Real contact: Drake's discrete plant (1 ms, the Panda's collision spheres and cylinders) held by
-    PD + gravity whose set-point turns joint 1 until link 6 strikes a box, bounces and rests on it.
-    The residual is Drake's generalized contact force on the arm passed through the observer's own
-    discrete first-order filter, ``r_k = (r_{k-1} + T K tau_c,k) / (1 + T K)``, impacts included;
-    that filter tracks a step to 1.2 % in 20 ms."""
-    urdf = robots.urdf_path("panda").with_name("panda_collision.urdf")
-    robot = RobotModel.from_urdf(
-        urdf, [robots.example_robot_data_root()], name="panda", joints=robots.ARMS["panda"].joints
-    )
-    builder = DiagramBuilder()
-    plant, scene = AddMultibodyPlantSceneGraph(builder, time_step=T)
-    with pytest.warns(UserWarning):  # the URDF's joint damping is left out, as Pinocchio has none
-        arm = add_arm_plant(plant, robot, collisions=True, visuals=False)
-    q0 = robots.PANDA_Q_READY.copy()
-    robot.update(q0)
-    _, p5 = robot.frame_pose(robot.frame_id("panda_link5"))
-    # a box 1 cm beside the links' 9 cm collision radius, level with the wrist
-    X_WB = RigidTransform(p5 + np.array([0.0, -0.09 - 0.01 - 0.1, 0.05]))
-    plant.RegisterCollisionGeometry(plant.world_body(), X_WB, Box(0.12, 0.2, 0.16), "box", CoulombFriction(0.5, 0.5))
-    plant.Finalize()
-    own = GeometrySet()
-    for b in plant.GetBodyIndices(arm):
-        own.Add(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
-    scene.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(own))
-    diagram = builder.Build()
-    root = diagram.CreateDefaultContext()
-    ctx = plant.GetMyMutableContextFromRoot(root)
-    plant.SetPositions(ctx, q0)
-    sim = Simulator(diagram, root)
-    contact = plant.get_generalized_contact_forces_output_port(arm)
-    obs = MomentumObserver(robot, GAIN, period=T)
-    u, ref = np.zeros(7), np.zeros(7)
-    rs, refs, truths = [], [], []
-    for k in range(1200):
-        q, v = plant.GetPositions(ctx), plant.GetVelocities(ctx)
-        r = obs.update(q, v, u)
-        tau_c = contact.Eval(ctx)  # the contact's generalized force over the step that ends now
-        if k:
-            ref = (ref + T * GAIN * tau_c) / (1 + T * GAIN)
-        rs.append(r)
-        refs.append(ref.copy())
-        truths.append(tau_c.copy())
-        q_set = q0.copy()
-        q_set[0] -= 0.15 * np.clip((k * T - 0.2) / 0.6, 0.0, 1.0)
-        u = -plant.CalcGravityGeneralizedForces(ctx) + PANDA_KP * (q_set - q) - PANDA_KD * v
-        plant.get_actuation_input_port().FixValue(ctx, u)
-        sim.AdvanceTo((k + 1) * T)
-    r, ref, truth = np.array(rs), np.array(refs), np.array(truths)
-    touching = np.abs(truth).max(axis=1) > 0
-    first = int(np.argmax(touching))
+    """Real contact (drake_box_contact: Drake's discrete plant, the Panda's collision geometry
+    striking a box, bouncing and resting on it). The residual is Drake's generalized contact force
+    on the arm passed through the observer's own discrete first-order filter,
+    ``r_k = (r_{k-1} + T K tau_c,k) / (1 + T K)``, impacts included; that filter tracks a step to
+    1.2 % in 20 ms."""
+    run = run_box_contact(GAIN)
+    r, truth = run.r, run.tau_c
+    ref, x = np.zeros_like(truth), np.zeros(7)
+    for k in range(1, len(truth)):
+        x = (x + T * GAIN * truth[k]) / (1 + T * GAIN)
+        ref[k] = x
+    first = int(np.argmax(np.abs(truth).max(axis=1) > 0))
     assert 0.3 / T < first < 1.0 / T and np.abs(truth).max() > 10.0  # N m: it strikes, late enough
     assert np.abs(r[:first]).max() < 1e-3  # no contact: r ~ 0 while the arm turns
     err = np.abs(r - ref).max()
