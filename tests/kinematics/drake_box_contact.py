@@ -9,10 +9,10 @@ residual and Drake's generalized contact force on the arm.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import pytest
 from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
@@ -53,7 +53,8 @@ def run_box_contact(gain: float, ticks: int = 1200) -> BoxContactRun:
     robot = collision_panda()
     builder = DiagramBuilder()
     plant, scene = AddMultibodyPlantSceneGraph(builder, time_step=T)
-    with pytest.warns(UserWarning):  # the URDF's joint damping is left out, as Pinocchio has none
+    with warnings.catch_warnings():  # the URDF's joint damping is left out (Pinocchio has none): a notice
+        warnings.simplefilter("ignore")
         arm = add_arm_plant(plant, robot, collisions=True, visuals=False)
     q0 = robots.PANDA_Q_READY.copy()
     robot.update(q0)

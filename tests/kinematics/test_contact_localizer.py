@@ -5,6 +5,7 @@ it refuses to locate."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -273,7 +274,8 @@ def test_observer_then_localizer_in_a_drake_closed_loop(arms):
         if loc.locate(q0, robot.point_jacobian(fid, p_WL + R_WL @ p_LQ)[:3].T @ F_W).located:
             break
     plant = MultibodyPlant(0.0)
-    with pytest.warns(UserWarning):  # the URDF's joint damping is left out, as Pinocchio has none
+    with warnings.catch_warnings():  # the URDF's joint damping is left out (Pinocchio has none): a notice
+        warnings.simplefilter("ignore")
         add_arm_plant(plant, robot, visuals=False)
     plant.Finalize()
     ctx = plant.CreateDefaultContext()

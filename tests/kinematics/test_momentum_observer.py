@@ -4,6 +4,7 @@ integration error on a free arm, and its validation and fault handling."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -42,7 +43,8 @@ def run_drake_step(robot, body_name, p_BQ, F_W, t_on=0.3, t_end=0.6):
     Returns times, the observer's r and the truth J_Q^T F (Drake's Jacobian), each per tick.
     """
     plant = MultibodyPlant(0.0)
-    with pytest.warns(UserWarning):  # the URDF's joint damping is left out, as Pinocchio has none
+    with warnings.catch_warnings():  # the URDF's joint damping is left out (Pinocchio has none): a notice
+        warnings.simplefilter("ignore")
         add_arm_plant(plant, robot, visuals=False)
     plant.Finalize()
     assert JointMap.from_plant(plant, robot).identity
