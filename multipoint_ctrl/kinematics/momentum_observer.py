@@ -52,7 +52,10 @@ class MomentumObserver:
         r_k = (I + T K_O)^{-1} K_O (p_k - p_0 - I_{k-1} - T (tau_k + (beta_{k-1} + beta_k) / 2)).
 
     This is stable for any gain (the pole of each joint is ``1 / (1 + T K_O)``); the discrete step
-    response after ``n`` ticks is ``1 - (1 + T K_O)^{-n}``, slightly slower than ``1 - e^{-K_O n T}``.
+    response after ``n`` ticks is ``1 - (1 + T K_O)^{-n}``, slightly slower than ``1 - e^{-K_O n T}``:
+    to be within 5 % of a step after 20 ms at 1 kHz, ``K_O >= 162 /s`` (``150 /s`` in continuous
+    time); 250 /s gives 1.2 %. The residual is ``tau_ext`` through exactly this filter, whatever
+    the arm does (tested against Drake's generalized contact forces, impacts included).
 
     A non-finite reading is a sensor fault, never a NaN estimate: :meth:`update` sets :attr:`fault`
     to what was wrong and counts it in :attr:`fault_count`. A non-finite ``q`` or ``v`` holds the
