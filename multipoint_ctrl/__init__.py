@@ -52,6 +52,7 @@ _LAZY = {
     "ContactLocalizer": ("kinematics.contact_localizer", "ContactLocalizer"),
     "ContactEstimate": ("kinematics.contact_estimate", "ContactEstimate"),
     "ContactStatus": ("kinematics.contact_estimate", "ContactStatus"),
+    "ContactPoints": ("kinematics.contact_points", "ContactPoints"),
 }
 
 __all__ = [

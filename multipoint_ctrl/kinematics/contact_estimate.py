@@ -37,6 +37,7 @@ class ContactEstimate:
         p_W: the contact point on the link's surface, world [m]; "located" only.
         p_LP: the same point in the link's frame [m] (a compliance point's offset); "located" only.
         normal_W: the surface's outward unit normal there, world; "located" only.
+        normal_L: the same normal in the link's frame; "located" only.
         force_W: the force on the link, world [N]; "located" only.
         residual: ``|tau_ext - J_P^T f|`` at the best point [N m] (``inf`` when nothing was fitted).
         chi2: the same, weighted by the noise: ``sum (residual_i / sigma_i)^2`` [-].
@@ -51,6 +52,7 @@ class ContactEstimate:
     p_W: np.ndarray | None = None
     p_LP: np.ndarray | None = None
     normal_W: np.ndarray | None = None
+    normal_L: np.ndarray | None = None
     force_W: np.ndarray | None = None
     residual: float = float("inf")
     chi2: float = float("inf")

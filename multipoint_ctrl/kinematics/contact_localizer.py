@@ -132,6 +132,7 @@ class ContactLocalizer:
         self._points_L = np.array(
             [X_JL[li][:3, :3] @ p + X_JL[li][:3, 3] for p, li in zip(self.points_J, self.link_of, strict=True)]
         )
+        self._normals_L = np.array([X_JL[li][:3, :3] @ n for n, li in zip(self.normals_J, self.link_of, strict=True)])
         self._joints = sorted({int(j) for j in surfaces.link_joint})
         bounds = np.searchsorted(self._joint_of, [*self._joints, self._joints[-1] + 1])
         self._ranges = {j: (int(bounds[k]), int(bounds[k + 1])) for k, j in enumerate(self._joints)}
@@ -486,6 +487,7 @@ class ContactLocalizer:
             p_W=R @ p_J + X_WJ.translation,
             p_LP=self._points_L[s].copy(),
             normal_W=R @ self.normals_J[s],
+            normal_L=self._normals_L[s].copy(),
             force_W=R @ f_J,
             message="located",
             **common,
