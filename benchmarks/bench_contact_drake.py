@@ -71,14 +71,9 @@ def plate_pose(p_W: np.ndarray, n_W: np.ndarray, gap: float = 0.005, half: float
 def clear_point(robot, loc, truth, rng, q0, li, clearance=0.05):
     """A point of link ``li``'s surface at ``q0`` at least ``clearance`` [m] from every other link's
     surface samples (the Panda's collision shapes overlap near the joints), or None."""
+    others = loc.world_points(q0)[loc.link_of != loc.links.index(truth.links[li])]
     robot.update(q0)
     oMi = robot.data.oMi
-    others = np.vstack(
-        [
-            loc.points_J[loc._joint_of == j] @ oMi[int(j)].rotation.T + oMi[int(j)].translation  # noqa: SLF001
-            for j in sorted(set(loc._joint_of.tolist()) - {truth.link_joint[li]})  # noqa: SLF001
-        ]
-    )
     X = oMi[truth.link_joint[li]]
     for i in rng.permutation(truth.of_link(truth.links[li]))[:200]:
         p_W = X.act(truth.points_J[i])

@@ -211,6 +211,12 @@ class ContactLocalizer:
         """Number of surface samples."""
         return int(self.points_J.shape[0])
 
+    def world_points(self, q: npt.ArrayLike) -> np.ndarray:
+        """Every sample's position in the world at ``q`` [m] (N x 3, the order of ``points_J``)."""
+        qa = self.robot.check_q(q)
+        pin.forwardKinematics(self._model, self._data, self.robot.configuration(qa))
+        return self._world(np.arange(self.size))
+
     def observable(self, link: str) -> bool:
         """Whether a contact on ``link`` can be located at all: 5 or more independent joints before it."""
         li = self.links.index(link) if link in self.links else -1

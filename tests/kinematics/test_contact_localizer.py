@@ -186,6 +186,7 @@ def test_a_located_estimate_is_consistent(arms):
         R, p = robot.frame_pose(fid)
         assert np.allclose(p + R @ est.p_LP, est.p_W)
         assert np.allclose(R @ est.normal_L, est.normal_W)
+        assert np.allclose(loc.world_points(q)[est.sample], est.p_W)
         assert est.force_W @ est.normal_W < 0
         J_P = robot.point_jacobian(fid, est.p_W)[:3]
         assert np.linalg.norm(tau - J_P.T @ est.force_W) == pytest.approx(est.residual, abs=1e-9)
