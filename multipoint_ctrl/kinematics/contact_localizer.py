@@ -56,6 +56,13 @@ FALSE_ALARM = 1e-6
 #: ``G(p)``'s monomials ``m_A m_B`` (``A <= B``) over ``m = (1, p_x, p_y, p_z)``, and its distinct entries.
 _PAIRS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
 _ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+#: The warm-started search's coarse ring keeps one sample per cube of twice the spacing; a dropped
+#: sample lies within about this many spacings of a kept one, added to the kept one's distance.
+SLACK = 0.5
+#: [m] the warm-started search keeps its neighbourhood while the point stays this close to its
+#: centre; with ``tolerance`` 5 cm, a ``track_radius`` of at least (0.05 + STICKY) / 0.8 keeps a
+#: located contact's well-fitting points off the neighbourhood's edge.
+STICKY = 0.015
 
 
 class ContactLocalizer:
@@ -92,7 +99,7 @@ class ContactLocalizer:
         friction: float = 1.0,
         tolerance: float = 0.05,
         margin: float = 9.21,
-        track_radius: float = 0.07,
+        track_radius: float = 0.085,
     ) -> None:
         if not isinstance(robot, RobotModel):
             raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
@@ -141,8 +148,9 @@ class ContactLocalizer:
         self._detect = float(chi2_dist.isf(FALSE_ALARM, n))
         # the residual of a point force at a given point has n - 3 degrees of freedom (fewer at the best)
         self._consistent = float(chi2_dist.isf(FALSE_ALARM, max(n - 3, 1)))
-        self._trees = [cKDTree(self.points_J[self.link_of == li]) for li in range(len(self.links))]
-        self._members = [np.flatnonzero(self.link_of == li) for li in range(len(self.links))]
+        # neighbourhoods per joint: the links on one joint (link 7, the hand, the fingers) are one body
+        self._members = {j: np.arange(*self._ranges[j]) for j in self._joints}
+        self._trees = {j: cKDTree(self.points_J[slice(*self._ranges[j])]) for j in self._joints}
         self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
         self._centre = -1  # the sample whose neighbourhood the warm-started search uses
         self._rank = self._generic_ranks()
@@ -284,11 +292,11 @@ class ContactLocalizer:
         Args:
             q: joint angles (``nv``).
             tau_ext: the external joint torque (``nv``), e.g. the momentum observer's residual.
-            near: a previous "located" estimate: search only the samples of its link within
-                ``track_radius`` of it (the per-tick path), by the same criterion. Where the
-                well-fitting points reach the neighbourhood's edge or no point fits consistently,
-                the full search runs; a local answer of "ambiguous" stands (keep passing the last
-                located estimate).
+            near: a previous "located" estimate: search only the samples on its joint (its link
+                and the links fixed to it) within ``track_radius`` of it (the per-tick path), by the
+                same criterion. Where the well-fitting points reach the neighbourhood's edge or no
+                point fits consistently, the full search runs; a local answer of "ambiguous" stands
+                (keep passing the last located estimate).
 
         Returns:
             A :class:`ContactEstimate`; a non-finite input gives status "fault", never NaN.
@@ -360,16 +368,17 @@ class ContactLocalizer:
         """The warm-started search around ``near``; None where the full search must run.
 
         The neighbourhood is centred on ``near``'s point, or kept from the last call while that
-        point stays within 0.3 ``track_radius`` of its centre (building one costs some 0.5 ms). The
-        search gives way where the contact may have left it: a well-fitting point near its edge,
-        or no consistent fit. Otherwise its answer stands, "located" or "ambiguous" (then ``near``
-        stays the caller's last located estimate).
+        point stays within :data:`STICKY` of its centre (building one costs some 0.5 ms). The
+        search gives way where it cannot decide: no consistent fit, or well-fitting points within
+        ``tolerance`` of the best that reach the neighbourhood's edge (more may fit beyond). Its
+        answer stands otherwise, "located" or "ambiguous" (already wider than ``tolerance`` inside
+        the neighbourhood; then ``near`` stays the caller's last located estimate).
         """
         centre = self._centre
         if (
             centre < 0
-            or self.link_of[centre] != self.link_of[near.sample]
-            or float(np.sum((self.points_J[centre] - self.points_J[near.sample]) ** 2)) > (0.3 * self.track_radius) ** 2
+            or self._joint_of[centre] != self._joint_of[near.sample]
+            or float(np.sum((self.points_J[centre] - self.points_J[near.sample]) ** 2)) > STICKY**2
         ):
             centre = self._centre = near.sample  # else keep the neighbourhood built: the point has not moved far
         idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(centre)
@@ -382,14 +391,21 @@ class ContactLocalizer:
         if chi[k] > (self._consistent + self.margin) * scale:
             return None
         good = chi <= chi[k] + self.margin * scale
-        if from_centre[good].max() > 0.8 * self.track_radius:
-            return None  # the well-fitting set reaches the neighbourhood's edge
         spread = float(dist[k][good].max())
+        if from_centre[good].max() > 0.8 * self.track_radius and spread <= self.tolerance:
+            return None  # the well-fitting set reaches the neighbourhood's edge: more may fit beyond
         best = int(idx[k])
-        return self._estimate(best, float(chi[k]), f_k, spread, [self.links[int(self.link_of[best])]], tau, J, scale)
+        if spread > self.tolerance:  # "ambiguous": name the links the well-fitting points lie on
+            names = sorted({self.links[int(li)] for li in self.link_of[idx[good]]})
+        else:
+            names = [self.links[int(self.link_of[best])]]
+        return self._estimate(best, float(chi[k]), f_k, spread, names, tau, J, scale)
 
     def _neighbourhood(self, sample: int) -> tuple[np.ndarray, ...]:
-        """Samples of ``sample``'s link within ``track_radius`` of it (cached, up to 1024 neighbourhoods).
+        """Samples on ``sample``'s joint within ``track_radius`` of it (cached, up to 1024 neighbourhoods).
+
+        The joint's, not the link's: links fixed to one joint (link 7 and the hand) are one body, and
+        a contact near where they meet may be either's.
 
         All of them within half the radius; beyond, one per cube of twice the spacing, each counted
         a spacing farther than it is when the well-fitting set's spread is measured (a dropped
@@ -399,15 +415,15 @@ class ContactLocalizer:
         """
         out = self._near_cache.get(sample)
         if out is None:
-            li = int(self.link_of[sample])
+            j = int(self._joint_of[sample])
             centre = self.points_J[sample]
-            ids = self._members[li][np.asarray(self._trees[li].query_ball_point(centre, self.track_radius), dtype=int)]
+            ids = self._members[j][np.asarray(self._trees[j].query_ball_point(centre, self.track_radius), dtype=int)]
             h = self.surfaces.spacing
             inner = np.linalg.norm(self.points_J[ids] - centre, axis=1) <= 0.5 * self.track_radius
             ring = ids[~inner]
             _, first = np.unique(np.floor(self.points_J[ring] / (2.0 * h)).astype(np.int64), axis=0, return_index=True)
             idx = np.concatenate([ids[inner], ring[np.sort(first)]])
-            slack = np.concatenate([np.zeros(int(inner.sum())), np.full(len(first), h)])
+            slack = np.concatenate([np.zeros(int(inner.sum())), np.full(len(first), SLACK * h)])
             p = self.points_J[idx]
             dist = np.linalg.norm(p[:, None] - p[None], axis=2) + slack
             if len(self._near_cache) >= 1024:
