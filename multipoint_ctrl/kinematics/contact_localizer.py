@@ -11,15 +11,9 @@ the weighted least-squares problem
 
 (sigma: the torque noise), keeps ``f`` in the friction cone around the inward normal (a contact
 pushes, it does not pull: an ``f`` outside is projected onto the cone), and keeps the sample of
-least ``chi2``. Everything is written in the frame of the link's parent joint, where the samples
-``p`` are fixed: with that joint's ``LOCAL`` Jacobian ``(J_v; J_w)``, ``J_P = J_v - [p]x J_w`` and
-the normal equations are 3 x 3 per sample,
-
-    G(p) = A(p)^T W A(p),   b(p) = A(p)^T W tau,   A(p) = J_v^T + J_w^T [p]x,
-    f = G^{-1} b,   chi2 = tau^T W tau - 2 b^T f + f^T G f,
-
-``G`` quadratic and ``b`` linear in ``p``: their coefficients are formed once per joint and call,
-the monomials of each ``p`` once at construction.
+least ``chi2``. Written in the frame of the link's parent joint, where the samples are fixed, the
+fit is 3 x 3 normal equations per sample whose coefficients a call forms once per joint
+(:mod:`~multipoint_ctrl.kinematics.point_force_fit`).
 
 What torques can tell: a force at a surface point has 5 unknowns (3 of force, 2 on the surface).
 A link with fewer than 5 independent joints before it (rank of its Jacobian) leaves a family of
@@ -47,15 +41,13 @@ from ..core import validate as V
 from ..errors import InputError, ShapeError
 from .contact_estimate import ContactEstimate, ContactStatus
 from .link_surface import LinkSurfaces, sample_link_surfaces
+from .point_force_fit import PointForceFit
 from .robot_model import RobotModel
 
 __all__ = ["ContactLocalizer", "ContactEstimate", "ContactStatus", "FALSE_ALARM"]
 
 #: Probability that noise alone trips detection (or the inconsistency test) in one call.
 FALSE_ALARM = 1e-6
-#: ``G(p)``'s monomials ``m_A m_B`` (``A <= B``) over ``m = (1, p_x, p_y, p_z)``, and its distinct entries.
-_PAIRS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
-_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 #: The warm-started search's coarse ring keeps one sample per cube of twice the spacing; a dropped
 #: sample lies within about this many spacings of a kept one, added to the kept one's distance.
 SLACK = 0.5
@@ -143,7 +135,9 @@ class ContactLocalizer:
         self._joints = sorted({int(j) for j in surfaces.link_joint})
         bounds = np.searchsorted(self._joint_of, [*self._joints, self._joints[-1] + 1])
         self._ranges = {j: (int(bounds[k]), int(bounds[k + 1])) for k, j in enumerate(self._joints)}
-        self._build_maps()
+        self._w = self._sqrt_w**2
+        self._pf = PointForceFit(self.points_J, self.normals_J, self._w, self.friction)
+        self._mT, self._monoT, self._nT = self._pf.mT, self._pf.monoT, self._pf.nT
         self._grid_term = (surfaces.spacing / 2.0) ** 2 * float(np.max(self._sqrt_w) ** 2)
         self._detect = float(chi2_dist.isf(FALSE_ALARM, n))
         # the residual of a point force at a given point has n - 3 degrees of freedom (fewer at the best)
@@ -164,42 +158,6 @@ class ContactLocalizer:
             if upstream.sum() <= 2:
                 self._after[j] = np.flatnonzero(~upstream)
         self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
-
-    def _build_maps(self) -> None:
-        """The per-sample monomials and the constant maps that make ``G(p)``, ``b(p)`` and ``adj G``."""
-        m = np.column_stack([np.ones(self.size), self.points_J])  # (1, p)
-        # rows, contiguous: the per-sample arithmetic runs on (N,) rows, not on strided columns
-        self._mT = np.ascontiguousarray(m.T)  # (4, N)
-        self._monoT = np.array([m[:, a] * m[:, b] for a, b in _PAIRS])  # (10, N)
-        self._nT = np.ascontiguousarray(self.normals_J.T)  # (3, N)
-        # coefficient (A, B) entry (i, j) of G = H^T H is gram[3A + i, 3B + j] (+ gram[3B + i, 3A + j], A < B)
-        self._coef_index = (
-            np.array([[3 * a + i for i, _ in _ENTRIES] for a, _ in _PAIRS]),
-            np.array([[3 * b + j for _, j in _ENTRIES] for _, b in _PAIRS]),
-            np.array([[3 * b + i for i, _ in _ENTRIES] for _, b in _PAIRS]),
-            np.array([[3 * a + j for _, j in _ENTRIES] for a, _ in _PAIRS]),
-            np.array([[float(a != b)] for a, b in _PAIRS]),
-        )
-        # cofactors of a symmetric G from its entries (00, 01, 02, 11, 12, 22): c = g_P g_Q - g_R g_S
-        self._cofactor_index = (
-            np.array([3, 2, 1, 0, 1, 0]),
-            np.array([5, 4, 4, 5, 2, 3]),
-            np.array([4, 1, 2, 2, 0, 1]),
-            np.array([4, 5, 3, 2, 4, 1]),
-        )
-        self._full = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])  # the 3 x 3 matrix from its distinct entries
-        B = np.zeros((6, 12))  # J^T B = [J_v^T, J_w^T E_x, J_w^T E_y, J_w^T E_z], [p]x = sum_a p_a E_a
-        B[:3, :3] = np.eye(3)
-        B[3:, 3:] = np.hstack([pin.skew(e) for e in np.eye(3)])
-        self._B = B
-        ai, bj, bi, aj, twice = self._coef_index
-        self._coef_map = np.empty((60, 36))  # coef.ravel() = map @ (J W J^T).ravel()
-        for k in range(36):
-            gram = B.T @ np.eye(36)[k].reshape(6, 6) @ B
-            self._coef_map[:, k] = (gram[ai, bj] + twice * gram[bi, aj]).ravel()
-        self._w = self._sqrt_w**2
-        self._ridge = np.zeros(60)  # G ~ sum(w) (0.1 m)^2 on a link: a ridge 1e-12 sum(w) m^2 moves no fit
-        self._ridge[[0, 3, 5]] = 1e-12 * float(np.sum(self._w))  # constant monomial, diagonal entries
 
     def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
         """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
@@ -234,48 +192,10 @@ class ContactLocalizer:
 
     # ------------------------------------------------------------------ the search
     def _joint_terms(self, joint: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One joint's ``LOCAL`` Jacobian and ``G``'s (10, 6) and ``b``'s (4, 3) coefficients at the last q.
-
-        With ``H = W^{1/2} [J_v^T, J_w^T E_x, J_w^T E_y, J_w^T E_z]`` (n x 12, blocks ``H_A``) and
-        ``m = (1, p)``: ``G(p) = sum_AB m_A m_B H_A^T H_B`` and ``b(p) = sum_A m_A H_A^T W^{1/2} tau``.
-        ``H = W^{1/2} J^T B`` with the constant ``B = blockdiag(I_3, [E_x, E_y, E_z])`` (6 x 12), so
-        the coefficients are a constant linear map of ``J W J^T``.
-        """
+        """One joint's ``LOCAL`` Jacobian at the last q and the fit's coefficients for ``tau``."""
         J = pin.getJointJacobian(self._model, self._data, joint, pin.LOCAL)
-        Jw = J * self._w  # H = W^{1/2} J^T B: H^T H = B^T (J W J^T) B, linear in J W J^T
-        coef = (self._coef_map @ (Jw @ J.T).ravel() + self._ridge).reshape(10, 6)
-        return J, coef, (self._B.T @ (Jw @ tau)).reshape(4, 3)
-
-    def _fit(
-        self, monoT: np.ndarray, mT: np.ndarray, nT: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """chi2 (N,) and the cone-projected force (3, N), joint frame, of samples given by rows.
-
-        ``monoT`` (10, N) and ``mT`` (4, N): the monomials of their points; ``nT`` (3, N): their normals.
-        """
-        g00, g01, g02, g11, g12, g22 = coef.T @ monoT  # G's distinct entries
-        b0, b1, b2 = h.T @ mT
-        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
-        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
-        inv_det = 1.0 / (g00 * c00 + g01 * c01 + g02 * c02)
-        f0 = (c00 * b0 + c01 * b1 + c02 * b2) * inv_det  # G^{-1} b
-        f1 = (c01 * b0 + c11 * b1 + c12 * b2) * inv_det
-        f2 = (c02 * b0 + c12 * b1 + c22 * b2) * inv_det
-        # friction cone around the inward normal -n: keep f inside; else project it onto the cone,
-        # f = fn (-n) + ft -> fp = c (mu ft / |ft| - n), c = max(fn + mu |ft|, 0) / (1 + mu^2)
-        n0, n1, n2 = nT
-        fn = -(f0 * n0 + f1 * n1 + f2 * n2)
-        t0, t1, t2 = f0 + fn * n0, f1 + fn * n1, f2 + fn * n2
-        tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-        mu = self.friction
-        inside = tn <= mu * fn
-        c = np.maximum(fn + mu * tn, 0.0) * (1.0 / (1.0 + mu * mu))
-        alpha = np.where(inside, fn, c)
-        beta = np.where(inside, 1.0, c * mu / np.maximum(tn, 1e-300))
-        p0, p1, p2 = beta * t0 - alpha * n0, beta * t1 - alpha * n1, beta * t2 - alpha * n2
-        quad = g00 * p0 * p0 + g11 * p1 * p1 + g22 * p2 * p2 + 2.0 * (g01 * p0 * p1 + g02 * p0 * p2 + g12 * p1 * p2)
-        chi = tau_w - 2.0 * (b0 * p0 + b1 * p1 + b2 * p2) + quad
-        return chi, np.array([p0, p1, p2])
+        coef, h = self._pf.coefficients(J, tau)
+        return J, coef, h
 
     def _grid_scale(self, f: np.ndarray) -> float:
         """How much the sample grid widens chi2's noise: ``1 + (|f| h / 2)^2 max(1 / sigma^2)``.
@@ -338,7 +258,7 @@ class ContactLocalizer:
                 parts.append((np.full(k, float(tau_s[after] @ tau_s[after])), np.zeros((3, k))))
                 continue
             parts.append(
-                self._fit(self._monoT[:, sl], self._mT[:, sl], self._nT[:, sl], terms[j][1], terms[j][2], tau_w)
+                self._pf.fit(self._monoT[:, sl], self._mT[:, sl], self._nT[:, sl], terms[j][1], terms[j][2], tau_w)
             )
         chi = np.concatenate([c for c, _ in parts])
         f = np.concatenate([x for _, x in parts], axis=1)
@@ -384,7 +304,7 @@ class ContactLocalizer:
         idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(centre)
         joint = int(self._joint_of[centre])
         J, coef, h = self._joint_terms(joint, tau)
-        chi, f = self._fit(monoT, mT, nT, coef, h, tau_w)
+        chi, f = self._pf.fit(monoT, mT, nT, coef, h, tau_w)
         k = int(chi.argmin())
         f_k = f[:, k]
         scale = self._grid_scale(f_k)

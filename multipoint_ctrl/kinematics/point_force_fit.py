@@ -1,0 +1,102 @@
+"""PointForceFit: one force at each of many points of a body, fitted to a joint torque by weighted least squares.
+
+For a point ``p`` (in the frame of the body's joint) the torque of a force ``f`` is
+``tau = J_P^T f`` with ``J_P = J_v - [p]x J_w`` (the joint's ``LOCAL`` Jacobian ``(J_v; J_w)``), so
+``A(p) = J_v^T + J_w^T [p]x`` and the weighted normal equations are 3 x 3:
+
+    G(p) = A^T W A,   b(p) = A^T W tau,   f = G^{-1} b,   chi2 = tau^T W tau - 2 b^T f + f^T G f.
+
+With ``H = W^{1/2} [J_v^T, J_w^T E_x, J_w^T E_y, J_w^T E_z] = W^{1/2} J^T B`` (``E_a = [e_a]x``,
+``B = blockdiag(I_3, [E_x, E_y, E_z])``) and ``m = (1, p)``: ``G(p) = sum_AB m_A m_B H_A^T H_B``, a
+quadratic in ``p`` whose coefficients are a constant linear map of ``J W J^T``, and
+``b(p) = sum_A m_A H_A^T W^{1/2} tau``. The monomials of each point are formed once; a call forms
+the coefficients (a 60 x 36 product) and runs the per-point arithmetic on contiguous rows. The force
+is kept in the friction cone around the inward normal (projected onto it where it leaves it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = ["PointForceFit"]
+
+#: ``G(p)``'s monomials ``m_A m_B`` (``A <= B``) over ``m = (1, p_x, p_y, p_z)``, and its distinct entries.
+_PAIRS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
+_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+class PointForceFit:
+    """The fit's constant parts for a set of points and normals (module docstring).
+
+    Args:
+        points_J: the points, each in its joint's frame [m] (N x 3).
+        normals_J: their outward unit normals, same frames (N x 3).
+        weights: ``W``'s diagonal, ``1 / sigma^2`` per joint [1/(N m)^2].
+        friction: ``mu`` of the cone ``|f_t| <= mu f_n``.
+
+    Attributes:
+        monoT: each point's monomials of ``G`` (10, N); ``mT``: ``(1, p)`` (4, N); ``nT``: the normals
+            (3, N), all contiguous rows (the arithmetic runs on (N,) rows, not strided columns).
+    """
+
+    def __init__(self, points_J: np.ndarray, normals_J: np.ndarray, weights: np.ndarray, friction: float) -> None:
+        m = np.column_stack([np.ones(len(points_J)), points_J])
+        self.mT = np.ascontiguousarray(m.T)
+        self.monoT = np.array([m[:, a] * m[:, b] for a, b in _PAIRS])
+        self.nT = np.ascontiguousarray(np.asarray(normals_J).T)
+        self.friction = float(friction)
+        self._w = np.asarray(weights, dtype=float)
+        B = np.zeros((6, 12))  # J^T B = [J_v^T, J_w^T E_x, J_w^T E_y, J_w^T E_z], [p]x = sum_a p_a E_a
+        B[:3, :3] = np.eye(3)
+        B[3:, 3:] = np.hstack([pin.skew(e) for e in np.eye(3)])
+        self._B = B
+        # coefficient (A, B) entry (i, j) of G = H^T H is gram[3A + i, 3B + j] (+ gram[3B + i, 3A + j], A < B)
+        ai = np.array([[3 * a + i for i, _ in _ENTRIES] for a, _ in _PAIRS])
+        bj = np.array([[3 * b + j for _, j in _ENTRIES] for _, b in _PAIRS])
+        bi = np.array([[3 * b + i for i, _ in _ENTRIES] for _, b in _PAIRS])
+        aj = np.array([[3 * a + j for _, j in _ENTRIES] for a, _ in _PAIRS])
+        twice = np.array([[float(a != b)] for a, b in _PAIRS])
+        self._coef_map = np.empty((60, 36))  # coef.ravel() = map @ (J W J^T).ravel()
+        for k in range(36):
+            gram = B.T @ np.eye(36)[k].reshape(6, 6) @ B
+            self._coef_map[:, k] = (gram[ai, bj] + twice * gram[bi, aj]).ravel()
+        self._ridge = np.zeros(60)  # G ~ sum(w) (0.1 m)^2 on a link: a ridge 1e-12 sum(w) m^2 moves no fit
+        self._ridge[[0, 3, 5]] = 1e-12 * float(np.sum(self._w))  # constant monomial, diagonal entries
+
+    def coefficients(self, J: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``G``'s (10, 6) and ``b``'s (4, 3) coefficients for a joint's ``LOCAL`` Jacobian ``J`` and ``tau``."""
+        Jw = J * self._w  # H^T H = B^T (J W J^T) B, linear in J W J^T
+        coef = (self._coef_map @ (Jw @ J.T).ravel() + self._ridge).reshape(10, 6)
+        return coef, (self._B.T @ (Jw @ tau)).reshape(4, 3)
+
+    def fit(
+        self, monoT: np.ndarray, mT: np.ndarray, nT: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """chi2 (N,) and the cone-projected force (3, N), joint frame, of samples given by rows.
+
+        ``monoT`` (10, N) and ``mT`` (4, N): the monomials of their points; ``nT`` (3, N): their normals.
+        """
+        g00, g01, g02, g11, g12, g22 = coef.T @ monoT  # G's distinct entries
+        b0, b1, b2 = h.T @ mT
+        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
+        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
+        inv_det = 1.0 / (g00 * c00 + g01 * c01 + g02 * c02)
+        f0 = (c00 * b0 + c01 * b1 + c02 * b2) * inv_det  # G^{-1} b
+        f1 = (c01 * b0 + c11 * b1 + c12 * b2) * inv_det
+        f2 = (c02 * b0 + c12 * b1 + c22 * b2) * inv_det
+        # friction cone around the inward normal -n: keep f inside; else project it onto the cone,
+        # f = fn (-n) + ft -> fp = c (mu ft / |ft| - n), c = max(fn + mu |ft|, 0) / (1 + mu^2)
+        n0, n1, n2 = nT
+        fn = -(f0 * n0 + f1 * n1 + f2 * n2)
+        t0, t1, t2 = f0 + fn * n0, f1 + fn * n1, f2 + fn * n2
+        tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        mu = self.friction
+        inside = tn <= mu * fn
+        c = np.maximum(fn + mu * tn, 0.0) * (1.0 / (1.0 + mu * mu))
+        alpha = np.where(inside, fn, c)
+        beta = np.where(inside, 1.0, c * mu / np.maximum(tn, 1e-300))
+        p0, p1, p2 = beta * t0 - alpha * n0, beta * t1 - alpha * n1, beta * t2 - alpha * n2
+        quad = g00 * p0 * p0 + g11 * p1 * p1 + g22 * p2 * p2 + 2.0 * (g01 * p0 * p1 + g02 * p0 * p2 + g12 * p1 * p2)
+        chi = tau_w - 2.0 * (b0 * p0 + b1 * p1 + b2 * p2) + quad
+        return chi, np.array([p0, p1, p2])
