@@ -327,9 +327,9 @@ class ContactLocalizer:
         The joint's, not the link's: links fixed to one joint (link 7 and the hand) are one body, and
         a contact near where they meet may be either's.
 
-        All of them within half the radius; beyond, one per cube of twice the spacing, each counted
-        a spacing farther than it is when the well-fitting set's spread is measured (a dropped
-        sample lies about that far from a kept one). Returns the indices, the rows of their
+        All of them within 0.4 of the radius; beyond, one per cube of twice the spacing, each counted
+        :data:`SLACK` spacings farther than it is when the well-fitting set's spread is measured
+        (for the dropped samples near it). Returns the indices, the rows of their
         monomials and normals, their distances [m] (row ``k``: from sample ``k`` to each, plus that
         slack) and their distances from ``sample``.
         """
@@ -339,7 +339,7 @@ class ContactLocalizer:
             centre = self.points_J[sample]
             ids = self._members[j][np.asarray(self._trees[j].query_ball_point(centre, self.track_radius), dtype=int)]
             h = self.surfaces.spacing
-            inner = np.linalg.norm(self.points_J[ids] - centre, axis=1) <= 0.5 * self.track_radius
+            inner = np.linalg.norm(self.points_J[ids] - centre, axis=1) <= 0.4 * self.track_radius
             ring = ids[~inner]
             _, first = np.unique(np.floor(self.points_J[ring] / (2.0 * h)).astype(np.int64), axis=0, return_index=True)
             idx = np.concatenate([ids[inner], ring[np.sort(first)]])
