@@ -51,6 +51,11 @@ _LAZY = {
     "StaticPoints": ("kinematics.sources", "StaticPoints"),
     "ContinuousSolver": ("core.continuous", "ContinuousSolver"),
     "solve_continuous": ("core.continuous", "solve_continuous"),
+    "MomentumObserver": ("kinematics.momentum_observer", "MomentumObserver"),
+    "ContactLocalizer": ("kinematics.contact_localizer", "ContactLocalizer"),
+    "ContactEstimate": ("kinematics.contact_estimate", "ContactEstimate"),
+    "ContactStatus": ("kinematics.contact_estimate", "ContactStatus"),
+    "ContactPoints": ("kinematics.contact_points", "ContactPoints"),
 }
 
 __all__ = [

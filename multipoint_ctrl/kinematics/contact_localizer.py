@@ -1,0 +1,442 @@
+"""ContactLocalizer: where on the links' surface one contact force acts, from the external joint torque.
+
+A single contact force ``f`` [N] at a point ``P`` of a link gives the external joint torque
+``tau_ext = J_P(q)^T f`` (``J_P``: the 3 x n translational Jacobian of P, zero for the joints after
+the link). Given ``tau_ext`` (e.g. the :class:`~multipoint_ctrl.kinematics.momentum_observer.
+MomentumObserver`'s residual) the localizer searches the surface samples of the links'
+collision geometry (:mod:`~multipoint_ctrl.kinematics.link_surface`): for each sample P it solves
+the weighted least-squares problem
+
+    min_f  chi2(P, f) = (tau_ext - J_P^T f)^T W (tau_ext - J_P^T f),   W = diag(1 / sigma^2)
+
+(sigma: the torque noise), keeps ``f`` in the friction cone around the inward normal (a contact
+pushes, it does not pull: an ``f`` outside is projected onto the cone), and keeps the sample of
+least ``chi2``. Written in the frame of the link's parent joint, where the samples are fixed, the
+fit is 3 x 3 normal equations per sample whose coefficients a call forms once per joint
+(:mod:`~multipoint_ctrl.kinematics.point_force_fit`).
+
+What torques can tell: a force at a surface point has 5 unknowns (3 of force, 2 on the surface).
+A link with fewer than 5 independent joints before it (rank of its Jacobian) leaves a family of
+points that fit exactly: the estimate says "unobservable" and gives no point. With 5, the fit has
+isolated solutions, possibly several; with 6 or more, the force's line of action is fixed and the
+cone picks where it enters the surface. A normal force on a round link centred on a joint's axis
+passes through that axis and gives that joint no torque, so it fits the link before as well.
+Wherever points farther apart than ``tolerance`` fit as well (within the noise), the estimate says
+"ambiguous" and gives no point either.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+from scipy.spatial import cKDTree
+from scipy.stats import chi2 as chi2_dist
+
+from ..core import validate as V
+from ..errors import InputError, ShapeError
+from .contact_estimate import ContactEstimate, ContactStatus
+from .link_surface import LinkSurfaces, sample_link_surfaces
+from .point_force_fit import PointForceFit
+from .robot_model import RobotModel
+
+__all__ = ["ContactLocalizer", "ContactEstimate", "ContactStatus", "FALSE_ALARM"]
+
+#: Probability that noise alone trips detection (or the inconsistency test) in one call.
+FALSE_ALARM = 1e-6
+#: The warm-started search's coarse ring keeps one sample per cube of twice the spacing; a dropped
+#: sample lies within about this many spacings of a kept one, added to the kept one's distance.
+SLACK = 0.5
+#: [m] the warm-started search keeps its neighbourhood while the point stays this close to its
+#: centre; with ``tolerance`` 5 cm, a ``track_radius`` of at least (0.05 + STICKY) / 0.8 keeps a
+#: located contact's well-fitting points off the neighbourhood's edge.
+STICKY = 0.015
+
+
+class ContactLocalizer:
+    """Locate one contact on the links from ``(q, tau_ext)``: a least-squares search on surface samples.
+
+    Args:
+        robot: the arm (its Pinocchio model is copied; the localizer has its own data).
+        links: the candidate links (body frame names); default every moving link with collision geometry.
+        collision_urdf: the URDF of the collision geometry (default ``robot.urdf_path``; for the
+            Panda, example-robot-data's ``panda_collision.urdf``, what Drake's contact sees).
+        spacing: surface sample spacing [m] (see :func:`~multipoint_ctrl.kinematics.link_surface.
+            sample_link_surfaces`); the localisation error has a floor of about half of it.
+        torque_noise: ``sigma`` [N m], scalar or per joint: the standard deviation of the noise on
+            ``tau_ext``. It weighs the fit and sets the detection, ambiguity and consistency tests.
+        friction: ``mu``: the force lies in the cone ``|f_t| <= mu f_n`` around the inward normal.
+        tolerance: the largest spread [m] of well-fitting points still called "located".
+        margin: how much larger (in chi2) than the best a point's fit may be and still fit as well
+            (default 9.21: chi-square with 2 degrees of freedom, the surface's two, at 99 %).
+        track_radius: the neighbourhood [m] a warm-started :meth:`locate` searches around ``near``.
+
+    Cost: the full search is two small products and some 50 array operations over every sample
+    (Panda, 1 cm: 15 758 samples), a few ms; the warm-started search is the same over the ~100-200
+    samples of the neighbourhood.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        links: Sequence[str] | None = None,
+        *,
+        collision_urdf: str | os.PathLike[str] | None = None,
+        spacing: float = 0.01,
+        torque_noise: npt.ArrayLike = 0.2,
+        friction: float = 1.0,
+        tolerance: float = 0.05,
+        margin: float = 9.21,
+        track_radius: float = 0.085,
+    ) -> None:
+        if not isinstance(robot, RobotModel):
+            raise InputError(f"robot: expected a RobotModel, got {type(robot).__name__}")
+        self.robot = robot
+        self._model = pin.Model(robot.model)
+        self._data = self._model.createData()
+        n = robot.nv
+        sigma = V.as_float_array(torque_noise, "torque_noise")
+        sigma = np.full(n, float(sigma)) if sigma.ndim == 0 else sigma
+        if sigma.shape != (n,):
+            raise ShapeError("torque_noise", f"() or ({n},)", sigma.shape)
+        if not (np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
+            raise InputError(f"torque_noise: expected positive finite values [N m], got {sigma.tolist()}")
+        self.torque_noise = sigma
+        self._sqrt_w = 1.0 / sigma
+        self.friction = V.positive_scalar(friction, "friction")
+        self.tolerance = V.positive_scalar(tolerance, "tolerance")
+        self.margin = V.positive_scalar(margin, "margin")
+        self.track_radius = V.positive_scalar(track_radius, "track_radius")
+        surfaces = sample_link_surfaces(robot, collision_urdf=collision_urdf, links=links, spacing=spacing)
+        if surfaces.size == 0:
+            raise InputError("links: expected links with collision geometry, got none")
+        self.surfaces: LinkSurfaces = surfaces
+        self.links = surfaces.links
+        # samples grouped by parent joint (contiguous ranges), in the surfaces' order within a joint
+        joint_of = np.array(surfaces.link_joint)[surfaces.link_of]
+        order = np.argsort(joint_of, kind="stable")
+        #: The samples in the localizer's order (``ContactEstimate.sample`` indexes these), joint frames [m].
+        self.points_J = surfaces.points_J[order]
+        self.normals_J = surfaces.normals_J[order]
+        self.link_of = surfaces.link_of[order]
+        self._joint_of = joint_of[order]
+        for arr in (self.points_J, self.normals_J, self.link_of):
+            arr.setflags(write=False)
+        # each sample in its link's frame (a compliance point's offset on that frame)
+        X_JL = [self._model.frames[f].placement.inverse().homogeneous for f in surfaces.link_frame]
+        self._points_L = np.array(
+            [X_JL[li][:3, :3] @ p + X_JL[li][:3, 3] for p, li in zip(self.points_J, self.link_of, strict=True)]
+        )
+        self._normals_L = np.array([X_JL[li][:3, :3] @ n for n, li in zip(self.normals_J, self.link_of, strict=True)])
+        self._joints = sorted({int(j) for j in surfaces.link_joint})
+        bounds = np.searchsorted(self._joint_of, [*self._joints, self._joints[-1] + 1])
+        self._ranges = {j: (int(bounds[k]), int(bounds[k + 1])) for k, j in enumerate(self._joints)}
+        self._w = self._sqrt_w**2
+        self._pf = PointForceFit(self.points_J, self.normals_J, self._w, self.friction)
+        self._mT, self._monoT, self._nT = self._pf.mT, self._pf.monoT, self._pf.nT
+        self._grid_term = (surfaces.spacing / 2.0) ** 2 * float(np.max(self._sqrt_w) ** 2)
+        self._detect = float(chi2_dist.isf(FALSE_ALARM, n))
+        # the residual of a point force at a given point has n - 3 degrees of freedom (fewer at the best)
+        self._consistent = float(chi2_dist.isf(FALSE_ALARM, max(n - 3, 1)))
+        # neighbourhoods per joint: the links on one joint (link 7, the hand, the fingers) are one body
+        self._members = {j: np.arange(*self._ranges[j]) for j in self._joints}
+        self._trees = {j: cKDTree(self.points_J[slice(*self._ranges[j])]) for j in self._joints}
+        self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
+        self._centre = -1  # the sample whose neighbourhood the warm-started search uses
+        self._rank = self._generic_ranks()
+        #: How many calls of :meth:`locate` ran the full search and how many the warm-started one alone.
+        self.searches = {"full": 0, "tracked": 0}
+        # joints with at most 2 joints up to them: G is singular there; chi is the torque of the joints after
+        self._after: dict[int, np.ndarray] = {}
+        pin.computeJointJacobians(self._model, self._data, self.robot.configuration(self.robot.neutral()))
+        for j in self._joints:
+            upstream = np.any(pin.getJointJacobian(self._model, self._data, j, pin.LOCAL) != 0.0, axis=0)
+            if upstream.sum() <= 2:
+                self._after[j] = np.flatnonzero(~upstream)
+        self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
+
+    def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
+        """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
+        rng = np.random.default_rng(0)
+        lo, hi = self.robot.q_lower, self.robot.q_upper
+        lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+        ranks = dict.fromkeys(self._joints, 0)
+        for _ in range(trials):
+            pin.computeJointJacobians(self._model, self._data, self.robot.configuration(rng.uniform(lo, hi)))
+            for j in self._joints:
+                J = pin.getJointJacobian(self._model, self._data, j, pin.LOCAL)
+                ranks[j] = max(ranks[j], int(np.linalg.matrix_rank(J, tol=1e-9)))
+        return ranks
+
+    @property
+    def size(self) -> int:
+        """Number of surface samples."""
+        return int(self.points_J.shape[0])
+
+    def world_points(self, q: npt.ArrayLike) -> np.ndarray:
+        """Every sample's position in the world at ``q`` [m] (N x 3, the order of ``points_J``)."""
+        qa = self.robot.check_q(q)
+        pin.forwardKinematics(self._model, self._data, self.robot.configuration(qa))
+        return self._world(np.arange(self.size))
+
+    def observable(self, link: str) -> bool:
+        """Whether a contact on ``link`` can be located at all: 5 or more independent joints before it."""
+        li = self.links.index(link) if link in self.links else -1
+        if li < 0:
+            raise InputError(f"link: expected one of the candidate links {list(self.links)}, got {link!r}")
+        return self._rank[self.surfaces.link_joint[li]] >= 5
+
+    # ------------------------------------------------------------------ the search
+    def _joint_terms(self, joint: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One joint's ``LOCAL`` Jacobian at the last q and the fit's coefficients for ``tau``."""
+        J = pin.getJointJacobian(self._model, self._data, joint, pin.LOCAL)
+        coef, h = self._pf.coefficients(J, tau)
+        return J, coef, h
+
+    def _grid_scale(self, f: np.ndarray) -> float:
+        """How much the sample grid widens chi2's noise: ``1 + (|f| h / 2)^2 max(1 / sigma^2)``.
+
+        The true point lies up to about half a spacing ``h`` from a sample; there, the force's lever
+        arm is off by that much and each joint's torque by up to ``|f| h / 2``: a model error that
+        adds to the noise.
+        """
+        return 1.0 + float(f @ f) * self._grid_term
+
+    def locate(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None) -> ContactEstimate:
+        """The contact at configuration ``q`` [rad] that explains ``tau_ext`` [N m].
+
+        Args:
+            q: joint angles (``nv``).
+            tau_ext: the external joint torque (``nv``), e.g. the momentum observer's residual.
+            near: a previous "located" estimate: search only the samples on its joint (its link
+                and the links fixed to it) within ``track_radius`` of it (the per-tick path), by the
+                same criterion. Where the well-fitting points reach the neighbourhood's edge or no
+                point fits consistently, the full search runs; a local answer of "ambiguous" stands
+                (keep passing the last located estimate).
+
+        Returns:
+            A :class:`ContactEstimate`; a non-finite input gives status "fault", never NaN.
+
+        Raises:
+            ShapeError: ``q`` or ``tau_ext`` of the wrong shape.
+        """
+        n = self.robot.nv
+        qa, ta = V.as_float_array(q, "q"), V.as_float_array(tau_ext, "tau_ext")
+        if qa.shape != (n,):
+            raise ShapeError("q", f"({n},)", qa.shape)
+        if ta.shape != (n,):
+            raise ShapeError("tau_ext", f"({n},)", ta.shape)
+        if not (np.isfinite(qa.sum()) and np.isfinite(ta.sum())):
+            return ContactEstimate(ContactStatus.FAULT, message="q or tau_ext has NaN or infinite entries")
+        tau_s = self._sqrt_w * ta
+        tau_w = float(tau_s @ tau_s)
+        if tau_w <= self._detect:
+            return ContactEstimate(
+                ContactStatus.NO_CONTACT,
+                chi2=tau_w,
+                residual=float(np.sqrt(ta @ ta)),
+                message=f"tau_ext within the noise (chi2 {tau_w:.3g} <= {self._detect:.3g})",
+            )
+        pin.computeJointJacobians(self._model, self._data, self.robot.configuration(qa))
+        if near is not None and near.located and near.force_W is not None and 0 <= near.sample < self.size:
+            est = self._track(near, ta, tau_s, tau_w)
+            if est is not None:
+                self.searches["tracked"] += 1
+                return est
+        self.searches["full"] += 1
+        terms = {j: self._joint_terms(j, ta) for j in self._joints}
+        parts = []
+        for j in self._joints:
+            sl = slice(*self._ranges[j])
+            if j in self._after:  # at most 2 joints before: any torque on them fits, the others' is the residual
+                after = self._after[j]
+                k = sl.stop - sl.start
+                parts.append((np.full(k, float(tau_s[after] @ tau_s[after])), np.zeros((3, k))))
+                continue
+            parts.append(
+                self._pf.fit(self._monoT[:, sl], self._mT[:, sl], self._nT[:, sl], terms[j][1], terms[j][2], tau_w)
+            )
+        chi = np.concatenate([c for c, _ in parts])
+        f = np.concatenate([x for _, x in parts], axis=1)
+        best = int(np.argmin(chi))
+        f_best = f[:, best]
+        scale = self._grid_scale(f_best)
+        good = np.flatnonzero(chi <= chi[best] + self.margin * scale)
+        p_W = self._world(good)
+        spread = float(np.sqrt(np.max(np.sum((p_W - self._world(np.array([best]))) ** 2, axis=1))))
+        names = sorted({self.links[int(k)] for k in self.link_of[good]})
+        hidden = good[~self._observable[good]]  # well-fitting samples on links torques cannot place a contact on
+        unobservable = int(hidden[np.argmin(chi[hidden])]) if hidden.size else None
+        J = terms[int(self._joint_of[best])][0]
+        return self._estimate(best, float(chi[best]), f_best, spread, names, ta, J, scale, unobservable)
+
+    def _world(self, idx: np.ndarray) -> np.ndarray:
+        """World positions [m] of samples ``idx`` (kinematics at the last q)."""
+        out = np.empty((len(idx), 3))
+        oMi = self._data.oMi
+        for j in np.unique(self._joint_of[idx]):
+            sel = self._joint_of[idx] == j
+            X = oMi[int(j)]
+            out[sel] = self.points_J[idx[sel]] @ X.rotation.T + X.translation
+        return out
+
+    def _track(self, near: ContactEstimate, tau: np.ndarray, tau_s: np.ndarray, tau_w: float) -> ContactEstimate | None:
+        """The warm-started search around ``near``; None where the full search must run.
+
+        The neighbourhood is centred on ``near``'s point, or kept from the last call while that
+        point stays within :data:`STICKY` of its centre (building one costs some 0.5 ms). The
+        search gives way where it cannot decide: no consistent fit, or well-fitting points within
+        ``tolerance`` of the best that reach the neighbourhood's edge (more may fit beyond). Its
+        answer stands otherwise, "located" or "ambiguous" (already wider than ``tolerance`` inside
+        the neighbourhood; then ``near`` stays the caller's last located estimate).
+        """
+        centre = self._centre
+        if (
+            centre < 0
+            or self._joint_of[centre] != self._joint_of[near.sample]
+            or float(np.sum((self.points_J[centre] - self.points_J[near.sample]) ** 2)) > STICKY**2
+        ):
+            centre = self._centre = near.sample  # else keep the neighbourhood built: the point has not moved far
+        idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(centre)
+        joint = int(self._joint_of[centre])
+        J, coef, h = self._joint_terms(joint, tau)
+        chi, f = self._pf.fit(monoT, mT, nT, coef, h, tau_w)
+        k = int(chi.argmin())
+        f_k = f[:, k]
+        scale = self._grid_scale(f_k)
+        if chi[k] > (self._consistent + self.margin) * scale:
+            return None
+        good = chi <= chi[k] + self.margin * scale
+        spread = float(dist[k][good].max())
+        if from_centre[good].max() > 0.8 * self.track_radius and spread <= self.tolerance:
+            return None  # the well-fitting set reaches the neighbourhood's edge: more may fit beyond
+        best = int(idx[k])
+        if spread > self.tolerance:  # "ambiguous": name the links the well-fitting points lie on
+            names = sorted({self.links[int(li)] for li in self.link_of[idx[good]]})
+        else:
+            names = [self.links[int(self.link_of[best])]]
+        return self._estimate(best, float(chi[k]), f_k, spread, names, tau, J, scale)
+
+    def _neighbourhood(self, sample: int) -> tuple[np.ndarray, ...]:
+        """Samples on ``sample``'s joint within ``track_radius`` of it (cached, up to 1024 neighbourhoods).
+
+        The joint's, not the link's: links fixed to one joint (link 7 and the hand) are one body, and
+        a contact near where they meet may be either's.
+
+        All of them within 0.4 of the radius; beyond, one per cube of twice the spacing, each counted
+        :data:`SLACK` spacings farther than it is when the well-fitting set's spread is measured
+        (for the dropped samples near it). Returns the indices, the rows of their
+        monomials and normals, their distances [m] (row ``k``: from sample ``k`` to each, plus that
+        slack) and their distances from ``sample``.
+        """
+        out = self._near_cache.get(sample)
+        if out is None:
+            j = int(self._joint_of[sample])
+            centre = self.points_J[sample]
+            ids = self._members[j][np.asarray(self._trees[j].query_ball_point(centre, self.track_radius), dtype=int)]
+            h = self.surfaces.spacing
+            inner = np.linalg.norm(self.points_J[ids] - centre, axis=1) <= 0.4 * self.track_radius
+            ring = ids[~inner]
+            _, first = np.unique(np.floor(self.points_J[ring] / (2.0 * h)).astype(np.int64), axis=0, return_index=True)
+            idx = np.concatenate([ids[inner], ring[np.sort(first)]])
+            slack = np.concatenate([np.zeros(int(inner.sum())), np.full(len(first), SLACK * h)])
+            p = self.points_J[idx]
+            dist = np.linalg.norm(p[:, None] - p[None], axis=2) + slack
+            if len(self._near_cache) >= 1024:
+                self._near_cache.clear()
+            out = (
+                idx,
+                self._monoT[:, idx],
+                self._mT[:, idx],
+                self._nT[:, idx],
+                dist,
+                np.linalg.norm(p - centre, axis=1),
+            )
+            self._near_cache[sample] = out
+        return out
+
+    def _estimate(
+        self,
+        s: int,
+        fit: float,
+        f_J: np.ndarray,
+        spread: float,
+        names: list[str],
+        tau: np.ndarray,
+        J: np.ndarray,
+        scale: float,
+        unobservable: int | None = None,
+    ) -> ContactEstimate:
+        """The estimate of best sample ``s`` (force ``f_J`` in its joint frame), judged by rank, fit and spread.
+
+        ``unobservable``: the best well-fitting sample on a link with fewer than 5 independent
+        joints before it, if any: then the contact may be there, and cannot be placed.
+        """
+        li = int(self.link_of[s])
+        link = self.links[li]
+        joint = int(self._joint_of[s])
+        p_J = self.points_J[s]
+        x, y, z = p_J
+        u, v, w = f_J
+        e = tau - np.array([u, v, w, y * w - z * v, z * u - x * w, x * v - y * u]) @ J  # tau - J^T (f; p x f)
+        common: dict[str, Any] = {
+            "residual": float(np.sqrt(e @ e)),
+            "chi2": fit,
+            "spread": spread,
+            "sample": s,
+        }
+        if unobservable is None and self._rank[joint] < 5:
+            unobservable = s
+        if unobservable is not None:
+            hidden = self.links[int(self.link_of[unobservable])]
+            rank = self._rank[int(self._joint_of[unobservable])]
+            others = [name for name in names if name != hidden]
+            return ContactEstimate(
+                ContactStatus.UNOBSERVABLE,
+                frame=hidden,
+                message=(
+                    f"{hidden} has {rank} independent joints before it: a force at a surface point has 5 "
+                    "unknowns, so a family of points fits; torques alone cannot place it"
+                    + (f" (points on {others} fit as well)" if others else "")
+                ),
+                **common,
+            )
+        if fit > (self._consistent + self.margin) * scale:
+            return ContactEstimate(
+                ContactStatus.INCONSISTENT,
+                message=(
+                    f"no pushing force at one surface point fits (chi2 {fit:.3g}): several contacts, a "
+                    "moment, a contact off the modelled surface, or noise above torque_noise"
+                ),
+                **common,
+            )
+        if spread > self.tolerance:
+            return ContactEstimate(
+                ContactStatus.AMBIGUOUS,
+                frame=link if len(names) == 1 else None,
+                message=f"points {spread:.3g} m apart on {names} fit within the noise",
+                **common,
+            )
+        X_WJ = self._data.oMi[joint]
+        R = X_WJ.rotation
+        return ContactEstimate(
+            ContactStatus.LOCATED,
+            frame=link,
+            p_W=R @ p_J + X_WJ.translation,
+            p_LP=self._points_L[s].copy(),
+            normal_W=R @ self.normals_J[s],
+            normal_L=self._normals_L[s].copy(),
+            force_W=R @ f_J,
+            message="located",
+            **common,
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"ContactLocalizer({self.robot.name!r}, links={list(self.links)}, samples={self.size}, "
+            f"spacing={self.surfaces.spacing:g} m)"
+        )
