@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import (
     BasicVector,
     CacheEntry,
@@ -105,6 +106,11 @@ class MultiPointComplianceController(LeafSystem):
             floating base) is refused. Without it the ports are ``[q; v]`` (2m) and ``actuation`` (m)
             in the order of ``mp.robot``'s ``q``.
         desired_state_port: declare a ``desired_state`` input ``[q_d; v_d]`` (a moving equilibrium).
+        model_instance: with ``plant``, the arm's model instance (an index or its name): the ports
+            are then that instance's own state and actuation (``plant.get_state_output_port(instance)``,
+            a station's ``<arm>.state_estimated`` and ``<arm>.torque``), and the plant's other instances
+            (grippers, tables, objects, other arms) may hold anything. None: the plant's full state and
+            actuation, the arm being the one instance with ``mp.robot``'s joints.
 
     Output ports: ``actuation`` (the plant's actuator order, never NaN or infinite) and ``status``
     (:data:`STATUS_FIELDS`: fault, fallback, torque_saturated, rate_saturated, tank_limited (1 or 0),
@@ -125,6 +131,7 @@ class MultiPointComplianceController(LeafSystem):
         *,
         plant: MultibodyPlant | None = None,
         desired_state_port: bool = False,
+        model_instance: ModelInstanceIndex | str | None = None,
     ) -> None:
         super().__init__()
         if not isinstance(mp, MultiPointCompliance):
@@ -144,7 +151,9 @@ class MultiPointComplianceController(LeafSystem):
         mp.robot.notice_gravity_beyond_effort(law.q_c, "q_equilibrium")
         self._law, self._mp = law, mp
         self._m = m = law.m
-        self._map = JointMap.trivial(m) if plant is None else JointMap.from_plant(plant, mp.robot)
+        if model_instance is not None and plant is None:
+            raise InputError(f"model_instance: expected None without a plant, got {model_instance!r}")
+        self._map = JointMap.trivial(m) if plant is None else JointMap.from_plant(plant, mp.robot, model_instance)
         self._identity = self._map.identity
         self._warn = WarnOnce("MultiPointComplianceController")
 

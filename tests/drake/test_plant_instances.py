@@ -127,3 +127,31 @@ def test_an_instance_that_is_not_the_arm(iiwa):
         JointMap.from_plant(plant, iiwa, 2)
     with pytest.raises(mpc.InputError, match=r"plant: expected a pydrake MultibodyPlant, got str"):
         JointMap.from_plant("plant", iiwa, "iiwa")
+
+
+def test_the_controller_drives_the_arm_it_is_given(iiwa, rng):
+    """Two arms in one plant: the controller takes the one named, on that instance's own ports."""
+    from multipoint_ctrl.drake import MultiPointComplianceController
+
+    plant = station_like(arms=("iiwa_left", "iiwa_right"), wsg=False)
+    hand = mpc.CompliancePoint("hand", "iiwa_link_7", axes="translation", compliance=[1e-3] * 3)
+    mp = mpc.MultiPointCompliance(iiwa, [hand], null_compliance=0.1)
+    q_c = np.array(robots.ARMS["iiwa14"].q_home)
+    with pytest.raises(mpc.InputError, match=r"model_instance: expected one model instance.*got 2"):
+        MultiPointComplianceController(mp, q_c, plant=plant)
+    ctrl = MultiPointComplianceController(mp, q_c, plant=plant, model_instance="iiwa_right")
+    right = plant.GetModelInstanceByName("iiwa_right")
+    assert ctrl.get_input_port_estimated_state().size() == plant.get_state_output_port(right).size()
+    assert ctrl.get_output_port_actuation().size() == plant.get_actuation_input_port(right).size()
+    check_against_ports(plant, ctrl.joint_map, iiwa, right, rng)
+    # at q_c at rest, the torque is zero; off it, the spring pulls back (the map puts q where the law reads it)
+    context = ctrl.CreateDefaultContext()
+    x = np.concatenate([q_c, np.zeros(7)])
+    ctrl.get_input_port_estimated_state().FixValue(context, x)
+    np.testing.assert_allclose(ctrl.get_output_port_actuation().Eval(context), 0.0, atol=1e-9)
+    x[:7] += 0.01
+    ctrl.get_input_port_estimated_state().FixValue(context, x)
+    tau = ctrl.get_output_port_actuation().Eval(context)
+    np.testing.assert_allclose(tau, -ctrl.K_equilibrium @ np.full(7, 0.01), rtol=1e-9, atol=1e-12)
+    with pytest.raises(mpc.InputError, match=r"^model_instance: expected None without a plant"):
+        MultiPointComplianceController(mp, q_c, model_instance="iiwa_right")
