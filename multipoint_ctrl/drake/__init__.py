@@ -27,17 +27,53 @@ pydrake are annotated ``Any`` where mypy would otherwise reject them.
 
 from __future__ import annotations
 
-from ..kinematics.multipoint import active_stiffness
-from .animation import write_animation_html
-from .controller import DEFAULT_DAMPING, GAINS, STATUS_FIELDS, MultiPointComplianceController
-from .disturbance import Disturbance, DisturbanceSource, Pulse, Step
-from .lcm import LINK_STATUS_FIELDS, PandaCommandGate, PandaLcmNode, lcm_controller_diagram
-from .lcm_station import PandaStation, run_with_station, simulated_panda_station
-from .observer import PointObserver
-from .obstacles import register_obstacles
-from .plant import JointMap, add_arm_plant, drake_frame, urdf_for_drake
-from .results import SimulationResult
-from .simulation import ArmDiagram, build_diagram, simulate
+from importlib import import_module as _import_module
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..kinematics.multipoint import active_stiffness
+    from .animation import write_animation_html
+    from .controller import DEFAULT_DAMPING, GAINS, STATUS_FIELDS, MultiPointComplianceController
+    from .disturbance import Disturbance, DisturbanceSource, Pulse, Step
+    from .lcm import LINK_STATUS_FIELDS, PandaCommandGate, PandaLcmNode, lcm_controller_diagram
+    from .lcm_station import PandaStation, run_with_station, simulated_panda_station
+    from .observer import PointObserver
+    from .obstacles import register_obstacles
+    from .plant import JointMap, add_arm_plant, drake_frame, urdf_for_drake
+    from .results import SimulationResult
+    from .simulation import ArmDiagram, build_diagram, simulate
+
+#: Each public name and the module it lives in: loaded on first use, so that importing one piece
+#: (``multipoint_ctrl.drake.results`` to read a saved run) does not load pydrake.
+_LAZY = {
+    "active_stiffness": "..kinematics.multipoint",
+    "write_animation_html": ".animation",
+    "DEFAULT_DAMPING": ".controller",
+    "GAINS": ".controller",
+    "STATUS_FIELDS": ".controller",
+    "MultiPointComplianceController": ".controller",
+    "Disturbance": ".disturbance",
+    "DisturbanceSource": ".disturbance",
+    "Pulse": ".disturbance",
+    "Step": ".disturbance",
+    "LINK_STATUS_FIELDS": ".lcm",
+    "PandaCommandGate": ".lcm",
+    "PandaLcmNode": ".lcm",
+    "lcm_controller_diagram": ".lcm",
+    "PandaStation": ".lcm_station",
+    "run_with_station": ".lcm_station",
+    "simulated_panda_station": ".lcm_station",
+    "PointObserver": ".observer",
+    "register_obstacles": ".obstacles",
+    "JointMap": ".plant",
+    "add_arm_plant": ".plant",
+    "drake_frame": ".plant",
+    "urdf_for_drake": ".plant",
+    "SimulationResult": ".results",
+    "ArmDiagram": ".simulation",
+    "build_diagram": ".simulation",
+    "simulate": ".simulation",
+}
 
 __all__ = [
     "MultiPointComplianceController",
@@ -68,3 +104,15 @@ __all__ = [
     "PandaStation",
     "run_with_station",
 ]
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        value = getattr(_import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

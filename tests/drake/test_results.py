@@ -90,13 +90,6 @@ def test_npz_round_trip_is_exact(tmp_path, rng):
     assert isinstance(back.joint_names[0], str) and isinstance(back.row_names["end"][0], str)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="results.py imports no pydrake, but multipoint_ctrl/drake/__init__.py imports every submodule, "
-    "so loading a result loads pydrake; fix: a lazy multipoint_ctrl.drake (module __getattr__), or "
-    "results.py outside drake/",
-)
 def test_npz_loads_without_pydrake(tmp_path, rng):
     """The module says: no pydrake here, a result loads and plots without Drake."""
     (path,) = make_result(rng).save(tmp_path / "r.npz")
