@@ -56,6 +56,12 @@ def test_wheel_holds_the_urdfs_and_the_packages(wheel):
     for f in (
         "multipoint_ctrl/urdf/planar_6link.urdf",
         "multipoint_ctrl/urdf/planar_7link.urdf",
+        "multipoint_ctrl/urdf/fr3.urdf",
+        "multipoint_ctrl/urdf/fr3/LICENSE",
+        "multipoint_ctrl/urdf/fr3/NOTICE",
+        "multipoint_ctrl/urdf/fr3/fr3.xml",
+        "multipoint_ctrl/urdf/fr3/meshes/link0_coll.stl",
+        "multipoint_ctrl/urdf/fr3/meshes/hand_coll.stl",
         "multipoint_ctrl/core/solver.py",
         "multipoint_ctrl/kinematics/multipoint.py",
         "multipoint_ctrl/drake/controller.py",

@@ -165,7 +165,7 @@ def urdf_for_drake(
     for mesh in root.iter("mesh"):
         fn = mesh.get("filename", "")
         if fn and "://" not in fn and not Path(fn).is_absolute():
-            mesh.set("filename", str((path.parent / fn).resolve()))
+            mesh.set("filename", (path.parent / fn).resolve().as_uri())  # Drake takes no bare path in a string
     return ET.tostring(root, encoding="unicode")
 
 

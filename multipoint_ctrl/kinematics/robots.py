@@ -2,8 +2,9 @@
 
 ``load("planar_6link")`` and ``load("planar_7link")`` read the URDFs bundled in ``urdf/`` (Table 1
 of the paper); ``load("iiwa14")`` (also ``"iiwa"``) reads Drake's own KUKA iiwa 14 URDF, bundled in
-``urdf/drake_models/`` with its licence (``package://drake_models/...`` in Drake). The others read
-a URDF of example-robot-data through ``RobotModel.from_urdf`` with the joints that are the arm
+``urdf/drake_models/`` with its licence (``package://drake_models/...`` in Drake); ``load("fr3")``
+the Franka Research 3 (franka_description's URDF with its hand, Apache-2.0: ``urdf/fr3/NOTICE``).
+The others read a URDF of example-robot-data through ``RobotModel.from_urdf`` with the joints that are the arm
 (:data:`ARMS`): every other joint (fingers, grippers, torso, head, wheels) is locked at 0.
 """
 
@@ -105,6 +106,13 @@ ARMS: dict[str, Arm] = {
         "arm_tool_link",
         (0.7, 0.3, -1.2, 1.6, 0.4, 0.5, 0.3),
     ),
+    # franka_description's frame names (fr3_link0..8, fr3_hand, fr3_hand_tcp); the fingers locked closed
+    "fr3": Arm(
+        "fr3.urdf",
+        _names("fr3_joint", 7, ""),
+        "fr3_hand_tcp",
+        (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398),
+    ),
 }
 NAMES = tuple(ARMS)
 #: Other names :func:`load` and :func:`urdf_path` take.
@@ -113,6 +121,8 @@ ALIASES: dict[str, str] = {"iiwa": "iiwa14"}
 #: The Panda's "ready" pose (joints 1..7) [rad], away from joint limits and singularities.
 PANDA_Q_READY = np.array(ARMS["panda"].q_home)
 PANDA_FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+#: The FR3's "ready" pose (joints 1..7) [rad], as the Panda's.
+FR3_Q_READY = np.array(ARMS["fr3"].q_home)
 
 
 def urdf_dir() -> Path:

@@ -1,5 +1,5 @@
-"""Serial arms of example-robot-data end to end: Pinocchio's Jacobians against Drake's, the solver's
-exact fit, and a short closed loop built as the README's "Your own arm" section tells a user.
+"""Serial arms (example-robot-data's and the bundled FR3) end to end: Pinocchio's Jacobians against
+Drake's, the solver's exact fit, and a short closed loop built as the README's "Your own arm" section tells a user.
 
 One model per arm, loaded once for the module; the closed loop is 0.2 s per arm.
 """
@@ -18,7 +18,7 @@ from multipoint_ctrl.drake.plant import JointMap, add_arm_plant, drake_frame
 from multipoint_ctrl.kinematics import robots
 
 EPS = np.finfo(float).eps
-ARMS = ["ur3", "ur5", "ur10", "xarm7", "kinova", "panda", "talos_left_arm", "tiago_arm"]
+ARMS = ["ur3", "ur5", "ur10", "xarm7", "kinova", "panda", "fr3", "talos_left_arm", "tiago_arm"]
 #: A link in the middle of each arm, for a virtual point.
 MID_LINK = {
     "ur3": "forearm_link",
@@ -27,6 +27,7 @@ MID_LINK = {
     "xarm7": "link4",
     "kinova": "j2s6s200_link_3",
     "panda": "panda_link4",
+    "fr3": "fr3_link4",
     "talos_left_arm": "arm_left_4_link",
     "tiago_arm": "arm_4_link",
 }
