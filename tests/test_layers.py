@@ -163,6 +163,24 @@ def test_only_drake_package_imports_pydrake():
     assert not offenders, offenders
 
 
+def test_only_franka_package_imports_pylibfranka():
+    offenders = []
+    for path in MODULES:
+        if path.relative_to(PACKAGE).parts[0] == "franka":
+            continue
+        offenders += [f"{rel(path)}: {m}" for _, m, _ in imports_of(path) if m.split(".")[0] == "pylibfranka"]
+    assert any(m.split(".")[0] == "pylibfranka" for _, m, _ in imports_of(PACKAGE / "franka" / "node.py"))
+    assert not offenders, offenders
+
+
+def test_the_franka_tick_loads_no_pylibfranka():
+    code = "import sys, multipoint_ctrl.franka, multipoint_ctrl.franka.tick; print('pylibfranka' in sys.modules)"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO, timeout=120
+    )
+    assert out.stdout.strip().splitlines()[-1] == "False"
+
+
 def test_pinocchio_and_coal_only_in_kinematics():
     offenders = []
     for path in MODULES:

@@ -131,7 +131,8 @@ def test_every_direct_import_is_declared():
     extras = set().union(*(names(v) for v in project["optional-dependencies"].values()))
     package = ROOT / "multipoint_ctrl"
     apps = sorted((package / "apps").rglob("*.py"))
-    library = sorted(set(package.rglob("*.py")) - set(apps))
+    franka = sorted((package / "franka").rglob("*.py"))  # the library's one package on an extra, [franka], at its top
+    library = sorted(set(package.rglob("*.py")) - set(apps) - set(franka))
     third_party = third_party_imports(library, top_level_only=True)
     assert {"numpy", "pinocchio", "pydrake", "coal"} <= third_party, third_party
     for module in sorted(third_party):
@@ -144,6 +145,8 @@ def test_every_direct_import_is_declared():
     for module in sorted(optional):
         dist = distribution_of(module)
         assert dist and dist.lower() in base | extras, f"{module} (distribution {dist}) is imported but in no extra"
+    for module in sorted(third_party_imports(franka) - third_party):
+        assert distribution_of(module) in names(project["optional-dependencies"]["franka"]), module
     app_modules = third_party_imports(apps)
     assert {"matplotlib", "dask", "jinja2"} <= app_modules, app_modules
     for module in sorted(app_modules):

@@ -8,6 +8,7 @@ Subcommands:
   sweep       many scenarios on Dask: multi-point control against active stiffness, Parquet, figures, report
   lcm         the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)
   iiwa        the controller as an LCM node for a KUKA iiwa on drake-iiwa-driver (lcmt_iiwa_*)
+  franka      the controller on a Franka Research 3 through libfranka's torque loop (pylibfranka)
 
 A run's folder receives its files only once the run is complete, with ``run_complete.json`` last;
 Ctrl-C leaves the folder as it was and exits with status 130.
@@ -79,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep_parser(sub)
     _add_lcm_parser(sub)
     _add_iiwa_parser(sub)
+    _add_franka_parser(sub)
     return parser
 
 
@@ -244,6 +246,36 @@ def _cmd_iiwa(args: argparse.Namespace) -> int:
     return run_iiwa_node(pf, control_mode=args.mode, lcm_url=args.lcm_url, duration=args.duration, say=say)
 
 
+# ---------------------------------------------------------------------- the FR3 node
+
+
+def _add_franka_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "franka",
+        help="run the controller on a Franka Research 3 through libfranka's torque loop (pylibfranka)",
+        description="Run the compliance controller in libfranka's 1 kHz torque loop (gravity excluded: the robot "
+        "adds it; at most 0.999 N m per tick against the applied torque tau_J_d). Ctrl-C finishes the motion. "
+        "Exit status 3 on a reflex or a communication error.",
+    )
+    p.add_argument("--robot-ip", required=True, help="the robot's address (franka-sim: 127.0.0.1)")
+    p.add_argument("--points", required=True, help='the compliance points: a TOML or YAML file with robot = "fr3"')
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: Ctrl-C)")
+    p.add_argument(
+        "--recover", action="store_true", help="clear a reflex (automatic_error_recovery) at start and after one"
+    )
+    p.set_defaults(func=_cmd_franka)
+
+
+def _cmd_franka(args: argparse.Namespace) -> int:
+    from .nodes.franka_fr3 import run_franka_node
+    from .nodes.points_file import load_points_file
+
+    pf = load_points_file(args.points)
+    return run_franka_node(
+        pf, args.robot_ip, duration=args.duration, recover=args.recover, say=lambda m: print(m, flush=True)
+    )
+
+
 # ---------------------------------------------------------------------- sweeps on Dask
 
 
@@ -342,6 +374,7 @@ EXTRA_OF_MODULE = {
     "pyarrow": "sweep",
     "tqdm": "sweep",
     "manipulation": "station",
+    "pylibfranka": "franka",
 }
 
 

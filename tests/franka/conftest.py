@@ -29,8 +29,8 @@ def franka_sim(sim_python, tmp_path):
     """``start(embedded=False)``: a franka-sim server on 127.0.0.1:1337, stopped after the test."""
     servers: list[FrankaSim] = []
 
-    def start(*, embedded: bool = False) -> FrankaSim:
-        sim = FrankaSim(sim_python, tmp_path, embedded=embedded)
+    def start(*, embedded: bool = False, q0=None) -> FrankaSim:
+        sim = FrankaSim(sim_python, tmp_path, embedded=embedded, q0=q0)
         servers.append(sim)
         return sim
 

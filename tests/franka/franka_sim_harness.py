@@ -32,7 +32,7 @@ TORQUE_STEP = 1.0
 class FrankaSim:
     """One franka-sim server: the command line's, or the embedded one of sim_driver.py (pushes, a log)."""
 
-    def __init__(self, python: Path, tmp: Path, *, embedded: bool) -> None:
+    def __init__(self, python: Path, tmp: Path, *, embedded: bool, q0=None) -> None:
         self.log_path = tmp / "physics.npz"
         self.out = open(tmp / "franka-sim.log", "w")  # noqa: SIM115 (closed in stop)
         env = {**os.environ, "FR3_MJCF": str(MJCF), "PYTHONUNBUFFERED": "1"}
@@ -45,6 +45,8 @@ class FrankaSim:
                 "--point",
                 *map(str, P_L7_TCP),
             ]
+            if q0 is not None:
+                cmd += ["--q0", *map(str, q0)]
             self.proc = subprocess.Popen(
                 cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.out, text=True, env=env
             )

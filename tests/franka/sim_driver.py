@@ -8,8 +8,11 @@ physics loop's per-step control so that every MuJoCo step (1 ms of simulated tim
 - applies the scheduled push: a force [N] in world axes at a point of the hand, given in ``fr3_link7``'s
   frame (``--point``); MuJoCo applies ``data.xfrc_applied`` at the body's centre of mass, so the
   force goes with the torque ``(p - com) x F`` that puts it at that point;
-- logs the simulated time, the arm's q, dq and the joint torque applied (``qfrc_applied``: the
-  client's command in torque mode).
+- logs the simulated time, the arm's q, dq, the joint torque applied (``qfrc_applied``: the
+  client's command in torque mode) and whether the arm is in torque mode;
+
+and logs every torque command the server dispatches (``commands``: its arrival in simulated time and
+the torque), as the robot's torque-rate check sees them.
 
 Commands, one JSON object a line on stdin, each answered with one JSON line on stdout:
 ``{"cmd": "push", "force": [fx, fy, fz], "after": s, "duration": s}`` schedules a push ``after``
@@ -25,20 +28,26 @@ import sys
 import threading
 
 import numpy as np
-from franka_sim import FrankaSimServer
+from franka_sim import FrankaSimServer, mujoco_franka_sim
+from franka_sim.control_modes import ControlMode
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--log", required=True, help="the .npz the physics log is written to")
 parser.add_argument("--point", type=float, nargs=3, required=True, help="where the push acts, in fr3_link7 [m]")
+parser.add_argument("--q0", type=float, nargs=7, default=None, help="the arm's pose at start [rad]")
 args = parser.parse_args()
+if args.q0 is not None:  # the sim's start pose (and its position hold's target), in place
+    mujoco_franka_sim.ARM_INITIAL_Q[:] = args.q0
 
 server = FrankaSimServer(
     host="127.0.0.1", enable_gripper=False, enforce_comm_constraints=True, enforce_motion_limits=True
 )
 sim = server.physics_sim
 push = {"t_on": np.inf, "t_off": -np.inf, "force": np.zeros(3)}
-log: dict[str, list] = {"t": [], "q": [], "dq": [], "tau": [], "push": []}
+log: dict[str, list] = {"t": [], "q": [], "dq": [], "tau": [], "push": [], "torque_mode": []}
+commands: dict[str, list] = {"command_t": [], "command_tau": []}
 apply_control = sim._apply_control
+dispatch = server._dispatch_control_command
 point = np.array(args.point)
 
 
@@ -61,9 +70,19 @@ def step_control() -> None:
     log["dq"].append(data.qvel[sim.arm_dofs_idx].copy())
     log["tau"].append(data.qfrc_applied[sim.arm_dofs_idx].copy())
     log["push"].append(on)
+    log["torque_mode"].append(sim.control_mode is ControlMode.TORQUE)
+
+
+def received(command, **kwargs) -> None:
+    """The server's dispatch of one command to the physics, its torque logged."""
+    if "tau_J_d" in command:
+        commands["command_t"].append(float(sim.data.time))
+        commands["command_tau"].append(np.array(command["tau_J_d"], dtype=float))
+    dispatch(command, **kwargs)
 
 
 sim._apply_control = step_control
+server._dispatch_control_command = received
 done = threading.Event()
 
 
@@ -73,7 +92,13 @@ def finish(*_: object) -> None:
     done.set()
     server.stop()
     n = min(len(v) for v in log.values())
-    np.savez(args.log, **{k: np.array(v[:n]) for k, v in log.items()})
+    c = min(len(v) for v in commands.values())
+    np.savez(
+        args.log,
+        **{k: np.array(v[:n]) for k, v in log.items()},
+        command_t=np.array(commands["command_t"][:c]),
+        command_tau=np.array(commands["command_tau"][:c]).reshape(c, 7),
+    )
     print(json.dumps({"stopped": True, "steps": n}), flush=True)
 
 

@@ -1,0 +1,94 @@
+"""FrankaTick and fr3_config without a robot: the FR3's defaults, the refusals, the step against tau_J_d."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import multipoint_ctrl as mpc
+from multipoint_ctrl.apps import cli
+from multipoint_ctrl.apps.nodes.points_file import load_points_file
+from multipoint_ctrl.errors import InputError
+from multipoint_ctrl.franka import FrankaTick, fr3_config
+from multipoint_ctrl.franka.tick import PERIOD, TORQUE_STEP
+from multipoint_ctrl.kinematics import robots
+
+EXAMPLE = robots.urdf_dir().parent / "examples" / "fr3_points.toml"
+
+
+@pytest.fixture(scope="module")
+def mp():
+    return load_points_file(EXAMPLE).compliance()
+
+
+def test_the_fr3_defaults():
+    cfg = fr3_config()
+    assert cfg.gains == "desired" and cfg.period == PERIOD and cfg.torque_limit == "urdf"
+    assert cfg.torque_rate_limit == pytest.approx(TORQUE_STEP / PERIOD) and cfg.energy_tank is not None
+    assert not cfg.gravity_compensation
+    assert fr3_config({"damping": 3.0}).damping == 3.0
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"gravity_compensation": True}, "gravity_compensation: expected False on the FR3"),
+        ({"period": 2e-3}, "period: expected libfranka's 0.001 s"),
+        ({"torque_rate_limit": None}, "torque_rate_limit: expected a limit"),
+    ],
+)
+def test_what_the_fr3_cannot_run_is_refused(options, message):
+    with pytest.raises(InputError, match=message):
+        fr3_config(options)
+
+
+def test_a_gravity_term_is_refused_by_the_tick_too(mp):
+    with pytest.raises(InputError, match="gravity_compensation"):
+        FrankaTick(mp, robots.FR3_Q_READY, mpc.ControllerConfig(gravity_compensation=True, period=PERIOD))
+
+
+def test_the_example_runs_at_1_khz_without_a_warning(mp):
+    pf = load_points_file(EXAMPLE)
+    assert pf.robot == "fr3"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tick = FrankaTick(mp, robots.FR3_Q_READY, fr3_config(pf.controller))
+    assert tick.law.sampled_radius is not None and tick.law.sampled_radius < 1.0
+
+
+def test_each_step_is_within_0999_n_m_of_the_applied_torque(mp, rng):
+    """The law's torque is reached in steps of at most 0.999 N m from tau_J_d, whatever the tick sent before."""
+    tick = FrankaTick(mp, robots.FR3_Q_READY)
+    q = robots.FR3_Q_READY + 0.2 * rng.standard_normal(7)
+    applied = 3.0 * rng.standard_normal(7)  # the robot's tau_J_d, not the tick's last command
+    for _ in range(60):
+        tau = tick(q, np.zeros(7), applied)
+        assert np.abs(tau - applied).max() <= TORQUE_STEP * (1 + 1e-12)
+        applied = tau
+    law = -mp.solve(robots.FR3_Q_READY).K_joint @ (q - robots.FR3_Q_READY)
+    np.testing.assert_allclose(tau, np.clip(law, -mp.effort_limits, mp.effort_limits), rtol=0, atol=1e-9)
+
+
+def test_bad_readings_give_finite_torques(mp):
+    tick = FrankaTick(mp, robots.FR3_Q_READY)
+    q = robots.FR3_Q_READY + 0.01
+    tau = tick(q, np.zeros(7), np.zeros(7))
+    for bad_q, bad_dq, bad_tau in (
+        (np.full(7, np.nan), np.zeros(7), tau),
+        (q, np.full(7, np.inf), tau),
+        (q, np.zeros(7), np.full(7, np.nan)),
+    ):
+        out = tick(bad_q, bad_dq, bad_tau)
+        assert np.isfinite(out).all() and np.abs(out - tau).max() <= TORQUE_STEP + 1e-12
+    assert tick.counts["fault_count"] == 2
+
+
+def test_the_command_refuses_a_points_file_of_another_robot(tmp_path, capsys):
+    path = tmp_path / "panda.toml"
+    path.write_text(
+        'robot = "panda"\n[[points]]\nname = "hand"\nframe = "panda_hand"\ncompliance = [0.002]\naxes = ["x"]\n'
+    )
+    assert cli.main(["franka", "--robot-ip", "127.0.0.1", "--points", str(path)]) == 2
+    assert "robot: expected 'fr3' for the FR3 node, got 'panda'" in capsys.readouterr().err
