@@ -7,8 +7,9 @@ writes the torque with ``writeOnce``. It
 - connects with ``RealtimeConfig.kIgnore`` (no real-time kernel asked for) and waits for the robot
   to be ready (``robot_mode`` Idle); a robot in reflex is recovered
   (``automatic_error_recovery``) only when asked (``recover=True``);
-- stops on a reflex or a communication error (``ControlException``, ``NetworkException``), names
-  the error the robot reports and returns :data:`EXIT_ROBOT_ERROR`;
+- stops on a reflex or a communication error (``ControlException``, ``NetworkException``; also a
+  refused ``CommandException``), names the error the robot reports and returns
+  :data:`EXIT_ROBOT_ERROR`;
 - on Ctrl-C (SIGINT) or at the end of ``duration`` (robot time) sends its last torque with
   ``motion_finished``, which hands the arm back to the robot's own controller, and returns 0;
 - says one line a second.
@@ -183,8 +184,14 @@ def run_fr3(
                     f"faults {counts['fault_count']}"
                 )
                 n_cost, next_line = 0, next_line + 1.0
-    except (franka.ControlException, franka.NetworkException) as exc:
-        kind = "reflex" if isinstance(exc, franka.ControlException) else "communication error"
+    except (franka.ControlException, franka.NetworkException, franka.CommandException) as exc:
+        kind = (
+            "reflex"
+            if isinstance(exc, franka.ControlException)
+            else "communication error"
+            if isinstance(exc, franka.NetworkException)
+            else "command refused"
+        )
         detail = ""
         try:
             after = robot.read_once()

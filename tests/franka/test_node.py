@@ -227,7 +227,8 @@ def test_it_returns_to_rest_after_the_push(push_run):
 def test_a_step_with_the_limit_off_is_a_reflex_named_with_exit_3(franka_sim, tmp_path):
     """torque_rate_limit far above the robot's: the first tick's step to K (q - q_c) trips the robot.
 
-    (Run through the library's node, run_fr3, with the option in its config.)"""
+    (Run through the library's node, run_fr3, with the option in its config, and recover=True: the
+    error is cleared before it returns.)"""
     sim = franka_sim()
     q_c = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785]) + 0.05  # franka-sim's start pose, off by 0.05 rad
     script = (
@@ -239,13 +240,15 @@ def test_a_step_with_the_limit_off_is_a_reflex_named_with_exit_3(franka_sim, tmp
         "cfg = fr3_config({'damping': 2.0, 'torque_rate_limit': 1e6})\n"
         f"q_c = np.array({q_c.tolist()!r})\n"
         "say = lambda m: print(m, flush=True)\n"
-        "sys.exit(run_fr3('127.0.0.1', load_points_file_mp(), q_equilibrium=q_c, config=cfg, duration=3.0, say=say))\n"
+        "sys.exit(run_fr3('127.0.0.1', load_points_file_mp(), q_equilibrium=q_c, config=cfg, duration=3.0, say=say,\n"
+        "                 recover=True))\n"
     )
     node = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out, _ = node.communicate(timeout=60)
     assert node.returncode == 3, out
     assert "above the robot's 1000 N m/s" in out
     assert "reflex" in out and "controller_torque_discontinuity" in out, out
+    assert "automatic_error_recovery: done" in out, out  # (recover=True)
     assert sim.proc.poll() is None
 
 
