@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
-from franka_sim_harness import HERE, TORQUE_STEP, FrankaSim, node_command
+from franka_sim_harness import TORQUE_STEP, FrankaSim, node_command
 
 import multipoint_ctrl as mpc
 from multipoint_ctrl.apps.nodes.points_file import load_points_file
@@ -225,30 +224,20 @@ def test_it_returns_to_rest_after_the_push(push_run):
 
 
 def test_a_step_with_the_limit_off_is_a_reflex_named_with_exit_3(franka_sim, tmp_path):
-    """torque_rate_limit far above the robot's: the first tick's step to K (q - q_c) trips the robot.
-
-    (Run through the library's node, run_fr3, with the option in its config, and recover=True: the
-    error is cleared before it returns.)"""
+    """torque_rate_limit far above the robot's ([controller] table): the first tick's step to K (q - q_c)
+    trips the robot; with --recover the node clears the error before it exits."""
     sim = franka_sim()
     q_c = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785]) + 0.05  # franka-sim's start pose, off by 0.05 rad
-    script = (
-        "import sys, numpy as np\n"
-        f"sys.path.insert(0, {str(HERE)!r})\n"
-        "from multipoint_ctrl.franka.node import run_fr3\n"
-        "from multipoint_ctrl.franka.tick import fr3_config\n"
-        "from test_node import load_points_file_mp\n"
-        "cfg = fr3_config({'damping': 2.0, 'torque_rate_limit': 1e6})\n"
-        f"q_c = np.array({q_c.tolist()!r})\n"
-        "say = lambda m: print(m, flush=True)\n"
-        "sys.exit(run_fr3('127.0.0.1', load_points_file_mp(), q_equilibrium=q_c, config=cfg, duration=3.0, say=say,\n"
-        "                 recover=True))\n"
+    path = points_file(tmp_path / "step.toml", q_c)
+    path.write_text(
+        path.read_text().replace("\n[[points]]", "\n[controller]\ntorque_rate_limit = 1e6\n\n[[points]]", 1)
     )
-    node = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    node = start_node(path, "--duration", "3", "--recover")
     out, _ = node.communicate(timeout=60)
     assert node.returncode == 3, out
     assert "above the robot's 1000 N m/s" in out
     assert "reflex" in out and "controller_torque_discontinuity" in out, out
-    assert "automatic_error_recovery: done" in out, out  # (recover=True)
+    assert "automatic_error_recovery: done" in out, out
     assert sim.proc.poll() is None
 
 
