@@ -185,13 +185,12 @@ def run_fr3(
                 )
                 n_cost, next_line = 0, next_line + 1.0
     except (franka.ControlException, franka.NetworkException, franka.CommandException) as exc:
-        kind = (
-            "reflex"
-            if isinstance(exc, franka.ControlException)
-            else "communication error"
-            if isinstance(exc, franka.NetworkException)
-            else "command refused"
-        )
+        if isinstance(exc, franka.NetworkException) or "communication_constraints_violation" in str(exc):
+            kind = "communication error"
+        elif isinstance(exc, franka.ControlException):
+            kind = "reflex"
+        else:
+            kind = "command refused"
         detail = ""
         try:
             after = robot.read_once()

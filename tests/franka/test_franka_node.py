@@ -252,7 +252,7 @@ def test_a_stalled_tick_is_the_communication_error(franka_sim, tmp_path):
     node.send_signal(signal.SIGCONT)
     out, _ = node.communicate(timeout=60)
     assert node.returncode == 3, out
-    assert "communication_constraints_violation" in out, out
+    assert "communication error" in out and "communication_constraints_violation" in out, out
 
 
 def test_ctrl_c_finishes_the_motion(franka_sim, tmp_path):
