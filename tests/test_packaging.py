@@ -173,7 +173,8 @@ def test_installed_layout_finds_the_urdfs(wheel, tmp_path, monkeypatch):
     zipfile.ZipFile(wheel).extractall(tmp_path)
     code = (
         "import multipoint_ctrl.kinematics.robots as r, pathlib, sys; d = r.urdf_dir(); "
-        "assert pathlib.Path(sys.argv[1]) in d.parents, d; print(d)"
+        "assert pathlib.Path(sys.argv[1]) in d.parents, d; print(d); "
+        "assert r.load('fr3').package_dirs == [str(d)]  # the FR3's meshes found in the package"
     )
     proc = subprocess.run(
         [sys.executable, "-c", code, str(tmp_path)],

@@ -22,12 +22,12 @@
   <link name="fr3_link0">
     <visual name="fr3_link0_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link0_coll.stl" />
+        <mesh filename="package://fr3/meshes/link0_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link0_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link0_coll.stl" />
+        <mesh filename="package://fr3/meshes/link0_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -54,12 +54,12 @@
   <link name="fr3_link1">
     <visual name="fr3_link1_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link1_coll.stl" />
+        <mesh filename="package://fr3/meshes/link1_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link1_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link1_coll.stl" />
+        <mesh filename="package://fr3/meshes/link1_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -96,12 +96,12 @@
   <link name="fr3_link2">
     <visual name="fr3_link2_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link2_coll.stl" />
+        <mesh filename="package://fr3/meshes/link2_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link2_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link2_coll.stl" />
+        <mesh filename="package://fr3/meshes/link2_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -138,12 +138,12 @@
   <link name="fr3_link3">
     <visual name="fr3_link3_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link3_coll.stl" />
+        <mesh filename="package://fr3/meshes/link3_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link3_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link3_coll.stl" />
+        <mesh filename="package://fr3/meshes/link3_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -180,12 +180,12 @@
   <link name="fr3_link4">
     <visual name="fr3_link4_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link4_coll.stl" />
+        <mesh filename="package://fr3/meshes/link4_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link4_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link4_coll.stl" />
+        <mesh filename="package://fr3/meshes/link4_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -222,12 +222,12 @@
   <link name="fr3_link5">
     <visual name="fr3_link5_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link5_coll.stl" />
+        <mesh filename="package://fr3/meshes/link5_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link5_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link5_coll.stl" />
+        <mesh filename="package://fr3/meshes/link5_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -264,12 +264,12 @@
   <link name="fr3_link6">
     <visual name="fr3_link6_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link6_coll.stl" />
+        <mesh filename="package://fr3/meshes/link6_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link6_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link6_coll.stl" />
+        <mesh filename="package://fr3/meshes/link6_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -292,12 +292,12 @@
   <link name="fr3_link7">
     <visual name="fr3_link7_visual">
       <geometry>
-        <mesh filename="fr3/meshes/link7_coll.stl" />
+        <mesh filename="package://fr3/meshes/link7_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_link7_collision">
       <geometry>
-        <mesh filename="fr3/meshes/link7_coll.stl" />
+        <mesh filename="package://fr3/meshes/link7_coll.stl" />
       </geometry>
     </collision>
     <inertial>
@@ -331,12 +331,12 @@
   <link name="fr3_hand">
     <visual name="fr3_hand_visual">
       <geometry>
-        <mesh filename="fr3/meshes/hand_coll.stl" />
+        <mesh filename="package://fr3/meshes/hand_coll.stl" />
       </geometry>
     </visual>
     <collision name="fr3_hand_collision">
       <geometry>
-        <mesh filename="fr3/meshes/hand_coll.stl" />
+        <mesh filename="package://fr3/meshes/hand_coll.stl" />
       </geometry>
     </collision>
     <inertial>

@@ -37,6 +37,14 @@ def test_the_fr3_is_bundled_with_its_frames(fr3):
         fr3.frame_id(frame)
     np.testing.assert_array_equal(fr3.model.effortLimit, [87, 87, 87, 87, 12, 12, 12])
     assert (robots.urdf_dir() / "fr3" / "LICENSE").is_file() and (robots.urdf_dir() / "fr3" / "NOTICE").is_file()
+    assert fr3.package_dirs == [str(robots.urdf_dir())]  # package://fr3/meshes/ is the folder next to the URDF
+
+
+def test_its_collision_meshes_load_for_obstacles(fr3):
+    from multipoint_ctrl.kinematics.obstacles import ObstacleScene, Sphere
+
+    scene = ObstacleScene(fr3, [Sphere("ball", 0.05, (0.8, 0.0, 0.3))])  # out of reach of the ready pose
+    assert scene.min_distance(robots.FR3_Q_READY) > 0.0
 
 
 def test_link_and_hand_poses_match_franka_sims_mjcf(fr3, sim_python, rng):
