@@ -218,3 +218,23 @@ def test_lock_positions_are_kept_in_drake():
     X = plant.GetFrameByName("tip").CalcPoseInWorld(ctx)
     np.testing.assert_allclose(X.translation(), p, atol=1e-12)
     np.testing.assert_allclose(X.rotation().matrix(), R, atol=1e-12)
+
+
+def test_a_relative_mesh_path_becomes_a_file_uri_drake_loads(tmp_path):
+    """A mesh named by a path relative to the URDF (no package://): Drake takes no bare path in a string."""
+    import shutil
+
+    (tmp_path / "meshes").mkdir()
+    shutil.copy(robots.urdf_dir() / "fr3" / "meshes" / "link1_coll.stl", tmp_path / "meshes" / "link.stl")
+    text = robots.urdf_path("planar_6link").read_text()
+    text = text.replace(
+        '<link name="link1">',
+        '<link name="link1"><visual><geometry><mesh filename="meshes/link.stl"/></geometry></visual>',
+        1,
+    )
+    (tmp_path / "arm.urdf").write_text(text)
+    arm = mpc.RobotModel.from_urdf(tmp_path / "arm.urdf")
+    edited = urdf_for_drake(arm)
+    assert (tmp_path / "meshes" / "link.stl").resolve().as_uri() in edited
+    plant = scene_plant(arm)
+    assert plant.num_bodies() > arm.nv
