@@ -56,6 +56,12 @@ def test_wheel_holds_the_urdfs_and_the_packages(wheel):
     for f in (
         "multipoint_ctrl/urdf/planar_6link.urdf",
         "multipoint_ctrl/urdf/planar_7link.urdf",
+        "multipoint_ctrl/urdf/fr3.urdf",
+        "multipoint_ctrl/urdf/fr3/LICENSE",
+        "multipoint_ctrl/urdf/fr3/NOTICE",
+        "multipoint_ctrl/urdf/fr3/fr3.xml",
+        "multipoint_ctrl/urdf/fr3/meshes/link0_coll.stl",
+        "multipoint_ctrl/urdf/fr3/meshes/hand_coll.stl",
         "multipoint_ctrl/core/solver.py",
         "multipoint_ctrl/kinematics/multipoint.py",
         "multipoint_ctrl/drake/controller.py",
@@ -125,7 +131,8 @@ def test_every_direct_import_is_declared():
     extras = set().union(*(names(v) for v in project["optional-dependencies"].values()))
     package = ROOT / "multipoint_ctrl"
     apps = sorted((package / "apps").rglob("*.py"))
-    library = sorted(set(package.rglob("*.py")) - set(apps))
+    franka = sorted((package / "franka").rglob("*.py"))  # the library's one package on an extra, [franka], at its top
+    library = sorted(set(package.rglob("*.py")) - set(apps) - set(franka))
     third_party = third_party_imports(library, top_level_only=True)
     assert {"numpy", "pinocchio", "pydrake", "coal"} <= third_party, third_party
     for module in sorted(third_party):
@@ -138,6 +145,8 @@ def test_every_direct_import_is_declared():
     for module in sorted(optional):
         dist = distribution_of(module)
         assert dist and dist.lower() in base | extras, f"{module} (distribution {dist}) is imported but in no extra"
+    for module in sorted(third_party_imports(franka) - third_party):
+        assert distribution_of(module) in names(project["optional-dependencies"]["franka"]), module
     app_modules = third_party_imports(apps)
     assert {"matplotlib", "dask", "jinja2"} <= app_modules, app_modules
     for module in sorted(app_modules):
@@ -164,7 +173,8 @@ def test_installed_layout_finds_the_urdfs(wheel, tmp_path, monkeypatch):
     zipfile.ZipFile(wheel).extractall(tmp_path)
     code = (
         "import multipoint_ctrl.kinematics.robots as r, pathlib, sys; d = r.urdf_dir(); "
-        "assert pathlib.Path(sys.argv[1]) in d.parents, d; print(d)"
+        "assert pathlib.Path(sys.argv[1]) in d.parents, d; print(d); "
+        "assert r.load('fr3').package_dirs == [str(d)]  # the FR3's meshes found in the package"
     )
     proc = subprocess.run(
         [sys.executable, "-c", code, str(tmp_path)],
