@@ -32,6 +32,7 @@ __all__ = [
     "GravityEffortNotice",
     "PointRowsNotice",
     "GravityOffNotice",
+    "LoadBucklingNotice",
 ]
 
 
@@ -255,3 +256,7 @@ class PointRowsNotice(Notice):
 
 class GravityOffNotice(Notice):
     """A simulated arm that gravity loads, run without gravity compensation: it sags."""
+
+
+class LoadBucklingNotice(Notice):
+    """The load-corrected joint stiffness was not positive definite: the closest one that is was used."""

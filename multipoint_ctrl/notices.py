@@ -11,6 +11,7 @@ logger                                 notices
                                        ``JointLimitNotice`` (a ``q0`` outside the limits),
                                        ``GravityEffortNotice`` (gravity beyond the effort limits)
 ``multipoint_ctrl.kinematics.multipoint``   ``PointRowsNotice`` (a point's rows that no joint before it moves)
+``multipoint_ctrl.kinematics.load``         ``LoadBucklingNotice`` (a load-corrected ``K_j`` not positive definite)
 ``multipoint_ctrl.drake.plant``        ``JointDampingNotice`` (the URDF's damping left out of Drake)
 ``multipoint_ctrl.drake.simulation``   ``GravityOffNotice`` (an arm gravity loads, simulated without compensation)
 =====================================  ===================================================================
