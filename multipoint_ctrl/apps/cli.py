@@ -10,8 +10,10 @@ Subcommands:
   iiwa        the controller as an LCM node for a KUKA iiwa on drake-iiwa-driver (lcmt_iiwa_*)
   franka      the controller on a Franka Research 3 through libfranka's torque loop (pylibfranka)
 
-A run's folder receives its files only once the run is complete, with ``run_complete.json`` last;
-Ctrl-C leaves the folder as it was and exits with status 130.
+Every subcommand's ``--help`` says what it does and shows each option's default; an error prints
+the subcommand's own usage. Progress lines are printed (and flushed) as a run goes. A run's folder
+receives its files only once the run is complete, with ``run_complete.json`` last; Ctrl-C leaves
+the folder as it was, prints what was done and exits with status 130.
 """
 
 from __future__ import annotations
@@ -20,12 +22,80 @@ import argparse
 import json
 import shlex
 import sys
+import textwrap
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
 from ..errors import MultipointCtrlError
+
+
+class Progress:
+    """The progress lines of a run: printed and flushed as they come (stdout may be a pipe), and kept.
+
+    Each line carries the time since the run started; :meth:`done` says, on Ctrl-C, how far the
+    run got.
+
+    Args:
+        clock: the clock [s] (default ``time.perf_counter``).
+    """
+
+    def __init__(self, clock: Any = time.perf_counter) -> None:
+        self.clock = clock
+        self.t0 = clock()
+        self.lines: list[str] = []
+
+    def elapsed(self) -> float:
+        """Seconds since the run started."""
+        return float(self.clock() - self.t0)
+
+    def say(self, msg: str) -> None:
+        """Keep one progress line and print it (a multi-line text as it is)."""
+        self.lines.append(msg)  # first: a Ctrl-C just after the print still counts the line
+        print(f"[{self.elapsed():6.1f} s] {msg}" if "\n" not in msg else msg, flush=True)
+
+    def plain(self, msg: str) -> None:
+        """Keep one line and print it without the time stamp (a node's lines carry their own time)."""
+        self.lines.append(msg)
+        print(msg, flush=True)
+
+    def done(self) -> str:
+        """What the run did so far, in a few words: its time and its last progress line."""
+        last = next((line.strip() for line in reversed(self.lines) if line.strip()), None)
+        if last is None:
+            return f"after {self.elapsed():.1f} s, before its first step"
+        last = " ".join(last.split())
+        return f"after {self.elapsed():.1f} s, {len(self.lines)} progress lines, the last: {last!r}"
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """The subcommands' help: the description as written, and each option's default.
+
+    An option that takes a value and whose help does not already say its default in words gets
+    ``(default: VALUE)``; flags (``store_true``) and options without a default are left as they are.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "default" in text or action.nargs == 0 or action.default in (None, argparse.SUPPRESS):
+            return text
+        return text + " (default: %(default)s)"
+
+
+def _add_subcommand(sub: Any, name: str, help: str, description: str) -> argparse.ArgumentParser:
+    """A subcommand's parser: its description wrapped line by line (an indented line hangs under itself)."""
+
+    def hang(line: str) -> str:
+        indent = len(line) - len(line.lstrip())
+        return " " * (indent + 2 if indent else 0)
+
+    lines = [textwrap.fill(line, 100, subsequent_indent=hang(line)) for line in description.splitlines()]
+    parser: argparse.ArgumentParser = sub.add_parser(
+        name, help=help, description="\n".join(lines), formatter_class=HelpFormatter
+    )
+    return parser
 
 
 def _cmd_cases(args: argparse.Namespace) -> int:
@@ -44,16 +114,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.experiment import ExperimentConfig
     from .paper.reproduce import reproduce
 
-    t0 = time.perf_counter()
-
-    def say(msg: str) -> None:
-        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}" if "\n" not in msg else msg, flush=True)
-
+    progress: Progress = args.progress
     cfg = ExperimentConfig()
     if args.quick:
         cfg = ExperimentConfig(dampings=(1.0,), as_null_compliances=(0.1,))
-    paths = reproduce(args.out, cfg=cfg, progress=say, animation=not args.no_animation, command=args.command_line)
-    print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    paths = reproduce(
+        args.out, cfg=cfg, progress=progress.say, animation=not args.no_animation, command=args.command_line
+    )
+    print(f"\ndone in {progress.elapsed():.1f} s; wrote:")
     for key, path in paths.items():
         print(f"  {key:<12} {path}")
     return 0
@@ -65,15 +133,37 @@ def build_parser() -> argparse.ArgumentParser:
     Returns:
         The parser; each subcommand sets ``args.func``, the function that runs it.
     """
-    parser = argparse.ArgumentParser(prog="multipoint-ctrl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="multipoint-ctrl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("reproduce", help="run the paper's obstacle experiment and write figures and a summary")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = _add_subcommand(
+        sub,
+        "reproduce",
+        help="run the paper's obstacle experiment and write figures and a summary",
+        description="Run the paper's obstacle experiment (Fig. 3-5) in Drake: the six-link planar arm under "
+        "multi-point compliance control and under active stiffness control (the end-point alone), pushed at "
+        "the end-point by f = [-20, -20, 0] N as a 0.1 s pulse and as a held step, over a sweep of damping "
+        "B_j and of the baseline's null-space compliance. Writes into OUT, once the run is complete: "
+        "report.html (the page that shows it all), the figures, summary.json and summary.txt, the statics "
+        "check, the Fig. 2 table and an offline Meshcat animation. About 30 s; --quick about 12 s.",
+    )
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
-    p.add_argument("--quick", action="store_true", help="one damping and one baseline setting instead of the sweep")
+    p.add_argument(
+        "--quick", action="store_true", help="one damping (B_j = 1 I) and one baseline setting instead of the sweep"
+    )
     p.add_argument("--no-animation", action="store_true", help="skip the Meshcat HTML animation")
     p.set_defaults(func=_cmd_reproduce)
-    p = sub.add_parser("cases", help="print the Fig. 2 table of the three constraint cases")
+    p = _add_subcommand(
+        sub,
+        "cases",
+        help="print the Fig. 2 table of the three constraint cases",
+        description="Print the paper's Fig. 2 table: the seven-link planar arm with (a) a virtual point on "
+        "link 4 (6 x 7, under-constrained), (b) five virtual points (18 x 7, over-constrained) and (c) a "
+        "virtual point on link 6 (singular); each row gives J's shape and rank, the constraint case, the "
+        "cost G of eq. (11) and the largest error of J C_j J^T against C*.",
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_cases)
     _add_demo_parser(sub)
@@ -81,6 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_lcm_parser(sub)
     _add_iiwa_parser(sub)
     _add_franka_parser(sub)
+    for name, subparser in sub.choices.items():
+        subparser.set_defaults(parser=subparser, command=name)
     return parser
 
 
@@ -95,11 +187,12 @@ DEMOS = {
 
 
 def _add_demo_parser(sub: Any) -> None:
-    p = sub.add_parser(
+    p = _add_subcommand(
+        sub,
         "demo",
         help="run a demo beyond the paper (obstacle-driven virtual end-points)",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="\n".join(f"{k}: {v}" for k, v in DEMOS.items()),
+        description="Run a demo beyond the paper and write its report.html, figures, summary and animation "
+        "into OUT:\n" + "\n".join(f"  {k}: {v}" for k, v in DEMOS.items()),
     )
     p.add_argument("name", choices=list(DEMOS), help="which demo")
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
@@ -115,10 +208,8 @@ def _add_demo_parser(sub: Any) -> None:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    t0 = time.perf_counter()
-
-    def say(msg: str) -> None:
-        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}" if "\n" not in msg else msg, flush=True)
+    progress: Progress = args.progress
+    say = progress.say
 
     if args.name == "panda":
         from .demos.panda_demo import PandaDemoConfig, panda_demo
@@ -136,7 +227,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         cfg = ObstacleSceneConfig() if args.profile is None else ObstacleSceneConfig(profiles=(args.profile,))
         paths = obstacle_scene(args.out, cfg, progress=say, animation=not args.no_animation, command=args.command_line)
     results = paths.pop("results")
-    print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
+    print(f"\ndone in {progress.elapsed():.1f} s; wrote:")
     for key, path in paths.items():
         print(f"  {key:<18} {path}")
     if args.name == "panda":
@@ -151,7 +242,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _add_lcm_parser(sub: Any) -> None:
-    p = sub.add_parser(
+    p = _add_subcommand(
+        sub,
         "lcm",
         help="run the controller as an LCM node for a Franka Panda on drake-franka-driver (torque mode)",
         description="Answer each lcmt_panda_status with an lcmt_panda_command (torque mode, gravity excluded: "
@@ -166,10 +258,8 @@ def _add_lcm_parser(sub: Any) -> None:
         help="run the node against a simulated Panda in-process (memq://) and report what happened",
     )
     p.add_argument("--lcm-url", default=None, help="the LCM URL (default: LCM's default, the driver's)")
-    p.add_argument("--status-channel", default="PANDA_STATUS", help="lcmt_panda_status channel (default PANDA_STATUS)")
-    p.add_argument(
-        "--command-channel", default="PANDA_COMMAND", help="lcmt_panda_command channel (default PANDA_COMMAND)"
-    )
+    p.add_argument("--status-channel", default="PANDA_STATUS", help="lcmt_panda_status channel")
+    p.add_argument("--command-channel", default="PANDA_COMMAND", help="lcmt_panda_command channel")
     p.add_argument(
         "--duration", type=float, default=None, help="stop after this many seconds (default: until Ctrl-C; 3 simulated)"
     )
@@ -191,12 +281,10 @@ def _cmd_lcm(args: argparse.Namespace) -> int:
     from .nodes.points_file import load_points_file
 
     pf = load_points_file(args.points)
+    say = args.progress.plain
     if args.simulated:
         run_simulated(
-            pf,
-            duration=3.0 if args.duration is None else args.duration,
-            low_pass_freq=args.low_pass_freq,
-            say=lambda m: print(m, flush=True),
+            pf, duration=3.0 if args.duration is None else args.duration, low_pass_freq=args.low_pass_freq, say=say
         )
         return 0
     return run_panda_node(
@@ -206,12 +294,13 @@ def _cmd_lcm(args: argparse.Namespace) -> int:
         command_channel=args.command_channel,
         duration=args.duration,
         low_pass_freq=args.low_pass_freq,
-        say=lambda m: print(m, flush=True),
+        say=say,
     )
 
 
 def _add_iiwa_parser(sub: Any) -> None:
-    p = sub.add_parser(
+    p = _add_subcommand(
+        sub,
         "iiwa",
         help="run the controller as an LCM node for a KUKA iiwa on drake-iiwa-driver",
         description="Answer each lcmt_iiwa_status with an lcmt_iiwa_command (torque_only: 1 ms, the torque alone; "
@@ -239,7 +328,7 @@ def _cmd_iiwa(args: argparse.Namespace) -> int:
     from .nodes.points_file import load_points_file
 
     pf = load_points_file(args.points)
-    say = lambda m: print(m, flush=True)  # noqa: E731
+    say = args.progress.plain
     if args.simulated:
         run_simulated(pf, control_mode=args.mode, duration=2.0 if args.duration is None else args.duration, say=say)
         return 0
@@ -250,7 +339,8 @@ def _cmd_iiwa(args: argparse.Namespace) -> int:
 
 
 def _add_franka_parser(sub: Any) -> None:
-    p = sub.add_parser(
+    p = _add_subcommand(
+        sub,
         "franka",
         help="run the controller on a Franka Research 3 through libfranka's torque loop (pylibfranka)",
         description="Run the compliance controller in libfranka's 1 kHz torque loop (gravity excluded: the robot "
@@ -271,28 +361,36 @@ def _cmd_franka(args: argparse.Namespace) -> int:
     from .nodes.points_file import load_points_file
 
     pf = load_points_file(args.points)
-    return run_franka_node(
-        pf, args.robot_ip, duration=args.duration, recover=args.recover, say=lambda m: print(m, flush=True)
-    )
+    return run_franka_node(pf, args.robot_ip, duration=args.duration, recover=args.recover, say=args.progress.plain)
 
 
 # ---------------------------------------------------------------------- sweeps on Dask
 
 
 def _add_sweep_parser(sub: Any) -> None:
-    p = sub.add_parser(
+    p = _add_subcommand(
+        sub,
         "sweep",
         help="run many scenarios on Dask: multi-point control against active stiffness",
         description="Draw --n scenarios of a space, run each (multi-point control and its active-stiffness "
         "baseline) on a Dask cluster, stream the records to OUT/sweep.parquet/ and write figures, "
         "summary.json, worse_than_baseline.csv and report.html. Run the same command again to resume.",
     )
-    p.add_argument("--n", type=int, default=1000, help="how many scenarios (default 1000)")
-    p.add_argument("--space", choices=("paper", "panda", "arms"), default="paper", help="the scenario space")
+    p.add_argument("--n", type=int, default=1000, help="how many scenarios")
+    p.add_argument(
+        "--space",
+        choices=("paper", "panda", "arms"),
+        default="paper",
+        help="the scenario space: the paper's six-link arm, the Panda, or arms of example-robot-data",
+    )
     p.add_argument("--out", default="out/sweep", help="output folder (default: ./out/sweep)")
-    p.add_argument("--scheduler", default=None, help="a Dask scheduler's address, e.g. tcp://host:8786")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="a Dask scheduler's address, e.g. tcp://host:8786 (default: a local cluster of --workers processes)",
+    )
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
-    p.add_argument("--seed", type=int, default=0, help="the sweep's seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="the sweep's seed")
     p.add_argument("--duration", type=float, default=None, help="simulated time of each run [s] (default 3)")
     p.add_argument(
         "--time-limit",
@@ -306,46 +404,46 @@ def _add_sweep_parser(sub: Any) -> None:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .report.sweep import write_outputs
-    from .sweep.run import read_records, run_sweep
+    from .sweep.run import DATASET, finished_ids, read_records, run_sweep
     from .sweep.space import sample_scenarios
 
-    t0 = time.perf_counter()
-    if args.n < 1 or (args.workers is not None and args.workers < 1):
-        raise SystemExit("multipoint-ctrl sweep: error: --n and --workers expect positive numbers")
+    progress: Progress = args.progress
+    if args.n < 1:
+        args.parser.error(f"--n: expected a positive number of scenarios, got {args.n}")
+    if args.workers is not None and args.workers < 1:
+        args.parser.error(f"--workers: expected a positive number of worker processes, got {args.workers}")
     if args.time_limit is not None and not args.time_limit > 0:
-        raise SystemExit(
-            f"multipoint-ctrl sweep: error: --time-limit expects a positive time [s], got {args.time_limit}"
-        )
+        args.parser.error(f"--time-limit: expected a positive time [s], got {args.time_limit}")
     out = Path(args.out)
     scenarios = sample_scenarios(args.space, args.n, args.seed, duration=args.duration)
-    print(f"[{time.perf_counter() - t0:6.1f} s] drew {len(scenarios)} {args.space} scenarios", flush=True)
+    progress.say(f"drew {len(scenarios)} {args.space} scenarios")
     try:
         res = run_sweep(
             scenarios,
             args.scheduler,
-            out=out / "sweep.parquet",
+            out=out / DATASET,
             workers=args.workers,
             progress=not args.no_progress,
             time_limit=args.time_limit,
         )
     except KeyboardInterrupt:
+        kept = len(finished_ids(out / DATASET) & {s.id for s in scenarios})
         print(
-            f"multipoint-ctrl: interrupted; the finished runs are kept in {out / 'sweep.parquet'}, "
-            "run the same command again to resume",
+            f"multipoint-ctrl sweep: interrupted after {progress.elapsed():.1f} s; {kept} of {len(scenarios)} "
+            f"runs are kept in {out / DATASET}, run the same command again to resume",
             file=sys.stderr,
         )
         return 130
     wanted = {s.id for s in scenarios}
-    records = [r for r in read_records(out / "sweep.parquet") if r["id"] in wanted]
-    print(
-        f"[{time.perf_counter() - t0:6.1f} s] {len(res.records)} runs in {res.elapsed:.1f} s on {res.workers} "
-        f"workers ({res.failed} failed), {len(res.skipped)} already recorded",
-        flush=True,
+    records = [r for r in read_records(out) if r["id"] in wanted]
+    progress.say(
+        f"{len(res.records)} runs in {res.elapsed:.1f} s on {res.workers} workers ({res.failed} failed), "
+        f"{len(res.skipped)} already recorded"
     )
     paths = write_outputs(out, records, command=args.command_line, elapsed=res.elapsed, space=args.space)
     summary = json.loads(paths["summary"].read_text())
-    print(f"\n{summary['answer']}\n\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
-    print(f"  {'table':<12} {out / 'sweep.parquet'}")
+    print(f"\n{summary['answer']}\n\ndone in {progress.elapsed():.1f} s; wrote:")
+    print(f"  {'table':<12} {out / DATASET}")
     for key, path in paths.items():
         print(f"  {key:<12} {path}")
     return 0
@@ -378,40 +476,48 @@ EXTRA_OF_MODULE = {
 }
 
 
-def main(argv: list[str] | None = None) -> int:
+def _fail(parser: argparse.ArgumentParser, message: str) -> int:
+    """Print the subcommand's usage and ``PROG: error: message`` on stderr, as argparse does; return 2."""
+    parser.print_usage(sys.stderr)
+    print(f"{parser.prog}: error: {message}", file=sys.stderr, flush=True)
+    return 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the command.
 
     Args:
         argv: the arguments after the program's name (default: ``sys.argv[1:]``).
 
     Returns:
-        The exit status: 0 on success, 2 for an error of the arguments or of the library (reported
-        in one line on stderr), 130 when interrupted (Ctrl-C).
+        The exit status: 0 on success, 2 for an error of the arguments or of the library (the
+        subcommand's usage and a one-line message on stderr), 130 when interrupted (Ctrl-C: one line
+        on stderr saying how far the run got).
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # argparse would print the top-level usage for these
+        args.parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     args.command_line = shlex.join(["multipoint-ctrl", *(sys.argv[1:] if argv is None else argv)])
+    args.progress = Progress()
+    sub: argparse.ArgumentParser = args.parser
     if getattr(args, "out", None) is not None:
-        _check_out(parser, args.out)
+        _check_out(sub, args.out)
     try:
         status: int = args.func(args)
         return status
     except MultipointCtrlError as exc:
-        print(f"multipoint-ctrl: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(sub, str(exc))
     except ModuleNotFoundError as exc:
         extra = EXTRA_OF_MODULE.get((exc.name or "").split(".")[0])
         if extra is None:
             raise
-        print(
-            f"multipoint-ctrl: error: {args.command} needs {exc.name}, which is not installed: "
-            f'pip install "multipoint_ctrl[{extra}]"',
-            file=sys.stderr,
+        return _fail(
+            sub, f'{args.command} needs {exc.name}, which is not installed: pip install "multipoint_ctrl[{extra}]"'
         )
-        return 2
     except KeyboardInterrupt:
         where = f"; {args.out} holds what it held before" if getattr(args, "out", None) else ""
-        print(f"multipoint-ctrl: interrupted{where}", file=sys.stderr)
+        print(f"{sub.prog}: interrupted {args.progress.done()}{where}", file=sys.stderr, flush=True)
         return 130
 
 

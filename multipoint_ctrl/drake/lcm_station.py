@@ -35,6 +35,7 @@ lockstep on one in-process bus: each 1 ms the station publishes a status, the no
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -518,12 +519,17 @@ def run_with_station(
     status_stops_at: float | None = None,
     status_channel: str = PANDA_STATUS_CHANNEL,
     command_channel: str = PANDA_COMMAND_CHANNEL,
+    on_tick: Callable[[float, np.ndarray, int], None] | None = None,
 ) -> LcmRun:
     """Run the node and the station in lockstep for ``duration`` [s] on the node's bus (in-process).
 
     Each station tick publishes a status; the node answers it before the next tick, which applies
     the answer. From ``status_stops_at`` [s] the station is no longer stepped (a driver that stopped),
     and the node keeps stepping on its clock.
+
+    ``on_tick(t, q, commands)``, where given, is called at each station tick while the station runs,
+    before the node's answer: the time [s], the arm's joint positions [rad] and how many commands
+    arrived before ``t`` (a caller prints its progress from it as the run goes).
 
     Returns:
         The record (:class:`LcmRun`).
@@ -566,6 +572,8 @@ def run_with_station(
         if running:
             t_log.append(t)
             q_log.append(station.q(ctx))
+            if on_tick is not None:
+                on_tick(t, q_log[-1], len(commands))
         node.step(now=t)
         lcm.HandleSubscriptions(0)  # the answer is seen (and recorded) at the time it was sent
         if not running and stopped_at is None and not node.link_status()["commanding"]:

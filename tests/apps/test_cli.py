@@ -1,8 +1,17 @@
-"""The multipoint-ctrl command (cli.py): its subcommands, and argument errors as one-line messages."""
+"""The multipoint-ctrl command (cli.py): its subcommands, their help, errors with the subcommand's usage,
+progress printed as it goes and Ctrl-C (a real SIGINT to a real process)."""
 
 from __future__ import annotations
 
+import argparse
+import ast
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -181,5 +190,157 @@ def test_sweep_command_takes_a_time_limit_per_run(tmp_path):
     assert cli.main([*argv, "--duration", str(SWEEP_DURATION), "--time-limit", "0.001"]) == 0
     assert {r["status"] for r in read_records(out / "sweep.parquet")} == {"timeout"}
     assert json.loads((out / "summary.json").read_text())["answer"].startswith("No valid run among 2")
-    with pytest.raises(SystemExit, match="--time-limit expects a positive time"):
+    with pytest.raises(SystemExit) as exc:
         cli.main([*argv, "--time-limit", "-1"])
+    assert exc.value.code == 2
+
+
+# ---------------------------------------------------------------------- help, usage on errors
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    (action,) = [a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(action.choices)
+
+
+def _help_entries(parser: argparse.ArgumentParser) -> dict[str, str]:
+    """``{first option string: its help text as printed}``, from the parser's --help."""
+    entries: dict[str, str] = {}
+    key = None
+    for line in parser.format_help().split("options:", 1)[1].splitlines():
+        if line.startswith("  -"):
+            key = line.split()[0].rstrip(",")
+            entries[key] = line
+        elif key is not None:
+            entries[key] += " " + line.strip()
+    return {k: " ".join(v.split()) for k, v in entries.items()}
+
+
+def test_every_subcommand_has_a_description_and_shows_its_defaults():
+    subs = _subcommands()
+    assert set(subs) == {"reproduce", "cases", "demo", "sweep", "lcm", "iiwa", "franka"}
+    for name, parser in subs.items():
+        assert parser.description and len(parser.description) > 80, name
+        assert " ".join(parser.description.split()) in " ".join(parser.format_help().split())  # shown whole
+        entries = _help_entries(parser)
+        for action in parser._actions:
+            if not action.option_strings or action.nargs == 0 or action.required:
+                continue  # flags, --help, required options: no default to show
+            text = entries[action.option_strings[0]]
+            assert "default" in text, (name, text)
+            if action.default is not None:  # the value itself (a float as written, a path with or without ./)
+                value = f"{action.default:g}" if isinstance(action.default, float) else str(action.default)
+                assert value.removeprefix("./") in text.replace("./", ""), (name, text)
+    sweep = _help_entries(subs["sweep"])
+    assert "(default: paper)" in sweep["--space"] and "(default: 1000)" in sweep["--n"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["sweep", "--n", "0"], "--n: expected a positive number of scenarios, got 0"),
+        (["sweep", "--workers", "0"], "--workers: expected a positive number of worker processes, got 0"),
+        (["reproduce", "--out", ""], "--out: expected a folder name"),
+        (["cases", "--no-such-option"], "unrecognized arguments: --no-such-option"),
+    ],
+)
+def test_argument_errors_print_the_subcommands_usage(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"usage: multipoint-ctrl {argv[0]} ") and f"multipoint-ctrl {argv[0]}: error: " in err
+    assert message in err and "COMMAND" not in err  # not the top-level usage
+
+
+def test_library_errors_print_the_subcommands_usage(capsys):
+    points = Path(__file__).resolve().parents[2] / "examples" / "panda_points.toml"
+    assert cli.main(["lcm", "panda", "--points", str(points), "--lcm-url", "memq://", "--low_pass_freq", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert (
+        err.startswith("usage: multipoint-ctrl lcm ") and "multipoint-ctrl lcm: error: low_pass_freq: expected" in err
+    )
+
+
+def test_progress_says_how_far_a_run_got():
+    clock = iter([0.0, 1.5, 2.5, 4.25]).__next__
+    progress = cli.Progress(clock=clock)
+    assert progress.done() == "after 1.5 s, before its first step"
+    progress.plain("t   1.0 s | commands 1000/s")
+    assert progress.done() == "after 2.5 s, 1 progress lines, the last: 't 1.0 s | commands 1000/s'"
+    progress.lines.append("   ")
+    assert progress.done().endswith("the last: 't 1.0 s | commands 1000/s'")
+
+
+# ---------------------------------------------------------------------- a real process: output as it goes, SIGINT
+def _start(*argv: str) -> subprocess.Popen:
+    """``python -m multipoint_ctrl.apps.cli ARGV`` with stdout a pipe (as under ``| tee``) and Ctrl-C live.
+
+    SIGINT is reset to its default in the child: a process started from a non-interactive shell
+    inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler.
+    """
+    env = {**os.environ, "PYTHONPATH": str(Path(cli.__file__).resolve().parents[2])}
+    env.pop("PYTHONUNBUFFERED", None)  # the command itself must flush
+    return subprocess.Popen(
+        [sys.executable, "-m", "multipoint_ctrl.apps.cli", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
+def _read_until(proc: subprocess.Popen, wanted, timeout: float = 240.0) -> list[str]:
+    lines: list[str] = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if wanted(line):
+            return lines
+    proc.kill()
+    raise AssertionError(f"never printed the line looked for; stdout: {lines}, stderr: {proc.stderr.read()}")
+
+
+def test_lcm_simulated_prints_each_second_as_it_goes_and_ctrl_c_says_how_far_it_got():
+    points = Path(__file__).resolve().parents[2] / "examples" / "panda_points.toml"
+    proc = _start("lcm", "panda", "--points", str(points), "--simulated", "--duration", "600")
+    try:
+        before = _read_until(proc, lambda line: line.startswith("t   1.0 s | commands"))
+        assert proc.poll() is None  # the first second's line came while the 600 s run goes on
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, (out, err)
+    lines = "".join(before) + out
+    assert "t   1.0 s | commands 1000/s" in lines and "commands for" not in lines  # stopped, not finished
+    stop = next(line for line in lines.splitlines() if line.startswith("Ctrl-C at t = "))
+    t = float(stop.split()[4])
+    assert 1.0 <= t < 600.0 and "commands answered" in stop
+    (last,) = err.strip().splitlines()[-1:]
+    assert last.startswith("multipoint-ctrl lcm: interrupted after ") and "Ctrl-C at t = " in last
+
+
+def test_reproduce_interrupted_says_what_was_done_and_leaves_out_as_it_was(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "mine.txt").write_text("kept")
+    proc = _start("reproduce", "--quick", "--no-animation", "--out", str(out))
+    try:
+        before = _read_until(proc, lambda line: line.startswith("[") and "s]" in line)
+        proc.send_signal(signal.SIGINT)
+        rest, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, (before, rest, err)
+    assert "done in" not in rest  # not finished
+    (line,) = err.strip().splitlines()
+    assert line.startswith("multipoint-ctrl reproduce: interrupted after ") and "progress lines, the last: " in line
+    last = ast.literal_eval(line.split("progress lines, the last: ", 1)[1].rsplit("; ", 1)[0])
+    printed = [" ".join(x.split("]", 1)[-1].split()) for x in "".join(before + [rest]).splitlines()]
+    assert last in printed  # a line the run printed, the one it had got to
+    assert line.endswith(f"{out} holds what it held before")
+    assert {p.name: p.read_text() for p in out.iterdir()} == {"mine.txt": "kept"}

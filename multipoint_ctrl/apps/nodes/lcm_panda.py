@@ -190,6 +190,24 @@ def run_panda_node(
     return code
 
 
+class _SecondLines:
+    """The simulated run's line of each second, printed as the run passes it (``on_tick`` of the station run)."""
+
+    def __init__(self, moved: Callable[[np.ndarray], float], name: str, say: Callable[[str], None]) -> None:
+        self.moved, self.name, self.say = moved, name, say
+        self.t, self.next, self.commands = 0.0, 1.0, 0
+
+    def __call__(self, t: float, q: np.ndarray, commands: int) -> None:
+        self.t = t
+        if t < self.next - 1e-9:
+            return
+        self.say(
+            f"t {self.next:5.1f} s | commands {commands - self.commands:4d}/s | {self.name} moved "
+            f"{self.moved(q) * 1e3:6.2f} mm"
+        )
+        self.next, self.commands = self.next + 1.0, commands
+
+
 def run_simulated(
     pf: PointsFile,
     *,
@@ -224,16 +242,21 @@ def run_simulated(
     diagram = lcm_controller_diagram(mp, q_c, lcm, low_pass_freq=low_pass_freq, controller=config)
     node = PandaLcmNode(diagram, lcm)
     station = simulated_panda_station(lcm, mp.robot, q0=q_c, disturbance=disturbance, low_pass_freq=low_pass_freq)
+    p0 = point_position(pf, mp, q_c)
+    lines = _SecondLines(lambda q: float(np.linalg.norm(point_position(pf, mp, q) - p0)), first.name, say)
     t0 = time.perf_counter()
-    run = run_with_station(node, station, duration, status_stops_at=t_stop)
+    try:
+        run = run_with_station(node, station, duration, status_stops_at=t_stop, on_tick=lines)
+    except KeyboardInterrupt:
+        link = node.link_status()
+        say(
+            f"Ctrl-C at t = {lines.t:.3f} s simulated ({time.perf_counter() - t0:.1f} s wall time): "
+            f"{int(link['command_count'])} commands answered {int(link['status_count'])} statuses"
+        )
+        raise
     wall = time.perf_counter() - t0
     tau = np.array([c[2] for c in run.commands])
-    p0 = point_position(pf, mp, q_c)
     disp = np.array([np.linalg.norm(point_position(pf, mp, q) - p0) for q in run.q])
-    for s in range(1, int(math.floor(run.t[-1])) + 1):
-        k = int(np.searchsorted(run.t, s - 1e-9))
-        n_cmd = sum(1 for c in run.commands if s - 1 <= c[0] < s)
-        say(f"t {s:5.1f} s | commands {n_cmd:4d}/s | {first.name} moved {disp[k] * 1e3:6.2f} mm")
     hold = run.t < t_push
     answered = [c[1] for c in run.commands] == run.status_utimes[: len(run.commands)]
     out: dict[str, Any] = {

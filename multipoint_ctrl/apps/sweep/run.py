@@ -45,8 +45,11 @@ __all__ = [
     "SweepResult",
     "read_records",
     "finished_ids",
+    "DATASET",
 ]
 
+#: the Parquet dataset folder of a sweep, inside its ``--out`` folder
+DATASET = "sweep.parquet"
 #: the point columns of a record: the end-point and up to two virtual points
 POINTS = ("end", "v1", "v2")
 #: the controller's status counts kept per controller (``SimulationResult.meta``)
@@ -227,19 +230,36 @@ def _part_files(folder: Path) -> list[Path]:
 
 
 def read_records(folder: str | Path) -> list[dict[str, Any]]:
-    """Every record in a sweep's Parquet folder, one per scenario id, sorted by (space, seed, index).
+    """Every record of a sweep, one per scenario id, sorted by (space, seed, index).
 
     Args:
-        folder: the dataset folder written by :func:`run_sweep`.
+        folder: the sweep's ``--out`` folder (which holds :data:`DATASET`), or the dataset folder
+            written by :func:`run_sweep` itself.
 
     Returns:
-        The records as dicts (an empty list where the folder holds none). Where an id was recorded
-        twice (two sweeps writing to one folder), the last part file wins.
+        The records as dicts. Where an id was recorded twice (two sweeps writing to one folder),
+        the last part file wins.
+
+    Raises:
+        InputError: the folder does not exist, or holds no record (no ``part-*.parquet`` file,
+            neither in it nor in its :data:`DATASET`).
     """
     import pyarrow.parquet as pq
 
+    path = Path(folder)
+    if not path.is_dir():
+        what = "a file" if path.exists() else "nothing there"
+        raise InputError(
+            f"folder: expected a sweep's folder (its --out, or its {DATASET}/), got {str(path)!r} ({what})"
+        )
+    parts = _part_files(path) or _part_files(path / DATASET)
+    if not parts:
+        raise InputError(
+            f"folder: expected a sweep's folder holding records (part-*.parquet in it or in its {DATASET}/), "
+            f"got {str(path)!r}, which holds none"
+        )
     by_id: dict[str, dict[str, Any]] = {}
-    for f in _part_files(Path(folder)):
+    for f in parts:
         for r in pq.read_table(f, schema=_schema()).to_pylist():
             by_id[r["id"]] = r
     return sorted(by_id.values(), key=lambda r: (r["space"], r["seed"], r["index"]))

@@ -17,6 +17,7 @@ import pytest
 
 from multipoint_ctrl.apps.scenarios import PAPER_LINK_THICKNESS, PAPER_OBSTACLE_CLEARANCE
 from multipoint_ctrl.apps.sweep.run import (
+    DATASET,
     SCHEMA_FIELDS,
     VOLATILE,
     error_record,
@@ -156,7 +157,7 @@ def test_records_are_read_one_per_id_the_last_part_winning_in_scenario_order(tmp
         [error_record(sc, RuntimeError("first")) for sc in first],
         [error_record(first[0], RuntimeError("again")), error_record(arms, RuntimeError("arms"))],
     ]
-    assert read_records(tmp_path / "none") == [] and finished_ids(tmp_path / "none") == set()
+    assert finished_ids(tmp_path / "none") == set()
     for k, recs in enumerate(parts):
         pq.write_table(pa.Table.from_pylist(recs, schema=schema), tmp_path / f"part-{k:05d}.parquet")
     (tmp_path / ".part-00002.parquet.123.tmp").write_bytes(b"half a file")  # a writer stopped mid-way
@@ -325,3 +326,32 @@ def test_run_sweeps_workers_get_a_core_of_their_own_where_one_stays_free():
         assert pinned[w] == [n - 1]
         assert c.submit(task_cores, pure=False).result(timeout=60) == [n - 1]
         assert pin_workers(c, spare=n) == {}  # no core would be left: nothing pinned
+
+
+def test_read_records_takes_the_sweeps_out_folder(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = pa.schema([(n, getattr(pa, "bool_" if t == "bool" else t)()) for n, t in SCHEMA_FIELDS])
+    recs = [error_record(sample_scenario("paper", 3, i, duration=DURATION), RuntimeError("x")) for i in (1, 0)]
+    (tmp_path / DATASET).mkdir()
+    pq.write_table(pa.Table.from_pylist(recs, schema=schema), tmp_path / DATASET / "part-00000.parquet")
+    assert [r["id"] for r in read_records(tmp_path)] == ["paper-s3-000000", "paper-s3-000001"]
+    assert read_records(tmp_path) == read_records(tmp_path / DATASET)
+
+
+@pytest.mark.parametrize("where", ["missing", "empty", "a file", "other files"])
+def test_read_records_of_a_folder_without_records_is_a_clear_error(tmp_path, where):
+    folder = tmp_path / "out"
+    if where == "empty":
+        folder.mkdir()
+    elif where == "a file":
+        folder.write_text("")
+    elif where == "other files":
+        (folder / DATASET).mkdir(parents=True)
+        (folder / "report.html").write_text("")
+        (folder / DATASET / ".part-00000.parquet.1.tmp").write_bytes(b"half a file")
+    with pytest.raises(InputError, match=r"^folder: expected a sweep's folder") as exc:
+        read_records(folder)
+    assert repr(str(folder)) in str(exc.value)
+    assert ("holds none" in str(exc.value)) == (where in ("empty", "other files"))
