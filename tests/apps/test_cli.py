@@ -177,8 +177,8 @@ def test_sweep_command_writes_table_figures_note_and_report(tmp_path):
     argv = ["sweep", "--n", "3", "--space", "paper", "--out", str(out), "--workers", "1"]
     assert cli.main([*argv, "--duration", str(SWEEP_DURATION), "--no-progress"]) == 0
     assert len(read_records(out / "sweep.parquet")) == 3
-    for name in sweep_report.FILES.values():
-        assert (out / name).stat().st_size > 0
+    for key in ("report", "summary", "worse", "fig_ratio", "fig_against"):  # failures: only where there are any
+        assert (out / sweep_report.FILES[key]).stat().st_size > 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 3 and summary["errors"] == 0
     assert summary["answer"] in (out / "report.html").read_text().replace("&#39;", "'")

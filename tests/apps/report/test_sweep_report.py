@@ -6,6 +6,7 @@ import csv
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -57,12 +58,24 @@ def test_a_sweep_where_no_run_finished_still_writes_its_report(tmp_path):
     assert summary["answer"].startswith("No valid run among 2")
 
 
+Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
+
+
+def _wilson_by_hand(k: int, n: int) -> list[float]:
+    """Wilson's score interval (1927), written out: (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)."""
+    p = k / n
+    centre = (p + Z95**2 / (2 * n)) / (1 + Z95**2 / n)
+    half = Z95 * math.sqrt(p * (1 - p) / n + Z95**2 / (4 * n * n)) / (1 + Z95**2 / n)
+    return [centre - half, centre + half]
+
+
 def _stats_by_hand(rows: list[dict]) -> dict:
     ratio = [r["ratio_v1"] for r in rows]
     return {
         "n": len(rows),
         "median_ratio_v1": float(np.median(ratio)),
         "share_ratio_below_1": sum(x < 1 for x in ratio) / len(ratio),
+        "ci_ratio_below_1": _wilson_by_hand(sum(x < 1 for x in ratio), len(ratio)),
         "share_ratio_below_0.5": sum(x < 0.5 for x in ratio) / len(ratio),
         "median_ratio_end": float(np.median([r["ratio_end"] for r in rows])),
         "mp_collided": sum(r["mp_collided"] for r in rows),
@@ -88,6 +101,13 @@ def test_each_value_falls_in_one_bin_the_lower_edge_inclusive(name, value, label
     assert [lab for lab, test in bins if test(value)] == [label]
 
 
+def _assert_stats(got: dict, rows: list[dict]) -> None:
+    """The statistics of ``rows`` as counted by hand; the interval to a few ulps (two ways of computing it)."""
+    want = _stats_by_hand(rows)
+    assert got["ci_ratio_below_1"] == pytest.approx(want.pop("ci_ratio_below_1"), rel=1e-12)
+    assert {k: v for k, v in got.items() if k != "ci_ratio_below_1"} == pytest.approx(want, rel=1e-15)
+
+
 def test_the_statistics_by_group_against_a_count_by_hand():
     recs = [
         _record(0, 0.2, case="square", cond_J=20.0, ratio_end=0.9, mp_fallback_count=2),
@@ -103,37 +123,112 @@ def test_the_statistics_by_group_against_a_count_by_hand():
     a = sweep_report.analyse(recs)
     ok = recs[:5]
     assert (a["runs"], a["valid"], a["errors"], a["diverged"]) == (8, 5, 1, 1)
-    assert a["overall"] == pytest.approx(_stats_by_hand(ok), rel=1e-15)
+    _assert_stats(a["overall"], ok)
     cases = a["groups"]["case"]
-    assert cases["square"] == pytest.approx(_stats_by_hand(ok[:2]), rel=1e-15)
-    assert cases["over-constrained"] == pytest.approx(_stats_by_hand(ok[2:4]), rel=1e-15)
+    _assert_stats(cases["square"], ok[:2])
+    _assert_stats(cases["over-constrained"], ok[2:4])
     assert cases["under-constrained"]["n"] == 0 and cases["under-constrained"]["median_ratio_v1"] is None
     cond = {k: s["n"] for k, s in a["groups"]["cond(J)"].items()}
     assert cond == {"< 30": 2, "30-100": 0, "100-1000": 1, ">= 1000 (near singular)": 0, "singular": 2}
     assert {k: s["n"] for k, s in a["groups"]["gains"].items()} == {"desired": 4, "fixed": 1}
     assert {k: s["n"] for k, s in a["groups"]["gap [mm]"].items()} == {"< 50": 0, "50-90": 4, ">= 90": 1}
-    assert a["groups"]["force [N]"][">= 15"] == pytest.approx(_stats_by_hand(ok[4:]), rel=1e-15)
+    _assert_stats(a["groups"]["force [N]"][">= 15"], ok[4:])
     json.dumps(a)  # plain data, for summary.json
 
 
 def test_the_answer_names_the_groups_where_the_claim_holds_and_where_it_fails():
-    """Holds: below 1 in at least 90 % of a group; fails: in fewer than 75 %; groups under 5 runs are not named."""
+    """Holds: below 1 in at least 90 % of a group; fails: in fewer than 75 %; groups under MIN_GROUP_RUNS are not
+    named, and the answer says how many were left out and why."""
+    n = sweep_report.MIN_GROUP_RUNS
 
-    def group(case, n, below, start):
-        return [_record(start + k, 0.5 if k < below else 1.5, case=case) for k in range(n)]
+    def group(case, size, below, start):
+        return [_record(start + k, 0.5 if k < below else 1.5, case=case) for k in range(size)]
 
-    recs = group("square", 10, 9, 0) + group("under-constrained", 8, 6, 10)  # 90 %: holds; 75 %: neither
-    recs += group("over-constrained", 10, 7, 20) + group("singular", 4, 0, 30)  # 70 %: fails; 4 runs: not named
+    recs = group("square", 50, 45, 0) + group("under-constrained", 48, 36, 100)  # 90 %: holds; 75 %: neither
+    recs += group("over-constrained", 50, 35, 200) + group("singular", n - 1, 0, 300)  # 70 %: fails; too few
+    total, below = len(recs), 45 + 36 + 35
     answer = sweep_report.analyse(recs)["answer"]
     holds = answer.split("The paper's claim holds (ratio below 1 in at least 90 % of the runs) for ")[1].split(". ")[0]
     fails = answer.split("It does not hold reliably (below 1 in fewer than 75 %) for ")[1].split(". ")[0]
-    assert holds == "case square (90 % of 10)"
-    # and every other group holds all 32 runs, 22 below 1 (69 %): it fails, in the answer's order of groups
+    assert holds == "case square (90 % of 50)"
+    # and every other group holds all the runs, 116 below 1 (62 %): it fails, in the answer's order of groups
     everyone = ["cond(J) 30-100", "force [N] 5-15", "gap [mm] 50-90", "disturbance_point end", "gains desired"]
-    assert fails == "; ".join(["case over-constrained (70 % of 10)", *(f"{g} (69 % of 32)" for g in everyone)])
-    assert "under-constrained" not in answer and "singular" not in answer
-    assert "less than the active-stiffness baseline in 69 % of the runs, with a median peak ratio of 0.50" in answer
-    assert "Over 32 valid runs (of 32; 0 errors, 0 diverged)" in answer
+    share = f"{100 * below / total:.0f} %"
+    assert fails == "; ".join(["case over-constrained (70 % of 50)", *(f"{g} ({share} of {total})" for g in everyone)])
+    assert "under-constrained" not in answer and "singular (" not in answer
+    lo, hi = _wilson_by_hand(below, total)
+    assert f"in {share} of the runs (95 % interval {100 * lo:.0f}-{100 * hi:.0f} %), with a median peak" in answer
+    assert f"1 groups with fewer runs are not judged (a group is judged with at least {n} valid runs" in answer
+    assert f"Over {total} valid runs (of {total}; 0 errors, 0 diverged)" in answer
+
+
+def test_the_fewest_runs_a_group_needs_makes_the_widest_interval_at_most_15_points_either_side():
+    n = sweep_report.MIN_GROUP_RUNS
+
+    def widest(m):
+        return max(hi - lo for lo, hi in (_wilson_by_hand(k, m) for k in range(m + 1))) / 2
+
+    assert widest(n) <= sweep_report.CI_HALF_WIDTH < widest(n - 1)
+    assert n == 39
+    for k, m in ((0, 1), (3, 12), (12, 12), (20, 39)):
+        assert sweep_report.share_interval(k, m) == pytest.approx(_wilson_by_hand(k, m), rel=1e-12, abs=1e-15)
+
+
+def test_a_small_sweep_says_it_is_too_small_to_conclude_per_group():
+    recs = [_record(i, 0.3 + 0.05 * i, cond_J=20.0 + 10 * i, force_magnitude=2.0 * i) for i in range(12)]
+    answer = sweep_report.analyse(recs)["answer"]
+    assert "The sample is too small to conclude per group: a group is judged with at least 39 valid runs" in answer
+    assert "the largest group here has 12 (run more scenarios with --n)" in answer
+    assert "The paper's claim holds" not in answer and "does not hold reliably" not in answer
+
+
+def test_a_small_sweep_draws_no_empty_chart_no_header_only_table_and_counts_in_whole_runs(
+    tmp_path, read_page, monkeypatch
+):
+    """12 runs, none worse than the baseline: no failure chart (it would be empty), no table of worse scenarios
+    (headers only), whole numbers on every count axis; a failure chart of an earlier run is removed."""
+    import matplotlib.figure
+
+    ticks: dict[str, list[float]] = {}
+    savefig = matplotlib.figure.Figure.savefig
+
+    def spy(fig, path, *args, **kwargs):
+        ticks.update({f"{Path(path).name}:{ax.get_ylabel()}": list(ax.get_yticks()) for ax in fig.axes})
+        return savefig(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    (tmp_path / sweep_report.FILES["fig_failures"]).write_bytes(b"from an earlier run")
+    recs = [_record(i, 0.3 + 0.05 * i, cond_J=20.0 + 10 * i) for i in range(12)]
+    paths = sweep_report.write_outputs(tmp_path, recs, command="multipoint-ctrl sweep --n 12", space="paper")
+    assert "fig_failures" not in paths and not (tmp_path / sweep_report.FILES["fig_failures"]).exists()
+    assert {"fig_ratio", "fig_against", "summary", "worse", "report"} <= set(paths)
+    page = read_page(paths["report"])
+    assert "figure-failures" not in page.figures and set(page.figures) == {"figure-ratio", "figure-against"}
+    assert "table-worse" not in page.tables
+    assert all(len(rows) > 1 for rows in page.tables.values())  # every table has rows below its header
+    assert "No figure of failure cases: none among the 12 runs that finished" in page.text
+    assert "worse_than_baseline.csv: none among these 12 runs" in page.text
+    assert page.column("table-by-case", "judged") == ["no: fewer than 39 runs"]
+    runs = ticks["ratio_distribution.png:runs"]
+    assert runs and all(float(t).is_integer() for t in runs), runs  # counts of runs: whole numbers
+
+
+def test_a_failure_chart_counts_in_whole_runs(tmp_path, monkeypatch):
+    import matplotlib.figure
+
+    ticks: dict[str, list[float]] = {}
+    savefig = matplotlib.figure.Figure.savefig
+
+    def spy(fig, path, *args, **kwargs):
+        ticks[Path(path).name] = [list(ax.get_yticks()) for ax in fig.axes]
+        return savefig(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    recs = [_record(0, 1.5), _record(1, 0.5, mp_hit=True), _record(2, 0.4)]
+    paths = sweep_report.write_outputs(tmp_path, recs, command="c")
+    assert "fig_failures" in paths
+    (bars,) = ticks[sweep_report.FILES["fig_failures"]]
+    assert bars and all(float(t).is_integer() for t in bars), bars
 
 
 def test_worse_than_baseline_gives_every_reason_the_largest_ratio_first():
@@ -192,4 +287,4 @@ def test_one_arm_gives_no_table_by_arm(tmp_path, read_page):
     paths = sweep_report.write_outputs(tmp_path, [_record(i, 0.5) for i in range(3)], command="c")
     page = read_page(paths["report"])
     assert "table-by-arm" not in page.tables and "table-by-case" in page.tables
-    assert page.tables["table-worse"][1:] == []
+    assert "table-worse" not in page.tables  # no scenario is worse: no table of headers alone
