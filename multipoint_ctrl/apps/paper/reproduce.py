@@ -84,6 +84,7 @@ def _figure_titles(result: ExperimentResult) -> dict[str, str]:
 def _write_runs(out: Path, result: ExperimentResult, robot: Any, obstacles: Any) -> dict[str, Path]:
     from ..report.figures import plot_response
 
+    scene = ObstacleScene(robot, obstacles)
     paths: dict[str, Path] = {}
     polys = obstacle_polygons(obstacles)
     titles = _figure_titles(result)
@@ -97,6 +98,7 @@ def _write_runs(out: Path, result: ExperimentResult, robot: Any, obstacles: Any)
                 "displacements": res.displacements,
                 "row_names": res.row_names,
                 "virtual_xy": res.point_positions["v1"][:, :2],
+                "clearance": _clearance(scene, res),  # the first contact is a snapshot
             }
         paths[f"fig_{profile}"] = plot_response(
             out / f"fig4_fig5_{profile}.png", fig_runs, obstacles=polys, title=titles[profile]

@@ -1,11 +1,13 @@
 """Matplotlib figures of the experiments' results (plain arrays in, PNG files out).
 
 ``plot_response``: the analogue of the paper's Fig. 4 / Fig. 5, one column per controller on shared
-axes: stick-figure snapshots with the obstacles, then the end-point's and the virtual end-point's
-translations [mm] and their rotations [deg] against time. ``plot_sweep``: peak displacement towards
-the obstacles and minimum clearance over the damping sweep. ``plot_clearance``: distance to the
-obstacles against time. Every length is drawn in mm, every angle in degrees; each figure's title is
-given by the caller and should state the figure's point.
+axes: stick-figure snapshots with the obstacles (at the moments that matter,
+:func:`snapshot_indices`: rest, the virtual point's peak, the first contact, the end, and the motion
+between), then the end-point's and the virtual end-point's translations [mm] and their rotations
+[deg] against time. ``plot_sweep``: peak displacement towards the obstacles and minimum clearance
+over the damping sweep. ``plot_clearance``: distance to the obstacles against time. Every length is
+drawn in mm, every angle in degrees; each figure's title is given by the caller and should state the
+figure's point.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_response", "plot_sweep", "plot_clearance", "MM", "DEG"]
+__all__ = ["plot_response", "plot_sweep", "plot_clearance", "snapshot_indices", "MM", "DEG", "MOTION_FRACTION"]
 
 MM = 1e3  #: metres to millimetres
 DEG = 180.0 / np.pi  #: radians to degrees
@@ -46,10 +48,73 @@ def _save(fig: Any, path: str | Path) -> Path:
     return path
 
 
+#: the motion window of the snapshots: where the point is moved more than this share of its peak
+MOTION_FRACTION = 0.05
+
+
+def snapshot_indices(
+    t: np.ndarray, moved: np.ndarray, clearance: tuple[np.ndarray, np.ndarray] | None = None, n: int = 8
+) -> list[tuple[int, str]]:
+    """The samples a stick-figure row draws: the moments that matter, then the motion between them.
+
+    The moments: ``"rest"`` (the first sample), ``"peak"`` (where ``moved`` is largest), ``"first
+    contact"`` (the first sample whose clearance is below 0, where ``clearance`` is given) and
+    ``"end"`` (the last sample). The other snapshots are spread evenly over the motion: from the
+    start to the last sample where ``moved`` exceeds :data:`MOTION_FRACTION` of its peak (a run that
+    settles in its first second of twelve is drawn in that second, not every twelfth of the run).
+
+    Args:
+        t: the samples' times (N,) [s], increasing.
+        moved: how far the point of interest is from its rest position at each sample (N,) [m].
+        clearance: ``(t_c, d_c)``, times [s] and the smallest link-obstacle distance [m] (negative:
+            in contact), or None.
+        n: how many snapshots at most (at least the moments found).
+
+    Returns:
+        ``(index, moment)`` pairs in time order; ``moment`` is "" for the snapshots between.
+    """
+    t, moved = np.asarray(t, dtype=float), np.abs(np.asarray(moved, dtype=float))
+    last = len(t) - 1
+    moments: dict[int, str] = {0: "rest", last: "end"}
+    peak = int(np.argmax(moved))
+    if clearance is not None:
+        t_c, d_c = (np.asarray(x, dtype=float) for x in clearance)
+        hit = np.flatnonzero(d_c < 0.0)
+        if hit.size:
+            moments[min(int(np.searchsorted(t, t_c[hit[0]])), last)] = "first contact"
+    moments.setdefault(peak, "peak")  # (a peak at the first contact keeps the contact's name)
+    moving = np.flatnonzero(moved > MOTION_FRACTION * moved[peak]) if moved[peak] > 0 else np.array([last])
+    window_end = int(moving[-1]) if moving.size else last
+    between = max(0, n - len(moments))
+    picked = dict(moments)
+    for i in np.linspace(0, window_end, between + 2)[1:-1]:
+        k = int(round(float(i)))
+        if k not in picked:
+            picked[k] = ""
+    return sorted(picked.items())
+
+
 def _row_label(name: str, row: str) -> str:
     if row in _TRANSLATION:
         return f"{name} {row}"
     return f"{name} φ" if row == "rz" else f"{name} {row}"
+
+
+#: the colour and line width of the snapshot at each moment (the others: thin, grey)
+_MOMENT_STYLE = {
+    "rest": ("tab:blue", 1.6),
+    "peak": ("tab:red", 2.0),
+    "first contact": ("tab:purple", 2.0),
+    "end": ("tab:green", 1.6),
+}
+
+
+def _moved(run: Mapping[str, Any], name: str) -> np.ndarray:
+    """How far the named point has moved at each sample [m]: the norm of its translation rows."""
+    names = list(run["row_names"][name])
+    rows = [names.index(r) for r in _TRANSLATION if r in names]
+    d = np.asarray(run["displacements"][name], dtype=float)
+    return np.linalg.norm(d[:, rows], axis=1) if rows else np.zeros(len(d))
 
 
 def plot_response(
@@ -71,12 +136,16 @@ def plot_response(
         path: the PNG file to write (its folder is created).
         runs: ``{label: run}`` with ``run["t"]`` (N,) [s], ``run["chain_xy"]`` (N, k, 2) positions of
             the joints and the tip [m], ``run["displacements"][name]`` (N, l) [m, rad] and
-            ``run["row_names"][name]``; optional ``run["virtual_xy"]`` (N, 2) [m].
+            ``run["row_names"][name]``; optional ``run["virtual_xy"]`` (N, 2) [m] and
+            ``run["clearance"]`` ``(t_c, d_c)`` [s, m], the smallest link-obstacle distance (the
+            first contact is then a snapshot and is marked on the time axes).
         obstacles: polygons (K, 2) in the plane [m].
         end_name: the name of the end-point in ``run["displacements"]``.
         virtual_name: the name of the virtual end-point in ``run["displacements"]``.
         title: the figure's title, which should state its point (none if empty).
-        n_snapshots: how many stick figures the first row draws per controller.
+        n_snapshots: how many stick figures the first row draws per controller (see
+            :func:`snapshot_indices`: rest, the virtual point's peak, the first contact, the end and
+            the motion between them).
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
@@ -93,26 +162,28 @@ def plot_response(
             gridspec_kw={"height_ratios": [1.6, 1, 1, 1]},
             layout="constrained",
         )
+        marks: dict[str, dict[str, float]] = {}
         for c, label in enumerate(labels):
             run = runs[label]
             t, chain = np.asarray(run["t"]), np.asarray(run["chain_xy"]) * MM
             ax = axes[0, c]
             for poly in obstacles:
                 ax.fill(poly[:, 0] * MM, poly[:, 1] * MM, color="0.55", alpha=0.8, zorder=1)
-            idx = np.unique(np.linspace(0, len(t) - 1, n_snapshots).astype(int))
-            for j, i in enumerate(idx):
-                shade = plt.cm.viridis(j / max(1, len(idx) - 1))
-                first_or_last = j in (0, len(idx) - 1)
+            moments = snapshot_indices(t, _moved(run, virtual_name), run.get("clearance"), n_snapshots)
+            marks[label] = {moment: float(t[i]) for i, moment in moments if moment in ("peak", "first contact")}
+            for j, (i, moment) in enumerate(moments):
+                key = moment in _MOMENT_STYLE
+                color, width = _MOMENT_STYLE[moment] if key else (plt.cm.Greys(0.35 + 0.4 * j / len(moments)), 0.9)
                 ax.plot(
                     chain[i, :, 0],
                     chain[i, :, 1],
                     "-o",
-                    color=shade,
-                    ms=2.5,
-                    lw=1.2,
-                    alpha=0.85,
-                    zorder=2,
-                    label=f"arm at t = {t[i]:.1f} s" if first_or_last else None,
+                    color=color,
+                    ms=3 if key else 2,
+                    lw=width,
+                    alpha=0.95 if key else 0.6,
+                    zorder=4 if key else 2,
+                    label=f"t = {t[i]:.2f} s: {moment}" if key else None,
                 )
             if "virtual_xy" in run:
                 vxy = np.asarray(run["virtual_xy"]) * MM
@@ -145,6 +216,8 @@ def plot_response(
                     )
                     k_color += 1
                 ax.axhline(0.0, color="k", lw=0.5)
+                for moment, when in marks[label].items():  # the snapshots' moments, on the time axes too
+                    ax.axvline(when, color=_MOMENT_STYLE[moment][0], ls=":", lw=1.2)
                 ax.set_title(f"{_letter(r * n + c)} {ylabel.split(' [')[0]}, {label}")
                 ax.set_xlabel("t [s]")
                 ax.set_ylabel(ylabel)
@@ -154,7 +227,9 @@ def plot_response(
             for a in axes[r]:
                 a.set_xlim(min(x[0] for x in xs), max(x[1] for x in xs))
                 a.set_ylim(min(y[0] for y in ys), max(y[1] for y in ys))
-        for r in range(4):  # one legend per row, outside the axes, right of the last column
+        for c in range(n):  # the snapshots' moments differ between the columns: a legend under each
+            axes[0, c].legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
+        for r in range(1, 4):  # one legend per row, outside the axes, right of the last column
             handles, names = axes[r, -1].get_legend_handles_labels()
             axes[r, -1].legend(handles, names, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
         if title:

@@ -15,7 +15,15 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from multipoint_ctrl.apps.report.figures import DEG, MM, plot_clearance, plot_response, plot_sweep
+from multipoint_ctrl.apps.report.figures import (
+    DEG,
+    MM,
+    MOTION_FRACTION,
+    plot_clearance,
+    plot_response,
+    plot_sweep,
+    snapshot_indices,
+)
 
 RTOL = 1e-12
 
@@ -132,17 +140,45 @@ def test_the_response_stick_figures_obstacles_and_virtual_path(response):
     (patch,) = ax.patches
     np.testing.assert_allclose(patch.get_xy()[:4], box * 1e3, rtol=RTOL)  # the obstacle, in mm
     sticks = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
-    # 8 snapshots of 11 samples: samples 0, 1, 2, 4, 5, 7, 8, 10 (evenly spread, first and last)
-    assert len(sticks) == 8
-    np.testing.assert_allclose(sticks[0].get_xydata(), run["chain_xy"][0] * 1e3, rtol=RTOL)
-    np.testing.assert_allclose(sticks[3].get_xydata(), run["chain_xy"][4] * 1e3, rtol=RTOL)
-    np.testing.assert_allclose(sticks[-1].get_xydata(), run["chain_xy"][-1] * 1e3, rtol=RTOL)
+    # 11 samples of a motion that peaks at t = 0.5 s: rest, peak and end, and 5 snapshots between
+    moments = snapshot_indices(run["t"], np.abs(np.sin(np.pi * run["t"])), n=8)
+    assert len(sticks) == len(moments) == 8
+    for stick, (i, _) in zip(sticks, moments, strict=True):
+        np.testing.assert_allclose(stick.get_xydata(), run["chain_xy"][i] * 1e3, rtol=RTOL)
     assert [s.get_label() for s in sticks if not s.get_label().startswith("_")] == [
-        "arm at t = 0.0 s",
-        "arm at t = 1.0 s",
+        "t = 0.00 s: rest",
+        "t = 0.50 s: peak",
+        "t = 1.00 s: end",
     ]
+    assert [round(ln.get_xdata()[0], 12) for ln in fig.axes[2].get_lines() if ln.get_linestyle() == ":"] == [0.5]
     path = _line(ax, "virtual end-point path")
     np.testing.assert_allclose(path.get_xydata(), run["virtual_xy"] * 1e3, rtol=RTOL)
+
+
+def test_the_snapshots_hold_the_peak_and_the_first_contact_of_a_long_run():
+    """A 12 s run that moves in its first 3 s, touches an obstacle at 1 s and peaks at 1.2 s (the pulse runs of
+    active stiffness): evenly spread snapshots (every 12/7 s) would miss both moments."""
+    t = np.linspace(0.0, 12.0, 2401)  # 5 ms samples
+    moved = 0.05 * np.exp(-(((t - 1.2) / 0.5) ** 2))
+    t_c = t[::2]
+    d_c = 0.03 - 0.75 * moved[::2]  # below 0 from about 0.96 s to 1.44 s
+    first = t_c[np.argmax(d_c < 0)]
+    assert 0.9 < first < 1.1 and not any(abs(t[i] - first) < 0.05 for i in np.linspace(0, 2400, 8).astype(int))
+    moments = snapshot_indices(t, moved, (t_c, d_c), n=8)
+    named = {m: t[i] for i, m in moments if m}
+    assert named == {"rest": 0.0, "first contact": pytest.approx(first, abs=1e-12), "peak": 1.2, "end": 12.0}
+    assert len(moments) == 8 and [i for i, _ in moments] == sorted({i for i, _ in moments})
+    window = t[np.flatnonzero(moved > MOTION_FRACTION * moved.max())[-1]]
+    between = [t[i] for i, m in moments if not m]
+    assert len(between) == 4 and all(0.0 < x < window for x in between)  # in the motion, not the settled tail
+
+
+def test_the_snapshots_of_a_run_without_contact_or_motion():
+    t = np.linspace(0.0, 1.0, 5)
+    assert snapshot_indices(t, np.zeros(5), (t, np.full(5, 0.01)), n=3) == [(0, "rest"), (2, ""), (4, "end")]
+    # a peak at the first contact keeps the contact's name; never more snapshots than samples
+    moments = snapshot_indices(t, np.array([0, 1, 3, 1, 0.0]), (t, np.array([1, 1, -1, 1, 1.0])), n=20)
+    assert dict(moments)[2] == "first contact" and len(moments) <= 5
 
 
 # ---------------------------------------------------------------------------------- plot_sweep
