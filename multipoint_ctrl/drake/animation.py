@@ -25,7 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from ..errors import InputError
 
-__all__ = ["write_animation_html", "get_meshcat", "label_page"]
+__all__ = ["write_animation_html", "get_meshcat", "label_page", "HOLD_AT_END"]
 
 _log = logging.getLogger(__name__)
 _MESHCAT: Meshcat | None = None
@@ -173,17 +173,20 @@ def write_animation_html(
 _OVERLAY = """
 <div id="mpc-banner" style="position:fixed;left:12px;top:10px;z-index:10;font:15px/1.35 sans-serif;
  background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px;pointer-events:none">
- <b id="mpc-run">{run}</b><br><span id="mpc-time" data-time="0">t = 0.00 s</span></div>
+ <b id="mpc-run">{run}</b><br><span id="mpc-time" data-time="0" data-plays="0">t = 0.00 s</span></div>
 <div id="mpc-labels"></div>
 <script>
 (function () {{
   const anchors = {anchors};
+  const HOLD_MS = {hold_ms};  // the last frame is held this long before the animation plays again
+  const GAP = 4;  // [px] between two labels
   const box = document.getElementById("mpc-labels");
+  const clock = document.getElementById("mpc-time");
   const tags = anchors.map(function (a) {{
     const d = document.createElement("div");
     d.className = "mpc-label";
     d.textContent = a.text;
-    d.style.cssText = "position:fixed;z-index:9;transform:translate(-50%,-100%);font:bold 14px sans-serif;" +
+    d.style.cssText = "position:fixed;z-index:9;font:bold 14px sans-serif;" +
       "background:rgba(255,255,255,0.85);padding:2px 6px;border-radius:3px;pointer-events:none;white-space:nowrap";
     box.appendChild(d);
     return d;
@@ -192,26 +195,83 @@ _OVERLAY = """
     return [m[0] * p[0] + m[4] * p[1] + m[8] * p[2] + m[12], m[1] * p[0] + m[5] * p[1] + m[9] * p[2] + m[13],
             m[2] * p[0] + m[6] * p[1] + m[10] * p[2] + m[14], m[3] * p[0] + m[7] * p[1] + m[11] * p[2] + m[15]];
   }}
+  // Each label sits centred above its anchor; where two would overlap, the one further right moves up
+  // above the other (labels are placed left to right, each clear of every one placed before it).
+  function place(items) {{
+    items.sort(function (a, b) {{ return a.x - b.x; }});
+    const placed = [];
+    items.forEach(function (it) {{
+      const w = it.tag.offsetWidth, h = it.tag.offsetHeight;
+      let left = it.x - w / 2, top = it.y - h;
+      for (let moved = true, n = 0; moved && n < 50; n++) {{
+        moved = false;
+        placed.forEach(function (q) {{
+          const across = left < q.left + q.w + GAP && q.left < left + w + GAP;
+          if (across && top < q.top + q.h + GAP && q.top < top + h + GAP) {{
+            top = q.top - h - GAP;
+            moved = true;
+          }}
+        }});
+      }}
+      it.tag.style.left = left + "px";
+      it.tag.style.top = top + "px";
+      placed.push({{left: left, top: top, w: w, h: h}});
+    }});
+  }}
+  // The animation plays when at least half of it is in the reader's view (the page it is embedded in
+  // scrolled to it), and again after a pause at its end while it stays in view.
+  let inView = false, wasPlaying = false, finishedAt = null, armed = false;
+  new IntersectionObserver(function (entries) {{
+    entries.forEach(function (e) {{
+      const now = e.isIntersecting && e.intersectionRatio >= 0.5;
+      if (now && !inView) finishedAt = finishedAt === null ? null : -Infinity;
+      inView = now;
+    }});
+  }}, {{threshold: [0, 0.5, 1]}}).observe(document.documentElement);
+  function start(a) {{
+    a.reset();
+    a.play();
+    finishedAt = null;
+    clock.dataset.plays = String(Number(clock.dataset.plays) + 1);
+  }}
+  function drive(a, t) {{
+    if (!a.actions.length) return;
+    if (!armed) {{  // Meshcat starts it on load: hold it at its start until it is seen
+      armed = true;
+      a.pause();
+      a.reset();
+      wasPlaying = false;
+    }}
+    // At its end Meshcat's animator stops and rewinds its actions (a reader's pause keeps their time);
+    // a slow page may render no frame near the end, so the rewind, not the time, says it ended.
+    if (!a.playing && wasPlaying && t === 0) finishedAt = performance.now();
+    const started = Number(clock.dataset.plays) > 0;
+    if (inView && !a.playing && (!started || (finishedAt !== null && performance.now() - finishedAt >= HOLD_MS))) {{
+      start(a);
+    }}
+    wasPlaying = a.playing;
+  }}
   function tick() {{
     const v = window.viewer;
     if (v && v.camera && v.renderer) {{
       const r = v.renderer.domElement.getBoundingClientRect();
       v.scene.updateMatrixWorld();
+      const items = [];
       anchors.forEach(function (a, k) {{
         const w = apply(v.scene.matrixWorld.elements, a.p);
         const c = apply(v.camera.projectionMatrix.elements, apply(v.camera.matrixWorldInverse.elements, w));
         const show = c[3] > 0;
         tags[k].style.display = show ? "block" : "none";
-        if (show) {{
-          tags[k].style.left = (r.left + (c[0] / c[3] + 1) / 2 * r.width) + "px";
-          tags[k].style.top = (r.top + (1 - c[1] / c[3]) / 2 * r.height) + "px";
-        }}
+        if (show) items.push({{tag: tags[k], x: r.left + (c[0] / c[3] + 1) / 2 * r.width,
+                               y: r.top + (1 - c[1] / c[3]) / 2 * r.height}});
       }});
+      place(items);
       const acts = v.animator ? v.animator.actions : [];
       const t = acts.reduce(function (m, x) {{ return Math.max(m, x.time); }}, 0);
-      const el = document.getElementById("mpc-time");
-      el.textContent = "t = " + t.toFixed(2) + " s";
-      el.dataset.time = String(t);
+      if (v.animator) drive(v.animator, t);
+      const shown = finishedAt !== null ? v.animator.duration : t;  // the last frame stays on screen
+      clock.textContent = "t = " + shown.toFixed(2) + " s";
+      clock.dataset.time = String(shown);
     }}
     window.requestAnimationFrame(tick);
   }}
@@ -220,9 +280,18 @@ _OVERLAY = """
 </script>
 """
 
+#: how long the last frame of an animation is held before it plays again [s]
+HOLD_AT_END = 1.5
+
 
 def label_page(page: str, anchors: Sequence[Mapping[str, Any]], run_name: str = "") -> str:
     """Add labels to a Meshcat page: a banner with the run's name and the time, and 3-D anchored tags.
+
+    The tags never overlap (where two would, the one further right is lifted above the other). The
+    animation waits until at least half of it is in the reader's view (scrolled to, where the page
+    is embedded), plays, holds its last frame :data:`HOLD_AT_END` s and plays again while in view.
+    The banner's time element carries ``data-time`` (the time shown [s]) and ``data-plays`` (how many
+    times the animation started).
 
     Args:
         page: the HTML of ``Meshcat.StaticHtml()`` (its viewer is the global ``viewer``).
@@ -239,5 +308,7 @@ def label_page(page: str, anchors: Sequence[Mapping[str, Any]], run_name: str = 
     if cut < 0:
         raise InputError("page: expected an HTML page with </body>, got none")
     data = json.dumps([{"text": str(a["text"]), "p": [float(x) for x in a["p"]]} for a in anchors])
-    overlay = _OVERLAY.format(run=html_lib.escape(run_name), anchors=data.replace("</", "<\\/"))
+    overlay = _OVERLAY.format(
+        run=html_lib.escape(run_name), anchors=data.replace("</", "<\\/"), hold_ms=int(HOLD_AT_END * 1000)
+    )
     return page[:cut] + overlay + page[cut:]

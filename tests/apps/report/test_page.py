@@ -88,8 +88,34 @@ class Page:
             })"""
         )
 
+    def frame(self):
+        """The animation's frame (the iframe's document)."""
+        return next(f for f in self.page.frames if f.parent_frame is not None)
+
+    def scroll_to_animation(self, wait_ms: int = 300) -> None:
+        """Scroll the page as a reader does, until the animation is in view."""
+        self.page.locator("#animation-frame").scroll_into_view_if_needed()
+        self.page.wait_for_timeout(wait_ms)
+
+    def clock(self) -> dict:
+        """The animation's banner clock: the time it shows [s] and how many times it started."""
+        return self.frame().evaluate(
+            "() => { const c = document.getElementById('mpc-time'); "
+            "return {time: Number(c.dataset.time), plays: Number(c.dataset.plays)}; }"
+        )
+
+    def labels(self) -> list[dict]:
+        """Each 3-D label's text, display and box in the frame [px]."""
+        return self.frame().evaluate(
+            """() => [...document.querySelectorAll('.mpc-label')].map(d => {
+                const r = d.getBoundingClientRect();
+                return {text: d.textContent, display: d.style.display, left: r.left, right: r.right,
+                        top: r.top, bottom: r.bottom}; })"""
+        )
+
     def animation(self) -> dict:
-        frame = next(f for f in self.page.frames if f.parent_frame is not None)
+        self.scroll_to_animation()
+        frame = self.frame()
         first = frame.evaluate("() => Number(document.getElementById('mpc-time').dataset.time)")
         self.page.wait_for_timeout(800)
         return frame.evaluate(
@@ -100,6 +126,16 @@ class Page:
                         first: first, time: Number(document.getElementById('mpc-time').dataset.time)}; }""",
             first,
         )
+
+
+def _overlapping(labels: list[dict]) -> list[tuple[str, str]]:
+    shown = [x for x in labels if x["display"] == "block"]
+    return [
+        (a["text"], b["text"])
+        for i, a in enumerate(shown)
+        for b in shown[i + 1 :]
+        if a["left"] < b["right"] and b["left"] < a["right"] and a["top"] < b["bottom"] and b["top"] < a["bottom"]
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -215,3 +251,54 @@ def test_demo_reports_open_in_the_browser(demo, playwright, tmp_path, monkeypatc
         assert anim["canvas"] and anim["time"] >= anim["first"]
     finally:
         page.close()
+
+
+@pytest.fixture(scope="module")
+def panda_out(tmp_path_factory):
+    """The folder of the Panda demo, all three controllers, from 0.4 s runs."""
+    from multipoint_ctrl.apps.demos.panda_demo import PandaDemoConfig, panda_demo
+
+    out = tmp_path_factory.mktemp("panda")
+    panda_demo(out, PandaDemoConfig(duration=0.4))
+    return out
+
+
+@pytest.fixture
+def panda_page(playwright, panda_out):
+    page = Page(playwright, panda_out / "report.html", wait_ms=1000)
+    yield page
+    page.close()
+
+
+def test_the_panda_animations_labels_do_not_overlap(panda_page):
+    panda_page.scroll_to_animation(wait_ms=500)
+    labels = panda_page.labels()
+    assert [x["text"] for x in labels] == [
+        "active stiffness",
+        "multi-point (fixed elbow)",
+        "multi-point (obstacle-driven)",
+    ]
+    assert all(x["display"] == "block" and x["right"] - x["left"] > 50 for x in labels), labels
+    assert _overlapping(labels) == [], labels
+
+
+def test_the_panda_animation_starts_when_scrolled_into_view_and_plays_again(panda_page):
+    from multipoint_ctrl.drake.animation import HOLD_AT_END
+
+    below = panda_page.page.evaluate(
+        "() => document.getElementById('animation-frame').getBoundingClientRect().top > window.innerHeight"
+    )
+    assert below  # the reader has not reached it yet
+    panda_page.page.wait_for_timeout(1000)
+    assert panda_page.clock() == {"time": 0.0, "plays": 0}  # out of view: it waits at its start
+    panda_page.scroll_to_animation(wait_ms=0)
+    seen = []
+    for _ in range(int((0.4 + HOLD_AT_END + 3.0) / 0.1)):  # the run, the hold at its end, the page's own pace
+        panda_page.page.wait_for_timeout(100)
+        seen.append(panda_page.clock())
+        if seen[-1]["plays"] >= 2:
+            break
+    assert seen[-1]["plays"] == 2, seen  # it started when seen, held its end, and played again
+    assert any(0.0 < c["time"] < 0.4 for c in seen), seen  # and moved in between
+    first_end = next(k for k, c in enumerate(seen) if c["time"] == pytest.approx(0.4, abs=0.05))
+    assert seen[first_end + 1]["plays"] == 1  # the last frame is held (not played again at once)
