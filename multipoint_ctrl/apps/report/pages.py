@@ -158,8 +158,10 @@ def paper_report(out: Path, summary: Mapping[str, Any], paths: Mapping[str, Path
         Figure(
             "pulse",
             paths["fig_pulse"],
-            "Fig. 4 / Fig. 5 analogue, the pulse: stick figures every 1/7 of the run "
-            "with the obstacles and the virtual end-point's path, then the displacements against time.",
+            "Fig. 4 / Fig. 5 analogue, the pulse: stick figures at rest, at the virtual end-point's peak, at the "
+            "first contact with an obstacle (where there is one) and at the end, in colour, and grey ones through "
+            "the motion, with the obstacles and the virtual end-point's path; then the displacements against time, "
+            "the peak and the first contact marked (dotted).",
         ),
         Figure(
             "step",
