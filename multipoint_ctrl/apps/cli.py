@@ -67,7 +67,7 @@ class Progress:
         if last is None:
             return f"after {self.elapsed():.1f} s, before its first step"
         last = " ".join(last.split())
-        return f"after {self.elapsed():.1f} s, {len(self.lines)} progress lines, the last: {last!r}"
+        return f"after {self.elapsed():.1f} s; the last it reported: {last!r}"
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):

@@ -266,9 +266,9 @@ def test_progress_says_how_far_a_run_got():
     progress = cli.Progress(clock=clock)
     assert progress.done() == "after 1.5 s, before its first step"
     progress.plain("t   1.0 s | commands 1000/s")
-    assert progress.done() == "after 2.5 s, 1 progress lines, the last: 't 1.0 s | commands 1000/s'"
-    progress.lines.append("   ")
-    assert progress.done().endswith("the last: 't 1.0 s | commands 1000/s'")
+    assert progress.done() == "after 2.5 s; the last it reported: 't 1.0 s | commands 1000/s'"
+    progress.lines.append("   ")  # blank lines are not steps
+    assert progress.done().endswith("the last it reported: 't 1.0 s | commands 1000/s'")
 
 
 # ---------------------------------------------------------------------- a real process: output as it goes, SIGINT
@@ -338,8 +338,8 @@ def test_reproduce_interrupted_says_what_was_done_and_leaves_out_as_it_was(tmp_p
     assert proc.returncode == 130, (before, rest, err)
     assert "done in" not in rest  # not finished
     (line,) = err.strip().splitlines()
-    assert line.startswith("multipoint-ctrl reproduce: interrupted after ") and "progress lines, the last: " in line
-    last = ast.literal_eval(line.split("progress lines, the last: ", 1)[1].rsplit("; ", 1)[0])
+    assert line.startswith("multipoint-ctrl reproduce: interrupted after ") and "; the last it reported: " in line
+    last = ast.literal_eval(line.split("the last it reported: ", 1)[1].rsplit("; ", 1)[0])
     printed = [" ".join(x.split("]", 1)[-1].split()) for x in "".join(before + [rest]).splitlines()]
     assert last in printed  # a line the run printed, the one it had got to
     assert line.endswith(f"{out} holds what it held before")
