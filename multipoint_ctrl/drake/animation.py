@@ -173,7 +173,7 @@ def write_animation_html(
 _OVERLAY = """
 <div id="mpc-banner" style="position:fixed;left:12px;top:10px;z-index:10;font:15px/1.35 sans-serif;
  background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px;pointer-events:none">
- <b id="mpc-run">{run}</b><br><span id="mpc-time" data-time="0" data-plays="0">t = 0.00 s</span></div>
+ <b id="mpc-run">{run}</b><br><span id="mpc-time" data-time="0" data-plays="0" data-ends="0">t = 0.00 s</span></div>
 <div id="mpc-labels"></div>
 <script>
 (function () {{
@@ -231,6 +231,7 @@ _OVERLAY = """
   function start(a) {{
     a.reset();
     a.play();
+    if (finishedAt !== null) clock.dataset.held = String(performance.now() - finishedAt);  // [ms]
     finishedAt = null;
     clock.dataset.plays = String(Number(clock.dataset.plays) + 1);
   }}
@@ -244,7 +245,10 @@ _OVERLAY = """
     }}
     // At its end Meshcat's animator stops and rewinds its actions (a reader's pause keeps their time);
     // a slow page may render no frame near the end, so the rewind, not the time, says it ended.
-    if (!a.playing && wasPlaying && t === 0) finishedAt = performance.now();
+    if (!a.playing && wasPlaying && t === 0) {{
+      finishedAt = performance.now();
+      clock.dataset.ends = String(Number(clock.dataset.ends) + 1);
+    }}
     const started = Number(clock.dataset.plays) > 0;
     if (inView && !a.playing && (!started || (finishedAt !== null && performance.now() - finishedAt >= HOLD_MS))) {{
       start(a);
@@ -290,8 +294,9 @@ def label_page(page: str, anchors: Sequence[Mapping[str, Any]], run_name: str = 
     The tags never overlap (where two would, the one further right is lifted above the other). The
     animation waits until at least half of it is in the reader's view (scrolled to, where the page
     is embedded), plays, holds its last frame :data:`HOLD_AT_END` s and plays again while in view.
-    The banner's time element carries ``data-time`` (the time shown [s]) and ``data-plays`` (how many
-    times the animation started).
+    The banner's time element carries ``data-time`` (the time shown [s]), ``data-plays`` and
+    ``data-ends`` (how many times the animation started and reached its end) and ``data-held`` (how
+    long its end was last held before it played again [ms]).
 
     Args:
         page: the HTML of ``Meshcat.StaticHtml()`` (its viewer is the global ``viewer``).

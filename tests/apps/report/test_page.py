@@ -98,10 +98,11 @@ class Page:
         self.page.wait_for_timeout(wait_ms)
 
     def clock(self) -> dict:
-        """The animation's banner clock: the time it shows [s] and how many times it started."""
+        """The animation's banner clock: the time it shows [s], how many times it started and ended, how long
+        it last held its end [ms] (the page's own clock: the hold does not depend on the test's pace)."""
         return self.frame().evaluate(
-            "() => { const c = document.getElementById('mpc-time'); "
-            "return {time: Number(c.dataset.time), plays: Number(c.dataset.plays)}; }"
+            "() => { const c = document.getElementById('mpc-time'); return {time: Number(c.dataset.time), "
+            "plays: Number(c.dataset.plays), ends: Number(c.dataset.ends), held: Number(c.dataset.held || 0)}; }"
         )
 
     def labels(self) -> list[dict]:
@@ -290,7 +291,7 @@ def test_the_panda_animation_starts_when_scrolled_into_view_and_plays_again(pand
     )
     assert below  # the reader has not reached it yet
     panda_page.page.wait_for_timeout(1000)
-    assert panda_page.clock() == {"time": 0.0, "plays": 0}  # out of view: it waits at its start
+    assert panda_page.clock() == {"time": 0.0, "plays": 0, "ends": 0, "held": 0.0}  # out of view: it waits
     panda_page.scroll_to_animation(wait_ms=0)
     seen = []
     for _ in range(int((0.4 + HOLD_AT_END + 3.0) / 0.1)):  # the run, the hold at its end, the page's own pace
@@ -298,7 +299,6 @@ def test_the_panda_animation_starts_when_scrolled_into_view_and_plays_again(pand
         seen.append(panda_page.clock())
         if seen[-1]["plays"] >= 2:
             break
-    assert seen[-1]["plays"] == 2, seen  # it started when seen, held its end, and played again
-    assert any(0.0 < c["time"] < 0.4 for c in seen), seen  # and moved in between
-    first_end = next(k for k, c in enumerate(seen) if c["time"] == pytest.approx(0.4, abs=0.05))
-    assert seen[first_end + 1]["plays"] == 1  # the last frame is held (not played again at once)
+    last = seen[-1]
+    assert last["plays"] == 2 and last["ends"] == 1, seen  # it started when seen, ran to its end, played again
+    assert last["held"] >= HOLD_AT_END * 1e3, seen  # after holding its last frame
