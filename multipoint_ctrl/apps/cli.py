@@ -134,7 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
         The parser; each subcommand sets ``args.func``, the function that runs it.
     """
     parser = argparse.ArgumentParser(
-        prog="multipoint-ctrl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog="multipoint-ctrl",
+        description=__doc__.splitlines()[0],
+        epilog="Each command's --help says what it does and shows its options' defaults.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
