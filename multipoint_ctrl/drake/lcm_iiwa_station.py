@@ -224,11 +224,18 @@ def simulated_iiwa_driver(
 
 
 def run_with_driver(
-    node: Any, driver: IiwaDriverSim, duration: float, *, node_stops_at: float | None = None
+    node: Any,
+    driver: IiwaDriverSim,
+    duration: float,
+    *,
+    node_stops_at: float | None = None,
+    on_tick: Callable[[float, np.ndarray, int], None] | None = None,
 ) -> dict[str, Any]:
     """Step the simulated driver and the node in turn, a driver period at a time, for ``duration`` [s] (simulated).
 
     The node's clock is the simulated time. From ``node_stops_at`` the node is no longer stepped (a crashed node).
+    ``on_tick(t, q, commands)``, where given, is called after each step: the time [s], the driver's joint
+    angles [rad] and the node's commands so far (a caller prints its progress from it as the run goes).
     Returns the driver's joint angles per step and the node's counts.
     """
     t, qs, ts = 0.0, [], []
@@ -241,6 +248,8 @@ def run_with_driver(
         node.lcm.HandleSubscriptions(0)  # deliver the command to the driver's subscriber
         ts.append(t)
         qs.append(driver.q())
+        if on_tick is not None:
+            on_tick(t, qs[-1], node.commands)
     return {"t": np.array(ts), "q": np.array(qs), "statuses": node.statuses, "commands": node.commands}
 
 

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import InputError
+from .lines import SecondLines
 from .points_file import PointsFile
 
 __all__ = ["run_simulated", "run_iiwa_node"]
@@ -45,8 +46,16 @@ def run_simulated(
     diagram = iiwa_controller_diagram(mp, q_c, lcm, control_mode=control_mode, controller=pf.controller_config())
     node = IiwaLcmNode(diagram, lcm, period=driver.period)
     say(f"in-process bus memq://: {control_mode}, status every {driver.period * 1e3:g} ms, {duration:g} s simulated")
+    lines = SecondLines(lambda q: f"joints {float(np.abs(q - q_c).max()):.4f} rad from q_c", say)
     t0 = time.perf_counter()
-    run = run_with_driver(node, driver, duration)
+    try:
+        run = run_with_driver(node, driver, duration, on_tick=lines)
+    except KeyboardInterrupt:
+        say(
+            f"Ctrl-C at t = {lines.t:.3f} s simulated ({time.perf_counter() - t0:.1f} s wall time): "
+            f"{node.commands} commands answered {node.statuses} statuses"
+        )
+        raise
     out = {
         "statuses": run["statuses"],
         "commands": run["commands"],

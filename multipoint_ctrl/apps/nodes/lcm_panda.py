@@ -20,6 +20,7 @@ import numpy as np
 
 from ...errors import InputError, MultipointCtrlError
 from ...kinematics.robots import PANDA_Q_READY
+from .lines import SecondLines
 from .points_file import PointsFile
 
 __all__ = [
@@ -190,24 +191,6 @@ def run_panda_node(
     return code
 
 
-class _SecondLines:
-    """The simulated run's line of each second, printed as the run passes it (``on_tick`` of the station run)."""
-
-    def __init__(self, moved: Callable[[np.ndarray], float], name: str, say: Callable[[str], None]) -> None:
-        self.moved, self.name, self.say = moved, name, say
-        self.t, self.next, self.commands = 0.0, 1.0, 0
-
-    def __call__(self, t: float, q: np.ndarray, commands: int) -> None:
-        self.t = t
-        if t < self.next - 1e-9:
-            return
-        self.say(
-            f"t {self.next:5.1f} s | commands {commands - self.commands:4d}/s | {self.name} moved "
-            f"{self.moved(q) * 1e3:6.2f} mm"
-        )
-        self.next, self.commands = self.next + 1.0, commands
-
-
 def run_simulated(
     pf: PointsFile,
     *,
@@ -243,7 +226,9 @@ def run_simulated(
     node = PandaLcmNode(diagram, lcm)
     station = simulated_panda_station(lcm, mp.robot, q0=q_c, disturbance=disturbance, low_pass_freq=low_pass_freq)
     p0 = point_position(pf, mp, q_c)
-    lines = _SecondLines(lambda q: float(np.linalg.norm(point_position(pf, mp, q) - p0)), first.name, say)
+    lines = SecondLines(
+        lambda q: f"{first.name} moved {np.linalg.norm(point_position(pf, mp, q) - p0) * 1e3:6.2f} mm", say
+    )
     t0 = time.perf_counter()
     try:
         run = run_with_station(node, station, duration, status_stops_at=t_stop, on_tick=lines)
