@@ -344,3 +344,30 @@ def test_reproduce_interrupted_says_what_was_done_and_leaves_out_as_it_was(tmp_p
     assert last in printed  # a line the run printed, the one it had got to
     assert line.endswith(f"{out} holds what it held before")
     assert {p.name: p.read_text() for p in out.iterdir()} == {"mine.txt": "kept"}
+
+
+def test_sweep_interrupted_keeps_the_finished_runs_and_says_how_many(tmp_path):
+    """A real SIGINT to a sweep on a real LocalCluster: the runs that finished are kept, and the line says so."""
+    import re
+
+    out = tmp_path / "sw"
+    proc = _start("sweep", "--n", "40", "--workers", "1", "--duration", str(SWEEP_DURATION), "--out", str(out))
+    try:
+        _read_until(proc, lambda line: "drew 40 paper scenarios" in line)
+        first_part = time.monotonic() + 120.0
+        while not list((out / "sweep.parquet").glob("part-*.parquet")) and time.monotonic() < first_part:
+            time.sleep(0.2)  # (a part file per 25 records or 10 s)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    line = err.strip().splitlines()[-1]
+    found = re.fullmatch(
+        r"multipoint-ctrl sweep: interrupted after [\d.]+ s; (\d+) of 40 runs are kept in (.+), run the same command "
+        r"again to resume",
+        line,
+    )
+    assert found and found[2] == str(out / "sweep.parquet"), line
+    assert int(found[1]) == len(read_records(out)) >= 1
+    assert not (out / "report.html").exists()  # not finished: no report
