@@ -62,8 +62,8 @@ class Progress:
         print(msg, flush=True)
 
     def done(self) -> str:
-        """What the run did so far, in a few words: its time and its last progress line."""
-        last = next((line.strip() for line in reversed(self.lines) if line.strip()), None)
+        """What the run did so far, in a few words: its time and its last step (a one-line message; tables are not)."""
+        last = next((line.strip() for line in reversed(self.lines) if line.strip() and "\n" not in line), None)
         if last is None:
             return f"after {self.elapsed():.1f} s, before its first step"
         last = " ".join(last.split())

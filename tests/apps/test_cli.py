@@ -267,7 +267,7 @@ def test_progress_says_how_far_a_run_got():
     assert progress.done() == "after 1.5 s, before its first step"
     progress.plain("t   1.0 s | commands 1000/s")
     assert progress.done() == "after 2.5 s; the last it reported: 't 1.0 s | commands 1000/s'"
-    progress.lines.append("   ")  # blank lines are not steps
+    progress.lines += ["   ", "a | table\n1 | 2"]  # blank lines and tables are not steps
     assert progress.done().endswith("the last it reported: 't 1.0 s | commands 1000/s'")
 
 
