@@ -20,6 +20,7 @@ import numpy as np
 
 from ...errors import InputError, MultipointCtrlError
 from ...kinematics.robots import PANDA_Q_READY
+from .lines import SecondLines
 from .points_file import PointsFile
 
 __all__ = [
@@ -224,16 +225,23 @@ def run_simulated(
     diagram = lcm_controller_diagram(mp, q_c, lcm, low_pass_freq=low_pass_freq, controller=config)
     node = PandaLcmNode(diagram, lcm)
     station = simulated_panda_station(lcm, mp.robot, q0=q_c, disturbance=disturbance, low_pass_freq=low_pass_freq)
+    p0 = point_position(pf, mp, q_c)
+    lines = SecondLines(
+        lambda q: f"{first.name} moved {np.linalg.norm(point_position(pf, mp, q) - p0) * 1e3:6.2f} mm", say
+    )
     t0 = time.perf_counter()
-    run = run_with_station(node, station, duration, status_stops_at=t_stop)
+    try:
+        run = run_with_station(node, station, duration, status_stops_at=t_stop, on_tick=lines)
+    except KeyboardInterrupt:
+        link = node.link_status()
+        say(
+            f"Ctrl-C at t = {lines.t:.3f} s simulated ({time.perf_counter() - t0:.1f} s wall time): "
+            f"{int(link['command_count'])} commands answered {int(link['status_count'])} statuses"
+        )
+        raise
     wall = time.perf_counter() - t0
     tau = np.array([c[2] for c in run.commands])
-    p0 = point_position(pf, mp, q_c)
     disp = np.array([np.linalg.norm(point_position(pf, mp, q) - p0) for q in run.q])
-    for s in range(1, int(math.floor(run.t[-1])) + 1):
-        k = int(np.searchsorted(run.t, s - 1e-9))
-        n_cmd = sum(1 for c in run.commands if s - 1 <= c[0] < s)
-        say(f"t {s:5.1f} s | commands {n_cmd:4d}/s | {first.name} moved {disp[k] * 1e3:6.2f} mm")
     hold = run.t < t_push
     answered = [c[1] for c in run.commands] == run.status_utimes[: len(run.commands)]
     out: dict[str, Any] = {
