@@ -185,3 +185,16 @@ def test_installed_layout_finds_the_urdfs(wheel, tmp_path, monkeypatch):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_the_docs_extra_pins_the_versions_installed_and_dev_brings_it():
+    """[docs] pins the site's tools at the versions the strict build was tested with; dev (CI's install) has it."""
+    extras = pyproject()["project"]["optional-dependencies"]
+    pinned = {}
+    for requirement in extras["docs"]:
+        name, version = re.fullmatch(r"([\w.-]+)(?:\[\w+\])?==([\w.]+)", requirement).groups()
+        pinned[name.lower()] = version
+    assert {"mkdocs", "mkdocs-material", "mkdocstrings", "mkdocstrings-python"} <= set(pinned), pinned
+    for name, version in pinned.items():
+        assert importlib.metadata.version(name) == version, f"{name}: installed {importlib.metadata.version(name)}"
+    assert any(d.startswith("multipoint_ctrl[") and "docs" in d for d in extras["dev"]), extras["dev"]
