@@ -9,6 +9,9 @@ site_dir: site
 # would load its worker shim from unpkg.com, which a closed network cannot reach)
 use_directory_urls: false
 strict: true
+validation:
+  links:
+    anchors: warn           # a link to a heading that does not exist fails the build too
 exclude_docs: |
   *.py
   *.json
@@ -47,6 +50,9 @@ plugins:
             merge_init_into_class: true
             show_signature_annotations: true
             separate_signature: true
+
+hooks:
+  - docs/hooks/results_tables.py   # tables of measured figures, from benchmarks/results/*.json
 
 markdown_extensions:
   - admonition
@@ -87,3 +93,4 @@ nav:
       - franka: reference/franka.md
   - Changelog: changelog.md
   - Contributing: contributing.md
+  - Architecture: architecture.md
