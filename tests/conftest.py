@@ -220,3 +220,33 @@ def quick_reproduce(tmp_path_factory) -> dict:
     listed = stdout.split("wrote:", 1)[1].splitlines()
     paths = {key: Path(path) for key, path in (line.split(None, 1) for line in listed if line.strip())}
     return {"out": out, "paths": paths, "stdout": stdout}
+
+
+@pytest.fixture(scope="session")
+def script_output():
+    """``script_output(path)``: what a script of the repository prints (stdout), run once per session.
+
+    ``.py`` files run with this interpreter, ``.sh`` files with bash and this interpreter's folder
+    first on ``PATH`` (so that ``multipoint-ctrl`` and ``dask`` are this environment's); the working
+    folder is the repository. A script that fails fails the test, with its stderr.
+    """
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    done: dict[tuple[str, ...], str] = {}
+
+    def run(path: str, *args: str, timeout: float = 300) -> str:
+        key = (path, *args)
+        if key not in done:
+            runner = ["bash"] if path.endswith(".sh") else [sys.executable]
+            env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+            out = subprocess.run(
+                [*runner, str(root / path), *args], capture_output=True, text=True, timeout=timeout, cwd=root, env=env
+            )
+            assert out.returncode == 0, out.stderr[-3000:]
+            done[key] = out.stdout
+        return done[key]
+
+    return run

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -12,12 +10,10 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def run(name: str) -> str:
-    out = subprocess.run(
-        [sys.executable, str(EXAMPLES / name)], capture_output=True, text=True, timeout=300, cwd=EXAMPLES.parent
-    )
-    assert out.returncode == 0, out.stderr
-    return out.stdout
+@pytest.fixture
+def run(script_output):
+    """``run(name)``: what ``examples/name`` prints, run once per session (the docs pages quote it too)."""
+    return lambda name: script_output(f"examples/{name}")
 
 
 def number(pattern: str, text: str) -> float:
@@ -31,14 +27,14 @@ def test_every_example_is_tested():
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
-def test_own_diagram():
+def test_own_diagram(run):
     out = run("own_diagram.py")
     # the virtual point moves about 12 mm towards the boxes (the reproduce table: 12.2 mm at B_j = I)
     assert 5.0 < number(r"peak \|y_v1\| = ([\d.]+) mm", out) < 20.0
     assert 0.0 < number(r"largest commanded torque = ([\d.]+) N m", out) < 100.0
 
 
-def test_obstacle_points():
+def test_obstacle_points(run):
     out = run("obstacle_points.py")
     assert "obstacles:link3/obstacle_left" in out and "obstacles:link3/obstacle_right" in out
     baseline = number(r"active stiffness \(end-point alone\)\s+minimum clearance\s+(-?[\d.]+) mm", out)
@@ -46,14 +42,14 @@ def test_obstacle_points():
     assert baseline < 0.0 < with_points  # the baseline collides, the obstacle points keep the links clear
 
 
-def test_own_urdf_arm():
+def test_own_urdf_arm(run):
     out = run("own_urdf_arm.py")
     assert "my_arm: 4 joints" in out and "square, rank 4" in out
     assert number(r"max \|J C_j J\^T - C\*\| = ([\d.e+-]+)", out) < 1e-12
     assert number(r"measured ([\d.]+) m/N", out) == pytest.approx(0.01, rel=0.03)
 
 
-def test_sampled_controller():
+def test_sampled_controller(run):
     out = run("sampled_controller.py")
     assert "gains = 'desired', period = 1 ms, 1000 ticks" in out
     assert number(r"largest torque / its limit = ([\d.]+)", out) <= 1.0
@@ -63,7 +59,7 @@ def test_sampled_controller():
     assert number(r"faults = (\d+)", out) == 0
 
 
-def test_iiwa_station():
+def test_iiwa_station(run):
     out = run("iiwa_station.py")
     assert number(r"max \|q - q_c\| = ([\d.e+-]+) rad", out) < 1e-6
     assert "C* F = [0.0, 4.0, -3.0] mm" in out

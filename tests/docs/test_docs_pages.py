@@ -1,0 +1,228 @@
+"""The docs site: a strict build, offline assets, the experiment's tables against a fresh run, and the
+tables of measured figures as the benchmarks' JSON gives them.
+
+Tolerances of the experiment's tables: the Fig. 2 costs and errors of (b) and (c) to 1e-3 relative (they
+print 4 digits); round-off values (case (a)) only below 1e-13; closed-loop figures to the digits quoted
+(0.1 mm, 1 % of a ratio), from ``reproduce --quick`` (B_j = I, baseline null 0.1).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shlex
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from multipoint_ctrl.apps.paper import fig2_cases
+
+ROOT = Path(__file__).resolve().parents[2]
+EXPERIMENT = (ROOT / "docs" / "experiment.md").read_text()
+RESULTS = ROOT / "benchmarks" / "results"
+ROUND_OFF = 1e-13
+
+
+def section(title: str) -> str:
+    start = EXPERIMENT.index(title)
+    end = EXPERIMENT.find("\n## ", start + 1)
+    return EXPERIMENT[start : end if end > 0 else None]
+
+
+def test_fig2_table_matches_a_fresh_run():
+    rows = re.findall(
+        r"^\((\w)\)\s+([\d, ]+?)\s+(\d+)x(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s+(\S+)$", section("## Fig. 2"), re.M
+    )
+    cases = {c.label: c for c in fig2_cases()}
+    assert [r[0] for r in rows] == ["a", "b", "c"]
+    for label, links, n_rows, m, rank, case, cost, err in rows:
+        c = cases[label]
+        assert tuple(int(x) for x in links.split(",")) == c.virtual_links
+        assert (int(n_rows), int(m), int(rank), case) == (c.rows, c.joints, c.rank, c.case)
+        if label == "a":  # round-off
+            assert float(cost) < ROUND_OFF and c.cost < ROUND_OFF
+            assert float(err) < ROUND_OFF and c.error_max < ROUND_OFF
+        else:
+            assert c.cost == pytest.approx(float(cost), rel=1e-3)
+            assert c.error_max == pytest.approx(float(err), rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def quick_summary(quick_reproduce):
+    return json.loads((quick_reproduce["out"] / "summary.json").read_text())
+
+
+def mm(text: str) -> float:
+    return float(text.replace("−", "-").replace("+", ""))
+
+
+def test_obstacle_table_rows_at_unit_damping_match_a_fresh_run(quick_summary):
+    runs = {(r["profile"], r["controller"]): r for r in quick_summary["runs"]}
+    table = section("## The obstacle experiment")
+    for profile, label in (("pulse", "pulse 0.1 s"), ("step", "step (held)")):
+        row = re.search(
+            rf"^\| {re.escape(label)} \| 1 I \| ([\d.]+) mm \| [\d.]+ / ([\d.]+) / [\d.]+ mm \|(.*)$", table, re.M
+        )
+        assert row, label
+        mp, as_ = runs[(profile, "multi-point")], runs[(profile, "active stiffness")]
+        assert abs(mp["peak_virtual_y"]) * 1e3 == pytest.approx(float(row.group(1)), abs=0.1)
+        assert abs(as_["peak_virtual_y"]) * 1e3 == pytest.approx(float(row.group(2)), rel=0.01)  # printed to 3 digits
+        if profile == "pulse":
+            clear = re.findall(r"([+−-][\d.]+) mm", row.group(3))
+            assert mp["min_clearance"] * 1e3 == pytest.approx(mm(clear[0]), abs=0.1)
+            assert as_["min_clearance"] * 1e3 == pytest.approx(mm(clear[1]), abs=0.1)
+        else:
+            assert "−65 mm" in row.group(3)
+            assert mp["min_clearance"] == pytest.approx(quick_summary["clearance_floor"], abs=1e-4)
+            assert as_["min_clearance"] == pytest.approx(quick_summary["clearance_floor"], abs=1e-4)
+
+
+def test_statics_table_matches_a_fresh_run(quick_summary):
+    table = section("## The obstacle experiment")
+    for key, s in quick_summary["statics"].items():
+        row = re.search(rf"^\| {re.escape(key)} \| ([\d.]+) / ", table, re.M)
+        assert row, key
+        assert s["measured_compliance"] == pytest.approx(float(row.group(1)), abs=1e-5)  # 5 digits quoted
+
+
+class _Tables(HTMLParser):
+    """Every table of an HTML page as rows of cell text, and every asset URL the page loads."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.tables: list[list[list[str]]] = []
+        self.assets: list[str] = []
+        self._cell: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "table":
+            self.tables.append([])
+        elif tag == "tr" and self.tables:
+            self.tables[-1].append([])
+        elif tag in ("td", "th"):
+            self._cell = []
+        if tag in ("script", "img", "iframe", "source") and a.get("src"):
+            self.assets.append(a["src"])
+        if tag == "link" and a.get("href") and a.get("rel") in ("stylesheet", "preload", "icon", "manifest"):
+            self.assets.append(a["href"])
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self.tables[-1][-1].append(" ".join("".join(self._cell).split()))
+            self._cell = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def parse(path: Path) -> _Tables:
+    parser = _Tables()
+    parser.feed(path.read_text(encoding="utf-8"))
+    return parser
+
+
+def table_with(page: _Tables, first_cell: str) -> dict[str, list[str]]:
+    """``{first cell: other cells}`` of the table that has a row starting with ``first_cell``."""
+    for table in page.tables:
+        rows = {row[0]: row[1:] for row in table if row}
+        if first_cell in rows:
+            return rows
+    raise AssertionError(f"no table with a row {first_cell!r}")
+
+
+def value(cell: str) -> float:
+    return float(re.search(r"[-+]?[\d.]+", cell.replace("−", "-")).group())
+
+
+def test_every_page_builds_and_loads_nothing_from_the_network(site):
+    pages = sorted(site.rglob("*.html"))
+    assert len(pages) >= 20, pages
+    for page in pages:
+        for url in parse(page).assets:
+            assert not re.match(r"(https?:)?//", url), (page.name, url)
+    css = "".join(p.read_text() for p in site.rglob("*.css"))
+    assert "fonts.googleapis" not in css and "fonts.gstatic" not in css
+
+
+def test_the_api_reference_is_rendered_from_the_docstrings(site):
+    html = (site / "reference" / "control.html").read_text()
+    assert 'id="multipoint_ctrl.control.config.ControllerConfig"' in html
+    assert "damping_ratio" in html  # a field documented in its docstring
+
+
+def test_every_results_table_names_a_command_that_exists(site):
+    rendered = "".join(p.read_text() for p in site.rglob("*.html"))
+    sources = re.findall(
+        r"Rendered from <code>benchmarks/results/([\w.]+)</code>, written by <code>([^<]+)</code>", rendered
+    )
+    assert {s for s, _ in sources} >= {
+        "bench_solver.json", "bench_controller.json", "bench_sampling.json", "bench_realtime.json",
+        "bench_franka.json", "bench_sweep.json", "bench_continuity.json",
+    }  # fmt: skip
+    for source, command in sources:
+        assert (RESULTS / source).is_file(), source
+        script = next(w for w in shlex.split(command) if w.endswith(".py"))
+        assert (ROOT / script).is_file(), command
+
+
+def load(name: str) -> dict:
+    return json.loads((RESULTS / name).read_text())
+
+
+def test_results_solver_table_is_the_json(site):
+    rows = table_with(parse(site / "results.html"), "solve_joint_compliance, validation included")
+    d = load("bench_solver.json")
+    for label, key in (
+        ("solve_joint_compliance, validation included", "solve_joint_compliance"),
+        ("MultiPointCompliance.solve(q), kinematics included", "MultiPointCompliance.solve(q)"),
+        ("scipy.optimize (BFGS) of eq. (11)", "scipy.optimize eq. 11"),
+    ):
+        cells = [value(c) for c in rows[label]]
+        assert cells == [pytest.approx(c["timing"]["ratio_to_numpy svd"][key], abs=0.005) for c in d["cases"]]
+
+
+def test_results_controller_table_is_the_json(site):
+    rows = table_with(parse(site / "results.html"), 'gains="fixed"')
+    d = load("bench_controller.json")
+    six = d["output"][0]
+    first = rows['actuation output, gains="desired" at a fixed set-point (the default)']
+    assert value(first[0]) == pytest.approx(
+        six["net_ratio_to_JointStiffnessController"]["multi-point (desired)"], abs=0.005
+    )
+    bare = [c for c in rows[next(k for k in rows if k.startswith("bare"))] if c]
+    assert value(bare[0]) == pytest.approx(d["bare_closed_loop"]["speed_ratio_of_pairs"], abs=0.005)
+
+
+def test_results_sampling_table_is_the_json(site):
+    d = load("bench_sampling.json")
+    for page in ("results.html", "tutorials/real-loop.html"):
+        rows = table_with(parse(site / page), d["arms"][0]["label"])
+        for arm in d["arms"]:
+            for cell, r in zip(rows[arm["label"]], arm["rows"], strict=True):
+                if r["stable"]:
+                    assert value(cell) == pytest.approx(100 * r["relative_deviation"], abs=0.05)
+                else:
+                    assert cell == "unstable"
+
+
+def test_results_realtime_table_is_the_json(site):
+    d = load("bench_realtime.json")
+    for page in ("results.html", "tutorials/panda-lcm.html"):
+        table = next(t for t in parse(site / page).tables if t and t[0][:2] == ["gains", "garbage collector"])
+        assert len(table) == 1 + len(d["runs"])
+        for row, run in zip(table[1:], d["runs"], strict=True):
+            assert row[1] == run["gc"] and run["gains"] in row[0]
+            assert value(row[4]) == pytest.approx(100 * run["fraction_of_period"]["p99.9"], abs=0.05)
+            assert int(row[6]) == run["over_budget"]
+
+
+def test_results_sweep_table_is_the_json(site):
+    rows = table_with(parse(site / "results.html"), "Dask, 1 worker process")
+    d = load("bench_sweep.json")
+    assert value(rows["speedup, 2 workers over 1"][0]) == pytest.approx(d["speedup_2_over_1"], abs=0.005)
+    assert value(rows["Dask, 2 worker processes"][0]) == pytest.approx(d["dask_2"]["runs_per_min"], abs=0.05)
+    overhead = rows["Dask's overhead per run, 1 worker against one process"][0]
+    assert value(overhead) == pytest.approx(100 * d["dask_overhead_per_run"], abs=0.05)
