@@ -1,4 +1,5 @@
-"""The tutorials of the docs site run as their pages show them, and print what the pages say they print.
+"""The tutorials of the docs site run as their pages show them, and print what the pages say they print
+(the FR3 tutorial, which needs franka-sim, is tested in tests/franka/test_fr3_tutorial.py).
 
 Every tutorial is a script (``docs/tutorials/*.py``, ``*.sh``, or one of ``examples/``) that a page
 includes with pymdownx.snippets, so the page shows the file itself. A page quotes a script's output
@@ -40,7 +41,7 @@ def quoted_outputs() -> list[tuple[str, str, str]]:
 
 def test_every_tutorial_script_is_on_a_page_and_tested():
     scripts = {p.name for p in TUTORIALS.iterdir() if p.suffix in (".py", ".sh")}
-    assert scripts == {"first_points.py", "own_arm.py", "panda_lcm.sh", "sweep_cluster.sh"}
+    assert scripts == {"first_points.py", "own_arm.py", "panda_lcm.sh", "sweep_cluster.sh", "fr3_sim.sh"}
     pages = "".join(p.read_text() for p in DOCS.rglob("*.md"))
     for name in scripts:
         assert f'--8<-- "docs/tutorials/{name}"' in pages, name
