@@ -207,7 +207,8 @@ def quick_reproduce(tmp_path_factory) -> dict:
     """``multipoint-ctrl reproduce --quick --out OUT``, run once for the whole test run.
 
     ``{"out": folder, "paths": {key: file} as the command listed them, "stdout": what it printed}``.
-    The README's tables, the report page's browser tests and the experiment's own tests all read it.
+    The experiment page's tables (tests/docs), the report page's browser tests and the experiment's own tests
+    all read it.
     """
     from multipoint_ctrl.apps import cli
 

@@ -24,6 +24,11 @@ RESULTS = ROOT / "benchmarks" / "results"
 ROUND_OFF = 1e-13
 
 
+def python_blocks(text: str) -> list[str]:
+    """The Python code blocks a page writes out (not the scripts it includes with pymdownx.snippets)."""
+    return [b for b in re.findall(r"```python\n(.*?)```", text, re.S) if not b.startswith("--8<--")]
+
+
 def section(title: str) -> str:
     start = EXPERIMENT.index(title)
     end = EXPERIMENT.find("\n## ", start + 1)
@@ -84,6 +89,30 @@ def test_statics_table_matches_a_fresh_run(quick_summary):
         row = re.search(rf"^\| {re.escape(key)} \| ([\d.]+) / ", table, re.M)
         assert row, key
         assert s["measured_compliance"] == pytest.approx(float(row.group(1)), abs=1e-5)  # 5 digits quoted
+
+
+def test_the_home_page_shows_the_readmes_example():
+    (readme,) = python_blocks((ROOT / "README.md").read_text())
+    (home,) = python_blocks((ROOT / "docs" / "index.md").read_text())
+    assert home == readme  # tests/test_readme.py runs it
+
+
+@pytest.mark.parametrize("page", ["method.md", "beyond.md", "station.md", "tutorials/own-arm.md"])
+def test_a_pages_python_blocks_run(page, monkeypatch):
+    """Each page's blocks run in turn, from the repository, on the names of the README's example (the arm,
+    its points, ``mp``), as a reader who has run that example would run them."""
+    monkeypatch.chdir(ROOT)
+    (example,) = python_blocks((ROOT / "README.md").read_text())
+    namespace: dict = {}
+    exec(compile(example.split("\npush = ")[0], "README.md", "exec"), namespace)  # the solve, not the closed loop
+    blocks = python_blocks((ROOT / "docs" / page).read_text())
+    assert blocks, page
+    for block in blocks:
+        exec(compile(block, page, "exec"), namespace)
+    if page == "method.md":
+        assert namespace["sol"].case.value == "under-constrained" and namespace["sol"].rank == 2
+    if page == "station.md":
+        assert namespace["ctrl"] is not None and namespace["simulated"] is not None
 
 
 class _Tables(HTMLParser):

@@ -1,5 +1,6 @@
 """Serial arms (example-robot-data's and the bundled FR3) end to end: Pinocchio's Jacobians against
-Drake's, the solver's exact fit, and a short closed loop built as the README's "Your own arm" section tells a user.
+Drake's, the solver's exact fit, and a short closed loop built as the docs site's "Your own arm" tutorial
+tells a user.
 
 One model per arm, loaded once for the module; the closed loop is 0.2 s per arm.
 """
@@ -116,7 +117,7 @@ def test_exact_fit_at_home(arm):
 
 
 def test_short_closed_loop_is_passive(arm):
-    """``simulate`` as the README shows it: fixed gains, gravity compensated, released 0.05 rad off.
+    """``simulate`` on each arm: fixed gains, gravity compensated, released 0.05 rad off.
 
     With ``g(q)`` cancelled exactly and a constant ``K_j``, ``E = 1/2 v^T M v + 1/2 e^T K_j e`` can only
     fall (``dE/dt = -v^T B_j v``); a wrong joint order, a gravity or inertia mismatch between

@@ -70,7 +70,7 @@ def test_paper_run_records_the_papers_claim_and_clearance():
     assert (r["mp_case"], r["mp_rank"], r["as_case"], r["as_rank"]) == ("square", 6, "under-constrained", 3)
     # boxes 50 mm from link 3's centreline, the link box 30 mm thick
     assert r["clearance_rest"] == pytest.approx(PAPER_OBSTACLE_CLEARANCE - PAPER_LINK_THICKNESS / 2, abs=1e-9)
-    assert r["ratio_v1"] < 0.5  # the README's table: 12.2 mm against 47-48 mm at b = 1
+    assert r["ratio_v1"] < 0.5  # the experiment page's table: 12.2 mm against 47-48 mm at b = 1
     assert r["ratio_v1"] == pytest.approx(r["mp_peak_v1"] / r["as_peak_v1"])
     assert r["mp_min_clearance"] <= r["clearance_rest"] and not r["mp_collided"]
 
