@@ -90,14 +90,19 @@ def test_every_page_opens_without_errors_and_its_links_hold(browser, server, sit
     current = {"url": ""}
     page.on("console", lambda m: m.type == "error" and problems.append(f"{current['url']}: console: {m.text}"))
     page.on("pageerror", lambda e: problems.append(f"{current['url']}: error: {e}"))
-    page.on("requestfailed", lambda r: problems.append(f"{current['url']}: failed: {r.url}"))
+    # a request the next navigation cuts off (the favicon, the search worker on a slow machine) is aborted,
+    # not failed: an asset that is missing answers 404, which the response handler below reports
+    page.on(
+        "requestfailed",
+        lambda r: r.failure == "net::ERR_ABORTED" or problems.append(f"{current['url']}: failed: {r.url} {r.failure}"),
+    )
     page.on("response", lambda r: r.status >= 400 and problems.append(f"{current['url']}: {r.status}: {r.url}"))
     outside: list[str] = []
     page.on("request", lambda r: r.url.startswith((server, "data:", "blob:", "about:")) or outside.append(r.url))
     links: dict[str, set[str]] = {}
     for name in pages:
         current["url"] = server + name
-        page.goto(server + name, wait_until="networkidle")  # the search worker loaded too
+        page.goto(server + name, wait_until="networkidle")  # and what it loads after
         links[name] = set(page.eval_on_selector_all("a[href]", "as => as.map(a => a.href)"))
     page.close()
     assert not problems, problems
