@@ -53,6 +53,7 @@ plugins:
 
 hooks:
   - docs/hooks/results_tables.py   # tables of measured figures, from benchmarks/results/*.json
+  - docs/hooks/cross_references.py # the docstrings' Sphinx roles as links in the API reference
 
 markdown_extensions:
   - admonition

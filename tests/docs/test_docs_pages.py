@@ -182,6 +182,17 @@ def test_the_api_reference_is_rendered_from_the_docstrings(site):
     assert "damping_ratio" in html  # a field documented in its docstring
 
 
+def test_the_docstrings_sphinx_roles_are_links_not_text(site):
+    """``:class:`~multipoint_ctrl.control.tick.ComplianceLaw``` shows as a link to that class, not as ``:class:``."""
+    for page in sorted((site / "reference").glob("*.html")):
+        assert not re.search(r":(class|func|meth|data|attr|mod|exc|obj):<code>", page.read_text()), page.name
+    html = (site / "reference" / "control.html").read_text()
+    assert (
+        '<a class="autorefs" href="#multipoint_ctrl.control.tick.ComplianceLaw"><code>ComplianceLaw</code></a>' in html
+    )
+    assert 'href="index.html#multipoint_ctrl.errors.UnknownOptionError"' in html  # on another page of the reference
+
+
 def test_every_results_table_names_a_command_that_exists(site):
     rendered = "".join(p.read_text() for p in site.rglob("*.html"))
     sources = re.findall(
