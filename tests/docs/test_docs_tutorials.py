@@ -3,9 +3,10 @@
 
 Every tutorial is a script (``docs/tutorials/*.py``, ``*.sh``, or one of ``examples/``) that a page
 includes with pymdownx.snippets, so the page shows the file itself. A page quotes a script's output
-under a marker ``<!-- output: PATH -->``; the quote must match a fresh run: the same lines, the same
-words, and every number within 2 % (the closed loops are deterministic; the margin covers another
-BLAS), round-off values (below 1e-12) only as round-off, and wall-clock times left out.
+under a marker ``<!-- output: PATH -->``; the quote must match a fresh run: each quoted line a line of
+the output, in order, with the same words and every number within 2 % (the closed loops are
+deterministic; the margin covers another BLAS), round-off values (below 1e-12) only as round-off, and
+wall-clock times left out.
 """
 
 from __future__ import annotations
@@ -49,12 +50,14 @@ def test_every_tutorial_script_is_on_a_page_and_tested():
 
 @pytest.mark.parametrize(("page", "script", "quoted"), quoted_outputs(), ids=lambda x: x if "/" in str(x) else "")
 def test_a_page_quotes_what_its_script_prints(script_output, page, script, quoted):
-    fresh = script_output(script)
-    q_lines = [WALL_TIME.sub("", line).rstrip() for line in quoted.strip().splitlines()]
-    f_lines = [WALL_TIME.sub("", line).rstrip() for line in fresh.strip().splitlines()]
-    assert len(q_lines) == len(f_lines), (page, fresh)
-    for q, f in zip(q_lines, f_lines, strict=True):
-        assert NUMBER.sub("#", q) == NUMBER.sub("#", f), (page, q, f)
+    """Each quoted line is a line of the fresh output, in the same order (a page may leave lines out)."""
+    fresh = [WALL_TIME.sub("", line).rstrip() for line in script_output(script).strip().splitlines()]
+    start = 0
+    for q in (WALL_TIME.sub("", line).rstrip() for line in quoted.strip().splitlines()):
+        words = NUMBER.sub("#", q)
+        k = next((k for k in range(start, len(fresh)) if NUMBER.sub("#", fresh[k]) == words), None)
+        assert k is not None, (page, q, fresh[start:])
+        f, start = fresh[k], k + 1
         for a, b in zip(NUMBER.findall(q), NUMBER.findall(f), strict=True):
             a_, b_ = float(a), float(b)
             if abs(a_) < ROUND_OFF:
