@@ -12,6 +12,8 @@ strict: true
 validation:
   links:
     anchors: warn           # a link to a heading that does not exist fails the build too
+  nav:
+    omitted_files: warn     # so does a page left out of the nav (but those of not_in_nav)
 exclude_docs: |
   *.py
   *.json
@@ -92,6 +94,7 @@ nav:
       - kinematics: reference/kinematics.md
       - drake: reference/drake.md
       - franka: reference/franka.md
+      - apps: reference/apps.md
   - Changelog: changelog.md
   - Contributing: contributing.md
   - Architecture: architecture.md
