@@ -187,8 +187,9 @@ def test_installed_layout_finds_the_urdfs(wheel, tmp_path, monkeypatch):
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
-def test_the_docs_extra_pins_the_versions_installed_and_dev_brings_it():
-    """[docs] pins the site's tools at the versions the strict build was tested with; dev (CI's install) has it."""
+def test_the_docs_extra_pins_the_versions_installed_and_test_brings_it():
+    """[docs] pins the site's tools at the versions the strict build was tested with; [test] (the quick start's
+    install, whose tests build the site) brings it, and [dev] (CI's install) brings [test]."""
     extras = pyproject()["project"]["optional-dependencies"]
     pinned = {}
     for requirement in extras["docs"]:
@@ -197,4 +198,5 @@ def test_the_docs_extra_pins_the_versions_installed_and_dev_brings_it():
     assert {"mkdocs", "mkdocs-material", "mkdocstrings", "mkdocstrings-python"} <= set(pinned), pinned
     for name, version in pinned.items():
         assert importlib.metadata.version(name) == version, f"{name}: installed {importlib.metadata.version(name)}"
-    assert any(d.startswith("multipoint_ctrl[") and "docs" in d for d in extras["dev"]), extras["dev"]
+    assert any(re.fullmatch(r"multipoint_ctrl\[[\w,]*\bdocs\b[\w,]*\]", d) for d in extras["test"]), extras["test"]
+    assert any(re.fullmatch(r"multipoint_ctrl\[[\w,]*\btest\b[\w,]*\]", d) for d in extras["dev"]), extras["dev"]
