@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -21,7 +22,7 @@ def site(tmp_path_factory) -> Path:
         text=True,
         cwd=ROOT,
         timeout=300,
-        env={"NO_MKDOCS_2_WARNING": "1", "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"},
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},  # without the banner on the theme's end of life
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
     return out
