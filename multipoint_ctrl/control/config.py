@@ -29,10 +29,14 @@ from ..core import validate as V
 from ..errors import InputError, UnknownOptionError
 from .tank import EnergyTank
 
-__all__ = ["ControllerConfig", "GAINS", "DEFAULT_DAMPING", "checked_keywords", "unknown_option"]
+__all__ = ["ControllerConfig", "GAINS", "LOADS", "DEFAULT_DAMPING", "checked_keywords", "unknown_option"]
 
 #: The gains modes: ``K_j`` solved at the desired configuration, at the measured one, or at ``q_c`` once.
 GAINS = ("desired", "measured", "fixed")
+
+#: Where a load-aware controller takes the points' held wrenches from: an input (a force/torque
+#: sensor, a known payload) or the external joint torque the robot estimates.
+LOADS = ("port", "estimated")
 
 #: Default joint damping ``B_j = 1.0 I`` [N m s/rad]: the same whatever the stiffness, so that two
 #: controllers that differ in ``K_j`` only (multi-point control and its active-stiffness baseline)
@@ -71,6 +75,14 @@ class ControllerConfig:
         actuation_delay: the ticks between the state a torque is computed from and the tick the
             robot applies it at (0: the next hold; drake-franka-driver: 1); needs ``period`` where
             not 0. Only the sampled-loop check uses it.
+        load: None (the paper's law), ``"port"`` or ``"estimated"``: solve the gains for the wrenches
+            held at the points (Chen and Kao's correction at the loaded equilibrium,
+            :func:`~multipoint_ctrl.kinematics.load.loaded_gains`), so that the tangent compliance
+            under the load is ``C*``. ``"port"``: the wrenches come in (the Drake controller's
+            ``point_wrenches`` input); ``"estimated"``: from the external joint torque, mapped to the
+            points (needs ``period`` and ``energy_tank``: the estimate follows the arm's own motion,
+            and the tank pays each change). Needs ``gains="desired"``: the correction rests on gains
+            that do not depend on the measured ``q``.
 
     Vectors and matrices are kept as tuples (the config is hashable and compares by value).
 
@@ -89,6 +101,7 @@ class ControllerConfig:
     energy_tank: EnergyTank | float | None = None
     actuation_low_pass: float | None = None
     actuation_delay: int = 0
+    load: str | None = None
 
     def __post_init__(self) -> None:
         gains = self.gains
@@ -133,6 +146,21 @@ class ControllerConfig:
         if isinstance(delay, bool) or not isinstance(delay, int | np.integer) or delay < 0:
             raise InputError(f"actuation_delay: expected a whole number of ticks >= 0, got {delay!r}")
         set_("actuation_delay", int(delay))
+        load = self.load
+        if load is not None:
+            if not isinstance(load, str) or load not in LOADS:
+                raise InputError(f"load: expected None, {', '.join(map(repr, LOADS))}, got {load!r}")
+            if gains != "desired":
+                raise InputError(
+                    f"load: expected gains='desired' with a load-aware controller (the correction needs gains that "
+                    f"do not depend on the measured q), got gains={gains!r}"
+                )
+            if load == "estimated" and (self.period is None or self.energy_tank is None):
+                raise InputError(
+                    "load: expected a period and an energy_tank with load='estimated' (the estimate is taken once "
+                    f"per tick and each change of the gains is paid from the tank), got period={self.period!r}, "
+                    f"energy_tank={self.energy_tank!r}"
+                )
         if self.period is None:
             needs = [
                 n for n in ("torque_rate_limit", "energy_tank", "actuation_low_pass") if getattr(self, n) is not None

@@ -23,6 +23,13 @@ the damping dissipated: the controller supplies no net energy beyond what the ta
 deviation from the spring did on the arm.) What the
 tank does not cover is the sampling itself (a spring held over a tick does ``~ 1/2 dq^T K dq`` more
 work than the continuous one), which damping above ``~ K T / 2`` absorbs.
+
+A load-aware law (``ControllerConfig(load=...)``) changes more than ``K``: its field is
+``tau = -K (q - q*) - b`` (``q*`` the loaded equilibrium, ``b`` the load's joint torque there), the
+gradient of ``V = 1/2 e^T K e + b^T e`` with ``e = q - q*`` (``K``'s symmetric part). A change of
+``(K, q*, b)`` at the measured ``q`` costs ``V_new(q) - V_old(q)`` (:func:`tank_step_field`): a load
+that comes while the arm is at rest costs about ``-1/2 F^T C* F`` (it refills the tank), one that
+goes ``+1/2 F^T C* F`` (the spring about ``q_c`` is stretched by what the load had deflected).
 """
 
 from __future__ import annotations
@@ -35,7 +42,10 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["EnergyTank", "tank_step"]
+__all__ = ["EnergyTank", "tank_step", "field_energy", "tank_step_field", "FIELD_BISECTIONS"]
+
+#: The bisections :func:`tank_step_field` makes for the part of a change the tank can pay (2^-30 of it).
+FIELD_BISECTIONS = 30
 
 
 @dataclass(frozen=True)
@@ -126,3 +136,67 @@ def tank_step(
         return K_new, (level if level < capacity else capacity), False
     s = level / cost  # 0 <= s < 1: the fraction of the change the tank pays
     return K_old + s * (K_new - K_old), 0.0, True
+
+
+def field_energy(K: np.ndarray, q_star: np.ndarray, bias: np.ndarray, q: np.ndarray) -> float:
+    """``V(q) = 1/2 e^T K e + b^T e``, ``e = q - q*`` [J]: the potential of ``tau = -K e - b`` (``K`` symmetric)."""
+    e = q - q_star
+    return float(0.5 * e.dot(K.dot(e)) + bias.dot(e))
+
+
+def tank_step_field(
+    level: float,
+    capacity: float,
+    old: tuple[np.ndarray, np.ndarray, np.ndarray],
+    new: tuple[np.ndarray, np.ndarray, np.ndarray],
+    q: np.ndarray,
+    dissipated: float,
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], float, bool]:
+    """One tick of the tank for a field ``tau = -K (q - q*) - b`` that changes: ``((K, q*, b), level, limited)``.
+
+    Args:
+        level: the tank's level before the tick [J].
+        capacity: its capacity [J].
+        old: ``(K, q*, b)`` applied over the last tick [N m/rad, rad, N m].
+        new: ``(K, q*, b)`` the law asks for now.
+        q: the measured position (m,) [rad].
+        dissipated: the energy the damping dissipated over the last tick [J], ``>= 0``.
+
+    The cost is ``V_new(q) - V_old(q)`` (:func:`field_energy`, with the symmetric part of each ``K``).
+    Where the tank holds less, the field moves the fraction ``s`` of the way, ``(1 - s) old + s new``
+    (every part linearly). The cost is a cubic in ``s``, 0 at ``s = 0`` and above the level at 1:
+    bisection keeps an ``s`` the level pays and one it does not, and returns the first after
+    :data:`FIELD_BISECTIONS` halvings (the largest paid ``s`` where the cost rises with ``s``); the tank
+    then holds what is left.
+    """
+    if dissipated > 0.0:
+        level += dissipated
+        if level > capacity:
+            level = capacity
+
+    def energy(field: tuple[np.ndarray, np.ndarray, np.ndarray]) -> float:
+        K, q_star, bias = field
+        return field_energy(0.5 * (K + K.T), q_star, bias, q)
+
+    v_old = energy(old)
+    cost = energy(new) - v_old
+    if not math.isfinite(cost):
+        return old, level, True
+    if cost <= level:
+        level -= cost
+        return new, (level if level < capacity else capacity), False
+
+    def part(s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return tuple(a + s * (b - a) for a, b in zip(old, new, strict=True))
+
+    lo, hi = 0.0, 1.0  # cost(lo) <= level < cost(hi)
+    for _ in range(FIELD_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        if energy(part(mid)) - v_old <= level:
+            lo = mid
+        else:
+            hi = mid
+    if lo == 0.0:
+        return old, level, True
+    paid = energy(part(lo)) - v_old
+    return part(lo), max(0.0, min(capacity, level - paid)), True

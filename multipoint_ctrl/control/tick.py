@@ -46,6 +46,14 @@ one held the torque away from the law's, the next tick pays the deviation's work
 since, ``(tau - tau_law) . dq``; where the tank cannot, the gains in use drop by :data:`GAIN_DROP`
 (a held torque that lags a stiff law feeds a fast mode energy: lower gains ask less of the limits).
 
+**Load** (``config.load``, :mod:`~multipoint_ctrl.kinematics.load`): the law is the field
+``tau = -K (q - q*) - b - B_j (v - v_d) (+ g(q))`` of the wrenches held at the points (an input, or
+the external joint torque mapped to the points), solved at the desired configuration: ``q*`` the
+loaded equilibrium, ``K`` Chen and Kao's corrected stiffness there, ``b`` the load's joint torque
+there. Under that load the arm's static equilibrium is ``q*`` and its tangent compliance at the
+points is ``C*``. With a tank every change of the field is paid from it. A non-finite wrench or
+external torque keeps the last field (flagged as a fault).
+
 Every torque it returns is finite.
 """
 
@@ -65,7 +73,7 @@ from .config import DEFAULT_DAMPING, ControllerConfig
 from .law import ModalDamping, damping_matrix, impedance_torque
 from .limits import TorqueLimiter
 from .sampling import sampled_loop_check
-from .tank import EnergyTank, tank_step
+from .tank import EnergyTank, tank_step, tank_step_field
 
 __all__ = [
     "ArmModel",
@@ -78,6 +86,8 @@ __all__ = [
     "FAULT_VELOCITY",
     "FAULT_DESIRED",
     "FALLBACK",
+    "FAULT_LOAD",
+    "LoadModel",
     "SATURATED",
     "RATE_SATURATED",
     "TANK_LIMITED",
@@ -97,7 +107,8 @@ FALLBACK = 8  #: no usable K_j where the gains mode asks for it: K_j(q_c) stood 
 SATURATED = 16  #: the torque limit clipped the torque
 RATE_SATURATED = 32  #: the torque-rate limit clipped the change
 TANK_LIMITED = 64  #: the tank could not pay the whole gain change, or a limit's deviation (the gains dropped)
-_FAULT = FAULT_POSITION | FAULT_VELOCITY | FAULT_DESIRED
+FAULT_LOAD = 128  #: a non-finite load input (wrenches or external torque), or no loaded law for it: the last field kept
+_FAULT = FAULT_POSITION | FAULT_VELOCITY | FAULT_DESIRED | FAULT_LOAD
 _LIMITED = SATURATED | RATE_SATURATED
 
 #: The entries of the controller's ``status`` output, in order: the flags of the last evaluation
@@ -163,6 +174,39 @@ class ArmModel(Protocol):
         ...
 
 
+@runtime_checkable
+class LoadModel(Protocol):
+    """What a load-aware tick needs of an arm besides :class:`ArmModel` (``MultiPointCompliance`` provides it).
+
+    ``wrench_size`` is 6 per point (the stacked world wrenches); ``loaded_gains(q_d, wrenches, start)``
+    is ``(K, q*, bias, clipped)`` (:func:`~multipoint_ctrl.kinematics.load.loaded_gains`), continuing
+    from ``start = (q*, wrenches)`` where given; ``point_wrenches_from_torque(q, tau_ext)`` the stacked
+    wrenches that explain an external joint torque.
+    """
+
+    @property
+    def wrench_size(self) -> int:
+        """6 per point: the length of the stacked world wrenches."""
+        ...
+
+    def loaded_gains(
+        self, q: np.ndarray, wrenches: np.ndarray, start: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """``(K, q*, bias, clipped)`` of the load-aware law."""
+        ...
+
+    def point_wrenches_from_torque(self, q: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
+        """The stacked world wrenches (6 per point) that explain ``tau_ext``."""
+        ...
+
+
+#: The load-aware law's field ``(K, q*, b)``: ``tau = -K (q - q*) - b`` [N m/rad, rad, N m].
+Field = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+#: How many loaded laws (one per desired configuration and load) a law keeps solved.
+LOAD_CACHE = 16
+
+
 class Gains(NamedTuple):
     """The gains of one evaluation."""
 
@@ -190,6 +234,8 @@ class TickMemory:
         events: integers: the flags of the last evaluation, whether the gains in use are
             ``K_j(q_c)`` itself (1 or 0), the counts of :data:`STATUS_FIELDS` (5) and the ticks;
             read them through :attr:`flags`, :attr:`counts` and :attr:`ticks`.
+        reference: the load-aware field's ``q*`` in use (m,) [rad] (``q_c`` without a load).
+        bias: the field's ``b`` in use (m,) [N m].
 
     The arrays may be views of a framework's own storage, which the law writes in place: the Drake
     controller keeps each piece in a discrete state group, whose values are doubles (``events``
@@ -197,10 +243,10 @@ class TickMemory:
     as int64.
     """
 
-    __slots__ = ("torque", "gains", "tank", "last_q", "deviation", "events")
+    __slots__ = ("torque", "gains", "tank", "last_q", "deviation", "events", "reference", "bias")
 
     #: the names of the pieces, in the order of the arguments
-    PIECES = ("torque", "gains", "tank", "last_q", "deviation", "events")
+    PIECES = ("torque", "gains", "tank", "last_q", "deviation", "events", "reference", "bias")
     _FLAGS, _AT_EQUILIBRIUM, _COUNTS, _TICKS = 0, 1, slice(2, 2 + len(_FLAG_OF_FIELD)), 2 + len(_FLAG_OF_FIELD)
     N_EVENTS = 3 + len(_FLAG_OF_FIELD)
 
@@ -212,35 +258,50 @@ class TickMemory:
         last_q: np.ndarray,
         deviation: np.ndarray,
         events: np.ndarray,
+        reference: np.ndarray | None = None,
+        bias: np.ndarray | None = None,
     ) -> None:
         self.torque, self.gains, self.tank = torque, gains, tank
         self.last_q, self.deviation, self.events = last_q, deviation, events
+        self.reference = np.array(last_q) if reference is None else reference
+        self.bias = np.zeros(torque.size) if bias is None else bias
 
     @classmethod
     def sizes(cls, m: int) -> dict[str, int]:
         """``{piece: size}`` of the flat pieces for ``m`` joints (``gains`` flattened)."""
-        return {"torque": m, "gains": m * m, "tank": 1, "last_q": m, "deviation": m, "events": cls.N_EVENTS}
+        return {
+            "torque": m,
+            "gains": m * m,
+            "tank": 1,
+            "last_q": m,
+            "deviation": m,
+            "events": cls.N_EVENTS,
+            "reference": m,
+            "bias": m,
+        }
 
     @classmethod
     def of_flat(cls, pieces: Sequence[np.ndarray], m: int) -> TickMemory:
         """A memory over flat arrays in the order of :attr:`PIECES` (``gains`` reshaped, not copied)."""
-        torque, gains, tank, last_q, deviation, events = pieces
-        return cls(torque, gains.reshape(m, m), tank, last_q, deviation, events)
+        torque, gains, tank, last_q, deviation, events, reference, bias = pieces
+        return cls(torque, gains.reshape(m, m), tank, last_q, deviation, events, reference, bias)
 
     def flat(self) -> list[np.ndarray]:
         """The pieces as flat arrays, in the order of :attr:`PIECES`."""
-        return [self.torque, self.gains.ravel(), self.tank, self.last_q, self.deviation, self.events]
+        return [
+            self.torque,
+            self.gains.ravel(),
+            self.tank,
+            self.last_q,
+            self.deviation,
+            self.events,
+            self.reference,
+            self.bias,
+        ]
 
     def copy(self) -> TickMemory:
         """A memory of its own with the same contents."""
-        return TickMemory(
-            np.array(self.torque),
-            np.array(self.gains),
-            np.array(self.tank),
-            np.array(self.last_q),
-            np.array(self.deviation),
-            np.array(self.events),
-        )
+        return TickMemory(*(np.array(getattr(self, p)) for p in self.PIECES))
 
     @property
     def flags(self) -> int:
@@ -358,6 +419,21 @@ class ComplianceLaw:
         self._limiter_continuous = TorqueLimiter(self.torque_limit, None)
         self.tank: EnergyTank | None = EnergyTank.coerce(config.energy_tank)  # (already one: the config's)
         self._T = float(self.period or 0.0)
+        self.load = config.load
+        self.load_size = 0  # the length of the load input: 6 per point ("port") or m ("estimated")
+        zero = np.zeros(m)
+        zero.setflags(write=False)
+        self._unloaded: Field = (self.K_c, self.q_c, zero)
+        self._loaded: dict[bytes, Field] = {}
+        self._last_solved: tuple[bytes, np.ndarray, np.ndarray] | None = None  # (q_d, wrenches, q*): a warm start
+        if self.load is not None:
+            if not isinstance(model, LoadModel):
+                raise InputError(
+                    f"model: expected an arm model with wrench_size, loaded_gains and point_wrenches_from_torque for "
+                    f"load={self.load!r} (a MultiPointCompliance), got {type(model).__name__}"
+                )
+            self.wrench_size = int(model.wrench_size)
+            self.load_size = self.wrench_size if self.load == "port" else m
 
     def _limits(self, value: Any, name: str) -> np.ndarray | None:
         if value is None:
@@ -387,7 +463,9 @@ class ComplianceLaw:
         events = np.zeros(TickMemory.N_EVENTS, dtype=np.int64)
         events[_EV_AT_EQ] = 1
         tank = np.array([0.0 if self.tank is None else self.tank.level0])
-        return TickMemory(torque, np.array(self.K_c), tank, np.array(self.q_c), np.zeros(m), events)
+        return TickMemory(
+            torque, np.array(self.K_c), tank, np.array(self.q_c), np.zeros(m), events, np.array(self.q_c), np.zeros(m)
+        )
 
     def status(self, memory: TickMemory, flags: int | None = None) -> np.ndarray:
         """The ``status`` vector (:data:`STATUS_FIELDS`) of a memory (``flags``: of this evaluation)."""
@@ -456,6 +534,56 @@ class ComplianceLaw:
             return self.gains_at(q_d)
         return self._constant
 
+    # ---------------------------------------------------------------- load
+    def field_for(
+        self, q: np.ndarray, q_d: np.ndarray, load: np.ndarray | None, memory: TickMemory | None = None
+    ) -> tuple[Field, int]:
+        """The load-aware field ``(K, q*, b)`` for a load input at the desired configuration, and its flags.
+
+        Args:
+            q: the measured position (finite) (m,) [rad].
+            q_d: the desired configuration (m,) [rad].
+            load: ``"port"``: the stacked world wrenches (6 per point) [N, N m]; ``"estimated"``: the
+                external joint torque (m,) [N m], mapped to the points at ``q``; None: no load.
+            memory: the tick's memory (its field in use stands in for a bad input), or None.
+
+        A non-finite input, or one the load-aware law cannot be solved for, keeps the field in use
+        (the memory's, or the unloaded law's) and flags :data:`FAULT_LOAD`. Solved laws are kept
+        (:data:`LOAD_CACHE` of them) so that a held load is solved once.
+        """
+        if load is None:
+            W = np.zeros(self.wrench_size)
+        else:
+            if not math.isfinite(sum(load.tolist())):
+                return self._field_in_use(memory), FAULT_LOAD
+            model: Any = self.model
+            W = np.asarray(model.point_wrenches_from_torque(q, load)) if self.load == "estimated" else load
+        key = q_d.tobytes() + W.tobytes()
+        hit = self._loaded.get(key)
+        if hit is not None:
+            return hit, 0
+        last = self._last_solved
+        start = None
+        if self.load == "estimated" and last is not None and last[0] == q_d.tobytes():
+            start = (last[2], last[1])  # the estimate moves a little per tick: continue from the last solve
+        try:
+            K, q_star, bias, _ = self.model.loaded_gains(q_d, W, start)  # type: ignore[attr-defined]
+        except Exception:  # a control loop must not crash: the field in use stands in
+            return self._field_in_use(memory), FAULT_LOAD
+        if not (np.isfinite(K).all() and np.isfinite(q_star).all() and np.isfinite(bias).all()):
+            return self._field_in_use(memory), FAULT_LOAD
+        field: Field = (np.asarray(K), np.asarray(q_star), np.asarray(bias))
+        if len(self._loaded) >= LOAD_CACHE:
+            del self._loaded[next(iter(self._loaded))]
+        self._loaded[key] = field
+        self._last_solved = (q_d.tobytes(), np.array(W), np.array(q_star))
+        return field, 0
+
+    def _field_in_use(self, memory: TickMemory | None) -> Field:
+        if memory is None:
+            return self._unloaded
+        return (np.array(memory.gains), np.array(memory.reference), np.array(memory.bias))
+
     # ---------------------------------------------------------------- one evaluation
     def _faults(self, q: np.ndarray, q_d: np.ndarray, v_d: np.ndarray | None) -> int:
         flags = 0
@@ -475,10 +603,12 @@ class ComplianceLaw:
         v_d: np.ndarray | None,
         gains: Gains | None,
         memory: TickMemory | None,
+        field: Field | None = None,
     ) -> tuple[np.ndarray | None, int]:
         """Eq. (19) at a usable position: ``(tau, flags)`` before the limits (None: no finite torque).
 
         With a tick's ``memory`` and a tank, the tank pays for the gains (and for the last tick's limits).
+        With a load-aware ``field`` ``(K, q*, b)``, the spring is ``-K (q - q*) - b``.
         """
         flags = 0
         vl = v.tolist()
@@ -488,6 +618,8 @@ class ComplianceLaw:
             v = v.copy()
             v[bad] = 0.0 if v_d is None else v_d[bad]  # that joint's damping drops out
             vl = v.tolist()
+        if field is not None:
+            return self._law_field(q, v, v_d, field, memory, vl, flags)
         if gains is None:
             gains = self._constant if self._constant_at_q_c and q_d is self.q_c else self._gains(q, q_d)
         K, B, fallback = gains
@@ -512,6 +644,74 @@ class ComplianceLaw:
             if not math.isfinite(sum(tau.tolist())):
                 return None, flags
         return tau, flags
+
+    def _law_field(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        v_d: np.ndarray | None,
+        field: Field,
+        memory: TickMemory | None,
+        vl: list[float],
+        flags: int,
+    ) -> tuple[np.ndarray | None, int]:
+        """The load-aware law ``-K (q - q*) - b - B (v - v_d) (+ g)``; with a tank, the field's change is paid."""
+        B = self._B
+        dv = v if v_d is None else v - v_d
+        damping: np.ndarray = B * dv if isinstance(B, float) else B.dot(dv)
+        tank = self.tank
+        if memory is not None:
+            if tank is not None:
+                field, flags = self._pay_field(memory, tank, q, field, B, dv, damping, vl, v_d, flags)
+            memory.gains[:] = field[0]
+            memory.reference[:] = field[1]
+            memory.bias[:] = field[2]
+            memory.events[_EV_AT_EQ] = 0
+        K, q_star, bias = field
+        tau: np.ndarray = K.dot(q_star - q)
+        tau -= bias
+        tau -= damping
+        if self.gravity_compensation:
+            tau += self.model.gravity(q)
+        if not math.isfinite(sum(tau.tolist())):
+            flags |= FALLBACK
+            g = self.model.gravity(q) if self.gravity_compensation else None
+            tau = impedance_torque(self.K_c, self._B, q, v, self.q_c, g, v_d)
+            if not math.isfinite(sum(tau.tolist())):
+                return None, flags
+        return tau, flags
+
+    def _pay_field(
+        self,
+        memory: TickMemory,
+        tank: EnergyTank,
+        q: np.ndarray,
+        field: Field,
+        B: np.ndarray | float,
+        dv: np.ndarray,
+        damping: np.ndarray,
+        vl: list[float],
+        v_d: np.ndarray | None,
+        flags: int,
+    ) -> tuple[Field, int]:
+        """The tank's books of one load-aware tick: the field as the tank can pay it (:func:`tank_step_field`)."""
+        cap = tank.capacity
+        level = float(memory.tank[0])
+        old: Field = (memory.gains, memory.reference, memory.bias)
+        if int(memory.events[_EV_FLAGS]) & _LIMITED:  # the limits' deviation since the last tick, as in _pay
+            level = min(level - float(memory.deviation.dot(q - memory.last_q)), cap)
+            if level <= 0.0:
+                level = 0.0
+                old = (GAIN_DROP * memory.gains, memory.reference, memory.bias)
+                flags |= TANK_LIMITED
+        if v_d is None and isinstance(B, float):
+            dissipated = self._T * B * math.hypot(*vl) ** 2
+        else:
+            dissipated = self._T * float(dv.dot(damping))
+        paid, memory.tank[0], limited = tank_step_field(level, cap, old, field, q, dissipated)
+        if limited:
+            flags |= TANK_LIMITED
+        return (np.array(paid[0]), np.array(paid[1]), np.array(paid[2])), flags
 
     def _pay(
         self,
@@ -571,6 +771,7 @@ class ComplianceLaw:
         q_d: np.ndarray | None = None,
         v_d: np.ndarray | None = None,
         gains: Gains | None = None,
+        load: np.ndarray | None = None,
     ) -> Evaluation:
         """The continuous law at a state: ``Evaluation(torque, flags)`` (joint order; a new array, finite).
 
@@ -581,6 +782,7 @@ class ComplianceLaw:
             v_d: the desired velocity (m,) [rad/s], or None (zero).
             gains: the gains where the caller has them (cached at the desired configuration, say);
                 default: from the gains mode.
+            load: with ``config.load``, the load input (:meth:`field_for`); None is no load.
 
         The torque is None where the position or the desired state is not finite: the caller then
         applies :meth:`hold`. The torque limit applies; the rate limit and the tank act in :meth:`tick`.
@@ -589,7 +791,11 @@ class ComplianceLaw:
         flags = self._faults(q, q_d, v_d)
         if flags:
             return Evaluation(None, flags)
-        tau, flags = self._law(q, v, q_d, v_d, gains, None)
+        field = None
+        if self.load is not None:
+            field, flags = self.field_for(q, q_d, load)
+        tau, law_flags = self._law(q, v, q_d, v_d, gains, None, field)
+        flags |= law_flags
         if tau is None:
             return Evaluation(None, flags)
         if self.torque_limit is not None and self._limiter_continuous.check(tau.tolist(), tau, None):
@@ -618,18 +824,23 @@ class ComplianceLaw:
         v_d: np.ndarray | None,
         memory: TickMemory,
         gains: Gains | None = None,
+        load: np.ndarray | None = None,
     ) -> Evaluation:
         """One tick of a sampled loop: the torque to hold until the next, and ``memory`` written.
 
         Arguments as :meth:`evaluate`; ``memory`` is the last tick's (the torque, the gains in use,
-        the tank, the last finite position, the counts), updated in place. The torque is never None:
-        an unusable state holds the last one.
+        the tank, the last finite position, the field in use, the counts), updated in place. The
+        torque is never None: an unusable state holds the last one.
         """
         q_d = self.q_c if q_d is None else q_d
         flags = self._faults(q, q_d, v_d)
         tau: np.ndarray | None = None
         if not flags:
-            tau, flags = self._law(q, v, q_d, v_d, gains, memory)
+            field = None
+            if self.load is not None:
+                field, flags = self.field_for(q, q_d, load, memory)
+            tau, law_flags = self._law(q, v, q_d, v_d, gains, memory, field)
+            flags |= law_flags
         if tau is None:
             self.record(memory, flags, None)
             return Evaluation(np.array(memory.torque), flags)

@@ -43,6 +43,7 @@ from ..control.config import DEFAULT_DAMPING, GAINS, ControllerConfig, checked_k
 from ..control.tick import (
     FALLBACK,
     FAULT_DESIRED,
+    FAULT_LOAD,
     FAULT_POSITION,
     FAULT_VELOCITY,
     SATURATED,
@@ -160,6 +161,11 @@ class MultiPointComplianceController(LeafSystem):
         n_x, n_u = self._map.n_state, self._map.n_actuation
         self._state_port = self.DeclareVectorInputPort("estimated_state", n_x)
         self._desired_port = self.DeclareVectorInputPort("desired_state", n_x) if desired_state_port else None
+        self._load_port: InputPort | None = None
+        if law.load == "port":
+            self._load_port = self.DeclareVectorInputPort("point_wrenches", law.load_size)
+        elif law.load == "estimated":
+            self._load_port = self.DeclareVectorInputPort("external_torque", n_u)
         # the tick's memory, one discrete state group per piece (TickMemory.PIECES)
         # (a group holds doubles: the events' counts are whole numbers there, exact to 2^53 ticks)
         initial: Any = [piece.astype(float) for piece in law.initial_memory().flat()]  # Any: pydrake's stubs
@@ -169,10 +175,14 @@ class MultiPointComplianceController(LeafSystem):
             used |= {"gains", "tank", "deviation"}
         if law.torque_limit is not None or law.max_step is not None:
             used.add("deviation")
+        if law.load is not None:
+            used |= {"gains", "reference", "bias"}
         self._tick_groups = tuple(
             g if p in used else None for p, g in zip(TickMemory.PIECES, self._groups, strict=True)
         )
         inputs = {self.input_port_ticket(self._state_port.get_index())}
+        if self._load_port is not None:
+            inputs.add(self.input_port_ticket(self._load_port.get_index()))
         # With a desired_state port, the gains live in a cache entry of their own, so that they are
         # solved again only when their configuration moves: the desired one ("desired"), or the
         # measured one ("measured": a new desired state alone does not solve again). Without one,
@@ -232,6 +242,36 @@ class MultiPointComplianceController(LeafSystem):
                 "(the controller was built without one)"
             )
         return self._desired_port
+
+    def get_input_port_point_wrenches(self) -> InputPort:
+        """``load="port"``: each static point's world wrench ``[fx, fy, fz, tx, ty, tz]`` [N, N m], stacked 6 per point.
+
+        In the order of ``mp.point_names`` (:meth:`point_wrench_names` names every entry): the
+        wrench the load applies to the arm at the point (its frame plus offset), held in world
+        coordinates, as a force/torque sensor or a known payload gives it.
+
+        Raises:
+            InputError: the controller was built without ``load="port"``.
+        """
+        if self._law.load != "port" or self._load_port is None:
+            raise InputError(f"config.load: expected 'port' for a point_wrenches input, got {self._law.load!r}")
+        return self._load_port
+
+    def get_input_port_external_torque(self) -> InputPort:
+        """``load="estimated"``: the external joint torque [N m], in the actuation order.
+
+        Drake's sign: the torque the environment applies to the arm (a momentum observer's estimate).
+
+        Raises:
+            InputError: the controller was built without ``load="estimated"``.
+        """
+        if self._law.load != "estimated" or self._load_port is None:
+            raise InputError(f"config.load: expected 'estimated' for an external_torque input, got {self._law.load!r}")
+        return self._load_port
+
+    def point_wrench_names(self) -> list[str]:
+        """The names of the ``point_wrenches`` entries: ``"<point>.fx"``, ..., ``"<point>.tz"``."""
+        return [f"{p}.{c}" for p in self._mp.point_names for c in ("fx", "fy", "fz", "tx", "ty", "tz")]
 
     def get_output_port_actuation(self) -> OutputPort:
         """Joint torques [N m], in the plant's actuator order."""
@@ -336,6 +376,17 @@ class MultiPointComplianceController(LeafSystem):
         q_d, v_d = (xd[:m], xd[m:]) if jm.identity else (xd[jm.q_index], xd[jm.v_index])
         return q, v, q_d, v_d
 
+    def _load(self, context: Context) -> np.ndarray | None:
+        """The load input in the law's layout (stacked wrenches, or the external torque in joint order), or None."""
+        if self._load_port is None:
+            return None
+        value: Any = self._load_port.Eval(context)
+        if self._law.load == "estimated" and not self._identity:
+            tau = np.empty(self._m)
+            tau[self._map.u_index] = value
+            return tau
+        return np.array(value)
+
     def _gains(self, context: Context) -> Gains | None:
         if self._gains_entry is None:
             return None
@@ -361,15 +412,21 @@ class MultiPointComplianceController(LeafSystem):
         limits the deviation; those pieces stay empty arrays (a write into one would fail).
         """
         pieces: Any = [_NONE if i is None else discrete_state.get_mutable_value(i) for i in self._tick_groups]
-        torque, gains, tank, last_q, deviation, events = pieces
+        torque, gains, tank, last_q, deviation, events, reference, bias = pieces
         m = self._m
-        return TickMemory(torque, gains.reshape(m, m) if gains.size else gains, tank, last_q, deviation, events)
+        return TickMemory(
+            torque, gains.reshape(m, m) if gains.size else gains, tank, last_q, deviation, events, reference, bias
+        )
 
     def _output(self, tau: np.ndarray, output: BasicVector) -> None:
         u: Any = tau if self._map.identity else tau[self._map.u_index]  # Any: pydrake's stubs match no array
         output.SetFromVector(u)
 
     def _note(self, flags: int) -> None:
+        if flags & FAULT_LOAD:
+            self._warn.warn(
+                "load", "a non-finite load input, or none the load-aware law solves for: the last field kept"
+            )
         if flags & (FAULT_POSITION | FAULT_DESIRED):
             self._warn.warn("position", "a non-finite position or desired state: holding the torque")
         if flags & FAULT_VELOCITY:
@@ -391,16 +448,19 @@ class MultiPointComplianceController(LeafSystem):
         x: Any = self._state_port.Eval(context)  # Any: pydrake's stubs type the value as object
         xd: Any = None if self._desired_port is None else self._desired_port.Eval(context)
         key = x.tobytes() if xd is None else x.tobytes() + xd.tobytes()
+        load = self._load(context)
+        if load is not None:
+            key += load.tobytes()
         box: Any = value  # Any: pydrake's stubs type get_value as returning None
         held: _Evaluated = box.get_value()
         if held.key == key:
             return
-        if xd is None and self._identity:  # (the common case, without the calls of _split)
+        if xd is None and self._identity and load is None:  # (the common case, without the calls of _split)
             m = self._m
             held.torque, held.flags = self._law.evaluate(x[:m], x[m:])
         else:
             q, v, q_d, v_d = self._split(x, xd)
-            held.torque, held.flags = self._law.evaluate(q, v, q_d, v_d, self._gains(context))
+            held.torque, held.flags = self._law.evaluate(q, v, q_d, v_d, self._gains(context), load)
         held.key = key
         if held.flags:
             self._note(held.flags)
@@ -441,7 +501,8 @@ class MultiPointComplianceController(LeafSystem):
     # ------------------------------------------------------------------ sampled mode
     def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
         q, v, q_d, v_d = self._states(context)
-        flags = self._law.tick(q, v, q_d, v_d, self._tick_memory(discrete_state), self._gains(context)).flags
+        memory = self._tick_memory(discrete_state)
+        flags = self._law.tick(q, v, q_d, v_d, memory, self._gains(context), self._load(context)).flags
         if flags:
             self._note(flags)
 

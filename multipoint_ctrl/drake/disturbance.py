@@ -4,6 +4,8 @@
 :class:`DisturbanceSource` is the LeafSystem that turns it into the ``ExternallyAppliedSpatialForce``
 list a MultibodyPlant takes on ``get_applied_spatial_force_input_port()``. Profiles: :class:`Step`
 (on/off times), :class:`Pulse` (start, duration) or any callable ``t -> scale``.
+:class:`ExternalTorque` is the joint torque those forces apply, as Drake computes it (what a
+momentum observer estimates).
 """
 
 from __future__ import annotations
@@ -18,16 +20,16 @@ from numpy.typing import ArrayLike
 from pydrake.common.value import AbstractValue, Value
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.multibody.tree import ModelInstanceIndex, MultibodyForces
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, OutputPort
 
 from ..core import validate as V
 from ..core.points import check_rotation
 from ..errors import InputError
 from ..kinematics.multipoint import MultiPointCompliance
-from .plant import drake_frame
+from .plant import JointMap, drake_frame
 
-__all__ = ["Step", "Pulse", "Disturbance", "DisturbanceSource"]
+__all__ = ["Step", "Pulse", "Disturbance", "DisturbanceSource", "ExternalTorque"]
 
 
 def _time(value: Any, name: str, *, allow_inf: bool = False) -> float:
@@ -307,3 +309,50 @@ class DisturbanceSource(LeafSystem):
         s = self.disturbance.scale(context.get_time())
         wrench: Any = np.concatenate((s * self._tau, s * self._f))  # Any: pydrake's stubs match no numpy array
         output.SetFromVector(wrench)
+
+
+class ExternalTorque(LeafSystem):
+    """The generalized force that applied spatial forces exert on the arm [N m], in the actuation order.
+
+    Drake's own computation (``RigidBody.AddInForce`` and ``MultibodyPlant.CalcGeneralizedForces``
+    at the plant's state): what an ideal external-torque estimate of the arm would read. A momentum
+    observer's estimate is this through ``r' = K_O (tau_ext - r)``; the simulation adds that low-pass.
+
+    Args:
+        plant: the finalized plant the forces act on.
+        joint_map: where the arm's joints sit in the plant's state and actuation.
+
+    Input ports: ``state`` (the plant's state) and ``spatial_forces`` (a list of
+    ``ExternallyAppliedSpatialForce``). Output port: ``external_torque`` (the actuation's size and order).
+    """
+
+    def __init__(self, plant: MultibodyPlant, joint_map: JointMap) -> None:
+        super().__init__()
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._map = joint_map
+        self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
+        self._forces = self.DeclareAbstractInputPort("spatial_forces", Value[list[ExternallyAppliedSpatialForce]]())
+        self.DeclareVectorOutputPort("external_torque", joint_map.n_actuation, self._calc)
+
+    def get_input_port_state(self) -> Any:
+        """The plant's state."""
+        return self._state
+
+    def get_input_port_spatial_forces(self) -> Any:
+        """The applied spatial forces."""
+        return self._forces
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        plant, ctx = self._plant, self._plant_context
+        x: Any = self._state.Eval(context)
+        plant.SetPositionsAndVelocities(ctx, x)
+        forces = MultibodyForces(plant)
+        applied: Any = self._forces.Eval(context)
+        world = plant.world_frame()
+        for f in applied:
+            plant.get_body(f.body_index).AddInForce(ctx, f.p_BoBq_B, f.F_Bq_W, world, forces)
+        gf = np.asarray(plant.CalcGeneralizedForces(ctx, forces))
+        tau = gf[self._map.v_index - plant.num_positions()]  # (v_index: offsets into the full state)
+        u: Any = tau[self._map.u_index]
+        output.SetFromVector(u)

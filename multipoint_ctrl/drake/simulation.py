@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,21 +21,35 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, EventStatus, OutputPort
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import ConstantVectorSource, FirstOrderLowPassFilter, VectorLogSink
 
 from ..control.config import DEFAULT_DAMPING, ControllerConfig, checked_keywords
 from ..core import validate as V
 from ..core.points import AXIS_NAMES, CompliancePoint
 from ..errors import GravityOffNotice, InputError
+from ..kinematics.load import stacked_wrenches
 from ..kinematics.multipoint import MultiPointCompliance
 from ..notices import notify
 from .controller import MultiPointComplianceController
-from .disturbance import Disturbance, DisturbanceSource
+from .disturbance import Disturbance, DisturbanceSource, ExternalTorque
 from .observer import PointObserver, observed_points
 from .plant import JointMap, add_arm_plant
 from .results import SimulationResult
 
-__all__ = ["ArmDiagram", "build_diagram", "simulate", "INTEGRATORS", "FIXED_STEP_INTEGRATORS", "WallTimeExceeded"]
+__all__ = [
+    "ArmDiagram",
+    "build_diagram",
+    "simulate",
+    "INTEGRATORS",
+    "FIXED_STEP_INTEGRATORS",
+    "WallTimeExceeded",
+    "LOAD_OBSERVER_GAIN",
+]
+
+#: ``K_O`` [1/s] of the external-torque estimate that ``load="estimated"`` is given in simulation: the
+#: momentum observer's response ``r' = K_O (tau_ext - r)`` (:mod:`~multipoint_ctrl.kinematics.momentum_observer`)
+#: to the joint torque of the disturbance, as Drake computes it; 5 % after 30 ms.
+LOAD_OBSERVER_GAIN = 100.0
 
 #: the integrator schemes ``simulate`` takes (Drake's ``GetIntegrationSchemes()``); the default is "runge_kutta3"
 INTEGRATORS: tuple[str, ...] = tuple(GetIntegrationSchemes())
@@ -129,6 +143,7 @@ def build_diagram(
     joint_damping: str = "zero",
     sample_dt: float | None = None,
     meshcat: Meshcat | None = None,
+    point_wrenches: Mapping[str, ArrayLike] | ArrayLike | None = None,
 ) -> ArmDiagram:
     """The diagram of ``mp``'s arm under multi-point compliance control.
 
@@ -146,6 +161,12 @@ def build_diagram(
             dropped) or ``"urdf"`` (Drake applies the URDF's joint damping); see ``add_arm_plant``.
         sample_dt: add VectorLogSinks (state, actuation, wrench) publishing every ``sample_dt`` [s].
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the arm in (adds a MeshcatVisualizer).
+        point_wrenches: with ``controller.load="port"``, the wrenches the controller's
+            ``point_wrenches`` input is held at: ``{point name: [fx, fy, fz, tx, ty, tz]}`` [N, N m] in
+            world (points left out: zero) or the vector stacked 6 per point; None exports the input as
+            the diagram's ``point_wrenches``. It tells the controller the load: the load on the arm is
+            the ``disturbance``. With ``load="estimated"`` the controller's ``external_torque`` is the
+            disturbance's joint torque through the momentum observer's low-pass (:data:`LOAD_OBSERVER_GAIN`).
 
     Returns:
         The diagram and handles into it.
@@ -176,12 +197,44 @@ def build_diagram(
     builder.Connect(system.get_output_port_actuation(), plant.get_actuation_input_port())
     if desired_state_port:
         builder.ExportInput(system.get_input_port_desired_state(), "desired_state")
+    load = system.config.load
+    if point_wrenches is not None and load != "port":
+        raise InputError(
+            f"point_wrenches: expected None unless controller=ControllerConfig(load='port'), got wrenches with "
+            f"load={load!r}"
+        )
+    if load == "port":
+        if point_wrenches is None:
+            builder.ExportInput(system.get_input_port_point_wrenches(), "point_wrenches")
+        else:
+            given = stacked_wrenches(mp, point_wrenches, "point_wrenches")
+            full = {p: given.get(p, np.zeros(6)) for p in mp.point_names}
+            stacked: Any = np.concatenate([full[p] for p in mp.point_names])  # Any: pydrake's stubs
+            held = builder.AddSystem(ConstantVectorSource(stacked))
+            held.set_name("point_wrenches")
+            builder.Connect(held.get_output_port(), system.get_input_port_point_wrenches())
     source = None
     if disturbance is not None:
         source = DisturbanceSource(plant, disturbance, instance)
         builder.AddSystem(source)
         source.set_name("disturbance")
         builder.Connect(source.get_output_port_spatial_forces(), plant.get_applied_spatial_force_input_port())
+    if load == "estimated":
+        n_u = system.get_output_port_actuation().size()
+        if source is None:
+            zeros: Any = np.zeros(n_u)  # Any: pydrake's stubs match no numpy array
+            zero = builder.AddSystem(ConstantVectorSource(zeros))
+            builder.Connect(zero.get_output_port(), system.get_input_port_external_torque())
+        else:
+            truth = ExternalTorque(plant, system.joint_map)
+            builder.AddSystem(truth)
+            truth.set_name("external_torque")
+            builder.Connect(plant.get_state_output_port(), truth.get_input_port_state())
+            builder.Connect(source.get_output_port_spatial_forces(), truth.get_input_port_spatial_forces())
+            observer = builder.AddSystem(FirstOrderLowPassFilter(1.0 / LOAD_OBSERVER_GAIN, n_u))
+            observer.set_name("momentum_observer_response")
+            builder.Connect(truth.get_output_port(), observer.get_input_port())
+            builder.Connect(observer.get_output_port(), system.get_input_port_external_torque())
     loggers: dict[str, VectorLogSink] = {}
     if sample_dt is not None:
         period = sample_dt
@@ -237,6 +290,7 @@ def simulate(
     visuals: bool = True,
     joint_damping: str = "zero",
     meshcat: Meshcat | None = None,
+    point_wrenches: Mapping[str, ArrayLike] | ArrayLike | None = None,
 ) -> SimulationResult:
     """Run the closed loop of ``mp``'s controller for ``duration`` [s] and return its samples.
 
@@ -269,6 +323,11 @@ def simulate(
         visuals: keep visual geometry (default on).
         joint_damping: ``"zero"`` or ``"urdf"`` (see :func:`build_diagram`).
         meshcat: a Meshcat to record the run in (published as an animation after the run).
+        point_wrenches: with ``controller.load="port"`` (needed there): the wrenches the controller's
+            ``point_wrenches`` input is held at over the run, ``{point name: [fx, fy, fz, tx, ty, tz]}``
+            [N, N m] in world, or stacked 6 per point. This is what the controller is told; the load
+            the arm carries is the ``disturbance`` (held with a :class:`Step`), so the two may differ:
+            the port at ``F`` and the arm under ``F + dF`` measure the tangent compliance.
 
     Returns:
         The samples: state, torque, disturbance, and every observed point's displacement.
@@ -292,6 +351,11 @@ def simulate(
         wall_time_limit = V.positive_scalar(wall_time_limit, "wall_time_limit")
     now = time.perf_counter if clock is None else clock
     t_start = now()
+    if controller is not None and controller.load == "port" and point_wrenches is None:
+        raise InputError(
+            "point_wrenches: expected the held wrenches {point name: [fx, fy, fz, tx, ty, tz]} with "
+            "controller=ControllerConfig(load='port'), got None"
+        )
     points = observed_points(observe, mp)
     arm = build_diagram(
         mp,
@@ -304,6 +368,7 @@ def simulate(
         sample_dt=sample_dt,
         meshcat=meshcat,
         controller=controller,
+        point_wrenches=point_wrenches,
     )
     q_c = arm.controller.q_equilibrium
     m = q_c.size
@@ -390,6 +455,7 @@ def simulate(
         "integrator": integrator,
         "max_step": max_step,
         "period": ctrl.period,
+        "load": cfg.load,
         **{k: v for k, v in ctrl.status(context).items() if k.endswith("_count") or k == "ticks"},
     }
     if meta["damping"] is not None and np.ndim(meta["damping"]) > 0:

@@ -26,8 +26,9 @@ index), ``d[v_j; w_j]/dq_k = [w_k x v_j; w_k x w_j]`` for ``k <= j`` and ``[w_j 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -36,7 +37,19 @@ from ..errors import InputError, LoadBucklingNotice
 from ..notices import notify
 from .multipoint import MultiPointCompliance
 
-__all__ = ["geometric_stiffness", "solve_loaded", "DEFAULT_FLOOR"]
+__all__ = [
+    "geometric_stiffness",
+    "solve_loaded",
+    "DEFAULT_FLOOR",
+    "LoadedGains",
+    "loaded_equilibrium",
+    "loaded_gains",
+    "load_torque",
+    "stacked_wrenches",
+    "point_wrenches_from_torque",
+    "PATH_STEP",
+    "MAX_PATH_STEPS",
+]
 
 #: The smallest eigenvalue :func:`solve_loaded` lets the symmetric part of ``K_j`` have, as a
 #: fraction of the largest eigenvalue of the unloaded ``K_j``. A floor of zero would leave a motion
@@ -46,16 +59,16 @@ __all__ = ["geometric_stiffness", "solve_loaded", "DEFAULT_FLOOR"]
 DEFAULT_FLOOR = 1e-6
 
 
-def _wrench_items(mp: MultiPointCompliance, wrenches: object) -> list[tuple[int, np.ndarray]]:
-    """``(point index, (6,) world wrench)`` of each entry of ``wrenches``, validated."""
+def _wrench_items(mp: MultiPointCompliance, wrenches: object, arg: str = "wrenches") -> list[tuple[int, np.ndarray]]:
+    """``(point index, (6,) world wrench)`` of each entry of ``wrenches``, validated (finite)."""
     if not isinstance(wrenches, Mapping):
-        raise InputError(f"wrenches: expected a dict {{point name: (6,) world wrench}}, got {type(wrenches).__name__}")
+        raise InputError(f"{arg}: expected a dict {{point name: (6,) world wrench}}, got {type(wrenches).__name__}")
     names = mp.point_names
     out = []
     for name, F in wrenches.items():
         if name not in names:
-            raise InputError(f"wrenches: expected names of the static points {names}, got {name!r}")
-        out.append((names.index(name), V.vector(F, f"wrenches[{name!r}]", 6)))
+            raise InputError(f"{arg}: expected names of the static points {names}, got {name!r}")
+        out.append((names.index(name), V.vector(F, f"{arg}[{name!r}]", 6)))
     return out
 
 
@@ -139,3 +152,174 @@ def solve_loaded(
     )
     clipped: np.ndarray = (vec * np.maximum(lam, lo)) @ vec.T + skew
     return clipped
+
+
+# ---------------------------------------------------------------------------------- the loaded set-point
+#: The largest joint motion [rad] of one Runge-Kutta step of :func:`loaded_equilibrium`'s path. The
+#: path's curvature comes from ``J(q)`` and ``K_paper(q)``, which change on the scale of a radian on
+#: these arms: RK4's error per step is then about ``h^5`` (1e-9 rad for 0.02 rad steps).
+PATH_STEP = 0.02
+
+#: The most Runge-Kutta steps :func:`loaded_equilibrium` takes for one change of the load.
+MAX_PATH_STEPS = 400
+
+
+class LoadedGains(NamedTuple):
+    """The load-aware law's torque field ``tau = -K (q - q_star) - bias`` (:func:`loaded_gains`)."""
+
+    K: np.ndarray  #: ``K_paper(q*) - K_g(q*, F)`` (m x m) [N m/rad], clipped to positive definite where needed
+    q_star: np.ndarray  #: the loaded equilibrium ``q*`` (m,) [rad]
+    bias: np.ndarray  #: ``sum_i J_i(q*)^T F_i`` (m,) [N m]: the load's joint torque at ``q*``
+    clipped: bool  #: whether ``K`` was clipped (:func:`solve_loaded`): the tangent compliance is then stiffer than C*
+
+
+def stacked_wrenches(mp: MultiPointCompliance, wrenches: Any, name: str = "wrenches") -> dict[str, np.ndarray]:
+    """``{point name: (6,) world wrench}`` from a dict or from a vector stacked 6 per static point.
+
+    Args:
+        mp: the arm and its points (the order of :attr:`MultiPointCompliance.point_names`).
+        wrenches: ``{name: [fx, fy, fz, tx, ty, tz]}`` or the (6 n,) vector of every static point's
+            world wrench in that order [N, N m].
+        name: how errors name the argument.
+
+    Raises:
+        InputError: an unknown point name, a wrench of the wrong length or a non-finite entry.
+    """
+    if isinstance(wrenches, Mapping):
+        return {mp.point_names[k]: F for k, F in _wrench_items(mp, wrenches, name)}
+    n = len(mp.point_names)
+    W = V.vector(wrenches, name, 6 * n)
+    return {p: W[6 * k : 6 * k + 6] for k, p in enumerate(mp.point_names)}
+
+
+def load_torque(mp: MultiPointCompliance, q: np.ndarray, wrenches: Mapping[str, np.ndarray]) -> np.ndarray:
+    """``sum_i J_i(q)^T F_i`` (nv,) [N m]: the joint torque of world wrenches held at the points."""
+    names = mp.point_names
+    out = np.zeros(mp.nv)
+    with mp.lock:
+        mp.robot.update(q)
+        for p, F in wrenches.items():
+            out += mp.robot.frame_jacobian(mp.static.frame_ids[names.index(p)]).T @ F
+    return out
+
+
+def loaded_equilibrium(
+    mp: MultiPointCompliance,
+    q_c: Any,
+    wrenches: Any,
+    *,
+    start: tuple[Any, Any] | None = None,
+) -> np.ndarray:
+    """The configuration ``q*`` an arm whose tangent compliance is ``C*`` all along reaches under the load.
+
+    Args:
+        mp: the arm, its points and their ``C*``.
+        q_c: the unloaded equilibrium (nq,) [rad].
+        wrenches: the held world wrenches (a dict or the stacked vector, :func:`stacked_wrenches`).
+        start: ``(q*, wrenches)`` of an earlier call with the same ``q_c``, to continue from (a load that
+            changes a little at a time); default: from ``q_c`` and no load.
+
+    The load grows along ``s`` from the start's to ``wrenches``; at each ``s`` the arm's tangent
+    stiffness is ``K_paper(q)`` (what :func:`loaded_gains` gives it), so
+    ``dq/ds = K_paper(q)^{-1} sum_i J_i(q)^T dF_i/ds``, integrated with RK4 in steps of at most
+    :data:`PATH_STEP` of joint motion. The points then move ``J K_paper^{-1} J^T dF = C* dF`` at every
+    step: where ``C*`` is achieved (square and under-constrained problems, task frames fixed in world),
+    each point ends at its pose at ``q_c`` plus ``C*`` times the load in its task frame, and the
+    virtual points do not move. The path always exists (``K_paper`` is positive definite), unlike the
+    equilibrium of a set-point held at ``q_c`` with ``K_paper(q*) - K_g(q*)``, which folds (module
+    docstring of :mod:`~multipoint_ctrl.kinematics.load` and ``docs/load.md``).
+    """
+    q_c = mp.robot.check_q(q_c, "q_c")
+    target = stacked_wrenches(mp, wrenches)
+    if start is None:
+        q = q_c.copy()
+        base = {p: np.zeros(6) for p in target}
+    else:
+        q = mp.robot.check_q(start[0], "start[0]").copy()
+        base = stacked_wrenches(mp, start[1], "start[1]")
+    dF = {p: target[p] - base[p] for p in target}
+    if not any(np.any(f) for f in dF.values()):
+        return q
+
+    def rate(x: np.ndarray) -> np.ndarray:
+        K, reason = mp.stiffness(x)
+        if K is None:
+            raise InputError(f"wrenches: the loaded path reaches a configuration without a joint stiffness: {reason}")
+        out: np.ndarray = np.linalg.solve(K, load_torque(mp, x, dF))
+        return out
+
+    k1 = rate(q)
+    n = int(min(MAX_PATH_STEPS, max(1, math.ceil(float(np.abs(k1).max()) / PATH_STEP))))
+    h = 1.0 / n
+    for step in range(n):
+        if step:
+            k1 = rate(q)
+        k2 = rate(q + 0.5 * h * k1)
+        k3 = rate(q + 0.5 * h * k2)
+        k4 = rate(q + h * k3)
+        q = q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    if not np.isfinite(q).all():
+        raise InputError("wrenches: the loaded path left the finite configurations")
+    return q
+
+
+def loaded_gains(
+    mp: MultiPointCompliance,
+    q_c: Any,
+    wrenches: Any,
+    *,
+    start: tuple[Any, Any] | None = None,
+    floor: float = DEFAULT_FLOOR,
+) -> LoadedGains:
+    """The load-aware law: its tangent compliance at its loaded equilibrium is ``C*``.
+
+    Args:
+        mp: the arm, its points and their ``C*``.
+        q_c: the unloaded equilibrium (nq,) [rad].
+        wrenches: the held world wrenches (a dict or the stacked vector, :func:`stacked_wrenches`).
+        start: as :func:`loaded_equilibrium`'s.
+        floor: as :func:`solve_loaded`'s.
+
+    With ``q* = loaded_equilibrium(mp, q_c, wrenches)``, ``K = solve_loaded(mp, q*, wrenches)`` and
+    ``bias = sum_i J_i(q*)^T F_i``, the law ``tau = -K (q - q*) - bias`` does not depend on the
+    measured ``q`` through its gains, so under the held load its static equilibrium is ``q*`` (the
+    torque there is ``-bias``, the load's torque's opposite) and its tangent stiffness there is
+    exactly ``K + K_g(q*) = K_paper(q*)``: the points' motion under a small extra force is
+    ``J(q*) K_paper(q*)^{-1} J(q*)^T dF = C* dF``. Without a load it is the unloaded law at ``q_c``.
+    """
+    q_star = loaded_equilibrium(mp, q_c, wrenches, start=start)
+    items = stacked_wrenches(mp, wrenches)
+    K_paper, _ = mp.stiffness(q_star)
+    K = solve_loaded(mp, q_star, items, floor=floor)
+    clipped = K_paper is None or not np.array_equal(K, K_paper - geometric_stiffness(mp, q_star, items))
+    return LoadedGains(K, q_star, load_torque(mp, q_star, items), bool(clipped))
+
+
+def point_wrenches_from_torque(mp: MultiPointCompliance, q: Any, tau_ext: Any, *, rcond: float = 1e-6) -> np.ndarray:
+    """The points' world wrenches (6 n,) that best explain an external joint torque (least squares).
+
+    Args:
+        mp: the arm and its points.
+        q: the configuration (nq,) [rad].
+        tau_ext: the external joint torque (nv,) [N m] (a momentum observer's, a robot's
+            ``tau_ext_hat_filtered`` in Drake's sign: the torque the environment applies).
+        rcond: relative cut-off of the pseudo-inverse's singular values.
+
+    ``f = (J^T)^+ tau_ext`` over the stacked task Jacobian ``J`` (the points' controlled rows, in their
+    task frames), each point's rows then turned into a world wrench (zeros in the rows it does not
+    control). Where ``J^T`` has full column rank (the paper's square arm) and the load acts on those
+    rows, this is the load itself; elsewhere the smallest wrenches that explain ``tau_ext``.
+    """
+    q = mp.robot.check_q(q)
+    tau = V.vector(tau_ext, "tau_ext", mp.nv)
+    J = mp.jacobian(q)
+    f = np.linalg.pinv(J.T, rcond=rcond) @ tau
+    R = mp.task_rotations(q)
+    out = np.zeros(6 * len(mp.points))
+    for k, p in enumerate(mp.points):
+        w_T = np.zeros(6)
+        w_T[list(p.rows)] = f[mp.slices[p.name]]
+        R_WT = R[p.name]
+        out[6 * k : 6 * k + 3] = R_WT @ w_T[:3]
+        out[6 * k + 3 : 6 * k + 6] = R_WT @ w_T[3:]
+    return out

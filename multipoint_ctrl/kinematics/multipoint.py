@@ -352,6 +352,29 @@ class MultiPointCompliance:
             return None, "K_joint is not finite"
         return K, sol.K_joint_reason
 
+    # ------------------------------------------------------------------ load
+    @property
+    def wrench_size(self) -> int:
+        """The length of the static points' stacked world wrenches: 6 per point, in the order of the points."""
+        return 6 * len(self.points)
+
+    def loaded_gains(
+        self, q: Any, wrenches: Any, start: tuple[Any, Any] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """``(K, q*, bias, clipped)``: :func:`~multipoint_ctrl.kinematics.load.loaded_gains` at the desired ``q``."""
+        from .load import loaded_gains
+
+        return tuple(loaded_gains(self, q, wrenches, start=start))  # type: ignore[return-value]
+
+    def point_wrenches_from_torque(self, q: Any, tau_ext: Any) -> np.ndarray:
+        """The stacked world wrenches that explain ``tau_ext``.
+
+        :func:`~multipoint_ctrl.kinematics.load.point_wrenches_from_torque` at ``q``.
+        """
+        from .load import point_wrenches_from_torque
+
+        return point_wrenches_from_torque(self, q, tau_ext)
+
     def solve_jacobian(self, J: Any) -> ComplianceSolution:
         """The solution for a given concatenated Jacobian (already in the points' task frames).
 
