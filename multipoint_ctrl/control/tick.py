@@ -87,6 +87,8 @@ __all__ = [
     "FAULT_DESIRED",
     "FALLBACK",
     "FAULT_LOAD",
+    "LOAD_CACHE",
+    "LOAD_DEADBAND",
     "LoadModel",
     "SATURATED",
     "RATE_SATURATED",
@@ -205,6 +207,11 @@ Field = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 #: How many loaded laws (one per desired configuration and load) a law keeps solved.
 LOAD_CACHE = 16
+
+#: ``load="estimated"``: the change of the estimated wrenches [N, N m] (any entry) below which the
+#: field solved last is kept. Solving costs about a millisecond in Python; an estimate that settles
+#: stops costing it, at the price of a field up to this much behind (0.1 mm at 0.01 m/N).
+LOAD_DEADBAND = 0.01
 
 
 class Gains(NamedTuple):
@@ -425,7 +432,8 @@ class ComplianceLaw:
         zero.setflags(write=False)
         self._unloaded: Field = (self.K_c, self.q_c, zero)
         self._loaded: dict[bytes, Field] = {}
-        self._last_solved: tuple[bytes, np.ndarray, np.ndarray] | None = None  # (q_d, wrenches, q*): a warm start
+        # (q_d, wrenches, q*, field) of the last solve: the estimate's warm start and deadband
+        self._last_solved: tuple[bytes, np.ndarray, np.ndarray, Field] | None = None
         if self.load is not None:
             if not isinstance(model, LoadModel):
                 raise InputError(
@@ -565,6 +573,8 @@ class ComplianceLaw:
         last = self._last_solved
         start = None
         if self.load == "estimated" and last is not None and last[0] == q_d.tobytes():
+            if float(np.abs(W - last[1]).max()) <= LOAD_DEADBAND:
+                return last[3], 0
             start = (last[2], last[1])  # the estimate moves a little per tick: continue from the last solve
         try:
             K, q_star, bias, _ = self.model.loaded_gains(q_d, W, start)  # type: ignore[attr-defined]
@@ -576,7 +586,7 @@ class ComplianceLaw:
         if len(self._loaded) >= LOAD_CACHE:
             del self._loaded[next(iter(self._loaded))]
         self._loaded[key] = field
-        self._last_solved = (q_d.tobytes(), np.array(W), np.array(q_star))
+        self._last_solved = (q_d.tobytes(), np.array(W), np.array(q_star), field)
         return field, 0
 
     def _field_in_use(self, memory: TickMemory | None) -> Field:

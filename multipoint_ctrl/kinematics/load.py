@@ -22,6 +22,18 @@ index), ``d[v_j; w_j]/dq_k = [w_k x v_j; w_k x w_j]`` for ``k <= j`` and ``[w_j 
 ``(dg/dq)[j, k] = f . (w_k x v_j) + t . (w_k x w_j)`` for ``k <= j`` and ``f . (w_j x v_k)`` for
 ``k > j``: symmetric for pure forces (a force constant in world is conservative), not for torques
 (a torque constant in world is not: its part ``t . (w_k x w_j)`` sits below the diagonal only).
+
+**The closed loop** (:func:`loaded_gains`). A controller whose gains do not depend on the measured
+``q`` (``gains="desired"``) has tangent stiffness ``K_j + K_g(q*)`` at its loaded equilibrium ``q*``,
+with ``K_g`` at ``q*``, not at ``q_c``. Meeting ``C*`` there asks ``K_j = K_paper(q*) - K_g(q*)``
+(in the square case nothing else will do). Keeping the set-point at ``q_c`` then makes ``q*`` the
+root of ``(K_paper(q*) - K_g(q*)) (q* - q_c) = g(q*)``, a branch that turns back (a limit point)
+on the paper arm near 6.5 N along ``-y``: beyond it no equilibrium near ``q_c`` exists, and the only
+ones left have the end-point tens of centimetres away. So the load-aware law moves the set-point
+with the load instead: ``q*`` is where an arm of tangent compliance ``C*`` all along the loading
+goes (:func:`loaded_equilibrium`, a path that always exists), and the law is
+``tau = -K (q - q*) - sum_i J_i(q*)^T F_i`` with ``K = solve_loaded(q*)``: its equilibrium is ``q*``
+by construction and its tangent stiffness there ``K_paper(q*)``, exactly.
 """
 
 from __future__ import annotations

@@ -74,6 +74,10 @@ def test_values_are_kept_normalised_comparable_and_hashable():
         (dict(period=1e-3, actuation_delay=-1), "actuation_delay: expected a whole number of ticks >= 0, got -1"),
         (dict(period=1e-3, actuation_delay=1.5), "actuation_delay: expected a whole number of ticks >= 0, got 1.5"),
         (dict(actuation_delay=1), "period: expected a control period .* with actuation_delay .*, got None"),
+        (dict(load="sensor"), "load: expected None, 'port', 'estimated', got 'sensor'"),
+        (dict(load="port", gains="measured"), "load: expected gains='desired' .* got gains='measured'"),
+        (dict(load="estimated"), "load: expected a period and an energy_tank .* got period=None"),
+        (dict(load="estimated", period=1e-3), "load: expected a period and an energy_tank .* energy_tank=None"),
     ],
 )
 def test_each_bad_option_names_itself_what_was_expected_and_what_came(kwargs, match):

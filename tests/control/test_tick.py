@@ -13,6 +13,7 @@ from multipoint_ctrl.control.tick import (
     RATE_SATURATED,
     SATURATED,
     STATUS_FIELDS,
+    TANK_LIMITED,
     ComplianceLaw,
     status_dict,
 )
@@ -298,3 +299,99 @@ def test_the_memory_is_named_and_counts_in_integers(paper_mp, paper_q):
     law.tick(paper_q, np.zeros(6), None, None, memory)
     assert copy.ticks == 2 and memory.ticks == 3  # a copy of its own
     assert "ticks=3" in repr(memory)
+
+
+# ------------------------------------------------------------------ the load-aware law
+def end_load(newtons):
+    W = np.zeros(12)
+    W[1] = -newtons  # the end-point, -y
+    return W
+
+
+def test_the_load_aware_law_holds_its_loaded_equilibrium_with_tangent_stiffness_k_paper(paper_mp, paper_q):
+    from multipoint_ctrl.kinematics.load import geometric_stiffness, load_torque, loaded_gains
+
+    W = end_load(10.0)
+    F = {"end": W[:6]}
+    law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(load="port", damping=1.0))
+    L = loaded_gains(paper_mp, paper_q, W)
+
+    def net(q):  # the controller's torque plus the load's, at rest
+        return law.evaluate(q, np.zeros(6), load=W).torque + load_torque(paper_mp, q, F)
+
+    np.testing.assert_allclose(net(L.q_star), 0.0, atol=1e-10)  # the closed loop's statics
+    # the tangent stiffness -d(net)/dq by central differences, against K_paper(q*) (Pinocchio's solve)
+    h = 1e-6
+    Kt = -np.column_stack([(net(L.q_star + h * e) - net(L.q_star - h * e)) / (2 * h) for e in np.eye(6)])
+    K_paper = paper_mp.solve(L.q_star).K_joint
+    # error: h^2/6 |net'''| + eps |net| / h, about 1e-8 N m/rad at these torques
+    np.testing.assert_allclose(Kt, K_paper, atol=1e-6 * np.abs(K_paper).max())
+    # without the correction's own term the tangent is not K_paper: the check sees K_g
+    assert np.abs(geometric_stiffness(paper_mp, L.q_star, F)).max() > 1e3 * 1e-6 * np.abs(K_paper).max()
+    # no load: the paper's law at q_c
+    q = paper_q + 0.05
+    np.testing.assert_allclose(
+        law.evaluate(q, np.zeros(6), load=np.zeros(12)).torque, -law.K_c @ (q - paper_q), rtol=1e-9, atol=1e-12
+    )
+
+
+def test_a_bad_load_input_keeps_the_field_in_use_and_the_torque_finite(paper_mp, paper_q):
+    from multipoint_ctrl.control.tick import FAULT_LOAD
+
+    law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(load="port", period=1e-3))
+    memory = law.initial_memory()
+    q, v = paper_q + 0.01, np.zeros(6)
+    good = law.tick(q, v, None, None, memory, load=end_load(5.0)).torque.copy()
+    for bad in (np.full(12, np.nan), np.r_[np.inf, np.zeros(11)]):
+        tau, flags = law.tick(q, v, None, None, memory, load=bad)
+        assert flags & FAULT_LOAD and np.isfinite(tau).all()
+        np.testing.assert_array_equal(tau, good)
+    tau, flags = law.evaluate(q, v, load=np.full(12, np.nan))  # continuously: the unloaded law
+    assert flags & FAULT_LOAD
+    np.testing.assert_allclose(tau, -law.K_c @ (q - paper_q), rtol=1e-12)
+    assert status_dict(law.status(memory))["fault_count"] == 2
+
+
+def test_the_tank_pays_for_a_load_that_goes_and_refills_when_it_comes(paper_mp, paper_q):
+    from multipoint_ctrl.kinematics.load import loaded_gains
+
+    W = end_load(5.0)
+    L = loaded_gains(paper_mp, paper_q, W)
+    K_c = paper_mp.solve(paper_q).K_joint
+    e = L.q_star - paper_q
+    release = 0.5 * e @ K_c @ e  # the unloaded spring at q*, against the loaded field's zero there
+    assert release > 0.05
+    for cap in (2 * release, 0.5 * release):
+        law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(load="port", period=1e-3, energy_tank=cap, damping=1.0))
+        memory = law.initial_memory()
+        # the load comes at q_c, at rest: V_loaded(q_c) = 1/2 e^T K e - b^T e < 0, it costs nothing
+        law.tick(paper_q.copy(), np.zeros(6), None, None, memory, load=W)
+        assert memory.tank_level == cap
+        np.testing.assert_allclose(memory.reference, L.q_star, atol=1e-12)
+        # at q*, the load goes
+        tau, flags = law.tick(L.q_star.copy(), np.zeros(6), None, None, memory, load=np.zeros(12))
+        if cap > release:
+            assert not flags & TANK_LIMITED
+            assert memory.tank_level == pytest.approx(cap - release, rel=1e-9)
+            np.testing.assert_allclose(tau, -K_c @ e, rtol=1e-9)
+        else:  # part of the way, paid by all the tank held
+            assert flags & TANK_LIMITED and memory.tank_level <= 1e-9 * cap
+            s = (memory.reference - L.q_star) @ (paper_q - L.q_star) / (e @ e)
+            assert 0.0 < s < 1.0
+            np.testing.assert_allclose(memory.reference, L.q_star + s * (paper_q - L.q_star), atol=1e-12)
+            K_s, r_s, b_s = memory.gains, memory.reference, memory.bias
+            paid = 0.5 * (L.q_star - r_s) @ K_s @ (L.q_star - r_s) + b_s @ (L.q_star - r_s)
+            assert paid == pytest.approx(cap, rel=1e-6)
+
+
+def test_the_estimated_load_maps_the_external_torque_to_the_points(paper_mp, paper_q):
+    from multipoint_ctrl.kinematics.load import load_torque, loaded_gains
+
+    W = end_load(10.0)
+    L = loaded_gains(paper_mp, paper_q, W)
+    law = ComplianceLaw(paper_mp, paper_q, ControllerConfig(load="estimated", period=1e-3, energy_tank=1.0))
+    memory = law.initial_memory()
+    tau_ext = load_torque(paper_mp, L.q_star, {"end": W[:6]})
+    tau, _ = law.tick(L.q_star.copy(), np.zeros(6), None, None, memory, load=tau_ext)
+    np.testing.assert_allclose(tau + tau_ext, 0.0, atol=1e-6)  # at rest at the loaded equilibrium
+    np.testing.assert_allclose(memory.reference, L.q_star, atol=1e-7)

@@ -9,7 +9,18 @@ import scipy.optimize as so
 import multipoint_ctrl as mpc
 from multipoint_ctrl import notices
 from multipoint_ctrl.errors import LoadBucklingNotice
-from multipoint_ctrl.kinematics.load import DEFAULT_FLOOR, geometric_stiffness, solve_loaded
+from multipoint_ctrl.kinematics.load import (
+    DEFAULT_FLOOR,
+    geometric_stiffness,
+    load_torque,
+    loaded_equilibrium,
+    loaded_gains,
+    point_wrenches_from_torque,
+    solve_loaded,
+    stacked_wrenches,
+)
+
+PAPER_C = (0.05, 0.01, 0.01)
 
 #: Central-difference step [rad]. The truncation error of (g(q + h e) - g(q - h e)) / 2h is
 #: h^2/6 |g'''|. Along one revolute joint k, each column [v_j; w_j] of a point's Jacobian rotates
@@ -23,10 +34,6 @@ def point_jacobian(mp, q, name):
     with mp.lock:
         mp.robot.update(q)
         return np.array(mp.robot.frame_jacobian(mp.static.frame_ids[mp.point_names.index(name)]))
-
-
-def load_torque(mp, q, wrenches):
-    return sum(point_jacobian(mp, q, n).T @ F for n, F in wrenches.items())
 
 
 def fd_bound(mp, q, wrenches):
@@ -113,7 +120,7 @@ def stiffness(mp, q, F, corrected):
     return solve_loaded(mp, q, {"end": F}) if corrected else mp.stiffness(q)[0]
 
 
-def loaded_equilibrium(mp, q_c, F, corrected, steps=40):
+def qc_setpoint_equilibrium(mp, q_c, F, corrected, steps=40):
     """q* of K_j(q*) (q* - q_c) = J(q*)^T F, K_j evaluated at q*, followed from q_c as the load grows."""
     q = q_c.copy()
     for s in np.linspace(0, 1, steps + 1)[1:]:
@@ -137,7 +144,7 @@ def tangent_error(mp, q_c, F, corrected, dF=0.05):
     Central differences of the points' displacement under F +- dF with K_j held at its q* value:
     the one-sided difference errs by O(dF) (about 0.25 dF/N relative here), the central one by O(dF^2).
     """
-    q = loaded_equilibrium(mp, q_c, F, corrected)
+    q = qc_setpoint_equilibrium(mp, q_c, F, corrected)
     K = stiffness(mp, q, F, corrected)
     cols = []
     for row in (0, 1, 5):
@@ -163,18 +170,153 @@ def test_corrected_tangent_compliance_is_c_star_under_5_n(paper_mp, paper_q):
     assert kt_c > 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="at 10 N the equilibrium of K_j(q*) (q* - q_c) = J^T F with the corrected K_j evaluated at q* is "
-    "not followed from q_c (root-finding fails on the way): the q-dependence of K_j, not in K_g, matters there",
-)
-def test_corrected_tangent_compliance_under_10_n(paper_mp, paper_q):
-    F = np.array([0.0, -10.0, 0.0, 0.0, 0.0, 0.0])
-    err_c, C_c, kt_c = tangent_error(paper_mp, paper_q, F, corrected=True)
-    err_u, C_u, kt_u = tangent_error(paper_mp, paper_q, F, corrected=False)
-    print(f"10 N: corrected {err_c:.2e} (Kt min {kt_c:.3g}), uncorrected {err_u:.3g} (Kt min {kt_u:.3g})")
-    assert err_c < 1e-3
-    assert err_u > 10 * err_c
+def fold_path(mp, q_c, F1, ds=0.1, lam_max=8.0):
+    """Pseudo-arclength continuation of R(q, lam) = (K_paper(q) - K_g(q, lam F1)) (q - q_c) - g(q, lam F1) = 0.
+
+    The equilibrium of a set-point held at q_c with the exact correction evaluated at the equilibrium
+    itself. Returns the loads lam along the branch from (q_c, 0) and the sign of det(dR/dq) there.
+    """
+    W1 = {"end": F1}
+
+    def R(x):
+        q, lam = x[:-1], x[-1]
+        return (paper_K(mp, q) - lam * geometric_stiffness(mp, q, W1)) @ (q - q_c) - lam * load_torque(mp, q, W1)
+
+    def jac(x, h=1e-7):
+        return np.column_stack([(R(x + h * e) - R(x - h * e)) / (2 * h) for e in np.eye(x.size)])
+
+    x = np.r_[q_c, 0.0]
+    t = np.linalg.svd(jac(x))[2][-1]
+    t *= np.sign(t[-1])
+    lams, signs = [], []
+    while len(lams) < 400:
+        xp = x + ds * t
+        y = xp.copy()
+        for _ in range(20):
+            dy = np.linalg.solve(np.vstack([jac(y), t]), -np.r_[R(y), t @ (y - xp)])
+            y += dy
+            if np.abs(dy).max() < 1e-12:
+                break
+        assert np.abs(R(y)).max() < 1e-9
+        tn = np.linalg.svd(jac(y))[2][-1]
+        x, t = y, tn * np.sign(tn @ t)
+        lams.append(x[-1])
+        signs.append(np.sign(np.linalg.det(jac(x)[:, :-1])))
+        if x[-1] > lam_max or (len(lams) > 2 and lams[-1] < lams[-2] and lams[-1] < max(lams) - 1.0):
+            break
+    return np.array(lams), np.array(signs)
+
+
+def paper_K(mp, q):
+    return mp.stiffness(q)[0]
+
+
+def test_with_the_set_point_held_at_q_c_the_exact_correction_folds_before_10_n(paper_mp, paper_q):
+    # The square case fixes the tangent stiffness: J(q*)^T C*^-1 J(q*) = K_j + K_g(q*), so a constant K_j
+    # with the set-point at q_c must be K_paper(q*) - K_g(q*), and q* must solve R(q*, F) = 0. Along -y
+    # that branch turns back (a limit point: det(dR/dq) changes sign, the load falls) below 10 N.
+    lams, signs = fold_path(paper_mp, paper_q, np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0]))
+    k = int(np.argmax(lams))
+    print(f"the branch from q_c turns back at {lams[k]:.3f} N")
+    assert 5.0 < lams[k] < 10.0  # the 5 N case lies on it; the 10 N one does not
+    assert lams[-1] < lams[k] - 1.0  # it turns back
+    assert signs[0] != signs[-1]  # through a singular dR/dq
+
+
+def field_equilibrium(mp, L, wrenches):
+    """q of -K (q - q*) - b + g(q) = 0 for the law L held constant, from L.q_star (Newton)."""
+    res = lambda x: -L.K @ (x - L.q_star) - L.bias + load_torque(mp, x, wrenches)  # noqa: E731
+    jac = lambda x: -L.K - geometric_stiffness(mp, x, wrenches)  # noqa: E731
+    sol = so.root(res, L.q_star, jac=jac, tol=1e-13)
+    assert np.abs(res(sol.x)).max() < 1e-10
+    return sol.x
+
+
+def field_tangent(mp, L, name, F, rows, dF=0.05):
+    """The points' central-difference compliance under F +- dF at `name` (columns: rows), the law L held."""
+    cols = []
+    for r in rows:
+        d = np.zeros(6)
+        d[r] = dF
+        xp = mp.point_displacements(field_equilibrium(mp, L, {name: F + d}), L.q_star)
+        xm = mp.point_displacements(field_equilibrium(mp, L, {name: F - d}), L.q_star)
+        cols.append(np.concatenate([xp[p] - xm[p] for p in mp.point_names]) / (2 * dF))
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("newtons", [5.0, 10.0])
+def test_the_loaded_law_has_tangent_compliance_c_star_at_its_equilibrium(paper_mp, paper_q, newtons):
+    F = np.array([0.0, -newtons, 0.0, 0.0, 0.0, 0.0])
+    L = loaded_gains(paper_mp, paper_q, {"end": F})
+    assert not L.clipped
+    # q* is the held law's equilibrium under F: its torque there is the load's opposite
+    np.testing.assert_allclose(field_equilibrium(paper_mp, L, {"end": F}), L.q_star, atol=1e-10)
+    np.testing.assert_allclose(L.bias, load_torque(paper_mp, L.q_star, {"end": F}), atol=1e-12)
+    # tangent stiffness K + K_g(q*) = K_paper(q*): exact, and the points' compliance is C*
+    np.testing.assert_allclose(
+        L.K + geometric_stiffness(paper_mp, L.q_star, {"end": F}), paper_K(paper_mp, L.q_star), atol=1e-9
+    )
+    C = field_tangent(paper_mp, L, "end", F, (0, 1, 5))
+    err = np.linalg.norm(C - paper_mp.C_des[:, :3]) / np.linalg.norm(paper_mp.C_des[:, :3])
+    print(f"{newtons} N: tangent compliance off C* by {err:.2e}")
+    # central differences err by O(dF^2): (0.05 N)^2 times the curvature, about 1e-4 relative here
+    assert err < 1e-3
+
+
+def test_the_loaded_equilibrium_moves_the_points_by_c_star_times_the_load(paper_mp, paper_q):
+    # square problem, task frames fixed in world: dx = C* dF at every step of the path
+    for newtons in (2.0, 10.0, 20.0):
+        F = np.array([0.0, -newtons, 0.0, 0.0, 0.0, 1.0])
+        q_star = loaded_equilibrium(paper_mp, paper_q, {"end": F})
+        d = paper_mp.point_displacements(q_star, paper_q)
+        expected = np.array(PAPER_C) * F[[0, 1, 5]]
+        # RK4 with steps of at most PATH_STEP: error ~ PATH_STEP^4 per unit of path, far below 1e-6 m
+        np.testing.assert_allclose(d["end"], expected, atol=1e-6)
+        np.testing.assert_allclose(d["v1"], 0.0, atol=1e-6)
+
+
+def test_a_loaded_equilibrium_continued_from_another_load_is_the_same(paper_mp, paper_q):
+    F5, F10 = (np.array([0.0, -f, 0.0, 0.0, 0.0, 0.0]) for f in (5.0, 10.0))
+    q5 = loaded_equilibrium(paper_mp, paper_q, {"end": F5})
+    direct = loaded_equilibrium(paper_mp, paper_q, {"end": F10})
+    continued = loaded_equilibrium(paper_mp, paper_q, {"end": F10}, start=(q5, {"end": F5}))
+    np.testing.assert_allclose(continued, direct, atol=1e-7)
+    np.testing.assert_array_equal(loaded_equilibrium(paper_mp, paper_q, {}), paper_q)
+
+
+def test_the_loaded_law_on_the_panda_hand(panda):
+    hand = mpc.CompliancePoint("hand", frame="panda_hand_tcp", axes="spatial", compliance=(0.01,) * 3 + (0.1,) * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand])  # 6 x 7: under-constrained, null compliance
+    q_c = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+    F = np.array([0.0, 0.0, -20.0, 0.0, 0.0, 0.0])
+    L = loaded_gains(mp, q_c, {"hand": F})
+    assert not L.clipped
+    d = mp.point_displacements(L.q_star, q_c)["hand"]
+    np.testing.assert_allclose(d, np.r_[0.01 * F[:3], 0.0, 0.0, 0.0], atol=1e-6)
+    C = field_tangent(mp, L, "hand", F, range(6))
+    err = np.linalg.norm(C - mp.C_des) / np.linalg.norm(mp.C_des)
+    print(f"Panda, 20 N: tangent compliance off C* by {err:.2e}")
+    assert err < 1e-3
+
+
+def test_point_wrenches_from_the_external_torque(paper_mp, paper_q, rng):
+    # the paper arm's J is square: the end-point's and the virtual point's planar rows are recovered
+    W = np.zeros(12)
+    W[[0, 1, 5]] = rng.normal(size=3) * 10
+    W[[6, 7, 11]] = rng.normal(size=3) * 10
+    tau = load_torque(paper_mp, paper_q, stacked_wrenches(paper_mp, W))
+    np.testing.assert_allclose(point_wrenches_from_torque(paper_mp, paper_q, tau), W, atol=1e-9)
+
+
+def test_stacked_wrenches_are_checked(paper_mp):
+    with pytest.raises(mpc.InputError, match="static points"):
+        stacked_wrenches(paper_mp, {"hand": np.zeros(6)})
+    with pytest.raises(mpc.ShapeError, match="wrenches"):
+        stacked_wrenches(paper_mp, np.zeros(6))
+    with pytest.raises(mpc.InputError, match="finite"):
+        stacked_wrenches(paper_mp, {"end": [0, np.nan, 0, 0, 0, 0]})
+    s = stacked_wrenches(paper_mp, np.arange(12.0))
+    np.testing.assert_array_equal(s["v1"], np.arange(6.0, 12.0))
 
 
 # ------------------------------------------------------------------ not positive definite
