@@ -82,6 +82,7 @@ from .controller import MultiPointComplianceController
 __all__ = [
     "lcm_controller_diagram",
     "PandaCommandGate",
+    "PandaExternalTorque",
     "PandaLcmNode",
     "LINK_STATUS_FIELDS",
     "FRANKA_TORQUE_RATE_LIMIT",
@@ -196,6 +197,26 @@ def external_torque(msg: Any) -> np.ndarray:
 
 
 _S = TypeVar("_S", bound=System)
+
+
+class PandaExternalTorque(LeafSystem):
+    """The status's external joint torque in Drake's convention [N m] (:func:`external_torque`), for "estimated".
+
+    Input port ``lcmt_panda_status`` (the subscriber's message); output port ``external_torque`` (n).
+    """
+
+    def __init__(self, n: int = 7) -> None:
+        super().__init__()
+        self._n = n
+        self._serializer = Serializer[lcmt_panda_status]()
+        self._status = self.DeclareAbstractInputPort("lcmt_panda_status", self._serializer.CreateDefaultValue())
+        self.DeclareVectorOutputPort("external_torque", n, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        msg = lcmt_panda_status.decode(self._serializer.Serialize(self._status.EvalAbstract(context)))
+        tau = external_torque(msg)
+        value: Any = tau if tau.size == self._n else np.zeros(self._n)  # (the default message is empty)
+        output.SetFromVector(value)
 
 
 def add_named(builder: DiagramBuilder, name: str, system: _S) -> _S:
@@ -454,6 +475,9 @@ def lcm_controller_diagram(
     Returns:
         The Diagram. Exported output ports: ``status`` (the controller's :data:`STATUS_FIELDS`),
         ``link_status`` (:data:`LINK_STATUS_FIELDS`), ``actuation`` (the torque last computed [N m]).
+        With ``controller.load="port"`` an exported input ``point_wrenches`` (the controller's: each
+        point's world wrench, 6 per point); with ``"estimated"`` the controller reads the status's
+        ``joint_torque_external`` (:class:`PandaExternalTorque`).
         Subsystems by name: ``panda_status_subscriber``, ``panda_status_receiver``,
         ``panda_command_gate``, ``multipoint_compliance_controller``, ``panda_command_sender``.
 
@@ -496,6 +520,12 @@ def lcm_controller_diagram(
     builder.Connect(receiver.get_velocity_measured_output_port(), mux.get_input_port(1))
     builder.Connect(mux.get_output_port(0), gate.GetInputPort("measured_state"))
     builder.Connect(gate.GetOutputPort("estimated_state"), ctrl.get_input_port_estimated_state())
+    if config.load == "port":  # a wrench source of the user's (a force/torque sensor, a known payload)
+        builder.ExportInput(ctrl.get_input_port_point_wrenches(), "point_wrenches")
+    elif config.load == "estimated":  # libfranka's tau_ext_hat_filtered, in Drake's sign
+        ext = add_named(builder, "panda_external_torque", PandaExternalTorque(n))
+        builder.Connect(sub.get_output_port(), ext.get_input_port())
+        builder.Connect(ext.get_output_port(), ctrl.get_input_port_external_torque())
     builder.Connect(ctrl.get_output_port_actuation(), sender.get_torque_input_port())
     builder.Connect(sender.get_output_port(), gate.GetInputPort("lcmt_panda_command"))
     builder.Connect(ctrl.get_output_port_actuation(), gate.GetInputPort("torque_sent"))

@@ -107,7 +107,9 @@ def iiwa_controller_diagram(
         The Diagram; subsystems by name: ``iiwa_status_subscriber``, ``iiwa_status_receiver``,
         ``multipoint_compliance_controller``, ``iiwa_command_sender``, ``iiwa_command_publisher``;
         exported output ports ``actuation`` (the torque [N m]), ``status`` (the controller's) and
-        ``torque_external`` (the status's ``joint_torque_external`` [N m]).
+        ``torque_external`` (the status's ``joint_torque_external`` [N m]). With
+        ``controller.load="port"`` an exported input ``point_wrenches`` (6 per point); with
+        ``"estimated"`` the controller reads ``joint_torque_external`` as the external joint torque.
 
     Raises:
         InputError: an arm that is not 7 joints, an unknown mode, gravity compensation, bad channels.
@@ -149,6 +151,10 @@ def iiwa_controller_diagram(
         builder.Connect(receiver.get_position_measured_output_port(), sender.get_position_input_port())
     builder.Connect(receiver.get_time_measured_output_port(), sender.get_time_input_port())
     builder.Connect(sender.get_output_port(), pub.get_input_port())
+    if ctrl.config.load == "port":  # a wrench source of the user's (a force/torque sensor, a known payload)
+        builder.ExportInput(ctrl.get_input_port_point_wrenches(), "point_wrenches")
+    elif ctrl.config.load == "estimated":  # KUKA's estimate, as Drake's IiwaStatusSender writes it (Drake's sign)
+        builder.Connect(receiver.get_torque_external_output_port(), ctrl.get_input_port_external_torque())
     builder.ExportOutput(ctrl.get_output_port_actuation(), "actuation")
     builder.ExportOutput(ctrl.get_output_port_status(), "status")
     builder.ExportOutput(receiver.get_torque_external_output_port(), "torque_external")

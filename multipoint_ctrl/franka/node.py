@@ -31,7 +31,7 @@ import pylibfranka as franka
 from ..control.config import ControllerConfig
 from ..errors import InputError
 from ..kinematics.multipoint import MultiPointCompliance
-from .tick import MAX_TORQUE_RATE, FrankaTick
+from .tick import MAX_TORQUE_RATE, FrankaTick, external_torque_of
 
 __all__ = ["run_fr3", "EXIT_ROBOT_ERROR", "MAX_START_OFFSET", "READY_TIMEOUT"]
 
@@ -133,6 +133,12 @@ def run_fr3(
                 f"{off:.3f} rad away (move the arm there first, or leave q_equilibrium out to hold the pose)"
             )
     tick = FrankaTick(mp, q_c, config)
+    if tick.config.load == "port":
+        raise InputError(
+            "config.load: expected None or 'estimated' on the FR3 node (it has no wrench source: 'estimated' reads "
+            "the robot's tau_ext_hat_filtered; for a sensor of your own call FrankaTick with the wrenches), got 'port'"
+        )
+    estimated = tick.config.load == "estimated"
     rate = tick.law.torque_rate_limit
     if rate is not None and np.any(rate > MAX_TORQUE_RATE):
         say(
@@ -159,7 +165,8 @@ def run_fr3(
             state, period = ctrl.readOnce()
             t_robot += period.to_sec()
             t0 = time.perf_counter()
-            tau = tick(state.q, state.dq, state.tau_J_d)
+            ext = external_torque_of(state.tau_ext_hat_filtered) if estimated else None
+            tau = tick(state.q, state.dq, state.tau_J_d, ext)
             command = franka.Torques(tau.tolist())
             finish = stop["asked"] or (duration is not None and t_robot >= duration)
             if finish:

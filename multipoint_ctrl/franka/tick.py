@@ -26,7 +26,15 @@ from ..control.tick import ComplianceLaw, Evaluation, TickMemory
 from ..errors import InputError
 from ..kinematics.multipoint import MultiPointCompliance
 
-__all__ = ["FrankaTick", "fr3_config", "PERIOD", "TORQUE_STEP", "MAX_TORQUE_RATE", "TANK_CAPACITY"]
+__all__ = [
+    "FrankaTick",
+    "fr3_config",
+    "external_torque_of",
+    "PERIOD",
+    "TORQUE_STEP",
+    "MAX_TORQUE_RATE",
+    "TANK_CAPACITY",
+]
 
 #: libfranka's control period [s] (1 kHz).
 PERIOD = 1e-3
@@ -76,6 +84,17 @@ def fr3_config(options: Any = None) -> ControllerConfig:
     return cfg
 
 
+def external_torque_of(tau_ext_hat_filtered: Any) -> np.ndarray:
+    """The external joint torque in Drake's sign from libfranka's ``tau_ext_hat_filtered`` [N m].
+
+    libfranka's estimate is the torque the robot exerts on the environment (Drake's
+    ``lcmt_panda_status`` documents the same field as negated against Drake's convention): its
+    negation is the torque the environment applies to the arm, what ``load="estimated"`` takes.
+    """
+    out: np.ndarray = -np.asarray(tau_ext_hat_filtered, dtype=float)
+    return out
+
+
 class FrankaTick:
     """One tick of the compliance law on the FR3, the law's memory kept here.
 
@@ -105,19 +124,24 @@ class FrankaTick:
         self.max_step = self.law.max_step
         self.last: Evaluation | None = None
 
-    def __call__(self, q: Any, dq: Any, tau_J_d: Any) -> np.ndarray:
+    def __call__(self, q: Any, dq: Any, tau_J_d: Any, load: Any = None) -> np.ndarray:
         """The torque to command [N m] (7,), finite, within the limits of the applied ``tau_J_d``.
 
         Args:
             q: the measured joint positions [rad].
             dq: the measured joint velocities [rad/s].
             tau_J_d: the torque the robot applied last (the robot state's ``tau_J_d``) [N m].
+            load: with ``config.load``: ``"estimated"``, the external joint torque in Drake's sign (the
+                torque the environment applies: the negated ``tau_ext_hat_filtered`` of the robot
+                state, :func:`external_torque_of`); ``"port"``, each point's world wrench stacked 6
+                per point (a force/torque sensor's, a known payload's). None: no load.
         """
         memory = self.memory
         applied = np.asarray(tau_J_d, dtype=float)
         if math.isfinite(sum(applied.tolist())):
             memory.torque[:] = applied  # the rate limit acts against what the robot applied
-        ev = self.law.tick(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), None, None, memory)
+        w = None if load is None or self.law.load is None else np.asarray(load, dtype=float)
+        ev = self.law.tick(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), None, None, memory, load=w)
         self.last = ev
         return ev.torque if ev.torque is not None else np.array(memory.torque)  # (the tick never gives None)
 

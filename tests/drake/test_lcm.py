@@ -339,3 +339,34 @@ def test_the_node_has_an_energy_tank_unless_told_otherwise(panda_mp):
     law = law_of(ControllerConfig(damping=2.0))  # the node sets its period and Franka's rate limit
     assert law.period == 1e-3 and np.all(law.torque_rate_limit == FRANKA_TORQUE_RATE_LIMIT)
     assert not law.gravity_compensation
+
+
+def test_the_node_takes_the_load_option(panda_mp):
+    from pydrake.systems.lcm import _Serializer_ as Serializer  # noqa: PLC2701
+
+    from multipoint_ctrl.drake.lcm import PandaExternalTorque
+
+    port = lcm_controller_diagram(
+        panda_mp, PANDA_Q_READY, DrakeLcm("memq://"), controller=ControllerConfig(load="port")
+    )
+    assert port.HasInputPort("point_wrenches") and port.GetInputPort("point_wrenches").size() == 6
+    cfg = ControllerConfig(load="estimated", period=1e-3, energy_tank=1.0)
+    est = lcm_controller_diagram(panda_mp, PANDA_Q_READY, DrakeLcm("memq://"), controller=cfg)
+    assert est.GetSubsystemByName("multipoint_compliance_controller").law.load == "estimated"
+    # the status's joint_torque_external (libfranka's sign) reaches the controller negated: Drake's sign
+    system = PandaExternalTorque(7)
+    ctx = system.CreateDefaultContext()
+    serializer = Serializer[lcmt_panda_status]()
+    system.get_input_port().FixValue(ctx, serializer.CreateDefaultValue())
+    np.testing.assert_array_equal(system.get_output_port().Eval(ctx), np.zeros(7))  # no status yet
+    msg = lcmt_panda_status()
+    msg.num_joints = 7
+    for field in ("joint_position", "joint_position_desired", "joint_velocity", "joint_velocity_desired"):
+        setattr(msg, field, [0.0] * 7)
+    for field in ("joint_acceleration_desired", "joint_torque", "joint_torque_desired"):
+        setattr(msg, field, [0.0] * 7)
+    msg.joint_torque_external = [1.0, -2.0, 3.0, 0.0, 0.5, 0.0, -1.0]
+    value = serializer.CreateDefaultValue()
+    serializer.Deserialize(msg.encode(), value)
+    system.get_input_port().FixValue(ctx, value)
+    np.testing.assert_array_equal(system.get_output_port().Eval(ctx), -np.array(msg.joint_torque_external))

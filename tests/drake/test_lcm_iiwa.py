@@ -145,3 +145,15 @@ def test_bad_arguments_are_named():
         iiwa_controller_diagram(iiwa_points(), Q_C, lcm, control_mode="position_only")
     with pytest.raises(mpc.InputError, match="gravity_compensation: expected False"):
         iiwa_controller_diagram(iiwa_points(), Q_C, lcm, controller=mpc.ControllerConfig(gravity_compensation=True))
+
+
+def test_the_node_takes_the_load_option():
+    mp = iiwa_points()
+    q_c = np.zeros(7)
+    q_c[[1, 3, 5]] = [0.5, -1.2, 0.8]
+    port = iiwa_controller_diagram(mp, q_c, make_lcm("memq://"), controller=mpc.ControllerConfig(load="port"))
+    assert port.HasInputPort("point_wrenches") and port.GetInputPort("point_wrenches").size() == 12
+    cfg = mpc.ControllerConfig(load="estimated", period=1e-3, energy_tank=1.0)
+    est = iiwa_controller_diagram(mp, q_c, make_lcm("memq://"), controller=cfg)
+    ctrl = est.GetSubsystemByName("multipoint_compliance_controller")
+    assert ctrl.law.load == "estimated" and ctrl.get_input_port_external_torque().size() == 7

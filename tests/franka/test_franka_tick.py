@@ -92,3 +92,21 @@ def test_the_command_refuses_a_points_file_of_another_robot(tmp_path, capsys):
     )
     assert cli.main(["franka", "--robot-ip", "127.0.0.1", "--points", str(path)]) == 2
     assert "robot: expected 'fr3' for the FR3 node, got 'panda'" in capsys.readouterr().err
+
+
+def test_the_fr3_tick_takes_the_estimated_load(mp):
+    from multipoint_ctrl.franka.tick import external_torque_of
+    from multipoint_ctrl.kinematics.load import load_torque, loaded_gains
+
+    tick = FrankaTick(mp, robots.FR3_Q_READY, fr3_config({"load": "estimated"}))
+    W = np.zeros(mp.wrench_size)
+    W[2] = -10.0  # 10 N down at the first point
+    L = loaded_gains(mp, robots.FR3_Q_READY, W)
+    tau_env = load_torque(mp, L.q_star, {mp.point_names[0]: W[:6]})
+    # libfranka's tau_ext_hat_filtered is the torque the robot exerts: the negation of the environment's
+    ext = external_torque_of(-tau_env)
+    np.testing.assert_array_equal(ext, tau_env)
+    tau = None
+    for _ in range(200):  # the rate limit (0.999 N m a tick) lets the torque reach the law's
+        tau = tick(L.q_star, np.zeros(7), tick.memory.torque.copy(), ext)
+    np.testing.assert_allclose(tau + tau_env, 0.0, atol=1e-6)  # at rest at the loaded equilibrium
