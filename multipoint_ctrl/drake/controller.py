@@ -113,6 +113,12 @@ class MultiPointComplianceController(LeafSystem):
             (grippers, tables, objects, other arms) may hold anything. None: the plant's full state and
             actuation, the arm being the one instance with ``mp.robot``'s joints.
 
+    Input ports: ``estimated_state``, ``desired_state`` (with ``desired_state_port``), and with
+    ``config.load``: ``point_wrenches`` (``"port"``: each static point's world wrench, stacked 6 per
+    point in the order of ``mp.point_names``, :meth:`point_wrench_names`) or ``external_torque``
+    (``"estimated"``: the external joint torque in the actuation order, Drake's sign). The law is
+    then the load-aware field of :mod:`~multipoint_ctrl.control.tick` (``docs/load.md``).
+
     Output ports: ``actuation`` (the plant's actuator order, never NaN or infinite) and ``status``
     (:data:`STATUS_FIELDS`: fault, fallback, torque_saturated, rate_saturated, tank_limited (1 or 0),
     tank_energy [J], and the counts of each event in the Context).
