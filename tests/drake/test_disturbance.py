@@ -35,3 +35,27 @@ def test_profile_numbers_of_any_real_type(paper_mp):
         assert Disturbance("tip", profile=lambda t, v=value: v).scale(0.3) == float(value)
     with pytest.raises(mpc.InputError, match=r"^profile\(t = 0\.0 s\): expected a finite scale"):
         Disturbance("tip", profile=lambda t: True)
+
+
+def test_external_torque_is_the_joint_torque_of_the_applied_force(paper_mp, paper_q, rng):
+    # Drake's generalized force of the disturbance against Pinocchio's J^T F at the same point
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from multipoint_ctrl.drake.disturbance import DisturbanceSource, ExternalTorque
+    from multipoint_ctrl.drake.plant import JointMap, add_arm_plant
+    from multipoint_ctrl.kinematics.load import load_torque
+
+    plant = MultibodyPlant(0.0)
+    instance = add_arm_plant(plant, paper_mp.robot)
+    plant.Finalize()
+    force, torque = rng.normal(size=3) * 10, rng.normal(size=3)
+    d = Disturbance.at_point(paper_mp, "end", force, torque)
+    source = DisturbanceSource(plant, d, instance)
+    truth = ExternalTorque(plant, JointMap.from_plant(plant, paper_mp.robot))
+    q = paper_q + rng.uniform(-0.3, 0.3, 6)
+    ctx, src_ctx = truth.CreateDefaultContext(), source.CreateDefaultContext()
+    truth.get_input_port_state().FixValue(ctx, np.r_[q, np.zeros(6)])
+    truth.get_input_port_spatial_forces().FixValue(ctx, source.get_output_port_spatial_forces().Eval(src_ctx))
+    W = np.r_[d.R_WT @ d.force, d.R_WT @ d.torque]
+    expected = load_torque(paper_mp, q, {"end": W})
+    np.testing.assert_allclose(truth.get_output_port().Eval(ctx), expected, rtol=1e-10, atol=1e-12)
