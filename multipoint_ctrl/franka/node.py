@@ -106,11 +106,16 @@ def run_fr3(
         a communication error or a robot that does not become ready.
 
     Raises:
-        InputError: options the FR3 cannot run (gravity compensation, another period), an
-            equilibrium far from the arm's pose.
+        InputError: options the FR3 cannot run (gravity compensation, another period, ``load="port"``:
+            the node has no wrench source), an equilibrium far from the arm's pose.
     """
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise InputError(f"duration: expected a positive number of seconds, got {duration!r}")
+    if config is not None and config.load == "port":
+        raise InputError(
+            "config.load: expected None or 'estimated' on the FR3 node (it has no wrench source: 'estimated' reads "
+            "the robot's tau_ext_hat_filtered; for a sensor of your own call FrankaTick with the wrenches), got 'port'"
+        )
     say(f"connecting to the robot at {robot_ip} (libfranka {franka.__version__}, torque control, 1 kHz)")
     try:
         robot = franka.Robot(robot_ip, franka.RealtimeConfig.kIgnore)
@@ -133,11 +138,6 @@ def run_fr3(
                 f"{off:.3f} rad away (move the arm there first, or leave q_equilibrium out to hold the pose)"
             )
     tick = FrankaTick(mp, q_c, config)
-    if tick.config.load == "port":
-        raise InputError(
-            "config.load: expected None or 'estimated' on the FR3 node (it has no wrench source: 'estimated' reads "
-            "the robot's tau_ext_hat_filtered; for a sensor of your own call FrankaTick with the wrenches), got 'port'"
-        )
     estimated = tick.config.load == "estimated"
     rate = tick.law.torque_rate_limit
     if rate is not None and np.any(rate > MAX_TORQUE_RATE):

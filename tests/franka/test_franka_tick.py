@@ -110,3 +110,12 @@ def test_the_fr3_tick_takes_the_estimated_load(mp):
     for _ in range(200):  # the rate limit (0.999 N m a tick) lets the torque reach the law's
         tau = tick(L.q_star, np.zeros(7), tick.memory.torque.copy(), ext)
     np.testing.assert_allclose(tau + tau_env, 0.0, atol=1e-6)  # at rest at the loaded equilibrium
+
+
+def test_the_fr3_node_refuses_a_port_load_before_connecting(mp):
+    from multipoint_ctrl.franka.node import run_fr3
+
+    said = []
+    with pytest.raises(InputError, match="config.load: expected None or 'estimated' on the FR3 node"):
+        run_fr3("192.0.2.1", mp, config=fr3_config({"load": "port"}), say=said.append)
+    assert said == []  # it did not try to connect
