@@ -76,10 +76,20 @@ class PointsFile:
     controller: dict[str, Any] = field(default_factory=dict)
 
     def controller_config(self, base: ControllerConfig | None = None) -> ControllerConfig:
-        """The file's controller options over ``base`` (default ``ControllerConfig()``; a node passes its own)."""
-        return ControllerConfig.from_mapping(
-            self.controller, base=base, source=f"{self.path or 'points file'}: controller"
-        )
+        """The file's controller options over ``base`` (default ``ControllerConfig()``; a node passes its own).
+
+        Raises:
+            InputError: an option that is not valid, or ``load = "port"``: the nodes a points file runs
+                have no wrench source (``"estimated"`` reads the robot's external torque).
+        """
+        source = f"{self.path or 'points file'}: controller"
+        config = ControllerConfig.from_mapping(self.controller, base=base, source=source)
+        if config.load == "port":
+            raise InputError(
+                f"{source}: load: expected None or 'estimated' (a points file's node has no wrench source for "
+                "'port'; build lcm_controller_diagram yourself and connect its point_wrenches input), got 'port'"
+            )
+        return config
 
     def compliance(self) -> MultiPointCompliance:
         """The arm (loaded) with these points.

@@ -149,3 +149,17 @@ def test_the_controller_options_load_into_a_controller_config():
 def test_controller_options_are_checked_when_the_file_is_read(data, match):
     with pytest.raises(InputError, match=match):
         parse_points({"points": [POINT], **data})
+
+
+def test_a_points_file_asks_for_no_load_port(tmp_path):
+    from multipoint_ctrl.errors import InputError
+
+    text = EXAMPLE.read_text()
+    path = tmp_path / "points.toml"
+    path.write_text(
+        text + '\n[controller]\nload = "port"\n'
+        if "[controller]" not in text
+        else text.replace("[controller]", '[controller]\nload = "port"', 1)
+    )
+    with pytest.raises(InputError, match="no wrench source"):
+        load_points_file(path).controller_config()
