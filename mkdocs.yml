@@ -18,7 +18,6 @@ exclude_docs: |
   *.py
   *.json
 not_in_nav: |
-  load.md
   contact.md
 
 theme:
@@ -85,7 +84,9 @@ nav:
       - The iiwa in a station: station.md
       - Sweeps on a cluster: tutorials/sweeps.md
   - The paper's experiment: experiment.md
-  - Beyond the paper: beyond.md
+  - Beyond the paper:
+      - Obstacles, a spatial arm, continuous gains: beyond.md
+      - Compliance under load: load.md
   - Results: results.md
   - API reference:
       - multipoint_ctrl: reference/index.md

@@ -212,7 +212,69 @@ def continuity() -> Table:
     return Table(header, body, "bench_continuity.json", d.get("command", "python benchmarks/bench_continuity.py"))
 
 
+def _length(x: list[float]) -> str:
+    """A displacement's length, in mm or m."""
+    n = sum(c * c for c in x) ** 0.5
+    return f"{n:.2f} m" if n >= 1.0 else f"{1000 * n:.0f} mm"
+
+
+def load_paper() -> Table:
+    """bench_load: the paper arm's tangent compliance under a held end-point load, with and without the correction."""
+    d = load("bench_load.json")
+    paper = {r["load_N"]: r for r in d["paper_arm"] if not r["corrected"]}
+    port = {r["load_N"]: r for r in d["paper_arm"] if r["corrected"]}
+    estimated = {r["load_N"]: r for r in d["estimated"]}
+    header = [
+        "load",
+        "paper's law: compliance [m/N]",
+        "cross",
+        "settled",
+        "end-point under `F`",
+        '`"port"`: compliance [m/N]',
+        "cross",
+        '`"estimated"`: secant [m/N]',
+        "virtual point",
+    ]
+    body = []
+    for f in sorted(paper):
+        a, b = paper[f], port[f]
+        row = [
+            f"{f:g} N",
+            f"{a['tangent_compliance_y_m_per_N']:.4f} ({percent(a['error_vs_c_star'])})",
+            percent(a["cross_motion_ratio"]),
+            "yes" if a["settled"] else "no",
+            _length(a["end_displacement_under_F_m"]),
+            f"{b['tangent_compliance_y_m_per_N']:.5f} ({percent(b['error_vs_c_star'])})",
+            percent(b["cross_motion_ratio"]),
+        ]
+        e = estimated.get(f)
+        row += [f"{e['secant_compliance_y_m_per_N']:.5f}", f"{1000 * e['v1_motion_m']:.2f} mm"] if e else ["", ""]
+        body.append(row)
+    return Table(header, body, "bench_load.json", d["command"])
+
+
+PORT, PAPER = '`load="port"`', "paper's law"
+
+
+def load_panda() -> Table:
+    """bench_load: the Panda's hand compliance under a held hand load, with and without the correction."""
+    d = load("bench_load.json")
+    header = ["Panda", "hand compliance along z [m/N]", "against C*", "cross motion (x, y over z)"]
+    body = [
+        [
+            f"{PORT if r['corrected'] else PAPER}, {r['load_N']:g} N",
+            f"{r['tangent_compliance_z_m_per_N']:.6f}",
+            percent(r["error_vs_c_star"], 2),
+            percent(r["cross_motion_ratio"], 2),
+        ]
+        for r in d["panda"]
+    ]
+    return Table(header, body, "bench_load.json", d["command"])
+
+
 TABLES: dict[str, Callable[[], Table]] = {
+    "load": load_paper,
+    "load-panda": load_panda,
     "solver": solver,
     "controller": controller,
     "sampling": sampling,

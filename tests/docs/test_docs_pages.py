@@ -200,7 +200,7 @@ def test_every_results_table_names_a_command_that_exists(site):
     )
     assert {s for s, _ in sources} >= {
         "bench_solver.json", "bench_controller.json", "bench_sampling.json", "bench_realtime.json",
-        "bench_franka.json", "bench_sweep.json", "bench_continuity.json",
+        "bench_franka.json", "bench_sweep.json", "bench_continuity.json", "bench_load.json",
     }  # fmt: skip
     for source, command in sources:
         assert (RESULTS / source).is_file(), source
@@ -266,3 +266,21 @@ def test_results_sweep_table_is_the_json(site):
     assert value(rows["Dask, 2 worker processes"][0]) == pytest.approx(d["dask_2"]["runs_per_min"], abs=0.05)
     overhead = rows["Dask's overhead per run, 1 worker against one process"][0]
     assert value(overhead) == pytest.approx(100 * d["dask_overhead_per_run"], abs=0.05)
+
+
+def test_load_tables_are_the_json(site):
+    page = parse(site / "load.html")
+    d = load("bench_load.json")
+    rows = table_with(page, "5 N")
+    port = {r["load_N"]: r for r in d["paper_arm"] if r["corrected"]}
+    paper = {r["load_N"]: r for r in d["paper_arm"] if not r["corrected"]}
+    assert len(rows) - 1 == len(port) == len(paper)  # the header row, then one row per load
+    for f, r in port.items():
+        cells = rows[f"{f:g} N"]
+        assert value(cells[0]) == pytest.approx(paper[f]["tangent_compliance_y_m_per_N"], abs=5e-5)
+        assert value(cells[4]) == pytest.approx(r["tangent_compliance_y_m_per_N"], abs=5e-6)
+        assert value(cells[5]) == pytest.approx(100 * r["cross_motion_ratio"], abs=0.05)
+    hand = table_with(page, "paper's law, 20 N")
+    for r in d["panda"]:
+        label = ('load="port"' if r["corrected"] else "paper's law") + f", {r['load_N']:g} N"
+        assert value(hand[label][0]) == pytest.approx(r["tangent_compliance_z_m_per_N"], abs=5e-7)
