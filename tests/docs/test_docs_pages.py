@@ -14,6 +14,7 @@ import shlex
 from html.parser import HTMLParser
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from multipoint_ctrl.apps.paper import fig2_cases
@@ -97,7 +98,7 @@ def test_the_home_page_shows_the_readmes_example():
     assert home == readme  # tests/test_readme.py runs it
 
 
-@pytest.mark.parametrize("page", ["method.md", "beyond.md", "station.md", "tutorials/own-arm.md"])
+@pytest.mark.parametrize("page", ["method.md", "beyond.md", "station.md", "tutorials/own-arm.md", "load.md"])
 def test_a_pages_python_blocks_run(page, monkeypatch):
     """Each page's blocks run in turn, from the repository, on the names of the README's example (the arm,
     its points, ``mp``), as a reader who has run that example would run them."""
@@ -113,6 +114,10 @@ def test_a_pages_python_blocks_run(page, monkeypatch):
         assert namespace["sol"].case.value == "under-constrained" and namespace["sol"].rank == 2
     if page == "station.md":
         assert namespace["ctrl"] is not None and namespace["simulated"] is not None
+    if page == "load.md":  # told 10 N, carrying 10.5 N: C* 10.5 N along -y (C* = 0.01 m/N), the virtual point still
+        end, v1 = namespace["res"].final["end"], namespace["res"].final["v1"]
+        assert end[1] == pytest.approx(-0.105, rel=0.01)
+        assert np.linalg.norm(v1) < 0.01 * np.linalg.norm(end)
 
 
 class _Tables(HTMLParser):
