@@ -54,6 +54,7 @@ from ..control.tick import (
     status_dict,
 )
 from ..errors import InputError
+from ..kinematics.contact_sensing import ContactSensor, contact_sensors, require_tank
 from ..kinematics.multipoint import MultiPointCompliance
 from .diagnostics import WarnOnce
 from .plant import JointMap
@@ -112,6 +113,15 @@ class MultiPointComplianceController(LeafSystem):
             (grippers, tables, objects, other arms) may hold anything. None: the plant's full state and
             actuation, the arm being the one instance with ``mp.robot``'s joints.
 
+    Contact points: where ``mp`` holds a :class:`~multipoint_ctrl.kinematics.contact_points.ContactPoints`
+    source, the controller must be sampled with ``gains="measured"`` and an energy tank; each tick
+    then runs a :class:`~multipoint_ctrl.kinematics.contact_sensing.ContactSensor` (momentum
+    observer and localizer) before the law, and an input port ``measured_torque`` (nu, actuator
+    order) takes the joint torque a real arm measures (its torque sensors, noise and all); left
+    unconnected, the sensor reads the torque the controller held over the tick. The sensors'
+    state lives in the controller object (:attr:`contact_sensors`), not in the Context: one
+    Context per controller.
+
     Output ports: ``actuation`` (the plant's actuator order, never NaN or infinite) and ``status``
     (:data:`STATUS_FIELDS`: fault, fallback, torque_saturated, rate_saturated, tank_limited (1 or 0),
     tank_energy [J], and the counts of each event in the Context).
@@ -160,6 +170,11 @@ class MultiPointComplianceController(LeafSystem):
         n_x, n_u = self._map.n_state, self._map.n_actuation
         self._state_port = self.DeclareVectorInputPort("estimated_state", n_x)
         self._desired_port = self.DeclareVectorInputPort("desired_state", n_x) if desired_state_port else None
+        self._contact = contact_sensors(mp, law.period)
+        self._torque_port: InputPort | None = None
+        if self._contact:
+            require_tank(law.config)
+            self._torque_port = self.DeclareVectorInputPort("measured_torque", n_u)
         # the tick's memory, one discrete state group per piece (TickMemory.PIECES)
         # (a group holds doubles: the events' counts are whole numbers there, exact to 2^53 ticks)
         initial: Any = [piece.astype(float) for piece in law.initial_memory().flat()]  # Any: pydrake's stubs
@@ -232,6 +247,21 @@ class MultiPointComplianceController(LeafSystem):
                 "(the controller was built without one)"
             )
         return self._desired_port
+
+    def get_input_port_measured_torque(self) -> InputPort:
+        """The measured joint torque [N m] (actuator order); only with ContactPoints among the points.
+
+        Raises:
+            InputError: the controller has no contact points.
+        """
+        if self._torque_port is None:
+            raise InputError("mp: expected ContactPoints among the points for a measured_torque input, got none")
+        return self._torque_port
+
+    @property
+    def contact_sensors(self) -> list[ContactSensor]:
+        """One sensor per contact source of ``mp`` (empty without), in the order of ``mp.point_sources``."""
+        return self._contact
 
     def get_output_port_actuation(self) -> OutputPort:
         """Joint torques [N m], in the plant's actuator order."""
@@ -441,9 +471,26 @@ class MultiPointComplianceController(LeafSystem):
     # ------------------------------------------------------------------ sampled mode
     def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
         q, v, q_d, v_d = self._states(context)
+        if self._contact:
+            self._sense(context, q, v)
         flags = self._law.tick(q, v, q_d, v_d, self._tick_memory(discrete_state), self._gains(context)).flags
         if flags:
             self._note(flags)
+
+    def _sense(self, context: Context, q: np.ndarray, v: np.ndarray) -> None:
+        """Each contact sensor's tick: the torque measured (or held) over the tick that ends now."""
+        port = self._torque_port
+        assert port is not None
+        if port.HasValue(context):
+            u: Any = port.Eval(context)
+            tau = np.array(u) if self._identity else np.empty(self._m)
+            if not self._identity:
+                tau[self._map.u_index] = u
+        else:
+            held: Any = context.get_discrete_state().get_value(self._groups[_TORQUE])
+            tau = np.array(held)
+        for sensor in self._contact:
+            sensor.tick(q, v, tau)
 
     def _calc_held(self, context: Context, output: BasicVector) -> None:
         torque: Any = context.get_discrete_state().get_value(self._groups[_TORQUE])

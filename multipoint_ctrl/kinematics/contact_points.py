@@ -17,11 +17,17 @@ over ``fade_ticks`` after contact and out over as many after release (``alpha`` 
 with an energy tank pays for those changes like any other gain change. While in contact the point
 follows each located estimate on its link, and moves to another link after ``contact_ticks``
 consecutive pressing estimates there.
+
+Sensing: the fields ``observer_gain``, ``torque_noise``, ``collision_urdf``, ``links`` and
+``spacing`` say how a controller that drives the arm senses the contact: a
+:class:`~multipoint_ctrl.kinematics.contact_sensing.ContactSensor` built from them runs the
+momentum observer and the localizer in each control tick and calls :meth:`ContactPointSource.observe`.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -62,6 +68,14 @@ class ContactPoints(PointSource):
         fade_ticks: estimates over which the point fades in after contact and out after release.
         reference: the preferred direction of the task z axis (``normal_task_frame``).
         name: the point's name (``"<name>:<link>"``) and the source's.
+        observer_gain: ``K_O`` [1/s] of the momentum observer a controller runs for this source.
+        torque_noise: ``sigma`` [N m] of the localizer: the standard deviation of the noise on the
+            observer's residual (about ``s sqrt(T K_O / 2)`` for white noise ``s`` on the measured
+            joint torque at period ``T``).
+        collision_urdf: the URDF of the links' collision geometry the localizer samples (default
+            the arm's own URDF; for the Panda, example-robot-data's ``panda_collision.urdf``).
+        links: the candidate links (default every moving link with collision geometry).
+        spacing: the localizer's surface sample spacing [m].
     """
 
     normal_compliance: float = 0.01
@@ -74,10 +88,24 @@ class ContactPoints(PointSource):
     fade_ticks: int = 50
     reference: Sequence[float] = (0.0, 0.0, 1.0)
     name: str = "contact"
+    observer_gain: float = 250.0
+    torque_noise: float = 0.1
+    collision_urdf: str | None = None
+    links: tuple[str, ...] | None = None
+    spacing: float = 0.01
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        for attr in ("normal_compliance", "tangent_compliance", "weight", "contact_force", "release_force"):
+        for attr in (
+            "normal_compliance",
+            "tangent_compliance",
+            "weight",
+            "contact_force",
+            "release_force",
+            "observer_gain",
+            "torque_noise",
+            "spacing",
+        ):
             set_(self, attr, V.positive_scalar(getattr(self, attr), attr))
         if not self.release_force < self.contact_force:
             raise InputError(
@@ -92,6 +120,14 @@ class ContactPoints(PointSource):
         set_(self, "reference", tuple(float(x) for x in ref))
         if not isinstance(self.name, str) or not self.name:
             raise InputError(f"name: expected a non-empty string, got {self.name!r}")
+        if self.collision_urdf is not None:
+            if not isinstance(self.collision_urdf, str | os.PathLike):
+                raise InputError(f"collision_urdf: expected None or a path, got {type(self.collision_urdf).__name__}")
+            set_(self, "collision_urdf", os.fspath(self.collision_urdf))
+        if self.links is not None:
+            if isinstance(self.links, str) or not all(isinstance(x, str) for x in self.links) or not self.links:
+                raise InputError(f"links: expected None or a non-empty sequence of link names, got {self.links!r}")
+            set_(self, "links", tuple(self.links))
 
     def bind(self, robot: RobotModel) -> ContactPointSource:
         """The source on ``robot`` (``MultiPointCompliance`` calls this)."""

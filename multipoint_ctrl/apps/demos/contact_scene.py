@@ -1,0 +1,369 @@
+"""Compliance at a measured contact, in the closed loop: an arm presses a link into a plate in Drake.
+
+Each trial: the arm (the Panda from example-robot-data's ``panda_collision.urdf``: spheres and
+cylinders) at a random configuration near its ready pose; a point drawn on the collision surface of
+a random link among 3..7, 5 cm clear of the other links; a 4 x 5 x 5 cm plate registered in Drake
+``GAP`` beyond that point, its face normal to the surface there. Drake's discrete plant (1 ms, point
+contact, friction 0.5, the arm's self-collisions filtered out) is driven by the
+:class:`~multipoint_ctrl.drake.controller.MultiPointComplianceController` at 1 kHz (zero-order hold,
+gains at the measured ``q``, an energy tank), with two sets of points:
+
+* ``multi-point``: the end-point (translation, ``END_COMPLIANCE``) and
+  :class:`~multipoint_ctrl.kinematics.contact_points.ContactPoints` (normal ``NORMAL_COMPLIANCE``,
+  tangents ``TANGENT_COMPLIANCE``): the controller's momentum observer and localizer run on the
+  measured joint torque in each tick, and a compliance point appears where the contact is located;
+* ``end-point only``: the end-point alone (Salisbury's active stiffness), the baseline.
+
+The desired state moves (over ``RAMP`` s, then held) so that the chosen point would go ``PUSH``
+along its outward normal, into the plate, while the end-point's desired position stays. The
+measured joint torque is what the controller applied plus white Gaussian noise of
+``SENSOR_NOISE`` per tick (Drake's ``RandomSource``), the level of a real arm's joint torque
+sensors (an assumption, see docs/contact.md).
+
+Scored against Drake's ``ContactResults`` at the end (trials where the plate touches the chosen
+link alone): the status of the last estimate per link, the localization error of what was located
+(the force-weighted mean of Drake's contact points), the detection delay (first tick with 1 N of
+true force to the first located estimate), the normal contact force against what the compliance
+asked at the located point (``n . J_P(q) (q_d - q) / c_n``: the point's displacement the law's
+spring answers; both averaged over the last ``TAIL`` ticks), and the end-point's displacement from
+its desired position, against the end-point-only controller's in the same trial.
+
+``run_contact_scene(config)`` gives the rows and the summary; ``contact_scene(out_dir, config)``
+writes ``contact.json`` and a report page.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...control.config import ControllerConfig
+from ...core.points import CompliancePoint
+from ...errors import InputError
+from ...kinematics import robots
+from ...kinematics.contact_points import ContactPoints
+from ...kinematics.link_surface import LinkSurfaces, sample_link_surfaces
+from ...kinematics.multipoint import MultiPointCompliance
+from ...kinematics.robot_model import RobotModel
+
+__all__ = [
+    "ContactSceneConfig",
+    "ContactArm",
+    "CONTACT_ARMS",
+    "contact_arm",
+    "run_trial",
+    "run_contact_scene",
+    "summarise",
+    "contact_scene",
+]
+
+T = 1e-3
+GAP = 0.005  #: [m] the plate's face beyond the chosen point at the start
+PUSH = 0.025  #: [m] how far the desired state would take the point along its normal
+RAMP = 0.1  #: [s] the desired state's move
+HOLD = 0.3  #: [s] then held
+TAIL = 100  #: ticks at the end over which the normal forces are averaged
+SENSOR_NOISE = 0.3  #: [N m] white noise per tick on the measured joint torque
+OBSERVER_GAIN = 250.0  #: [1/s]
+END_COMPLIANCE = 0.002  #: [m/N] the end-point's translational compliance
+NORMAL_COMPLIANCE = 0.001  #: [m/N] the contact point's, along the normal
+TANGENT_COMPLIANCE = 0.0005  #: [m/N] and across it
+#: The contact point's weight in eq. (11), against the end-point's 1. A point on the hand's link (or
+#: on link 6 of an arm whose end-point lies on joint 7's axis) and the end-point are on one rigid
+#: body: the distance between them cannot change, the problem is singular (rank 5 of 6 rows), and
+#: the weights say which compliance is met. With 10, the contact's is met to 1 %.
+CONTACT_WEIGHT = 10.0
+NULL_COMPLIANCE = 0.01  #: [rad/(N m)] the self-motion's
+DAMPING = (10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0)  #: [N m s/rad] B_j's diagonal
+TANK = 2.0  #: [J] the energy tank's capacity
+MAX_DQ = 0.25  #: [rad] the desired state's largest move
+CONTROLLERS = ("multi-point", "end-point only")
+
+
+@dataclass(frozen=True)
+class ContactArm:
+    """An arm of the scene: how to load it with its collision geometry, and its links 3..7."""
+
+    name: str
+    collision_urdf: Path
+    end_frame: str
+    links: tuple[str, ...]
+    q_home: tuple[float, ...]
+
+    def load(self) -> RobotModel:
+        """The arm from its collision URDF (the geometry Drake's contact and the localizer see)."""
+        arm = robots.ARMS[self.name]
+        return RobotModel.from_urdf(
+            self.collision_urdf, [robots.example_robot_data_root()], name=self.name, joints=arm.joints
+        )
+
+
+CONTACT_ARMS: dict[str, ContactArm] = {
+    "panda": ContactArm(
+        "panda",
+        robots.urdf_path("panda").with_name("panda_collision.urdf"),
+        "panda_hand_tcp",
+        tuple(f"panda_link{k}" for k in range(3, 8)),
+        robots.ARMS["panda"].q_home,
+    ),
+}
+
+
+def contact_arm(name: str) -> ContactArm:
+    """The arm ``name`` of :data:`CONTACT_ARMS`."""
+    if name not in CONTACT_ARMS:
+        raise InputError(f"arms: expected names among {sorted(CONTACT_ARMS)}, got {name!r}")
+    return CONTACT_ARMS[name]
+
+
+@dataclass(frozen=True)
+class ContactSceneConfig:
+    """The scene's settings.
+
+    Args:
+        trials: random contacts per arm.
+        seed: the random generator's seed (points, configurations, sensor noise).
+        arms: the arms (:data:`CONTACT_ARMS`).
+        sensor_noise: [N m] the measured joint torque's white noise per tick.
+        baseline: also run the end-point-only controller in each trial.
+    """
+
+    trials: int = 60
+    seed: int = 1
+    arms: tuple[str, ...] = ("panda",)
+    sensor_noise: float = SENSOR_NOISE
+    baseline: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise InputError(f"trials: expected a positive integer, got {self.trials!r}")
+        for a in self.arms:
+            contact_arm(a)
+        if not self.sensor_noise >= 0:
+            raise InputError(f"sensor_noise: expected a non-negative torque [N m], got {self.sensor_noise!r}")
+
+
+def _clear_point(
+    robot: RobotModel, truth: LinkSurfaces, rng: np.random.Generator, q0: np.ndarray, li: int, clearance: float = 0.05
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """A surface point of link ``li`` at ``q0``, ``clearance`` [m] from every other link's samples, or None."""
+    robot.update(q0)
+    oMi = robot.data.oMi
+    others = []
+    for k in range(len(truth.links)):
+        if k != li:
+            X = oMi[truth.link_joint[k]]
+            others.append(truth.points_J[truth.of_link(truth.links[k])] @ X.rotation.T + X.translation)
+    # the links before the candidates (links 0-2) count as others too
+    other_pts = np.concatenate(others) if others else np.zeros((0, 3))
+    X = oMi[truth.link_joint[li]]
+    for i in rng.permutation(truth.of_link(truth.links[li]))[:200]:
+        p_W = X.act(truth.points_J[i])
+        if other_pts.size == 0 or np.min(np.linalg.norm(other_pts - p_W, axis=1)) >= clearance:
+            return p_W, X.rotation @ truth.normals_J[i]
+    return None
+
+
+def _points(arm: ContactArm, controller: str, robot: RobotModel) -> MultiPointCompliance:
+    end = CompliancePoint("end", frame=arm.end_frame, axes="translation", compliance=[END_COMPLIANCE] * 3)
+    points: list[Any] = [end]
+    if controller == "multi-point":
+        residual_noise = SENSOR_NOISE * np.sqrt(T * OBSERVER_GAIN / (2.0 + T * OBSERVER_GAIN))
+        points.append(
+            ContactPoints(
+                normal_compliance=NORMAL_COMPLIANCE,
+                tangent_compliance=TANGENT_COMPLIANCE,
+                weight=CONTACT_WEIGHT,
+                observer_gain=OBSERVER_GAIN,
+                torque_noise=float(residual_noise),
+                collision_urdf=str(arm.collision_urdf),
+            )
+        )
+    return MultiPointCompliance(robot, points, null_compliance=NULL_COMPLIANCE)
+
+
+def controller_config() -> ControllerConfig:
+    """The controllers' options: 1 kHz, gains at the measured q, an energy tank, gravity compensated."""
+    return ControllerConfig(gains="measured", damping=DAMPING, period=T, energy_tank=TANK, gravity_compensation=True)
+
+
+def _press(
+    arm: ContactArm,
+    robot: RobotModel,
+    controller: str,
+    q0: np.ndarray,
+    dq: np.ndarray,
+    p_W: np.ndarray,
+    n_W: np.ndarray,
+    config: ContactSceneConfig,
+    seed: int,
+) -> dict[str, Any]:
+    from ...drake.contact_press import press_into_plate
+
+    return press_into_plate(
+        _points(arm, controller, robot),
+        controller_config(),
+        arm.end_frame,
+        q0,
+        dq,
+        p_W,
+        n_W,
+        noise=config.sensor_noise,
+        seed=seed,
+        normal_compliance=NORMAL_COMPLIANCE,
+        ramp=RAMP,
+        hold=HOLD,
+        tail=TAIL,
+        gap=GAP,
+    )
+
+
+def run_trial(
+    arm: ContactArm, robot: RobotModel, truth: LinkSurfaces, rng: np.random.Generator, config: ContactSceneConfig
+) -> dict[str, Any]:
+    """One random contact: the multi-point run (and the baseline's), scored (module docstring)."""
+    q0 = np.array(arm.q_home) + rng.uniform(-0.3, 0.3, robot.nv)
+    q0 = np.clip(q0, robot.q_lower + 0.05, robot.q_upper - 0.05)
+    li = int(rng.integers(len(truth.links)))
+    link = truth.links[li]
+    seed = int(rng.integers(2**31))
+    found = _clear_point(robot, truth, rng, q0, li)
+    if found is None:
+        return {"link": link, "kept": False, "why": "no surface point 5 cm clear of the other links"}
+    p_W, n_W = found
+    J_P = robot.point_jacobian(robot.frame_id(link), p_W)[:3]
+    robot.update(q0)
+    _, p_e = robot.frame_pose(robot.frame_id(arm.end_frame))
+    J_E = robot.point_jacobian(robot.frame_id(arm.end_frame), p_e)[:3]
+    # the point along its normal into the plate, the end-point's desired position unchanged
+    dq = np.linalg.pinv(np.vstack([J_P, J_E])) @ np.concatenate([PUSH * n_W, np.zeros(3)])
+    dq *= min(1.0, MAX_DQ / float(np.max(np.abs(dq))))
+    row: dict[str, Any] = {"link": link, "kept": False}
+    multi = _press(arm, robot, "multi-point", q0, dq, p_W, n_W, config, seed)
+    if multi["overlap"]:
+        row["why"] = "the plate overlaps the arm at the start"
+        return row
+    if multi["bodies"] != [link]:
+        row["why"] = f"contacts on {multi['bodies']} at the end"
+        return row
+    f_arm, p_true = multi["force_W"], multi["p_contact_W"]
+    row.update(
+        kept=True,
+        force_N=round(float(np.linalg.norm(f_arm)), 2),
+        status=multi["status"],
+        located_link=multi["located_link"],
+        point_state=multi["point_state"],
+        statuses=multi["statuses"],
+        end_displacement_m=round(multi["end_displacement_m"], 5),
+        tank_J=round(multi["tank_J"], 4),
+    )
+    first = multi["first_force_tick"]
+    if first is not None and multi["located_at"] is not None:
+        row["delay_ms"] = (multi["located_at"] - first) * T * 1e3
+    if first is not None and multi["appeared_at"] is not None:
+        row["point_delay_ms"] = (multi["appeared_at"] - first) * T * 1e3
+    if "p_located_W" in multi:
+        row["error_m"] = round(float(np.linalg.norm(multi["p_located_W"] - p_true)), 4)
+        row["p_true_W"] = np.round(p_true, 4).tolist()
+        row["p_located_W"] = np.round(multi["p_located_W"], 4).tolist()
+    row["tail_speed_max"] = round(multi["tail_speed_max"], 4)
+    if "asked_normal_force_N" in multi:
+        measured, asked = multi["normal_force_N"], multi["asked_normal_force_N"]
+        row["normal_force_N"] = round(measured, 3)
+        row["asked_normal_force_N"] = round(asked, 3)
+        row["force_ratio"] = round(measured / asked, 4) if asked > 0 else None
+    if config.baseline:
+        base = _press(arm, robot, "end-point only", q0, dq, p_W, n_W, config, seed)
+        row["baseline_end_displacement_m"] = round(base["end_displacement_m"], 5)
+        row["baseline_bodies"] = base.get("bodies")
+    return row
+
+
+def _pct(values: Sequence[float], q: float) -> float | None:
+    return round(float(np.percentile(values, q)), 4) if len(values) else None
+
+
+def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str, Any]:
+    """The figures of one arm's trials (module docstring)."""
+    kept = [r for r in rows if r["kept"]]
+    located = [r for r in kept if r["status"] == "located"]
+    errors = [r["error_m"] for r in located]
+    delays = [r["delay_ms"] for r in located if "delay_ms" in r]
+    ratios = [r["force_ratio"] for r in kept if r.get("force_ratio") is not None and r["point_state"] == "contact"]
+    by_link: dict[str, dict[str, int]] = {}
+    for link in links:
+        mine = [r for r in kept if r["link"] == link]
+        by_link[link] = {s: sum(r["status"] == s for r in mine) for s in sorted({r["status"] for r in mine})}
+    with_base = [r for r in kept if "baseline_end_displacement_m" in r]
+    return {
+        "trials": len(rows),
+        "kept": len(kept),
+        "left_out": {r["why"]: sum(x.get("why") == r["why"] for x in rows) for r in rows if not r["kept"]},
+        "located": len(located),
+        "located_share": round(len(located) / max(len(kept), 1), 3),
+        "error_median_m": _pct(errors, 50),
+        "error_p90_m": _pct(errors, 90),
+        "delay_median_ms": _pct(delays, 50),
+        "delay_p90_ms": _pct(delays, 90),
+        "delay_max_ms": max(delays) if delays else None,
+        "force_ratio_median": _pct(ratios, 50),
+        "force_within_15pct": sum(abs(x - 1.0) <= 0.15 for x in ratios),
+        "force_scored": len(ratios),
+        "end_displacement_median_m": _pct([r["end_displacement_m"] for r in with_base], 50),
+        "baseline_end_displacement_median_m": _pct([r["baseline_end_displacement_m"] for r in with_base], 50),
+        "statuses_by_link": by_link,
+    }
+
+
+def run_contact_scene(config: ContactSceneConfig | None = None) -> dict[str, Any]:
+    """Every arm's trials: ``{"settings", "arms": {name: {"summary", "rows"}}, "seconds"}``."""
+    config = ContactSceneConfig() if config is None else config
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {"settings": _settings(config), "arms": {}}
+    for name in config.arms:
+        arm = contact_arm(name)
+        robot = arm.load()
+        truth = sample_link_surfaces(
+            robot, collision_urdf=arm.collision_urdf, links=list(arm.links), seed=config.seed + 100, thin=False
+        )
+        rng = np.random.default_rng(config.seed)
+        rows = [run_trial(arm, robot, truth, rng, config) for _ in range(config.trials)]
+        out["arms"][name] = {"summary": summarise(rows, arm.links), "rows": rows}
+    out["seconds"] = round(time.perf_counter() - t0, 1)
+    return out
+
+
+def _settings(config: ContactSceneConfig) -> dict[str, Any]:
+    return {
+        **asdict(config),
+        "period_s": T,
+        "gap_m": GAP,
+        "push_m": PUSH,
+        "observer_gain_per_s": OBSERVER_GAIN,
+        "residual_noise_Nm": round(
+            float(config.sensor_noise * np.sqrt(T * OBSERVER_GAIN / (2 + T * OBSERVER_GAIN))), 4
+        ),
+        "end_compliance_m_per_N": END_COMPLIANCE,
+        "normal_compliance_m_per_N": NORMAL_COMPLIANCE,
+        "tangent_compliance_m_per_N": TANGENT_COMPLIANCE,
+        "contact_weight": CONTACT_WEIGHT,
+        "null_compliance": NULL_COMPLIANCE,
+        "tank_J": TANK,
+        "contact_model": "Drake point contact, discrete plant (1 ms), friction 0.5, self-collisions filtered",
+    }
+
+
+def contact_scene(out_dir: str | Path, config: ContactSceneConfig | None = None, command: str = "") -> dict[str, Path]:
+    """Run the scene and write ``contact.json`` and ``report.html`` into ``out_dir``; their paths."""
+    result = run_contact_scene(config)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "contact.json"
+    path.write_text(json.dumps({"command": command, **result}, indent=1) + "\n")
+    return {"json": path}

@@ -1,0 +1,241 @@
+"""A link pressed into a plate in Drake: a compliance controller's closed loop against real contact.
+
+The scene of :mod:`~multipoint_ctrl.apps.demos.contact_scene`: Drake's discrete plant of the arm's
+collision geometry (point contact, friction 0.5, the arm's self-collisions filtered out) and a
+4 x 5 x 5 cm plate on the world, the
+:class:`~multipoint_ctrl.drake.controller.MultiPointComplianceController` at its period with a
+moving desired state, and a measured joint torque (what the controller applied plus Drake's
+``RandomSource`` white noise) on its ``measured_torque`` port where it has contact points. Scored
+against Drake's ``ContactResults``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from pydrake.common import RandomDistribution, RandomGenerator
+from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, Gain, RandomSource, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from ..control.config import ControllerConfig
+from ..errors import InputError
+from ..kinematics.multipoint import MultiPointCompliance
+from ..kinematics.robot_model import RobotModel
+from .controller import MultiPointComplianceController
+from .plant import add_arm_plant
+
+__all__ = ["press_into_plate"]
+
+
+def _plate_pose(p_W: np.ndarray, n_W: np.ndarray, gap: float, half: float = 0.02) -> RigidTransform:
+    """The plate's pose: its x axis along ``n_W``, its near face ``gap`` beyond ``p_W``."""
+    x = n_W
+    a = np.eye(3)[int(np.argmin(np.abs(x)))]
+    y = np.cross(x, a)
+    y /= np.linalg.norm(y)
+    R = RotationMatrix(np.column_stack([x, y, np.cross(x, y)]))
+    p_WO: Any = p_W + (gap + half) * x  # Any: pydrake's stubs match no numpy array
+    return RigidTransform(R, p_WO)
+
+
+def press_into_plate(
+    mp: MultiPointCompliance,
+    config: ControllerConfig,
+    end_frame: str,
+    q0: np.ndarray,
+    dq: np.ndarray,
+    p_W: np.ndarray,
+    n_W: np.ndarray,
+    *,
+    noise: float,
+    seed: int,
+    normal_compliance: float,
+    ramp: float = 0.1,
+    hold: float = 0.3,
+    tail: int = 100,
+    gap: float = 0.005,
+) -> dict[str, Any]:
+    """One closed-loop run of the controller pressing a link into a plate; what it measured.
+
+    Args:
+        mp: the arm (loaded from its collision URDF) and its points.
+        config: the controller's options (sampled; with ContactPoints: measured gains and a tank).
+        end_frame: the end-point's frame, whose displacement from its desired position is measured.
+        q0: the start [rad].
+        dq: the desired state's move [rad], made over ``ramp``.
+        p_W: the surface point at ``q0`` [m]: the plate's face lies ``gap`` beyond it.
+        n_W: the surface's outward normal there: the plate's face is normal to it.
+        noise: [N m] the measured joint torque's white noise per tick (Drake's RandomSource).
+        seed: the diagram's random seed.
+        normal_compliance: [m/N] the contact point's, for the force it asks.
+        ramp: [s] the desired state's move.
+        hold: [s] then held.
+        gap: [m] the plate's face beyond ``p_W``.
+        tail: the last ticks over which the normal forces are averaged.
+
+    Returns:
+        ``overlap`` (the plate touched the arm at the start: nothing else), ``bodies`` touching at
+        the end, ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total force on the arm
+        and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (1 N of
+        true force), ``tail_speed_max`` [rad/s], ``tank_J``; with a contact sensor also ``status``,
+        ``located_link``, ``located_at`` and ``appeared_at`` (ticks), ``statuses``, ``point_state``,
+        ``alpha``, ``p_located_W``, and where the point stood over the whole tail
+        ``normal_force_N`` and ``asked_normal_force_N`` (averages).
+    """
+    robot = mp.base_robot
+    T = config.period
+    if T is None:
+        raise InputError("config.period: expected a sampled controller's period [s], got None")
+    builder = DiagramBuilder()
+    plant, scene = AddMultibodyPlantSceneGraph(builder, time_step=T)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        instance = add_arm_plant(plant, robot, collisions=True, visuals=False)
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), _plate_pose(p_W, n_W, gap), Box(0.04, 0.05, 0.05), "plate", CoulombFriction(0.5, 0.5)
+    )
+    plant.Finalize()
+    own = GeometrySet()
+    for b in plant.GetBodyIndices(instance):
+        own.Add(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
+    scene.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(own))
+    ctrl = MultiPointComplianceController(mp, q0, config, plant=plant, desired_state_port=True)
+    builder.AddSystem(ctrl)
+    m = robot.nv
+    breaks = [0.0, ramp, ramp + hold]
+    traj = PiecewisePolynomial.FirstOrderHold(breaks, np.column_stack([q0, q0 + dq, q0 + dq]))
+    desired = builder.AddSystem(TrajectorySource(traj, output_derivative_order=1))
+    builder.Connect(plant.get_state_output_port(), ctrl.get_input_port_estimated_state())
+    builder.Connect(desired.get_output_port(), ctrl.get_input_port_desired_state())
+    builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port())
+    if ctrl.contact_sensors:  # the measured joint torque: what was applied, plus the sensor's noise
+        rand = builder.AddSystem(RandomSource(RandomDistribution.kGaussian, m, T))
+        scale = builder.AddSystem(Gain(noise, m))
+        add = builder.AddSystem(Adder(2, m))
+        builder.Connect(rand.get_output_port(0), scale.get_input_port())
+        builder.Connect(scale.get_output_port(), add.get_input_port(0))
+        builder.Connect(ctrl.get_output_port_actuation(), add.get_input_port(1))
+        builder.Connect(add.get_output_port(), ctrl.get_input_port_measured_torque())
+    diagram = builder.Build()
+    root = diagram.CreateDefaultContext()
+    diagram.SetRandomContext(root, RandomGenerator(seed))
+    pctx = plant.GetMyMutableContextFromRoot(root)
+    plant.SetPositions(pctx, q0)
+    plant.SetVelocities(pctx, np.zeros(m))
+    results_port = plant.get_contact_results_output_port()
+    if results_port.Eval(pctx).num_point_pair_contacts():
+        return {"overlap": True}
+    sim = Simulator(diagram, root)
+    sim.Initialize()
+    sensor = ctrl.contact_sensors[0] if ctrl.contact_sensors else None
+    first = located_at = appeared_at = None
+    ticks = int(round((ramp + hold) / T))
+    q_d = q0 + dq
+    speeds: list[float] = []
+    tails: list[tuple[float, float] | None] = []
+    for k in range(1, ticks + 1):
+        sim.AdvanceTo(k * T)
+        now = results_port.Eval(pctx)
+        force = sum(
+            np.linalg.norm(now.point_pair_contact_info(c).contact_force()) for c in range(now.num_point_pair_contacts())
+        )
+        if first is None and force >= 1.0:
+            first = k
+        if sensor is not None and first is not None:
+            if located_at is None and sensor.estimate.located:
+                located_at = k
+            if appeared_at is None and sensor.source.alpha > 0.0:
+                appeared_at = k
+        if k > ticks - tail:
+            speeds.append(float(np.linalg.norm(plant.GetVelocities(pctx))))
+            if sensor is not None:
+                tails.append(
+                    _normal_forces(
+                        robot, plant, instance, now, sensor.source, plant.GetPositions(pctx), q_d, normal_compliance
+                    )
+                )
+    q = plant.GetPositions(pctx)
+    results = results_port.Eval(pctx)
+    bodies: set[str] = set()
+    forces, points = [], []
+    for c in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(c)
+        arm_is_b = plant.get_body(info.bodyB_index()).model_instance() == instance
+        body = info.bodyB_index() if arm_is_b else info.bodyA_index()
+        bodies.add(plant.get_body(body).name())
+        forces.append(info.contact_force() if arm_is_b else -info.contact_force())
+        points.append(info.contact_point())
+    robot.update(q_d)
+    e_d = robot.frame_pose(robot.frame_id(end_frame))[1]
+    robot.update(q)
+    e = robot.frame_pose(robot.frame_id(end_frame))[1]
+    out: dict[str, Any] = {
+        "overlap": False,
+        "bodies": sorted(bodies),
+        "end_displacement_m": float(np.linalg.norm(e - e_d)),
+        "first_force_tick": first,
+        "tail_speed_max": max(speeds),
+        "tank_J": float(ctrl.memory(ctrl.GetMyContextFromRoot(root)).tank_level),
+    }
+    if forces:
+        f_arm = np.sum(forces, axis=0)
+        w = np.linalg.norm(forces, axis=1)
+        out["force_W"] = f_arm
+        out["p_contact_W"] = np.average(points, axis=0, weights=w) if w.sum() > 0 else points[0]
+    if sensor is not None:
+        est = sensor.estimate
+        src = sensor.source
+        out.update(
+            status=est.status.value,
+            located_link=est.frame,
+            located_at=located_at,
+            appeared_at=appeared_at,
+            statuses=dict(sensor.statuses),
+            point_state=src.state,
+            alpha=src.alpha,
+        )
+        if est.located:
+            out["p_located_W"] = est.p_W
+            out["force_located_W"] = est.force_W
+        pairs = [x for x in tails if x is not None]
+        if len(pairs) == len(tails):  # the point stood over the whole tail
+            out["normal_force_N"] = float(np.mean([x[0] for x in pairs]))
+            out["asked_normal_force_N"] = float(np.mean([x[1] for x in pairs]))
+    return out
+
+
+def _normal_forces(
+    robot: RobotModel,
+    plant: Any,
+    instance: Any,
+    results: Any,
+    src: Any,
+    q: np.ndarray,
+    q_d: np.ndarray,
+    normal_compliance: float,
+) -> tuple[float, float] | None:
+    """``(measured, asked)`` normal force [N] at the contact point standing now (None: no point).
+
+    Measured: Drake's contact force on the arm against the point's outward normal. Asked: the
+    point's displacement the law's spring answers, ``n . J_P(q) (q_d - q)``, over its normal compliance.
+    """
+    if src.alpha <= 0.0 or src.p_LP is None or src.normal_L is None or src.frame is None:
+        return None
+    robot.update(q)
+    fid = robot.frame_id(src.frame)
+    R, p = robot.frame_pose(fid)
+    p_now, n_now = p + R @ src.p_LP, R @ src.normal_L
+    J_P = robot.point_jacobian(fid, p_now)[:3]
+    f = np.zeros(3)
+    for c in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(c)
+        arm_is_b = plant.get_body(info.bodyB_index()).model_instance() == instance
+        f += info.contact_force() if arm_is_b else -info.contact_force()
+    return float(-f @ n_now), float(n_now @ (J_P @ (q_d - q))) / normal_compliance

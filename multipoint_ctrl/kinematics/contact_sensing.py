@@ -1,0 +1,178 @@
+"""ContactSensor: the momentum observer and the contact localizer of one control tick, feeding ContactPoints.
+
+A controller whose :class:`~multipoint_ctrl.kinematics.multipoint.MultiPointCompliance` holds a
+:class:`~multipoint_ctrl.kinematics.contact_points.ContactPoints` source makes one
+:class:`ContactSensor` per such source (:func:`contact_sensors`) and calls :meth:`ContactSensor.tick`
+once per control tick, before the law, with the measured ``q``, ``v`` and the joint torque that acted
+over the tick that ends (the measured joint torque, or the command held over it). The sensor
+
+1. updates the :class:`~multipoint_ctrl.kinematics.momentum_observer.MomentumObserver` (its
+   residual ``r`` estimates the external joint torque),
+2. locates the contact from ``(q, r)`` with the
+   :class:`~multipoint_ctrl.kinematics.contact_localizer.ContactLocalizer`, warm-started at the last
+   located estimate,
+3. hands the estimate to the source (:meth:`~multipoint_ctrl.kinematics.contact_points.ContactPointSource.observe`),
+   whose hysteresis and fade decide whether a compliance point stands at the contact.
+
+The law then solves its gains at the measured ``q`` with that point among the others; an energy
+tank pays for every change the point makes to them (the controllers refuse a contact source
+without one). The localizer is built once per arm and setting and shared (:func:`shared_localizer`):
+its surface samples cost some 0.2 s to make.
+
+State: the observer's integral and the source's contact state live in these Python objects, not in
+a framework's context: one sensor serves one loop.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from ..core import validate as V
+from ..errors import InputError
+from .contact_estimate import ContactEstimate, ContactStatus
+from .contact_localizer import ContactLocalizer
+from .contact_points import ContactPoints, ContactPointSource
+from .momentum_observer import MomentumObserver
+from .robot_model import RobotModel
+
+__all__ = ["ContactSensor", "contact_sensors", "shared_localizer", "require_tank"]
+
+_LOCALIZERS: dict[tuple[Any, ...], ContactLocalizer] = {}
+
+
+def shared_localizer(robot: RobotModel, spec: ContactPoints) -> ContactLocalizer:
+    """The localizer of ``spec``'s sensing fields on ``robot``, built once per arm and setting."""
+    key = (
+        str(robot.urdf_path),
+        tuple(robot.model.names),
+        spec.collision_urdf,
+        spec.links,
+        spec.spacing,
+        spec.torque_noise,
+    )
+    loc = _LOCALIZERS.get(key)
+    if loc is None:
+        loc = ContactLocalizer(
+            robot,
+            spec.links,
+            collision_urdf=spec.collision_urdf,
+            spacing=spec.spacing,
+            torque_noise=spec.torque_noise,
+        )
+        if len(_LOCALIZERS) >= 8:
+            _LOCALIZERS.clear()
+        _LOCALIZERS[key] = loc
+    return loc
+
+
+class ContactSensor:
+    """Observer + localizer + hysteresis for one :class:`ContactPointSource`, one control tick at a time.
+
+    Args:
+        source: the bound contact source (one of ``MultiPointCompliance.point_sources``).
+        period: the control period ``T`` [s] (the observer's sampling period).
+        localizer: a localizer to use (default :func:`shared_localizer` of the source's spec).
+
+    Attributes:
+        source: the source.
+        observer: its :class:`MomentumObserver` (gain ``source.spec.observer_gain``).
+        localizer: its :class:`ContactLocalizer`.
+        estimate: the last tick's :class:`ContactEstimate` (status "no_contact" before the first).
+        statuses: how many ticks gave each status.
+    """
+
+    def __init__(self, source: ContactPointSource, period: float, localizer: ContactLocalizer | None = None) -> None:
+        if not isinstance(source, ContactPointSource):
+            raise InputError(f"source: expected a ContactPointSource, got {type(source).__name__}")
+        self.source = source
+        self.period = V.positive_scalar(period, "period")
+        spec = source.spec
+        self.observer = MomentumObserver(source.robot, spec.observer_gain, period=self.period)
+        if localizer is None:
+            localizer = shared_localizer(source.robot, spec)
+        elif not isinstance(localizer, ContactLocalizer):
+            raise InputError(f"localizer: expected a ContactLocalizer or None, got {type(localizer).__name__}")
+        self.localizer = localizer
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything: the observer's readings, the contact, the counts."""
+        self.observer.reset()
+        self.source.reset()
+        self.estimate = ContactEstimate(ContactStatus.NO_CONTACT, message="no reading yet")
+        self._near: ContactEstimate | None = None
+        self.statuses: Counter[str] = Counter()
+
+    @property
+    def residual(self) -> np.ndarray:
+        """The observer's estimate of the external joint torque [N m] (a copy)."""
+        return self.observer.residual
+
+    def tick(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> ContactEstimate:
+        """One tick: observe, locate, hand the estimate to the source; the estimate.
+
+        Args:
+            q: measured joint angles [rad] (nv).
+            v: measured joint velocities [rad/s] (nv).
+            tau: the joint torque that acted over the tick that ends now [N m] (nv): the measured
+                joint torque, or the command held over it, gravity included where the arm's
+                motors supplied it.
+
+        A non-finite reading gives a "fault" estimate (the source counts it towards release); it
+        never raises for one.
+        """
+        r = self.observer.update(q, v, tau)
+        if self.observer.fault is not None and not self.observer.started:
+            est = ContactEstimate(ContactStatus.FAULT, message=self.observer.fault)
+        else:
+            est = self.localizer.locate(q, r, near=self._near)
+        if est.located:
+            self._near = est
+        elif est.status is ContactStatus.NO_CONTACT:
+            self._near = None
+        self.estimate = est
+        self.statuses[est.status.value] += 1
+        self.source.observe(est)
+        return est
+
+    def __repr__(self) -> str:
+        return f"ContactSensor({self.source!r}, {self.observer!r})"
+
+
+def contact_sensors(mp: Any, period: float | None) -> list[ContactSensor]:
+    """A sensor for each :class:`ContactPointSource` of ``mp`` (a MultiPointCompliance); none without.
+
+    Raises:
+        InputError: ``mp`` has a contact source and ``period`` is None (the observer needs a sampled loop).
+    """
+    sources = [s for s in getattr(mp, "point_sources", ()) if isinstance(s, ContactPointSource)]
+    if not sources:
+        return []
+    if period is None:
+        raise InputError(
+            "period: expected a control period [s] with ContactPoints among the points (the momentum "
+            "observer runs once per tick of a sampled loop), got None"
+        )
+    return [ContactSensor(s, period) for s in sources]
+
+
+def require_tank(config: Any) -> None:
+    """Check that a controller with contact points pays their gain changes from an energy tank.
+
+    Raises:
+        InputError: ``config.gains`` is not "measured" (the point is placed at the measured
+            configuration) or ``config.energy_tank`` is None.
+    """
+    if config.gains != "measured":
+        raise InputError(
+            "gains: expected 'measured' with ContactPoints among the points (the located point's gains are "
+            f"solved at the measured configuration, paid by the energy tank), got {config.gains!r}"
+        )
+    if config.energy_tank is None:
+        raise InputError(
+            "energy_tank: expected an energy tank with ContactPoints among the points (the point's gains "
+            "change only through the tank, so the loop stays passive as it appears, moves and goes), got None"
+        )
