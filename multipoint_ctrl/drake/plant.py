@@ -31,6 +31,10 @@ from ..kinematics.robot_model import RobotModel
 from ..notices import notify
 from .models import DRAKE_MODELS_PACKAGE
 
+#: Drake's URDF extensions (``<drake:rotor_inertia>``, ``<drake:gear_ratio>``, ...) are read by their
+#: prefix: the edited text must write them as ``drake:``, not as ElementTree's ``ns0:``.
+ET.register_namespace("drake", "http://drake.mit.edu")
+
 __all__ = [
     "add_arm_plant",
     "urdf_for_drake",

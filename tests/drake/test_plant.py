@@ -238,3 +238,19 @@ def test_a_relative_mesh_path_becomes_a_file_uri_drake_loads(tmp_path):
     assert (tmp_path / "meshes" / "link.stl").resolve().as_uri() in edited
     plant = scene_plant(arm)
     assert plant.num_bodies() > arm.nv
+
+
+def test_the_iiwas_reflected_rotor_inertia_reaches_drake_as_pinocchios_armature():
+    # the URDF's <drake:rotor_inertia> and <drake:gear_ratio> must survive the edit (their namespace
+    # prefix too): Drake's M(q) and Pinocchio's (armature included) are then the same matrix
+    robot = mpc.robots.load("iiwa14")
+    plant = MultibodyPlant(0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        add_arm_plant(plant, robot, visuals=False)
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    q = np.array(robots.ARMS["iiwa14"].q_home) + 0.2
+    plant.SetPositions(ctx, q)
+    assert np.max(robot.model.armature) > 1.0  # 0.0001321 kg m^2 x 160^2 on joints 1-4
+    np.testing.assert_allclose(plant.CalcMassMatrix(ctx), robot.mass_matrix(q), atol=1e-9)
