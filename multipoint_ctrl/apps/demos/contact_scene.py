@@ -8,6 +8,9 @@ contact, friction 0.5, the arm's self-collisions filtered out) is driven by the
 :class:`~multipoint_ctrl.drake.controller.MultiPointComplianceController` at 1 kHz (zero-order hold,
 gains at the measured ``q``, an energy tank), with two sets of points:
 
+The arms (:data:`CONTACT_ARMS`): the Panda, and Drake's KUKA iiwa 14 with primitive collision
+geometry of our own (``urdf/iiwa14_cylinder_collision.urdf``: a cylinder and a sphere per link).
+
 * ``multi-point``: the end-point (translation, ``END_COMPLIANCE``) and
   :class:`~multipoint_ctrl.kinematics.contact_points.ContactPoints` (normal ``NORMAL_COMPLIANCE``,
   tangents ``TANGENT_COMPLIANCE``): the controller's momentum observer and localizer run on the
@@ -15,7 +18,9 @@ gains at the measured ``q``, an energy tank), with two sets of points:
 * ``end-point only``: the end-point alone (Salisbury's active stiffness), the baseline.
 
 The desired state moves (over ``RAMP`` s, then held) so that the chosen point would go ``PUSH``
-along its outward normal, into the plate, while the end-point's desired position stays. The
+along its outward normal, into the plate, while the end-point's desired position stays (where that
+takes a joint more than ``MAX_DQ``, the point's rows and the end-point's being near singular, the
+point alone is moved, and the end-point's desired position with it: ``set_point_end_fixed``). The
 measured joint torque is what the controller applied plus white Gaussian noise of
 ``SENSOR_NOISE`` per tick (Drake's ``RandomSource``), the level of a real arm's joint torque
 sensors (an assumption, see docs/contact.md).
@@ -67,7 +72,6 @@ T = 1e-3
 GAP = 0.005  #: [m] the plate's face beyond the chosen point at the start
 PUSH = 0.025  #: [m] how far the desired state would take the point along its normal
 RAMP = 0.1  #: [s] the desired state's move
-HOLD = 0.3  #: [s] then held
 TAIL = 100  #: ticks at the end over which the normal forces are averaged
 SENSOR_NOISE = 0.3  #: [N m] white noise per tick on the measured joint torque
 OBSERVER_GAIN = 250.0  #: [1/s]
@@ -79,8 +83,6 @@ TANGENT_COMPLIANCE = 0.0005  #: [m/N] and across it
 #: body: the distance between them cannot change, the problem is singular (rank 5 of 6 rows), and
 #: the weights say which compliance is met. With 10, the contact's is met to 1 %.
 CONTACT_WEIGHT = 10.0
-NULL_COMPLIANCE = 0.01  #: [rad/(N m)] the self-motion's
-DAMPING = (10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0)  #: [N m s/rad] B_j's diagonal
 TANK = 2.0  #: [J] the energy tank's capacity
 MAX_DQ = 0.25  #: [rad] the desired state's largest move
 CONTROLLERS = ("multi-point", "end-point only")
@@ -88,13 +90,22 @@ CONTROLLERS = ("multi-point", "end-point only")
 
 @dataclass(frozen=True)
 class ContactArm:
-    """An arm of the scene: how to load it with its collision geometry, and its links 3..7."""
+    """An arm of the scene: how to load it with its collision geometry, its links 3..7 and its gains.
+
+    ``null_compliance`` [rad/(N m)] (the self-motion's), ``damping`` [N m s/rad] (``B_j``'s
+    diagonal) and ``hold`` [s] (how long the desired state is held after its move) suit the arm's
+    inertia: the iiwa's reflected rotor inertia (3.4 kg m^2 on joints 1-4) asks for stiffer, more
+    damped joints and a longer hold than the Panda's.
+    """
 
     name: str
     collision_urdf: Path
     end_frame: str
     links: tuple[str, ...]
     q_home: tuple[float, ...]
+    null_compliance: float
+    damping: tuple[float, ...]
+    hold: float
 
     def load(self) -> RobotModel:
         """The arm from its collision URDF (the geometry Drake's contact and the localizer see)."""
@@ -111,6 +122,20 @@ CONTACT_ARMS: dict[str, ContactArm] = {
         "panda_hand_tcp",
         tuple(f"panda_link{k}" for k in range(3, 8)),
         robots.ARMS["panda"].q_home,
+        0.01,
+        (10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0),
+        0.3,
+    ),
+    # Drake's iiwa 14 with cylinders and spheres of our own as collision geometry (the bundled URDF has none)
+    "iiwa14": ContactArm(
+        "iiwa14",
+        robots.urdf_dir() / "iiwa14_cylinder_collision.urdf",
+        "iiwa_link_ee",
+        tuple(f"iiwa_link_{k}" for k in range(3, 8)),
+        robots.ARMS["iiwa14"].q_home,
+        0.002,
+        (60.0, 60.0, 60.0, 60.0, 20.0, 20.0, 10.0),
+        0.5,
     ),
 }
 
@@ -136,7 +161,7 @@ class ContactSceneConfig:
 
     trials: int = 60
     seed: int = 1
-    arms: tuple[str, ...] = ("panda",)
+    arms: tuple[str, ...] = ("panda", "iiwa14")
     sensor_noise: float = SENSOR_NOISE
     baseline: bool = True
 
@@ -185,12 +210,14 @@ def _points(arm: ContactArm, controller: str, robot: RobotModel) -> MultiPointCo
                 collision_urdf=str(arm.collision_urdf),
             )
         )
-    return MultiPointCompliance(robot, points, null_compliance=NULL_COMPLIANCE)
+    return MultiPointCompliance(robot, points, null_compliance=arm.null_compliance)
 
 
-def controller_config() -> ControllerConfig:
+def controller_config(arm: ContactArm) -> ControllerConfig:
     """The controllers' options: 1 kHz, gains at the measured q, an energy tank, gravity compensated."""
-    return ControllerConfig(gains="measured", damping=DAMPING, period=T, energy_tank=TANK, gravity_compensation=True)
+    return ControllerConfig(
+        gains="measured", damping=arm.damping, period=T, energy_tank=TANK, gravity_compensation=True
+    )
 
 
 def _press(
@@ -208,7 +235,7 @@ def _press(
 
     return press_into_plate(
         _points(arm, controller, robot),
-        controller_config(),
+        controller_config(arm),
         arm.end_frame,
         q0,
         dq,
@@ -218,10 +245,15 @@ def _press(
         seed=seed,
         normal_compliance=NORMAL_COMPLIANCE,
         ramp=RAMP,
-        hold=HOLD,
+        hold=arm.hold,
         tail=TAIL,
         gap=GAP,
     )
+
+
+def _bounded(dq: np.ndarray) -> np.ndarray:
+    """``dq`` scaled down to at most :data:`MAX_DQ` on any joint."""
+    return dq * min(1.0, MAX_DQ / float(np.max(np.abs(dq))))
 
 
 def run_trial(
@@ -241,10 +273,20 @@ def run_trial(
     robot.update(q0)
     _, p_e = robot.frame_pose(robot.frame_id(arm.end_frame))
     J_E = robot.point_jacobian(robot.frame_id(arm.end_frame), p_e)[:3]
-    # the point along its normal into the plate, the end-point's desired position unchanged
-    dq = np.linalg.pinv(np.vstack([J_P, J_E])) @ np.concatenate([PUSH * n_W, np.zeros(3)])
-    dq *= min(1.0, MAX_DQ / float(np.max(np.abs(dq))))
-    row: dict[str, Any] = {"link": link, "kept": False}
+    # the point along its normal into the plate, the end-point's desired position unchanged; where
+    # that takes more than MAX_DQ (the two points' rows near singular), the point alone
+    dq = _bounded(np.linalg.pinv(np.vstack([J_P, J_E])) @ np.concatenate([PUSH * n_W, np.zeros(3)]))
+    end_fixed = float(n_W @ J_P @ dq) >= 0.8 * PUSH
+    if not end_fixed:
+        dq = _bounded(np.linalg.pinv(J_P) @ (PUSH * n_W))
+    # how far the desired state takes the point along its normal, and the end-point (linearised)
+    row: dict[str, Any] = {
+        "link": link,
+        "kept": False,
+        "set_point_push_m": round(float(n_W @ J_P @ dq), 4),
+        "set_point_end_move_m": round(float(np.linalg.norm(J_E @ dq)), 4),
+        "set_point_end_fixed": end_fixed,
+    }
     multi = _press(arm, robot, "multi-point", q0, dq, p_W, n_W, config, seed)
     if multi["overlap"]:
         row["why"] = "the plate overlaps the arm at the start"
@@ -353,7 +395,14 @@ def _settings(config: ContactSceneConfig) -> dict[str, Any]:
         "normal_compliance_m_per_N": NORMAL_COMPLIANCE,
         "tangent_compliance_m_per_N": TANGENT_COMPLIANCE,
         "contact_weight": CONTACT_WEIGHT,
-        "null_compliance": NULL_COMPLIANCE,
+        "arms_settings": {
+            a: {
+                "null_compliance": contact_arm(a).null_compliance,
+                "damping": contact_arm(a).damping,
+                "hold_s": contact_arm(a).hold,
+            }
+            for a in config.arms
+        },
         "tank_J": TANK,
         "contact_model": "Drake point contact, discrete plant (1 ms), friction 0.5, self-collisions filtered",
     }
