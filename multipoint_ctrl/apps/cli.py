@@ -89,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
 DEMOS = {
     "panda": "the Panda beside a pipe: hand disturbance, multi-point (fixed and obstacle-driven elbow) vs "
     "active stiffness; clearance figure, summary JSON, Meshcat HTML",
+    "contact": "an arm presses a link into a plate in Drake: the contact located from the joint torques, a "
+    "compliance point put there; errors against Drake's contact results, force against compliance, JSON and report",
     "obstacle-scene": "the paper's planar scene with real boxes: fixed vs obstacle-driven virtual points vs "
     "active stiffness; clearance and response figures, summary",
 }
@@ -111,6 +113,9 @@ def _add_demo_parser(sub: Any) -> None:
         "obstacle-scene: run this profile only (default: both)",
     )
     p.add_argument("--no-animation", action="store_true", help="skip the Meshcat HTML animation")
+    p.add_argument("--trials", type=int, default=None, help="contact: random contacts per arm (default 60)")
+    p.add_argument("--seed", type=int, default=1, help="contact: the random seed (default 1)")
+    p.add_argument("--arms", default=None, help="contact: comma-separated arms among panda, iiwa14 (default: both)")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -130,6 +135,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             animation=not args.no_animation,
             command=args.command_line,
         )
+    elif args.name == "contact":
+        from .demos.contact_scene import ContactSceneConfig, contact_scene
+
+        options: dict[str, Any] = {"seed": args.seed}
+        if args.trials is not None:
+            options["trials"] = args.trials
+        if args.arms is not None:
+            options["arms"] = tuple(a.strip() for a in args.arms.split(",") if a.strip())
+        say("contact: pressing links into a plate in Drake ...")
+        paths = contact_scene(args.out, ContactSceneConfig(**options), command=args.command_line)
     else:
         from .demos.obstacle_scene import ObstacleSceneConfig, obstacle_scene
 
@@ -139,6 +154,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"\ndone in {time.perf_counter() - t0:.1f} s; wrote:")
     for key, path in paths.items():
         print(f"  {key:<18} {path}")
+    if args.name == "contact":
+        for arm, data in results["arms"].items():
+            sm = data["summary"]
+            print(
+                f"{arm}: located {sm['located']} of {sm['kept']} kept; error median {sm['error_median_m']} m, "
+                f"p90 {sm['error_p90_m']} m; delay p90 {sm['delay_p90_ms']} ms; force within 15 % "
+                f"{sm['force_within_15pct']} of {sm['force_scored']}"
+            )
     if args.name == "panda":
         print(
             "minimum clearance to the pipe [mm]: "

@@ -408,11 +408,40 @@ def _settings(config: ContactSceneConfig) -> dict[str, Any]:
     }
 
 
-def contact_scene(out_dir: str | Path, config: ContactSceneConfig | None = None, command: str = "") -> dict[str, Path]:
-    """Run the scene and write ``contact.json`` and ``report.html`` into ``out_dir``; their paths."""
-    result = run_contact_scene(config)
+def _plain(value: Any) -> Any:
+    """``value`` with numpy arrays and scalars as lists and floats (for JSON)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def contact_scene(out_dir: str | Path, config: ContactSceneConfig | None = None, command: str = "") -> dict[str, Any]:
+    """Run the scene and write ``contact.json``, two figures and ``report.html`` into ``out_dir``.
+
+    Returns:
+        ``{what: path}`` of the files written, and ``"results"``: the result itself.
+    """
+    from ..output import staged_output
+    from ..report.contact import contact_figures, contact_report
+
+    result = _plain(run_contact_scene(config))
+    with staged_output(out_dir, command) as stage:
+        path = stage / "contact.json"
+        path.write_text(json.dumps({"command": command, **result}, indent=1) + "\n")
+        figures = contact_figures(stage, result)
+        contact_report(stage, result, {"json": path, **figures}, command)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "contact.json"
-    path.write_text(json.dumps({"command": command, **result}, indent=1) + "\n")
-    return {"json": path}
+    return {
+        "json": out / "contact.json",
+        **{k: out / p.name for k, p in figures.items()},
+        "report": out / "report.html",
+        "results": result,
+    }

@@ -1,0 +1,69 @@
+"""The contact scene: an arm presses a link into a plate in Drake, the controller locates the contact.
+
+A small fixed-seed run of the closed loop (Drake's contact, the controller's observer and localizer
+on a noisy measured torque) scored against Drake's ContactResults, and ``demo contact`` from the
+command line. The full run (60 contacts per arm) is the demo's default, quoted in docs/contact.md.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from multipoint_ctrl.apps import cli
+from multipoint_ctrl.apps.demos.contact_scene import ContactSceneConfig, run_contact_scene
+from multipoint_ctrl.errors import InputError
+
+#: The median localization error [m] of the located contacts of ``ContactSceneConfig(trials=8,
+#: seed=1, arms=("panda",), baseline=False)``, recorded when the scene was made
+#: (``run_contact_scene(...)["arms"]["panda"]["summary"]["error_median_m"]``).
+RECORDED_ERROR_MEDIAN = 0.0077
+#: How many of those 8 contacts were located then.
+RECORDED_LOCATED = 3
+
+
+@pytest.fixture(scope="module")
+def small_run():
+    return run_contact_scene(ContactSceneConfig(trials=8, seed=1, arms=("panda",), baseline=False))
+
+
+def test_the_localization_error_has_not_grown_by_half(small_run):
+    summary = small_run["arms"]["panda"]["summary"]
+    assert summary["located"] >= RECORDED_LOCATED - 1
+    assert summary["error_median_m"] <= 1.5 * RECORDED_ERROR_MEDIAN
+
+
+def test_located_contacts_are_where_drake_says_and_the_point_stands(small_run):
+    rows = [r for r in small_run["arms"]["panda"]["rows"] if r["kept"]]
+    located = [r for r in rows if r["status"] == "located"]
+    assert located
+    for r in located:
+        assert r["located_link"] == r["link"]
+        assert r["error_m"] == pytest.approx(np.linalg.norm(np.subtract(r["p_located_W"], r["p_true_W"])), abs=2e-4)
+        assert r["error_m"] < 0.05
+        assert r["point_state"] == "contact" and r["force_ratio"] is not None
+    # where the link has fewer than 5 joints before it the estimate says so, and no point is placed
+    for r in rows:
+        if r["link"] in ("panda_link3", "panda_link4"):
+            assert r["status"] == "unobservable" and r["point_state"] == "free"
+
+
+def test_config_is_validated():
+    with pytest.raises(InputError, match="arms"):
+        ContactSceneConfig(arms=("ur5",))
+    with pytest.raises(InputError, match="trials"):
+        ContactSceneConfig(trials=0)
+
+
+def test_cli_demo_contact_writes_json_and_report(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main(["demo", "contact", "--out", str(out), "--trials", "2", "--arms", "panda"]) == 0
+    assert "panda: located" in capsys.readouterr().out
+    data = json.loads((out / "contact.json").read_text())
+    summary = data["arms"]["panda"]["summary"]
+    assert summary["trials"] == 2 and set(summary) >= {"error_median_m", "delay_p90_ms", "force_within_15pct"}
+    html = (out / "report.html").read_text()
+    assert "compliance at a measured contact" in html and "unobservable" in html
+    assert (out / "contact_errors.png").is_file() and (out / "contact_forces.png").is_file()
