@@ -220,3 +220,41 @@ def quick_reproduce(tmp_path_factory) -> dict:
     listed = stdout.split("wrote:", 1)[1].splitlines()
     paths = {key: Path(path) for key, path in (line.split(None, 1) for line in listed if line.strip())}
     return {"out": out, "paths": paths, "stdout": stdout}
+
+
+@pytest.fixture(scope="session")
+def collision_panda() -> mpc.RobotModel:
+    """The Panda loaded from example-robot-data's ``panda_collision.urdf`` (what the localizer samples)."""
+    from multipoint_ctrl.kinematics import robots
+
+    path = robots.urdf_path("panda").with_name("panda_collision.urdf")
+    return mpc.RobotModel.from_urdf(
+        path, [robots.example_robot_data_root()], name="panda", joints=robots.ARMS["panda"].joints
+    )
+
+
+@pytest.fixture(scope="session")
+def pressed_link6():
+    """``press(mp, q) -> (link, p_W, n_W, tau_ext)``: a sample of the Panda's link 6 that ``mp``'s contact
+    localizer places from the joint torque ``J_P^T f`` of a 20 N push along the inward normal alone."""
+
+    def press(mp: mpc.MultiPointCompliance, q: np.ndarray) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+        from multipoint_ctrl.kinematics.contact_sensing import shared_localizer
+
+        source = mp.point_sources[0]
+        loc = shared_localizer(source.robot, source.spec)
+        robot = mp.robot
+        p_all = loc.world_points(q)
+        link = "panda_link6"
+        robot.update(q)
+        fid = robot.frame_id(link)
+        X = robot.data.oMi[robot.model.frames[fid].parentJoint]
+        for k in np.flatnonzero(loc.link_of == loc.links.index(link))[::37]:
+            n_W = X.rotation @ loc.normals_J[k]
+            tau = robot.point_jacobian(fid, p_all[k])[:3].T @ (-20.0 * n_W)
+            est = loc.locate(q, tau)
+            if est.located and np.linalg.norm(est.p_W - p_all[k]) < 0.01:
+                return link, p_all[k], n_W, tau
+        raise AssertionError("no sample of panda_link6 is located from its own torque")
+
+    return press

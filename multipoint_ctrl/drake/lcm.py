@@ -433,7 +433,10 @@ def lcm_controller_diagram(
     last status is ``expire_sec`` old (:class:`PandaCommandGate`). The sampled-loop check includes
     the driver's filter and transport delay (a :class:`~multipoint_ctrl.errors.SampledLoopWarning`
     where they make the loop diverge). Run it with :class:`PandaLcmNode` (one tick per status, as on the
-    robot) or in a Simulator with an ``LcmInterfaceSystem`` on ``lcm``.
+    robot) or in a Simulator with an ``LcmInterfaceSystem`` on ``lcm``. Where ``mp`` holds
+    :class:`~multipoint_ctrl.kinematics.contact_points.ContactPoints`, the status's measured joint
+    torque (``joint_torque``, libfranka's ``tau_J``) feeds the controller's contact observer
+    (``controller`` must then ask for ``gains="measured"`` and an energy tank).
 
     Args:
         mp: the Panda (7 joints, fingers locked: ``robots.load("panda")``) and its compliance points.
@@ -496,6 +499,8 @@ def lcm_controller_diagram(
     builder.Connect(receiver.get_velocity_measured_output_port(), mux.get_input_port(1))
     builder.Connect(mux.get_output_port(0), gate.GetInputPort("measured_state"))
     builder.Connect(gate.GetOutputPort("estimated_state"), ctrl.get_input_port_estimated_state())
+    if ctrl.contact_sensors:  # the contact observer reads the robot's measured joint torque (tau_J)
+        builder.Connect(receiver.get_torque_measured_output_port(), ctrl.get_input_port_measured_torque())
     builder.Connect(ctrl.get_output_port_actuation(), sender.get_torque_input_port())
     builder.Connect(sender.get_output_port(), gate.GetInputPort("lcmt_panda_command"))
     builder.Connect(ctrl.get_output_port_actuation(), gate.GetInputPort("torque_sent"))

@@ -159,7 +159,7 @@ def run_fr3(
             state, period = ctrl.readOnce()
             t_robot += period.to_sec()
             t0 = time.perf_counter()
-            tau = tick(state.q, state.dq, state.tau_J_d)
+            tau = tick(state.q, state.dq, state.tau_J_d, state.tau_J)
             command = franka.Torques(tau.tolist())
             finish = stop["asked"] or (duration is not None and t_robot >= duration)
             if finish:

@@ -24,6 +24,7 @@ from ..control.config import ControllerConfig
 from ..control.tank import EnergyTank
 from ..control.tick import ComplianceLaw, Evaluation, TickMemory
 from ..errors import InputError
+from ..kinematics.contact_sensing import ContactSensor, contact_sensors, require_tank
 from ..kinematics.multipoint import MultiPointCompliance
 
 __all__ = ["FrankaTick", "fr3_config", "PERIOD", "TORQUE_STEP", "MAX_TORQUE_RATE", "TANK_CAPACITY"]
@@ -84,6 +85,10 @@ class FrankaTick:
         q_equilibrium: ``q_c`` [rad] (7,).
         config: the options (:func:`fr3_config`); None is the FR3's defaults.
 
+    Where ``mp`` holds :class:`~multipoint_ctrl.kinematics.contact_points.ContactPoints`, each tick
+    first runs a :class:`~multipoint_ctrl.kinematics.contact_sensing.ContactSensor` on the robot's
+    measured joint torque (``tau_J``; the config must ask for ``gains="measured"`` and a tank).
+
     Raises:
         InputError: not a seven-joint arm, a config that asks for gravity compensation, or what
             :class:`ComplianceLaw` refuses.
@@ -100,19 +105,34 @@ class FrankaTick:
             fr3_config({"gravity_compensation": True})  # raises, with the reason
         self.config = config
         self.law = ComplianceLaw(mp, q_equilibrium, config)
+        #: One sensor per contact source of ``mp`` (empty without).
+        self.contact_sensors: list[ContactSensor] = contact_sensors(mp, config.period)
+        if self.contact_sensors:
+            require_tank(config)
         self.q_c = self.law.q_c
         self.memory: TickMemory = self.law.initial_memory()
         self.max_step = self.law.max_step
         self.last: Evaluation | None = None
 
-    def __call__(self, q: Any, dq: Any, tau_J_d: Any) -> np.ndarray:
+    def __call__(self, q: Any, dq: Any, tau_J_d: Any, tau_J: Any = None) -> np.ndarray:
         """The torque to command [N m] (7,), finite, within the limits of the applied ``tau_J_d``.
 
         Args:
             q: the measured joint positions [rad].
             dq: the measured joint velocities [rad/s].
             tau_J_d: the torque the robot applied last (the robot state's ``tau_J_d``) [N m].
+            tau_J: the measured joint torque (the robot state's ``tau_J``, gravity included) [N m]:
+                what the contact sensors read; None there is ``tau_J_d + g(q)`` (the command and the
+                robot's own gravity torque).
         """
+        if self.contact_sensors:
+            qa, va = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+            if tau_J is None:
+                tau = np.asarray(tau_J_d, dtype=float) + self.law.model.gravity(qa)
+            else:
+                tau = np.asarray(tau_J, dtype=float)
+            for sensor in self.contact_sensors:
+                sensor.tick(qa, va, tau)
         memory = self.memory
         applied = np.asarray(tau_J_d, dtype=float)
         if math.isfinite(sum(applied.tolist())):

@@ -18,7 +18,6 @@ from multipoint_ctrl.drake import MultiPointComplianceController
 from multipoint_ctrl.errors import InputError
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.contact_points import ContactPoints
-from multipoint_ctrl.kinematics.contact_sensing import shared_localizer
 from multipoint_ctrl.kinematics.obstacles import normal_task_frame
 from multipoint_ctrl.kinematics.robot_model import RobotModel
 
@@ -29,10 +28,8 @@ FORCE = 20.0  # [N]
 
 
 @pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.from_urdf(
-        PANDA_COLLISION, [robots.example_robot_data_root()], name="panda", joints=robots.ARMS["panda"].joints
-    )
+def robot(collision_panda) -> RobotModel:
+    return collision_panda
 
 
 def contact_mp(robot: RobotModel, weight: float = 10.0) -> MultiPointCompliance:
@@ -70,24 +67,6 @@ def test_contact_points_need_a_sampled_loop_measured_gains_and_a_tank(robot):
         ctrl.get_input_port_measured_torque()
 
 
-def pressed_point(robot: RobotModel, q: np.ndarray) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
-    """A sample of link 6 that the localizer places from ``J_P^T f`` alone: ``(link, p_W, n_W, tau_ext)``."""
-    mp = contact_mp(robot)
-    loc = shared_localizer(mp.point_sources[0].robot, mp.point_sources[0].spec)
-    p_all = loc.world_points(q)
-    link = "panda_link6"
-    robot.update(q)
-    fid = robot.frame_id(link)
-    for k in np.flatnonzero(loc.link_of == loc.links.index(link))[::37]:
-        X = robot.data.oMi[robot.model.frames[fid].parentJoint]
-        n_W = X.rotation @ loc.normals_J[k]
-        tau = robot.point_jacobian(fid, p_all[k])[:3].T @ (-FORCE * n_W)
-        est = loc.locate(q, tau)
-        if est.located and np.linalg.norm(est.p_W - p_all[k]) < 0.01:
-            return link, p_all[k], n_W, tau
-    raise AssertionError("no sample of panda_link6 is located from its own torque")
-
-
 def run_ticks(ctrl, q, tau_meas, ticks):
     ctx = ctrl.CreateDefaultContext()
     m = q.size
@@ -100,11 +79,11 @@ def run_ticks(ctrl, q, tau_meas, ticks):
     return ctx
 
 
-def test_the_tick_locates_the_contact_and_the_tank_pays_for_the_point(robot):
+def test_the_tick_locates_the_contact_and_the_tank_pays_for_the_point(robot, pressed_link6):
     q_c = robots.PANDA_Q_READY
     q = q_c + np.array([0.05, -0.04, 0.03, 0.05, -0.04, 0.05, 0.02])  # off the set-point: gain changes cost energy
-    link, p_W, n_W, tau_ext = pressed_point(robot, q)
     mp = contact_mp(robot)
+    link, p_W, n_W, tau_ext = pressed_link6(mp, q)
     level0 = 5.0
     ctrl = MultiPointComplianceController(mp, q_c, config(EnergyTank(capacity=50.0, initial=level0)))
     g = robot.gravity(q)
@@ -121,6 +100,7 @@ def test_the_tick_locates_the_contact_and_the_tank_pays_for_the_point(robot):
     K_end, _ = mp.stiffness(q)
     np.testing.assert_allclose(memory.gains, K_end, rtol=1e-9, atol=1e-9)
     # the point's compliance is met at the located point, in its normal frame (eq. 14-16 at q)
+    robot.update(q)
     J_c = robot.point_jacobian(robot.frame_id(link), est.p_W)[:3]
     R_WT = normal_task_frame(est.normal_W, np.array([0.0, 0.0, 1.0]))
     C_pt = R_WT.T @ J_c @ np.linalg.inv(memory.gains) @ J_c.T @ R_WT
@@ -132,11 +112,11 @@ def test_the_tick_locates_the_contact_and_the_tank_pays_for_the_point(robot):
     assert memory.tank_level == pytest.approx(level0 - 0.5 * e @ (K_end - K_c) @ e, rel=1e-9, abs=1e-12)
 
 
-def test_an_empty_tank_keeps_the_point_out_of_the_gains(robot):
+def test_an_empty_tank_keeps_the_point_out_of_the_gains(robot, pressed_link6):
     q_c = robots.PANDA_Q_READY
     q = q_c + np.array([0.05, -0.04, 0.03, 0.05, -0.04, 0.05, 0.02])
-    _, _, _, tau_ext = pressed_point(robot, q)
     mp = contact_mp(robot)
+    _, _, _, tau_ext = pressed_link6(mp, q)
     ctrl = MultiPointComplianceController(mp, q_c, config(EnergyTank(capacity=1.0, initial=0.0)))
     ctx = run_ticks(ctrl, q, robot.gravity(q) - tau_ext, 100)
     src = ctrl.contact_sensors[0].source

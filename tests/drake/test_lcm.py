@@ -7,6 +7,8 @@ message fields against Drake's lcmt_panda_* definitions.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from drake import lcmt_panda_command, lcmt_panda_status
@@ -339,3 +341,21 @@ def test_the_node_has_an_energy_tank_unless_told_otherwise(panda_mp):
     law = law_of(ControllerConfig(damping=2.0))  # the node sets its period and Franka's rate limit
     assert law.period == 1e-3 and np.all(law.torque_rate_limit == FRANKA_TORQUE_RATE_LIMIT)
     assert not law.gravity_compensation
+
+
+def test_contact_points_read_the_status_measured_torque(collision_panda):
+    from multipoint_ctrl.kinematics.contact_points import ContactPoints
+
+    end = mpc.CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
+    mp = mpc.MultiPointCompliance(collision_panda, [end, ContactPoints(links=("panda_link6",))], null_compliance=0.01)
+    lcm = DrakeLcm("memq://")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        diagram = lcm_controller_diagram(
+            mp, PANDA_Q_READY, lcm, controller=ControllerConfig(gains="measured", energy_tank=1.0, period=1e-3)
+        )
+    ctrl = diagram.GetSubsystemByName("multipoint_compliance_controller")
+    receiver = diagram.GetSubsystemByName("panda_status_receiver")
+    port = ctrl.get_input_port_measured_torque()
+    sources = {k: v for k, v in diagram.connection_map().items() if k == (ctrl, port.get_index())}
+    assert sources == {(ctrl, port.get_index()): (receiver, receiver.get_torque_measured_output_port().get_index())}

@@ -92,3 +92,35 @@ def test_the_command_refuses_a_points_file_of_another_robot(tmp_path, capsys):
     )
     assert cli.main(["franka", "--robot-ip", "127.0.0.1", "--points", str(path)]) == 2
     assert "robot: expected 'fr3' for the FR3 node, got 'panda'" in capsys.readouterr().err
+
+
+def test_contact_points_run_in_the_tick_on_the_measured_torque(collision_panda, pressed_link6):
+    from multipoint_ctrl.kinematics.contact_points import ContactPoints
+
+    end = mpc.CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
+    spec = ContactPoints(
+        normal_compliance=0.002,
+        tangent_compliance=0.001,
+        weight=10.0,
+        collision_urdf=str(robots.urdf_path("panda").with_name("panda_collision.urdf")),
+        fade_ticks=20,
+    )
+    mp = mpc.MultiPointCompliance(collision_panda, [end, spec], null_compliance=0.01)
+    q_c = robots.PANDA_Q_READY
+    with pytest.raises(InputError, match="gains: expected 'measured'"):
+        FrankaTick(mp, q_c)  # the FR3's default gains are solved at the desired configuration
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tick = FrankaTick(mp, q_c, fr3_config({"gains": "measured", "energy_tank": 5.0}))
+    q = q_c + 0.03
+    link, p_W, _, tau_ext = pressed_link6(mp, q)
+    g = collision_panda.gravity(q)
+    # at rest against a push: the robot's measured torque tau_J = g(q) - tau_ext; then without tau_J,
+    # the tick takes tau_J_d + g(q): the same reading when tau_J_d is what the motors add to gravity
+    for k in range(120):
+        tick(q, np.zeros(7), -tau_ext, None if k % 2 else g - tau_ext)
+    sensor = tick.contact_sensors[0]
+    np.testing.assert_allclose(sensor.residual, tau_ext, atol=1e-6 * np.abs(tau_ext).max())
+    assert sensor.estimate.located and sensor.estimate.frame == link
+    assert np.linalg.norm(sensor.estimate.p_W - p_W) < 0.01
+    assert sensor.source.state == "contact" and sensor.source.alpha == 1.0

@@ -342,7 +342,8 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
     for link in links:
         mine = [r for r in kept if r["link"] == link]
         by_link[link] = {s: sum(r["status"] == s for r in mine) for s in sorted({r["status"] for r in mine})}
-    with_base = [r for r in kept if "baseline_end_displacement_m" in r]
+    # the end-point's motion where a contact point stood at the end (elsewhere both controllers are the same)
+    with_base = [r for r in kept if "baseline_end_displacement_m" in r and r["point_state"] == "contact"]
     return {
         "trials": len(rows),
         "kept": len(kept),
@@ -357,6 +358,7 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "force_ratio_median": _pct(ratios, 50),
         "force_within_15pct": sum(abs(x - 1.0) <= 0.15 for x in ratios),
         "force_scored": len(ratios),
+        "end_scored": len(with_base),
         "end_displacement_median_m": _pct([r["end_displacement_m"] for r in with_base], 50),
         "baseline_end_displacement_median_m": _pct([r["baseline_end_displacement_m"] for r in with_base], 50),
         "statuses_by_link": by_link,

@@ -20,6 +20,14 @@ A points file describes what ``multipoint-ctrl lcm panda --points FILE`` control
     weight = 1.0                 # a scalar or one per row
     task_frame = "world"         # "world", "local" or a 3 x 3 rotation R_WT (rows of the matrix)
 
+    [contact]                    # optional: a compliance point at a measured contact (ContactPoints)
+    normal_compliance = 0.002    # [m/N] along the surface normal; any field of ContactPoints
+    tangent_compliance = 0.001   # (weight, contact_force, torque_noise, collision_urdf, links, ...)
+
+A ``[contact]`` table runs the momentum observer and the contact localizer in each tick of the node,
+on the robot's measured joint torque; it needs ``gains = "measured"`` and an energy tank in the
+controller's options (the point's gains change only through the tank).
+
 Rows in ``axes`` lists are indices 0..5 into (vx, vy, vz, wx, wy, wz) or the names
 ``x, y, z, rx, ry, rz``. Unknown keys are errors (a typo on a robot is not a default); a misspelt
 controller option names the closest one. The controller's options (``damping``, ``damping_ratio``
@@ -32,7 +40,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -42,13 +50,14 @@ from ...control.config import ControllerConfig
 from ...core.points import AXIS_NAMES, CompliancePoint
 from ...errors import InputError
 from ...kinematics import robots
+from ...kinematics.contact_points import ContactPoints
 from ...kinematics.multipoint import MultiPointCompliance
 
 __all__ = ["PointsFile", "load_points_file", "parse_points"]
 
 #: the controller's options a file may give at its top level (any other goes in its [controller] table)
 _TOP_CONTROLLER_KEYS = ("damping", "damping_ratio", "torque_limit")
-_TOP_KEYS = ("robot", "q_equilibrium", "null_compliance", *_TOP_CONTROLLER_KEYS, "controller", "points")
+_TOP_KEYS = ("robot", "q_equilibrium", "null_compliance", *_TOP_CONTROLLER_KEYS, "controller", "points", "contact")
 #: the period the file's controller options are checked with (the node's 1 kHz loop; energy_tank needs one)
 _CHECK_PERIOD = 1e-3
 _POINT_KEYS = ("name", "frame", "offset", "axes", "compliance", "weight", "task_frame")
@@ -64,6 +73,7 @@ class PointsFile:
         points: the compliance points.
         q_equilibrium: ``q_c`` [rad], or None (the node takes the pose at start).
         null_compliance: the null-space compliance [rad/(N m)], or None (the default).
+        contact: the ``[contact]`` table's :class:`ContactPoints`, or None.
         controller: the controller options the file gives, ``{ControllerConfig field: value}``
             (checked when the file is read).
     """
@@ -74,6 +84,7 @@ class PointsFile:
     q_equilibrium: np.ndarray | None = None
     null_compliance: float | None = None
     controller: dict[str, Any] = field(default_factory=dict)
+    contact: ContactPoints | None = None
 
     def controller_config(self, base: ControllerConfig | None = None) -> ControllerConfig:
         """The file's controller options over ``base`` (default ``ControllerConfig()``; a node passes its own)."""
@@ -92,9 +103,10 @@ class PointsFile:
             name = f"{self.path or 'points file'}: q_equilibrium"
             robot.check_within_limits(self.q_equilibrium, name)
             robot.notice_gravity_beyond_effort(self.q_equilibrium, name)
+        points: list[Any] = [*self.points, *([] if self.contact is None else [self.contact])]
         if self.null_compliance is None:
-            return MultiPointCompliance(robot, list(self.points))
-        return MultiPointCompliance(robot, list(self.points), null_compliance=self.null_compliance)
+            return MultiPointCompliance(robot, points)
+        return MultiPointCompliance(robot, points, null_compliance=self.null_compliance)
 
 
 def _where(source: str, key: str) -> str:
@@ -197,7 +209,26 @@ def parse_points(data: Any, source: str = "points file", path: Path | None = Non
     ControllerConfig.from_mapping(
         controller, base=ControllerConfig(period=_CHECK_PERIOD), source=_where(source, "controller")
     )
-    return PointsFile(path, robot, points, q_c, null, controller)
+    contact = None if "contact" not in data else _contact(data["contact"], _where(source, "contact"))
+    return PointsFile(path, robot, points, q_c, null, controller, contact)
+
+
+def _contact(entry: Any, where: str) -> ContactPoints:
+    """The ``[contact]`` table as :class:`ContactPoints` (its fields by name)."""
+    names = [f.name for f in fields(ContactPoints)]
+    if not isinstance(entry, dict):
+        raise InputError(f"{where}: expected a table of {', '.join(names)}, got {entry!r}")
+    unknown = sorted(set(entry) - set(names))
+    if unknown:
+        raise InputError(f"{where}: expected keys among {', '.join(names)}, got {', '.join(unknown)}")
+    kw = dict(entry)
+    for key in ("reference", "links"):
+        if isinstance(kw.get(key), list):
+            kw[key] = tuple(kw[key])
+    try:
+        return ContactPoints(**kw)
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
 
 
 def load_points_file(path: str | Path) -> PointsFile:

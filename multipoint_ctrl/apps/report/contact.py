@@ -63,7 +63,11 @@ def contact_figures(out: Path, result: Mapping[str, Any]) -> dict[str, Path]:
         measured = [r["normal_force_N"] for r in rows]
         top = max([top, *asked, *measured])
         axes[0].scatter(asked, measured, color=_COLORS[k], label=name, alpha=0.7)
-        with_base = [r for r in data["rows"] if r["kept"] and "baseline_end_displacement_m" in r]
+        with_base = [
+            r
+            for r in data["rows"]
+            if r["kept"] and "baseline_end_displacement_m" in r and r["point_state"] == "contact"
+        ]
         axes[1].scatter(
             [r["baseline_end_displacement_m"] * 1e3 for r in with_base],
             [r["end_displacement_m"] * 1e3 for r in with_base],

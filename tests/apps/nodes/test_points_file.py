@@ -149,3 +149,22 @@ def test_the_controller_options_load_into_a_controller_config():
 def test_controller_options_are_checked_when_the_file_is_read(data, match):
     with pytest.raises(InputError, match=match):
         parse_points({"points": [POINT], **data})
+
+
+def test_a_contact_table_adds_contact_points_to_the_arm():
+    from multipoint_ctrl.kinematics.contact_points import ContactPoints, ContactPointSource
+
+    data = {
+        "robot": "panda",
+        "controller": {"gains": "measured", "energy_tank": 1.0},
+        "points": [{"name": "hand", "frame": "panda_hand", "axes": "translation", "compliance": [0.002] * 3}],
+        "contact": {"normal_compliance": 0.003, "tangent_compliance": 0.001, "links": ["panda_link6"]},
+    }
+    pf = parse_points(data)
+    assert pf.contact == ContactPoints(normal_compliance=0.003, tangent_compliance=0.001, links=("panda_link6",))
+    mp = pf.compliance()
+    assert [type(s) for s in mp.point_sources] == [ContactPointSource]
+    with pytest.raises(InputError, match=r"contact: expected keys among .*normal_compliance.*, got stiffness"):
+        parse_points({**data, "contact": {"stiffness": 100.0}})
+    with pytest.raises(InputError, match="contact: release_force: expected a force below contact_force"):
+        parse_points({**data, "contact": {"release_force": 9.0}})
