@@ -30,6 +30,8 @@ from .robot_model import RobotModel
 
 __all__ = ["MomentumObserver"]
 
+_F64 = np.dtype(np.float64)
+
 
 class MomentumObserver:
     """The generalized-momentum residual ``r`` [N m]: an estimate of the external joint torque.
@@ -85,6 +87,7 @@ class MomentumObserver:
         self.gain = k
         self.gain.setflags(write=False)
         self._zero = np.zeros(n)
+        self._shape = (n,)
         self._r = np.zeros(n)
         self._p0 = np.zeros(n)
         self._integral = np.zeros(n)
@@ -138,10 +141,13 @@ class MomentumObserver:
 
     def _reading(self, value: npt.ArrayLike, name: str) -> np.ndarray | None:
         """``value`` as a float vector of ``nv`` entries; None if non-finite (a fault); ShapeError if misshapen."""
-        arr = V.as_float_array(value, name)
-        if arr.shape != (self.nv,):
-            raise ShapeError(name, f"({self.nv},)", arr.shape)
-        if not math.isfinite(float(arr.sum())):
+        if type(value) is np.ndarray and value.dtype == _F64 and value.shape == self._shape:
+            arr = value  # (the per-tick case: no conversion)
+        else:
+            arr = V.as_float_array(value, name)
+            if arr.shape != self._shape:
+                raise ShapeError(name, f"({self._shape[0]},)", arr.shape)
+        if not math.isfinite(sum(arr.tolist())):
             bad = int(np.count_nonzero(~np.isfinite(arr)))
             self.fault = f"{name}: {bad} NaN or infinite entries; estimate held"
             return None

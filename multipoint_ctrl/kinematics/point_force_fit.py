@@ -24,6 +24,10 @@ __all__ = ["PointForceFit"]
 #: ``G(p)``'s monomials ``m_A m_B`` (``A <= B``) over ``m = (1, p_x, p_y, p_z)``, and its distinct entries.
 _PAIRS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
 _ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+#: ``G``'s 3 x 3 entries as indices into its distinct ones (the order of ``_ENTRIES``).
+_FULL = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+#: ``G``'s cofactors (the order of ``_ENTRIES``), each ``g[a] g[b] - g[c] g[d]``: rows a, b, c, d.
+_COF = np.array([(3, 5, 4, 4), (2, 4, 1, 5), (1, 4, 2, 3), (0, 5, 2, 2), (1, 2, 0, 4), (0, 3, 1, 1)]).T
 
 
 class PointForceFit:
@@ -77,26 +81,24 @@ class PointForceFit:
 
         ``monoT`` (10, N) and ``mT`` (4, N): the monomials of their points; ``nT`` (3, N): their normals.
         """
-        g00, g01, g02, g11, g12, g22 = coef.T @ monoT  # G's distinct entries
-        b0, b1, b2 = h.T @ mT
-        c00, c01, c02 = g11 * g22 - g12 * g12, g02 * g12 - g01 * g22, g01 * g12 - g02 * g11
-        c11, c12, c22 = g00 * g22 - g02 * g02, g01 * g02 - g00 * g12, g00 * g11 - g01 * g01
-        inv_det = 1.0 / (g00 * c00 + g01 * c01 + g02 * c02)
-        f0 = (c00 * b0 + c01 * b1 + c02 * b2) * inv_det  # G^{-1} b
-        f1 = (c01 * b0 + c11 * b1 + c12 * b2) * inv_det
-        f2 = (c02 * b0 + c12 * b1 + c22 * b2) * inv_det
+        # (6, N) and (3, N) arrays throughout: few numpy calls, each over all the samples
+        g = coef.T @ monoT  # G's distinct entries g00, g01, g02, g11, g12, g22
+        b = h.T @ mT
+        c = g[_COF[0]] * g[_COF[1]] - g[_COF[2]] * g[_COF[3]]  # the cofactors c00, c01, c02, c11, c12, c22
+        det = g[0] * c[0]
+        det += g[1] * c[1]
+        det += g[2] * c[2]
+        f = (c[_FULL] * b).sum(axis=1) / det  # G^{-1} b = adj(G) b / det(G)
         # friction cone around the inward normal -n: keep f inside; else project it onto the cone,
         # f = fn (-n) + ft -> fp = c (mu ft / |ft| - n), c = max(fn + mu |ft|, 0) / (1 + mu^2)
-        n0, n1, n2 = nT
-        fn = -(f0 * n0 + f1 * n1 + f2 * n2)
-        t0, t1, t2 = f0 + fn * n0, f1 + fn * n1, f2 + fn * n2
-        tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        fn = -(f * nT).sum(axis=0)
+        t = f + fn * nT
+        tn = np.sqrt((t * t).sum(axis=0))
         mu = self.friction
         inside = tn <= mu * fn
-        c = np.maximum(fn + mu * tn, 0.0) * (1.0 / (1.0 + mu * mu))
-        alpha = np.where(inside, fn, c)
-        beta = np.where(inside, 1.0, c * mu / np.maximum(tn, 1e-300))
-        p0, p1, p2 = beta * t0 - alpha * n0, beta * t1 - alpha * n1, beta * t2 - alpha * n2
-        quad = g00 * p0 * p0 + g11 * p1 * p1 + g22 * p2 * p2 + 2.0 * (g01 * p0 * p1 + g02 * p0 * p2 + g12 * p1 * p2)
-        chi = tau_w - 2.0 * (b0 * p0 + b1 * p1 + b2 * p2) + quad
-        return chi, np.array([p0, p1, p2])
+        cc = np.maximum(fn + mu * tn, 0.0) * (1.0 / (1.0 + mu * mu))
+        alpha = np.where(inside, fn, cc)
+        beta = np.where(inside, 1.0, cc * mu / np.maximum(tn, 1e-300))
+        p = beta * t - alpha * nT
+        chi = tau_w - 2.0 * (b * p).sum(axis=0) + (p * (g[_FULL] * p).sum(axis=1)).sum(axis=0)
+        return chi, p
