@@ -11,7 +11,7 @@ gains at the measured ``q``, an energy tank), with two sets of points:
 The arms (:data:`CONTACT_ARMS`): the Panda, and Drake's KUKA iiwa 14 with primitive collision
 geometry of our own (``urdf/iiwa14_cylinder_collision.urdf``: a cylinder and a sphere per link).
 
-* ``multi-point``: the end-point (translation, ``END_COMPLIANCE``) and
+* ``multi-point``: the end-point (spatial: ``END_COMPLIANCE``, ``END_ROTATION_COMPLIANCE``) and
   :class:`~multipoint_ctrl.kinematics.contact_points.ContactPoints` (normal ``NORMAL_COMPLIANCE``,
   tangents ``TANGENT_COMPLIANCE``): the controller's momentum observer and localizer run on the
   measured joint torque in each tick, and a compliance point appears where the contact is located;
@@ -76,6 +76,11 @@ TAIL = 100  #: ticks at the end over which the normal forces are averaged
 SENSOR_NOISE = 0.3  #: [N m] white noise per tick on the measured joint torque
 OBSERVER_GAIN = 250.0  #: [1/s]
 END_COMPLIANCE = 0.002  #: [m/N] the end-point's translational compliance
+#: [rad/(N m)] and its rotational one. Soft, but not absent: with the end-point's translation alone
+#: the wrist has almost no stiffness (a point on link 6 and an end-point on joint 7's axis hardly
+#: move with joint 6), the damping carries the contact's load while the wrist creeps, and the arm
+#: does not come to rest within the hold.
+END_ROTATION_COMPLIANCE = 0.5
 NORMAL_COMPLIANCE = 0.001  #: [m/N] the contact point's, along the normal
 TANGENT_COMPLIANCE = 0.0005  #: [m/N] and across it
 #: The contact point's weight in eq. (11), against the end-point's 1. A point on the hand's link (or
@@ -196,7 +201,9 @@ def _clear_point(
 
 
 def _points(arm: ContactArm, controller: str, robot: RobotModel) -> MultiPointCompliance:
-    end = CompliancePoint("end", frame=arm.end_frame, axes="translation", compliance=[END_COMPLIANCE] * 3)
+    end = CompliancePoint(
+        "end", frame=arm.end_frame, axes="spatial", compliance=[END_COMPLIANCE] * 3 + [END_ROTATION_COMPLIANCE] * 3
+    )
     points: list[Any] = [end]
     if controller == "multi-point":
         residual_noise = SENSOR_NOISE * np.sqrt(T * OBSERVER_GAIN / (2.0 + T * OBSERVER_GAIN))
@@ -394,6 +401,7 @@ def _settings(config: ContactSceneConfig) -> dict[str, Any]:
             float(config.sensor_noise * np.sqrt(T * OBSERVER_GAIN / (2 + T * OBSERVER_GAIN))), 4
         ),
         "end_compliance_m_per_N": END_COMPLIANCE,
+        "end_rotation_compliance_rad_per_Nm": END_ROTATION_COMPLIANCE,
         "normal_compliance_m_per_N": NORMAL_COMPLIANCE,
         "tangent_compliance_m_per_N": TANGENT_COMPLIANCE,
         "contact_weight": CONTACT_WEIGHT,

@@ -117,7 +117,8 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
         ),
         (
             "compliance",
-            f"end-point {s['end_compliance_m_per_N']:g} m/N (translation); contact point "
+            f"end-point {s['end_compliance_m_per_N']:g} m/N, {s['end_rotation_compliance_rad_per_Nm']:g} rad/(N m); "
+            "contact point "
             f"{s['normal_compliance_m_per_N']:g} m/N normal, {s['tangent_compliance_m_per_N']:g} m/N tangent, "
             f"weight {s['contact_weight']:g}",
         ),
