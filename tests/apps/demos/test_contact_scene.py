@@ -16,17 +16,17 @@ from multipoint_ctrl.apps import cli
 from multipoint_ctrl.apps.demos.contact_scene import ContactSceneConfig, run_contact_scene
 from multipoint_ctrl.errors import InputError
 
-#: The median localization error [m] of the located contacts of ``ContactSceneConfig(trials=8,
+#: The median localization error [m] of the located contacts of ``ContactSceneConfig(trials=16,
 #: seed=1, arms=("panda",), baseline=False)``, recorded when the scene was made
 #: (``run_contact_scene(...)["arms"]["panda"]["summary"]["error_median_m"]``).
-RECORDED_ERROR_MEDIAN = 0.0077
-#: How many of those 8 contacts were located then.
-RECORDED_LOCATED = 3
+RECORDED_ERROR_MEDIAN = 0.0054
+#: How many of those 16 contacts were located then.
+RECORDED_LOCATED = 4
 
 
 @pytest.fixture(scope="module")
 def small_run():
-    return run_contact_scene(ContactSceneConfig(trials=8, seed=1, arms=("panda",), baseline=False))
+    return run_contact_scene(ContactSceneConfig(trials=16, seed=1, arms=("panda",), baseline=False))
 
 
 def test_the_localization_error_has_not_grown_by_half(small_run):
