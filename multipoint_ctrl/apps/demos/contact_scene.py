@@ -164,7 +164,7 @@ class ContactSceneConfig:
         baseline: also run the end-point-only controller in each trial.
     """
 
-    trials: int = 60
+    trials: int = 75
     seed: int = 1
     arms: tuple[str, ...] = ("panda", "iiwa14")
     sensor_noise: float = SENSOR_NOISE

@@ -2,7 +2,7 @@
 
 A small fixed-seed run of the closed loop (Drake's contact, the controller's observer and localizer
 on a noisy measured torque) scored against Drake's ContactResults, and ``demo contact`` from the
-command line. The full run (60 contacts per arm) is the demo's default, quoted in docs/contact.md.
+command line. The full run (75 contacts per arm) is the demo's default, quoted in docs/contact.md.
 """
 
 from __future__ import annotations

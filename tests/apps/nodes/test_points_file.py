@@ -168,3 +168,14 @@ def test_a_contact_table_adds_contact_points_to_the_arm():
         parse_points({**data, "contact": {"stiffness": 100.0}})
     with pytest.raises(InputError, match="contact: release_force: expected a force below contact_force"):
         parse_points({**data, "contact": {"release_force": 9.0}})
+
+
+def test_the_contact_example_builds_a_controller_with_a_contact_sensor():
+    from multipoint_ctrl.drake import MultiPointComplianceController
+    from multipoint_ctrl.drake.lcm import node_controller
+
+    pf = load_points_file(EXAMPLE.with_name("panda_contact_points.toml"))
+    assert pf.contact is not None and pf.contact.weight == 10.0
+    cfg = pf.controller_config(node_controller())
+    ctrl = MultiPointComplianceController(pf.compliance(), PANDA_Q_READY, cfg)
+    assert len(ctrl.contact_sensors) == 1 and ctrl.contact_sensors[0].localizer.size > 1000
