@@ -113,7 +113,7 @@ def _add_demo_parser(sub: Any) -> None:
         "obstacle-scene: run this profile only (default: both)",
     )
     p.add_argument("--no-animation", action="store_true", help="skip the Meshcat HTML animation")
-    p.add_argument("--trials", type=int, default=None, help="contact: random contacts per arm (default 75: some 50 kept)")
+    p.add_argument("--trials", type=int, default=None, help="contact: random contacts per arm (default 75)")
     p.add_argument("--seed", type=int, default=1, help="contact: the random seed (default 1)")
     p.add_argument("--arms", default=None, help="contact: comma-separated arms among panda, iiwa14 (default: both)")
     p.set_defaults(func=_cmd_demo)
