@@ -1,0 +1,69 @@
+"""ContactSensor: observer, localizer and hysteresis in one tick; its refusals and its faults.
+
+The closed loops (the Drake controller, FrankaTick, the scene in Drake) are tested where they live;
+here the sensor alone, fed the readings of an arm held at rest against a push.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from multipoint_ctrl import CompliancePoint, ControllerConfig, MultiPointCompliance
+from multipoint_ctrl.errors import InputError
+from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.kinematics.contact_points import ContactPoints
+from multipoint_ctrl.kinematics.contact_sensing import ContactSensor, contact_sensors, require_tank, shared_localizer
+
+
+@pytest.fixture(scope="module")
+def mp(collision_panda):
+    end = CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
+    spec = ContactPoints(
+        torque_noise=0.1,
+        collision_urdf=str(robots.urdf_path("panda").with_name("panda_collision.urdf")),
+        fade_ticks=10,
+        release_ticks=5,
+    )
+    return MultiPointCompliance(collision_panda, [end, spec], null_compliance=0.01)
+
+
+def test_sensors_need_a_period_and_a_tank(mp):
+    with pytest.raises(InputError, match="period: expected a control period"):
+        contact_sensors(mp, None)
+    assert contact_sensors(MultiPointCompliance(mp.base_robot, list(mp.points)), None) == []
+    with pytest.raises(InputError, match="gains: expected 'measured'"):
+        require_tank(ControllerConfig(period=1e-3, energy_tank=1.0))
+    with pytest.raises(InputError, match="energy_tank: expected an energy tank"):
+        require_tank(ControllerConfig(gains="measured", period=1e-3))
+    require_tank(ControllerConfig(gains="measured", period=1e-3, energy_tank=1.0))
+    with pytest.raises(InputError, match="source: expected a ContactPointSource"):
+        ContactSensor(mp.static, 1e-3)
+
+
+def test_one_localizer_per_arm_and_setting(mp):
+    source = mp.point_sources[0]
+    assert shared_localizer(source.robot, source.spec) is shared_localizer(source.robot, source.spec)
+    other = ContactPoints(torque_noise=0.2, collision_urdf=source.spec.collision_urdf)
+    assert shared_localizer(source.robot, other) is not shared_localizer(source.robot, source.spec)
+
+
+def test_contact_appears_and_goes_and_a_fault_never_raises(mp, pressed_link6):
+    (sensor,) = contact_sensors(mp, 1e-3)
+    q = robots.PANDA_Q_READY + 0.03
+    link, p_W, _, tau_ext = pressed_link6(mp, q)
+    g = mp.robot.gravity(q)
+    v = np.zeros(7)
+    statuses = [sensor.tick(q, v, g - tau_ext).status.value for _ in range(100)]
+    assert statuses[0] == "no_contact"  # the first reading sets p(0)
+    assert sensor.estimate.located and sensor.source.state == "contact" and sensor.source.alpha == 1.0
+    assert sensor.statuses["located"] >= 80
+    for _ in range(30):  # the push is gone: released after release_ticks, faded out after fade_ticks
+        sensor.tick(q, v, g)
+    assert sensor.estimate.status.value == "no_contact" and sensor.source.state == "free"
+    bad = q.copy()
+    bad[2] = np.nan
+    est = sensor.tick(bad, v, g)
+    assert est.status.value == "fault" and sensor.observer.fault_count == 1
+    sensor.reset()
+    assert sensor.statuses == {} and not sensor.observer.started and sensor.source.state == "free"
