@@ -61,6 +61,7 @@ def press_into_plate(
     hold: float = 0.3,
     tail: int = 100,
     gap: float = 0.005,
+    press_force: float = 5.0,
 ) -> dict[str, Any]:
     """One closed-loop run of the controller pressing a link into a plate; what it measured.
 
@@ -78,16 +79,17 @@ def press_into_plate(
         ramp: [s] the desired state's move.
         hold: [s] then held.
         gap: [m] the plate's face beyond ``p_W``.
+        press_force: [N] the true force whose first tick is ``press_force_tick``.
         tail: the last ticks over which the normal forces are averaged.
 
     Returns:
         ``overlap`` (the plate touched the arm at the start: nothing else), ``bodies`` touching at
         the end, ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total force on the arm
         and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (1 N of
-        true force), ``tail_speed_max`` [rad/s], ``tank_J``; with a contact sensor also ``status``,
-        ``located_link``, ``located_at`` and ``appeared_at`` (ticks), ``statuses``, ``point_state``,
-        ``alpha``, ``p_located_W``, and where the point stood over the whole tail
-        ``normal_force_N`` and ``asked_normal_force_N`` (averages).
+        true force), ``press_force_tick`` (``press_force``), ``tail_speed_max`` [rad/s], ``tank_J``;
+        with a contact sensor also ``status``, ``located_link``, ``located_at`` and ``appeared_at``
+        (ticks), ``statuses``, ``point_state``, ``alpha``, ``p_located_W``, and where the point
+        stood over the whole tail ``normal_force_N`` and ``asked_normal_force_N`` (averages).
     """
     robot = mp.base_robot
     T = config.period
@@ -135,7 +137,7 @@ def press_into_plate(
     sim = Simulator(diagram, root)
     sim.Initialize()
     sensor = ctrl.contact_sensors[0] if ctrl.contact_sensors else None
-    first = located_at = appeared_at = None
+    first = pressing = located_at = appeared_at = None
     ticks = int(round((ramp + hold) / T))
     q_d = q0 + dq
     speeds: list[float] = []
@@ -148,6 +150,8 @@ def press_into_plate(
         )
         if first is None and force >= 1.0:
             first = k
+        if pressing is None and force >= press_force:
+            pressing = k
         if sensor is not None and first is not None:
             if located_at is None and sensor.estimate.located:
                 located_at = k
@@ -181,6 +185,7 @@ def press_into_plate(
         "bodies": sorted(bodies),
         "end_displacement_m": float(np.linalg.norm(e - e_d)),
         "first_force_tick": first,
+        "press_force_tick": pressing,
         "tail_speed_max": max(speeds),
         "tank_J": float(ctrl.memory(ctrl.GetMyContextFromRoot(root)).tank_level),
     }

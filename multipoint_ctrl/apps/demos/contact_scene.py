@@ -28,7 +28,8 @@ sensors (an assumption, see docs/contact.md).
 Scored against Drake's ``ContactResults`` at the end (trials where the plate touches the chosen
 link alone): the status of the last estimate per link, the localization error of what was located
 (the force-weighted mean of Drake's contact points), the detection delay (first tick with 1 N of
-true force to the first located estimate), the normal contact force against what the compliance
+true force to the first located estimate; also from the first tick with 5 N, ContactPoints' default
+``contact_force``, counted 0 where it was located before), the normal contact force against what the compliance
 asked at the located point (``n . J_P(q) (q_d - q) / c_n``: the point's displacement the law's
 spring answers; both averaged over the last ``TAIL`` ticks), and the end-point's displacement from
 its desired position, against the end-point-only controller's in the same trial.
@@ -317,6 +318,9 @@ def run_trial(
         row["delay_ms"] = (multi["located_at"] - first) * T * 1e3
     if first is not None and multi["appeared_at"] is not None:
         row["point_delay_ms"] = (multi["appeared_at"] - first) * T * 1e3
+    pressing = multi["press_force_tick"]
+    if pressing is not None and multi["located_at"] is not None:
+        row["delay_5N_ms"] = max(0, multi["located_at"] - pressing) * T * 1e3
     if "p_located_W" in multi:
         row["error_m"] = round(float(np.linalg.norm(multi["p_located_W"] - p_true)), 4)
         row["p_true_W"] = np.round(p_true, 4).tolist()
@@ -344,6 +348,7 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
     located = [r for r in kept if r["status"] == "located"]
     errors = [r["error_m"] for r in located]
     delays = [r["delay_ms"] for r in located if "delay_ms" in r]
+    delays_5 = [r["delay_5N_ms"] for r in located if "delay_5N_ms" in r]
     ratios = [r["force_ratio"] for r in kept if r.get("force_ratio") is not None and r["point_state"] == "contact"]
     by_link: dict[str, dict[str, int]] = {}
     for link in links:
@@ -362,6 +367,8 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "delay_median_ms": _pct(delays, 50),
         "delay_p90_ms": _pct(delays, 90),
         "delay_max_ms": max(delays) if delays else None,
+        "delay_5N_median_ms": _pct(delays_5, 50),
+        "delay_5N_p90_ms": _pct(delays_5, 90),
         "force_ratio_median": _pct(ratios, 50),
         "force_within_15pct": sum(abs(x - 1.0) <= 0.15 for x in ratios),
         "force_scored": len(ratios),

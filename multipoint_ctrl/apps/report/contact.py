@@ -132,6 +132,7 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
         "error p90 [mm]",
         "delay median [ms]",
         "delay p90 [ms]",
+        "delay from 5 N, p90 [ms]",
         "force within 15 % [1]",
         "force ratio median [1]",
         "end moved, multi-point [mm]",
@@ -150,6 +151,7 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
                 _m(sm["error_p90_m"]),
                 _m(sm["delay_median_ms"], 1.0, ".0f"),
                 _m(sm["delay_p90_ms"], 1.0, ".0f"),
+                _m(sm["delay_5N_p90_ms"], 1.0, ".0f"),
                 f"{sm['force_within_15pct']} of {sm['force_scored']}",
                 _m(sm["force_ratio_median"], 1.0, ".3f"),
                 _m(sm["end_displacement_median_m"]),
@@ -165,7 +167,7 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
             headers,
             rows,
             note="Targets: error median <= 20 mm, p90 <= 50 mm; delay <= 20 ms; force within 15 %. Delay: from the "
-            "first tick with 1 N of true contact force to the first located estimate. Force ratio: Drake's normal "
+            "first tick with 1 N (or 5 N) of true contact force to the first located estimate. Force ratio: Drake's normal "
             "force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms.",
         ),
         Table(
