@@ -167,8 +167,8 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
             headers,
             rows,
             note="Targets: error median <= 20 mm, p90 <= 50 mm; delay <= 20 ms; force within 15 %. Delay: from the "
-            "first tick with 1 N (or 5 N) of true contact force to the first located estimate. Force ratio: Drake's normal "
-            "force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms.",
+            "first tick with 1 N (or 5 N) of true contact force to the first located estimate. Force ratio: Drake's "
+            "normal force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms.",
         ),
         Table(
             "links",
