@@ -191,7 +191,7 @@ def _clear_point(
         if k != li:
             X = oMi[truth.link_joint[k]]
             others.append(truth.points_J[truth.of_link(truth.links[k])] @ X.rotation.T + X.translation)
-    # the links before the candidates (links 0-2) count as others too
+    # (links 0-2 are not checked: a plate that ends up touching them leaves the trial out, counted)
     other_pts = np.concatenate(others) if others else np.zeros((0, 3))
     X = oMi[truth.link_joint[li]]
     for i in rng.permutation(truth.of_link(truth.links[li]))[:200]:
@@ -201,20 +201,24 @@ def _clear_point(
     return None
 
 
-def _points(arm: ContactArm, controller: str, robot: RobotModel) -> MultiPointCompliance:
+def _residual_noise(sensor_noise: float) -> float:
+    """The observer's residual noise [N m] for white noise ``sensor_noise`` per tick (floored at 0.01 N m)."""
+    return max(0.01, float(sensor_noise * np.sqrt(T * OBSERVER_GAIN / (2.0 + T * OBSERVER_GAIN))))
+
+
+def _points(arm: ContactArm, controller: str, robot: RobotModel, sensor_noise: float) -> MultiPointCompliance:
     end = CompliancePoint(
         "end", frame=arm.end_frame, axes="spatial", compliance=[END_COMPLIANCE] * 3 + [END_ROTATION_COMPLIANCE] * 3
     )
     points: list[Any] = [end]
     if controller == "multi-point":
-        residual_noise = SENSOR_NOISE * np.sqrt(T * OBSERVER_GAIN / (2.0 + T * OBSERVER_GAIN))
         points.append(
             ContactPoints(
                 normal_compliance=NORMAL_COMPLIANCE,
                 tangent_compliance=TANGENT_COMPLIANCE,
                 weight=CONTACT_WEIGHT,
                 observer_gain=OBSERVER_GAIN,
-                torque_noise=float(residual_noise),
+                torque_noise=_residual_noise(sensor_noise),
                 collision_urdf=str(arm.collision_urdf),
             )
         )
@@ -242,7 +246,7 @@ def _press(
     from ...drake.contact_press import press_into_plate
 
     return press_into_plate(
-        _points(arm, controller, robot),
+        _points(arm, controller, robot, config.sensor_noise),
         controller_config(arm),
         arm.end_frame,
         q0,
