@@ -471,9 +471,12 @@ class MultiPointComplianceController(LeafSystem):
     # ------------------------------------------------------------------ sampled mode
     def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
         q, v, q_d, v_d = self._states(context)
-        if self._contact:
+        gains = None
+        if self._contact:  # the points the sensors place are not in a cache entry's prerequisites: solve here
             self._sense(context, q, v)
-        flags = self._law.tick(q, v, q_d, v_d, self._tick_memory(discrete_state), self._gains(context)).flags
+        else:
+            gains = self._gains(context)
+        flags = self._law.tick(q, v, q_d, v_d, self._tick_memory(discrete_state), gains).flags
         if flags:
             self._note(flags)
 

@@ -128,3 +128,26 @@ def test_an_empty_tank_keeps_the_point_out_of_the_gains(robot, pressed_link6):
     assert 0.5 * e @ memory.gains @ e <= 0.5 * e @ ctrl.K_equilibrium @ e + 1e-12
     assert not np.allclose(memory.gains, K_end)
     assert ctrl.status(ctx)["tank_limited_count"] > 0
+
+
+def test_with_a_desired_state_port_the_point_still_reaches_the_gains(robot, pressed_link6):
+    # the measured gains are then a cache entry of the state alone: a still arm (the same state every
+    # tick) must not keep the gains of the tick before the point appeared
+    q_c = robots.PANDA_Q_READY
+    q = q_c + np.array([0.05, -0.04, 0.03, 0.05, -0.04, 0.05, 0.02])
+    mp = contact_mp(robot)
+    _, _, _, tau_ext = pressed_link6(mp, q)
+    ctrl = MultiPointComplianceController(
+        mp, q_c, config(EnergyTank(capacity=50.0, initial=5.0)), desired_state_port=True
+    )
+    ctx = ctrl.CreateDefaultContext()
+    ctrl.get_input_port_desired_state().FixValue(ctx, np.concatenate([q_c, np.zeros(7)]))
+    ctrl.get_input_port_estimated_state().FixValue(ctx, np.concatenate([q, np.zeros(7)]))
+    ctrl.get_input_port_measured_torque().FixValue(ctx, robot.gravity(q) - tau_ext)
+    state = ctx.get_mutable_discrete_state()
+    for _ in range(150):
+        ctrl.CalcForcedDiscreteVariableUpdate(ctx, state)
+        ctx.SetDiscreteState(state)
+    assert ctrl.contact_sensors[0].source.alpha == 1.0
+    K_end, _ = mp.stiffness(q)
+    np.testing.assert_allclose(ctrl.memory(ctx).gains, K_end, rtol=1e-9, atol=1e-9)
