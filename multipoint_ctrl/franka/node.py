@@ -166,7 +166,7 @@ def run_fr3(
             t_robot += period.to_sec()
             t0 = time.perf_counter()
             ext = external_torque_of(state.tau_ext_hat_filtered) if estimated else None
-            tau = tick(state.q, state.dq, state.tau_J_d, ext)
+            tau = tick(state.q, state.dq, state.tau_J_d, ext, state.tau_J)
             command = franka.Torques(tau.tolist())
             finish = stop["asked"] or (duration is not None and t_robot >= duration)
             if finish:

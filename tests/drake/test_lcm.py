@@ -7,6 +7,8 @@ message fields against Drake's lcmt_panda_* definitions.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from drake import lcmt_panda_command, lcmt_panda_status
@@ -370,3 +372,21 @@ def test_the_node_takes_the_load_option(panda_mp):
     serializer.Deserialize(msg.encode(), value)
     system.get_input_port().FixValue(ctx, value)
     np.testing.assert_array_equal(system.get_output_port().Eval(ctx), -np.array(msg.joint_torque_external))
+
+
+def test_contact_points_read_the_status_measured_torque(collision_panda):
+    from multipoint_ctrl.kinematics.contact_points import ContactPoints
+
+    end = mpc.CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
+    mp = mpc.MultiPointCompliance(collision_panda, [end, ContactPoints(links=("panda_link6",))], null_compliance=0.01)
+    lcm = DrakeLcm("memq://")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        diagram = lcm_controller_diagram(
+            mp, PANDA_Q_READY, lcm, controller=ControllerConfig(gains="measured", energy_tank=1.0, period=1e-3)
+        )
+    ctrl = diagram.GetSubsystemByName("multipoint_compliance_controller")
+    receiver = diagram.GetSubsystemByName("panda_status_receiver")
+    port = ctrl.get_input_port_measured_torque()
+    sources = {k: v for k, v in diagram.connection_map().items() if k == (ctrl, port.get_index())}
+    assert sources == {(ctrl, port.get_index()): (receiver, receiver.get_torque_measured_output_port().get_index())}

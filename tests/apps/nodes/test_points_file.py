@@ -163,3 +163,33 @@ def test_a_points_file_asks_for_no_load_port(tmp_path):
     )
     with pytest.raises(InputError, match="no wrench source"):
         load_points_file(path).controller_config()
+
+
+def test_a_contact_table_adds_contact_points_to_the_arm():
+    from multipoint_ctrl.kinematics.contact_points import ContactPoints, ContactPointSource
+
+    data = {
+        "robot": "panda",
+        "controller": {"gains": "measured", "energy_tank": 1.0},
+        "points": [{"name": "hand", "frame": "panda_hand", "axes": "translation", "compliance": [0.002] * 3}],
+        "contact": {"normal_compliance": 0.003, "tangent_compliance": 0.001, "links": ["panda_link6"]},
+    }
+    pf = parse_points(data)
+    assert pf.contact == ContactPoints(normal_compliance=0.003, tangent_compliance=0.001, links=("panda_link6",))
+    mp = pf.compliance()
+    assert [type(s) for s in mp.point_sources] == [ContactPointSource]
+    with pytest.raises(InputError, match=r"contact: expected keys among .*normal_compliance.*, got stiffness"):
+        parse_points({**data, "contact": {"stiffness": 100.0}})
+    with pytest.raises(InputError, match="contact: release_force: expected a force below contact_force"):
+        parse_points({**data, "contact": {"release_force": 9.0}})
+
+
+def test_the_contact_example_builds_a_controller_with_a_contact_sensor():
+    from multipoint_ctrl.drake import MultiPointComplianceController
+    from multipoint_ctrl.drake.lcm import node_controller
+
+    pf = load_points_file(EXAMPLE.with_name("panda_contact_points.toml"))
+    assert pf.contact is not None and pf.contact.weight == 10.0
+    cfg = pf.controller_config(node_controller())
+    ctrl = MultiPointComplianceController(pf.compliance(), PANDA_Q_READY, cfg)
+    assert len(ctrl.contact_sensors) == 1 and ctrl.contact_sensors[0].localizer.size > 1000
