@@ -17,8 +17,6 @@ validation:
 exclude_docs: |
   *.py
   *.json
-not_in_nav: |
-  contact.md
 
 theme:
   name: material
@@ -87,6 +85,7 @@ nav:
   - Beyond the paper:
       - Obstacles, a spatial arm, continuous gains: beyond.md
       - Compliance under load: load.md
+      - Compliance at a measured contact: contact.md
   - Results: results.md
   - API reference:
       - multipoint_ctrl: reference/index.md

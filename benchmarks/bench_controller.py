@@ -498,7 +498,7 @@ def main(argv=None) -> int:
         ok = bool(value <= limit if at_most else value >= limit)
         targets.append({"target": name, "value": value, "limit": limit, "pass": ok, "info": info})
 
-    # the targets are the paper arm's; the Panda's rows are shown beside them, for information
+    # the targets are the paper arm's; the Panda's rows are shown beside them, for information
     for o, s, short in zip(outputs, sims, ("six-link", "Panda"), strict=False):  # --no-panda: one arm
         r, beside = o["net_ratio_to_JointStiffnessController"], short != "six-link"
         target(

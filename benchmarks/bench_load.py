@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Compliance under a held load: the load-aware controller (``ControllerConfig(load=...)``) against the paper's law.
 
-The paper's six-link arm at ``q_c`` (default gains, ``damping=2``, as in issue 22's table) carries a
+The paper's six-link arm at ``q_c`` (default gains, ``damping=2``) carries a
 held end-point force ``F`` along ``-y`` (0.5, 2, 5, 10, 20 N), applied by Drake's plant:
 
 * ``"port"``: the controller's ``point_wrenches`` input is held at ``F`` while the arm carries

@@ -272,7 +272,51 @@ def load_panda() -> Table:
     return Table(header, body, "bench_load.json", d["command"])
 
 
+def mm(x: float) -> str:
+    """A length in metres, printed in millimetres."""
+    return f"{1000 * x:.1f}"
+
+
+def contact() -> Table:
+    """contact_scene: contacts pressed into the links in Drake, located from the joint torques, scored against Drake."""
+    d = load("contact_scene.json")
+    arms = [d["arms"][a]["summary"] for a in d["settings"]["arms"]]
+
+    def row(label: str, cell: Callable[[dict[str, Any]], str], target: str = "") -> list[str]:
+        return [label, *(cell(s) for s in arms), target]
+
+    body = [
+        row("trials / kept (the plate on the chosen link alone)", lambda s: f"{s['trials']} / {s['kept']}"),
+        row("located (the last estimate)", lambda s: f"{s['located']} ({percent(s['located_share'], 0)})"),
+        row("localization error, median [mm]", lambda s: f"{1000 * s['error_median_m']:.1f}", "≤ 20"),
+        row("localization error, p90 [mm]", lambda s: f"{1000 * s['error_p90_m']:.1f}", "≤ 50"),
+        row(
+            "detection delay from 1 N, median / p90 / max [ms]",
+            lambda s: f"{s['delay_median_ms']:.0f} / {s['delay_p90_ms']:.0f} / {s['delay_max_ms']:.0f}",
+            "≤ 20",
+        ),
+        row(
+            "detection delay from 5 N, median / p90 [ms]",
+            lambda s: f"{s['delay_5N_median_ms']:.0f} / {s['delay_5N_p90_ms']:.0f}",
+            "≤ 20",
+        ),
+        row(
+            "normal force within 15 % of the compliance's (trials where the point stood)",
+            lambda s: f"{s['force_within_15pct']} of {s['force_scored']} (median ratio {s['force_ratio_median']:.3f})",
+            "within 15 %",
+        ),
+        row(
+            "end-point moved, multi-point / end-point only, median [mm]",
+            lambda s: f"{mm(s['end_displacement_median_m'])} / {mm(s['baseline_end_displacement_median_m'])}",
+        ),
+    ]
+    names = {"panda": "Panda", "iiwa14": "iiwa 14", "fr3": "FR3"}
+    header = ["", *(names.get(a, a) for a in d["settings"]["arms"]), "target"]
+    return Table(header, body, "contact_scene.json", d["command"])
+
+
 TABLES: dict[str, Callable[[], Table]] = {
+    "contact": contact,
     "load": load_paper,
     "load-panda": load_panda,
     "solver": solver,

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import re
 import shlex
+import subprocess
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -205,12 +207,20 @@ def test_every_results_table_names_a_command_that_exists(site):
     )
     assert {s for s, _ in sources} >= {
         "bench_solver.json", "bench_controller.json", "bench_sampling.json", "bench_realtime.json",
-        "bench_franka.json", "bench_sweep.json", "bench_continuity.json", "bench_load.json",
+        "bench_franka.json", "bench_sweep.json", "bench_continuity.json", "bench_load.json", "contact_scene.json",
     }  # fmt: skip
     for source, command in sources:
         assert (RESULTS / source).is_file(), source
-        script = next(w for w in shlex.split(command) if w.endswith(".py"))
-        assert (ROOT / script).is_file(), command
+        words = shlex.split(command)
+        script = next((w for w in words if w.endswith(".py")), None)
+        if script is not None:
+            assert (ROOT / script).is_file(), command
+        else:  # the CLI's: its subcommand exists (its --help exits 0)
+            assert words[0] == "multipoint-ctrl", command
+            subcommand = [w for w in words[1:] if not w.startswith("-")][:2]
+            cli = [sys.executable, "-m", "multipoint_ctrl.apps.cli", *subcommand, "--help"]
+            out = subprocess.run(cli, capture_output=True, text=True)
+            assert out.returncode == 0, (command, out.stderr[-2000:])
 
 
 def load(name: str) -> dict:
@@ -289,3 +299,14 @@ def test_load_tables_are_the_json(site):
     for r in d["panda"]:
         label = ('load="port"' if r["corrected"] else "paper's law") + f", {r['load_N']:g} N"
         assert value(hand[label][0]) == pytest.approx(r["tangent_compliance_z_m_per_N"], abs=5e-7)
+
+
+def test_contact_table_is_the_json(site):
+    rows = table_with(parse(site / "contact.html"), "localization error, median [mm]")
+    d = load("contact_scene.json")
+    for k, arm in enumerate(d["settings"]["arms"]):
+        s = d["arms"][arm]["summary"]
+        assert value(rows["localization error, median [mm]"][k]) == pytest.approx(1000 * s["error_median_m"], abs=0.05)
+        assert value(rows["localization error, p90 [mm]"][k]) == pytest.approx(1000 * s["error_p90_m"], abs=0.05)
+        delay = rows["detection delay from 1 N, median / p90 / max [ms]"][k]
+        assert value(delay) == pytest.approx(s["delay_median_ms"], abs=0.5)

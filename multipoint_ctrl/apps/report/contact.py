@@ -20,7 +20,7 @@ from .page import Figure, Report, Table, render_report  # noqa: E402
 
 __all__ = ["contact_figures", "contact_report", "TARGETS"]
 
-#: The issue's figures: localization error median and p90 [m], detection delay [ms], force within [1].
+#: The targets: localization error median and p90 [m], detection delay [ms], force within [1].
 TARGETS = {"error_median_m": 0.02, "error_p90_m": 0.05, "delay_ms": 20.0, "force_tolerance": 0.15}
 
 _COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e")
