@@ -61,6 +61,12 @@ __all__ = [
     "point_wrenches_from_torque",
     "PATH_STEP",
     "MAX_PATH_STEPS",
+    "Branch",
+    "follow_branch",
+    "held_setpoint_branch",
+    "tangent_compliance",
+    "corrected_setpoint_branch",
+    "fold_of",
 ]
 
 #: The smallest eigenvalue :func:`solve_loaded` lets the symmetric part of ``K_j`` have, as a
@@ -335,3 +341,183 @@ def point_wrenches_from_torque(mp: MultiPointCompliance, q: Any, tau_ext: Any, *
         out[6 * k : 6 * k + 3] = R_WT @ w_T[:3]
         out[6 * k + 3 : 6 * k + 6] = R_WT @ w_T[3:]
     return out
+
+
+# ------------------------------------------------------------- the equilibrium of a fixed set-point
+class Branch(NamedTuple):
+    """Points ``(q, lam)`` of a branch of equilibria followed from the unloaded one (:func:`follow_branch`)."""
+
+    q: np.ndarray  #: (n, m) the configurations along the branch [rad]
+    load: np.ndarray  #: (n,) the load's scale ``lam`` at each
+    det_sign: np.ndarray  #: (n,) the sign of ``det(dR/dq)`` at each: it changes where the branch folds
+
+
+def follow_branch(
+    residual: Any,
+    jacobian: Any,
+    q0: Any,
+    *,
+    ds: float = 0.1,
+    load_max: float = 8.0,
+    max_steps: int = 400,
+    tol: float = 1e-12,
+    fall: float = 1.0,
+) -> Branch:
+    """Pseudo-arclength continuation of ``R(q, lam) = 0`` from ``(q0, 0)``, towards growing ``lam``.
+
+    Args:
+        residual: ``R(x)`` (m,) of ``x = [q, lam]`` (m + 1,).
+        jacobian: ``dR/dx`` (m, m + 1) at ``x``.
+        q0: the equilibrium at ``lam = 0`` (m,).
+        ds: the arclength step in ``x``.
+        load_max: stop once ``lam`` exceeds it.
+        max_steps: stop after this many steps.
+        tol: the corrector's step at which it stops.
+        fall: stop once ``lam`` has fallen this far below its largest (past a fold).
+
+    The predictor steps ``ds`` along the tangent (the null vector of ``dR/dx``, its orientation kept
+    from step to step); the corrector solves ``R = 0`` with ``t . (x - x_pred) = 0`` by chord iterations (the last
+    point's Jacobian). Unlike a
+    continuation in ``lam`` itself, this passes a fold (a limit point, where ``dR/dq`` is singular and
+    ``lam`` turns back).
+
+    Raises:
+        InputError: a corrector that does not converge (the residual above ``1e-9``).
+    """
+    x = np.r_[np.asarray(q0, dtype=float), 0.0]
+    Jx = jacobian(x)
+    t = np.linalg.svd(Jx)[2][-1]
+    t *= np.sign(t[-1])
+    qs, lams, signs = [x[:-1]], [0.0], [float(np.sign(np.linalg.det(Jx[:, :-1])))]
+    for _ in range(max_steps):
+        xp = x + ds * t
+        y = xp.copy()
+        # chord iterations: the bordered matrix of the last point, whose residual costs far less than
+        # a Jacobian where that is a finite difference; they contract by about ds times the curvature
+        lu = np.vstack([Jx, t])
+        for _ in range(50):
+            dy = np.linalg.solve(lu, -np.r_[residual(y), t @ (y - xp)])
+            y += dy
+            if np.abs(dy).max() < tol:
+                break
+        if not np.abs(residual(y)).max() < 1e-9:
+            raise InputError(f"the continuation's corrector did not converge at load {y[-1]:.4g}")
+        Jx = jacobian(y)
+        tn = np.linalg.svd(Jx)[2][-1]
+        x, t = y, tn * np.sign(tn @ t)
+        qs.append(x[:-1])
+        lams.append(float(x[-1]))
+        signs.append(float(np.sign(np.linalg.det(Jx[:, :-1]))))
+        if x[-1] > load_max or x[-1] < max(lams) - fall:
+            break
+    return Branch(np.array(qs), np.array(lams), np.array(signs))
+
+
+def held_setpoint_branch(
+    mp: MultiPointCompliance,
+    q_c: Any,
+    K: Any,
+    wrenches: Mapping[str, Any],
+    **kwargs: Any,
+) -> Branch:
+    """The equilibria of ``K (q - q_c) = lam sum_i J_i(q)^T F_i`` for a constant ``K``, from ``q_c`` as ``lam`` grows.
+
+    Args:
+        mp: the arm and its points.
+        q_c: the set-point, the unloaded equilibrium (nq,) [rad].
+        K: the constant joint stiffness (m x m) [N m/rad] (the paper's law: ``mp.stiffness(q_c)``).
+        wrenches: the unit load ``F_i`` (world wrenches, as :func:`geometric_stiffness` takes them).
+        kwargs: :func:`follow_branch`'s options.
+
+    ``dR/dq = K + K_g(q, lam F)`` is the arm's tangent stiffness under the load, so the branch folds
+    where that loses definiteness: the tangent compliance grows without bound as the fold nears, and
+    beyond it no equilibrium near ``q_c`` exists.
+    """
+    q_c = mp.robot.check_q(q_c, "q_c")
+    K = np.asarray(K, dtype=float)
+    W = stacked_wrenches(mp, wrenches)
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        out: np.ndarray = K @ (x[:-1] - q_c) - x[-1] * load_torque(mp, x[:-1], W)
+        return out
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        q, lam = x[:-1], x[-1]
+        return np.column_stack([K + lam * geometric_stiffness(mp, q, W), -load_torque(mp, q, W)])
+
+    return follow_branch(residual, jacobian, q_c, **kwargs)
+
+
+def tangent_compliance(mp: MultiPointCompliance, q: Any, K_t: Any) -> dict[str, np.ndarray]:
+    """``{point: J_p(q) K_t^-1 J_e(q)^T}`` (6 x 6) of each point: its motion under a small extra wrench at each point.
+
+    Args:
+        mp: the arm and its points.
+        q: the configuration (nq,) [rad].
+        K_t: the arm's tangent stiffness there (m x m) [N m/rad] (``K_j + K_g``).
+
+    Returns:
+        ``{(p, e): block}`` flattened as ``{f"{p}/{e}": block}``: point ``p``'s world-aligned twist
+        (``[v; w]``) per unit world wrench at point ``e``.
+    """
+    q = mp.robot.check_q(q)
+    with mp.lock:
+        mp.robot.update(q)
+        Js = {p: np.array(mp.robot.frame_jacobian(mp.static.frame_ids[k])) for k, p in enumerate(mp.point_names)}
+    out = {}
+    for e, Je in Js.items():
+        X = np.linalg.solve(np.asarray(K_t, dtype=float), Je.T)
+        for p, Jp in Js.items():
+            out[f"{p}/{e}"] = Jp @ X
+    return out
+
+
+def corrected_setpoint_branch(mp: MultiPointCompliance, q_c: Any, wrenches: Mapping[str, Any], **kwargs: Any) -> Branch:
+    """The equilibria of ``(K_paper(q) - K_g(q, lam F)) (q - q_c) = lam sum_i J_i(q)^T F_i``, from ``q_c``.
+
+    Args:
+        mp: the arm, its points and their ``C*``.
+        q_c: the set-point, the unloaded equilibrium (nq,) [rad].
+        wrenches: the unit load ``F_i`` (world wrenches, as :func:`geometric_stiffness` takes them).
+        kwargs: :func:`follow_branch`'s options.
+
+    Chen and Kao's correction evaluated at the equilibrium itself, with the set-point kept at ``q_c``
+    (module docstring): the tangent compliance along it is ``C*``, but on the paper arm under a load
+    along ``-y`` the branch folds near 6.5 N and no equilibrium near ``q_c`` exists beyond.
+    ``dR/dx`` is a central difference (``K_paper`` has no analytic derivative here).
+    """
+    q_c = mp.robot.check_q(q_c, "q_c")
+    W = stacked_wrenches(mp, wrenches)
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        q, lam = x[:-1], x[-1]
+        K, reason = mp.stiffness(q)
+        if K is None:
+            raise InputError(f"the branch reaches a configuration without a joint stiffness: {reason}")
+        out: np.ndarray = (K - lam * geometric_stiffness(mp, q, W)) @ (q - q_c) - lam * load_torque(mp, q, W)
+        return out
+
+    def jacobian(x: np.ndarray, h: float = 1e-7) -> np.ndarray:
+        return np.column_stack([(residual(x + h * e) - residual(x - h * e)) / (2 * h) for e in np.eye(x.size)])
+
+    return follow_branch(residual, jacobian, q_c, **kwargs)
+
+
+def fold_of(branch: Branch) -> tuple[float, int] | None:
+    """``(load, k)`` of the branch's first fold, or None: ``k`` the last point before ``det(dR/dq)`` changes sign.
+
+    The load is the vertex of the parabola through the largest load along the branch and its two
+    neighbours (the branch's points are evenly spaced in arclength), so it errs by ``O(ds^3)``.
+    """
+    change = np.flatnonzero(branch.det_sign[1:] != branch.det_sign[:-1])
+    if change.size == 0:
+        return None
+    k = int(change[0])
+    top = int(np.argmax(branch.load[: k + 2]))
+    if 0 < top < branch.load.size - 1:
+        a, b, c = branch.load[top - 1 : top + 2]
+        curv = a - 2 * b + c
+        peak = b - (c - a) ** 2 / (8 * curv) if curv < 0 else b
+    else:
+        peak = float(branch.load[top])
+    return float(peak), k

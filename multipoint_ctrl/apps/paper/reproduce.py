@@ -1,7 +1,8 @@
 """``multipoint-ctrl reproduce``: the paper's experiment end to end, written to a folder.
 
 Every run of :func:`~multipoint_ctrl.apps.paper.experiment.run_paper_experiment`, the statics check,
-the Fig. 2 table, the figures (Fig. 4/5 analogues and the damping sweep), the paper's claims next to
+the Fig. 2 table, the figures (Fig. 4/5 analogues, the damping sweep and the compliance under a held
+load, :mod:`~multipoint_ctrl.apps.paper.held_load`), the paper's claims next to
 the measurements, the summary (JSON and text), an offline Meshcat animation and ``report.html``,
 the page that shows it all. The folder receives the run only once it is complete (see
 :mod:`~multipoint_ctrl.apps.output`).
@@ -23,6 +24,7 @@ from ..runs import write_outputs
 from ..scenarios import PAPER_LINK_THICKNESS, PAPER_OBSTACLE_SIZE, PAPER_Q_C, paper_obstacles
 from .cases import fig2_cases, format_fig2_table
 from .claims import paper_claims
+from .held_load import held_load_statics
 from .experiment import ExperimentConfig, ExperimentResult, ratio_table, run_paper_experiment, statics_check
 from .summaries import claims_text, ratio_text, statics_text, summary_table
 
@@ -147,7 +149,8 @@ def reproduce(
 
     Writes into ``out_dir``: ``report.html`` (the page that shows everything, self-contained),
     ``fig4_fig5_pulse.png``, ``fig4_fig5_step.png`` (multi-point and active stiffness side by side),
-    ``damping_sweep.png``, ``summary.json``, ``summary.txt``, ``fig2_cases.json``, ``runs/*.npz``
+    ``damping_sweep.png``, ``held_load.png`` (compliance under a held load, from the statics),
+    ``summary.json``, ``summary.txt``, ``fig2_cases.json``, ``runs/*.npz``
     (the reference runs), ``animation.html`` (Meshcat) and, last, ``run_complete.json``. Nothing
     reaches ``out_dir`` before the run is complete.
 
@@ -164,7 +167,7 @@ def reproduce(
     Raises:
         InputError: an empty ``out_dir``.
     """
-    from ..report.figures import plot_sweep
+    from ..report.figures import plot_held_load, plot_sweep
     from ..report.page import command_line
     from ..report.pages import paper_report
 
@@ -205,7 +208,15 @@ def reproduce(
             clearance_at_rest=at_rest,
             floor=clearance_floor(),
         )
+        say("compliance under a held load (statics)")
+        held = held_load_statics()
+        paths["held_load"] = plot_held_load(
+            out / "held_load.png",
+            held,
+            title="Under a held end-point load the paper's law softens far beyond C*; the load-aware law keeps C*",
+        )
         summary = result.summary()
+        summary["held_load"] = held
         summary["fig2"] = [c.as_dict() for c in cases]
         summary["obstacles"] = [repr(o) for o in obstacles]
         summary["clearance_at_rest"] = at_rest

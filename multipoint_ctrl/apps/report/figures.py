@@ -5,7 +5,8 @@ axes: stick-figure snapshots with the obstacles (at the moments that matter,
 :func:`snapshot_indices`: rest, the virtual point's peak, the first contact, the end, and the motion
 between), then the end-point's and the virtual end-point's translations [mm] and their rotations
 [deg] against time. ``plot_sweep``: peak displacement towards the obstacles and minimum clearance
-over the damping sweep. ``plot_clearance``: distance to the obstacles against time. Every length is
+over the damping sweep. ``plot_clearance``: distance to the obstacles against time. ``plot_held_load``:
+compliance against a held load, with and without the correction. Every length is
 drawn in mm, every angle in degrees; each figure's title is given by the caller and should state the
 figure's point.
 """
@@ -23,7 +24,16 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_response", "plot_sweep", "plot_clearance", "snapshot_indices", "MM", "DEG", "MOTION_FRACTION"]
+__all__ = [
+    "plot_response",
+    "plot_sweep",
+    "plot_clearance",
+    "plot_held_load",
+    "snapshot_indices",
+    "MM",
+    "DEG",
+    "MOTION_FRACTION",
+]
 
 MM = 1e3  #: metres to millimetres
 DEG = 180.0 / np.pi  #: radians to degrees
@@ -343,3 +353,82 @@ def plot_clearance(path: str | Path, series: Mapping[str, tuple[np.ndarray, np.n
         if title:
             ax.set_title(_wrap(title, 70))
         return _save(fig, path)
+
+
+def plot_held_load(path: str | Path, statics: Mapping[str, Any], *, title: str = "") -> Path:
+    """Compliance against a held load: the paper's law and the load-aware law, statics and closed loop.
+
+    Args:
+        path: the PNG file.
+        statics: :func:`~multipoint_ctrl.apps.paper.held_load.held_load_statics`'s record.
+        title: the figure's point.
+
+    Left: the end-point's tangent compliance along y [m/N] against the load [N], log scale, ``C*``
+    drawn; the fold of the correction with its set-point at ``q_c`` as a vertical line. Right: the
+    virtual point's motion over the end-point's under a small extra force. Lines are the statics,
+    markers the closed-loop runs (a cross on those that had not settled).
+    """
+    paper, aware = statics["paper_law"], statics["load_aware"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.4))
+    a.plot(paper["load_N"], paper["compliance_y"], "-", color=_COLORS[0], label="paper's law, statics")
+    a.plot(aware["load_N"], aware["compliance_y"], "-", color=_COLORS[1], label='load="port", statics')
+    b.plot(
+        paper["load_N"], np.maximum(paper["cross_motion"], 1e-6), "-", color=_COLORS[0], label="paper's law, statics"
+    )
+    b.plot(
+        aware["load_N"], np.maximum(aware["cross_motion"], 1e-6), "-", color=_COLORS[1], label='load="port", statics'
+    )
+    clipped = [x for x, c in zip(aware["load_N"], aware["clipped"], strict=True) if c]
+    if clipped:
+        a.axvspan(min(clipped), max(clipped), color="0.93", label="K clipped to positive definite")
+    for corrected, marker, color, label in (
+        (False, "o", _COLORS[0], "paper's law"),
+        (True, "s", _COLORS[1], 'load="port"'),
+    ):
+        rows = [r for r in statics.get("closed_loop") or [] if r["corrected"] == corrected]
+        if not rows:
+            continue
+        x = [r["load_N"] for r in rows]
+        a.plot(
+            x,
+            [r["tangent_compliance_y_m_per_N"] for r in rows],
+            marker,
+            color=color,
+            mfc="none",
+            label=f"{label}, Drake",
+        )
+        b.plot(
+            x,
+            [max(r["cross_motion_ratio"], 1e-6) for r in rows],
+            marker,
+            color=color,
+            mfc="none",
+            label=f"{label}, Drake",
+        )
+        loose = [r for r in rows if not r["settled"]]
+        if loose:
+            a.plot(
+                [r["load_N"] for r in loose],
+                [r["tangent_compliance_y_m_per_N"] for r in loose],
+                "kx",
+                ms=9,
+                label="not settled in 150 s",
+            )
+    fold = statics["corrected_at_q_c"]["fold_N"]
+    if fold is not None:
+        a.axvline(fold, color="k", ls=":", lw=1.0, label=f"correction at q_c: fold, {fold:.2f} N")
+    a.axhline(statics["c_star_y"], color="k", lw=0.8)
+    a.set_yscale("log")
+    a.set_xlabel("held end-point load along -y [N]")
+    a.set_ylabel("end-point compliance along y [m/N]")
+    a.set_title(f"(a) tangent compliance (C* = {statics['c_star_y']:g} m/N)")
+    a.legend(fontsize=7)
+    b.set_yscale("log")
+    b.set_xlabel("held end-point load along -y [N]")
+    b.set_ylabel("virtual point's motion / end-point's [1]")
+    b.set_title("(b) cross motion under a small extra force (asked 0)")
+    b.legend(fontsize=7)
+    if title:
+        fig.suptitle(_wrap(title, 140), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -20,7 +20,7 @@ from typing import Any
 
 from ...errors import InputError
 
-__all__ = ["Table", "Figure", "Report", "render_report", "versions", "command_line", "DISTRIBUTIONS"]
+__all__ = ["Table", "Figure", "Section", "Report", "render_report", "versions", "command_line", "DISTRIBUTIONS"]
 
 #: the distributions whose versions a page records
 DISTRIBUTIONS = ("multipoint_ctrl", "numpy", "scipy", "matplotlib", "pin", "coal", "drake", "jinja2")
@@ -61,6 +61,23 @@ class Figure:
 
 
 @dataclass
+class Section:
+    """A section of a page: a heading, a paragraph and a figure.
+
+    Attributes:
+        id: the section's HTML id (``section-<id>``; its figure's is ``figure-<id>``).
+        title: the heading.
+        text: the paragraph under it.
+        figure: the section's figure, or None.
+    """
+
+    id: str
+    title: str
+    text: str
+    figure: Figure | None = None
+
+
+@dataclass
 class Report:
     """What one page shows.
 
@@ -72,6 +89,7 @@ class Report:
         claims: records with "id", "claim", "source", "measured", "verdict", "note" (see
             :mod:`multipoint_ctrl.apps.paper.claims`).
         tables: the tables, in order.
+        sections: sections of their own after the tables, in order.
         figures: the figures, in order.
         animation: the Meshcat page to embed, or None.
         animation_caption: what the animation shows.
@@ -87,6 +105,7 @@ class Report:
     setup: list[tuple[str, str]] = field(default_factory=list)
     claims: list[dict[str, Any]] = field(default_factory=list)
     tables: list[Table] = field(default_factory=list)
+    sections: list[Section] = field(default_factory=list)
     figures: list[Figure] = field(default_factory=list)
     animation: Path | None = None
     animation_caption: str = ""
@@ -157,8 +176,19 @@ def render_report(report: Report, path: str | Path) -> Path:
         lstrip_blocks=True,
     )
     figures = [{"id": f.id, "caption": f.caption, "src": _png_data_uri(f.path)} for f in report.figures]
+    sections = [
+        {
+            "id": s.id,
+            "title": s.title,
+            "text": s.text,
+            "figure": None if s.figure is None else {"caption": s.figure.caption, "src": _png_data_uri(s.figure.path)},
+        }
+        for s in report.sections
+    ]
     animation = Path(report.animation).read_text() if report.animation is not None else None
-    html = env.get_template("report.html.j2").render(report=report, figures=figures, animation=animation)
+    html = env.get_template("report.html.j2").render(
+        report=report, figures=figures, sections=sections, animation=animation
+    )
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(html, encoding="utf-8")

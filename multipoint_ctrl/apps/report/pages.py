@@ -13,9 +13,9 @@ from typing import Any
 
 from ..paper.summaries import RUN_COLUMNS, run_cells
 from ..scenarios import PAPER_Q_C
-from .page import Figure, Report, Table, render_report
+from .page import Figure, Report, Section, Table, render_report
 
-__all__ = ["paper_report", "obstacle_scene_report", "panda_report", "REPORT"]
+__all__ = ["paper_report", "obstacle_scene_report", "panda_report", "held_load_section", "REPORT"]
 
 #: the page's file name in every run folder
 REPORT = "report.html"
@@ -32,6 +32,71 @@ def _fmt(values: Any, fmt: str = "g") -> str:
     return "[" + ", ".join(f"{float(v):{fmt}}" for v in values) + "]"
 
 
+def held_load_section(statics: Mapping[str, Any], figure: Path) -> Section:
+    """The section "Compliance under a held load" from ``summary["held_load"]`` and its figure."""
+    paper, aware = statics["paper_law"], statics["load_aware"]
+    c_star = statics["c_star_y"]
+    k = max(range(len(paper["compliance_y"])), key=lambda i: paper["compliance_y"][i])
+    fold = statics["corrected_at_q_c"]["fold_N"]
+    clipped = [x for x, c in zip(aware["load_N"], aware["clipped"], strict=True) if c]
+    err = max(abs(c / c_star - 1.0) for c, cl in zip(aware["compliance_y"], aware["clipped"], strict=True) if not cl)
+    text = (
+        f"The paper's arm at q_c holds an end-point load along -y, from {aware['load_N'][0]:g} to "
+        f"{aware['load_N'][-1]:g} N; the end-point's compliance along y is asked to be C* = {c_star:g} m/N. "
+        "From the statics, without simulation: the paper's law (K_j = K_paper(q_c), set-point q_c) has its "
+        "equilibrium K_j (q - q_c) = J(q)^T F followed from q_c by pseudo-arclength continuation, and its "
+        f"tangent compliance J (K_j + K_g(q))^-1 J^T there; it does not fold along -y, but softens to "
+        f"{paper['compliance_y'][k]:.3f} m/N ({paper['compliance_y'][k] / c_star:.0f} times C*) at "
+        f'{paper["load_N"][k]:.1f} N. The load-aware law (load="port": q* and K of loaded_gains) has the '
+        f"tangent compliance C* to {err:.1e} (relative) wherever K is not clipped"
+        + (
+            f"; from {min(clipped):g} N the load stiffens the arm beyond C* along one motion, K is clipped "
+            "to positive definite, and the arm is slightly stiffer than C* there, with some cross motion"
+            if clipped
+            else ""
+        )
+        + "."
+        + (
+            f" Chen and Kao's correction with the set-point kept at q_c has its branch fold at {fold:.2f} N "
+            "(det of the equilibrium's Jacobian changes sign): beyond it no equilibrium near q_c exists."
+            if fold is not None
+            else ""
+        )
+    )
+    caption = (
+        "Compliance under a held load: lines are the statics, markers the closed-loop Drake runs of "
+        "benchmarks/bench_load.py (150 s from q_c, the motion between F and F + 0.5 N)"
+        if statics.get("closed_loop")
+        else "Compliance under a held load, from the statics"
+    )
+    rows = statics.get("closed_loop") or []
+    agree = [r for r in rows if r["settled"]]
+    if agree:
+        worst = [abs(r["tangent_compliance_y_m_per_N"] / r["statics_compliance_y"] - 1.0) for r in agree]
+        near = [r for r, w in zip(agree, worst, strict=True) if w < 0.1]
+        far = [r for r, w in zip(agree, worst, strict=True) if w >= 0.1]
+        caption += (
+            f". Where the runs settled, the statics and the closed loop agree to within "
+            f"{100 * max(abs(r['tangent_compliance_y_m_per_N'] / r['statics_compliance_y'] - 1.0) for r in near):.1f} % "
+            f"({len(near)} of {len(agree)} settled runs)"
+        )
+        if far:
+            caption += (
+                "; the paper's law at "
+                + ", ".join(f"{r['load_N']:g} N" for r in far)
+                + " came to rest on another equilibrium than the branch from q_c"
+            )
+        loose = [r for r in rows if not r["settled"]]
+        if loose:
+            caption += "; crossed: still creeping at 150 s (" + ", ".join(f"{r['load_N']:g} N" for r in loose) + ")"
+    caption += (
+        ". (a) the end-point's tangent compliance along y; the dotted line is where the correction with the "
+        "set-point at q_c folds. (b) the virtual point's motion over the end-point's under a small extra "
+        "force along y (asked 0); the closed loop's is a secant over 0.5 N, the statics' a tangent."
+    )
+    return Section("held-load", "Compliance under a held load", text, Figure("held-load", figure, caption))
+
+
 def paper_report(out: Path, summary: Mapping[str, Any], paths: Mapping[str, Path], command: str) -> Path:
     """``report.html`` of ``reproduce``: the paper's setup, its claims next to the measurements, tables, figures.
 
@@ -39,7 +104,7 @@ def paper_report(out: Path, summary: Mapping[str, Any], paths: Mapping[str, Path
         out: the run folder (the files of ``paths`` are in it).
         summary: the run's ``summary.json`` content (with "claims").
         paths: ``{what: path}`` of the run's files ("fig_pulse", "fig_step", "sweep", optional
-            "animation").
+            "held_load" (with ``summary["held_load"]``) and "animation").
         command: the command that made the run.
 
     Returns:
@@ -184,6 +249,11 @@ def paper_report(out: Path, summary: Mapping[str, Any], paths: Mapping[str, Path
         setup=setup,
         claims=list(summary["claims"]),
         tables=[fig2, runs, statics],
+        sections=(
+            [held_load_section(summary["held_load"], paths["held_load"])]
+            if "held_load" in summary and "held_load" in paths
+            else []
+        ),
         figures=figures,
         animation=paths.get("animation"),
         animation_caption="The pulse run at the reference damping: multi-point control (left) and active stiffness "
