@@ -11,6 +11,7 @@ from multipoint_ctrl import notices
 from multipoint_ctrl.errors import LoadBucklingNotice
 from multipoint_ctrl.kinematics.load import (
     DEFAULT_FLOOR,
+    corrected_setpoint_branch,
     geometric_stiffness,
     load_torque,
     loaded_equilibrium,
@@ -170,43 +171,6 @@ def test_corrected_tangent_compliance_is_c_star_under_5_n(paper_mp, paper_q):
     assert kt_c > 0
 
 
-def fold_path(mp, q_c, F1, ds=0.1, lam_max=8.0):
-    """Pseudo-arclength continuation of R(q, lam) = (K_paper(q) - K_g(q, lam F1)) (q - q_c) - g(q, lam F1) = 0.
-
-    The equilibrium of a set-point held at q_c with the exact correction evaluated at the equilibrium
-    itself. Returns the loads lam along the branch from (q_c, 0) and the sign of det(dR/dq) there.
-    """
-    W1 = {"end": F1}
-
-    def R(x):
-        q, lam = x[:-1], x[-1]
-        return (paper_K(mp, q) - lam * geometric_stiffness(mp, q, W1)) @ (q - q_c) - lam * load_torque(mp, q, W1)
-
-    def jac(x, h=1e-7):
-        return np.column_stack([(R(x + h * e) - R(x - h * e)) / (2 * h) for e in np.eye(x.size)])
-
-    x = np.r_[q_c, 0.0]
-    t = np.linalg.svd(jac(x))[2][-1]
-    t *= np.sign(t[-1])
-    lams, signs = [], []
-    while len(lams) < 400:
-        xp = x + ds * t
-        y = xp.copy()
-        for _ in range(20):
-            dy = np.linalg.solve(np.vstack([jac(y), t]), -np.r_[R(y), t @ (y - xp)])
-            y += dy
-            if np.abs(dy).max() < 1e-12:
-                break
-        assert np.abs(R(y)).max() < 1e-9
-        tn = np.linalg.svd(jac(y))[2][-1]
-        x, t = y, tn * np.sign(tn @ t)
-        lams.append(x[-1])
-        signs.append(np.sign(np.linalg.det(jac(x)[:, :-1])))
-        if x[-1] > lam_max or (len(lams) > 2 and lams[-1] < lams[-2] and lams[-1] < max(lams) - 1.0):
-            break
-    return np.array(lams), np.array(signs)
-
-
 def paper_K(mp, q):
     return mp.stiffness(q)[0]
 
@@ -215,7 +179,8 @@ def test_with_the_set_point_held_at_q_c_the_exact_correction_folds_before_10_n(p
     # The square case fixes the tangent stiffness: J(q*)^T C*^-1 J(q*) = K_j + K_g(q*), so a constant K_j
     # with the set-point at q_c must be K_paper(q*) - K_g(q*), and q* must solve R(q*, F) = 0. Along -y
     # that branch turns back (a limit point: det(dR/dq) changes sign, the load falls) below 10 N.
-    lams, signs = fold_path(paper_mp, paper_q, np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0]))
+    branch = corrected_setpoint_branch(paper_mp, paper_q, {"end": np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0])})
+    lams, signs = branch.load, branch.det_sign
     k = int(np.argmax(lams))
     print(f"the branch from q_c turns back at {lams[k]:.3f} N")
     assert 5.0 < lams[k] < 10.0  # the 5 N case lies on it; the 10 N one does not

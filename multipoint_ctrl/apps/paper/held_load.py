@@ -57,7 +57,10 @@ _UNIT = {"end": np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0])}
 
 
 def along_y(mp: MultiPointCompliance, q: np.ndarray, K_t: np.ndarray) -> tuple[float, float]:
-    """The end-point's compliance along y [m/N] and the virtual point's motion over the end-point's under ``dF`` along y."""
+    """The end-point's compliance along y [m/N], and the virtual point's motion over the end-point's under ``dF``.
+
+    ``K_t`` is the arm's tangent stiffness at ``q`` [N m/rad].
+    """
     C = tangent_compliance(mp, q, K_t)
     end, v1 = C["end/end"][:, 1], C["v1/end"][:, 1]
     return float(end[1]), float(np.linalg.norm(v1[:2]) / np.linalg.norm(end[:2]))
@@ -89,7 +92,9 @@ def held_load_statics(*, bench: Path | None = BENCH_RESULTS, load_max: float = 2
     K = mp.stiffness(PAPER_Q_C)[0]
     paper = held_setpoint_branch(mp, PAPER_Q_C, K, _UNIT, ds=BRANCH_STEP, load_max=load_max, max_steps=2000)
     keep = paper.load <= load_max
-    curve = [along_y(mp, q, K + lam * geometric_stiffness(mp, q, _UNIT)) for q, lam in zip(paper.q, paper.load)]
+    curve = [
+        along_y(mp, q, K + lam * geometric_stiffness(mp, q, _UNIT)) for q, lam in zip(paper.q, paper.load, strict=True)
+    ]
     paper_fold = fold_of(paper)
     corrected = corrected_setpoint_branch(mp, PAPER_Q_C, _UNIT, ds=BRANCH_STEP, load_max=load_max, fall=0.2)
     corrected_fold = fold_of(corrected)
@@ -112,8 +117,8 @@ def held_load_statics(*, bench: Path | None = BENCH_RESULTS, load_max: float = 2
         "c_star_y": C_STAR_Y,
         "paper_law": {
             "load_N": paper.load[keep].tolist(),
-            "compliance_y": [c for (c, _), k in zip(curve, keep) if k],
-            "cross_motion": [x for (_, x), k in zip(curve, keep) if k],
+            "compliance_y": [c for (c, _), k in zip(curve, keep, strict=True) if k],
+            "cross_motion": [x for (_, x), k in zip(curve, keep, strict=True) if k],
             "fold_N": None if paper_fold is None else paper_fold[0],
         },
         "corrected_at_q_c": {"fold_N": None if corrected_fold is None else corrected_fold[0]},

@@ -24,8 +24,8 @@ from ..runs import write_outputs
 from ..scenarios import PAPER_LINK_THICKNESS, PAPER_OBSTACLE_SIZE, PAPER_Q_C, paper_obstacles
 from .cases import fig2_cases, format_fig2_table
 from .claims import paper_claims
-from .held_load import held_load_statics
 from .experiment import ExperimentConfig, ExperimentResult, ratio_table, run_paper_experiment, statics_check
+from .held_load import held_load_statics
 from .summaries import claims_text, ratio_text, statics_text, summary_table
 
 __all__ = ["reproduce", "clearance_floor"]

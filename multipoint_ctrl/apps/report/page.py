@@ -89,7 +89,7 @@ class Report:
         claims: records with "id", "claim", "source", "measured", "verdict", "note" (see
             :mod:`multipoint_ctrl.apps.paper.claims`).
         tables: the tables, in order.
-        sections: sections of their own after the tables, in order.
+        sections: sections of their own after the figures, in order.
         figures: the figures, in order.
         animation: the Meshcat page to embed, or None.
         animation_caption: what the animation shows.

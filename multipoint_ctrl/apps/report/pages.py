@@ -73,18 +73,18 @@ def held_load_section(statics: Mapping[str, Any], figure: Path) -> Section:
     agree = [r for r in rows if r["settled"]]
     if agree:
         worst = [abs(r["tangent_compliance_y_m_per_N"] / r["statics_compliance_y"] - 1.0) for r in agree]
-        near = [r for r, w in zip(agree, worst, strict=True) if w < 0.1]
-        far = [r for r, w in zip(agree, worst, strict=True) if w >= 0.1]
-        caption += (
-            f". Where the runs settled, the statics and the closed loop agree to within "
-            f"{100 * max(abs(r['tangent_compliance_y_m_per_N'] / r['statics_compliance_y'] - 1.0) for r in near):.1f} % "
-            f"({len(near)} of {len(agree)} settled runs)"
-        )
-        if far:
+        near = [w for w in worst if w < 0.1]
+        far = [(r, w) for r, w in zip(agree, worst, strict=True) if w >= 0.1]
+        if near:
             caption += (
-                "; the paper's law at "
-                + ", ".join(f"{r['load_N']:g} N" for r in far)
-                + " came to rest on another equilibrium than the branch from q_c"
+                f". Where the runs settled, the statics and the closed loop agree to within {100 * max(near):.1f} % "
+                f"({len(near)} of {len(agree)} settled runs)"
+            )
+        for r, w in far:
+            law = 'load="port"' if r["corrected"] else "the paper's law"
+            caption += (
+                f"; {law} at {r['load_N']:g} N differs by {100 * w:.0f} %: its run came to rest on another "
+                "equilibrium than the branch from q_c"
             )
         loose = [r for r in rows if not r["settled"]]
         if loose:

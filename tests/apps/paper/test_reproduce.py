@@ -24,7 +24,7 @@ def reproduced(quick_reproduce):
 
 def test_reproduce_writes_everything(reproduced):
     out, paths, messages = reproduced
-    for key in ("fig2", "fig_pulse", "fig_step", "sweep", "summary", "summary_txt", "animation"):
+    for key in ("fig2", "fig_pulse", "fig_step", "sweep", "held_load", "summary", "summary_txt", "animation"):
         assert paths[key].is_file() and paths[key].stat().st_size > 0, key
     assert paths["fig_pulse"].read_bytes()[:4] == b"\x89PNG"
     html = paths["animation"].read_text()
@@ -54,7 +54,17 @@ def summary(quick_reproduce) -> dict:
 
 def test_every_file_is_listed_under_the_output_folder(reproduced):
     out, paths, _ = reproduced
-    assert set(paths) == {"fig2", "fig_pulse", "fig_step", "sweep", "summary", "summary_txt", "animation", "report"}
+    assert set(paths) == {
+        "fig2",
+        "fig_pulse",
+        "fig_step",
+        "sweep",
+        "held_load",
+        "summary",
+        "summary_txt",
+        "animation",
+        "report",
+    }
     for p in paths.values():
         assert p.parent == out and p.is_file(), p  # the final folder, not the staging one
     assert sorted(p.name for p in (out / "runs").iterdir()) == [

@@ -165,7 +165,7 @@ def quick_page(playwright, quick_run):
 def test_the_page_is_self_contained(quick_run):
     html = (quick_run / "report.html").read_text()
     assert "<script src=" not in html and "<link " not in html  # nothing fetched
-    assert html.count('src="data:image/png;base64,') == 3  # the three figures, inlined
+    assert html.count('src="data:image/png;base64,') == 4  # the four figures, inlined
     assert "srcdoc=" in html and "multipoint-ctrl reproduce --quick --out" in html
     marker = json.loads((quick_run / "run_complete.json").read_text())
     assert marker["complete"] is True and "report.html" in marker["files"]
@@ -179,7 +179,7 @@ def test_the_page_loads_without_errors_or_network(quick_page):
 
 def test_every_figure_appears(quick_page):
     figures = quick_page.figures()
-    assert [f["id"] for f in figures] == ["figure-pulse", "figure-step", "figure-sweep"]
+    assert [f["id"] for f in figures] == ["figure-pulse", "figure-step", "figure-sweep", "figure-held-load"]
     for f in figures:
         assert f["complete"] and f["w"] > 500 and f["h"] > 300 and f["shown_w"] > 500, f
 

@@ -14,7 +14,14 @@ import numpy as np
 import pytest
 from matplotlib.image import imsave
 
-from multipoint_ctrl.apps.report.pages import REPORT, obstacle_scene_report, panda_report, paper_report
+from multipoint_ctrl.apps.report.page import Report, render_report
+from multipoint_ctrl.apps.report.pages import (
+    REPORT,
+    held_load_section,
+    obstacle_scene_report,
+    panda_report,
+    paper_report,
+)
 
 
 def _png(path):
@@ -34,7 +41,7 @@ def paper_page(quick_reproduce, tmp_path_factory, read_page):
     summary = json.loads(quick_reproduce["paths"]["summary"].read_text())
     out = tmp_path_factory.mktemp("paper_page")
     (out / "runs").mkdir()
-    paths = {k: _png(out / f"{k}.png") for k in ("fig_pulse", "fig_step", "sweep")}
+    paths = {k: _png(out / f"{k}.png") for k in ("fig_pulse", "fig_step", "sweep", "held_load")}
     paths["summary"] = out / "summary.json"
     page = paper_report(out, summary, paths, "multipoint-ctrl reproduce --quick --out x")
     assert page == out / REPORT
@@ -117,11 +124,13 @@ def test_the_paper_pages_figures_and_files(paper_page):
         "figure-pulse": _src(paths["fig_pulse"]),
         "figure-step": _src(paths["fig_step"]),
         "figure-sweep": _src(paths["sweep"]),
+        "figure-held-load": _src(paths["held_load"]),
     }
     for name in (
         "fig_pulse.png",
         "fig_step.png",
         "sweep.png",
+        "held_load.png",
         "summary.json",
         REPORT,
         "run_complete.json",
@@ -129,6 +138,33 @@ def test_the_paper_pages_figures_and_files(paper_page):
     ):
         assert name in page.text
     assert "Drag to turn the view" not in page.text  # no animation given: none shown
+
+
+def test_the_paper_page_has_the_held_load_section_from_the_summary(paper_page):
+    summary, _, page = paper_page
+    held = summary["held_load"]
+    assert "Compliance under a held load" in page.text
+    fold = held["corrected_at_q_c"]["fold_N"]
+    assert f"fold at {fold:.2f} N" in page.text
+    peak = max(held["paper_law"]["compliance_y"])
+    assert f"softens to {peak:.3f} m/N" in page.text
+    if held["closed_loop"]:  # a source checkout: the closed-loop runs are set beside the statics
+        assert "Where the runs settled, the statics and the closed loop agree to within" in page.text
+
+
+def test_the_held_load_section_without_closed_loop_runs(tmp_path, read_page):
+    held = {
+        "c_star_y": 0.01,
+        "paper_law": {"load_N": [0.0, 5.0], "compliance_y": [0.01, 0.2], "cross_motion": [0.0, 0.5], "fold_N": None},
+        "corrected_at_q_c": {"fold_N": None},
+        "load_aware": {"load_N": [0.5, 5.0], "compliance_y": [0.01, 0.0101], "cross_motion": [0, 0], "clipped": [0, 0]},
+        "closed_loop": None,
+    }
+    section = held_load_section(held, _png(tmp_path / "h.png"))
+    page = read_page(render_report(Report("t", "s", "c", sections=[section]), tmp_path / REPORT))
+    assert set(page.figures) == {"figure-held-load"}
+    assert "20 times C*" in page.text and "1.0e-02 (relative)" in page.text
+    assert "fold" not in section.text and "Drake" not in page.text
 
 
 def test_every_header_with_a_quantity_has_its_unit(paper_page):
