@@ -69,9 +69,9 @@ def along_y(mp: MultiPointCompliance, q: np.ndarray, K_t: np.ndarray) -> tuple[f
 def _bench_rows(path: Path) -> list[dict[str, Any]] | None:
     if not path.is_file():
         return None
-    rows = json.loads(path.read_text())["paper_arm"]
+    data = json.loads(path.read_text())
     keys = ("load_N", "corrected", "tangent_compliance_y_m_per_N", "cross_motion_ratio", "settled")
-    return [{k: r[k] for k in keys} for r in rows]
+    return [{**{k: r[k] for k in keys}, "dF_N": data["settings"]["dF_N"]} for r in data["paper_arm"]]
 
 
 def held_load_statics(*, bench: Path | None = BENCH_RESULTS, load_max: float = 20.0) -> dict[str, Any]:
@@ -85,7 +85,7 @@ def held_load_statics(*, bench: Path | None = BENCH_RESULTS, load_max: float = 2
         ``{"c_star_y", "paper_law": {"load_N", "compliance_y", "cross_motion", "fold_N"},
         "corrected_at_q_c": {"fold_N"}, "load_aware": {"load_N", "compliance_y", "cross_motion",
         "clipped"}, "closed_loop": bench rows or None}`` (each row with ``statics_compliance_y``, the
-        statics at its load); compliances in m/N, ``cross_motion`` the
+        statics at the middle of its secant, ``F + dF/2``); compliances in m/N, ``cross_motion`` the
         virtual point's motion over the end-point's (asked 0), ``fold_N`` None where the branch does not fold.
     """
     mp = MultiPointCompliance(robots.load("planar_6link"), paper_points())
@@ -108,11 +108,12 @@ def held_load_statics(*, bench: Path | None = BENCH_RESULTS, load_max: float = 2
         for k, v in zip(aware, (F, c, cross, L.clipped), strict=True):
             aware[k].append(v)
     rows = _bench_rows(bench) if bench is not None else None
-    for r in rows or []:  # the statics at each run's load, interpolated (neither curve folds along its loads)
+    # the statics at the middle of each run's secant, F + dF/2, interpolated (neither curve folds)
+    for r in rows or []:
         x, y = (
             (aware["load_N"], aware["compliance_y"]) if r["corrected"] else (paper.load[keep], np.array(curve)[keep, 0])
         )
-        r["statics_compliance_y"] = float(np.interp(r["load_N"], x, y))
+        r["statics_compliance_y"] = float(np.interp(r["load_N"] + 0.5 * r["dF_N"], x, y))
     return {
         "c_star_y": C_STAR_Y,
         "paper_law": {

@@ -130,9 +130,12 @@ def test_the_closed_loop_runs_sit_on_the_statics_where_the_paper_law_settled(sta
     rows = statics["closed_loop"]
     if rows is None:
         pytest.skip("benchmarks/results/bench_load.json is not in this checkout")
+    # A settled run has at most twice its 10 um drift left to go, 0.4 % of C* dF (5 mm); the statics are
+    # read at the secant's middle, F + dF/2, which leaves the secant's error at O(dF^2): within 1 %.
+    checked = 0
     for r in rows:
         err = abs(r["tangent_compliance_y_m_per_N"] / r["statics_compliance_y"] - 1)
-        if r["corrected"]:  # a secant over 0.5 N, settled to 10 um: within 1 %
+        if r["corrected"] or (r["settled"] and r["load_N"] <= 10):  # 20 N: another equilibrium (the page says so)
             assert err < 0.01, r
-        elif r["settled"] and r["load_N"] <= 10:
-            assert err < 0.05, r
+            checked += 1
+    assert checked >= 7
