@@ -45,8 +45,13 @@ def held_load_section(statics: Mapping[str, Any], figure: Path) -> Section:
         f"{aware['load_N'][-1]:g} N; the end-point's compliance along y is asked to be C* = {c_star:g} m/N. "
         "From the statics, without simulation: the paper's law (K_j = K_paper(q_c), set-point q_c) has its "
         "equilibrium K_j (q - q_c) = J(q)^T F followed from q_c by pseudo-arclength continuation, and its "
-        f"tangent compliance J (K_j + K_g(q))^-1 J^T there; it does not fold along -y, but softens to "
-        f"{paper['compliance_y'][k]:.3f} m/N ({paper['compliance_y'][k] / c_star:.0f} times C*) at "
+        "tangent compliance J (K_j + K_g(q))^-1 J^T there; "
+        + (
+            "it does not fold along -y, but softens to "
+            if paper["fold_N"] is None
+            else f"its branch folds at {paper['fold_N']:.2f} N, and it softens to "
+        )
+        + f"{paper['compliance_y'][k]:.3f} m/N ({paper['compliance_y'][k] / c_star:.0f} times C*) at "
         f'{paper["load_N"][k]:.1f} N. The load-aware law (load="port": q* and K of loaded_gains) has the '
         f"tangent compliance C* to {err:.1e} (relative) wherever K is not clipped"
         + (

@@ -164,7 +164,12 @@ def test_the_held_load_section_without_closed_loop_runs(tmp_path, read_page):
     page = read_page(render_report(Report("t", "s", "c", sections=[section]), tmp_path / REPORT))
     assert set(page.figures) == {"figure-held-load"}
     assert "20 times C*" in page.text and "1.0e-02 (relative)" in page.text
-    assert "fold" not in section.text and "Drake" not in page.text
+    assert "does not fold along -y" in section.text and "branch fold" not in section.text
+    assert "Drake" not in page.text  # no closed-loop runs: none mentioned
+    held["paper_law"]["fold_N"] = 4.0
+    held["corrected_at_q_c"]["fold_N"] = 6.45
+    text = held_load_section(held, tmp_path / "h.png").text
+    assert "its branch folds at 4.00 N" in text and "has its branch fold at 6.45 N" in text
 
 
 def test_every_header_with_a_quantity_has_its_unit(paper_page):
