@@ -34,6 +34,12 @@ with the load instead: ``q*`` is where an arm of tangent compliance ``C*`` all a
 goes (:func:`loaded_equilibrium`, a path that always exists), and the law is
 ``tau = -K (q - q*) - sum_i J_i(q*)^T F_i`` with ``K = solve_loaded(q*)``: its equilibrium is ``q*``
 by construction and its tangent stiffness there ``K_paper(q*)``, exactly.
+
+**Equilibria of a set-point held at q_c** (:func:`held_setpoint_branch` for a constant ``K_j``, the
+paper's law; :func:`corrected_setpoint_branch` for the correction evaluated at the equilibrium) are
+followed from ``q_c`` as the load grows by pseudo-arclength continuation (:func:`follow_branch`),
+which passes the folds; :func:`fold_of` finds the first, and :func:`tangent_compliance` gives the
+points' motion under a small extra wrench at any of them.
 """
 
 from __future__ import annotations
@@ -457,8 +463,8 @@ def tangent_compliance(mp: MultiPointCompliance, q: Any, K_t: Any) -> dict[str, 
         K_t: the arm's tangent stiffness there (m x m) [N m/rad] (``K_j + K_g``).
 
     Returns:
-        ``{(p, e): block}`` flattened as ``{f"{p}/{e}": block}``: point ``p``'s world-aligned twist
-        (``[v; w]``) per unit world wrench at point ``e``.
+        ``{"p/e": block}`` for every pair of points ``p``, ``e``: point ``p``'s world-aligned motion
+        (``[v; w]``) per unit world wrench (``[f; t]``) at point ``e``.
     """
     q = mp.robot.check_q(q)
     with mp.lock:

@@ -48,8 +48,8 @@ LOADS = tuple(float(x) for x in np.round(np.arange(0.5, 20.01, 0.5), 2))
 #: the end-point's asked compliance along y [m/N]
 C_STAR_Y = 0.01
 
-#: the continuation's arclength step in ``[q (rad), F (N)]``: the paper's law's curve keeps its
-#: largest compliance to 0.3 % against half the step, and the fold's load to 1e-3 N
+#: the continuation's arclength step in ``[q (rad), F (N)]``: against half the step, the paper's law's
+#: largest compliance moves by 1e-5 of itself and the fold's load by 3e-5 N
 BRANCH_STEP = 0.1
 
 #: the unit load: 1 N along -y at the end-point
