@@ -132,3 +132,15 @@ def test_summary_txt_is_the_tables_of_summary_json(reproduced, summary, fig2_res
 )  # fmt: skip
 def test_gains_text_says_where_the_gains_are_solved(gains, where):
     assert gains_text(gains).startswith(f"gains = {gains!r}: K_j solved at {where}")
+
+
+def test_summary_json_holds_the_held_load_statics(summary):
+    from multipoint_ctrl.apps.paper.held_load import held_load_statics
+
+    held = summary["held_load"]
+    again = held_load_statics()
+    assert held["corrected_at_q_c"]["fold_N"] == pytest.approx(again["corrected_at_q_c"]["fold_N"], rel=1e-9)
+    for law in ("paper_law", "load_aware"):
+        for key in ("load_N", "compliance_y"):
+            np.testing.assert_allclose(held[law][key], again[law][key], rtol=1e-9)
+    assert held["closed_loop"] == again["closed_loop"]
