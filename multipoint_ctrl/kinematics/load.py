@@ -96,6 +96,14 @@ def _wrench_items(mp: MultiPointCompliance, wrenches: object, arg: str = "wrench
     return out
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis, broadcast: ``np.cross`` without its axis handling, which costs more
+    than the product itself on these small arrays."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def geometric_stiffness(mp: MultiPointCompliance, q: Any, wrenches: Mapping[str, Any]) -> np.ndarray:
     """``K_g(q) = - d/dq sum_i J_i(q)^T F_i`` (nv x nv) [N m/rad] for world wrenches held at the points.
 
@@ -122,8 +130,8 @@ def geometric_stiffness(mp: MultiPointCompliance, q: Any, wrenches: Mapping[str,
         v, w = J6[:3].T, J6[3:].T  # (m, 3): joint j's linear and angular motion of the point
         f, t = F[:3], F[3:]
         # lower[j, k] = f . (w_k x v_j) + t . (w_k x w_j); upper[j, k] = f . (w_j x v_k)
-        lower = np.cross(w[None, :, :], v[:, None, :]) @ f + np.cross(w[None, :, :], w[:, None, :]) @ t
-        upper = np.cross(w[:, None, :], v[None, :, :]) @ f
+        lower = _cross(w[None, :, :], v[:, None, :]) @ f + _cross(w[None, :, :], w[:, None, :]) @ t
+        upper = _cross(w[:, None, :], v[None, :, :]) @ f
         dg += np.where(below, lower, upper)
     return -dg
 
