@@ -97,8 +97,10 @@ def _wrench_items(mp: MultiPointCompliance, wrenches: object, arg: str = "wrench
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` over the last axis, broadcast: ``np.cross`` without its axis handling, which costs more
-    than the product itself on these small arrays."""
+    """``a x b`` over the last axis, broadcast.
+
+    ``np.cross`` without its axis handling, which costs more than the product itself on these small arrays.
+    """
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
