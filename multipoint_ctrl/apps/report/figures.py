@@ -355,6 +355,10 @@ def plot_clearance(path: str | Path, series: Mapping[str, tuple[np.ndarray, np.n
         return _save(fig, path)
 
 
+#: where the cross-motion panel draws a ratio below it (the load-aware statics' is round-off, 1e-14)
+_CROSS_FLOOR = 1e-4
+
+
 def plot_held_load(path: str | Path, statics: Mapping[str, Any], *, title: str = "") -> Path:
     """Compliance against a held load: the paper's law and the load-aware law, statics and closed loop.
 
@@ -373,10 +377,18 @@ def plot_held_load(path: str | Path, statics: Mapping[str, Any], *, title: str =
     a.plot(paper["load_N"], paper["compliance_y"], "-", color=_COLORS[0], label="paper's law, statics")
     a.plot(aware["load_N"], aware["compliance_y"], "-", color=_COLORS[1], label='load="port", statics')
     b.plot(
-        paper["load_N"], np.maximum(paper["cross_motion"], 1e-6), "-", color=_COLORS[0], label="paper's law, statics"
+        paper["load_N"],
+        np.maximum(paper["cross_motion"], _CROSS_FLOOR),
+        "-",
+        color=_COLORS[0],
+        label="paper's law, statics",
     )
     b.plot(
-        aware["load_N"], np.maximum(aware["cross_motion"], 1e-6), "-", color=_COLORS[1], label='load="port", statics'
+        aware["load_N"],
+        np.maximum(aware["cross_motion"], _CROSS_FLOOR),
+        "-",
+        color=_COLORS[1],
+        label='load="port", statics',
     )
     clipped = [x for x, c in zip(aware["load_N"], aware["clipped"], strict=True) if c]
     if clipped:
@@ -399,7 +411,7 @@ def plot_held_load(path: str | Path, statics: Mapping[str, Any], *, title: str =
         )
         b.plot(
             x,
-            [max(r["cross_motion_ratio"], 1e-6) for r in rows],
+            [max(r["cross_motion_ratio"], _CROSS_FLOOR) for r in rows],
             marker,
             color=color,
             mfc="none",
@@ -426,7 +438,7 @@ def plot_held_load(path: str | Path, statics: Mapping[str, Any], *, title: str =
     b.set_yscale("log")
     b.set_xlabel("held end-point load along -y [N]")
     b.set_ylabel("virtual point's motion / end-point's [1]")
-    b.set_title("(b) cross motion under a small extra force (asked 0)")
+    b.set_title(f"(b) cross motion under a small extra force (asked 0; < {_CROSS_FLOOR:g} drawn at it)")
     b.legend(fontsize=7)
     if title:
         fig.suptitle(_wrap(title, 140), fontsize=10)
