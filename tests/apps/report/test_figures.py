@@ -20,6 +20,7 @@ from multipoint_ctrl.apps.report.figures import (
     MM,
     MOTION_FRACTION,
     plot_clearance,
+    plot_held_load,
     plot_response,
     plot_sweep,
     snapshot_indices,
@@ -263,3 +264,54 @@ def test_the_clearance_figure_draws_each_controller_in_mm_with_its_minimum(saved
     ]
     assert labels[:2] == ["multi-point (min 25.0 mm)", "active stiffness (min -15.0 mm)"]  # sin(1.6) = 0.99957
     np.testing.assert_allclose(_line(ax, labels[1]).get_ydata(), series["active stiffness"][1] * 1e3, rtol=RTOL)
+
+
+# ---------------------------------------------------------------------------------- plot_held_load
+def _held(closed_loop, fold):
+    return {
+        "c_star_y": 0.01,
+        "paper_law": {"load_N": [0.0, 2.0, 4.0], "compliance_y": [0.01, 0.02, 0.2], "cross_motion": [0.0, 0.1, 0.5]},
+        "corrected_at_q_c": {"fold_N": fold},
+        "load_aware": {
+            "load_N": [0.5, 2.0, 4.0],
+            "compliance_y": [0.01, 0.01, 0.0099],
+            "cross_motion": [1e-14, 1e-14, 0.05],
+            "clipped": [False, False, True],
+        },
+        "closed_loop": closed_loop,
+    }
+
+
+def test_plot_held_load_draws_the_statics_the_runs_and_the_fold(tmp_path, saved):
+    runs = [
+        {
+            "load_N": 2.0,
+            "corrected": False,
+            "tangent_compliance_y_m_per_N": 0.021,
+            "cross_motion_ratio": 0.1,
+            "settled": False,
+        },
+        {
+            "load_N": 2.0,
+            "corrected": True,
+            "tangent_compliance_y_m_per_N": 0.0101,
+            "cross_motion_ratio": 0.01,
+            "settled": True,
+        },
+    ]
+    assert _is_png(plot_held_load(tmp_path / "h.png", _held(runs, 3.0), title="the point"))
+    a, b = saved[-1].axes
+    np.testing.assert_allclose(_line(a, "paper's law, statics").get_ydata(), [0.01, 0.02, 0.2], rtol=RTOL)
+    np.testing.assert_allclose(_line(b, 'load="port", statics').get_ydata(), [1e-4, 1e-4, 0.05], rtol=RTOL)
+    np.testing.assert_allclose(_line(a, "paper's law, Drake").get_ydata(), [0.021], rtol=RTOL)
+    np.testing.assert_allclose(_line(a, "not settled in 150 s").get_xdata(), [2.0], rtol=RTOL)
+    np.testing.assert_allclose(_line(a, "correction at q_c: fold, 3.00 N").get_xdata(), [3.0, 3.0], rtol=RTOL)
+    assert a.get_yscale() == "log" and "[m/N]" in a.get_ylabel()
+
+
+def test_plot_held_load_without_runs_or_fold(tmp_path, saved):
+    assert _is_png(plot_held_load(tmp_path / "h.png", _held(None, None)))
+    a, _ = saved[-1].axes
+    labels = {ln.get_label() for ln in a.get_lines()}
+    assert {"paper's law, statics", 'load="port", statics'} <= labels
+    assert not any("Drake" in x or "fold" in x or "settled" in x for x in labels)
