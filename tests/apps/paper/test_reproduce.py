@@ -24,7 +24,7 @@ def reproduced(quick_reproduce):
 
 def test_reproduce_writes_everything(reproduced):
     out, paths, messages = reproduced
-    for key in ("fig2", "fig_pulse", "fig_step", "sweep", "summary", "summary_txt", "animation"):
+    for key in ("fig2", "fig_pulse", "fig_step", "sweep", "held_load", "summary", "summary_txt", "animation"):
         assert paths[key].is_file() and paths[key].stat().st_size > 0, key
     assert paths["fig_pulse"].read_bytes()[:4] == b"\x89PNG"
     html = paths["animation"].read_text()
@@ -54,7 +54,17 @@ def summary(quick_reproduce) -> dict:
 
 def test_every_file_is_listed_under_the_output_folder(reproduced):
     out, paths, _ = reproduced
-    assert set(paths) == {"fig2", "fig_pulse", "fig_step", "sweep", "summary", "summary_txt", "animation", "report"}
+    assert set(paths) == {
+        "fig2",
+        "fig_pulse",
+        "fig_step",
+        "sweep",
+        "held_load",
+        "summary",
+        "summary_txt",
+        "animation",
+        "report",
+    }
     for p in paths.values():
         assert p.parent == out and p.is_file(), p  # the final folder, not the staging one
     assert sorted(p.name for p in (out / "runs").iterdir()) == [
@@ -122,3 +132,15 @@ def test_summary_txt_is_the_tables_of_summary_json(reproduced, summary, fig2_res
 )  # fmt: skip
 def test_gains_text_says_where_the_gains_are_solved(gains, where):
     assert gains_text(gains).startswith(f"gains = {gains!r}: K_j solved at {where}")
+
+
+def test_summary_json_holds_the_held_load_statics(summary):
+    from multipoint_ctrl.apps.paper.held_load import held_load_statics
+
+    held = summary["held_load"]
+    again = held_load_statics()
+    assert held["corrected_at_q_c"]["fold_N"] == pytest.approx(again["corrected_at_q_c"]["fold_N"], rel=1e-9)
+    for law in ("paper_law", "load_aware"):
+        for key in ("load_N", "compliance_y"):
+            np.testing.assert_allclose(held[law][key], again[law][key], rtol=1e-9)
+    assert held["closed_loop"] == again["closed_loop"]
