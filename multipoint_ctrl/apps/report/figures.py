@@ -438,7 +438,8 @@ def plot_held_load(path: str | Path, statics: Mapping[str, Any], *, title: str =
     b.set_yscale("log")
     b.set_xlabel("held end-point load along -y [N]")
     b.set_ylabel("virtual point's motion / end-point's [1]")
-    b.set_title(f"(b) cross motion under a small extra force (asked 0; < {_CROSS_FLOOR:g} drawn at it)")
+    floor = f"{_CROSS_FLOOR:g}"
+    b.set_title(f"(b) cross motion under a small extra force\n(asked 0; below {floor} drawn at {floor})")
     b.legend(fontsize=7)
     if title:
         fig.suptitle(_wrap(title, 140), fontsize=10)
