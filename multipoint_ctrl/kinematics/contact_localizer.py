@@ -21,12 +21,13 @@ points that fit exactly: the estimate says "unobservable" and gives no point. Wi
 isolated solutions, possibly several; with 6 or more, the force's line of action is fixed and the
 cone picks where it enters the surface. A normal force on a round link centred on a joint's axis
 passes through that axis and gives that joint no torque, so it fits the link before as well.
-Wherever points farther apart than ``tolerance`` fit as well (within the noise), the estimate says
-"ambiguous" and gives no point either.
+Wherever points farther apart than ``tolerance`` fit as well (within the noise and the sample
+grid's error), the estimate says "ambiguous" and gives no point either.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from typing import Any
@@ -71,8 +72,9 @@ class ContactLocalizer:
             ``tau_ext``. It weighs the fit and sets the detection, ambiguity and consistency tests.
         friction: ``mu``: the force lies in the cone ``|f_t| <= mu f_n`` around the inward normal.
         tolerance: the largest spread [m] of well-fitting points still called "located".
-        margin: how much larger (in chi2) than the best a point's fit may be and still fit as well
-            (default 9.21: chi-square with 2 degrees of freedom, the surface's two, at 99 %).
+        margin: the noise's share of how much larger (in chi2) than the best a point's fit may be
+            and still fit as well (default 9.21: chi-square with 2 degrees of freedom, the surface's
+            two, at 99 %); the sample grid's error adds to it (``_band``).
         track_radius: the neighbourhood [m] a warm-started :meth:`locate` searches around ``near``.
 
     Cost: the full search is two small products and some 50 array operations over every sample
@@ -206,6 +208,20 @@ class ContactLocalizer:
         """
         return 1.0 + float(f @ f) * self._grid_term
 
+    def _band(self, scale: float) -> float:
+        """How much larger than the best a sample's chi2 may be and still fit as well: ``(sqrt(m) + sqrt(g))^2``.
+
+        ``m``: :attr:`margin`, the noise's share; ``g = scale - 1``: the most the sample grid adds to
+        chi2 at the sample nearest the true point (:meth:`_grid_scale`). That sample's chi2 is
+        ``|n + d|^2`` for noise ``n`` and a grid error ``|d|^2 <= g``: against the best's, at most
+        ``m`` from the noise, ``g`` from the grid error and ``2 sqrt(m g)`` from the two together (the
+        noise along ``d``, within ``sqrt(m)`` standard deviations). The grid error is a bounded
+        offset, not noise: scaling the noise's margin by ``scale`` would count it ``m`` times, and
+        at the forces of an impact (``g`` ~ 50) would call points fitting 5 times worse "as well".
+        """
+        g = max(scale - 1.0, 0.0)
+        return (math.sqrt(self.margin) + math.sqrt(g)) ** 2
+
     def locate(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None) -> ContactEstimate:
         """The contact at configuration ``q`` [rad] that explains ``tau_ext`` [N m].
 
@@ -265,7 +281,7 @@ class ContactLocalizer:
         best = int(np.argmin(chi))
         f_best = f[:, best]
         scale = self._grid_scale(f_best)
-        good = np.flatnonzero(chi <= chi[best] + self.margin * scale)
+        good = np.flatnonzero(chi <= chi[best] + self._band(scale))
         p_W = self._world(good)
         spread = float(np.sqrt(np.max(np.sum((p_W - self._world(np.array([best]))) ** 2, axis=1))))
         names = sorted({self.links[int(k)] for k in self.link_of[good]})
@@ -310,7 +326,7 @@ class ContactLocalizer:
         scale = self._grid_scale(f_k)
         if chi[k] > (self._consistent + self.margin) * scale:
             return None
-        good = chi <= chi[k] + self.margin * scale
+        good = chi <= chi[k] + self._band(scale)
         spread = float(dist[k][good].max())
         if from_centre[good].max() > 0.8 * self.track_radius and spread <= self.tolerance:
             return None  # the well-fitting set reaches the neighbourhood's edge: more may fit beyond

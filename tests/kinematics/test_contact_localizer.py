@@ -8,6 +8,7 @@ import math
 import warnings
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from drake_box_contact import run_box_contact
 from pydrake.multibody.math import SpatialForce
@@ -327,3 +328,99 @@ def test_a_real_contact_in_drake(arms):
     noisy = loc.locate(q, r)
     assert noisy.status is ContactStatus.AMBIGUOUS and noisy.p_W is None
     assert "panda_link5" in noisy.message and "panda_link7" in noisy.message
+
+
+#: The contact scene's Panda trial 2 (seed 1): link 7 pressed into a plate, the observer's residual
+#: [N m] at joint angles [rad] 10 ms after the first newton of contact (the impact: 81 N), and 26 ms
+#: after, the contact held at 32 N. Residual noise 0.1 N m (0.3 N m of sensor noise per tick).
+IMPACT_Q = [0.257984, -0.651948, 0.272413, -2.262215, -0.147363, 1.3899, 0.964936]
+IMPACT_R = [7.9806, -22.6633, 6.4814, -2.0847, 0.474, -2.6466, 0.8493]
+HELD_Q = [0.259174, -0.649515, 0.273175, -2.254776, -0.142246, 1.369706, 0.971553]
+HELD_R = [1.0195, -7.4635, -0.2204, -2.7864, 0.1518, -1.7627, 0.6417]
+#: Panda trial 10: link 6 pressed at 49 N, where a point 7 cm away on link 5 fits as well.
+TWIN_Q = [-0.001574, -0.820611, -0.297922, -2.489951, -0.059874, 1.493308, 0.623012]
+TWIN_R = [-2.6175, -5.4272, -3.9257, -9.1404, -2.9533, -0.0101, 0.0839]
+
+
+@pytest.fixture(scope="module")
+def scene_panda():
+    """The contact scene's localizer: the Panda, its collision URDF, 0.1 N m on the residual."""
+    robot = robots.load("panda")
+    return robot, ContactLocalizer(robot, collision_urdf=PANDA_COLLISION, torque_noise=0.1)
+
+
+def _far_excess(loc, q, tau, p_W):
+    """chi2 of the best sample farther than ``tolerance`` from ``p_W``, less the best sample's."""
+    q = np.asarray(q)
+    pin.computeJointJacobians(loc._model, loc._data, loc.robot.configuration(q))
+    tau_w = float(np.sum((loc._sqrt_w * tau) ** 2))
+    chis = []
+    for j in loc._joints:
+        sl = slice(*loc._ranges[j])
+        if j in loc._after:
+            chis.append(np.full(sl.stop - sl.start, np.inf))
+            continue
+        _, coef, h = loc._joint_terms(j, tau)
+        chis.append(loc._pf.fit(loc._monoT[:, sl], loc._mT[:, sl], loc._nT[:, sl], coef, h, tau_w)[0])
+    chi = np.concatenate(chis)
+    far = np.linalg.norm(loc.world_points(q) - p_W, axis=1) > loc.tolerance
+    return float(chi[far].min() - chi.min())
+
+
+def test_an_impact_is_located_where_the_held_contact_is(scene_panda):
+    """At 81 N the grid's error (half a spacing of lever arm) is worth ~16 in chi2; the runner-up 8 cm
+    away (link 6) fits 70 worse. The grid error is a bounded offset: counted once, with its cross
+    term with the noise, the impact is located, at the sample the held contact gives."""
+    robot, loc = scene_panda
+    held = loc.locate(HELD_Q, HELD_R)
+    assert held.located and held.frame == "panda_link7", held
+    impact = loc.locate(IMPACT_Q, np.array(IMPACT_R))
+    assert impact.located and impact.frame == "panda_link7", impact
+    assert np.linalg.norm(impact.p_LP - held.p_LP) <= loc.surfaces.spacing
+    # what the band compares: the runner-up's excess beyond it, yet within margin x scale
+    scale = loc._grid_scale(impact.force_W)
+    excess = _far_excess(loc, IMPACT_Q, np.array(IMPACT_R), impact.p_W)
+    assert loc._band(scale) < excess < loc.margin * scale
+
+
+def test_two_points_that_fit_as_well_stay_ambiguous(scene_panda):
+    """Link 6 against link 5, 7 cm apart, within 3 in chi2 of each other: ambiguous, naming both."""
+    _, loc = scene_panda
+    est = loc.locate(TWIN_Q, TWIN_R)
+    assert est.status is ContactStatus.AMBIGUOUS and est.p_W is None, est
+    assert "panda_link5" in est.message and "panda_link6" in est.message
+
+
+def test_the_band_is_the_margin_without_force_and_counts_the_grid_error_once(scene_panda):
+    _, loc = scene_panda
+    assert loc._band(1.0) == pytest.approx(loc.margin, rel=1e-12)
+    for g in (0.01, 1.0, 50.0, 1e4):
+        band = loc._band(1.0 + g)
+        assert band == pytest.approx(loc.margin + g + 2.0 * math.sqrt(loc.margin * g), rel=1e-12)
+        assert band >= loc.margin + g  # never narrower than noise and grid error apart
+
+
+def test_a_force_rising_as_the_observer_residual_is_located_within_the_ticks_it_needs(scene_panda):
+    """A step in contact force reaches the residual as ``s_k = 1 - (1 - a)^k`` (backward Euler,
+    ``a = T K_O / (1 + T K_O)`` = 0.2 at 1 kHz, 250 /s). The runner-up's excess grows as ``s^2 D``,
+    the band as ``(sqrt(m) + s sqrt(G))^2``: located from ``s* = sqrt(m) / (sqrt(D) - sqrt(G))``,
+    tick ``N = log(1 - s*) / log(1 - a)`` (about 5 here). Noise of 0.1 N m moves ``D`` by about
+    ``2 sqrt(D)`` either way; the bound is twice ``N``."""
+    _, loc = scene_panda
+    tau = np.array(HELD_R)
+    held = loc.locate(HELD_Q, tau)
+    D = _far_excess(loc, HELD_Q, tau, held.p_W)
+    G = loc._grid_scale(held.force_W) - 1.0
+    s_star = math.sqrt(loc.margin) / (math.sqrt(D) - math.sqrt(G))
+    assert 0.0 < s_star < 1.0
+    a = 1e-3 * 250.0 / (1.0 + 1e-3 * 250.0)
+    N = math.log(1.0 - s_star) / math.log(1.0 - a)
+    rng = np.random.default_rng(3)
+    firsts = []
+    for _ in range(20):
+        rising = ((1.0 - (1.0 - a) ** k) * tau + rng.normal(0.0, 0.1, 7) for k in range(1, 60))
+        k = next((k for k, r in enumerate(rising, start=1) if loc.locate(HELD_Q, r).located), None)
+        assert k is not None
+        firsts.append(k)
+    assert max(firsts) <= 2.0 * N
+    assert abs(float(np.median(firsts)) - N) <= 2.0
