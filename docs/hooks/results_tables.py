@@ -315,8 +315,26 @@ def contact() -> Table:
     return Table(header, body, "contact_scene.json", d["command"])
 
 
+def contact_statuses() -> Table:
+    """contact_scene: the status of the last estimate, per link pressed, over the kept trials."""
+    d = load("contact_scene.json")
+    arms = d["settings"]["arms"]
+    by_arm = [list(d["arms"][a]["summary"]["statuses_by_link"].items()) for a in arms]
+    body = []
+    for k in range(max(len(links) for links in by_arm)):
+        cells = []
+        for links in by_arm:
+            counts = links[k][1] if k < len(links) else {}
+            cells.append(", ".join(f"{s} {n}" for s, n in sorted(counts.items())) or "- (no trial kept)")
+        number = "".join(c for c in by_arm[0][k][0] if c.isdigit())
+        body.append([number, *cells])
+    names = {"panda": "Panda", "iiwa14": "iiwa 14", "fr3": "FR3"}
+    return Table(["link", *(names.get(a, a) for a in arms)], body, "contact_scene.json", d["command"])
+
+
 TABLES: dict[str, Callable[[], Table]] = {
     "contact": contact,
+    "contact-statuses": contact_statuses,
     "load": load_paper,
     "load-panda": load_panda,
     "solver": solver,

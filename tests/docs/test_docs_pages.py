@@ -310,3 +310,15 @@ def test_contact_table_is_the_json(site):
         assert value(rows["localization error, p90 [mm]"][k]) == pytest.approx(1000 * s["error_p90_m"], abs=0.05)
         delay = rows["detection delay from 1 N, median / p90 / max [ms]"][k]
         assert value(delay) == pytest.approx(s["delay_median_ms"], abs=0.5)
+
+
+def test_contact_statuses_table_is_the_json(site):
+    rows = table_with(parse(site / "contact.html"), "5")
+    d = load("contact_scene.json")
+    for k, arm in enumerate(d["settings"]["arms"]):
+        for link, counts in d["arms"][arm]["summary"]["statuses_by_link"].items():
+            cell = rows[link[-1]][k]
+            for status, n in counts.items():
+                assert f"{status} {n}" in cell, (arm, link, cell)
+            if not counts:
+                assert "no trial kept" in cell
