@@ -105,7 +105,7 @@ def test_the_load_aware_curve_is_c_star_within_the_numerics(statics, mp):
 def test_the_fold_is_where_the_equilibriums_jacobian_determinant_changes_sign(mp, statics):
     branch = corrected_setpoint_branch(mp, PAPER_Q_C, {"end": UNIT}, ds=0.1, load_max=20.0, fall=0.2)
     load, k = fold_of(branch)
-    assert load == statics["corrected_at_q_c"]["fold_N"]
+    assert load == pytest.approx(statics["corrected_at_q_c"]["fold_N"], rel=1e-12)  # the summary's branch
 
     def R(q, lam):
         return (mp.stiffness(q)[0] - lam * geometric_stiffness(mp, q, {"end": UNIT})) @ (q - PAPER_Q_C) - lam * (
