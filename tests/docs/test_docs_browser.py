@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import functools
 import http.server
-import os
 import shutil
 import tempfile
 import threading
@@ -20,26 +19,15 @@ from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
 import pytest
-
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-INSTALL = "apt-get update && apt-get install -y chromium chromium-driver; pip install -e '.[test]'"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync"]  # fmt: skip
+from chromium_harness import CHROMIUM, FLAGS, need_browser
 
 
 @pytest.fixture(scope="module")
 def browser():
     """A headless Chromium with a fresh profile, for the module."""
-    missing = [f"Chromium ({CHROMIUM})"] if not Path(CHROMIUM).is_file() else []
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        missing.append("the Python package playwright")
-    if missing:
-        msg = f"{' and '.join(missing)} missing: install with `{INSTALL}`"
-        if os.environ.get("CI"):
-            pytest.fail(f"CI must run the browser tests: {msg}")
-        pytest.skip(msg)
+    need_browser()
+    from playwright.sync_api import sync_playwright
+
     profile = tempfile.mkdtemp(prefix="chromium-profile-")
     with sync_playwright() as pw:
         context = pw.chromium.launch_persistent_context(

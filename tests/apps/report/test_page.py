@@ -8,45 +8,18 @@ tests skip with the install command on a developer's machine, and fail in CI (``
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import tempfile
 from pathlib import Path
 
 import pytest
+from chromium_harness import CHROMIUM, FLAGS, need_browser
 
 from multipoint_ctrl.apps import cli
 from multipoint_ctrl.apps.report.page import Figure, Report, Table, render_report
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-INSTALL = "apt-get update && apt-get install -y chromium chromium-driver; pip install -e '.[test]'"
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 #: what a page that opens offline may ask for: itself, and data it carries
 OFFLINE_SCHEMES = ("data:", "blob:", "about:")
-
-
-def _need_browser() -> None:
-    missing = []
-    if not Path(CHROMIUM).is_file():
-        missing.append(f"Chromium ({CHROMIUM})")
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        missing.append("the Python package playwright")
-    if missing:
-        msg = f"{' and '.join(missing)} missing: install with `{INSTALL}`"
-        if os.environ.get("CI"):
-            pytest.fail(f"CI must run the browser tests: {msg}")
-        pytest.skip(msg)
 
 
 class Page:
@@ -142,7 +115,7 @@ def _overlapping(labels: list[dict]) -> list[tuple[str, str]]:
 @pytest.fixture(scope="module")
 def playwright():
     """One Playwright driver for the module (the sync API allows one per thread)."""
-    _need_browser()
+    need_browser()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
