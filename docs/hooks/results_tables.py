@@ -332,8 +332,29 @@ def contact_statuses() -> Table:
     return Table(["link", *(names.get(a, a) for a in arms)], body, "contact_scene.json", d["command"])
 
 
+def contact_cost() -> Table:
+    """bench_contact: the contact sensing's per-tick cost (observer + warm-started localizer), per arm."""
+    d = load("bench_contact.json")
+    header = ["arm", "garbage collector", "tick p50", "tick p99", "p99.9", "observer p50 / p99", "localizer p50 / p99"]
+    body = []
+    for arm, r in d["arms"].items():
+        for gc, g in r["gc"].items():
+            tick, obs, loc = g["tick_wall"], g["observer_wall"], g["localizer_wall"]
+            body.append(
+                [
+                    f"{arm} ({r['samples']} surface samples)",
+                    gc,
+                    *(f"{tick[k]:.0f} µs" for k in ("p50_us", "p99_us", "p999_us")),
+                    f"{obs['p50_us']:.0f} / {obs['p99_us']:.0f} µs",
+                    f"{loc['p50_us']:.0f} / {loc['p99_us']:.0f} µs",
+                ]
+            )
+    return Table(header, body, "bench_contact.json", d["command"])
+
+
 TABLES: dict[str, Callable[[], Table]] = {
     "contact": contact,
+    "contact-cost": contact_cost,
     "contact-statuses": contact_statuses,
     "load": load_paper,
     "load-panda": load_panda,

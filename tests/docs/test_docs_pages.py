@@ -208,6 +208,7 @@ def test_every_results_table_names_a_command_that_exists(site):
     assert {s for s, _ in sources} >= {
         "bench_solver.json", "bench_controller.json", "bench_sampling.json", "bench_realtime.json",
         "bench_franka.json", "bench_sweep.json", "bench_continuity.json", "bench_load.json", "contact_scene.json",
+        "bench_contact.json",
     }  # fmt: skip
     for source, command in sources:
         assert (RESULTS / source).is_file(), source
@@ -322,3 +323,13 @@ def test_contact_statuses_table_is_the_json(site):
                 assert f"{status} {n}" in cell, (arm, link, cell)
             if not counts:
                 assert "no trial kept" in cell
+
+
+def test_contact_cost_table_is_the_json(site):
+    table = next(t for t in parse(site / "contact.html").tables if t and t[0][:2] == ["arm", "garbage collector"])
+    d = load("bench_contact.json")
+    runs = [(arm, gc, g) for arm, r in d["arms"].items() for gc, g in r["gc"].items()]
+    assert len(table) == 1 + len(runs)
+    for row, (arm, gc, g) in zip(table[1:], runs, strict=True):
+        assert row[0].startswith(arm) and row[1] == gc
+        assert value(row[3]) == pytest.approx(g["tick_wall"]["p99_us"], abs=0.5)
