@@ -501,6 +501,25 @@ class ComplianceLaw:
         if q is not None and not flags & (FAULT_POSITION | FAULT_DESIRED):
             last_q[:] = q
 
+    def linear_part(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(G, c)``, ``tau = G [q; v] + c`` before gravity and the limit, where the law is affine; else None.
+
+        The continuous law is affine in the state where its gains cannot move: constant gains at
+        ``q_c`` (``"fixed"``, or ``"desired"`` at the default set-point) and no load. Then
+        ``G = [-K_j(q_c), -B_j]`` (m x 2m) and ``c = K_j(q_c) q_c``, and the only flags an
+        evaluation can raise are a non-finite reading's and the torque limit's: a caller may compute
+        ``G x + c`` (+ ``g(q)``, then the limit's clip, :attr:`torque_limit`) itself and fall back on
+        :meth:`evaluate` where the result is not finite (a non-finite entry of ``x`` makes every
+        entry non-finite: ``0 * nan`` is nan). Other configurations return None (the caller
+        evaluates the law: :meth:`evaluate`, :meth:`tick`).
+        """
+        if self.gains == "measured" or self.load is not None:
+            return None
+        B = self._B * np.eye(self.m) if isinstance(self._B, float) else np.asarray(self._B)
+        G = np.hstack((-self.K_c, -B))
+        c = self.K_c @ self.q_c
+        return G, c
+
     # ---------------------------------------------------------------- gains
     def gains_at(self, q: np.ndarray) -> Gains:
         """The gains solved at ``q`` (the measured or the desired configuration, finite).

@@ -14,7 +14,13 @@ Two modes:
 
 * continuous (``period=None``): one cache entry, ``evaluation``, holds the law's torque and flags at
   the current inputs; ``actuation``, ``status`` and the per-step update (which counts the events
-  once per simulator step) all read it, so the law runs once per evaluation of a new state;
+  once per simulator step) all read it, so the law runs once per evaluation of a new state. Where
+  the law is affine in the state (constant gains, no load, no ``desired_state``:
+  :meth:`~multipoint_ctrl.control.tick.ComplianceLaw.linear_part`, the default configuration among
+  them) its only events are non-finite readings and the torque limit: ``actuation`` computes
+  ``G x + c`` (+ ``g(q)``, clipped) in the ports' layout itself, the full law standing in where that
+  is not finite, and the per-step update checks the readings (and the limit), with no entry between
+  them: one Python call per evaluation, as Drake's own controllers make one C++ call;
 * sampled (``period=T``): a periodic discrete update samples the state every ``T`` seconds and holds
   the torque (zero-order hold), as a robot's 1 kHz loop does; the rate limit and the tank act there.
   The same tick runs on demand (``CalcForcedDiscreteVariableUpdate``) for a driver-paced loop.
@@ -22,6 +28,7 @@ Two modes:
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -40,6 +47,7 @@ from pydrake.systems.framework import (
 )
 
 from ..control.config import DEFAULT_DAMPING, GAINS, ControllerConfig, checked_keywords
+from ..control.limits import TorqueLimiter
 from ..control.tick import (
     FALLBACK,
     FAULT_DESIRED,
@@ -64,6 +72,7 @@ __all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS", "STATUS
 
 
 _TORQUE, _LAST_Q, _EVENTS = (TickMemory.PIECES.index(p) for p in ("torque", "last_q", "events"))
+_EV_FLAGS, _EV_TICKS = TickMemory._FLAGS, TickMemory._TICKS  # where the flags and the ticks sit in ``events``
 _NONE = np.empty(0)  # a piece a tick of this configuration does not use
 _NONE.setflags(write=False)
 
@@ -223,7 +232,31 @@ class MultiPointComplianceController(LeafSystem):
                 inputs.add(self._gains_entry.ticket())
         n_s = len(STATUS_FIELDS)
         self._evaluation: CacheEntry | None = None
-        if law.period is None:
+        linear = law.linear_part() if law.period is None and self._desired_port is None else None
+        self._affine: tuple[np.ndarray, np.ndarray] | None = None
+        self._affine_limiter: TorqueLimiter | None = None  # the torque limit in the ports' layout
+        if linear is not None:
+            # the law is affine in the state (ComplianceLaw.linear_part): the actuation computes it
+            # itself, in the ports' layout, and the per-step update checks the readings
+            G, c = linear
+            jm = self._map
+            G_port = np.zeros((n_u, n_x))  # u = tau[u_index]; joint i's q is x[q_index[i]]
+            G_port[:, jm.q_index] = G[jm.u_index, :m]
+            G_port[:, jm.v_index] = G[jm.u_index, m:]
+            self._affine = (G_port, c[jm.u_index])
+            if law.torque_limit is not None:
+                self._affine_limiter = TorqueLimiter(law.torque_limit[jm.u_index], None)
+            prerequisites = {self.input_port_ticket(self._state_port.get_index())}
+            if law.gravity_compensation:  # the hold's gravity at the last finite position
+                prerequisites.add(self.xd_ticket())
+            self._actuation_port = self.DeclareVectorOutputPort(
+                "actuation", n_u, self._calc_actuation_affine, prerequisites
+            )
+            self._status_port = self.DeclareVectorOutputPort(
+                "status", n_s, self._calc_status, prerequisites | {self.xd_ticket()}
+            )
+            self.DeclarePerStepDiscreteUpdateEvent(self._count_step_affine)
+        elif law.period is None:
             calc = self._calc_evaluation
             self._evaluation = self.DeclareCacheEntry(
                 "evaluation",
@@ -318,7 +351,12 @@ class MultiPointComplianceController(LeafSystem):
         return self._status_port
 
     def get_cache_entry_evaluation(self) -> CacheEntry | None:
-        """The continuous mode's ``evaluation`` cache entry (the law's torque and flags); None when sampled."""
+        """The continuous mode's ``evaluation`` cache entry (the law's torque and flags).
+
+        None when sampled, and where the law is affine in the state (constant gains, no load, no
+        ``desired_state``: :meth:`ComplianceLaw.linear_part`): the actuation then
+        computes the torque itself, once per evaluation, and needs no entry.
+        """
         return self._evaluation
 
     def evaluation(self, context: Context) -> Evaluation:
@@ -327,7 +365,7 @@ class MultiPointComplianceController(LeafSystem):
         Raises:
             InputError: the controller is sampled (its torque is the held one: see :meth:`memory`).
         """
-        if self._evaluation is None:
+        if self._law.period is not None:
             raise InputError("period: expected None (continuous mode) for an evaluation at the inputs, got a period")
         out = self._evaluated(context)
         return Evaluation(None if out.torque is None else out.torque.copy(), out.flags)
@@ -503,11 +541,62 @@ class MultiPointComplianceController(LeafSystem):
 
     def _evaluated(self, context: Context) -> Evaluation:
         """The evaluation at the current inputs, the hold resolved against the memory where needed."""
-        assert self._evaluation is not None
-        held: Any = self._evaluation.Eval(context)
-        if held.torque is None:
-            return self._law.hold(self._memory(context), held.flags)
-        return Evaluation(held.torque, held.flags)
+        if self._evaluation is None:  # the affine law: evaluated here (the status, evaluation(): rare)
+            q, v, _, _ = self._states(context)
+            out = self._law.evaluate(q, v)
+        else:
+            out = self._evaluation.Eval(context)  # type: ignore[assignment]  # (an _Evaluated: the same fields)
+        if out.torque is None:
+            return self._law.hold(self._memory(context), out.flags)
+        return Evaluation(out.torque, out.flags)
+
+    def _affine_torque(self, x: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        """``G x + c`` (+ ``g(q)``) in the ports' layout, and its entries as Python floats."""
+        G, c = self._affine  # type: ignore[misc]  # (declared with it)
+        u: Any = G.dot(x)
+        u += c
+        law = self._law
+        if law.gravity_compensation:
+            jm = self._map
+            g = law.model.gravity(x[: self._m] if self._identity else x[jm.q_index])
+            u += g if self._identity else g[jm.u_index]
+        return u, u.tolist()
+
+    def _calc_actuation_affine(self, context: Context, output: BasicVector) -> None:
+        """The affine law, clipped to the torque limit; the full law where it is not finite."""
+        x: Any = self._state_port.Eval(context)
+        u: Any
+        u, t = self._affine_torque(x)
+        if not math.isfinite(sum(t)):  # a non-finite reading (or a gravity that is not finite)
+            out = self._evaluated(context)
+            if out.flags:
+                self._note(out.flags)
+            torque: Any = out.torque  # (the hold's: finite)
+            u = torque if self._identity else torque[self._map.u_index]
+        elif self._affine_limiter is not None and self._affine_limiter.check(t, u, None):
+            u = self._affine_limiter.clip(u, None)[0]
+            self._note(SATURATED)
+        output.SetFromVector(u)
+
+    def _count_step_affine(self, context: Context, discrete_state: DiscreteValues) -> None:
+        """The per-step count of the affine law: its events are non-finite readings and the torque limit's."""
+        x: Any = self._state_port.Eval(context)
+        events: Any = discrete_state.get_mutable_value(self._groups[_EVENTS])
+        last_q: Any = discrete_state.get_mutable_value(self._groups[_LAST_Q])
+        law = self._law
+        q = x[: self._m] if self._identity else x[self._map.q_index]
+        if not math.isfinite(sum(x.tolist())):
+            law.count(events, last_q, self._evaluated(context).flags, q)
+            return
+        limiter = self._affine_limiter
+        if limiter is not None:
+            u, t = self._affine_torque(x)
+            if limiter.check(t, u, None) and limiter.clip(u, None)[1]:
+                law.count(events, last_q, SATURATED, q)
+                return
+        events[_EV_FLAGS] = 0
+        events[_EV_TICKS] += 1
+        last_q[:] = q
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:
         held: Any = self._evaluation.Eval(context)  # type: ignore[union-attr]  # (continuous mode: declared)

@@ -453,20 +453,36 @@ def test_constructor_needs_stiffness_at_equilibrium(planar6, paper_end_point):
 # ---------------------------------------------------------------------------------- one evaluation per state
 
 
+def run_short(arm, q_c, port=False):
+    """0.2 s of ``arm`` from 0.05 rad off ``q_c``: ``(context, steps, derivative evaluations)``."""
+    from pydrake.systems.analysis import Simulator
+
+    simulator = Simulator(arm.diagram)
+    ctx = simulator.get_mutable_context()
+    if port:
+        arm.diagram.GetInputPort("desired_state").FixValue(ctx, np.concatenate((q_c, np.zeros(q_c.size))))
+    arm.set_state(ctx, q_c + 0.05)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.2)
+    integrator = simulator.get_integrator()
+    steps, derivatives = integrator.get_num_steps_taken(), integrator.get_num_derivative_evaluations()
+    assert steps > 50
+    return ctx, steps, derivatives
+
+
 @pytest.mark.parametrize(
     "config, port",
     [
-        (ControllerConfig(), False),
+        (ControllerConfig(gains="measured"), False),
         (ControllerConfig(gains="measured", damping_ratio=1.0, torque_limit=50.0), False),
         (ControllerConfig(gravity_compensation=True), True),
     ],
-    ids=["desired", "measured", "desired_state"],
+    ids=["measured", "measured_limited", "desired_state"],
 )
 def test_the_law_runs_once_per_state_in_a_continuous_simulation(paper_mp, paper_q, config, port):
     """The actuation, the status and the per-step update read one cache entry: over a short run the
     law is evaluated once per derivative evaluation (each at a new state), not once more per step
     for the counts, and every step is counted."""
-    from pydrake.systems.analysis import Simulator
 
     from multipoint_ctrl.drake.simulation import build_diagram
 
@@ -480,16 +496,7 @@ def test_the_law_runs_once_per_state_in_a_continuous_simulation(paper_mp, paper_
         return evaluate(*args, **kwargs)
 
     law.evaluate = counting  # the tick's entry point, on this controller's own law
-    simulator = Simulator(arm.diagram)
-    ctx = simulator.get_mutable_context()
-    if port:
-        arm.diagram.GetInputPort("desired_state").FixValue(ctx, np.concatenate((paper_q, np.zeros(6))))
-    arm.set_state(ctx, paper_q + 0.05)
-    simulator.Initialize()
-    simulator.AdvanceTo(0.2)
-    integrator = simulator.get_integrator()
-    steps, derivatives = integrator.get_num_steps_taken(), integrator.get_num_derivative_evaluations()
-    assert steps > 50
+    ctx, steps, derivatives = run_short(arm, paper_q, port)
     assert len(calls) == derivatives  # (it was derivatives + steps: the per-step update evaluated again)
     status = arm.controller.status(ctx)
     assert status["ticks"] == steps
@@ -500,6 +507,144 @@ def test_the_law_runs_once_per_state_in_a_continuous_simulation(paper_mp, paper_
     arm.controller.get_output_port_actuation().Eval(sub)
     arm.controller.evaluation(sub)
     assert len(calls) - before <= 1
+
+
+# ---------------------------------------------------------------------------------- the affine law
+
+
+def affine_bound(ctrl, q, v) -> np.ndarray:
+    """The rounding bound of ``G x + c`` against ``K (q_c - q) - B v``: two sums of 2m products each."""
+    K, B, m = ctrl.K_equilibrium, ctrl.damping_matrix, q.size
+    scale = np.abs(K) @ (np.abs(q) + np.abs(ctrl.q_equilibrium)) + np.abs(B) @ np.abs(v)
+    return 4 * (2 * m + 1) * np.finfo(float).eps * scale
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        ControllerConfig(),
+        ControllerConfig(gains="fixed", damping=[1.0, 2.0, 3.0, 0.0, 0.5, 1.5]),
+        ControllerConfig(damping_ratio=0.8),
+        ControllerConfig(torque_limit=[20.0, 15.0, 10.0, 5.0, 5.0, 2.0]),
+    ],
+    ids=["default", "fixed_vector_damping", "damping_ratio", "torque_limit"],
+)
+def test_affine_law_equals_the_full_law(paper_mp, paper_q, rng, config):
+    """Where the law is affine in the state the actuation computes ``G x + c`` itself: it is the law's
+    own evaluation to rounding, and the controller keeps no cache entry for it."""
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, config)
+    assert ctrl.get_cache_entry_evaluation() is None
+    for x in random_states(rng, paper_q, 5, dq=0.5, dv=2.0):
+        q, v = x[:6], x[6:]
+        expected = ctrl.law.evaluate(q, v).torque
+        np.testing.assert_array_less(np.abs(output(ctrl, x) - expected), affine_bound(ctrl, q, v))
+
+
+def test_affine_law_with_gravity_and_a_reordered_plant(panda, rng):
+    """The affine law in the ports' layout: actuators in a shifted joint order, gravity compensated."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(urdf_for_drake(panda))
+    for tr in root.findall("transmission"):
+        root.remove(tr)
+    plant = MultibodyPlant(0.0)
+    (inst,) = Parser(plant).AddModelsFromString(ET.tostring(root, encoding="unicode"), "urdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetBodyByName("panda_link0", inst).body_frame())
+    order = np.roll(np.arange(7), 3)  # actuator k drives joint order[k] (not its own inverse)
+    for i in order:
+        name = panda.joint_names[i]
+        plant.AddJointActuator(f"{name}_motor", plant.GetJointByName(name))
+    plant.Finalize()
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[1e-3] * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, ControllerConfig(gravity_compensation=True), plant=plant)
+    assert not ctrl.joint_map.identity and ctrl.get_cache_entry_evaluation() is None
+    for x in random_states(rng, PANDA_Q_READY, 4):
+        q, v = x[:7], x[7:]
+        expected = ctrl.law.evaluate(q, v).torque
+        bound = affine_bound(ctrl, q, v) + 8 * np.finfo(float).eps * np.abs(expected)
+        np.testing.assert_array_less(np.abs(output(ctrl, x) - expected[order]), bound)
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_affine_law_holds_and_counts_a_non_finite_reading(panda, rng, gravity):
+    """A non-finite reading: the affine law's result is not finite, so the full law's hold stands in
+    (zero, or gravity at the last finite position), and the per-step update counts the fault."""
+    from pydrake.systems.analysis import Simulator
+
+    hand = mpc.CompliancePoint("hand", "panda_hand", axes="translation", compliance=[1e-3] * 3)
+    mp = mpc.MultiPointCompliance(panda, [hand], null_compliance=0.1)
+    ctrl = MultiPointComplianceController(mp, PANDA_Q_READY, ControllerConfig(gravity_compensation=gravity))
+    simulator = Simulator(ctrl)
+    ctx = simulator.get_mutable_context()
+    port = ctrl.get_input_port_estimated_state()
+    good = np.concatenate((PANDA_Q_READY + 0.1, np.zeros(7)))
+    port.FixValue(ctx, good)
+    simulator.AdvanceTo(0.01)  # no continuous state: one step, one count, the last finite q kept
+    assert ctrl.status(ctx)["ticks"] == 1 and ctrl.status(ctx)["fault_count"] == 0
+    for bad_entry in (3, 10):  # a position, then a velocity
+        x = good.copy()
+        x[bad_entry] = np.inf if bad_entry == 3 else np.nan
+        port.FixValue(ctx, x)
+        tau = ctrl.get_output_port_actuation().Eval(ctx)
+        assert np.isfinite(tau).all()
+        if bad_entry == 3:
+            hold = panda.gravity(PANDA_Q_READY + 0.1) if gravity else np.zeros(7)
+            np.testing.assert_array_equal(tau, hold)
+        else:  # the damping of that joint drops out; the rest of the law stands
+            v = np.zeros(7)
+            np.testing.assert_array_less(
+                np.abs(tau - ctrl.law.evaluate(x[:7], x[7:]).torque), affine_bound(ctrl, x[:7], v) + 1e-12
+            )
+        assert ctrl.status(ctx)["fault"] == 1.0
+    simulator.AdvanceTo(0.02)
+    status = ctrl.status(ctx)
+    assert status["ticks"] == 2 and status["fault_count"] == 1
+
+
+def test_affine_law_flags_and_counts_the_torque_limit(paper_mp, paper_q):
+    """The affine law's clip: flagged in the status, counted once per step, as the full law does."""
+    from pydrake.systems.analysis import Simulator
+
+    limit = np.array([20.0, 15.0, 10.0, 5.0, 5.0, 2.0])
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(torque_limit=limit))
+    simulator = Simulator(ctrl)
+    ctx = simulator.get_mutable_context()
+    x = np.concatenate((paper_q + 0.3, np.zeros(6)))
+    ctrl.get_input_port_estimated_state().FixValue(ctx, x)
+    full = ctrl.law.evaluate(x[:6], x[6:])
+    assert full.flags == mpc.drake.controller.SATURATED  # the state is beyond the limit
+    tau = ctrl.get_output_port_actuation().Eval(ctx)
+    np.testing.assert_array_less(np.abs(tau - full.torque), affine_bound(ctrl, x[:6], x[6:]))
+    assert np.all(np.abs(tau) <= limit) and np.any(np.abs(tau) == limit)
+    simulator.AdvanceTo(0.01)
+    status = ctrl.status(ctx)
+    assert status["torque_saturated"] == 1.0 and status["saturation_count"] == 1 and status["ticks"] == 1
+    ctrl.get_input_port_estimated_state().FixValue(ctx, np.concatenate((paper_q + 1e-4, np.zeros(6))))
+    simulator.AdvanceTo(0.02)
+    status = ctrl.status(ctx)
+    assert status["torque_saturated"] == 0.0 and status["saturation_count"] == 1 and status["ticks"] == 2
+
+
+def test_affine_law_runs_once_per_evaluation_in_a_simulation(paper_mp, paper_q, monkeypatch):
+    """With gravity compensation the affine law asks the model for g(q) once per derivative
+    evaluation (none more per step for the counts), and every step is counted."""
+
+    from multipoint_ctrl.drake.simulation import build_diagram
+
+    calls = []
+    gravity = paper_mp.gravity
+
+    def counting(q):
+        calls.append(1)
+        return gravity(q)
+
+    arm = build_diagram(paper_mp, paper_q, controller=ControllerConfig(gravity_compensation=True))
+    assert arm.controller.get_cache_entry_evaluation() is None
+    monkeypatch.setattr(paper_mp, "gravity", counting)
+    ctx, steps, derivatives = run_short(arm, paper_q)
+    assert len(calls) == derivatives
+    assert arm.controller.status(ctx)["ticks"] == steps
 
 
 def test_the_memory_is_in_named_pieces(paper_mp, paper_q):
