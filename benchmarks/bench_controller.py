@@ -144,8 +144,7 @@ class _OutputCall:
         self.k = 0
         self.new_state = new_state
         self.calc = calc
-        self.tick = tick  # a sampled-mode tick: the periodic discrete update, written back
-        self.discrete = self.context.get_discrete_state().Clone() if tick else None
+        self.tick = tick  # a sampled-mode tick: the periodic update, forced in place
         self.port.Eval(self.context)
 
     def __call__(self):
@@ -153,8 +152,7 @@ class _OutputCall:
             self.k ^= 1
             self.fixed.GetMutableData().get_mutable_value().SetFromVector(self.xs[self.k])
         if self.tick:
-            self.system.CalcForcedDiscreteVariableUpdate(self.context, self.discrete)
-            self.context.SetDiscreteState(self.discrete)
+            self.system.force_tick(self.context)
         elif self.calc:
             self.port.Eval(self.context)
 

@@ -82,6 +82,7 @@ __all__ = [
     "Gains",
     "TickMemory",
     "STATUS_FIELDS",
+    "COUNT_FIELDS",
     "FAULT_POSITION",
     "FAULT_VELOCITY",
     "FAULT_DESIRED",
@@ -131,6 +132,10 @@ STATUS_FIELDS = (
     "ticks",
 )
 _FLAG_OF_FIELD = (_FAULT, FALLBACK, SATURATED, RATE_SATURATED, TANK_LIMITED)
+
+#: The counted entries of :data:`STATUS_FIELDS` (each event's count, then the ticks), in order:
+#: the tail of ``TickMemory.events``.
+COUNT_FIELDS = STATUS_FIELDS[6:]
 
 
 @runtime_checkable
@@ -245,9 +250,9 @@ class TickMemory:
         bias: the field's ``b`` in use (m,) [N m].
 
     The arrays may be views of a framework's own storage, which the law writes in place: the Drake
-    controller keeps each piece in a discrete state group, whose values are doubles (``events``
-    there holds whole numbers, exact to 2^53); :meth:`ComplianceLaw.initial_memory` gives ``events``
-    as int64.
+    controller's sampled mode keeps each piece in a discrete state group, whose values are doubles
+    (``events`` there holds whole numbers, exact to 2^53); :meth:`ComplianceLaw.initial_memory`
+    gives ``events`` as int64.
     """
 
     __slots__ = ("torque", "gains", "tank", "last_q", "deviation", "events", "reference", "bias")
@@ -493,11 +498,20 @@ class ComplianceLaw:
     def count(events: np.ndarray, last_q: np.ndarray, flags: int, q: np.ndarray | None) -> None:
         """:meth:`record` on the two pieces it writes (``TickMemory.events`` and ``TickMemory.last_q``)."""
         events[_EV_FLAGS] = flags
+        ComplianceLaw.count_into(events[_EV_COUNT0:], last_q, flags, q)
+
+    @staticmethod
+    def count_into(counts: np.ndarray, last_q: np.ndarray, flags: int, q: np.ndarray | None) -> None:
+        """:meth:`count` where the flags are not kept: ``counts`` is :data:`COUNT_FIELDS`' values.
+
+        For a caller whose flags are those of the current evaluation (the continuous mode): it keeps
+        the counts and the last finite position alone.
+        """
         if flags:
             for k, bit in enumerate(_FLAG_OF_FIELD):
                 if flags & bit:
-                    events[_EV_COUNT0 + k] += 1
-        events[_EV_TICKS] += 1
+                    counts[k] += 1
+        counts[-1] += 1
         if q is not None and not flags & (FAULT_POSITION | FAULT_DESIRED):
             last_q[:] = q
 

@@ -23,7 +23,7 @@ Two modes:
   them: one Python call per evaluation, as Drake's own controllers make one C++ call;
 * sampled (``period=T``): a periodic discrete update samples the state every ``T`` seconds and holds
   the torque (zero-order hold), as a robot's 1 kHz loop does; the rate limit and the tank act there.
-  The same tick runs on demand (``CalcForcedDiscreteVariableUpdate``) for a driver-paced loop.
+  The same tick runs on demand (:meth:`MultiPointComplianceController.force_tick`) for a driver-paced loop.
 """
 
 from __future__ import annotations
@@ -71,8 +71,8 @@ from .plant import JointMap
 __all__ = ["MultiPointComplianceController", "DEFAULT_DAMPING", "GAINS", "STATUS_FIELDS"]
 
 
-_TORQUE, _LAST_Q, _EVENTS = (TickMemory.PIECES.index(p) for p in ("torque", "last_q", "events"))
-_EV_FLAGS, _EV_TICKS = TickMemory._FLAGS, TickMemory._TICKS  # where the flags and the ticks sit in ``events``
+# where the flags, the gains' at-equilibrium mark and the counts sit in ``TickMemory.events``
+_EV_FLAGS, _EV_AT_EQ, _EV_COUNT0 = TickMemory._FLAGS, TickMemory._AT_EQUILIBRIUM, TickMemory._COUNTS.start
 _NONE = np.empty(0)  # a piece a tick of this configuration does not use
 _NONE.setflags(write=False)
 
@@ -196,10 +196,24 @@ class MultiPointComplianceController(LeafSystem):
         if self._contact:
             require_tank(law.config)
             self._torque_port = self.DeclareVectorInputPort("measured_torque", n_u)
-        # the tick's memory, one discrete state group per piece (TickMemory.PIECES)
-        # (a group holds doubles: the events' counts are whole numbers there, exact to 2^53 ticks)
-        initial: Any = [piece.astype(float) for piece in law.initial_memory().flat()]  # Any: pydrake's stubs
-        self._groups = tuple(int(self.DeclareDiscreteState(piece)) for piece in initial)
+        # The tick's memory (TickMemory.PIECES), in discrete state groups. Sampled: one group per
+        # piece, written by the tick, a discrete update (so that, as Drake's discrete systems do, it
+        # updates with a discrete plant of the same period from the same state: an abstract state
+        # would make it an unrestricted update, which Drake runs first, and the loop would lose its
+        # one-tick delay). A group holds doubles: the events there (the last tick's flags, the
+        # counts) are whole numbers, exact to 2^53 ticks. Continuous: the last finite position
+        # and the counts alone, written once per step; the flags are the current evaluation's and
+        # are never stored.
+        initial = law.initial_memory()
+        self._initial = initial
+        self._groups: dict[str, int] = {}
+        self._counts_group = -1
+        if law.period is None:
+            self._groups["last_q"] = self._declare_group(initial.last_q)
+            self._counts_group = self._declare_group(initial.events[_EV_COUNT0:])
+        else:
+            for name, piece in zip(TickMemory.PIECES, initial.flat(), strict=True):
+                self._groups[name] = self._declare_group(piece)
         used = {"torque", "last_q", "events"}
         if law.tank is not None:
             used |= {"gains", "tank", "deviation"}
@@ -208,7 +222,7 @@ class MultiPointComplianceController(LeafSystem):
         if law.load is not None:
             used |= {"gains", "reference", "bias"}
         self._tick_groups = tuple(
-            g if p in used else None for p, g in zip(TickMemory.PIECES, self._groups, strict=True)
+            self._groups[p] if p in used and p in self._groups else None for p in TickMemory.PIECES
         )
         inputs = {self.input_port_ticket(self._state_port.get_index())}
         if self._load_port is not None:
@@ -273,11 +287,15 @@ class MultiPointComplianceController(LeafSystem):
             self.DeclarePerStepDiscreteUpdateEvent(self._count_step)
         else:
             self.DeclarePeriodicDiscreteUpdateEvent(law.period, 0.0, self._tick)
-            # the same tick on demand (CalcForcedDiscreteVariableUpdate): a driver-paced loop
+            # the same tick on demand (force_tick): a driver-paced loop
             self.DeclareForcedDiscreteUpdateEvent(self._tick)
-            memory = {self.xd_ticket()}
-            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_held, memory)
-            self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_held_status, memory)
+            held = {self.xd_ticket()}
+            self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_held, held)
+            self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_held_status, held)
+
+    def _declare_group(self, piece: np.ndarray) -> int:
+        value: Any = piece.astype(float)  # Any: pydrake's stubs
+        return int(self.DeclareDiscreteState(value))
 
     # ------------------------------------------------------------------ ports
     def get_input_port_estimated_state(self) -> InputPort:
@@ -380,8 +398,27 @@ class MultiPointComplianceController(LeafSystem):
         return status_dict(value)
 
     def memory(self, context: Context) -> TickMemory:
-        """The tick's memory in this system's ``context`` (a copy)."""
+        """The tick's memory in this system's ``context`` (a copy).
+
+        Continuous mode keeps the last finite position and the counts alone: the flags are then the
+        evaluation's at the current inputs, and the other pieces the initial memory's.
+        """
+        if self._law.period is None:
+            return self._memory(context, self._evaluated(context).flags).copy()
         return self._memory(context).copy()
+
+    def force_tick(self, context: Context) -> None:
+        """One tick now, in this system's ``context``, written in place: a loop paced by a driver.
+
+        The sampled mode's tick (its discrete update, forced: ``CalcForcedDiscreteVariableUpdate``
+        into the context's own discrete state), at the inputs and time the context holds.
+
+        Raises:
+            InputError: the controller is continuous (``period=None``): it has no tick.
+        """
+        if self._law.period is None:
+            raise InputError("period: expected a period for a tick on demand, got None (continuous mode)")
+        self.CalcForcedDiscreteVariableUpdate(context, context.get_mutable_discrete_state())
 
     # ------------------------------------------------------------------ properties
     @property
@@ -474,9 +511,19 @@ class MultiPointComplianceController(LeafSystem):
         q = x[: self._m] if jm.identity else x[jm.q_index]
         value.set_value(self._law.gains_at(q) if np.isfinite(q).all() else self._law.constant_gains())
 
-    def _memory(self, context: Context) -> TickMemory:
+    def _memory(self, context: Context, flags: int = 0) -> TickMemory:
+        """The memory in ``context`` (views of its state; continuous: ``flags`` as the last ones)."""
         state = context.get_discrete_state()
-        pieces: Any = [state.get_value(i) for i in self._groups]
+        if self._law.period is None:
+            init = self._initial
+            events = np.empty(TickMemory.N_EVENTS, dtype=np.int64)
+            events[_EV_FLAGS], events[_EV_AT_EQ] = flags, 1
+            events[_EV_COUNT0:] = state.get_value(self._counts_group)
+            last_q: Any = state.get_value(self._groups["last_q"])
+            return TickMemory(
+                init.torque, init.gains, init.tank, last_q, init.deviation, events, init.reference, init.bias
+            )
+        pieces: Any = [state.get_value(self._groups[p]) for p in TickMemory.PIECES]
         return TickMemory.of_flat(pieces, self._m)
 
     def _tick_memory(self, discrete_state: DiscreteValues) -> TickMemory:
@@ -581,21 +628,20 @@ class MultiPointComplianceController(LeafSystem):
     def _count_step_affine(self, context: Context, discrete_state: DiscreteValues) -> None:
         """The per-step count of the affine law: its events are non-finite readings and the torque limit's."""
         x: Any = self._state_port.Eval(context)
-        events: Any = discrete_state.get_mutable_value(self._groups[_EVENTS])
-        last_q: Any = discrete_state.get_mutable_value(self._groups[_LAST_Q])
+        counts: Any = discrete_state.get_mutable_value(self._counts_group)
+        last_q: Any = discrete_state.get_mutable_value(self._groups["last_q"])
         law = self._law
         q = x[: self._m] if self._identity else x[self._map.q_index]
         if not math.isfinite(sum(x.tolist())):
-            law.count(events, last_q, self._evaluated(context).flags, q)
+            law.count_into(counts, last_q, self._evaluated(context).flags, q)
             return
         limiter = self._affine_limiter
         if limiter is not None:
             u, t = self._affine_torque(x)
             if limiter.check(t, u, None) and limiter.clip(u, None)[1]:
-                law.count(events, last_q, SATURATED, q)
+                law.count_into(counts, last_q, SATURATED, q)
                 return
-        events[_EV_FLAGS] = 0
-        events[_EV_TICKS] += 1
+        counts[-1] += 1  # the steps
         last_q[:] = q
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:
@@ -619,9 +665,9 @@ class MultiPointComplianceController(LeafSystem):
         x: Any = self._state_port.Eval(context)
         jm = self._map
         q = x[: self._m] if self._identity else x[jm.q_index]
-        events: Any = discrete_state.get_mutable_value(self._groups[_EVENTS])
-        last_q: Any = discrete_state.get_mutable_value(self._groups[_LAST_Q])
-        self._law.count(events, last_q, flags, q)
+        counts: Any = discrete_state.get_mutable_value(self._counts_group)
+        last_q: Any = discrete_state.get_mutable_value(self._groups["last_q"])
+        self._law.count_into(counts, last_q, flags, q)
 
     # ------------------------------------------------------------------ sampled mode
     def _tick(self, context: Context, discrete_state: DiscreteValues) -> None:
@@ -646,13 +692,13 @@ class MultiPointComplianceController(LeafSystem):
             if not self._identity:
                 tau[self._map.u_index] = u
         else:
-            held: Any = context.get_discrete_state().get_value(self._groups[_TORQUE])
+            held: Any = context.get_discrete_state().get_value(self._groups["torque"])
             tau = np.array(held)
         for sensor in self._contact:
             sensor.tick(q, v, tau)
 
     def _calc_held(self, context: Context, output: BasicVector) -> None:
-        torque: Any = context.get_discrete_state().get_value(self._groups[_TORQUE])
+        torque: Any = context.get_discrete_state().get_value(self._groups["torque"])
         self._output(torque, output)
 
     def _calc_held_status(self, context: Context, output: BasicVector) -> None:

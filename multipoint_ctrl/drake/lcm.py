@@ -574,8 +574,7 @@ class PandaLcmNode:
         self._sub_ctx = self._sub.GetMyMutableContextFromRoot(self.context)
         self._gate_ctx = gate.GetMyMutableContextFromRoot(self.context)
         self._ctrl_ctx = ctrl.GetMyMutableContextFromRoot(self.context)
-        self._gate_next = self._gate_ctx.get_discrete_state().Clone()  # pre-allocated update buffers
-        self._ctrl_next = self._ctrl_ctx.get_discrete_state().Clone()
+        self._gate_next = self._gate_ctx.get_discrete_state().Clone()  # pre-allocated update buffer
         self._link_port = diagram.GetOutputPort("link_status")
         self._status_port = diagram.GetOutputPort("status")
         self.received = 0  # statuses delivered by the bus
@@ -611,8 +610,7 @@ class PandaLcmNode:
         self._gate_ctx.SetDiscreteState(self._gate_next)
         commanding = bool(self._gate_next.get_vector(0).GetAtIndex(_COMMANDING))
         if new and commanding:
-            self.controller.CalcForcedDiscreteVariableUpdate(self._ctrl_ctx, self._ctrl_next)
-            self._ctrl_ctx.SetDiscreteState(self._ctrl_next)
+            self.controller.force_tick(self._ctrl_ctx)
             self.gate.ForcedPublish(self._gate_ctx)
             return True
         return False

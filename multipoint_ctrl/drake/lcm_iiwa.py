@@ -212,7 +212,6 @@ class IiwaLcmNode:
         self._sub_ctx = sub.GetMyMutableContextFromRoot(self.context)
         self._pub_ctx = pub.GetMyContextFromRoot(self.context)
         self._ctrl_ctx = ctrl.GetMyMutableContextFromRoot(self.context)
-        self._ctrl_next = self._ctrl_ctx.get_discrete_state().Clone() if ctrl.period is not None else None
         self._time_port = diagram.GetOutputPort("time_measured")
         self.statuses = 0  # new statuses handled
         self.commands = 0  # commands published
@@ -261,9 +260,8 @@ class IiwaLcmNode:
             self._first = t_status
         if not self._started:
             return False
-        if self._ctrl_next is not None:
-            self.controller.CalcForcedDiscreteVariableUpdate(self._ctrl_ctx, self._ctrl_next)
-            self._ctrl_ctx.SetDiscreteState(self._ctrl_next)
+        if self.controller.period is not None:
+            self.controller.force_tick(self._ctrl_ctx)
         self._pub.ForcedPublish(self._pub_ctx)
         self.commands += 1
         return True

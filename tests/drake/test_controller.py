@@ -648,14 +648,13 @@ def test_affine_law_runs_once_per_evaluation_in_a_simulation(paper_mp, paper_q, 
 
 
 def test_the_memory_is_in_named_pieces(paper_mp, paper_q):
+    """Sampled: a discrete group per piece, written in place by the tick on demand."""
     ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(period=1e-3, energy_tank=0.5))
     ctx = ctrl.CreateDefaultContext()
-    assert ctx.num_discrete_state_groups() == len(TickMemory.PIECES)
+    assert ctx.num_discrete_state_groups() == len(TickMemory.PIECES) and ctx.num_abstract_states() == 0
     ctrl.get_input_port_estimated_state().FixValue(ctx, np.concatenate((paper_q + 0.01, np.zeros(6))))
-    update = ctx.get_discrete_state().Clone()
     for _ in range(3):
-        ctrl.CalcForcedDiscreteVariableUpdate(ctx, update)
-        ctx.SetDiscreteState(update)
+        ctrl.force_tick(ctx)
     memory = ctrl.memory(ctx)
     assert memory.ticks == 3 and isinstance(memory.ticks, int) and isinstance(memory.flags, int)
     assert memory.counts == dict.fromkeys(mpc.drake.STATUS_FIELDS[6:11], 0)
@@ -664,6 +663,60 @@ def test_the_memory_is_in_named_pieces(paper_mp, paper_q):
     np.testing.assert_array_equal(memory.last_q, paper_q + 0.01)
     with pytest.raises(InputError, match="period: expected None"):
         ctrl.evaluation(ctx)
+
+
+def test_the_continuous_memory_keeps_no_flags(paper_mp, paper_q):
+    """Continuous: the last finite position and the counts alone; the flags are the evaluation's."""
+    from pydrake.systems.analysis import Simulator
+
+    ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(gains="measured", torque_limit=1.0))
+    simulator = Simulator(ctrl)
+    ctx = simulator.get_mutable_context()
+    assert ctx.num_discrete_state_groups() == 2 and ctx.num_abstract_states() == 0
+    port = ctrl.get_input_port_estimated_state()
+    port.FixValue(ctx, np.concatenate((paper_q + 0.3, np.zeros(6))))  # beyond the 1 N m limit
+    simulator.AdvanceTo(0.01)
+    assert ctrl.memory(ctx).flags == mpc.drake.controller.SATURATED and ctrl.memory(ctx).ticks == 1
+    port.FixValue(ctx, np.concatenate((paper_q, np.zeros(6))))  # at q_c: no torque to clip
+    memory = ctrl.memory(ctx)
+    assert memory.flags == 0 and memory.counts["saturation_count"] == 1
+    np.testing.assert_array_equal(memory.last_q, paper_q + 0.3)
+    with pytest.raises(InputError, match="period: expected a period"):
+        ctrl.force_tick(ctx)
+
+
+def test_the_sampled_tick_updates_with_a_discrete_plant_from_the_same_state(paper_mp, paper_q):
+    """The tick is a discrete update, as Drake's discrete systems are: with a discrete plant of the
+    same period both update at t from the state at t, so the plant's step at t applies the torque
+    held before the tick (one tick of delay, as a real 1 kHz loop has). Made an unrestricted update
+    (Drake runs those first), the plant would step with the torque just computed."""
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    T = 1e-3
+
+    def velocities(controlled: bool, until: float) -> np.ndarray:
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=T)
+        add_arm_plant(plant, paper_mp.robot)
+        plant.Finalize()
+        if controlled:
+            ctrl = builder.AddSystem(MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(period=T)))
+            builder.Connect(plant.get_state_output_port(), ctrl.get_input_port_estimated_state())
+            builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port())
+        simulator = Simulator(builder.Build())
+        pctx = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+        if not controlled:
+            plant.get_actuation_input_port().FixValue(pctx, np.zeros(6))  # the torque held at the start
+        plant.SetPositions(pctx, paper_q + 0.05)
+        simulator.AdvanceTo(until)
+        return np.array(plant.GetVelocities(pctx))
+
+    # the step at t = 0 applied the zero torque held then: the arm moved as the unforced one
+    np.testing.assert_array_equal(velocities(True, 0.5 * T), velocities(False, 0.5 * T))
+    # the step at t = T applied the first tick's torque, -K_j (q - q_c): 0.05 rad off, not small
+    assert np.abs(velocities(True, 1.5 * T) - velocities(False, 1.5 * T)).max() > 1e-3
 
 
 # ---------------------------------------------------------------------- equilibria the arm cannot hold

@@ -1,6 +1,6 @@
 """The Drake controller with ContactPoints: the observer and localizer in its tick, the point's gains paid by the tank.
 
-Ticks are forced (``CalcForcedDiscreteVariableUpdate``) on a context whose inputs are fixed: the
+Ticks are forced (``force_tick``) on a context whose inputs are fixed: the
 arm at rest at ``q`` (``v = 0``) with a measured joint torque ``g(q) - J_P^T f``, i.e. the torque of
 an arm held still by its motors against a force ``f`` at a surface point ``P``. The momentum
 observer's residual then tends to ``J_P^T f``; the localizer finds ``P``; the point appears, and
@@ -72,10 +72,8 @@ def run_ticks(ctrl, q, tau_meas, ticks):
     m = q.size
     ctrl.get_input_port_estimated_state().FixValue(ctx, np.concatenate([q, np.zeros(m)]))
     ctrl.get_input_port_measured_torque().FixValue(ctx, tau_meas)
-    state = ctx.get_mutable_discrete_state()
     for _ in range(ticks):
-        ctrl.CalcForcedDiscreteVariableUpdate(ctx, state)
-        ctx.SetDiscreteState(state)
+        ctrl.force_tick(ctx)
     return ctx
 
 
@@ -144,10 +142,8 @@ def test_with_a_desired_state_port_the_point_still_reaches_the_gains(robot, pres
     ctrl.get_input_port_desired_state().FixValue(ctx, np.concatenate([q_c, np.zeros(7)]))
     ctrl.get_input_port_estimated_state().FixValue(ctx, np.concatenate([q, np.zeros(7)]))
     ctrl.get_input_port_measured_torque().FixValue(ctx, robot.gravity(q) - tau_ext)
-    state = ctx.get_mutable_discrete_state()
     for _ in range(150):
-        ctrl.CalcForcedDiscreteVariableUpdate(ctx, state)
-        ctx.SetDiscreteState(state)
+        ctrl.force_tick(ctx)
     assert ctrl.contact_sensors[0].source.alpha == 1.0
     K_end, _ = mp.stiffness(q)
     np.testing.assert_allclose(ctrl.memory(ctx).gains, K_end, rtol=1e-9, atol=1e-9)

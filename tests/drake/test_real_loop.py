@@ -218,12 +218,10 @@ class Ticker:
     def __init__(self, ctrl, x0):
         self.ctrl, self.ctx = ctrl, ctrl.CreateDefaultContext()
         self.fixed = ctrl.get_input_port_estimated_state().FixValue(self.ctx, x0)
-        self.discrete = self.ctx.get_discrete_state().Clone()
 
     def __call__(self, x) -> np.ndarray:
         self.fixed.GetMutableData().get_mutable_value().SetFromVector(x)
-        self.ctrl.CalcForcedDiscreteVariableUpdate(self.ctx, self.discrete)
-        self.ctx.SetDiscreteState(self.discrete)
+        self.ctrl.force_tick(self.ctx)
         return np.array(self.ctrl.get_output_port_actuation().Eval(self.ctx))
 
     def status(self) -> dict:
