@@ -43,6 +43,7 @@ Writes ``benchmarks/out/bench_controller.json`` (git-ignored; ``--out`` elsewher
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -479,6 +480,11 @@ def main(argv=None) -> int:
         except Exception as exc:  # noqa: BLE001  (example-robot-data missing, ...)
             panda_error = f"{type(exc).__name__}: {exc}"
             print(f"  Panda skipped: {panda_error}")
+    # the bare loop first, after a collection: the other parts leave diagrams alive, whose objects
+    # every full collection of the garbage collector then walks, and a Python controller allocates
+    # (collections run inside its callbacks) where JointStiffnessController does not
+    gc.collect()
+    bare = bench_bare_loop(arms[0], args)  # the six-link arm's
     outputs, sims = [], []
     for arm in arms:
         o = bench_output(arm, args)
@@ -487,7 +493,6 @@ def main(argv=None) -> int:
         s = bench_closed_loop(arm, args)
         sims.append(s)
         print_sim(s)
-    bare = bench_bare_loop(arms[0], args)  # the six-link arm's
     print_bare(bare)
 
     targets = []
