@@ -473,6 +473,12 @@ def main(argv=None) -> int:
     )
 
     arms = [paper_arm()]
+    # the bare loop first, after a collection, before the Panda is built: the other parts leave
+    # diagrams alive, whose objects every full collection of the garbage collector then walks, and a
+    # Python controller allocates (collections run inside its callbacks) where
+    # JointStiffnessController does not
+    gc.collect()
+    bare = bench_bare_loop(arms[0], args)  # the six-link arm's
     panda_error = None
     if not args.no_panda:
         try:
@@ -480,11 +486,6 @@ def main(argv=None) -> int:
         except Exception as exc:  # noqa: BLE001  (example-robot-data missing, ...)
             panda_error = f"{type(exc).__name__}: {exc}"
             print(f"  Panda skipped: {panda_error}")
-    # the bare loop first, after a collection: the other parts leave diagrams alive, whose objects
-    # every full collection of the garbage collector then walks, and a Python controller allocates
-    # (collections run inside its callbacks) where JointStiffnessController does not
-    gc.collect()
-    bare = bench_bare_loop(arms[0], args)  # the six-link arm's
     outputs, sims = [], []
     for arm in arms:
         o = bench_output(arm, args)

@@ -196,24 +196,27 @@ class MultiPointComplianceController(LeafSystem):
         if self._contact:
             require_tank(law.config)
             self._torque_port = self.DeclareVectorInputPort("measured_torque", n_u)
-        # The tick's memory (TickMemory.PIECES), in discrete state groups. Sampled: one group per
-        # piece, written by the tick, a discrete update (so that, as Drake's discrete systems do, it
-        # updates with a discrete plant of the same period from the same state: an abstract state
-        # would make it an unrestricted update, which Drake runs first, and the loop would lose its
-        # one-tick delay). A group holds doubles: the events there (the last tick's flags, the
-        # counts) are whole numbers, exact to 2^53 ticks. Continuous: the last finite position
-        # and the counts alone, written once per step; the flags are the current evaluation's and
-        # are never stored.
+        # The tick's memory (TickMemory.PIECES) in one discrete state group, read through a view
+        # that names its pieces (self._layout: one call for the group, a slice per piece). Sampled:
+        # every piece, written by the tick, a discrete update: as Drake's discrete systems do, it
+        # updates with a discrete plant of the same period from the same state (an abstract state
+        # would make it an unrestricted update, which Drake runs first: the loop would lose its
+        # one-tick delay). The group holds doubles: the events there (the last tick's flags, the
+        # counts) are whole numbers, exact to 2^53 ticks. Continuous: the last finite position and
+        # the counts alone, written once per step; the flags are the current evaluation's, never stored.
         initial = law.initial_memory()
         self._initial = initial
-        self._groups: dict[str, int] = {}
-        self._counts_group = -1
-        if law.period is None:
-            self._groups["last_q"] = self._declare_group(initial.last_q)
-            self._counts_group = self._declare_group(initial.events[_EV_COUNT0:])
+        if law.period is None:  # (last_q first, the steps last: the per-step update writes them by index)
+            pieces = {"last_q": initial.last_q, "counts": initial.events[_EV_COUNT0:]}
         else:
-            for name, piece in zip(TickMemory.PIECES, initial.flat(), strict=True):
-                self._groups[name] = self._declare_group(piece)
+            pieces = dict(zip(TickMemory.PIECES, initial.flat(), strict=True))
+        self._layout: dict[str, slice] = {}
+        start = 0
+        for name, piece in pieces.items():
+            self._layout[name] = slice(start, start + piece.size)
+            start += piece.size
+        flat: Any = np.concatenate([piece.astype(float) for piece in pieces.values()])  # Any: pydrake's stubs
+        self._group = int(self.DeclareDiscreteState(flat))
         used = {"torque", "last_q", "events"}
         if law.tank is not None:
             used |= {"gains", "tank", "deviation"}
@@ -221,8 +224,8 @@ class MultiPointComplianceController(LeafSystem):
             used.add("deviation")
         if law.load is not None:
             used |= {"gains", "reference", "bias"}
-        self._tick_groups = tuple(
-            self._groups[p] if p in used and p in self._groups else None for p in TickMemory.PIECES
+        self._tick_slices = tuple(
+            self._layout[p] if p in used and p in self._layout else None for p in TickMemory.PIECES
         )
         inputs = {self.input_port_ticket(self._state_port.get_index())}
         if self._load_port is not None:
@@ -292,10 +295,6 @@ class MultiPointComplianceController(LeafSystem):
             held = {self.xd_ticket()}
             self._actuation_port = self.DeclareVectorOutputPort("actuation", n_u, self._calc_held, held)
             self._status_port = self.DeclareVectorOutputPort("status", n_s, self._calc_held_status, held)
-
-    def _declare_group(self, piece: np.ndarray) -> int:
-        value: Any = piece.astype(float)  # Any: pydrake's stubs
-        return int(self.DeclareDiscreteState(value))
 
     # ------------------------------------------------------------------ ports
     def get_input_port_estimated_state(self) -> InputPort:
@@ -513,26 +512,33 @@ class MultiPointComplianceController(LeafSystem):
 
     def _memory(self, context: Context, flags: int = 0) -> TickMemory:
         """The memory in ``context`` (views of its state; continuous: ``flags`` as the last ones)."""
-        state = context.get_discrete_state()
+        x: Any = context.get_discrete_state().get_value(self._group)
+        layout = self._layout
         if self._law.period is None:
             init = self._initial
             events = np.empty(TickMemory.N_EVENTS, dtype=np.int64)
             events[_EV_FLAGS], events[_EV_AT_EQ] = flags, 1
-            events[_EV_COUNT0:] = state.get_value(self._counts_group)
-            last_q: Any = state.get_value(self._groups["last_q"])
+            events[_EV_COUNT0:] = x[layout["counts"]]
             return TickMemory(
-                init.torque, init.gains, init.tank, last_q, init.deviation, events, init.reference, init.bias
+                init.torque,
+                init.gains,
+                init.tank,
+                x[layout["last_q"]],
+                init.deviation,
+                events,
+                init.reference,
+                init.bias,
             )
-        pieces: Any = [state.get_value(self._groups[p]) for p in TickMemory.PIECES]
-        return TickMemory.of_flat(pieces, self._m)
+        return TickMemory.of_flat([x[layout[p]] for p in TickMemory.PIECES], self._m)
 
     def _tick_memory(self, discrete_state: DiscreteValues) -> TickMemory:
-        """The memory a tick writes: the pieces this configuration's tick uses, each from its group.
+        """The memory a tick writes: views of the pieces this configuration's tick uses.
 
         A tick without a tank never reads the gains in use or the tank's level, and one without
         limits the deviation; those pieces stay empty arrays (a write into one would fail).
         """
-        pieces: Any = [_NONE if i is None else discrete_state.get_mutable_value(i) for i in self._tick_groups]
+        x: Any = discrete_state.get_mutable_value(self._group)
+        pieces: Any = [_NONE if sl is None else x[sl] for sl in self._tick_slices]
         torque, gains, tank, last_q, deviation, events, reference, bias = pieces
         m = self._m
         return TickMemory(
@@ -628,14 +634,18 @@ class MultiPointComplianceController(LeafSystem):
     def _count_step_affine(self, context: Context, discrete_state: DiscreteValues) -> None:
         """The per-step count of the affine law: its events are non-finite readings and the torque limit's."""
         x: Any = self._state_port.Eval(context)
-        counts: Any = discrete_state.get_mutable_value(self._counts_group)
-        last_q: Any = discrete_state.get_mutable_value(self._groups["last_q"])
+        memory: Any = discrete_state.get_mutable_value(self._group)
+        limiter = self._affine_limiter
+        if limiter is None and math.isfinite(sum(x.tolist())):  # (the common case: two writes)
+            memory[-1] += 1  # the steps, the layout's last entry
+            memory[: self._m] = x[: self._m] if self._identity else x[self._map.q_index]  # last_q, its first
+            return
+        counts, last_q = memory[self._layout["counts"]], memory[self._layout["last_q"]]
         law = self._law
         q = x[: self._m] if self._identity else x[self._map.q_index]
         if not math.isfinite(sum(x.tolist())):
             law.count_into(counts, last_q, self._evaluated(context).flags, q)
             return
-        limiter = self._affine_limiter
         if limiter is not None:
             u, t = self._affine_torque(x)
             if limiter.check(t, u, None) and limiter.clip(u, None)[1]:
@@ -665,8 +675,8 @@ class MultiPointComplianceController(LeafSystem):
         x: Any = self._state_port.Eval(context)
         jm = self._map
         q = x[: self._m] if self._identity else x[jm.q_index]
-        counts: Any = discrete_state.get_mutable_value(self._counts_group)
-        last_q: Any = discrete_state.get_mutable_value(self._groups["last_q"])
+        memory: Any = discrete_state.get_mutable_value(self._group)
+        counts, last_q = memory[self._layout["counts"]], memory[self._layout["last_q"]]
         self._law.count_into(counts, last_q, flags, q)
 
     # ------------------------------------------------------------------ sampled mode
@@ -692,14 +702,14 @@ class MultiPointComplianceController(LeafSystem):
             if not self._identity:
                 tau[self._map.u_index] = u
         else:
-            held: Any = context.get_discrete_state().get_value(self._groups["torque"])
-            tau = np.array(held)
+            held: Any = context.get_discrete_state().get_value(self._group)
+            tau = np.array(held[self._layout["torque"]])
         for sensor in self._contact:
             sensor.tick(q, v, tau)
 
     def _calc_held(self, context: Context, output: BasicVector) -> None:
-        torque: Any = context.get_discrete_state().get_value(self._groups["torque"])
-        self._output(torque, output)
+        memory: Any = context.get_discrete_state().get_value(self._group)
+        self._output(memory[self._layout["torque"]], output)
 
     def _calc_held_status(self, context: Context, output: BasicVector) -> None:
         value: Any = self._law.status(self._memory(context))

@@ -648,10 +648,11 @@ def test_affine_law_runs_once_per_evaluation_in_a_simulation(paper_mp, paper_q, 
 
 
 def test_the_memory_is_in_named_pieces(paper_mp, paper_q):
-    """Sampled: a discrete group per piece, written in place by the tick on demand."""
+    """Sampled: every piece in one discrete group, read through a named view, written in place by the tick."""
     ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(period=1e-3, energy_tank=0.5))
     ctx = ctrl.CreateDefaultContext()
-    assert ctx.num_discrete_state_groups() == len(TickMemory.PIECES) and ctx.num_abstract_states() == 0
+    assert ctx.num_discrete_state_groups() == 1 and ctx.num_abstract_states() == 0
+    assert ctx.get_discrete_state(0).size() == sum(TickMemory.sizes(6).values())
     ctrl.get_input_port_estimated_state().FixValue(ctx, np.concatenate((paper_q + 0.01, np.zeros(6))))
     for _ in range(3):
         ctrl.force_tick(ctx)
@@ -672,7 +673,7 @@ def test_the_continuous_memory_keeps_no_flags(paper_mp, paper_q):
     ctrl = MultiPointComplianceController(paper_mp, paper_q, ControllerConfig(gains="measured", torque_limit=1.0))
     simulator = Simulator(ctrl)
     ctx = simulator.get_mutable_context()
-    assert ctx.num_discrete_state_groups() == 2 and ctx.num_abstract_states() == 0
+    assert ctx.num_discrete_state_groups() == 1 and ctx.get_discrete_state(0).size() == 6 + 6  # last q, counts
     port = ctrl.get_input_port_estimated_state()
     port.FixValue(ctx, np.concatenate((paper_q + 0.3, np.zeros(6))))  # beyond the 1 N m limit
     simulator.AdvanceTo(0.01)
