@@ -47,6 +47,8 @@ from .robot_model import RobotModel
 
 __all__ = ["ContactLocalizer", "ContactEstimate", "ContactStatus", "FALSE_ALARM"]
 
+_F64 = np.dtype(np.float64)
+
 #: Probability that noise alone trips detection (or the inconsistency test) in one call.
 FALSE_ALARM = 1e-6
 #: The warm-started search's coarse ring keeps one sample per cube of twice the spacing; a dropped
@@ -160,6 +162,11 @@ class ContactLocalizer:
             if upstream.sum() <= 2:
                 self._after[j] = np.flatnonzero(~upstream)
         self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
+        # per-sample lookups of the per-tick path as Python objects (a numpy scalar's arithmetic is slow)
+        self._joint_list: list[int] = self._joint_of.tolist()
+        self._link_list: list[int] = self.link_of.tolist()
+        self._points_list: list[list[float]] = self.points_J.tolist()
+        self._shape = (n,)
 
     def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
         """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
@@ -240,13 +247,8 @@ class ContactLocalizer:
         Raises:
             ShapeError: ``q`` or ``tau_ext`` of the wrong shape.
         """
-        n = self.robot.nv
-        qa, ta = V.as_float_array(q, "q"), V.as_float_array(tau_ext, "tau_ext")
-        if qa.shape != (n,):
-            raise ShapeError("q", f"({n},)", qa.shape)
-        if ta.shape != (n,):
-            raise ShapeError("tau_ext", f"({n},)", ta.shape)
-        if not (np.isfinite(qa.sum()) and np.isfinite(ta.sum())):
+        qa, ta = self._vector(q, "q"), self._vector(tau_ext, "tau_ext")
+        if not (math.isfinite(sum(qa.tolist())) and math.isfinite(sum(ta.tolist()))):
             return ContactEstimate(ContactStatus.FAULT, message="q or tau_ext has NaN or infinite entries")
         tau_s = self._sqrt_w * ta
         tau_w = float(tau_s @ tau_s)
@@ -290,6 +292,15 @@ class ContactLocalizer:
         J = terms[int(self._joint_of[best])][0]
         return self._estimate(best, float(chi[best]), f_best, spread, names, ta, J, scale, unobservable)
 
+    def _vector(self, value: npt.ArrayLike, name: str) -> np.ndarray:
+        """``value`` as a float vector of ``nv`` entries (a float64 array of that shape as it is)."""
+        if type(value) is np.ndarray and value.dtype == _F64 and value.shape == self._shape:
+            return value
+        arr = V.as_float_array(value, name)
+        if arr.shape != self._shape:
+            raise ShapeError(name, f"({self._shape[0]},)", arr.shape)
+        return arr
+
     def _world(self, idx: np.ndarray) -> np.ndarray:
         """World positions [m] of samples ``idx`` (kinematics at the last q)."""
         out = np.empty((len(idx), 3))
@@ -310,32 +321,30 @@ class ContactLocalizer:
         answer stands otherwise, "located" or "ambiguous" (already wider than ``tolerance`` inside
         the neighbourhood; then ``near`` stays the caller's last located estimate).
         """
-        centre = self._centre
-        if (
-            centre < 0
-            or self._joint_of[centre] != self._joint_of[near.sample]
-            or float(np.sum((self.points_J[centre] - self.points_J[near.sample]) ** 2)) > STICKY**2
-        ):
-            centre = self._centre = near.sample  # else keep the neighbourhood built: the point has not moved far
+        centre, s = self._centre, near.sample
+        joint = self._joint_list[s]
+        pts = self._points_list
+        if centre < 0 or self._joint_list[centre] != joint or _dist2(pts[centre], pts[s]) > STICKY**2:
+            centre = self._centre = s  # else keep the neighbourhood built: the point has not moved far
         idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(centre)
-        joint = int(self._joint_of[centre])
         J, coef, h = self._joint_terms(joint, tau)
         chi, f = self._pf.fit(monoT, mT, nT, coef, h, tau_w)
         k = int(chi.argmin())
+        chi_k = float(chi[k])
         f_k = f[:, k]
         scale = self._grid_scale(f_k)
-        if chi[k] > (self._consistent + self.margin) * scale:
+        if chi_k > (self._consistent + self.margin) * scale:
             return None
-        good = chi <= chi[k] + self._band(scale)
+        good = chi <= chi_k + self._band(scale)
         spread = float(dist[k][good].max())
-        if from_centre[good].max() > 0.8 * self.track_radius and spread <= self.tolerance:
+        if spread <= self.tolerance and float(from_centre[good].max()) > 0.8 * self.track_radius:
             return None  # the well-fitting set reaches the neighbourhood's edge: more may fit beyond
         best = int(idx[k])
         if spread > self.tolerance:  # "ambiguous": name the links the well-fitting points lie on
-            names = sorted({self.links[int(li)] for li in self.link_of[idx[good]]})
+            names = sorted({self.links[li] for li in self.link_of[idx[good]].tolist()})
         else:
-            names = [self.links[int(self.link_of[best])]]
-        return self._estimate(best, float(chi[k]), f_k, spread, names, tau, J, scale)
+            names = [self.links[self._link_list[best]]]
+        return self._estimate(best, chi_k, f_k, spread, names, tau, J, scale)
 
     def _neighbourhood(self, sample: int) -> tuple[np.ndarray, ...]:
         """Samples on ``sample``'s joint within ``track_radius`` of it (cached, up to 1024 neighbourhoods).
@@ -392,15 +401,13 @@ class ContactLocalizer:
         ``unobservable``: the best well-fitting sample on a link with fewer than 5 independent
         joints before it, if any: then the contact may be there, and cannot be placed.
         """
-        li = int(self.link_of[s])
-        link = self.links[li]
-        joint = int(self._joint_of[s])
-        p_J = self.points_J[s]
-        x, y, z = p_J
-        u, v, w = f_J
+        link = self.links[self._link_list[s]]
+        joint = self._joint_list[s]
+        x, y, z = self._points_list[s]
+        u, v, w = f_J.tolist()
         e = tau - np.array([u, v, w, y * w - z * v, z * u - x * w, x * v - y * u]) @ J  # tau - J^T (f; p x f)
         common: dict[str, Any] = {
-            "residual": float(np.sqrt(e @ e)),
+            "residual": math.sqrt(float(e @ e)),
             "chi2": fit,
             "spread": spread,
             "sample": s,
@@ -442,7 +449,7 @@ class ContactLocalizer:
         return ContactEstimate(
             ContactStatus.LOCATED,
             frame=link,
-            p_W=R @ p_J + X_WJ.translation,
+            p_W=R @ self.points_J[s] + X_WJ.translation,
             p_LP=self._points_L[s].copy(),
             normal_W=R @ self.normals_J[s],
             normal_L=self._normals_L[s].copy(),
@@ -456,3 +463,8 @@ class ContactLocalizer:
             f"ContactLocalizer({self.robot.name!r}, links={list(self.links)}, samples={self.size}, "
             f"spacing={self.surfaces.spacing:g} m)"
         )
+
+
+def _dist2(a: Sequence[float], b: Sequence[float]) -> float:
+    """Squared distance of two 3-vectors given as Python floats."""
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2

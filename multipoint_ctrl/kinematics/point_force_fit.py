@@ -28,6 +28,8 @@ _ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _FULL = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
 #: ``G``'s cofactors (the order of ``_ENTRIES``), each ``g[a] g[b] - g[c] g[d]``: rows a, b, c, d.
 _COF = np.array([(3, 5, 4, 4), (2, 4, 1, 5), (1, 4, 2, 3), (0, 5, 2, 2), (1, 2, 0, 4), (0, 3, 1, 1)]).T
+#: The rows ``i`` and ``j`` of ``G``'s distinct entries (the order of ``_ENTRIES``).
+_ROWS = np.array(_ENTRIES).T
 
 
 class PointForceFit:
@@ -65,6 +67,8 @@ class PointForceFit:
         for k in range(36):
             gram = B.T @ np.eye(36)[k].reshape(6, 6) @ B
             self._coef_map[:, k] = (gram[ai, bj] + twice * gram[bi, aj]).ravel()
+        #: ``d^T G d`` over the distinct entries: the off-diagonal ones count twice
+        self._twice = np.array([[1.0], [2.0], [2.0], [1.0], [2.0], [1.0]])
         self._ridge = np.zeros(60)  # G ~ sum(w) (0.1 m)^2 on a link: a ridge 1e-12 sum(w) m^2 moves no fit
         self._ridge[[0, 3, 5]] = 1e-12 * float(np.sum(self._w))  # constant monomial, diagonal entries
 
@@ -80,25 +84,32 @@ class PointForceFit:
         """chi2 (N,) and the cone-projected force (3, N), joint frame, of samples given by rows.
 
         ``monoT`` (10, N) and ``mT`` (4, N): the monomials of their points; ``nT`` (3, N): their normals.
+
+        The least-squares force ``f = G^{-1} b`` has ``chi2 = tau_w - b^T f``; a force ``p`` off it
+        costs ``(p - f)^T G (p - f)`` more (``f`` minimises the quadratic), so a sample whose ``f``
+        leaves the cone adds that for its projection. Each line is one numpy call over every sample
+        (on the 100-250 samples of a tracked neighbourhood a call's overhead, ~1 us, is most of its cost).
         """
-        # (6, N) and (3, N) arrays throughout: few numpy calls, each over all the samples
         g = coef.T @ monoT  # G's distinct entries g00, g01, g02, g11, g12, g22
         b = h.T @ mT
-        c = g[_COF[0]] * g[_COF[1]] - g[_COF[2]] * g[_COF[3]]  # the cofactors c00, c01, c02, c11, c12, c22
-        det = g[0] * c[0]
-        det += g[1] * c[1]
-        det += g[2] * c[2]
+        gg = g[_COF]  # (4, 6, N): each cofactor's g[a], g[b], g[c], g[d]
+        prod = gg[::2] * gg[1::2]
+        c = prod[0] - prod[1]  # the cofactors c00, c01, c02, c11, c12, c22
+        det = (g[:3] * c[:3]).sum(axis=0)
         f = (c[_FULL] * b).sum(axis=1) / det  # G^{-1} b = adj(G) b / det(G)
-        # friction cone around the inward normal -n: keep f inside; else project it onto the cone,
-        # f = fn (-n) + ft -> fp = c (mu ft / |ft| - n), c = max(fn + mu |ft|, 0) / (1 + mu^2)
-        fn = -(f * nT).sum(axis=0)
-        t = f + fn * nT
+        chi = tau_w - (b * f).sum(axis=0)
+        # friction cone around the inward normal -n: f = t + s n = t - fn n; inside where |t| <= mu fn
+        s = (f * nT).sum(axis=0)
+        t = f - s * nT
         tn = np.sqrt((t * t).sum(axis=0))
         mu = self.friction
-        inside = tn <= mu * fn
-        cc = np.maximum(fn + mu * tn, 0.0) * (1.0 / (1.0 + mu * mu))
-        alpha = np.where(inside, fn, cc)
-        beta = np.where(inside, 1.0, cc * mu / np.maximum(tn, 1e-300))
-        p = beta * t - alpha * nT
-        chi = tau_w - 2.0 * (b * p).sum(axis=0) + (p * (g[_FULL] * p).sum(axis=1)).sum(axis=0)
-        return chi, p
+        out = tn + mu * s > 0.0
+        if not out.any():
+            return chi, f
+        # outside: the projection onto the cone, p = cc (mu t / |t| - n), cc = max(fn + mu |t|, 0) / (1 + mu^2);
+        # d = p - f = (cc mu / |t| - 1) t - (s + cc) n, zero inside
+        cc = np.maximum(mu * tn - s, 0.0) * (1.0 / (1.0 + mu * mu))
+        d = np.where(out, cc * mu / np.maximum(tn, 1e-300) - 1.0, 0.0) * t - np.where(out, s + cc, 0.0) * nT
+        dd = d[_ROWS]  # (2, 6, N): d_i, d_j of G's distinct entries (i, j)
+        chi += (self._twice * g * (dd[0] * dd[1])).sum(axis=0)
+        return chi, f + d
