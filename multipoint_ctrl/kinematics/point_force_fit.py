@@ -106,10 +106,10 @@ class PointForceFit:
         out = tn + mu * s > 0.0
         if not out.any():
             return chi, f
-        # outside: the projection onto the cone, p = cc (mu t / |t| - n), cc = max(fn + mu |t|, 0) / (1 + mu^2);
-        # d = p - f = (cc mu / |t| - 1) t - (s + cc) n, zero inside
+        # outside: the projection onto the cone, p = cc (mu t / |t| - n), cc = max(fn + mu |t|, 0) / (1 + mu^2)
         cc = np.maximum(mu * tn - s, 0.0) * (1.0 / (1.0 + mu * mu))
-        d = np.where(out, cc * mu / np.maximum(tn, 1e-300) - 1.0, 0.0) * t - np.where(out, s + cc, 0.0) * nT
+        p = np.where(out, cc * (mu / np.maximum(tn, 1e-300) * t - nT), f)
+        d = p - f
         dd = d[_ROWS]  # (2, 6, N): d_i, d_j of G's distinct entries (i, j)
         chi += (self._twice * g * (dd[0] * dd[1])).sum(axis=0)
-        return chi, f + d
+        return chi, p
