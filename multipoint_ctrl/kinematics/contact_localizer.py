@@ -42,7 +42,7 @@ from ..core import validate as V
 from ..errors import InputError, ShapeError
 from .contact_estimate import ContactEstimate, ContactStatus
 from .link_surface import LinkSurfaces, sample_link_surfaces
-from .point_force_fit import PointForceFit
+from .point_force_fit import PointForceFit, monomials
 from .robot_model import RobotModel
 
 __all__ = ["ContactLocalizer", "ContactEstimate", "ContactStatus", "FALSE_ALARM"]
@@ -58,6 +58,12 @@ SLACK = 0.5
 #: centre; with ``tolerance`` 5 cm, a ``track_radius`` of at least (0.05 + STICKY) / 0.8 keeps a
 #: located contact's well-fitting points off the neighbourhood's edge.
 STICKY = 0.015
+#: Where the sample grid's error outweighs the noise (a large force, an impact's), the best samples
+#: are refined on a REFINE x REFINE grid of their tangent plane, one spacing wide: the grid's error
+#: there is ``(REFINE - 1)^2`` times smaller.
+REFINE = 5
+#: How many of the best samples are refined first, for a bound on the refined best.
+REFINE_BATCH = 32
 
 
 class ContactLocalizer:
@@ -167,6 +173,15 @@ class ContactLocalizer:
         self._link_list: list[int] = self.link_of.tolist()
         self._points_list: list[list[float]] = self.points_J.tolist()
         self._shape = (n,)
+        # each sample's tangent plane (t1, t2) in its joint's frame, and each link's placement on its joint
+        a = np.eye(3)[np.argmin(np.abs(self.normals_J), axis=1)]
+        t1 = np.cross(self.normals_J, a)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        self._tangents = np.stack([t1, np.cross(self.normals_J, t1)], axis=1)  # (N, 2, 3)
+        self._X_LJ = [(X[:3, :3], X[:3, 3]) for X in X_JL]
+        k = np.linspace(-0.5, 0.5, REFINE) * surfaces.spacing
+        self._offsets = np.array([(u, v) for u in k for v in k])  # (REFINE^2, 2) [m]
+        self._refine_ratio = 1.0 / (REFINE - 1) ** 2
 
     def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
         """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
@@ -268,12 +283,14 @@ class ContactLocalizer:
         self.searches["full"] += 1
         terms = {j: self._joint_terms(j, ta) for j in self._joints}
         parts = []
+        after_chi: dict[int, float] = {}
         for j in self._joints:
             sl = slice(*self._ranges[j])
             if j in self._after:  # at most 2 joints before: any torque on them fits, the others' is the residual
                 after = self._after[j]
                 k = sl.stop - sl.start
-                parts.append((np.full(k, float(tau_s[after] @ tau_s[after])), np.zeros((3, k))))
+                after_chi[j] = float(tau_s[after] @ tau_s[after])
+                parts.append((np.full(k, after_chi[j]), np.zeros((3, k))))
                 continue
             parts.append(
                 self._pf.fit(self._monoT[:, sl], self._mT[:, sl], self._nT[:, sl], terms[j][1], terms[j][2], tau_w)
@@ -283,6 +300,8 @@ class ContactLocalizer:
         best = int(np.argmin(chi))
         f_best = f[:, best]
         scale = self._grid_scale(f_best)
+        if scale - 1.0 > self.margin:  # the grid's error outweighs the noise's: refine the best samples
+            return self._refined(chi, f, terms, ta, tau_w, after_chi)
         good = np.flatnonzero(chi <= chi[best] + self._band(scale))
         p_W = self._world(good)
         spread = float(np.sqrt(np.max(np.sum((p_W - self._world(np.array([best]))) ** 2, axis=1))))
@@ -291,6 +310,114 @@ class ContactLocalizer:
         unobservable = int(hidden[np.argmin(chi[hidden])]) if hidden.size else None
         J = terms[int(self._joint_of[best])][0]
         return self._estimate(best, float(chi[best]), f_best, spread, names, ta, J, scale, unobservable)
+
+    def _refine(
+        self,
+        idx: np.ndarray,
+        terms: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]],
+        tau_w: float,
+        after_chi: dict[int, float],
+        offsets: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Samples ``idx`` refined on their tangent plane: each one's least chi2, its force and point (joint frame).
+
+        Every sample ``s`` is replaced by the best of the points ``p_s + u t1 + v t2`` for ``(u, v)``
+        in ``offsets`` (within half a spacing; the sample's normal kept: on the links' round shapes
+        of a few cm radius the plane is within 0.2 mm of the surface over that patch).
+        """
+        k = len(offsets)
+        chi_out = np.empty(len(idx))
+        f_out = np.empty((3, len(idx)))
+        p_out = np.empty((len(idx), 3))
+        joints = self._joint_of[idx]
+        for j in np.unique(joints).tolist():
+            sel = np.flatnonzero(joints == j)
+            s = idx[sel]
+            if j in after_chi:  # chi does not depend on the point there
+                chi_out[sel] = after_chi[j]
+                f_out[:, sel] = 0.0
+                p_out[sel] = self.points_J[s]
+                continue
+            t = self._tangents[s]  # (S, 2, 3)
+            pts = self.points_J[s][:, None, :] + offsets[:, :1] * t[:, None, 0] + offsets[:, 1:] * t[:, None, 1]
+            pts = pts.reshape(-1, 3)  # (S k, 3): sample by sample
+            monoT, mT = monomials(pts)
+            nT = np.repeat(self.normals_J[s].T, k, axis=1)
+            chi, f = self._pf.fit(monoT, mT, nT, terms[j][1], terms[j][2], tau_w)
+            chi = chi.reshape(len(s), k)
+            arg = chi.argmin(axis=1)
+            flat = np.arange(len(s)) * k + arg
+            chi_out[sel] = chi[np.arange(len(s)), arg]
+            f_out[:, sel] = f[:, flat]
+            p_out[sel] = pts[flat]
+        return chi_out, f_out, p_out
+
+    def _refined(
+        self,
+        chi: np.ndarray,
+        f: np.ndarray,
+        terms: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]],
+        tau: np.ndarray,
+        tau_w: float,
+        after_chi: dict[int, float],
+    ) -> ContactEstimate:
+        """The full search's answer where the sample grid's error outweighs the noise: refined samples.
+
+        A point within half a spacing of sample ``s`` has ``sqrt(chi2) >= sqrt(chi2_s) - sqrt(g)``,
+        ``g`` the grid's error at the force (:meth:`_grid_scale`, at the larger of the sample's and
+        the best's force). So: the :data:`REFINE_BATCH` best samples are refined finely (a
+        ``REFINE x REFINE`` patch) for an upper bound of the best; every sample whose bound reaches
+        the best's band is refined coarsely (3 x 3: the grid's error 4 times smaller), and those whose
+        bound still reaches it, finely. The well-fitting set, its spread and the estimate are judged
+        among the refined points, with the fine patch's error (``(REFINE - 1)^2`` times smaller) in the band.
+        """
+        h = self.surfaces.spacing
+        coarse = np.array([(u, v) for u in (-0.5 * h, 0.0, 0.5 * h) for v in (-0.5 * h, 0.0, 0.5 * h)])
+        top = np.argpartition(chi, REFINE_BATCH)[:REFINE_BATCH] if chi.size > REFINE_BATCH else np.arange(chi.size)
+        chi_t, f_t, p_t = self._refine(top, terms, tau_w, after_chi, self._offsets)
+        k = int(chi_t.argmin())
+        f_b = f_t[:, k]
+        band = self._band(1.0 + (self._grid_scale(f_b) - 1.0) * self._refine_ratio)
+        limit = math.sqrt(float(chi_t[k]) + band)
+
+        def bound(idx: np.ndarray, chi_s: np.ndarray, share: float) -> np.ndarray:
+            g = np.maximum(float(f_b @ f_b), np.sum(f[:, idx] ** 2, axis=0)) * (self._grid_term * share)
+            return np.sqrt(chi_s) - np.sqrt(g) <= limit  # may fit as well as the best
+
+        mask = np.ones(chi.size, dtype=bool)
+        mask[top] = False
+        rest = np.flatnonzero(mask)
+        rest = rest[bound(rest, chi[rest], 1.0)]
+        idx, chi_r, f_r, p_r = [top], [chi_t], [f_t], [p_t]
+        if rest.size:
+            chi_c, _, _ = self._refine(rest, terms, tau_w, after_chi, coarse)
+            rest = rest[bound(rest, chi_c, 0.25)]
+        if rest.size:
+            c, x, p = self._refine(rest, terms, tau_w, after_chi, self._offsets)
+            idx, chi_r, f_r, p_r = idx + [rest], chi_r + [c], f_r + [x], p_r + [p]
+        ids, chis, forces, pts = np.concatenate(idx), np.concatenate(chi_r), np.hstack(f_r), np.vstack(p_r)
+        k = int(chis.argmin())
+        scale = 1.0 + (self._grid_scale(forces[:, k]) - 1.0) * self._refine_ratio
+        good = np.flatnonzero(chis <= chis[k] + self._band(scale))
+        p_W = self._world_points(ids[good], pts[good])
+        spread = float(np.sqrt(np.max(np.sum((p_W - self._world_points(ids[[k]], pts[[k]])) ** 2, axis=1))))
+        names = sorted({self.links[li] for li in self.link_of[ids[good]].tolist()})
+        hidden = good[~self._observable[ids[good]]]
+        unobservable = int(ids[hidden[np.argmin(chis[hidden])]]) if hidden.size else None
+        best = int(ids[k])
+        J = terms[self._joint_list[best]][0]
+        return self._estimate(best, float(chis[k]), forces[:, k], spread, names, tau, J, scale, unobservable, pts[k])
+
+    def _world_points(self, idx: np.ndarray, p_J: np.ndarray) -> np.ndarray:
+        """World positions [m] of points ``p_J`` given in the frames of samples ``idx``' joints."""
+        out = np.empty((len(idx), 3))
+        oMi = self._data.oMi
+        joints = self._joint_of[idx]
+        for j in np.unique(joints):
+            sel = joints == j
+            X = oMi[int(j)]
+            out[sel] = p_J[sel] @ X.rotation.T + X.translation
+        return out
 
     def _vector(self, value: npt.ArrayLike, name: str) -> np.ndarray:
         """``value`` as a float vector of ``nv`` entries (a float64 array of that shape as it is)."""
@@ -333,8 +460,8 @@ class ContactLocalizer:
         chi_k = float(chi[k])
         f_k = f[:, k]
         scale = self._grid_scale(f_k)
-        if chi_k > (self._consistent + self.margin) * scale:
-            return None
+        if chi_k > (self._consistent + self.margin) * scale or scale - 1.0 > self.margin:
+            return None  # no consistent fit, or the grid's error outweighs the noise's: the refined full search
         good = chi <= chi_k + self._band(scale)
         spread = float(dist[k][good].max())
         if spread <= self.tolerance and float(from_centre[good].max()) > 0.8 * self.track_radius:
@@ -395,15 +522,17 @@ class ContactLocalizer:
         J: np.ndarray,
         scale: float,
         unobservable: int | None = None,
+        p_J: np.ndarray | None = None,
     ) -> ContactEstimate:
         """The estimate of best sample ``s`` (force ``f_J`` in its joint frame), judged by rank, fit and spread.
 
         ``unobservable``: the best well-fitting sample on a link with fewer than 5 independent
-        joints before it, if any: then the contact may be there, and cannot be placed.
+        joints before it, if any: then the contact may be there, and cannot be placed. ``p_J``: the
+        point in the joint's frame where it is not the sample's (a refined point near it).
         """
         link = self.links[self._link_list[s]]
         joint = self._joint_list[s]
-        x, y, z = self._points_list[s]
+        x, y, z = self._points_list[s] if p_J is None else p_J.tolist()
         u, v, w = f_J.tolist()
         e = tau - np.array([u, v, w, y * w - z * v, z * u - x * w, x * v - y * u]) @ J  # tau - J^T (f; p x f)
         common: dict[str, Any] = {
@@ -446,11 +575,16 @@ class ContactLocalizer:
             )
         X_WJ = self._data.oMi[joint]
         R = X_WJ.rotation
+        if p_J is None:
+            p_J, p_LP = self.points_J[s], self._points_L[s].copy()
+        else:
+            R_LJ, t_LJ = self._X_LJ[self._link_list[s]]
+            p_LP = R_LJ @ p_J + t_LJ
         return ContactEstimate(
             ContactStatus.LOCATED,
             frame=link,
-            p_W=R @ self.points_J[s] + X_WJ.translation,
-            p_LP=self._points_L[s].copy(),
+            p_W=R @ p_J + X_WJ.translation,
+            p_LP=p_LP,
             normal_W=R @ self.normals_J[s],
             normal_L=self._normals_L[s].copy(),
             force_W=R @ f_J,

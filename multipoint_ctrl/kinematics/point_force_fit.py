@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["PointForceFit"]
+__all__ = ["PointForceFit", "monomials"]
 
 #: ``G(p)``'s monomials ``m_A m_B`` (``A <= B``) over ``m = (1, p_x, p_y, p_z)``, and its distinct entries.
 _PAIRS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
@@ -30,6 +30,12 @@ _FULL = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
 _COF = np.array([(3, 5, 4, 4), (2, 4, 1, 5), (1, 4, 2, 3), (0, 5, 2, 2), (1, 2, 0, 4), (0, 3, 1, 1)]).T
 #: The rows ``i`` and ``j`` of ``G``'s distinct entries (the order of ``_ENTRIES``).
 _ROWS = np.array(_ENTRIES).T
+
+
+def monomials(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``G``'s monomials (10, N) and ``(1, p)`` (4, N) of points ``p`` (N x 3), as :meth:`PointForceFit.fit` takes."""
+    m = np.column_stack([np.ones(len(points)), points])
+    return np.array([m[:, a] * m[:, b] for a, b in _PAIRS]), np.ascontiguousarray(m.T)
 
 
 class PointForceFit:
@@ -47,9 +53,7 @@ class PointForceFit:
     """
 
     def __init__(self, points_J: np.ndarray, normals_J: np.ndarray, weights: np.ndarray, friction: float) -> None:
-        m = np.column_stack([np.ones(len(points_J)), points_J])
-        self.mT = np.ascontiguousarray(m.T)
-        self.monoT = np.array([m[:, a] * m[:, b] for a, b in _PAIRS])
+        self.monoT, self.mT = monomials(points_J)
         self.nT = np.ascontiguousarray(np.asarray(normals_J).T)
         self.friction = float(friction)
         self._w = np.asarray(weights, dtype=float)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -21,6 +22,7 @@ from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer, ContactStatus
 from multipoint_ctrl.kinematics.link_surface import sample_link_surfaces
 from multipoint_ctrl.kinematics.momentum_observer import MomentumObserver
+from multipoint_ctrl.kinematics.robot_model import RobotModel
 
 PANDA_COLLISION = robots.urdf_path("panda").with_name("panda_collision.urdf")
 #: The noise on tau_ext [N m], per joint: a real arm's joint torque sensing is 0.1-0.5 N m; the
@@ -424,3 +426,31 @@ def test_a_force_rising_as_the_observer_residual_is_located_within_the_ticks_it_
         firsts.append(k)
     assert max(firsts) <= 2.0 * N
     assert abs(float(np.median(firsts)) - N) <= 2.0
+
+
+def test_an_impact_of_800_n_is_located_at_once_not_called_ambiguous_by_the_sample_grid():
+    """A replayed impact (the contact scene's iiwa, seed 1, trial 21: link 6 struck, the force
+    passing 800 N within 4 ticks): the observer's residual and q over its first 11 ticks.
+
+    At that force, half a spacing of lever arm is worth ``|f| h / 2`` = 4 N m of torque, 40 times the
+    noise: on the 1 cm grid alone a point 6 cm away on link 5 fits within that error for 47 ticks
+    ("ambiguous"); refined about the best samples, it is located from the first tick of the impact.
+    """
+    data = np.load(Path(__file__).with_name("iiwa14_impact.npz"))
+    arm = robots.urdf_dir() / "iiwa14_cylinder_collision.urdf"
+    robot = RobotModel.from_urdf(
+        arm, [robots.example_robot_data_root()], name="iiwa14", joints=robots.ARMS["iiwa14"].joints
+    )
+    # the scene's residual noise: 0.3 N m per tick of sensor noise through the observer at 250 /s
+    loc = ContactLocalizer(robot, collision_urdf=arm, torque_noise=0.3 * math.sqrt(0.25 / 2.25))
+    near, statuses = None, []
+    for q, tau in zip(data["q"][1:], data["tau_ext"][1:], strict=True):
+        est = loc.locate(q, tau, near=near)
+        statuses.append(est.status.value)
+        if est.located:
+            near = est
+            assert est.frame == "iiwa_link_6"
+            # within the scene's error median target of Drake's contact point (measured 9 mm)
+            assert np.linalg.norm(est.p_W - data["p_contact_end_W"]) < 0.02
+    assert statuses[0] == "located", statuses
+    assert statuses.count("located") >= 8, statuses  # 8 of the 10 ticks (2 ambiguous as the force climbs)
