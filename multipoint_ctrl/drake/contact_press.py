@@ -86,9 +86,11 @@ def press_into_plate(
         ``overlap`` (the plate touched the arm at the start: nothing else), ``bodies`` touching at
         the end, ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total force on the arm
         and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (1 N of
-        true force), ``press_force_tick`` (``press_force``), ``tail_speed_max`` [rad/s], ``tank_J``;
+        true force), ``press_force_tick`` (``press_force``), ``tail_speed_max`` [rad/s], ``q_end``
+        [rad] and ``v_tail_mean`` [rad/s] (the joint velocity averaged over the tail), ``tank_J``;
         with a contact sensor also ``status``, ``located_link``, ``located_at`` and ``appeared_at``
-        (ticks), ``statuses``, ``point_state``, ``alpha``, ``p_located_W``, and where the point
+        (ticks), ``statuses``, ``point_state``, ``alpha``, ``point`` (where the compliance point
+        stood at the end: ``(frame, p_LP, normal_L)``, or None), ``p_located_W``, and where the point
         stood over the whole tail ``normal_force_N`` and ``asked_normal_force_N`` (averages).
     """
     robot = mp.base_robot
@@ -141,6 +143,7 @@ def press_into_plate(
     ticks = int(round((ramp + hold) / T))
     q_d = q0 + dq
     speeds: list[float] = []
+    velocities: list[np.ndarray] = []
     tails: list[tuple[float, float] | None] = []
     for k in range(1, ticks + 1):
         sim.AdvanceTo(k * T)
@@ -158,7 +161,8 @@ def press_into_plate(
             if appeared_at is None and sensor.source.alpha > 0.0:
                 appeared_at = k
         if k > ticks - tail:
-            speeds.append(float(np.linalg.norm(plant.GetVelocities(pctx))))
+            velocities.append(plant.GetVelocities(pctx).copy())
+            speeds.append(float(np.linalg.norm(velocities[-1])))
             if sensor is not None:
                 tails.append(
                     _normal_forces(
@@ -187,6 +191,8 @@ def press_into_plate(
         "first_force_tick": first,
         "press_force_tick": pressing,
         "tail_speed_max": max(speeds),
+        "q_end": q.copy(),
+        "v_tail_mean": np.mean(velocities, axis=0),
         "tank_J": float(ctrl.memory(ctrl.GetMyContextFromRoot(root)).tank_level),
     }
     if forces:
@@ -205,6 +211,11 @@ def press_into_plate(
             statuses=dict(sensor.statuses),
             point_state=src.state,
             alpha=src.alpha,
+            point=(
+                None
+                if src.frame is None or src.p_LP is None or src.normal_L is None
+                else (src.frame, src.p_LP.copy(), src.normal_L.copy())
+            ),
         )
         if est.located:
             out["p_located_W"] = est.p_W

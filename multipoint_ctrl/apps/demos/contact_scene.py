@@ -64,6 +64,8 @@ __all__ = [
     "CONTACT_ARMS",
     "contact_arm",
     "run_trial",
+    "run_one",
+    "damping_share",
     "run_contact_scene",
     "summarise",
     "contact_scene",
@@ -263,21 +265,63 @@ def _press(
     )
 
 
+def damping_share(
+    arm: ContactArm, robot: RobotModel, q: np.ndarray, v: np.ndarray, point: tuple[str, np.ndarray, np.ndarray]
+) -> float:
+    """The normal force [N] the law's damping takes at the contact point: ``-n . J_P C_j B_j v / c_n``.
+
+    Near rest, ``K_j (q - q_d) + B_j v = J^T f`` (the contact's generalized force), so the point's
+    displacement ``J_P (q - q_d) = J_P C_j J^T f - J_P C_j B_j v``: what the compliance asks,
+    ``n . J_P (q_d - q) / c_n``, misses the force the damping carries while the arm still moves.
+    ``C_j`` is the law's at ``q`` with the point standing at ``point`` (``(frame, p_LP, normal_L)``),
+    as a fixed compliance point; ``v``: the joint velocity [rad/s] over the same span.
+    """
+    from ...kinematics.contact_points import normal_task_frame
+
+    frame, p_LP, normal_L = point
+    robot.update(q)
+    fid = robot.frame_id(frame)
+    R_WL, p_WL = robot.frame_pose(fid)
+    n_W = R_WL @ normal_L
+    contact = CompliancePoint(
+        "contact",
+        frame=frame,
+        offset=p_LP,
+        axes="translation",
+        compliance=[TANGENT_COMPLIANCE, NORMAL_COMPLIANCE, TANGENT_COMPLIANCE],
+        weight=CONTACT_WEIGHT,
+        task_frame=normal_task_frame(n_W, ContactPoints().reference),
+    )
+    end = CompliancePoint(
+        "end", frame=arm.end_frame, axes="spatial", compliance=[END_COMPLIANCE] * 3 + [END_ROTATION_COMPLIANCE] * 3
+    )
+    K, _ = MultiPointCompliance(robot, [end, contact], null_compliance=arm.null_compliance).stiffness(q)
+    assert K is not None
+    J_P = robot.point_jacobian(fid, p_WL + R_WL @ p_LP)[:3]
+    return -float(n_W @ J_P @ np.linalg.solve(K, np.asarray(arm.damping) * v)) / NORMAL_COMPLIANCE
+
+
 def _bounded(dq: np.ndarray) -> np.ndarray:
     """``dq`` scaled down to at most :data:`MAX_DQ` on any joint."""
     return dq * min(1.0, MAX_DQ / float(np.max(np.abs(dq))))
+
+
+def _draw(
+    arm: ContactArm, robot: RobotModel, truth: LinkSurfaces, rng: np.random.Generator
+) -> tuple[np.ndarray, str, int, tuple[np.ndarray, np.ndarray] | None]:
+    """A trial's random draws: the start, the link, the diagram's seed and the surface point (None: none clear)."""
+    q0 = np.array(arm.q_home) + rng.uniform(-0.3, 0.3, robot.nv)
+    q0 = np.clip(q0, robot.q_lower + 0.05, robot.q_upper - 0.05)
+    li = int(rng.integers(len(truth.links)))
+    seed = int(rng.integers(2**31))
+    return q0, truth.links[li], seed, _clear_point(robot, truth, rng, q0, li)
 
 
 def run_trial(
     arm: ContactArm, robot: RobotModel, truth: LinkSurfaces, rng: np.random.Generator, config: ContactSceneConfig
 ) -> dict[str, Any]:
     """One random contact: the multi-point run (and the baseline's), scored (module docstring)."""
-    q0 = np.array(arm.q_home) + rng.uniform(-0.3, 0.3, robot.nv)
-    q0 = np.clip(q0, robot.q_lower + 0.05, robot.q_upper - 0.05)
-    li = int(rng.integers(len(truth.links)))
-    link = truth.links[li]
-    seed = int(rng.integers(2**31))
-    found = _clear_point(robot, truth, rng, q0, li)
+    q0, link, seed, found = _draw(arm, robot, truth, rng)
     if found is None:
         return {"link": link, "kept": False, "why": "no surface point 5 cm clear of the other links"}
     p_W, n_W = found
@@ -335,6 +379,11 @@ def run_trial(
         row["normal_force_N"] = round(measured, 3)
         row["asked_normal_force_N"] = round(asked, 3)
         row["force_ratio"] = round(measured / asked, 4) if asked > 0 else None
+        if multi.get("point") is not None:
+            damped = damping_share(arm, robot, multi["q_end"], multi["v_tail_mean"], multi["point"])
+            row["damping_normal_force_N"] = round(damped, 3)
+            total = asked + damped
+            row["force_ratio_with_damping"] = round(measured / total, 4) if total > 0 else None
     if config.baseline:
         base = _press(arm, robot, "end-point only", q0, dq, p_W, n_W, config, seed)
         row["baseline_end_displacement_m"] = round(base["end_displacement_m"], 5)
@@ -354,6 +403,11 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
     delays = [r["delay_ms"] for r in located if "delay_ms" in r]
     delays_5 = [r["delay_5N_ms"] for r in located if "delay_5N_ms" in r]
     ratios = [r["force_ratio"] for r in kept if r.get("force_ratio") is not None and r["point_state"] == "contact"]
+    damped = [
+        r["force_ratio_with_damping"]
+        for r in kept
+        if r.get("force_ratio") is not None and r["point_state"] == "contact" and r.get("force_ratio_with_damping")
+    ]
     by_link: dict[str, dict[str, int]] = {}
     for link in links:
         mine = [r for r in kept if r["link"] == link]
@@ -376,11 +430,32 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "force_ratio_median": _pct(ratios, 50),
         "force_within_15pct": sum(abs(x - 1.0) <= 0.15 for x in ratios),
         "force_scored": len(ratios),
+        "force_ratio_with_damping_median": _pct(damped, 50),
+        "force_with_damping_within_15pct": sum(abs(x - 1.0) <= 0.15 for x in damped),
         "end_scored": len(with_base),
         "end_displacement_median_m": _pct([r["end_displacement_m"] for r in with_base], 50),
         "baseline_end_displacement_median_m": _pct([r["baseline_end_displacement_m"] for r in with_base], 50),
         "statuses_by_link": by_link,
     }
+
+
+def _arm_setup(
+    config: ContactSceneConfig, name: str
+) -> tuple[ContactArm, RobotModel, LinkSurfaces, np.random.Generator]:
+    arm = contact_arm(name)
+    robot = arm.load()
+    truth = sample_link_surfaces(
+        robot, collision_urdf=arm.collision_urdf, links=list(arm.links), seed=config.seed + 100, thin=False
+    )
+    return arm, robot, truth, np.random.default_rng(config.seed)
+
+
+def run_one(config: ContactSceneConfig, arm: str, index: int) -> dict[str, Any]:
+    """Trial ``index`` (from 0) of ``arm`` in the scene of ``config``, alone: the row it gives there."""
+    spec, robot, truth, rng = _arm_setup(config, arm)
+    for _ in range(index):
+        _draw(spec, robot, truth, rng)
+    return run_trial(spec, robot, truth, rng, config)
 
 
 def run_contact_scene(config: ContactSceneConfig | None = None) -> dict[str, Any]:
@@ -389,12 +464,7 @@ def run_contact_scene(config: ContactSceneConfig | None = None) -> dict[str, Any
     t0 = time.perf_counter()
     out: dict[str, Any] = {"settings": _settings(config), "arms": {}}
     for name in config.arms:
-        arm = contact_arm(name)
-        robot = arm.load()
-        truth = sample_link_surfaces(
-            robot, collision_urdf=arm.collision_urdf, links=list(arm.links), seed=config.seed + 100, thin=False
-        )
-        rng = np.random.default_rng(config.seed)
+        arm, robot, truth, rng = _arm_setup(config, name)
         rows = [run_trial(arm, robot, truth, rng, config) for _ in range(config.trials)]
         out["arms"][name] = {"summary": summarise(rows, arm.links), "rows": rows}
     out["seconds"] = round(time.perf_counter() - t0, 1)

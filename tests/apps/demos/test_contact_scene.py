@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from multipoint_ctrl.apps import cli
-from multipoint_ctrl.apps.demos.contact_scene import ContactSceneConfig, run_contact_scene
+from multipoint_ctrl.apps.demos.contact_scene import ContactSceneConfig, run_contact_scene, run_one
 from multipoint_ctrl.errors import InputError
 
 #: The median localization error [m] of the located contacts of ``ContactSceneConfig(trials=16,
@@ -67,3 +67,18 @@ def test_cli_demo_contact_writes_json_and_report(tmp_path, capsys):
     html = (out / "report.html").read_text()
     assert "compliance at a measured contact" in html and "unobservable" in html
     assert (out / "contact_errors.png").is_file() and (out / "contact_forces.png").is_file()
+
+
+def test_a_contact_on_link_5_meets_its_compliance_once_the_damping_of_the_creep_is_counted():
+    """The iiwa's trial 15 of the full scene (seed 1): link 5 pressed, the point located 12 mm off.
+
+    Drake's normal force is a third above what the compliance asks at the located point: the arm has
+    not come to rest (a link-5 contact loads slow modes of the law, the end-point's soft rotation
+    against the scene's damping: time constants of seconds), and the damping carries that third.
+    Counted (``damping_share``), the force is what the law asks: measured 0.996 of it.
+    """
+    row = run_one(ContactSceneConfig(arms=("iiwa14",), baseline=False), "iiwa14", 15)
+    assert row["link"] == "iiwa_link_5" and row["status"] == "located"
+    assert row["force_ratio"] > 1.15  # a miss of the 15 % figure, measured 1.33
+    # the static balance at the located point, 12 mm from Drake's: within 5 % (measured 0.4 %)
+    assert row["force_ratio_with_damping"] == pytest.approx(1.0, abs=0.05)
