@@ -300,7 +300,7 @@ class ContactLocalizer:
         best = int(np.argmin(chi))
         f_best = f[:, best]
         scale = self._grid_scale(f_best)
-        if scale - 1.0 > self.margin:  # the grid's error outweighs the noise's: refine the best samples
+        if scale - 1.0 > self.margin and self._observable[best]:  # the grid's error outweighs the noise's: refine
             return self._refined(chi, f, terms, ta, tau_w, after_chi)
         good = np.flatnonzero(chi <= chi[best] + self._band(scale))
         p_W = self._world(good)
@@ -363,13 +363,15 @@ class ContactLocalizer:
     ) -> ContactEstimate:
         """The full search's answer where the sample grid's error outweighs the noise: refined samples.
 
-        A point within half a spacing of sample ``s`` has ``sqrt(chi2) >= sqrt(chi2_s) - sqrt(g)``,
-        ``g`` the grid's error at the force (:meth:`_grid_scale`, at the larger of the sample's and
-        the best's force). So: the :data:`REFINE_BATCH` best samples are refined finely (a
-        ``REFINE x REFINE`` patch) for an upper bound of the best; every sample whose bound reaches
-        the best's band is refined coarsely (3 x 3: the grid's error 4 times smaller), and those whose
-        bound still reaches it, finely. The well-fitting set, its spread and the estimate are judged
-        among the refined points, with the fine patch's error (``(REFINE - 1)^2`` times smaller) in the band.
+        Called where the best sample lies on a link torques can place a contact on (elsewhere the
+        answer is "unobservable" whatever the grid). A point within half a spacing of sample ``s``
+        has ``sqrt(chi2) >= sqrt(chi2_s) - sqrt(g)``, ``g`` the grid's error at the force
+        (:meth:`_grid_scale`, at the refined best's force, as the band counts it). So: the
+        :data:`REFINE_BATCH` best samples are refined finely (a ``REFINE x REFINE`` patch) for an
+        upper bound of the best; every sample whose bound reaches the best's band is refined
+        coarsely (3 x 3: the grid's error 4 times smaller), and those whose bound still reaches it,
+        finely. The well-fitting set, its spread and the estimate are judged among the refined
+        points, with the fine patch's error (``(REFINE - 1)^2`` times smaller) in the band.
         """
         h = self.surfaces.spacing
         coarse = np.array([(u, v) for u in (-0.5 * h, 0.0, 0.5 * h) for v in (-0.5 * h, 0.0, 0.5 * h)])
@@ -380,18 +382,19 @@ class ContactLocalizer:
         band = self._band(1.0 + (self._grid_scale(f_b) - 1.0) * self._refine_ratio)
         limit = math.sqrt(float(chi_t[k]) + band)
 
-        def bound(idx: np.ndarray, chi_s: np.ndarray, share: float) -> np.ndarray:
-            g = np.maximum(float(f_b @ f_b), np.sum(f[:, idx] ** 2, axis=0)) * (self._grid_term * share)
-            return np.sqrt(chi_s) - np.sqrt(g) <= limit  # may fit as well as the best
+        g = float(f_b @ f_b) * self._grid_term
+
+        def bound(chi_s: np.ndarray, share: float) -> np.ndarray:
+            return np.sqrt(chi_s) - math.sqrt(g * share) <= limit  # may fit as well as the best
 
         mask = np.ones(chi.size, dtype=bool)
         mask[top] = False
         rest = np.flatnonzero(mask)
-        rest = rest[bound(rest, chi[rest], 1.0)]
+        rest = rest[bound(chi[rest], 1.0)]
         idx, chi_r, f_r, p_r = [top], [chi_t], [f_t], [p_t]
         if rest.size:
             chi_c, _, _ = self._refine(rest, terms, tau_w, after_chi, coarse)
-            rest = rest[bound(rest, chi_c, 0.25)]
+            rest = rest[bound(chi_c, 0.25)]
         if rest.size:
             c, x, p = self._refine(rest, terms, tau_w, after_chi, self._offsets)
             idx, chi_r, f_r, p_r = idx + [rest], chi_r + [c], f_r + [x], p_r + [p]
