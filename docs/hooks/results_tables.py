@@ -306,6 +306,14 @@ def contact() -> Table:
             "within 15 %",
         ),
         row(
+            "the same, with the force the law's damping takes while the arm still moves",
+            lambda s: (
+                f"{s['force_with_damping_within_15pct']} of {s['force_scored']} "
+                f"(median ratio {s['force_ratio_with_damping_median']:.3f})"
+            ),
+            "within 15 %",
+        ),
+        row(
             "end-point moved, multi-point / end-point only, median [mm]",
             lambda s: f"{mm(s['end_displacement_median_m'])} / {mm(s['baseline_end_displacement_median_m'])}",
         ),

@@ -22,7 +22,10 @@ isolated solutions, possibly several; with 6 or more, the force's line of action
 cone picks where it enters the surface. A normal force on a round link centred on a joint's axis
 passes through that axis and gives that joint no torque, so it fits the link before as well.
 Wherever points farther apart than ``tolerance`` fit as well (within the noise and the sample
-grid's error), the estimate says "ambiguous" and gives no point either.
+grid's error), the estimate says "ambiguous" and gives no point either. Where the grid's error
+outweighs the noise (a large force: half a spacing of lever arm is worth ``|f| h / 2`` of torque,
+at an impact's 800 N 40 times the noise), the full search refines the best samples on their
+tangent plane before it judges (``ContactLocalizer._refined``).
 """
 
 from __future__ import annotations
@@ -85,9 +88,10 @@ class ContactLocalizer:
             two, at 99 %); the sample grid's error adds to it (``_band``).
         track_radius: the neighbourhood [m] a warm-started :meth:`locate` searches around ``near``.
 
-    Cost: the full search is two small products and some 50 array operations over every sample
-    (Panda, 1 cm: 15 758 samples), a few ms; the warm-started search is the same over the ~100-200
-    samples of the neighbourhood.
+    Cost: the full search is two small products and some 40 array operations over every sample
+    (Panda, 1 cm: 15 758 samples), about 1 ms, with the refinement at an impact's force 2-6 ms;
+    the warm-started search is the same over the ~100-200 samples of the neighbourhood, where the
+    40 calls' overhead (~1 us each) is most of its ~70 us.
     """
 
     def __init__(

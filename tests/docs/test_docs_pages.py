@@ -311,6 +311,8 @@ def test_contact_table_is_the_json(site):
         assert value(rows["localization error, p90 [mm]"][k]) == pytest.approx(1000 * s["error_p90_m"], abs=0.05)
         delay = rows["detection delay from 1 N, median / p90 / max [ms]"][k]
         assert value(delay) == pytest.approx(s["delay_median_ms"], abs=0.5)
+        damped = rows["the same, with the force the law's damping takes while the arm still moves"][k]
+        assert value(damped) == s["force_with_damping_within_15pct"]
 
 
 def test_contact_statuses_table_is_the_json(site):

@@ -18,10 +18,11 @@ from multipoint_ctrl.errors import InputError
 
 #: The median localization error [m] of the located contacts of ``ContactSceneConfig(trials=16,
 #: seed=1, arms=("panda",), baseline=False)``, recorded when the scene was made
-#: (``run_contact_scene(...)["arms"]["panda"]["summary"]["error_median_m"]``).
-RECORDED_ERROR_MEDIAN = 0.0054
+#: (``run_contact_scene(...)["arms"]["panda"]["summary"]["error_median_m"]``), and again when the
+#: localizer came to refine its samples at an impact's force (5.4 mm and 4 located before).
+RECORDED_ERROR_MEDIAN = 0.0041
 #: How many of those 16 contacts were located then.
-RECORDED_LOCATED = 4
+RECORDED_LOCATED = 6
 
 
 @pytest.fixture(scope="module")
