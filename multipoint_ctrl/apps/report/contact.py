@@ -135,6 +135,7 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
         "delay from 5 N, p90 [ms]",
         "force within 15 % [1]",
         "force ratio median [1]",
+        "with the damping's share: within 15 % [1]",
         "end moved, multi-point [mm]",
         "end moved, end-point only [mm]",
     ]
@@ -154,6 +155,7 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
                 _m(sm["delay_5N_p90_ms"], 1.0, ".0f"),
                 f"{sm['force_within_15pct']} of {sm['force_scored']}",
                 _m(sm["force_ratio_median"], 1.0, ".3f"),
+                f"{sm.get('force_with_damping_within_15pct', '-')} of {sm['force_scored']}",
                 _m(sm["end_displacement_median_m"]),
                 _m(sm["baseline_end_displacement_median_m"]),
             ]
@@ -168,7 +170,9 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
             rows,
             note="Targets: error median <= 20 mm, p90 <= 50 mm; delay <= 20 ms; force within 15 %. Delay: from the "
             "first tick with 1 N (or 5 N) of true contact force to the first located estimate. Force ratio: Drake's "
-            "normal force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms.",
+            "normal force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms; "
+            "with the damping's share: over that plus the force the law's damping takes at the point while the arm "
+            "still moves, -n . J_P C_j B_j v / c_n (v: the last 100 ms' mean joint velocity).",
         ),
         Table(
             "links",
