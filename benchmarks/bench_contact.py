@@ -12,6 +12,11 @@ time less what other processes took); the inputs are made before each timed call
 ``gc.freeze()`` after set-up and the collector on, and with ``gc.disable()`` during the loop. The full search
 (the detection tick) is timed on its own over seeded random contacts on links 3..7.
 
+The impact's ticks follow: the iiwa's impact recorded in ``tests/kinematics/iiwa14_impact.npz``
+(the contact scene's trial 21, up to 800 N), its 10 ticks replayed through the localizer of the scene
+(``torque_noise`` 0.1 N m), where the sample grid's error outweighs the noise and the best samples
+are refined (the full search's path).
+
 An accuracy sweep follows: the localizer's full search over seeded contacts on links 3..7 (the
 tests' set-up: 20-40 N within a 0.3 friction cone) at torque noise 0.05-0.5 N m.
 
@@ -264,6 +269,28 @@ def accuracy(name: str, contacts: int, noise: tuple[float, ...]) -> dict:
     return out
 
 
+def impact(repeats: int) -> dict:
+    """The localizer's cost over the recorded iiwa impact's ticks (warm-started as a sensor would)."""
+    from multipoint_ctrl.kinematics.robot_model import RobotModel
+
+    urdf = robots.urdf_dir() / "iiwa14_cylinder_collision.urdf"
+    robot = RobotModel.from_urdf(
+        urdf, [robots.example_robot_data_root()], name="iiwa14", joints=robots.ARMS["iiwa14"].joints
+    )
+    loc = ContactLocalizer(robot, collision_urdf=urdf, torque_noise=0.3 * np.sqrt(0.25 / 2.25))
+    data = np.load(HERE.parent / "tests" / "kinematics" / "iiwa14_impact.npz")
+    wall, status = [], {}
+    for _ in range(repeats):
+        near = None
+        for q, tau in zip(data["q"][1:], data["tau_ext"][1:], strict=True):
+            w0 = time.perf_counter_ns()
+            e = loc.locate(q, tau, near=near)
+            wall.append(time.perf_counter_ns() - w0)
+            status[e.status.value] = status.get(e.status.value, 0) + 1
+            near = e if e.located else near
+    return {"ticks": len(wall), "localizer_wall": stats(wall), "statuses": status, "searches": dict(loc.searches)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2,000 ticks per arm")
@@ -286,6 +313,7 @@ def main() -> None:
         },
         "load_average_before": list(os.getloadavg()),
         "arms": {name: run_arm(name, ticks) for name in ARMS},
+        "impact": impact(20 if args.quick else 100),
         "load_average_after": list(os.getloadavg()),
     }
     if not args.no_accuracy:
@@ -316,6 +344,11 @@ def main() -> None:
                 f"{lz['p50_us']}/{lz['p99_us']}); searches {g['searches']}; statuses {g['statuses']}; "
                 f"p99 <= {TARGET_P99_US:.0f} us: {'met' if g['meets_target'] else 'NOT met'}"
             )
+    im = result["impact"]["localizer_wall"]
+    print(
+        f"iiwa impact (refined full search): localizer p50/p99 {im['p50_us'] / 1e3:.2f}/{im['p99_us'] / 1e3:.2f} ms "
+        f"over {result['impact']['ticks']} ticks; statuses {result['impact']['statuses']}"
+    )
     for name, levels in result.get("accuracy", {}).get("arms", {}).items():
         for sigma, a in levels.items():
             med, p90 = a["error_median_m"], a["error_p90_m"]
