@@ -266,24 +266,56 @@ class ContactLocalizer:
         Raises:
             ShapeError: ``q`` or ``tau_ext`` of the wrong shape.
         """
+        est, qa, ta, tau_s, tau_w = self._cheap(q, tau_ext, near)
+        if est is not None:
+            return est
+        return self._full(ta, tau_s, tau_w)
+
+    def track(
+        self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None
+    ) -> ContactEstimate | None:
+        """:meth:`locate` without the full search: None where only the full search could decide.
+
+        The estimate where ``tau_ext`` is within the noise (or not finite) or where the warm-started
+        search around ``near`` decides; None otherwise. A control tick that cannot afford the full
+        search (1-3 ms on a 7-DOF arm) on every tick calls this between full searches.
+
+        Raises:
+            ShapeError: ``q`` or ``tau_ext`` of the wrong shape.
+        """
+        return self._cheap(q, tau_ext, near)[0]
+
+    def _cheap(
+        self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None
+    ) -> tuple[ContactEstimate | None, np.ndarray, np.ndarray, np.ndarray, float]:
+        """The checks and the warm-started search of :meth:`locate`: ``(estimate or None, q, tau, W^1/2 tau, chi2_0)``.
+
+        Where it gives no estimate, the Jacobians at ``q`` are computed for the full search.
+        """
         qa, ta = self._vector(q, "q"), self._vector(tau_ext, "tau_ext")
         if not (math.isfinite(sum(qa.tolist())) and math.isfinite(sum(ta.tolist()))):
-            return ContactEstimate(ContactStatus.FAULT, message="q or tau_ext has NaN or infinite entries")
+            fault = ContactEstimate(ContactStatus.FAULT, message="q or tau_ext has NaN or infinite entries")
+            return fault, qa, ta, ta, 0.0
         tau_s = self._sqrt_w * ta
         tau_w = float(tau_s @ tau_s)
         if tau_w <= self._detect:
-            return ContactEstimate(
+            quiet = ContactEstimate(
                 ContactStatus.NO_CONTACT,
                 chi2=tau_w,
                 residual=float(np.sqrt(ta @ ta)),
                 message=f"tau_ext within the noise (chi2 {tau_w:.3g} <= {self._detect:.3g})",
             )
+            return quiet, qa, ta, tau_s, tau_w
         pin.computeJointJacobians(self._model, self._data, self.robot.configuration(qa))
         if near is not None and near.located and near.force_W is not None and 0 <= near.sample < self.size:
             est = self._track(near, ta, tau_s, tau_w)
             if est is not None:
                 self.searches["tracked"] += 1
-                return est
+                return est, qa, ta, tau_s, tau_w
+        return None, qa, ta, tau_s, tau_w
+
+    def _full(self, ta: np.ndarray, tau_s: np.ndarray, tau_w: float) -> ContactEstimate:
+        """The full search over every sample (the Jacobians at the call's ``q`` computed)."""
         self.searches["full"] += 1
         terms = {j: self._joint_terms(j, ta) for j in self._joints}
         parts = []

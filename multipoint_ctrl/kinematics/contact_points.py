@@ -76,6 +76,11 @@ class ContactPoints(PointSource):
             the arm's own URDF; for the Panda, example-robot-data's ``panda_collision.urdf``).
         links: the candidate links (default every moving link with collision geometry).
         spacing: the localizer's surface sample spacing [m].
+        search_interval: ticks from a full search of the localizer that did not locate the contact
+            to the next one (1: every tick). A full search costs 1-3 ms on a 7-DOF arm, more than a
+            1 kHz tick: a contact that stays unlocated (on a link torques cannot place it on, or
+            ambiguous) would run one every tick. In between, the sensor runs the cheap checks and
+            the warm-started search alone and otherwise holds the last full search's estimate.
     """
 
     normal_compliance: float = 0.01
@@ -93,6 +98,7 @@ class ContactPoints(PointSource):
     collision_urdf: str | None = None
     links: tuple[str, ...] | None = None
     spacing: float = 0.01
+    search_interval: int = 5
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -112,7 +118,7 @@ class ContactPoints(PointSource):
                 f"release_force: expected a force below contact_force = {self.contact_force:g} N (the "
                 f"hysteresis band), got {self.release_force:g} N"
             )
-        for attr in ("contact_ticks", "release_ticks", "fade_ticks"):
+        for attr in ("contact_ticks", "release_ticks", "fade_ticks", "search_interval"):
             set_(self, attr, _count(getattr(self, attr), attr))
         ref = V.vector(self.reference, "reference", 3)
         if not np.linalg.norm(ref) > 0:

@@ -10,7 +10,10 @@ over the tick that ends (the measured joint torque, or the command held over it)
    residual ``r`` estimates the external joint torque),
 2. locates the contact from ``(q, r)`` with the
    :class:`~multipoint_ctrl.kinematics.contact_localizer.ContactLocalizer`, warm-started at the last
-   located estimate,
+   located estimate; a full search that does not locate it is followed by
+   ``search_interval - 1`` ticks without one (the cheap checks and the warm-started search alone,
+   :meth:`~multipoint_ctrl.kinematics.contact_localizer.ContactLocalizer.track`; else its estimate
+   held), so that a contact that stays unlocated costs a full search every few ticks, not every tick,
 3. hands the estimate to the source (:meth:`~multipoint_ctrl.kinematics.contact_points.ContactPointSource.observe`),
    whose hysteresis and fade decide whether a compliance point stands at the contact.
 
@@ -104,6 +107,8 @@ class ContactSensor:
         self.source.reset()
         self.estimate = ContactEstimate(ContactStatus.NO_CONTACT, message="no reading yet")
         self._near: ContactEstimate | None = None
+        self._wait = 0  # ticks before the next full search may run
+        self._held = self.estimate  # the last full search's estimate where it did not locate
         self.statuses: Counter[str] = Counter()
 
     @property
@@ -125,10 +130,20 @@ class ContactSensor:
         never raises for one.
         """
         r = self.observer.update(q, v, tau)
+        loc = self.localizer
         if self.observer.fault is not None and not self.observer.started:
             est = ContactEstimate(ContactStatus.FAULT, message=self.observer.fault)
+        elif self._wait > 0:  # no full search yet: the cheap path, else the last full search's answer
+            self._wait -= 1
+            cheap = loc.track(q, r, near=self._near)
+            est = self._held if cheap is None else cheap
+            if cheap is not None:
+                self._wait = 0 if cheap.located or cheap.status is ContactStatus.NO_CONTACT else self._wait
         else:
-            est = self.localizer.locate(q, r, near=self._near)
+            full = loc.searches["full"]
+            est = loc.locate(q, r, near=self._near)
+            if loc.searches["full"] > full and not est.located:
+                self._wait, self._held = self.source.spec.search_interval - 1, est
         if est.located:
             self._near = est
         elif est.status is ContactStatus.NO_CONTACT:

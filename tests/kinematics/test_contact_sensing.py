@@ -67,3 +67,36 @@ def test_contact_appears_and_goes_and_a_fault_never_raises(mp, pressed_link6):
     assert est.status.value == "fault" and sensor.observer.fault_count == 1
     sensor.reset()
     assert sensor.statuses == {} and not sensor.observer.started and sensor.source.state == "free"
+
+
+@pytest.mark.parametrize("interval", [1, 5])
+def test_an_unlocated_contact_costs_a_full_search_every_search_interval_ticks(collision_panda, interval):
+    """A push on link 3 (fewer than 5 joints before it: never located) held for 60 ticks: a full
+    search on the first tick above the noise and then one every ``search_interval`` ticks, the
+    estimate between them the held one (the cheap path has nothing to track)."""
+    end = CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
+    urdf = str(robots.urdf_path("panda").with_name("panda_collision.urdf"))
+    spec = ContactPoints(torque_noise=0.1, collision_urdf=urdf, search_interval=interval)
+    mp = MultiPointCompliance(collision_panda, [end, spec], null_compliance=0.01)
+    (sensor,) = contact_sensors(mp, 1e-3)
+    loc = sensor.localizer
+    q = robots.PANDA_Q_READY + 0.03
+    robot = mp.robot
+    robot.update(q)
+    link = "panda_link3"
+    fid = robot.frame_id(link)
+    k = int(np.flatnonzero(loc.link_of == loc.links.index(link))[10])
+    X = robot.data.oMi[robot.model.frames[fid].parentJoint]
+    p_W = loc.world_points(q)[k]
+    tau_ext = robot.point_jacobian(fid, p_W)[:3].T @ (-30.0 * (X.rotation @ loc.normals_J[k]))
+    g, v = robot.gravity(q), np.zeros(7)
+    before = loc.searches["full"]
+    statuses = [sensor.tick(q, v, g - tau_ext).status.value for _ in range(60)]
+    detected = [s for s in statuses if s != "no_contact"]
+    assert len(detected) >= 50 and "located" not in detected
+    assert statuses[-1] == "unobservable" and sensor.estimate.p_W is None
+    assert loc.searches["full"] - before == -(-len(detected) // interval)  # ceil(detected / interval)
+    # the cheap path alone: nothing to track from, so no estimate
+    assert loc.track(q, sensor.residual) is None
+    with pytest.raises(InputError, match="search_interval"):
+        ContactPoints(search_interval=0)
