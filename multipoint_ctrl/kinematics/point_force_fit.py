@@ -12,14 +12,107 @@ quadratic in ``p`` whose coefficients are a constant linear map of ``J W J^T``, 
 ``b(p) = sum_A m_A H_A^T W^{1/2} tau``. The monomials of each point are formed once; a call forms
 the coefficients (a 60 x 36 product) and runs the per-point arithmetic on contiguous rows. The force
 is kept in the friction cone around the inward normal (projected onto it where it leaves it).
+
+The per-point arithmetic runs as one compiled loop where numba is installed (the ``fast`` extra:
+``pip install "multipoint_ctrl[fast]"``), else as some 20 numpy calls over the points, whose
+overhead (about 1 us each) is most of a per-tick fit's cost. Both give the same numbers to
+rounding; ``MULTIPOINT_CTRL_JIT=0`` in the environment keeps numpy (:func:`jit`).
 """
 
 from __future__ import annotations
 
+import math
+import os
+from collections.abc import Callable
+
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["PointForceFit", "monomials"]
+__all__ = ["PointForceFit", "monomials", "jit"]
+
+
+def _fit_loop(
+    monoT: np.ndarray,
+    mT: np.ndarray,
+    nT: np.ndarray,
+    coef: np.ndarray,
+    h: np.ndarray,
+    tau_w: float,
+    mu: float,
+    chi: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover  (compiled by numba; its Python twin is PointForceFit._fit_numpy)
+    """:meth:`PointForceFit.fit`'s arithmetic, one point at a time, into ``chi`` (N,) and ``out`` (3, N)."""
+    inv = 1.0 / (1.0 + mu * mu)
+    for i in range(monoT.shape[1]):
+        g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+        for k in range(10):
+            m = monoT[k, i]
+            g0 += coef[k, 0] * m
+            g1 += coef[k, 1] * m
+            g2 += coef[k, 2] * m
+            g3 += coef[k, 3] * m
+            g4 += coef[k, 4] * m
+            g5 += coef[k, 5] * m
+        b0 = b1 = b2 = 0.0
+        for a in range(4):
+            m = mT[a, i]
+            b0 += h[a, 0] * m
+            b1 += h[a, 1] * m
+            b2 += h[a, 2] * m
+        c00, c01, c02 = g3 * g5 - g4 * g4, g2 * g4 - g1 * g5, g1 * g4 - g2 * g3
+        c11, c12, c22 = g0 * g5 - g2 * g2, g1 * g2 - g0 * g4, g0 * g3 - g1 * g1
+        det = g0 * c00 + g1 * c01 + g2 * c02
+        f0 = (c00 * b0 + c01 * b1 + c02 * b2) / det
+        f1 = (c01 * b0 + c11 * b1 + c12 * b2) / det
+        f2 = (c02 * b0 + c12 * b1 + c22 * b2) / det
+        x = tau_w - (b0 * f0 + b1 * f1 + b2 * f2)
+        n0, n1, n2 = nT[0, i], nT[1, i], nT[2, i]
+        sn = f0 * n0 + f1 * n1 + f2 * n2
+        t0, t1, t2 = f0 - sn * n0, f1 - sn * n1, f2 - sn * n2
+        tn = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        if tn + mu * sn > 0.0:  # outside the cone: its projection, and what it costs
+            cc = max(mu * tn - sn, 0.0) * inv
+            r = mu / max(tn, 1e-300)
+            p0, p1, p2 = cc * (r * t0 - n0), cc * (r * t1 - n1), cc * (r * t2 - n2)
+            d0, d1, d2 = p0 - f0, p1 - f1, p2 - f2
+            x += (
+                g0 * d0 * d0
+                + 2.0 * g1 * d0 * d1
+                + 2.0 * g2 * d0 * d2
+                + g3 * d1 * d1
+                + 2.0 * g4 * d1 * d2
+                + g5 * d2 * d2
+            )
+            f0, f1, f2 = p0, p1, p2
+        chi[i] = x
+        out[0, i], out[1, i], out[2, i] = f0, f1, f2
+
+
+def _compiled() -> Callable[..., None] | None:
+    """The compiled :func:`_fit_loop`, or None without numba (or with ``MULTIPOINT_CTRL_JIT=0``)."""
+    if os.environ.get("MULTIPOINT_CTRL_JIT", "1") == "0":
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    kernel: Callable[..., None] = numba.njit(cache=True, nogil=True)(_fit_loop)
+    return kernel
+
+
+#: numba's kernel once a fit was made (numba is imported then, not with the package: it loads yaml)
+_KERNEL: Callable[..., None] | None = None
+_RESOLVED = False
+
+
+def jit() -> bool:
+    """Whether :meth:`PointForceFit.fit` runs compiled: numba found and ``MULTIPOINT_CTRL_JIT`` not 0."""
+    global _KERNEL, _RESOLVED
+    if not _RESOLVED:
+        _KERNEL, _RESOLVED = _compiled(), True
+    return _KERNEL is not None
+
 
 #: ``G(p)``'s monomials ``m_A m_B`` (``A <= B``) over ``m = (1, p_x, p_y, p_z)``, and its distinct entries.
 _PAIRS = ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
@@ -75,6 +168,10 @@ class PointForceFit:
         self._twice = np.array([[1.0], [2.0], [2.0], [1.0], [2.0], [1.0]])
         self._ridge = np.zeros(60)  # G ~ sum(w) (0.1 m)^2 on a link: a ridge 1e-12 sum(w) m^2 moves no fit
         self._ridge[[0, 3, 5]] = 1e-12 * float(np.sum(self._w))  # constant monomial, diagonal entries
+        if jit() and self.monoT.shape[1]:  # compiled now (or read from numba's cache), not in a tick
+            coef, h = self.coefficients(np.eye(6, len(self._w)), np.ones(len(self._w)))
+            for cols in (slice(0, 1), [0]):  # a strided view (a joint's range) and a copy (a neighbourhood)
+                self.fit(self.monoT[:, cols], self.mT[:, cols], self.nT[:, cols], coef, h, 1.0)
 
     def coefficients(self, J: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``G``'s (10, 6) and ``b``'s (4, 3) coefficients for a joint's ``LOCAL`` Jacobian ``J`` and ``tau``."""
@@ -91,8 +188,23 @@ class PointForceFit:
 
         The least-squares force ``f = G^{-1} b`` has ``chi2 = tau_w - b^T f``; a force ``p`` off it
         costs ``(p - f)^T G (p - f)`` more (``f`` minimises the quadratic), so a sample whose ``f``
-        leaves the cone adds that for its projection. Each line is one numpy call over every sample
-        (on the 100-250 samples of a tracked neighbourhood a call's overhead, ~1 us, is most of its cost).
+        leaves the cone adds that for its projection. Compiled where numba is (:func:`jit`), else
+        numpy's (:meth:`fit_numpy`).
+        """
+        if _KERNEL is None:
+            return self.fit_numpy(monoT, mT, nT, coef, h, tau_w)
+        n = monoT.shape[1]
+        chi = np.empty(n)
+        out = np.empty((3, n))
+        _KERNEL(monoT, mT, nT, coef, h, float(tau_w), self.friction, chi, out)
+        return chi, out
+
+    def fit_numpy(
+        self, monoT: np.ndarray, mT: np.ndarray, nT: np.ndarray, coef: np.ndarray, h: np.ndarray, tau_w: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fit` in numpy: each line one call over every sample.
+
+        On the 100-250 samples of a tracked neighbourhood a call's overhead (~1 us) is most of its cost.
         """
         g = coef.T @ monoT  # G's distinct entries g00, g01, g02, g11, g12, g22
         b = h.T @ mT

@@ -4,10 +4,71 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
+from multipoint_ctrl.kinematics import point_force_fit as pff
 from multipoint_ctrl.kinematics.point_force_fit import PointForceFit
 
 EPS = np.finfo(float).eps
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def path(request, monkeypatch):
+    """A test on both paths of ``fit``: numba's loop and numpy's calls."""
+    if request.param == "numpy":
+        monkeypatch.setattr(pff, "_KERNEL", None)
+        monkeypatch.setattr(pff, "_RESOLVED", True)
+    else:
+        assert pff.jit()
+    return request.param
+
+
+def test_the_compiled_path_is_the_one_installed():
+    """The test environment has the ``fast`` extra: ``fit`` runs compiled there (and so in CI)."""
+    assert pff.jit() and pff._compiled() is not None
+
+
+def test_the_environment_can_keep_numpy(monkeypatch):
+    monkeypatch.setenv("MULTIPOINT_CTRL_JIT", "0")
+    assert pff._compiled() is None
+
+
+def test_compiled_and_numpy_agree_on_an_arms_samples(rng, collision_panda):
+    """On the Panda's link samples, as the localizer passes them (a joint's strided range, a
+    neighbourhood's copy), the two paths agree within their rounding. They sum ``G = sum_k c_k m_k``
+    and ``b`` in different orders: each entry is off by up to ``10 eps sum_k |c_k m_k|`` (the terms
+    may cancel), which the 3 x 3 solve amplifies by ``|G^-1|``; then the solve's own ``cond(G) eps``,
+    and the terms of ``chi2 = tau_w - b^T f + (p - f)^T G (p - f)`` (``p``: the force projected on the
+    cone, no farther from another force than the two forces are)."""
+    from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer
+    from multipoint_ctrl.kinematics.robots import urdf_path
+
+    loc = ContactLocalizer(collision_panda, collision_urdf=urdf_path("panda").with_name("panda_collision.urdf"))
+    fit = loc._pf
+    q = collision_panda.neutral() + rng.uniform(-0.5, 0.5, 7)
+    pin.computeJointJacobians(loc._model, loc._data, collision_panda.configuration(q))
+    for j, (a, b) in loc._ranges.items():
+        J = pin.getJointJacobian(loc._model, loc._data, j, pin.LOCAL)
+        tau = rng.normal(0.0, 3.0, 7)
+        coef, h = fit.coefficients(J, tau)
+        tau_w = float(tau @ (fit._w * tau))
+        for cols in (slice(a, b), np.arange(a, b)[::7]):
+            monoT, mT = fit.monoT[:, cols], fit.mT[:, cols]
+            chi_c, p_c = fit.fit(monoT, mT, fit.nT[:, cols], coef, h, tau_w)
+            chi_n, p_n = fit.fit_numpy(monoT, mT, fit.nT[:, cols], coef, h, tau_w)
+            G = np.moveaxis((coef.T @ monoT)[pff._FULL], 2, 0)  # (N, 3, 3)
+            b_ = (h.T @ mT).T  # (N, 3)
+            f = np.linalg.solve(G, b_[..., None])[..., 0]
+            dG = 20 * EPS * np.linalg.norm(np.moveaxis((np.abs(coef).T @ np.abs(monoT))[pff._FULL], 2, 0), axis=(1, 2))
+            db = 16 * EPS * np.linalg.norm(np.abs(h).T @ np.abs(mT), axis=0)
+            cond, norm_G = np.linalg.cond(G), np.linalg.norm(G, 2, axis=(1, 2))
+            f_size, b_size = np.linalg.norm(f, axis=1), np.linalg.norm(b_, axis=1)
+            df = cond / norm_G * (dG * f_size + db) + 64 * EPS * cond * f_size
+            np.testing.assert_array_less(np.abs(p_c - p_n).max(axis=0), df + 1e-300)
+            d = f_size + np.linalg.norm(p_n, axis=0)  # |p - f|, at most
+            terms = tau_w + b_size * f_size + norm_G * d**2
+            dchi = db * f_size + b_size * df + dG * d**2 + 4 * norm_G * d * df + 64 * EPS * terms
+            np.testing.assert_array_less(np.abs(chi_c - chi_n), dchi)
 
 
 def direct(J, w, p, tau):
@@ -33,7 +94,7 @@ def run(fit, J, tau, w):
     return fit.fit(fit.monoT, fit.mT, fit.nT, coef, h, float(tau @ (w * tau)))
 
 
-def test_a_force_inside_the_cone_is_the_weighted_least_squares_force(rng):
+def test_a_force_inside_the_cone_is_the_weighted_least_squares_force(rng, path):
     J, w, points, normals = setup(rng)
     fit = PointForceFit(points, normals, w, friction=1.0)
     for k in range(len(points)):
@@ -53,7 +114,7 @@ def test_a_force_inside_the_cone_is_the_weighted_least_squares_force(rng):
         assert abs(chi[k] - chi_direct) < 1e3 * EPS * float(tau @ (w * tau)) + 2 * ridge * float(f @ f)
 
 
-def test_a_force_out_of_the_cone_is_projected_onto_it(rng):
+def test_a_force_out_of_the_cone_is_projected_onto_it(rng, path):
     J, w, points, normals = setup(rng, n=6)
     mu = 0.5
     fit = PointForceFit(points, normals, w, friction=mu)
