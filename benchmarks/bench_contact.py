@@ -44,7 +44,7 @@ import numpy as np
 import pinocchio as pin
 
 import multipoint_ctrl
-from multipoint_ctrl.kinematics import robots
+from multipoint_ctrl.kinematics import point_force_fit, robots
 from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer
 from multipoint_ctrl.kinematics.link_surface import sample_link_surfaces
 from multipoint_ctrl.kinematics.momentum_observer import MomentumObserver
@@ -310,6 +310,8 @@ def main() -> None:
             "torque_noise_Nm": SIGMA,
             "spacing_m": 0.01,
             "target_p99_us": TARGET_P99_US,
+            # the fit compiled by numba (the fast extra) or numpy's (MULTIPOINT_CTRL_JIT=0, or no numba)
+            "compiled_fit": point_force_fit.jit(),
         },
         "load_average_before": list(os.getloadavg()),
         "arms": {name: run_arm(name, ticks) for name in ARMS},
