@@ -77,10 +77,12 @@ class ContactPoints(PointSource):
         links: the candidate links (default every moving link with collision geometry).
         spacing: the localizer's surface sample spacing [m].
         search_interval: ticks from a full search of the localizer that did not locate the contact
-            to the next one (1: every tick). A full search costs 1-3 ms on a 7-DOF arm, more than a
-            1 kHz tick: a contact that stays unlocated (on a link torques cannot place it on, or
-            ambiguous) would run one every tick. In between, the sensor runs the cheap checks and
-            the warm-started search alone and otherwise holds the last full search's estimate.
+            to the next one (1: every tick). A full search costs 0.4-1.7 ms on a 7-DOF arm (numpy's
+            fit: 1-3 ms), about a 1 kHz tick: a contact that stays unlocated (on a link torques
+            cannot place it on, or ambiguous) would run one every tick. In between, the sensor
+            runs the cheap checks and the warm-started search alone and otherwise holds the last
+            full search's estimate. Default 2: one tick in two at most, at no cost to the contact
+            scene's detection delays (5 delays them: docs/contact.md).
     """
 
     normal_compliance: float = 0.01
@@ -98,7 +100,7 @@ class ContactPoints(PointSource):
     collision_urdf: str | None = None
     links: tuple[str, ...] | None = None
     spacing: float = 0.01
-    search_interval: int = 5
+    search_interval: int = 2
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
