@@ -12,6 +12,10 @@ time less what other processes took); the inputs are made before each timed call
 ``gc.freeze()`` after set-up and the collector on, and with ``gc.disable()`` during the loop. The full search
 (the detection tick) is timed on its own over seeded random contacts on links 3..7.
 
+A contact the localizer cannot locate follows: a 30 N push held on the Panda's link 3 (fewer than
+5 joints before it), the sensor's tick (``ContactSensor.tick``) timed for ``search_interval`` 1, 2
+and 5: what a full search on every tick would cost a 1 kHz loop.
+
 The impact's ticks follow: the iiwa's impact recorded in ``tests/kinematics/iiwa14_impact.npz``
 (the contact scene's trial 21, up to 800 N), its 10 ticks replayed through the localizer of the scene
 (``torque_noise`` 0.1 N m), where the sample grid's error outweighs the noise and the best samples
@@ -291,6 +295,53 @@ def impact(repeats: int) -> dict:
     return {"ticks": len(wall), "localizer_wall": stats(wall), "statuses": status, "searches": dict(loc.searches)}
 
 
+def unlocated(ticks: int) -> dict:
+    """The sensor's cost while a contact it cannot locate lasts: a 30 N push on the Panda's link 3.
+
+    Link 3 has fewer than 5 independent joints before it: every full search says "unobservable".
+    ``ContactSensor.tick`` (observer + localizer) per tick, for ``search_interval`` 1, 2 and 5.
+    """
+    from multipoint_ctrl import CompliancePoint, MultiPointCompliance
+    from multipoint_ctrl.kinematics.contact_points import ContactPoints
+    from multipoint_ctrl.kinematics.contact_sensing import ContactSensor, contact_sensors
+    from multipoint_ctrl.kinematics.robot_model import RobotModel
+
+    collision_urdf, _ = ARMS["panda"]
+    robot = RobotModel.from_urdf(
+        collision_urdf, [robots.example_robot_data_root()], name="panda", joints=robots.ARMS["panda"].joints
+    )
+    end = CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
+    q = np.array(robots.ARMS["panda"].q_home)
+    out = {}
+    for interval in (1, 2, 5):
+        spec = ContactPoints(torque_noise=0.1, collision_urdf=str(collision_urdf), search_interval=interval)
+        mp = MultiPointCompliance(robot, [end, spec], null_compliance=0.01)
+        (sensor,) = contact_sensors(mp, PERIOD)
+        assert isinstance(sensor, ContactSensor)
+        loc = sensor.localizer
+        robot.update(q)
+        fid = robot.frame_id("panda_link3")
+        k = int(np.flatnonzero(loc.link_of == loc.links.index("panda_link3"))[10])
+        X = robot.data.oMi[robot.model.frames[fid].parentJoint]
+        p_W = loc.world_points(q)[k]
+        tau_ext = robot.point_jacobian(fid, p_W)[:3].T @ (-30.0 * (X.rotation @ loc.normals_J[k]))
+        u, v = robot.gravity(q) - tau_ext, np.zeros(robot.nv)
+        for _ in range(100):  # the observer's residual up to the push (within 5 % after some 12 ms)
+            sensor.tick(q, v, u)
+        full0 = loc.searches["full"]
+        wall = []
+        for _ in range(ticks):
+            w0 = time.perf_counter_ns()
+            sensor.tick(q, v, u)
+            wall.append(time.perf_counter_ns() - w0)
+        out[str(interval)] = {
+            "tick_wall": stats(wall),
+            "full_searches": loc.searches["full"] - full0,
+            "statuses": dict(sensor.statuses),
+        }
+    return {"ticks": ticks, "link": "panda_link3", "force_N": 30.0, "by_search_interval": out}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2,000 ticks per arm")
@@ -316,6 +367,7 @@ def main() -> None:
         "load_average_before": list(os.getloadavg()),
         "arms": {name: run_arm(name, ticks) for name in ARMS},
         "impact": impact(20 if args.quick else 100),
+        "unlocated": unlocated(500 if args.quick else 3000),
         "load_average_after": list(os.getloadavg()),
     }
     if not args.no_accuracy:
@@ -351,6 +403,13 @@ def main() -> None:
         f"iiwa impact (refined full search): localizer p50/p99 {im['p50_us'] / 1e3:.2f}/{im['p99_us'] / 1e3:.2f} ms "
         f"over {result['impact']['ticks']} ticks; statuses {result['impact']['statuses']}"
     )
+    for interval, r in result["unlocated"]["by_search_interval"].items():
+        w = r["tick_wall"]
+        print(
+            f"unlocated contact (panda_link3), search_interval {interval}: tick p50/p99/mean "
+            f"{w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['mean_us']:.0f} us, {r['full_searches']} full searches "
+            f"in {result['unlocated']['ticks']} ticks"
+        )
     for name, levels in result.get("accuracy", {}).get("arms", {}).items():
         for sigma, a in levels.items():
             med, p90 = a["error_median_m"], a["error_p90_m"]

@@ -339,9 +339,8 @@ class ContactLocalizer:
         if scale - 1.0 > self.margin and self._observable[best]:  # the grid's error outweighs the noise's: refine
             return self._refined(chi, f, terms, ta, tau_w, after_chi)
         good = np.flatnonzero(chi <= chi[best] + self._band(scale))
-        p_W = self._world(good)
-        spread = float(np.sqrt(np.max(np.sum((p_W - self._world(np.array([best]))) ** 2, axis=1))))
-        names = sorted({self.links[int(k)] for k in self.link_of[good]})
+        spread = self._spread(good, best)
+        names = self._names(self.link_of[good])
         hidden = good[~self._observable[good]]  # well-fitting samples on links torques cannot place a contact on
         unobservable = int(hidden[np.argmin(chi[hidden])]) if hidden.size else None
         J = terms[int(self._joint_of[best])][0]
@@ -440,7 +439,7 @@ class ContactLocalizer:
         good = np.flatnonzero(chis <= chis[k] + self._band(scale))
         p_W = self._world_points(ids[good], pts[good])
         spread = float(np.sqrt(np.max(np.sum((p_W - self._world_points(ids[[k]], pts[[k]])) ** 2, axis=1))))
-        names = sorted({self.links[li] for li in self.link_of[ids[good]].tolist()})
+        names = self._names(self.link_of[ids[good]])
         hidden = good[~self._observable[ids[good]]]
         unobservable = int(ids[hidden[np.argmin(chis[hidden])]]) if hidden.size else None
         best = int(ids[k])
@@ -467,13 +466,38 @@ class ContactLocalizer:
             raise ShapeError(name, f"({self._shape[0]},)", arr.shape)
         return arr
 
+    def _names(self, link_of: np.ndarray) -> list[str]:
+        """The names of the links in ``link_of`` (indices into :attr:`links`), sorted, each once."""
+        present = np.flatnonzero(np.bincount(link_of, minlength=len(self.links)))
+        return sorted(self.links[li] for li in present.tolist())
+
+    def _spread(self, idx: np.ndarray, best: int) -> float:
+        """The largest distance [m] from sample ``best`` to samples ``idx`` (ascending), at the last q.
+
+        Measured in each joint's frame, where the samples are fixed: ``|X p - p_b| = |p - X^-1 p_b|``.
+        """
+        oMi = self._data.oMi
+        X = oMi[self._joint_list[best]]
+        p_b = X.rotation @ self.points_J[best] + X.translation
+        lo = np.searchsorted(idx, [self._ranges[j][0] for j in self._joints])
+        hi = np.searchsorted(idx, [self._ranges[j][1] for j in self._joints])
+        d2 = 0.0
+        for j, a, b in zip(self._joints, lo.tolist(), hi.tolist(), strict=True):
+            if b > a:
+                X = oMi[j]
+                c = X.rotation.T @ (p_b - X.translation)
+                d = self.points_J[idx[a:b]] - c
+                d2 = max(d2, float(np.einsum("ij,ij->i", d, d).max()))
+        return math.sqrt(d2)
+
     def _world(self, idx: np.ndarray) -> np.ndarray:
         """World positions [m] of samples ``idx`` (kinematics at the last q)."""
         out = np.empty((len(idx), 3))
         oMi = self._data.oMi
-        for j in np.unique(self._joint_of[idx]):
-            sel = self._joint_of[idx] == j
-            X = oMi[int(j)]
+        joints = self._joint_of[idx]
+        for j in np.unique(joints).tolist():
+            sel = joints == j
+            X = oMi[j]
             out[sel] = self.points_J[idx[sel]] @ X.rotation.T + X.translation
         return out
 
@@ -507,7 +531,7 @@ class ContactLocalizer:
             return None  # the well-fitting set reaches the neighbourhood's edge: more may fit beyond
         best = int(idx[k])
         if spread > self.tolerance:  # "ambiguous": name the links the well-fitting points lie on
-            names = sorted({self.links[li] for li in self.link_of[idx[good]].tolist()})
+            names = self._names(self.link_of[idx[good]])
         else:
             names = [self.links[self._link_list[best]]]
         return self._estimate(best, chi_k, f_k, spread, names, tau, J, scale)

@@ -454,3 +454,17 @@ def test_an_impact_of_800_n_is_located_at_once_not_called_ambiguous_by_the_sampl
             assert np.linalg.norm(est.p_W - data["p_contact_end_W"]) < 0.02
     assert statuses[0] == "located", statuses
     assert statuses.count("located") >= 8, statuses  # 8 of the 10 ticks (2 ambiguous as the force climbs)
+
+
+def test_the_spread_and_the_link_names_are_those_of_the_world_points(arms, rng):
+    """The full search's spread (measured in each joint's frame) and link names (a count per link)
+    against the world positions of the samples and a set of their names."""
+    for robot, loc in (arms[name][:2] for name in arms):
+        q = robot.neutral() + rng.uniform(-0.5, 0.5, robot.nv)
+        p_W = loc.world_points(q)  # (and the kinematics at q)
+        for _ in range(5):
+            idx = np.sort(rng.choice(loc.size, size=int(rng.integers(1, loc.size)), replace=False))
+            best = int(rng.choice(idx))
+            brute = float(np.sqrt(np.max(np.sum((p_W[idx] - p_W[best]) ** 2, axis=1))))
+            assert abs(loc._spread(idx, best) - brute) <= 1e-12 * max(1.0, brute)
+            assert loc._names(loc.link_of[idx]) == sorted({loc.links[k] for k in loc.link_of[idx]})
