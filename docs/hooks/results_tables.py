@@ -360,9 +360,26 @@ def contact_cost() -> Table:
     return Table(header, body, "bench_contact.json", d["command"])
 
 
+def contact_unlocated() -> Table:
+    """bench_contact: the sensor's tick while a contact it cannot locate lasts, per ``search_interval``."""
+    d = load("bench_contact.json")
+    u = d["unlocated"]
+    header = ["search_interval", "tick p50", "tick p99", "tick mean", f"full searches in {u['ticks']} ticks"]
+    body = [
+        [
+            interval,
+            *(f"{r['tick_wall'][k]:.0f} µs" for k in ("p50_us", "p99_us", "mean_us")),
+            str(r["full_searches"]),
+        ]
+        for interval, r in u["by_search_interval"].items()
+    ]
+    return Table(header, body, "bench_contact.json", d["command"])
+
+
 TABLES: dict[str, Callable[[], Table]] = {
     "contact": contact,
     "contact-cost": contact_cost,
+    "contact-unlocated": contact_unlocated,
     "contact-statuses": contact_statuses,
     "load": load_paper,
     "load-panda": load_panda,

@@ -335,3 +335,14 @@ def test_contact_cost_table_is_the_json(site):
     for row, (arm, gc, g) in zip(table[1:], runs, strict=True):
         assert row[0].startswith(arm) and row[1] == gc
         assert value(row[3]) == pytest.approx(g["tick_wall"]["p99_us"], abs=0.5)
+
+
+def test_contact_unlocated_table_is_the_json(site):
+    table = next(t for t in parse(site / "contact.html").tables if t and t[0][0] == "search_interval")
+    d = load("bench_contact.json")["unlocated"]
+    runs = list(d["by_search_interval"].items())
+    assert len(table) == 1 + len(runs)
+    for row, (interval, r) in zip(table[1:], runs, strict=True):
+        assert row[0] == interval and int(row[4]) == r["full_searches"]
+        assert value(row[1]) == pytest.approx(r["tick_wall"]["p50_us"], abs=0.5)
+        assert value(row[3]) == pytest.approx(r["tick_wall"]["mean_us"], abs=0.5)
