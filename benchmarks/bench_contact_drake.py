@@ -29,18 +29,14 @@ from __future__ import annotations
 import argparse
 import json
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
-from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from multipoint_ctrl import RobotModel
-from multipoint_ctrl.drake.plant import add_arm_plant
+from multipoint_ctrl.drake.contact_press import arm_and_plate
 from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer
 from multipoint_ctrl.kinematics.link_surface import sample_link_surfaces
@@ -56,16 +52,6 @@ KD = np.array([10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0])
 PUSH = 0.03  # [m] how far the set-point would take the point into the plate
 MAX_DQ = 0.25  # [rad] the set-point's largest move
 URDF = robots.urdf_path("panda").with_name("panda_collision.urdf")
-
-
-def plate_pose(p_W: np.ndarray, n_W: np.ndarray, gap: float = 0.005, half: float = 0.02) -> RigidTransform:
-    """The plate's pose: its x axis along the outward normal ``n``, its near face ``gap`` beyond the point."""
-    x = n_W
-    a = np.eye(3)[int(np.argmin(np.abs(x)))]
-    y = np.cross(x, a)
-    y /= np.linalg.norm(y)
-    R = RotationMatrix(np.column_stack([x, y, np.cross(x, y)]))
-    return RigidTransform(R, p_W + (gap + half) * x)
 
 
 def clear_point(robot, loc, truth, rng, q0, li, clearance=0.05):
@@ -91,18 +77,7 @@ def trial(robot, loc, truth, rng) -> dict:
         return {"link": link, "kept": False, "why": "no surface point 5 cm clear of the other links"}
     p_W, n_W = found
     builder = DiagramBuilder()
-    plant, scene = AddMultibodyPlantSceneGraph(builder, time_step=T)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        arm = add_arm_plant(plant, robot, collisions=True, visuals=False)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(), plate_pose(p_W, n_W), Box(0.04, 0.05, 0.05), "plate", CoulombFriction(0.5, 0.5)
-    )
-    plant.Finalize()
-    own = GeometrySet()
-    for b in plant.GetBodyIndices(arm):
-        own.Add(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
-    scene.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(own))
+    plant, _, arm = arm_and_plate(builder, robot, p_W, n_W, time_step=T)
     diagram = builder.Build()
     root = diagram.CreateDefaultContext()
     ctx = plant.GetMyMutableContextFromRoot(root)

@@ -31,7 +31,7 @@ from ..kinematics.robot_model import RobotModel
 from .controller import MultiPointComplianceController
 from .plant import add_arm_plant
 
-__all__ = ["press_into_plate"]
+__all__ = ["press_into_plate", "arm_and_plate"]
 
 
 def _plate_pose(p_W: np.ndarray, n_W: np.ndarray, gap: float, half: float = 0.02) -> RigidTransform:
@@ -43,6 +43,37 @@ def _plate_pose(p_W: np.ndarray, n_W: np.ndarray, gap: float, half: float = 0.02
     R = RotationMatrix(np.column_stack([x, y, np.cross(x, y)]))
     p_WO: Any = p_W + (gap + half) * x  # Any: pydrake's stubs match no numpy array
     return RigidTransform(R, p_WO)
+
+
+def arm_and_plate(
+    builder: DiagramBuilder,
+    robot: RobotModel,
+    p_W: np.ndarray,
+    n_W: np.ndarray,
+    *,
+    time_step: float,
+    gap: float = 0.005,
+) -> tuple[Any, Any, Any]:
+    """The scene in ``builder``: the arm's collision geometry and the plate, ``(plant, scene_graph, instance)``.
+
+    Drake's discrete plant at ``time_step`` [s] with the arm (``add_arm_plant(..., collisions=True)``),
+    a 4 x 5 x 5 cm plate on the world whose near face lies ``gap`` [m] beyond the surface point
+    ``p_W`` [m], normal to the outward normal ``n_W`` there (friction 0.5), the plant finalized and
+    the arm's collisions with itself filtered out.
+    """
+    plant, scene = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        instance = add_arm_plant(plant, robot, collisions=True, visuals=False)
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), _plate_pose(p_W, n_W, gap), Box(0.04, 0.05, 0.05), "plate", CoulombFriction(0.5, 0.5)
+    )
+    plant.Finalize()
+    own = GeometrySet()
+    for b in plant.GetBodyIndices(instance):
+        own.Add(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
+    scene.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(own))
+    return plant, scene, instance
 
 
 def press_into_plate(
@@ -98,18 +129,7 @@ def press_into_plate(
     if T is None:
         raise InputError("config.period: expected a sampled controller's period [s], got None")
     builder = DiagramBuilder()
-    plant, scene = AddMultibodyPlantSceneGraph(builder, time_step=T)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        instance = add_arm_plant(plant, robot, collisions=True, visuals=False)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(), _plate_pose(p_W, n_W, gap), Box(0.04, 0.05, 0.05), "plate", CoulombFriction(0.5, 0.5)
-    )
-    plant.Finalize()
-    own = GeometrySet()
-    for b in plant.GetBodyIndices(instance):
-        own.Add(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
-    scene.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(own))
+    plant, _, instance = arm_and_plate(builder, robot, p_W, n_W, time_step=T, gap=gap)
     ctrl = MultiPointComplianceController(mp, q0, config, plant=plant, desired_state_port=True)
     builder.AddSystem(ctrl)
     m = robot.nv
