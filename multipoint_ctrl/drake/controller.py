@@ -635,24 +635,19 @@ class MultiPointComplianceController(LeafSystem):
         """The per-step count of the affine law: its events are non-finite readings and the torque limit's."""
         x: Any = self._state_port.Eval(context)
         memory: Any = discrete_state.get_mutable_value(self._group)
-        limiter = self._affine_limiter
-        if limiter is None and math.isfinite(sum(x.tolist())):  # (the common case: two writes)
-            memory[-1] += 1  # the steps, the layout's last entry
-            memory[: self._m] = x[: self._m] if self._identity else x[self._map.q_index]  # last_q, its first
-            return
-        counts, last_q = memory[self._layout["counts"]], memory[self._layout["last_q"]]
-        law = self._law
         q = x[: self._m] if self._identity else x[self._map.q_index]
+        flags = 0
         if not math.isfinite(sum(x.tolist())):
-            law.count_into(counts, last_q, self._evaluated(context).flags, q)
-            return
-        if limiter is not None:
+            flags = self._evaluated(context).flags
+        elif self._affine_limiter is not None:
             u, t = self._affine_torque(x)
-            if limiter.check(t, u, None) and limiter.clip(u, None)[1]:
-                law.count_into(counts, last_q, SATURATED, q)
-                return
-        counts[-1] += 1  # the steps
-        last_q[:] = q
+            if self._affine_limiter.check(t, u, None) and self._affine_limiter.clip(u, None)[1]:
+                flags = SATURATED
+        if flags:
+            self._law.count_into(memory[self._layout["counts"]], memory[self._layout["last_q"]], flags, q)
+            return
+        memory[-1] += 1  # the common case, two writes: the steps (the layout's last entry) and last_q (its first)
+        memory[: self._m] = q
 
     def _calc_actuation(self, context: Context, output: BasicVector) -> None:
         held: Any = self._evaluation.Eval(context)  # type: ignore[union-attr]  # (continuous mode: declared)

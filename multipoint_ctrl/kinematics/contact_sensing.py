@@ -137,8 +137,8 @@ class ContactSensor:
             self._wait -= 1
             cheap = loc.track(q, r, near=self._near)
             est = self._held if cheap is None else cheap
-            if cheap is not None:
-                self._wait = 0 if cheap.located or cheap.status is ContactStatus.NO_CONTACT else self._wait
+            if cheap is not None and (cheap.located or cheap.status is ContactStatus.NO_CONTACT):
+                self._wait = 0  # the contact is found, or gone: the next full search may run at once
         else:
             full = loc.searches["full"]
             est = loc.locate(q, r, near=self._near)
