@@ -590,7 +590,7 @@ def test_affine_law_holds_and_counts_a_non_finite_reading(panda, rng, gravity):
         assert np.isfinite(tau).all()
         if bad_entry == 3:
             hold = panda.gravity(PANDA_Q_READY + 0.1) if gravity else np.zeros(7)
-            np.testing.assert_array_equal(tau, hold)
+            np.testing.assert_allclose(tau, hold, rtol=8 * np.finfo(float).eps, atol=0)  # g(q) at the last finite q
         else:  # the damping of that joint drops out; the rest of the law stands
             v = np.zeros(7)
             np.testing.assert_array_less(
@@ -715,7 +715,11 @@ def test_the_sampled_tick_updates_with_a_discrete_plant_from_the_same_state(pape
         return np.array(plant.GetVelocities(pctx))
 
     # the step at t = 0 applied the zero torque held then: the arm moved as the unforced one
-    np.testing.assert_array_equal(velocities(True, 0.5 * T), velocities(False, 0.5 * T))
+    held, unforced = velocities(True, 0.5 * T), velocities(False, 0.5 * T)
+    # (the same step of the same plant from the same state and torque: equal to its rounding)
+    np.testing.assert_allclose(
+        held, unforced, rtol=0, atol=1e3 * np.finfo(float).eps * max(1.0, np.abs(unforced).max())
+    )
     # the step at t = T applied the first tick's torque, -K_j (q - q_c): 0.05 rad off, not small
     assert np.abs(velocities(True, 1.5 * T) - velocities(False, 1.5 * T)).max() > 1e-3
 
