@@ -306,6 +306,11 @@ def contact() -> Table:
             "within 15 %",
         ),
         row(
+            "normal compliance the gains realise at the point / the asked, min - max",
+            lambda s: f"{s['realised_normal_compliance_min']:.3f} - {s['realised_normal_compliance_max']:.3f}",
+            "1",
+        ),
+        row(
             "the same, with the force the law's damping takes while the arm still moves",
             lambda s: (
                 f"{s['force_with_damping_within_15pct']} of {s['force_scored']} "

@@ -44,6 +44,7 @@ from scipy.stats import chi2 as chi2_dist
 from ..core import validate as V
 from ..errors import InputError, ShapeError
 from .contact_estimate import ContactEstimate, ContactStatus
+from .contact_evidence import SearchEvidence
 from .link_surface import LinkSurfaces, sample_link_surfaces
 from .point_force_fit import PointForceFit, monomials
 from .robot_model import RobotModel
@@ -248,7 +249,13 @@ class ContactLocalizer:
         g = max(scale - 1.0, 0.0)
         return (math.sqrt(self.margin) + math.sqrt(g)) ** 2
 
-    def locate(self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None) -> ContactEstimate:
+    def locate(
+        self,
+        q: npt.ArrayLike,
+        tau_ext: npt.ArrayLike,
+        near: ContactEstimate | None = None,
+        evidence: SearchEvidence | None = None,
+    ) -> ContactEstimate:
         """The contact at configuration ``q`` [rad] that explains ``tau_ext`` [N m].
 
         Args:
@@ -259,6 +266,11 @@ class ContactLocalizer:
                 same criterion. Where the well-fitting points reach the neighbourhood's edge or no
                 point fits consistently, the full search runs; a local answer of "ambiguous" stands
                 (keep passing the last located estimate).
+            evidence: a pool of earlier full searches of the same contact
+                (:class:`~multipoint_ctrl.kinematics.contact_evidence.SearchEvidence`): the full
+                search adds its fit to it and judges the pooled one (one point, a force per
+                search), except at an impact's force, where the refined search judges alone and
+                the pool is emptied. The caller empties it when the contact may have moved.
 
         Returns:
             A :class:`ContactEstimate`; a non-finite input gives status "fault", never NaN.
@@ -269,7 +281,7 @@ class ContactLocalizer:
         est, qa, ta, tau_s, tau_w = self._cheap(q, tau_ext, near)
         if est is not None:
             return est
-        return self._full(ta, tau_s, tau_w)
+        return self._full(ta, tau_s, tau_w, evidence)
 
     def track(
         self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None
@@ -314,8 +326,10 @@ class ContactLocalizer:
                 return est, qa, ta, tau_s, tau_w
         return None, qa, ta, tau_s, tau_w
 
-    def _full(self, ta: np.ndarray, tau_s: np.ndarray, tau_w: float) -> ContactEstimate:
-        """The full search over every sample (the Jacobians at the call's ``q`` computed)."""
+    def _full(
+        self, ta: np.ndarray, tau_s: np.ndarray, tau_w: float, evidence: SearchEvidence | None = None
+    ) -> ContactEstimate:
+        """The full search over every sample (the Jacobians at the call's ``q`` computed), pooled with ``evidence``."""
         self.searches["full"] += 1
         terms = {j: self._joint_terms(j, ta) for j in self._joints}
         parts = []
@@ -337,14 +351,25 @@ class ContactLocalizer:
         f_best = f[:, best]
         scale = self._grid_scale(f_best)
         if scale - 1.0 > self.margin and self._observable[best]:  # the grid's error outweighs the noise's: refine
+            if evidence is not None:
+                evidence.reset()
             return self._refined(chi, f, terms, ta, tau_w, after_chi)
-        good = np.flatnonzero(chi <= chi[best] + self._band(scale))
+        pooled = 1
+        judged, band = chi, self._band(scale)
+        if evidence is not None:
+            judged, pooled = evidence.add(chi)
+            if pooled > 1:  # the point that fits the searches together; this search's force there
+                best = int(np.argmin(judged))
+                f_best = f[:, best]
+                scale = self._grid_scale(f_best)
+                band = self._band(scale)  # the grid's error at one search's worth (contact_evidence)
+        good = np.flatnonzero(judged <= judged[best] + band)
         spread = self._spread(good, best)
         names = self._names(self.link_of[good])
         hidden = good[~self._observable[good]]  # well-fitting samples on links torques cannot place a contact on
         unobservable = int(hidden[np.argmin(chi[hidden])]) if hidden.size else None
         J = terms[int(self._joint_of[best])][0]
-        return self._estimate(best, float(chi[best]), f_best, spread, names, ta, J, scale, unobservable)
+        return self._estimate(best, float(chi[best]), f_best, spread, names, ta, J, scale, unobservable, pooled=pooled)
 
     def _refine(
         self,
@@ -586,12 +611,14 @@ class ContactLocalizer:
         scale: float,
         unobservable: int | None = None,
         p_J: np.ndarray | None = None,
+        pooled: int = 1,
     ) -> ContactEstimate:
         """The estimate of best sample ``s`` (force ``f_J`` in its joint frame), judged by rank, fit and spread.
 
         ``unobservable``: the best well-fitting sample on a link with fewer than 5 independent
         joints before it, if any: then the contact may be there, and cannot be placed. ``p_J``: the
-        point in the joint's frame where it is not the sample's (a refined point near it).
+        point in the joint's frame where it is not the sample's (a refined point near it). ``pooled``:
+        how many full searches the spread was judged over (``SearchEvidence``); ``fit`` is this call's.
         """
         link = self.links[self._link_list[s]]
         joint = self._joint_list[s]
@@ -633,7 +660,8 @@ class ContactLocalizer:
             return ContactEstimate(
                 ContactStatus.AMBIGUOUS,
                 frame=link if len(names) == 1 else None,
-                message=f"points {spread:.3g} m apart on {names} fit within the noise",
+                message=f"points {spread:.3g} m apart on {names} fit within the noise"
+                + (f" (over {pooled} searches)" if pooled > 1 else ""),
                 **common,
             )
         X_WJ = self._data.oMi[joint]

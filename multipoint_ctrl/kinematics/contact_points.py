@@ -83,6 +83,11 @@ class ContactPoints(PointSource):
             runs the cheap checks and the warm-started search alone and otherwise holds the last
             full search's estimate. Default 2: one tick in two at most, at no cost to the contact
             scene's detection delays (5 delays them: docs/contact.md).
+        evidence_window: how many consecutive full searches that did not locate the contact are
+            judged together (:class:`~multipoint_ctrl.kinematics.contact_evidence.SearchEvidence`:
+            one point, a force per search, the residual's correlation counted); 1: each alone.
+            Default 16 (32 ms at 1 kHz with ``search_interval`` 2): a contact ambiguous in one
+            residual is placed once the searches together tell its point from the others.
     """
 
     normal_compliance: float = 0.01
@@ -101,6 +106,7 @@ class ContactPoints(PointSource):
     links: tuple[str, ...] | None = None
     spacing: float = 0.01
     search_interval: int = 2
+    evidence_window: int = 16
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -120,7 +126,7 @@ class ContactPoints(PointSource):
                 f"release_force: expected a force below contact_force = {self.contact_force:g} N (the "
                 f"hysteresis band), got {self.release_force:g} N"
             )
-        for attr in ("contact_ticks", "release_ticks", "fade_ticks", "search_interval"):
+        for attr in ("contact_ticks", "release_ticks", "fade_ticks", "search_interval", "evidence_window"):
             set_(self, attr, _count(getattr(self, attr), attr))
         ref = V.vector(self.reference, "reference", 3)
         if not np.linalg.norm(ref) > 0:

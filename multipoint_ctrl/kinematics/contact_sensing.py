@@ -13,7 +13,11 @@ over the tick that ends (the measured joint torque, or the command held over it)
    located estimate; a full search that does not locate it is followed by
    ``search_interval - 1`` ticks without one (the cheap checks and the warm-started search alone,
    :meth:`~multipoint_ctrl.kinematics.contact_localizer.ContactLocalizer.track`; else its estimate
-   held), so that a contact that stays unlocated costs a full search every few ticks, not every tick,
+   held), so that a contact that stays unlocated costs a full search every few ticks, not every tick;
+   consecutive full searches that do not locate it are judged together (``evidence_window`` of them,
+   :class:`~multipoint_ctrl.kinematics.contact_evidence.SearchEvidence`; meanwhile the full search
+   runs every ``search_interval`` ticks and its answer is held in between) until the warm-started
+   search places the contact from one residual, or the contact is gone or inconsistent,
 3. hands the estimate to the source (:meth:`~multipoint_ctrl.kinematics.contact_points.ContactPointSource.observe`),
    whose hysteresis and fade decide whether a compliance point stands at the contact.
 
@@ -36,6 +40,7 @@ import numpy as np
 from ..core import validate as V
 from ..errors import InputError
 from .contact_estimate import ContactEstimate, ContactStatus
+from .contact_evidence import evidence_for
 from .contact_localizer import ContactLocalizer
 from .contact_points import ContactPoints, ContactPointSource
 from .momentum_observer import MomentumObserver
@@ -44,6 +49,8 @@ from .robot_model import RobotModel
 __all__ = ["ContactSensor", "contact_sensors", "shared_localizer", "require_tank"]
 
 _LOCALIZERS: dict[tuple[Any, ...], ContactLocalizer] = {}
+#: Statuses after which the searches' pool is emptied (the contact gone, or not one point force).
+_UNPOOLED = frozenset({ContactStatus.NO_CONTACT, ContactStatus.FAULT, ContactStatus.INCONSISTENT})
 
 
 def shared_localizer(robot: RobotModel, spec: ContactPoints) -> ContactLocalizer:
@@ -99,6 +106,7 @@ class ContactSensor:
         elif not isinstance(localizer, ContactLocalizer):
             raise InputError(f"localizer: expected a ContactLocalizer or None, got {type(localizer).__name__}")
         self.localizer = localizer
+        self.evidence = evidence_for(spec.observer_gain, self.period, spec.search_interval, spec.evidence_window)
         self.reset()
 
     def reset(self) -> None:
@@ -109,7 +117,13 @@ class ContactSensor:
         self._near: ContactEstimate | None = None
         self._wait = 0  # ticks before the next full search may run
         self._held = self.estimate  # the last full search's estimate where it did not locate
+        if self.evidence is not None:
+            self.evidence.reset()
         self.statuses: Counter[str] = Counter()
+
+    def _pooling(self) -> bool:
+        """Whether the last full searches are being judged together (more than one pooled)."""
+        return self.evidence is not None and self.evidence.count > 1
 
     @property
     def residual(self) -> np.ndarray:
@@ -136,18 +150,24 @@ class ContactSensor:
         elif self._wait > 0:  # no full search yet: the cheap path, else the last full search's answer
             self._wait -= 1
             cheap = loc.track(q, r, near=self._near)
-            est = self._held if cheap is None else cheap
             if cheap is not None and (cheap.located or cheap.status is ContactStatus.NO_CONTACT):
-                self._wait = 0  # the contact is found, or gone: the next full search may run at once
+                est, self._wait = cheap, 0  # found by one residual, or gone: the next full search may run at once
+                if self.evidence is not None:
+                    self.evidence.reset()
+            else:  # (one residual's "ambiguous" does not undo what the pooled searches decided)
+                est = self._held if cheap is None or self._pooling() else cheap
         else:
             full = loc.searches["full"]
-            est = loc.locate(q, r, near=self._near)
-            if loc.searches["full"] > full and not est.located:
+            # while searches are pooled, the full search judges (the warm-started one sees one residual)
+            est = loc.locate(q, r, near=None if self._pooling() else self._near, evidence=self.evidence)
+            if loc.searches["full"] > full and (not est.located or self._pooling()):
                 self._wait, self._held = self.source.spec.search_interval - 1, est
         if est.located:
             self._near = est
         elif est.status is ContactStatus.NO_CONTACT:
             self._near = None
+        if self.evidence is not None and est.status in _UNPOOLED:
+            self.evidence.reset()  # gone, or not one point force: later searches start afresh
         self.estimate = est
         self.statuses[est.status.value] += 1
         self.source.observe(est)

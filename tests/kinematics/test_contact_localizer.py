@@ -468,3 +468,36 @@ def test_the_spread_and_the_link_names_are_those_of_the_world_points(arms, rng):
             brute = float(np.sqrt(np.max(np.sum((p_W[idx] - p_W[best]) ** 2, axis=1))))
             assert abs(loc._spread(idx, best) - brute) <= 1e-12 * max(1.0, brute)
             assert loc._names(loc.link_of[idx]) == sorted({loc.links[k] for k in loc.link_of[idx]})
+
+
+def test_pooled_searches_place_a_contact_one_residual_leaves_ambiguous():
+    """The Panda's trial 65 of the contact scene (seed 1): link 7 pressed into the plate, 40 ticks
+    of the observer's residual from the first one above the noise (``panda_ambiguous_contact.npz``).
+
+    One residual at a time, a point 5-7 cm away fits within the noise for 35 ticks ("ambiguous", then
+    "unobservable" while a link-4 point fits as well). The same full searches judged together
+    (``SearchEvidence``, the observer's pole 0.8 as the correlation of consecutive ticks) place the
+    contact on link 7 at the 15th, 3 cm from where Drake's contact ends (the contact still settling:
+    the scene's last estimate of this trial is 8 mm off).
+    """
+    from multipoint_ctrl.kinematics.contact_evidence import SearchEvidence
+
+    data = np.load(Path(__file__).with_name("panda_ambiguous_contact.npz"))
+    urdf = robots.urdf_path("panda").with_name("panda_collision.urdf")
+    robot = RobotModel.from_urdf(
+        urdf, [robots.example_robot_data_root()], name="panda", joints=robots.ARMS["panda"].joints
+    )
+    loc = ContactLocalizer(robot, collision_urdf=urdf, torque_noise=0.3 * math.sqrt(0.25 / 2.25))
+    alone = [loc.locate(q, tau).status.value for q, tau in zip(data["q"], data["tau_ext"], strict=True)]
+    assert "located" not in alone[:35], alone
+    pool = SearchEvidence(1.0 / 1.25, 16)
+    pooled = []
+    for q, tau in zip(data["q"][:20], data["tau_ext"][:20], strict=True):
+        est = loc.locate(q, tau, evidence=pool)
+        pooled.append(est.status.value)
+        if est.status.value == "inconsistent":
+            pool.reset()  # as the sensor does: not one point force (the impact's first ticks)
+        if est.located:
+            assert est.frame == "panda_link7"
+            assert np.linalg.norm(est.p_W - data["p_contact_end_W"]) < 0.035
+    assert "located" in pooled[:15], pooled

@@ -31,8 +31,11 @@ link alone): the status of the last estimate per link, the localization error of
 true force to the first located estimate; also from the first tick with 5 N, ContactPoints' default
 ``contact_force``, counted 0 where it was located before), the normal contact force against what the compliance
 asked at the located point (``n . J_P(q) (q_d - q) / c_n``: the point's displacement the law's
-spring answers; both averaged over the last ``TAIL`` ticks), and the end-point's displacement from
-its desired position, against the end-point-only controller's in the same trial.
+spring answers; both averaged over the last ``TAIL`` ticks), with the normal compliance the law's
+gains realise there against the asked (``realised_normal_compliance``: what eq. (11) could meet
+beside the end-point's rows) and the share of the force the damping carries while the arm still
+moves (``damping_share``), and the end-point's displacement from its desired position, against the
+end-point-only controller's in the same trial.
 
 ``run_contact_scene(config)`` gives the rows and the summary; ``contact_scene(out_dir, config)``
 writes ``contact.json`` and a report page.
@@ -66,6 +69,7 @@ __all__ = [
     "run_trial",
     "run_one",
     "damping_share",
+    "realised_normal_compliance",
     "run_contact_scene",
     "summarise",
     "contact_scene",
@@ -86,11 +90,14 @@ END_COMPLIANCE = 0.002  #: [m/N] the end-point's translational compliance
 END_ROTATION_COMPLIANCE = 0.5
 NORMAL_COMPLIANCE = 0.001  #: [m/N] the contact point's, along the normal
 TANGENT_COMPLIANCE = 0.0005  #: [m/N] and across it
-#: The contact point's weight in eq. (11), against the end-point's 1. A point on the hand's link (or
-#: on link 6 of an arm whose end-point lies on joint 7's axis) and the end-point are on one rigid
-#: body: the distance between them cannot change, the problem is singular (rank 5 of 6 rows), and
-#: the weights say which compliance is met. With 10, the contact's is met to 1 %.
-CONTACT_WEIGHT = 10.0
+#: The contact point's weight in eq. (11), against the end-point's 1. The contact's 3 rows and the
+#: end-point's 6 are 9 rows over 7 joints: eq. (11) meets them in the weighted least-squares sense,
+#: and the weights say whose compliance is met. A point on the hand's link (or on link 6 of an arm
+#: whose end-point lies on joint 7's axis) and the end-point are on one rigid body (rank 5 of 6 rows);
+#: a point on link 5 leaves joints 6-7 to the end-point alone. With 10, a link-5 contact's normal
+#: compliance came out 0.67 of the asked (the Panda's trial 67); with 100, within 0.5 % on every
+#: located contact of the scene (``realised_normal_compliance``), the end-point's gains hardly changed.
+CONTACT_WEIGHT = 100.0
 TANK = 2.0  #: [J] the energy tank's capacity
 MAX_DQ = 0.25  #: [rad] the desired state's largest move
 CONTROLLERS = ("multi-point", "end-point only")
@@ -265,16 +272,14 @@ def _press(
     )
 
 
-def damping_share(
-    arm: ContactArm, robot: RobotModel, q: np.ndarray, v: np.ndarray, point: tuple[str, np.ndarray, np.ndarray]
-) -> float:
-    """The normal force [N] the law's damping takes at the contact point: ``-n . J_P C_j B_j v / c_n``.
+def _standing(
+    arm: ContactArm, robot: RobotModel, q: np.ndarray, point: tuple[str, np.ndarray, np.ndarray], weight: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(K_j, J_P, n_W)`` at ``q`` with the contact point standing at ``point``, as a fixed compliance point.
 
-    Near rest, ``K_j (q - q_d) + B_j v = J^T f`` (the contact's generalized force), so the point's
-    displacement ``J_P (q - q_d) = J_P C_j J^T f - J_P C_j B_j v``: what the compliance asks,
-    ``n . J_P (q_d - q) / c_n``, misses the force the damping carries while the arm still moves.
-    ``C_j`` is the law's at ``q`` with the point standing at ``point`` (``(frame, p_LP, normal_L)``),
-    as a fixed compliance point; ``v``: the joint velocity [rad/s] over the same span.
+    ``point``: ``(frame, p_LP, normal_L)``; ``weight``: the contact point's rows' weight. ``K_j`` is
+    the law's joint stiffness there (the end-point's rows and the contact's), ``J_P`` the point's
+    translational Jacobian (3 x nv), ``n_W`` its outward normal in the world.
     """
     from ...kinematics.contact_points import normal_task_frame
 
@@ -289,16 +294,50 @@ def damping_share(
         offset=p_LP,
         axes="translation",
         compliance=[TANGENT_COMPLIANCE, NORMAL_COMPLIANCE, TANGENT_COMPLIANCE],
-        weight=CONTACT_WEIGHT,
+        weight=weight,
         task_frame=normal_task_frame(n_W, ContactPoints().reference),
     )
     end = CompliancePoint(
         "end", frame=arm.end_frame, axes="spatial", compliance=[END_COMPLIANCE] * 3 + [END_ROTATION_COMPLIANCE] * 3
     )
-    K, _ = MultiPointCompliance(robot, [end, contact], null_compliance=arm.null_compliance).stiffness(q)
-    assert K is not None
+    K, reason = MultiPointCompliance(robot, [end, contact], null_compliance=arm.null_compliance).stiffness(q)
+    if K is None:
+        raise InputError(f"q, point: expected a joint stiffness with the contact point standing, got none: {reason}")
     J_P = robot.point_jacobian(fid, p_WL + R_WL @ p_LP)[:3]
+    return K, J_P, n_W
+
+
+def damping_share(
+    arm: ContactArm, robot: RobotModel, q: np.ndarray, v: np.ndarray, point: tuple[str, np.ndarray, np.ndarray]
+) -> float:
+    """The normal force [N] the law's damping takes at the contact point: ``-n . J_P C_j B_j v / c_n``.
+
+    Near rest, ``K_j (q - q_d) + B_j v = J^T f`` (the contact's generalized force), so the point's
+    displacement ``J_P (q - q_d) = J_P C_j J^T f - J_P C_j B_j v``: what the compliance asks,
+    ``n . J_P (q_d - q) / c_n``, misses the force the damping carries while the arm still moves.
+    ``C_j`` is the law's at ``q`` with the point standing at ``point`` (``(frame, p_LP, normal_L)``),
+    as a fixed compliance point; ``v``: the joint velocity [rad/s] over the same span.
+    """
+    K, J_P, n_W = _standing(arm, robot, q, point, CONTACT_WEIGHT)
     return -float(n_W @ J_P @ np.linalg.solve(K, np.asarray(arm.damping) * v)) / NORMAL_COMPLIANCE
+
+
+def realised_normal_compliance(
+    arm: ContactArm,
+    robot: RobotModel,
+    q: np.ndarray,
+    point: tuple[str, np.ndarray, np.ndarray],
+    weight: float | None = None,
+) -> float:
+    """The normal compliance the law's gains give at the contact point, over the asked: ``n . J_P C_j J_P^T n / c_n``.
+
+    1 where eq. (11) meets the contact's rows; the end-point's rows share the joints, so it is met
+    as closely as the weights ask (``weight``: the contact point's, default :data:`CONTACT_WEIGHT`).
+    The force the compliance asks at the point, ``n . J_P (q_d - q) / c_n``, is the one the loop
+    gives at rest only where this is 1.
+    """
+    K, J_P, n_W = _standing(arm, robot, q, point, CONTACT_WEIGHT if weight is None else weight)
+    return float(n_W @ J_P @ np.linalg.solve(K, J_P.T @ n_W)) / NORMAL_COMPLIANCE
 
 
 def _bounded(dq: np.ndarray) -> np.ndarray:
@@ -380,6 +419,16 @@ def run_trial(
         row["asked_normal_force_N"] = round(asked, 3)
         row["force_ratio"] = round(measured / asked, 4) if asked > 0 else None
         if multi.get("point") is not None:
+            frame, p_LP, normal_L = multi["point"]
+            row["q_end"] = np.round(multi["q_end"], 6).tolist()
+            row["point_L"] = {
+                "frame": frame,
+                "p_LP": np.round(p_LP, 6).tolist(),
+                "normal_L": np.round(normal_L, 6).tolist(),
+            }
+            row["realised_normal_compliance"] = round(
+                realised_normal_compliance(arm, robot, multi["q_end"], multi["point"]), 4
+            )
             damped = damping_share(arm, robot, multi["q_end"], multi["v_tail_mean"], multi["point"])
             row["damping_normal_force_N"] = round(damped, 3)
             total = asked + damped
@@ -408,6 +457,11 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         for r in kept
         if r.get("force_ratio") is not None and r["point_state"] == "contact" and r.get("force_ratio_with_damping")
     ]
+    realised = [
+        r["realised_normal_compliance"]
+        for r in kept
+        if r.get("force_ratio") is not None and r["point_state"] == "contact" and "realised_normal_compliance" in r
+    ]
     by_link: dict[str, dict[str, int]] = {}
     for link in links:
         mine = [r for r in kept if r["link"] == link]
@@ -432,6 +486,8 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "force_scored": len(ratios),
         "force_ratio_with_damping_median": _pct(damped, 50),
         "force_with_damping_within_15pct": sum(abs(x - 1.0) <= 0.15 for x in damped),
+        "realised_normal_compliance_min": round(min(realised), 4) if realised else None,
+        "realised_normal_compliance_max": round(max(realised), 4) if realised else None,
         "end_scored": len(with_base),
         "end_displacement_median_m": _pct([r["end_displacement_m"] for r in with_base], 50),
         "baseline_end_displacement_median_m": _pct([r["baseline_end_displacement_m"] for r in with_base], 50),

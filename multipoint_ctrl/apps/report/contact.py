@@ -135,6 +135,7 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
         "delay from 5 N, p90 [ms]",
         "force within 15 % [1]",
         "force ratio median [1]",
+        "realised / asked normal compliance, min - max [1]",
         "with the damping's share: within 15 % [1]",
         "end moved, multi-point [mm]",
         "end moved, end-point only [mm]",
@@ -155,6 +156,8 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
                 _m(sm["delay_5N_p90_ms"], 1.0, ".0f"),
                 f"{sm['force_within_15pct']} of {sm['force_scored']}",
                 _m(sm["force_ratio_median"], 1.0, ".3f"),
+                f"{_m(sm.get('realised_normal_compliance_min'), 1.0, '.3f')} - "
+                f"{_m(sm.get('realised_normal_compliance_max'), 1.0, '.3f')}",
                 f"{sm.get('force_with_damping_within_15pct', '-')} of {sm['force_scored']}",
                 _m(sm["end_displacement_median_m"]),
                 _m(sm["baseline_end_displacement_median_m"]),

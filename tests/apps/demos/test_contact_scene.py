@@ -83,3 +83,27 @@ def test_a_contact_on_link_5_meets_its_compliance_once_the_damping_of_the_creep_
     assert row["force_ratio"] > 1.15  # a miss of the 15 % figure, measured 1.33
     # the static balance at the located point, 12 mm from Drake's: within 5 % (measured 0.4 %)
     assert row["force_ratio_with_damping"] == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_contact_on_link_5_gets_the_asked_normal_compliance_beside_the_end_points_rows():
+    """The Panda's trial 67 of the full scene (seed 1): link 5 pressed, located 5 mm off.
+
+    The contact's 3 rows and the end-point's 6 are 9 over 7 joints, and a link-5 point leaves
+    joints 6-7 to the end-point: eq. (11) meets the rows as the weights ask. At the scene's weight
+    (100) the normal compliance at the located point is the asked one (measured 1.000); at 10 it
+    came out 0.67 of it, and the loop pressed half as hard again as the compliance asked, at rest.
+    """
+    from multipoint_ctrl.apps.demos import contact_scene as cs
+
+    row = run_one(ContactSceneConfig(arms=("panda",), baseline=False), "panda", 67)
+    assert row["link"] == "panda_link5" and row["status"] == "located" and row["point_state"] == "contact"
+    assert row["realised_normal_compliance"] == pytest.approx(1.0, abs=0.01)
+    arm = cs.contact_arm("panda")
+    pt = row["point_L"]
+    point = (pt["frame"], np.array(pt["p_LP"]), np.array(pt["normal_L"]))
+    q = np.array(row["q_end"])
+    robot = arm.load()
+    assert cs.realised_normal_compliance(arm, robot, q, point) == pytest.approx(
+        row["realised_normal_compliance"], abs=1e-3
+    )
+    assert cs.realised_normal_compliance(arm, robot, q, point, weight=10.0) < 0.8  # measured 0.67

@@ -189,7 +189,7 @@ def test_the_contact_example_builds_a_controller_with_a_contact_sensor():
     from multipoint_ctrl.drake.lcm import node_controller
 
     pf = load_points_file(EXAMPLE.with_name("panda_contact_points.toml"))
-    assert pf.contact is not None and pf.contact.weight == 10.0
+    assert pf.contact is not None and pf.contact.weight == 100.0
     cfg = pf.controller_config(node_controller())
     ctrl = MultiPointComplianceController(pf.compliance(), PANDA_Q_READY, cfg)
     assert len(ctrl.contact_sensors) == 1 and ctrl.contact_sensors[0].localizer.size > 1000
