@@ -25,7 +25,9 @@ Wherever points farther apart than ``tolerance`` fit as well (within the noise a
 grid's error), the estimate says "ambiguous" and gives no point either. Where the grid's error
 outweighs the noise (a large force: half a spacing of lever arm is worth ``|f| h / 2`` of torque,
 at an impact's 800 N 40 times the noise), the full search refines the best samples on their
-tangent plane before it judges (``ContactLocalizer._refined``).
+tangent plane before it judges (``ContactLocalizer._refined``). Given a pool of earlier full
+searches of the same contact (:class:`~multipoint_ctrl.kinematics.contact_evidence.SearchEvidence`),
+the full search judges their fits together: one point, a force per search.
 """
 
 from __future__ import annotations
@@ -367,7 +369,7 @@ class ContactLocalizer:
         spread = self._spread(good, best)
         names = self._names(self.link_of[good])
         hidden = good[~self._observable[good]]  # well-fitting samples on links torques cannot place a contact on
-        unobservable = int(hidden[np.argmin(chi[hidden])]) if hidden.size else None
+        unobservable = int(hidden[np.argmin(judged[hidden])]) if hidden.size else None
         J = terms[int(self._joint_of[best])][0]
         return self._estimate(best, float(chi[best]), f_best, spread, names, ta, J, scale, unobservable, pooled=pooled)
 
