@@ -107,3 +107,19 @@ def test_a_contact_on_link_5_gets_the_asked_normal_compliance_beside_the_end_poi
         row["realised_normal_compliance"], abs=1e-3
     )
     assert cs.realised_normal_compliance(arm, robot, q, point, weight=10.0) < 0.8  # measured 0.67
+
+
+def test_an_ambiguous_contact_is_placed_by_the_pooled_searches_in_the_closed_loop():
+    """The Panda's trial 65 of the full scene (seed 1): link 7, ambiguous in one residual for 39 ms.
+
+    The sensor's full searches judged together place it at 15 ms and hold it between searches: one
+    residual's "ambiguous" from the warm-started search does not undo it. Judged one search at a
+    time, 41 of the trial's ticks were "ambiguous" or "unobservable" (located at 39 ms); pooled
+    without that hold, 41 "ambiguous" (the estimate went back to it after its first located ticks);
+    pooled and held, 20.
+    """
+    row = run_one(ContactSceneConfig(arms=("panda",), baseline=False), "panda", 65)
+    assert row["link"] == "panda_link7" and row["status"] == "located"
+    assert row["delay_ms"] <= 20.0  # measured 15
+    assert row["statuses"].get("ambiguous", 0) <= 30  # measured 20
+    assert row["error_m"] < 0.02  # measured 8 mm
