@@ -299,7 +299,8 @@ def unlocated(ticks: int) -> dict:
     """The sensor's cost while a contact it cannot locate lasts: a 30 N push on the Panda's link 3.
 
     Link 3 has fewer than 5 independent joints before it: every full search says "unobservable".
-    ``ContactSensor.tick`` (observer + localizer) per tick, for ``search_interval`` 1, 2 and 5.
+    ``ContactSensor.tick`` (observer + localizer) per tick, for ``search_interval`` 1, 2 and 5, and
+    with 2 and a ``search_budget`` of 2000 and 4000 samples a tick (each full search spread over ticks).
     """
     from multipoint_ctrl import CompliancePoint, MultiPointCompliance
     from multipoint_ctrl.kinematics.contact_points import ContactPoints
@@ -313,8 +314,10 @@ def unlocated(ticks: int) -> dict:
     end = CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
     q = np.array(robots.ARMS["panda"].q_home)
     out = {}
-    for interval in (1, 2, 5):
-        spec = ContactPoints(torque_noise=0.1, collision_urdf=str(collision_urdf), search_interval=interval)
+    for interval, budget in ((1, None), (2, None), (5, None), (2, 4000), (2, 2000)):
+        spec = ContactPoints(
+            torque_noise=0.1, collision_urdf=str(collision_urdf), search_interval=interval, search_budget=budget
+        )
         mp = MultiPointCompliance(robot, [end, spec], null_compliance=0.01)
         (sensor,) = contact_sensors(mp, PERIOD)
         assert isinstance(sensor, ContactSensor)
@@ -334,7 +337,7 @@ def unlocated(ticks: int) -> dict:
             w0 = time.perf_counter_ns()
             sensor.tick(q, v, u)
             wall.append(time.perf_counter_ns() - w0)
-        out[str(interval)] = {
+        out[str(interval) if budget is None else f"{interval}, search_budget {budget}"] = {
             "tick_wall": stats(wall),
             "full_searches": loc.searches["full"] - full0,
             "statuses": dict(sensor.statuses),
@@ -406,9 +409,9 @@ def main() -> None:
     for interval, r in result["unlocated"]["by_search_interval"].items():
         w = r["tick_wall"]
         print(
-            f"unlocated contact (panda_link3), search_interval {interval}: tick p50/p99/mean "
-            f"{w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['mean_us']:.0f} us, {r['full_searches']} full searches "
-            f"in {result['unlocated']['ticks']} ticks"
+            f"unlocated contact (panda_link3), search_interval {interval}: tick p50/p99/max/mean "
+            f"{w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['max_us']:.0f}/{w['mean_us']:.0f} us, "
+            f"{r['full_searches']} full searches in {result['unlocated']['ticks']} ticks"
         )
     for name, levels in result.get("accuracy", {}).get("arms", {}).items():
         for sigma, a in levels.items():

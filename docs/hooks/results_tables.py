@@ -369,12 +369,20 @@ def contact_unlocated() -> Table:
     """bench_contact: the sensor's tick while a contact it cannot locate lasts, per ``search_interval``."""
     d = load("bench_contact.json")
     u = d["unlocated"]
-    header = ["search_interval", "tick p50", "tick p99", "tick mean", f"full searches in {u['ticks']} ticks"]
+    header = [
+        "search_interval",
+        "tick p50",
+        "tick p99",
+        "tick mean",
+        f"full searches in {u['ticks']} ticks",
+        "tick max",
+    ]
     body = [
         [
             interval,
             *(f"{r['tick_wall'][k]:.0f} µs" for k in ("p50_us", "p99_us", "mean_us")),
             str(r["full_searches"]),
+            f"{r['tick_wall']['max_us']:.0f} µs",
         ]
         for interval, r in u["by_search_interval"].items()
     ]

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -51,7 +52,7 @@ from .link_surface import LinkSurfaces, sample_link_surfaces
 from .point_force_fit import PointForceFit, monomials
 from .robot_model import RobotModel
 
-__all__ = ["ContactLocalizer", "ContactEstimate", "ContactStatus", "FALSE_ALARM"]
+__all__ = ["ContactLocalizer", "ContactEstimate", "ContactStatus", "PendingSearch", "FALSE_ALARM"]
 
 _F64 = np.dtype(np.float64)
 
@@ -70,6 +71,24 @@ STICKY = 0.015
 REFINE = 5
 #: How many of the best samples are refined first, for a bound on the refined best.
 REFINE_BATCH = 32
+
+
+@dataclass(eq=False)
+class PendingSearch:
+    """A full search begun at one ``q`` and ``tau_ext`` (:meth:`ContactLocalizer.begin_search`), its fits so far."""
+
+    owner: ContactLocalizer
+    q: np.ndarray  #: the configuration vector (Pinocchio's) the search's Jacobians are at
+    ta: np.ndarray
+    tau_s: np.ndarray
+    tau_w: float
+    terms: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    chi: np.ndarray
+    f: np.ndarray
+    after_chi: dict[int, float] = field(default_factory=dict)
+    next: int = 0  #: the next item of the localizer's work list
+    offset: int = 0  #: the samples of that item already fitted
+    done: bool = False
 
 
 class ContactLocalizer:
@@ -175,6 +194,9 @@ class ContactLocalizer:
             if upstream.sum() <= 2:
                 self._after[j] = np.flatnonzero(~upstream)
         self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
+        self._q_last = self.robot.configuration(self.robot.neutral())  # the last q the Jacobians were computed at
+        #: The full search's fits as (joint, first sample, end) runs, in order (``advance`` goes through them).
+        self._work: list[tuple[int, int, int]] = [(j, *self._ranges[j]) for j in self._joints if j not in self._after]
         # per-sample lookups of the per-tick path as Python objects (a numpy scalar's arithmetic is slow)
         self._joint_list: list[int] = self._joint_of.tolist()
         self._link_list: list[int] = self.link_of.tolist()
@@ -320,7 +342,8 @@ class ContactLocalizer:
                 message=f"tau_ext within the noise (chi2 {tau_w:.3g} <= {self._detect:.3g})",
             )
             return quiet, qa, ta, tau_s, tau_w
-        pin.computeJointJacobians(self._model, self._data, self.robot.configuration(qa))
+        self._q_last = self.robot.configuration(qa)
+        pin.computeJointJacobians(self._model, self._data, self._q_last)
         if near is not None and near.located and near.force_W is not None and 0 <= near.sample < self.size:
             est = self._track(near, ta, tau_s, tau_w)
             if est is not None:
@@ -328,34 +351,108 @@ class ContactLocalizer:
                 return est, qa, ta, tau_s, tau_w
         return None, qa, ta, tau_s, tau_w
 
+    def begin_search(
+        self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None
+    ) -> ContactEstimate | PendingSearch:
+        """:meth:`locate`'s checks and warm-started search; where they cannot decide, a full search to run.
+
+        Returns the estimate where ``tau_ext`` is within the noise (or not finite) or where the
+        warm-started search around ``near`` decides; otherwise a :class:`PendingSearch` at this
+        ``q`` and ``tau_ext``, which :meth:`advance` runs over one or several calls (a control tick
+        that cannot afford the whole search, 0.3-1 ms on a 7-DOF arm, spreads it).
+
+        Raises:
+            ShapeError: ``q`` or ``tau_ext`` of the wrong shape.
+        """
+        est, _, ta, tau_s, tau_w = self._cheap(q, tau_ext, near)
+        if est is not None:
+            return est
+        return self._begin(self._q_last, ta, tau_s, tau_w)
+
+    def advance(
+        self, search: PendingSearch, budget: int | None = None, evidence: SearchEvidence | None = None
+    ) -> ContactEstimate | None:
+        """Fit the next samples of ``search`` (at most ``budget``; None: all); its estimate once all are fitted.
+
+        The estimate is :meth:`locate`'s for the search's ``q`` and ``tau_ext`` (``evidence`` as
+        there), whatever the calls in between: they may search at other configurations. None while
+        samples are left.
+
+        Raises:
+            InputError: ``budget`` not a positive integer; ``search`` finished or not this localizer's.
+        """
+        if search.owner is not self or search.done:
+            raise InputError("search: expected an unfinished search begun by this localizer (begin_search)")
+        if budget is not None and (isinstance(budget, bool) or not isinstance(budget, int) or budget < 1):
+            raise InputError(f"budget: expected None or a positive number of samples, got {budget!r}")
+        if not self._fit(search, self.size if budget is None else budget):
+            return None
+        # the world quantities at the search's configuration (the calls in between may have moved the data)
+        pin.computeJointJacobians(self._model, self._data, search.q)
+        return self._decide(search, evidence)
+
     def _full(
         self, ta: np.ndarray, tau_s: np.ndarray, tau_w: float, evidence: SearchEvidence | None = None
     ) -> ContactEstimate:
         """The full search over every sample (the Jacobians at the call's ``q`` computed), pooled with ``evidence``."""
+        search = self._begin(self._q_last, ta, tau_s, tau_w)
+        self._fit(search, self.size)
+        return self._decide(search, evidence)
+
+    def _fit(self, search: PendingSearch, budget: int) -> bool:
+        """Fit up to ``budget`` more samples of ``search``; whether all are fitted."""
+        left = budget
+        while search.next < len(self._work) and left > 0:
+            j, a, b = self._work[search.next]
+            a += search.offset
+            if b - a > left:  # part of this joint's run now, the rest next time
+                b = a + left
+                search.offset += left
+            else:
+                search.next, search.offset = search.next + 1, 0
+            left -= b - a
+            t = search.terms[j]
+            c, x = self._pf.fit(self._monoT[:, a:b], self._mT[:, a:b], self._nT[:, a:b], t[1], t[2], search.tau_w)
+            search.chi[a:b] = c
+            search.f[:, a:b] = x
+        search.done = search.next >= len(self._work)
+        return search.done
+
+    def _begin(self, q_conf: np.ndarray, ta: np.ndarray, tau_s: np.ndarray, tau_w: float) -> PendingSearch:
+        """A full search at the Jacobians computed for ``q_conf`` (a configuration vector): every joint's terms."""
         self.searches["full"] += 1
-        terms = {j: self._joint_terms(j, ta) for j in self._joints}
-        parts = []
-        after_chi: dict[int, float] = {}
-        for j in self._joints:
-            sl = slice(*self._ranges[j])
-            if j in self._after:  # at most 2 joints before: any torque on them fits, the others' is the residual
-                after = self._after[j]
-                k = sl.stop - sl.start
-                after_chi[j] = float(tau_s[after] @ tau_s[after])
-                parts.append((np.full(k, after_chi[j]), np.zeros((3, k))))
-                continue
-            parts.append(
-                self._pf.fit(self._monoT[:, sl], self._mT[:, sl], self._nT[:, sl], terms[j][1], terms[j][2], tau_w)
-            )
-        chi = np.concatenate([c for c, _ in parts])
-        f = np.concatenate([x for _, x in parts], axis=1)
+        search = PendingSearch(
+            self,
+            q_conf,
+            ta,
+            tau_s,
+            tau_w,
+            {j: self._joint_terms(j, ta) for j in self._joints},
+            np.empty(self.size),
+            np.zeros((3, self.size)),
+        )
+        # at most 2 joints before: any torque on them fits, the others' is the residual
+        for j, after in self._after.items():
+            a, b = self._ranges[j]
+            search.after_chi[j] = float(tau_s[after] @ tau_s[after])
+            search.chi[a:b] = search.after_chi[j]
+        return search
+
+    def search_calls(self, budget: int | None) -> int:
+        """How many :meth:`advance` calls of at most ``budget`` samples one full search takes."""
+        fitted = sum(b - a for _, a, b in self._work)
+        return 1 if budget is None else max(1, -(-fitted // int(budget)))
+
+    def _decide(self, search: PendingSearch, evidence: SearchEvidence | None) -> ContactEstimate:
+        """The full search's answer from its fits (the Jacobians at its ``q`` computed), pooled with ``evidence``."""
+        chi, f, terms, ta, tau_w = search.chi, search.f, search.terms, search.ta, search.tau_w
         best = int(np.argmin(chi))
         f_best = f[:, best]
         scale = self._grid_scale(f_best)
         if scale - 1.0 > self.margin and self._observable[best]:  # the grid's error outweighs the noise's: refine
             if evidence is not None:
                 evidence.reset()
-            return self._refined(chi, f, terms, ta, tau_w, after_chi)
+            return self._refined(chi, f, terms, ta, tau_w, search.after_chi)
         pooled = 1
         judged, band = chi, self._band(scale)
         if evidence is not None:

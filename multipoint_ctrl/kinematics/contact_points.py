@@ -88,6 +88,12 @@ class ContactPoints(PointSource):
             one point, a force per search, the residual's correlation counted); 1: each alone.
             Default 16 (32 ms at 1 kHz with ``search_interval`` 2): a contact ambiguous in one
             residual is placed once the searches together tell its point from the others.
+        search_budget: at most this many surface samples fitted per tick by a full search, which
+            then spreads over ``ceil(samples / search_budget)`` ticks (its answer is the residual's
+            of the tick it began at; the last estimate is held meanwhile). None (default): the
+            whole search in one tick (0.3-1 ms on a 7-DOF arm with the compiled fit). A real-time
+            loop beside the law (libfranka's 1 kHz) wants the tick bounded: bench_contact's
+            ``budget`` section gives the tick's cost per budget.
     """
 
     normal_compliance: float = 0.01
@@ -107,6 +113,7 @@ class ContactPoints(PointSource):
     spacing: float = 0.01
     search_interval: int = 2
     evidence_window: int = 16
+    search_budget: int | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -128,6 +135,13 @@ class ContactPoints(PointSource):
             )
         for attr in ("contact_ticks", "release_ticks", "fade_ticks", "search_interval", "evidence_window"):
             set_(self, attr, _count(getattr(self, attr), attr))
+        budget = self.search_budget
+        if budget is not None:
+            if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or int(budget) < 1:
+                raise InputError(
+                    f"search_budget: expected None or a positive number of samples per tick, got {budget!r}"
+                )
+            set_(self, "search_budget", int(budget))
         ref = V.vector(self.reference, "reference", 3)
         if not np.linalg.norm(ref) > 0:
             raise InputError("reference: expected a non-zero 3-vector, got [0, 0, 0]")

@@ -41,7 +41,7 @@ from ..core import validate as V
 from ..errors import InputError
 from .contact_estimate import ContactEstimate, ContactStatus
 from .contact_evidence import evidence_for
-from .contact_localizer import ContactLocalizer
+from .contact_localizer import ContactLocalizer, PendingSearch
 from .contact_points import ContactPoints, ContactPointSource
 from .momentum_observer import MomentumObserver
 from .robot_model import RobotModel
@@ -51,6 +51,8 @@ __all__ = ["ContactSensor", "contact_sensors", "shared_localizer", "require_tank
 _LOCALIZERS: dict[tuple[Any, ...], ContactLocalizer] = {}
 #: Statuses after which the searches' pool is emptied (the contact gone, or not one point force).
 _UNPOOLED = frozenset({ContactStatus.NO_CONTACT, ContactStatus.FAULT, ContactStatus.INCONSISTENT})
+#: One residual's answers that end a full search spread over ticks (the contact found, or gone, or a bad reading).
+_SETTLED = frozenset({ContactStatus.LOCATED, ContactStatus.NO_CONTACT, ContactStatus.FAULT})
 
 
 def shared_localizer(robot: RobotModel, spec: ContactPoints) -> ContactLocalizer:
@@ -106,7 +108,9 @@ class ContactSensor:
         elif not isinstance(localizer, ContactLocalizer):
             raise InputError(f"localizer: expected a ContactLocalizer or None, got {type(localizer).__name__}")
         self.localizer = localizer
-        self.evidence = evidence_for(spec.observer_gain, self.period, spec.search_interval, spec.evidence_window)
+        # searches a full search's ticks plus the wait apart: the residual's correlation between them
+        lag = localizer.search_calls(spec.search_budget) + spec.search_interval - 1
+        self.evidence = evidence_for(spec.observer_gain, self.period, lag, spec.evidence_window)
         self.reset()
 
     def reset(self) -> None:
@@ -117,9 +121,17 @@ class ContactSensor:
         self._near: ContactEstimate | None = None
         self._wait = 0  # ticks before the next full search may run
         self._held = self.estimate  # the last full search's estimate where it did not locate
+        self._pending: PendingSearch | None = None  # a full search spread over ticks (search_budget)
         if self.evidence is not None:
             self.evidence.reset()
         self.statuses: Counter[str] = Counter()
+
+    def _searched(self, est: ContactEstimate) -> ContactEstimate:
+        """``est``, a full search's answer: where it did not locate (or was pooled), the next waits its interval."""
+        self._pending = None
+        if not est.located or self._pooling():
+            self._wait, self._held = self.source.spec.search_interval - 1, est
+        return est
 
     def _pooling(self) -> bool:
         """Whether the last full searches are being judged together (more than one pooled)."""
@@ -145,8 +157,19 @@ class ContactSensor:
         """
         r = self.observer.update(q, v, tau)
         loc = self.localizer
+        spec = self.source.spec
         if self.observer.fault is not None and not self.observer.started:
             est = ContactEstimate(ContactStatus.FAULT, message=self.observer.fault)
+            self._pending = None
+        elif self._pending is not None:  # a full search spread over ticks: this tick's share of it
+            cheap = loc.track(q, r, near=None if self._pooling() else self._near)
+            if cheap is not None and cheap.status in _SETTLED:  # found by one residual, or gone: drop the search
+                est, self._pending = cheap, None
+                if cheap.located and self.evidence is not None:
+                    self.evidence.reset()
+            else:
+                decided = loc.advance(self._pending, spec.search_budget, self.evidence)
+                est = self.estimate if decided is None else self._searched(decided)
         elif self._wait > 0:  # no full search yet: the cheap path, else the last full search's answer
             self._wait -= 1
             cheap = loc.track(q, r, near=self._near)
@@ -157,11 +180,23 @@ class ContactSensor:
             else:  # (one residual's "ambiguous" does not undo what the pooled searches decided)
                 est = self._held if cheap is None or self._pooling() else cheap
         else:
-            full = loc.searches["full"]
             # while searches are pooled, the full search judges (the warm-started one sees one residual)
-            est = loc.locate(q, r, near=None if self._pooling() else self._near, evidence=self.evidence)
-            if loc.searches["full"] > full and (not est.located or self._pooling()):
-                self._wait, self._held = self.source.spec.search_interval - 1, est
+            near = None if self._pooling() else self._near
+            if spec.search_budget is None:
+                full = loc.searches["full"]
+                est = loc.locate(q, r, near=near, evidence=self.evidence)
+                if loc.searches["full"] > full:
+                    est = self._searched(est)
+            else:
+                start = loc.begin_search(q, r, near=near)
+                if isinstance(start, ContactEstimate):
+                    est = start
+                else:
+                    decided = loc.advance(start, spec.search_budget, self.evidence)
+                    if decided is None:
+                        self._pending, est = start, self.estimate
+                    else:
+                        est = self._searched(decided)
         if est.located:
             self._near = est
         elif est.status is ContactStatus.NO_CONTACT:

@@ -19,7 +19,7 @@ from pydrake.systems.analysis import Simulator
 from multipoint_ctrl import InputError, ShapeError
 from multipoint_ctrl.drake.plant import add_arm_plant
 from multipoint_ctrl.kinematics import robots
-from multipoint_ctrl.kinematics.contact_localizer import ContactLocalizer, ContactStatus
+from multipoint_ctrl.kinematics.contact_localizer import ContactEstimate, ContactLocalizer, ContactStatus
 from multipoint_ctrl.kinematics.link_surface import sample_link_surfaces
 from multipoint_ctrl.kinematics.momentum_observer import MomentumObserver
 from multipoint_ctrl.kinematics.robot_model import RobotModel
@@ -501,3 +501,37 @@ def test_pooled_searches_place_a_contact_one_residual_leaves_ambiguous():
             assert est.frame == "panda_link7"
             assert np.linalg.norm(est.p_W - data["p_contact_end_W"]) < 0.035
     assert "located" in pooled[:15], pooled
+
+
+@pytest.mark.parametrize("budget", [97, 4000])
+def test_a_full_search_spread_over_calls_is_the_one_call_search(arms, budget):
+    """``begin_search`` then ``advance`` with a budget of samples per call gives ``locate``'s estimate
+    for the search's own q and tau_ext, though other searches run at other configurations in between
+    (the localizer's kinematics move), and no call fits more samples than its budget."""
+    robot, loc = arms["panda"]
+    links = [f"panda_link{k}" for k in range(3, 8)]
+    contacts = list(synthetic_contacts(robot, PANDA_COLLISION, links, 6, SIGMA, seed=31))
+    fitted = sum(b - a for _, a, b in loc._work)
+    for (q, tau, *_), (q_other, tau_other, *_) in zip(contacts, contacts[1:] + contacts[:1], strict=True):
+        expected = loc.locate(q, tau)
+        search = loc.begin_search(q, tau)
+        assert not isinstance(search, ContactEstimate)
+        calls, est = 0, None
+        while est is None:
+            before = (search.next, search.offset)
+            est = loc.advance(search, budget)
+            calls += 1
+            done = sum(b - a for _, a, b in loc._work[: search.next]) + search.offset
+            assert done - (sum(b - a for _, a, b in loc._work[: before[0]]) + before[1]) <= budget
+            loc.locate(q_other, tau_other)  # another search between the calls
+        assert calls == loc.search_calls(budget) == -(-fitted // budget)
+        assert est.status == expected.status and est.sample == expected.sample
+        assert est.chi2 == pytest.approx(expected.chi2, rel=1e-12, abs=1e-12)
+        if expected.located:
+            np.testing.assert_allclose(est.p_W, expected.p_W, atol=1e-12)
+            np.testing.assert_allclose(est.force_W, expected.force_W, rtol=1e-9, atol=1e-9)
+    with pytest.raises(InputError, match="search"):
+        loc.advance(search, budget)  # finished
+    fresh = loc.begin_search(*contacts[0][:2])
+    with pytest.raises(InputError, match="budget"):
+        loc.advance(fresh, 0)

@@ -100,3 +100,48 @@ def test_an_unlocated_contact_costs_a_full_search_every_search_interval_ticks(co
     assert loc.track(q, sensor.residual) is None
     with pytest.raises(InputError, match="search_interval"):
         ContactPoints(search_interval=0)
+
+
+@pytest.mark.parametrize("budget", [2000, 6000])
+def test_a_search_budget_spreads_each_full_search_over_ticks(collision_panda, budget):
+    """The link-3 push of the test above, with ``search_budget``: no tick fits more than the budget
+    (the localizer's position in its work list before and after each tick), a full search begins
+    every ``ceil(samples / budget) + search_interval - 1`` ticks, and the answer is the same
+    ("unobservable", never a point) as without a budget."""
+    end = CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
+    urdf = str(robots.urdf_path("panda").with_name("panda_collision.urdf"))
+    spec = ContactPoints(torque_noise=0.1, collision_urdf=urdf, search_budget=budget)
+    mp = MultiPointCompliance(collision_panda, [end, spec], null_compliance=0.01)
+    (sensor,) = contact_sensors(mp, 1e-3)
+    loc = sensor.localizer
+    calls = loc.search_calls(budget)
+    fitted = sum(b - a for _, a, b in loc._work)
+    assert calls == -(-fitted // budget) >= 2
+    q = robots.PANDA_Q_READY + 0.03
+    robot = mp.robot
+    robot.update(q)
+    fid = robot.frame_id("panda_link3")
+    k = int(np.flatnonzero(loc.link_of == loc.links.index("panda_link3"))[10])
+    X = robot.data.oMi[robot.model.frames[fid].parentJoint]
+    p_W = loc.world_points(q)[k]
+    tau_ext = robot.point_jacobian(fid, p_W)[:3].T @ (-30.0 * (X.rotation @ loc.normals_J[k]))
+    g, v = robot.gravity(q), np.zeros(7)
+
+    def position() -> int:
+        s = sensor._pending
+        return 0 if s is None else sum(b - a for _, a, b in loc._work[: s.next]) + s.offset
+
+    statuses, begun = [], []
+    for t in range(60):
+        was, full = position(), loc.searches["full"]
+        statuses.append(sensor.tick(q, v, g - tau_ext).status.value)
+        now = position()
+        assert (now - was if now >= was else fitted - was + now) <= budget or now == 0  # at most one budget a tick
+        if loc.searches["full"] > full:
+            begun.append(t)
+    assert "located" not in statuses and statuses.count("unobservable") >= 45
+    assert statuses[-1] == "unobservable" and sensor.estimate.p_W is None
+    # a search's ticks, then the interval's wait, then the next search
+    assert len(begun) >= 7 and set(np.diff(begun)) == {calls + spec.search_interval - 1}
+    with pytest.raises(InputError, match="search_budget"):
+        ContactPoints(search_budget=0)
