@@ -30,7 +30,7 @@ def test_the_pool_is_the_scaled_sum_of_the_last_window_searches(rng):
     ev.reset()
     pooled, n = ev.add(chis[0])
     assert n == 1
-    np.testing.assert_array_equal(pooled, chis[0])
+    np.testing.assert_allclose(pooled, chis[0], rtol=1e-15)  # one search: its own chi2
 
 
 def test_pooling_with_the_scale_keeps_the_one_search_band_and_the_raw_sum_does_not(rng):

@@ -69,29 +69,36 @@ def test_contact_appears_and_goes_and_a_fault_never_raises(mp, pressed_link6):
     assert sensor.statuses == {} and not sensor.observer.started and sensor.source.state == "free"
 
 
-@pytest.mark.parametrize("interval", [1, 5])
-def test_an_unlocated_contact_costs_a_full_search_every_search_interval_ticks(collision_panda, interval):
-    """A push on link 3 (fewer than 5 joints before it: never located) held for 60 ticks: a full
-    search on the first tick above the noise and then one every ``search_interval`` ticks, the
-    estimate between them the held one (the cheap path has nothing to track)."""
+def link3_push(collision_panda, **spec_fields):
+    """A sensor of ``ContactPoints(**spec_fields)`` on the Panda, and a 30 N push on link 3 (fewer than
+    5 joints before it: never located): ``(sensor, q, v, u)``, ``u`` the joint torque that holds ``q``
+    against gravity and the push."""
     end = CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
     urdf = str(robots.urdf_path("panda").with_name("panda_collision.urdf"))
-    spec = ContactPoints(torque_noise=0.1, collision_urdf=urdf, search_interval=interval)
+    spec = ContactPoints(torque_noise=0.1, collision_urdf=urdf, **spec_fields)
     mp = MultiPointCompliance(collision_panda, [end, spec], null_compliance=0.01)
     (sensor,) = contact_sensors(mp, 1e-3)
     loc = sensor.localizer
     q = robots.PANDA_Q_READY + 0.03
     robot = mp.robot
     robot.update(q)
-    link = "panda_link3"
-    fid = robot.frame_id(link)
-    k = int(np.flatnonzero(loc.link_of == loc.links.index(link))[10])
+    fid = robot.frame_id("panda_link3")
+    k = int(np.flatnonzero(loc.link_of == loc.links.index("panda_link3"))[10])
     X = robot.data.oMi[robot.model.frames[fid].parentJoint]
     p_W = loc.world_points(q)[k]
     tau_ext = robot.point_jacobian(fid, p_W)[:3].T @ (-30.0 * (X.rotation @ loc.normals_J[k]))
-    g, v = robot.gravity(q), np.zeros(7)
+    return sensor, q, np.zeros(7), robot.gravity(q) - tau_ext
+
+
+@pytest.mark.parametrize("interval", [1, 5])
+def test_an_unlocated_contact_costs_a_full_search_every_search_interval_ticks(collision_panda, interval):
+    """A push on link 3 (fewer than 5 joints before it: never located) held for 60 ticks: a full
+    search on the first tick above the noise and then one every ``search_interval`` ticks, the
+    estimate between them the held one (the cheap path has nothing to track)."""
+    sensor, q, v, u = link3_push(collision_panda, search_interval=interval)
+    loc = sensor.localizer
     before = loc.searches["full"]
-    statuses = [sensor.tick(q, v, g - tau_ext).status.value for _ in range(60)]
+    statuses = [sensor.tick(q, v, u).status.value for _ in range(60)]
     detected = [s for s in statuses if s != "no_contact"]
     assert len(detected) >= 50 and "located" not in detected
     assert statuses[-1] == "unobservable" and sensor.estimate.p_W is None
@@ -108,24 +115,12 @@ def test_a_search_budget_spreads_each_full_search_over_ticks(collision_panda, bu
     (the localizer's position in its work list before and after each tick), a full search begins
     every ``ceil(samples / budget) + search_interval - 1`` ticks, and the answer is the same
     ("unobservable", never a point) as without a budget."""
-    end = CompliancePoint("end", frame="panda_hand_tcp", axes="translation", compliance=[0.002] * 3)
-    urdf = str(robots.urdf_path("panda").with_name("panda_collision.urdf"))
-    spec = ContactPoints(torque_noise=0.1, collision_urdf=urdf, search_budget=budget)
-    mp = MultiPointCompliance(collision_panda, [end, spec], null_compliance=0.01)
-    (sensor,) = contact_sensors(mp, 1e-3)
+    sensor, q, v, u = link3_push(collision_panda, search_budget=budget)
+    spec = sensor.source.spec
     loc = sensor.localizer
     calls = loc.search_calls(budget)
     fitted = sum(b - a for _, a, b in loc._work)
     assert calls == -(-fitted // budget) >= 2
-    q = robots.PANDA_Q_READY + 0.03
-    robot = mp.robot
-    robot.update(q)
-    fid = robot.frame_id("panda_link3")
-    k = int(np.flatnonzero(loc.link_of == loc.links.index("panda_link3"))[10])
-    X = robot.data.oMi[robot.model.frames[fid].parentJoint]
-    p_W = loc.world_points(q)[k]
-    tau_ext = robot.point_jacobian(fid, p_W)[:3].T @ (-30.0 * (X.rotation @ loc.normals_J[k]))
-    g, v = robot.gravity(q), np.zeros(7)
 
     def position() -> int:
         s = sensor._pending
@@ -134,7 +129,7 @@ def test_a_search_budget_spreads_each_full_search_over_ticks(collision_panda, bu
     statuses, begun = [], []
     for t in range(60):
         was, full = position(), loc.searches["full"]
-        statuses.append(sensor.tick(q, v, g - tau_ext).status.value)
+        statuses.append(sensor.tick(q, v, u).status.value)
         now = position()
         assert (now - was if now >= was else fitted - was + now) <= budget or now == 0  # at most one budget a tick
         if loc.searches["full"] > full:
