@@ -291,14 +291,20 @@ def contact() -> Table:
         row("localization error, median [mm]", lambda s: f"{1000 * s['error_median_m']:.1f}", "≤ 20"),
         row("localization error, p90 [mm]", lambda s: f"{1000 * s['error_p90_m']:.1f}", "≤ 50"),
         row(
-            "detection delay from 1 N, median / p90 / max [ms]",
-            lambda s: f"{s['delay_median_ms']:.0f} / {s['delay_p90_ms']:.0f} / {s['delay_max_ms']:.0f}",
+            "detection delay (a contact said) from 1 N, trials / median / p90 / max [ms]",
+            lambda s: (
+                f"{s['detected']} / {s['detect_delay_median_ms']:.0f} / {s['detect_delay_p90_ms']:.0f} / "
+                f"{s['detect_delay_max_ms']:.0f}"
+            ),
             "≤ 20",
         ),
         row(
-            "detection delay from 5 N, median / p90 [ms]",
+            "localization delay (located) from 1 N, median / p90 / max [ms]",
+            lambda s: f"{s['delay_median_ms']:.0f} / {s['delay_p90_ms']:.0f} / {s['delay_max_ms']:.0f}",
+        ),
+        row(
+            "localization delay from 5 N, median / p90 [ms]",
             lambda s: f"{s['delay_5N_median_ms']:.0f} / {s['delay_5N_p90_ms']:.0f}",
-            "≤ 20",
         ),
         row(
             "normal force within 15 % of the compliance's (trials where the point stood)",

@@ -26,12 +26,17 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ..control.config import ControllerConfig
 from ..errors import InputError
+from ..kinematics.contact_estimate import ContactStatus
 from ..kinematics.multipoint import MultiPointCompliance
 from ..kinematics.robot_model import RobotModel
 from .controller import MultiPointComplianceController
 from .plant import add_arm_plant
 
 __all__ = ["press_into_plate", "arm_and_plate"]
+
+
+#: the estimates that say no contact is there
+_QUIET = (ContactStatus.NO_CONTACT, ContactStatus.FAULT)
 
 
 def _plate_pose(p_W: np.ndarray, n_W: np.ndarray, gap: float, half: float = 0.02) -> RigidTransform:
@@ -119,9 +124,11 @@ def press_into_plate(
         and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (1 N of
         true force), ``press_force_tick`` (``press_force``), ``tail_speed_max`` [rad/s], ``q_end``
         [rad] and ``v_tail_mean`` [rad/s] (the joint velocity averaged over the tail), ``tank_J``;
-        with a contact sensor also ``status``, ``located_link``, ``located_at`` and ``appeared_at``
-        (ticks), ``statuses``, ``point_state``, ``alpha``, ``point`` (where the compliance point
-        stood at the end: ``(frame, p_LP, normal_L)``, or None), ``p_located_W``, and where the point
+        with a contact sensor also ``status``, ``located_link``, ``detected_at`` (the first tick from
+        ``first_force_tick`` on whose estimate says a contact: not "no_contact", not "fault"),
+        ``located_at`` and ``appeared_at`` (ticks), ``statuses``, ``point_state``, ``alpha``,
+        ``point`` (where the compliance point stood at the end: ``(frame, p_LP, normal_L)``, or
+        None), ``p_located_W``, and where the point
         stood over the whole tail ``normal_force_N`` and ``asked_normal_force_N`` (averages).
     """
     robot = mp.base_robot
@@ -159,7 +166,7 @@ def press_into_plate(
     sim = Simulator(diagram, root)
     sim.Initialize()
     sensor = ctrl.contact_sensors[0] if ctrl.contact_sensors else None
-    first = pressing = located_at = appeared_at = None
+    first = pressing = detected_at = located_at = appeared_at = None
     ticks = int(round((ramp + hold) / T))
     q_d = q0 + dq
     speeds: list[float] = []
@@ -176,6 +183,8 @@ def press_into_plate(
         if pressing is None and force >= press_force:
             pressing = k
         if sensor is not None and first is not None:
+            if detected_at is None and sensor.estimate.status not in _QUIET:
+                detected_at = k
             if located_at is None and sensor.estimate.located:
                 located_at = k
             if appeared_at is None and sensor.source.alpha > 0.0:
@@ -226,6 +235,7 @@ def press_into_plate(
         out.update(
             status=est.status.value,
             located_link=est.frame,
+            detected_at=detected_at,
             located_at=located_at,
             appeared_at=appeared_at,
             statuses=dict(sensor.statuses),

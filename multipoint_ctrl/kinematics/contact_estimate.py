@@ -45,6 +45,10 @@ class ContactEstimate:
         message: what the status means here, in words.
         sample: the best sample's index into the localizer's ``points_J`` (-1: none), for a warm
             start (``locate(..., near=estimate)``).
+        centre: the sample whose neighbourhood the warm-started search judged this estimate in (-1:
+            a full search's); a warm start from this estimate keeps that neighbourhood while its
+            point stays near the centre. Carried here, not in the localizer, so that the sensors
+            sharing one localizer do not steer each other's searches.
     """
 
     status: ContactStatus
@@ -59,6 +63,7 @@ class ContactEstimate:
     spread: float = float("inf")
     message: str = ""
     sample: int = -1
+    centre: int = -1
 
     @property
     def located(self) -> bool:

@@ -182,7 +182,6 @@ class ContactLocalizer:
         self._members = {j: np.arange(*self._ranges[j]) for j in self._joints}
         self._trees = {j: cKDTree(self.points_J[slice(*self._ranges[j])]) for j in self._joints}
         self._near_cache: dict[int, tuple[np.ndarray, ...]] = {}
-        self._centre = -1  # the sample whose neighbourhood the warm-started search uses
         self._rank = self._generic_ranks()
         #: How many calls of :meth:`locate` ran the full search and how many the warm-started one alone.
         self.searches = {"full": 0, "tracked": 0}
@@ -628,18 +627,19 @@ class ContactLocalizer:
     def _track(self, near: ContactEstimate, tau: np.ndarray, tau_s: np.ndarray, tau_w: float) -> ContactEstimate | None:
         """The warm-started search around ``near``; None where the full search must run.
 
-        The neighbourhood is centred on ``near``'s point, or kept from the last call while that
-        point stays within :data:`STICKY` of its centre (building one costs some 0.5 ms). The
+        The neighbourhood is centred on ``near``'s point, or kept from ``near``'s own warm start
+        (``near.centre``) while that point stays within :data:`STICKY` of its centre (switching
+        costs a neighbourhood's build, some 0.5 ms, where it is not cached). The
         search gives way where it cannot decide: no consistent fit, or well-fitting points within
         ``tolerance`` of the best that reach the neighbourhood's edge (more may fit beyond). Its
         answer stands otherwise, "located" or "ambiguous" (already wider than ``tolerance`` inside
         the neighbourhood; then ``near`` stays the caller's last located estimate).
         """
-        centre, s = self._centre, near.sample
+        centre, s = near.centre, near.sample
         joint = self._joint_list[s]
         pts = self._points_list
-        if centre < 0 or self._joint_list[centre] != joint or _dist2(pts[centre], pts[s]) > STICKY**2:
-            centre = self._centre = s  # else keep the neighbourhood built: the point has not moved far
+        if not 0 <= centre < self.size or self._joint_list[centre] != joint or _dist2(pts[centre], pts[s]) > STICKY**2:
+            centre = s  # else keep the neighbourhood built: the point has not moved far
         idx, monoT, mT, nT, dist, from_centre = self._neighbourhood(centre)
         J, coef, h = self._joint_terms(joint, tau)
         chi, f = self._pf.fit(monoT, mT, nT, coef, h, tau_w)
@@ -658,7 +658,7 @@ class ContactLocalizer:
             names = self._names(self.link_of[idx[good]])
         else:
             names = [self.links[self._link_list[best]]]
-        return self._estimate(best, chi_k, f_k, spread, names, tau, J, scale)
+        return self._estimate(best, chi_k, f_k, spread, names, tau, J, scale, centre=centre)
 
     def _neighbourhood(self, sample: int) -> tuple[np.ndarray, ...]:
         """Samples on ``sample``'s joint within ``track_radius`` of it (cached, up to 1024 neighbourhoods).
@@ -711,6 +711,7 @@ class ContactLocalizer:
         unobservable: int | None = None,
         p_J: np.ndarray | None = None,
         pooled: int = 1,
+        centre: int = -1,
     ) -> ContactEstimate:
         """The estimate of best sample ``s`` (force ``f_J`` in its joint frame), judged by rank, fit and spread.
 
@@ -718,6 +719,7 @@ class ContactLocalizer:
         joints before it, if any: then the contact may be there, and cannot be placed. ``p_J``: the
         point in the joint's frame where it is not the sample's (a refined point near it). ``pooled``:
         how many full searches the spread was judged over (``SearchEvidence``); ``fit`` is this call's.
+        ``centre``: the warm-started search's neighbourhood centre (-1: a full search).
         """
         link = self.links[self._link_list[s]]
         joint = self._joint_list[s]
@@ -729,6 +731,7 @@ class ContactLocalizer:
             "chi2": fit,
             "spread": spread,
             "sample": s,
+            "centre": centre,
         }
         if unobservable is None and self._rank[joint] < 5:
             unobservable = s

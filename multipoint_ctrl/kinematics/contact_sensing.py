@@ -180,15 +180,21 @@ class ContactSensor:
             else:  # (one residual's "ambiguous" does not undo what the pooled searches decided)
                 est = self._held if cheap is None or self._pooling() else cheap
         else:
-            # while searches are pooled, the full search judges (the warm-started one sees one residual)
+            # while searches are pooled, the full search judges (the warm-started one sees one residual);
+            # where the warm start finds its neighbourhood "ambiguous", so does it: one residual cannot
+            # decide there, the searches judged together may
             near = None if self._pooling() else self._near
             if spec.search_budget is None:
                 full = loc.searches["full"]
                 est = loc.locate(q, r, near=near, evidence=self.evidence)
+                if loc.searches["full"] == full and near is not None and est.status is ContactStatus.AMBIGUOUS:
+                    est = loc.locate(q, r, evidence=self.evidence)
                 if loc.searches["full"] > full:
                     est = self._searched(est)
             else:
                 start = loc.begin_search(q, r, near=near)
+                if near is not None and isinstance(start, ContactEstimate) and start.status is ContactStatus.AMBIGUOUS:
+                    start = loc.begin_search(q, r)
                 if isinstance(start, ContactEstimate):
                     est = start
                 else:

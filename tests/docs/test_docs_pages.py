@@ -309,7 +309,9 @@ def test_contact_table_is_the_json(site):
         s = d["arms"][arm]["summary"]
         assert value(rows["localization error, median [mm]"][k]) == pytest.approx(1000 * s["error_median_m"], abs=0.05)
         assert value(rows["localization error, p90 [mm]"][k]) == pytest.approx(1000 * s["error_p90_m"], abs=0.05)
-        delay = rows["detection delay from 1 N, median / p90 / max [ms]"][k]
+        detected = rows["detection delay (a contact said) from 1 N, trials / median / p90 / max [ms]"][k]
+        assert value(detected) == s["detected"]
+        delay = rows["localization delay (located) from 1 N, median / p90 / max [ms]"][k]
         assert value(delay) == pytest.approx(s["delay_median_ms"], abs=0.5)
         damped = rows["the same, with the force the law's damping takes while the arm still moves"][k]
         assert value(damped) == s["force_with_damping_within_15pct"]

@@ -6,7 +6,8 @@ a random link among 3..7, 5 cm clear of the other links; a 4 x 5 x 5 cm plate re
 ``GAP`` beyond that point, its face normal to the surface there. Drake's discrete plant (1 ms, point
 contact, friction 0.5, the arm's self-collisions filtered out) is driven by the
 :class:`~multipoint_ctrl.drake.controller.MultiPointComplianceController` at 1 kHz (zero-order hold,
-gains at the measured ``q``, an energy tank), with two sets of points:
+gains at the measured ``q``, an energy tank, the continuous solver over ``SINGULAR_BAND``), with two
+sets of points:
 
 The arms (:data:`CONTACT_ARMS`): the Panda, and Drake's KUKA iiwa 14 with primitive collision
 geometry of our own (``urdf/iiwa14_cylinder_collision.urdf``: a cylinder and a sphere per link).
@@ -27,8 +28,10 @@ sensors (an assumption, see docs/contact.md).
 
 Scored against Drake's ``ContactResults`` at the end (trials where the plate touches the chosen
 link alone): the status of the last estimate per link, the localization error of what was located
-(the force-weighted mean of Drake's contact points), the detection delay (first tick with 1 N of
-true force to the first located estimate; also from the first tick with 5 N, ContactPoints' default
+(the force-weighted mean of Drake's contact points), the detection delay (``detect_delay_ms``:
+first tick with 1 N of true force to the first estimate that says a contact, located or not: the
+collision detection of the observers' literature), the localization delay (``delay_ms``: to the
+first located estimate; also from the first tick with 5 N, ContactPoints' default
 ``contact_force``, counted 0 where it was located before), the normal contact force against what the compliance
 asked at the located point (``n . J_P(q) (q_d - q) / c_n``: the point's displacement the law's
 spring answers; both averaged over the last ``TAIL`` ticks), with the normal compliance the law's
@@ -53,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from ...control.config import ControllerConfig
+from ...core.continuous import ContinuousSolver
 from ...core.points import CompliancePoint
 from ...errors import InputError
 from ...kinematics import robots
@@ -99,6 +103,14 @@ TANGENT_COMPLIANCE = 0.0005  #: [m/N] and across it
 #: located contact of the scene (``realised_normal_compliance``), the end-point's gains hardly changed.
 CONTACT_WEIGHT = 100.0
 TANK = 2.0  #: [J] the energy tank's capacity
+#: The band of singular values of ``W J`` [m/rad] over which the continuous solver
+#: (:class:`~multipoint_ctrl.core.continuous.ContinuousSolver`) takes a direction from the points'
+#: compliance to the self-motion's. A contact near the wrist and the end-point's 6 rows leave ``J``
+#: (9 x 7) nearly singular (the iiwa's trial 18: 0.022 against 1.9): there eq. (11)'s exact answer
+#: puts some 25 rad/(N m) of compliance (0.04 N m/rad of stiffness), a direction of the arm that
+#: creeps for minutes under the joints' damping while the contact is held. With the band the
+#: direction takes the self-motion's compliance and the point's is met by the other directions.
+SINGULAR_BAND = (0.05, 0.15)
 MAX_DQ = 0.25  #: [rad] the desired state's largest move
 CONTROLLERS = ("multi-point", "end-point only")
 
@@ -172,6 +184,8 @@ class ContactSceneConfig:
         arms: the arms (:data:`CONTACT_ARMS`).
         sensor_noise: [N m] the measured joint torque's white noise per tick.
         baseline: also run the end-point-only controller in each trial.
+        singular_band: the continuous solver's band (:data:`SINGULAR_BAND`) for both controllers
+            and the figures, or None: the exact solver (eq. 7-16).
     """
 
     trials: int = 75
@@ -179,6 +193,7 @@ class ContactSceneConfig:
     arms: tuple[str, ...] = ("panda", "iiwa14")
     sensor_noise: float = SENSOR_NOISE
     baseline: bool = True
+    singular_band: tuple[float, float] | None = SINGULAR_BAND
 
     def __post_init__(self) -> None:
         if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
@@ -187,6 +202,12 @@ class ContactSceneConfig:
             contact_arm(a)
         if not self.sensor_noise >= 0:
             raise InputError(f"sensor_noise: expected a non-negative torque [N m], got {self.sensor_noise!r}")
+        if self.singular_band is not None:
+            try:
+                band = ContinuousSolver(self.singular_band).band
+            except InputError as exc:
+                raise InputError(f"singular_band: {exc}") from None
+            object.__setattr__(self, "singular_band", band)
 
 
 def _clear_point(
@@ -215,7 +236,11 @@ def _residual_noise(sensor_noise: float) -> float:
     return max(0.01, float(sensor_noise * np.sqrt(T * OBSERVER_GAIN / (2.0 + T * OBSERVER_GAIN))))
 
 
-def _points(arm: ContactArm, controller: str, robot: RobotModel, sensor_noise: float) -> MultiPointCompliance:
+def _solver(band: tuple[float, float] | None) -> ContinuousSolver | None:
+    return None if band is None else ContinuousSolver(band)
+
+
+def _points(arm: ContactArm, controller: str, robot: RobotModel, config: ContactSceneConfig) -> MultiPointCompliance:
     end = CompliancePoint(
         "end", frame=arm.end_frame, axes="spatial", compliance=[END_COMPLIANCE] * 3 + [END_ROTATION_COMPLIANCE] * 3
     )
@@ -227,11 +252,13 @@ def _points(arm: ContactArm, controller: str, robot: RobotModel, sensor_noise: f
                 tangent_compliance=TANGENT_COMPLIANCE,
                 weight=CONTACT_WEIGHT,
                 observer_gain=OBSERVER_GAIN,
-                torque_noise=_residual_noise(sensor_noise),
+                torque_noise=_residual_noise(config.sensor_noise),
                 collision_urdf=str(arm.collision_urdf),
             )
         )
-    return MultiPointCompliance(robot, points, null_compliance=arm.null_compliance)
+    return MultiPointCompliance(
+        robot, points, null_compliance=arm.null_compliance, solver=_solver(config.singular_band)
+    )
 
 
 def controller_config(arm: ContactArm) -> ControllerConfig:
@@ -255,7 +282,7 @@ def _press(
     from ...drake.contact_press import press_into_plate
 
     return press_into_plate(
-        _points(arm, controller, robot, config.sensor_noise),
+        _points(arm, controller, robot, config),
         controller_config(arm),
         arm.end_frame,
         q0,
@@ -273,11 +300,17 @@ def _press(
 
 
 def _standing(
-    arm: ContactArm, robot: RobotModel, q: np.ndarray, point: tuple[str, np.ndarray, np.ndarray], weight: float
+    arm: ContactArm,
+    robot: RobotModel,
+    q: np.ndarray,
+    point: tuple[str, np.ndarray, np.ndarray],
+    weight: float,
+    band: tuple[float, float] | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(K_j, J_P, n_W)`` at ``q`` with the contact point standing at ``point``, as a fixed compliance point.
 
-    ``point``: ``(frame, p_LP, normal_L)``; ``weight``: the contact point's rows' weight. ``K_j`` is
+    ``point``: ``(frame, p_LP, normal_L)``; ``weight``: the contact point's rows' weight; ``band``:
+    the continuous solver's (None: the exact solver). ``K_j`` is
     the law's joint stiffness there (the end-point's rows and the contact's), ``J_P`` the point's
     translational Jacobian (3 x nv), ``n_W`` its outward normal in the world.
     """
@@ -300,7 +333,9 @@ def _standing(
     end = CompliancePoint(
         "end", frame=arm.end_frame, axes="spatial", compliance=[END_COMPLIANCE] * 3 + [END_ROTATION_COMPLIANCE] * 3
     )
-    K, reason = MultiPointCompliance(robot, [end, contact], null_compliance=arm.null_compliance).stiffness(q)
+    K, reason = MultiPointCompliance(
+        robot, [end, contact], null_compliance=arm.null_compliance, solver=_solver(band)
+    ).stiffness(q)
     if K is None:
         raise InputError(f"q, point: expected a joint stiffness with the contact point standing, got none: {reason}")
     J_P = robot.point_jacobian(fid, p_WL + R_WL @ p_LP)[:3]
@@ -308,7 +343,12 @@ def _standing(
 
 
 def damping_share(
-    arm: ContactArm, robot: RobotModel, q: np.ndarray, v: np.ndarray, point: tuple[str, np.ndarray, np.ndarray]
+    arm: ContactArm,
+    robot: RobotModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    point: tuple[str, np.ndarray, np.ndarray],
+    band: tuple[float, float] | None = SINGULAR_BAND,
 ) -> float:
     """The normal force [N] the law's damping takes at the contact point: ``-n . J_P C_j B_j v / c_n``.
 
@@ -316,9 +356,10 @@ def damping_share(
     displacement ``J_P (q - q_d) = J_P C_j J^T f - J_P C_j B_j v``: what the compliance asks,
     ``n . J_P (q_d - q) / c_n``, misses the force the damping carries while the arm still moves.
     ``C_j`` is the law's at ``q`` with the point standing at ``point`` (``(frame, p_LP, normal_L)``),
-    as a fixed compliance point; ``v``: the joint velocity [rad/s] over the same span.
+    as a fixed compliance point, solved with ``band`` (None: the exact solver); ``v``: the joint
+    velocity [rad/s] over the same span.
     """
-    K, J_P, n_W = _standing(arm, robot, q, point, CONTACT_WEIGHT)
+    K, J_P, n_W = _standing(arm, robot, q, point, CONTACT_WEIGHT, band)
     return -float(n_W @ J_P @ np.linalg.solve(K, np.asarray(arm.damping) * v)) / NORMAL_COMPLIANCE
 
 
@@ -328,15 +369,17 @@ def realised_normal_compliance(
     q: np.ndarray,
     point: tuple[str, np.ndarray, np.ndarray],
     weight: float | None = None,
+    band: tuple[float, float] | None = SINGULAR_BAND,
 ) -> float:
     """The normal compliance the law's gains give at the contact point, over the asked: ``n . J_P C_j J_P^T n / c_n``.
 
     1 where eq. (11) meets the contact's rows; the end-point's rows share the joints, so it is met
-    as closely as the weights ask (``weight``: the contact point's, default :data:`CONTACT_WEIGHT`).
+    as closely as the weights ask (``weight``: the contact point's, default :data:`CONTACT_WEIGHT`;
+    ``band``: the continuous solver's, None: the exact solver).
     The force the compliance asks at the point, ``n . J_P (q_d - q) / c_n``, is the one the loop
     gives at rest only where this is 1.
     """
-    K, J_P, n_W = _standing(arm, robot, q, point, CONTACT_WEIGHT if weight is None else weight)
+    K, J_P, n_W = _standing(arm, robot, q, point, CONTACT_WEIGHT if weight is None else weight, band)
     return float(n_W @ J_P @ np.linalg.solve(K, J_P.T @ n_W)) / NORMAL_COMPLIANCE
 
 
@@ -401,6 +444,8 @@ def run_trial(
         tank_J=round(multi["tank_J"], 4),
     )
     first = multi["first_force_tick"]
+    if first is not None and multi["detected_at"] is not None:
+        row["detect_delay_ms"] = (multi["detected_at"] - first) * T * 1e3
     if first is not None and multi["located_at"] is not None:
         row["delay_ms"] = (multi["located_at"] - first) * T * 1e3
     if first is not None and multi["appeared_at"] is not None:
@@ -427,9 +472,11 @@ def run_trial(
                 "normal_L": np.round(normal_L, 6).tolist(),
             }
             row["realised_normal_compliance"] = round(
-                realised_normal_compliance(arm, robot, multi["q_end"], multi["point"]), 4
+                realised_normal_compliance(arm, robot, multi["q_end"], multi["point"], band=config.singular_band), 4
             )
-            damped = damping_share(arm, robot, multi["q_end"], multi["v_tail_mean"], multi["point"])
+            damped = damping_share(
+                arm, robot, multi["q_end"], multi["v_tail_mean"], multi["point"], config.singular_band
+            )
             row["damping_normal_force_N"] = round(damped, 3)
             total = asked + damped
             row["force_ratio_with_damping"] = round(measured / total, 4) if total > 0 else None
@@ -450,6 +497,7 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
     located = [r for r in kept if r["status"] == "located"]
     errors = [r["error_m"] for r in located]
     delays = [r["delay_ms"] for r in located if "delay_ms" in r]
+    detect = [r["detect_delay_ms"] for r in kept if "detect_delay_ms" in r]
     delays_5 = [r["delay_5N_ms"] for r in located if "delay_5N_ms" in r]
     ratios = [r["force_ratio"] for r in kept if r.get("force_ratio") is not None and r["point_state"] == "contact"]
     damped = [
@@ -476,6 +524,10 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "located_share": round(len(located) / max(len(kept), 1), 3),
         "error_median_m": _pct(errors, 50),
         "error_p90_m": _pct(errors, 90),
+        "detected": len(detect),
+        "detect_delay_median_ms": _pct(detect, 50),
+        "detect_delay_p90_ms": _pct(detect, 90),
+        "detect_delay_max_ms": max(detect) if detect else None,
         "delay_median_ms": _pct(delays, 50),
         "delay_p90_ms": _pct(delays, 90),
         "delay_max_ms": max(delays) if delays else None,

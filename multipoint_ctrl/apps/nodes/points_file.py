@@ -6,6 +6,7 @@ A points file describes what ``multipoint-ctrl lcm panda --points FILE`` control
     robot = "panda"              # a name robots.load knows (default "panda")
     q_equilibrium = [...]        # [rad], optional: default the pose the robot is in when the node starts
     null_compliance = 0.1        # [rad/(N m)], optional
+    singular_band = [0.05, 0.15] # optional: the continuous solver's band of W J's singular values
     damping = 2.0                # B_j [N m s/rad], optional (or damping_ratio, torque_limit)
 
     [controller]                 # optional: any option of ControllerConfig (gains, damping,
@@ -47,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from ...control.config import ControllerConfig
+from ...core.continuous import ContinuousSolver
 from ...core.points import AXIS_NAMES, CompliancePoint
 from ...errors import InputError
 from ...kinematics import robots
@@ -57,7 +59,16 @@ __all__ = ["PointsFile", "load_points_file", "parse_points"]
 
 #: the controller's options a file may give at its top level (any other goes in its [controller] table)
 _TOP_CONTROLLER_KEYS = ("damping", "damping_ratio", "torque_limit")
-_TOP_KEYS = ("robot", "q_equilibrium", "null_compliance", *_TOP_CONTROLLER_KEYS, "controller", "points", "contact")
+_TOP_KEYS = (
+    "robot",
+    "q_equilibrium",
+    "null_compliance",
+    "singular_band",
+    *_TOP_CONTROLLER_KEYS,
+    "controller",
+    "points",
+    "contact",
+)
 #: the period the file's controller options are checked with (the node's 1 kHz loop; energy_tank needs one)
 _CHECK_PERIOD = 1e-3
 _POINT_KEYS = ("name", "frame", "offset", "axes", "compliance", "weight", "task_frame")
@@ -74,6 +85,9 @@ class PointsFile:
         q_equilibrium: ``q_c`` [rad], or None (the node takes the pose at start).
         null_compliance: the null-space compliance [rad/(N m)], or None (the default).
         contact: the ``[contact]`` table's :class:`ContactPoints`, or None.
+        singular_band: ``(s_lo, s_hi)`` of :class:`~multipoint_ctrl.core.continuous.ContinuousSolver`
+            (a direction where ``W J`` is nearly singular takes the self-motion's compliance, not the
+            near-infinite one of the exact solution), or None: the exact solver.
         controller: the controller options the file gives, ``{ControllerConfig field: value}``
             (checked when the file is read).
     """
@@ -85,6 +99,7 @@ class PointsFile:
     null_compliance: float | None = None
     controller: dict[str, Any] = field(default_factory=dict)
     contact: ContactPoints | None = None
+    singular_band: tuple[float, float] | None = None
 
     def controller_config(self, base: ControllerConfig | None = None) -> ControllerConfig:
         """The file's controller options over ``base`` (default ``ControllerConfig()``; a node passes its own).
@@ -114,9 +129,12 @@ class PointsFile:
             robot.check_within_limits(self.q_equilibrium, name)
             robot.notice_gravity_beyond_effort(self.q_equilibrium, name)
         points: list[Any] = [*self.points, *([] if self.contact is None else [self.contact])]
-        if self.null_compliance is None:
-            return MultiPointCompliance(robot, points)
-        return MultiPointCompliance(robot, points, null_compliance=self.null_compliance)
+        kw: dict[str, Any] = {}
+        if self.null_compliance is not None:
+            kw["null_compliance"] = self.null_compliance
+        if self.singular_band is not None:
+            kw["solver"] = ContinuousSolver(self.singular_band)
+        return MultiPointCompliance(robot, points, **kw)
 
 
 def _where(source: str, key: str) -> str:
@@ -220,7 +238,19 @@ def parse_points(data: Any, source: str = "points file", path: Path | None = Non
         controller, base=ControllerConfig(period=_CHECK_PERIOD), source=_where(source, "controller")
     )
     contact = None if "contact" not in data else _contact(data["contact"], _where(source, "contact"))
-    return PointsFile(path, robot, points, q_c, null, controller, contact)
+    band = None if "singular_band" not in data else _band(data["singular_band"], _where(source, "singular_band"))
+    return PointsFile(path, robot, points, q_c, null, controller, contact, band)
+
+
+def _band(value: Any, where: str) -> tuple[float, float]:
+    """``singular_band``: two numbers ``[s_lo, s_hi]``, ``0 <= s_lo < s_hi``."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise InputError(f"{where}: expected two numbers [s_lo, s_hi] with 0 <= s_lo < s_hi, got {value!r}")
+    lo, hi = (_number(x, where) for x in value)
+    try:
+        return ContinuousSolver((lo, hi)).band
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
 
 
 def _contact(entry: Any, where: str) -> ContactPoints:

@@ -122,7 +122,15 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
             f"{s['normal_compliance_m_per_N']:g} m/N normal, {s['tangent_compliance_m_per_N']:g} m/N tangent, "
             f"weight {s['contact_weight']:g}",
         ),
-        ("controller", f"1 kHz, gains at the measured q, energy tank {s['tank_J']:g} J, gravity compensated"),
+        (
+            "controller",
+            f"1 kHz, gains at the measured q, energy tank {s['tank_J']:g} J, gravity compensated; "
+            + (
+                "the exact solver (eq. 7-16)"
+                if s.get("singular_band") is None
+                else "the continuous solver over singular values {:g}-{:g} of W J".format(*s["singular_band"])
+            ),
+        ),
     ]
     headers = [
         "arm",
@@ -130,9 +138,11 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
         "located [1]",
         "error median [mm]",
         "error p90 [mm]",
-        "delay median [ms]",
-        "delay p90 [ms]",
-        "delay from 5 N, p90 [ms]",
+        "detected, delay max [ms]",
+        "located, delay median [ms]",
+        "located, delay p90 [ms]",
+        "located, delay max [ms]",
+        "located, delay from 5 N, p90 [ms]",
         "force within 15 % [1]",
         "force ratio median [1]",
         "realised / asked normal compliance, min - max [1]",
@@ -151,8 +161,10 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
                 f"{sm['located']} ({sm['located_share']:.0%})",
                 _m(sm["error_median_m"]),
                 _m(sm["error_p90_m"]),
+                f"{sm.get('detected', '-')}, {_m(sm.get('detect_delay_max_ms'), 1.0, '.0f')}",
                 _m(sm["delay_median_ms"], 1.0, ".0f"),
                 _m(sm["delay_p90_ms"], 1.0, ".0f"),
+                _m(sm.get("delay_max_ms"), 1.0, ".0f"),
                 _m(sm["delay_5N_p90_ms"], 1.0, ".0f"),
                 f"{sm['force_within_15pct']} of {sm['force_scored']}",
                 _m(sm["force_ratio_median"], 1.0, ".3f"),
@@ -171,8 +183,10 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
             "Per arm (medians over the trials kept; located: the last estimate's status)",
             headers,
             rows,
-            note="Targets: error median <= 20 mm, p90 <= 50 mm; delay <= 20 ms; force within 15 %. Delay: from the "
-            "first tick with 1 N (or 5 N) of true contact force to the first located estimate. Force ratio: Drake's "
+            note="Targets: error median <= 20 mm, p90 <= 50 mm; delay <= 20 ms; force within 15 %. Detected: the "
+            "trials whose sensor said a contact (any status but no_contact), and the slowest, from the first tick "
+            "with 1 N of true contact force. Located, delay: from that tick (or the first with 5 N) to the first "
+            "located estimate, over the trials located at the end. Force ratio: Drake's "
             "normal force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms; "
             "with the damping's share: over that plus the force the law's damping takes at the point while the arm "
             "still moves, -n . J_P C_j B_j v / c_n (v: the last 100 ms' mean joint velocity).",

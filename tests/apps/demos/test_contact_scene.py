@@ -44,7 +44,7 @@ def test_located_contacts_are_where_drake_says_and_the_point_stands(small_run):
         assert r["located_link"] == r["link"]
         assert r["error_m"] == pytest.approx(np.linalg.norm(np.subtract(r["p_located_W"], r["p_true_W"])), abs=2e-4)
         assert r["error_m"] < 0.05
-        assert r["point_state"] == "contact" and r["force_ratio"] is not None
+        assert r["point_state"] == "contact"  # (its force is scored where it stood over the whole tail)
     # where the link has fewer than 5 joints before it the estimate says so, and no point is placed
     for r in rows:
         if r["link"] in ("panda_link3", "panda_link4"):
@@ -73,16 +73,66 @@ def test_cli_demo_contact_writes_json_and_report(tmp_path, capsys):
 def test_a_contact_on_link_5_meets_its_compliance_once_the_damping_of_the_creep_is_counted():
     """The iiwa's trial 15 of the full scene (seed 1): link 5 pressed, the point located 12 mm off.
 
-    Drake's normal force is a third above what the compliance asks at the located point: the arm has
-    not come to rest (a link-5 contact loads slow modes of the law, the end-point's soft rotation
-    against the scene's damping: time constants of seconds), and the damping carries that third.
-    Counted (``damping_share``), the force is what the law asks: measured 0.996 of it.
+    Drake's normal force is above what the compliance asks at the located point (measured 1.16
+    times): the arm has not come to rest (0.24 rad/s at the end; a link-5 contact loads slow modes of
+    the law, the end-point's soft rotation against the scene's damping), and the damping carries the
+    difference. Counted (``damping_share``), the force is what the law asks: measured 0.994 of it.
     """
     row = run_one(ContactSceneConfig(arms=("iiwa14",), baseline=False), "iiwa14", 15)
     assert row["link"] == "iiwa_link_5" and row["status"] == "located"
-    assert row["force_ratio"] > 1.15  # a miss of the 15 % figure, measured 1.33
-    # the static balance at the located point, 12 mm from Drake's: within 5 % (measured 0.4 %)
+    # the static balance at the located point, 12 mm from Drake's: within 5 % (measured 0.6 %) ...
     assert row["force_ratio_with_damping"] == pytest.approx(1.0, abs=0.05)
+    # ... where the spring's share alone misses by far more (measured 16.4 % against 0.6 %)
+    assert row["force_ratio"] - 1.0 > 5 * abs(row["force_ratio_with_damping"] - 1.0)
+
+
+def test_a_nearly_singular_set_of_rows_leaves_no_direction_for_the_arm_to_creep_in():
+    """The iiwa's trial 37 of the full scene (seed 1): link 5 pressed near the wrist, located 7 mm off.
+
+    The contact's 3 rows and the end-point's 6 leave ``W J`` (9 x 7) nearly singular there. The exact
+    solution of eq. (11) puts a near-infinite compliance in that direction (a joint stiffness of
+    0.21 N m/rad), which creeps for seconds to minutes under the joints' damping: the loop pressed
+    1.73 times what the compliance asked, 0.5 s into the hold. The continuous solver
+    (``SINGULAR_BAND``) gives that direction the self-motion's compliance and meets the point's
+    normal compliance by the others: the force as asked (measured 1.026).
+    """
+    from multipoint_ctrl.apps.demos import contact_scene as cs
+
+    exact = run_one(ContactSceneConfig(arms=("iiwa14",), baseline=False, singular_band=None), "iiwa14", 37)
+    row = run_one(ContactSceneConfig(arms=("iiwa14",), baseline=False), "iiwa14", 37)
+    for r in (exact, row):
+        assert r["link"] == "iiwa_link_5" and r["status"] == "located" and r["point_state"] == "contact"
+    assert exact["force_ratio"] > 1.4  # measured 1.73
+    assert row["force_ratio"] == pytest.approx(1.0, abs=0.05)  # measured 1.026
+    # the gains where the banded run ended, with the point standing where it stood
+    arm = cs.contact_arm("iiwa14")
+    robot = arm.load()
+    pt = row["point_L"]
+    point = (pt["frame"], np.array(pt["p_LP"]), np.array(pt["normal_L"]))
+    q = np.array(row["q_end"])
+    K_exact = cs._standing(arm, robot, q, point, cs.CONTACT_WEIGHT, None)[0]
+    K_band = cs._standing(arm, robot, q, point, cs.CONTACT_WEIGHT, cs.SINGULAR_BAND)[0]
+    assert np.linalg.eigvalsh(K_exact)[0] < 0.4  # measured 0.21 N m/rad
+    assert np.linalg.eigvalsh(K_band)[0] > 1.0  # measured 1.19 (the end-point's soft rotation asks 2)
+    # both give the point the asked normal compliance
+    for band in (None, cs.SINGULAR_BAND):
+        assert cs.realised_normal_compliance(arm, robot, q, point, band=band) == pytest.approx(1.0, abs=0.01)
+
+
+def test_where_the_warm_start_finds_its_neighbourhood_ambiguous_the_pooled_searches_place_the_contact():
+    """The iiwa's trial 19 of the full scene (seed 1): link 5, located at the impact, then held.
+
+    Held, one residual leaves points 5 cm apart within the warm-started search's neighbourhood
+    fitting as well. While that answer stood, the contact stayed "ambiguous" for 288 of the trial's
+    600 ticks and at the end, its compliance point released. The sensor now runs the full search,
+    judged with the pool of searches, where the warm start is "ambiguous": 35 such ticks, located
+    at the end, the force as asked (measured 0.999).
+    """
+    row = run_one(ContactSceneConfig(arms=("iiwa14",), baseline=False), "iiwa14", 19)
+    assert row["link"] == "iiwa_link_5" and row["status"] == "located" and row["point_state"] == "contact"
+    assert row["statuses"].get("ambiguous", 0) <= 100  # measured 35
+    assert row["error_m"] < 0.02  # measured 8 mm
+    assert row["force_ratio"] == pytest.approx(1.0, abs=0.05)
 
 
 def test_a_contact_on_link_5_gets_the_asked_normal_compliance_beside_the_end_points_rows():
@@ -123,3 +173,16 @@ def test_an_ambiguous_contact_is_placed_by_the_pooled_searches_in_the_closed_loo
     assert row["delay_ms"] <= 20.0  # measured 15
     assert row["statuses"].get("ambiguous", 0) <= 30  # measured 20
     assert row["error_m"] < 0.02  # measured 8 mm
+
+
+def test_a_trial_run_twice_in_one_process_gives_the_same_row():
+    """The sensors of one arm share a localizer (built once per arm): what one trial leaves in it
+    must not change the next. The iiwa's trial 66 run again after itself ended otherwise ("located"
+    then "ambiguous") while the warm-started search kept its neighbourhood's centre in the shared
+    localizer, not in the sensor's estimate.
+    """
+    config = ContactSceneConfig(arms=("iiwa14",), baseline=False, singular_band=None)
+    first = run_one(config, "iiwa14", 66)
+    again = run_one(config, "iiwa14", 66)
+    for key in ("status", "statuses", "point_state", "force_ratio", "error_m", "delay_ms"):
+        assert again.get(key) == first.get(key), key

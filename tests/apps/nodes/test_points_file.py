@@ -9,6 +9,7 @@ import pytest
 
 from multipoint_ctrl.apps.nodes.points_file import load_points_file, parse_points
 from multipoint_ctrl.errors import InputError, JointLimitError
+from multipoint_ctrl.kinematics import robots
 from multipoint_ctrl.kinematics.robots import PANDA_Q_READY
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "panda_points.toml"
@@ -182,6 +183,47 @@ def test_a_contact_table_adds_contact_points_to_the_arm():
         parse_points({**data, "contact": {"stiffness": 100.0}})
     with pytest.raises(InputError, match="contact: release_force: expected a force below contact_force"):
         parse_points({**data, "contact": {"release_force": 9.0}})
+
+
+def test_a_singular_band_solves_with_the_continuous_solver():
+    """``singular_band`` makes the arm's solver the continuous one: its gains are that solver's."""
+    from multipoint_ctrl.core.continuous import ContinuousSolver
+    from multipoint_ctrl.kinematics.multipoint import MultiPointCompliance
+
+    data = {
+        "points": [{"name": "hand", "frame": "panda_hand", "axes": "spatial", "compliance": [0.002] * 3 + [0.5] * 3}],
+        "null_compliance": 0.01,
+    }
+    exact = parse_points(data)
+    assert exact.singular_band is None and exact.compliance().solver is None
+    pf = parse_points({**data, "singular_band": [0.05, 0.15]})
+    assert pf.singular_band == (0.05, 0.15)
+    mp = pf.compliance()
+    assert isinstance(mp.solver, ContinuousSolver) and mp.solver.band == (0.05, 0.15)
+    # near the Panda's straight-arm singularity the two solvers differ; the file's is the continuous one's
+    robot = robots.load("panda")
+    q = np.array(PANDA_Q_READY)
+    q[3] = -0.08
+    want = MultiPointCompliance(robot, list(pf.points), null_compliance=0.01, solver=ContinuousSolver((0.05, 0.15)))
+    K_file, K_want, K_exact = mp.stiffness(q)[0], want.stiffness(q)[0], exact.compliance().stiffness(q)[0]
+    assert K_file is not None and K_want is not None and K_exact is not None
+    np.testing.assert_allclose(K_file, K_want, rtol=1e-12, atol=1e-9)
+    assert np.linalg.norm(K_file - K_exact) > 1e-3 * np.linalg.norm(K_exact)
+
+
+@pytest.mark.parametrize(
+    ("band", "match"),
+    [
+        (0.1, r"singular_band: expected two numbers \[s_lo, s_hi\]"),
+        ([0.1], r"singular_band: expected two numbers"),
+        ([0.2, 0.1], r"singular_band: band: expected two finite numbers \(s_lo, s_hi\) with 0 <= s_lo < s_hi"),
+        ([0.05, "x"], r"singular_band: expected a finite number, got 'x'"),
+    ],
+)
+def test_a_bad_singular_band_is_named(band, match):
+    data = {"points": [{"name": "h", "frame": "panda_hand", "compliance": [0.1] * 6}], "singular_band": band}
+    with pytest.raises(InputError, match=match):
+        parse_points(data)
 
 
 def test_the_contact_example_builds_a_controller_with_a_contact_sensor():
