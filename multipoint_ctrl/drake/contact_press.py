@@ -35,6 +35,9 @@ from .plant import add_arm_plant
 __all__ = ["press_into_plate", "arm_and_plate"]
 
 
+#: [ticks] a contact that ends within this many ticks of its first and is followed by as many without
+#: 1 N of true force is a graze, not the press: the delays' clocks start again at the next contact
+SEPARATE = 20
 #: the estimates that say no contact is there
 _QUIET = (ContactStatus.NO_CONTACT, ContactStatus.FAULT)
 
@@ -98,6 +101,7 @@ def press_into_plate(
     tail: int = 100,
     gap: float = 0.005,
     press_force: float = 5.0,
+    link: str | None = None,
 ) -> dict[str, Any]:
     """One closed-loop run of the controller pressing a link into a plate; what it measured.
 
@@ -116,20 +120,25 @@ def press_into_plate(
         hold: [s] then held.
         gap: [m] the plate's face beyond ``p_W``.
         press_force: [N] the true force whose first tick is ``press_force_tick``.
+        link: the body pressed: where given, ``first_force_tick`` and ``press_force_tick`` count
+            the true force on it alone (a graze of another link before the press does not start
+            the delays' clocks); None: on the whole arm. Either way a graze (:data:`SEPARATE`)
+            does not: the clocks start at the first contact that is not one.
         tail: the last ticks over which the normal forces are averaged.
 
     Returns:
         ``overlap`` (the plate touched the arm at the start: nothing else), ``bodies`` touching at
         the end, ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total force on the arm
-        and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (1 N of
-        true force), ``press_force_tick`` (``press_force``), ``tail_speed_max`` [rad/s], ``q_end``
-        [rad] and ``v_tail_mean`` [rad/s] (the joint velocity averaged over the tail), ``tank_J``;
-        with a contact sensor also ``status``, ``located_link``, ``detected_at`` (the first tick from
-        ``first_force_tick`` on whose estimate says a contact: not "no_contact", not "fault"),
-        ``located_at`` and ``appeared_at`` (ticks), ``statuses``, ``point_state``, ``alpha``,
-        ``point`` (where the compliance point stood at the end: ``(frame, p_LP, normal_L)``, or
-        None), ``p_located_W``, and where the point
-        stood over the whole tail ``normal_force_N`` and ``asked_normal_force_N`` (averages).
+        and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (the
+        first tick with 1 N of true force, grazes left out), ``press_force_tick`` (``press_force``),
+        ``tail_speed_max`` [rad/s], ``q_end`` [rad] and ``v_tail_mean`` [rad/s] (the joint velocity
+        averaged over the tail), ``tank_J``; with a contact sensor also ``status``,
+        ``located_link``, ``detected_at`` (the first tick from ``first_force_tick`` on whose
+        estimate says a contact: not "no_contact", not "fault"), ``located_at`` and
+        ``appeared_at`` (ticks), ``statuses``, ``point_state``, ``alpha``, ``point`` (where the
+        compliance point stood at the end: ``(frame, p_LP, normal_L)``, or None),
+        ``p_located_W``, and where the point stood over the whole tail ``normal_force_N`` and
+        ``asked_normal_force_N`` (averages).
     """
     robot = mp.base_robot
     T = config.period
@@ -167,6 +176,7 @@ def press_into_plate(
     sim.Initialize()
     sensor = ctrl.contact_sensors[0] if ctrl.contact_sensors else None
     first = pressing = detected_at = located_at = appeared_at = None
+    free = touched = 0  # ticks since the true force was last 1 N or more; the last tick it was
     ticks = int(round((ramp + hold) / T))
     q_d = q0 + dq
     speeds: list[float] = []
@@ -176,11 +186,20 @@ def press_into_plate(
         sim.AdvanceTo(k * T)
         now = results_port.Eval(pctx)
         force = sum(
-            np.linalg.norm(now.point_pair_contact_info(c).contact_force()) for c in range(now.num_point_pair_contacts())
+            np.linalg.norm(now.point_pair_contact_info(c).contact_force())
+            for c in range(now.num_point_pair_contacts())
+            if link is None or _arm_body(plant, instance, now.point_pair_contact_info(c)).name() == link
         )
-        if first is None and force >= 1.0:
-            first = k
-        if pressing is None and force >= press_force:
+        if force >= 1.0:
+            if first is None:  # the delays' clocks start
+                first = k
+            touched, free = k, 0
+        else:
+            free += 1
+            if first is not None and free >= SEPARATE and touched - first < SEPARATE:
+                # a graze that left the link: not the contact whose delays are measured
+                first = pressing = detected_at = located_at = appeared_at = None
+        if first is not None and pressing is None and force >= press_force:
             pressing = k
         if sensor is not None and first is not None:
             if detected_at is None and sensor.estimate.status not in _QUIET:
@@ -205,8 +224,7 @@ def press_into_plate(
     for c in range(results.num_point_pair_contacts()):
         info = results.point_pair_contact_info(c)
         arm_is_b = plant.get_body(info.bodyB_index()).model_instance() == instance
-        body = info.bodyB_index() if arm_is_b else info.bodyA_index()
-        bodies.add(plant.get_body(body).name())
+        bodies.add(_arm_body(plant, instance, info).name())
         forces.append(info.contact_force() if arm_is_b else -info.contact_force())
         points.append(info.contact_point())
     robot.update(q_d)
@@ -255,6 +273,12 @@ def press_into_plate(
             out["normal_force_N"] = float(np.mean([x[0] for x in pairs]))
             out["asked_normal_force_N"] = float(np.mean([x[1] for x in pairs]))
     return out
+
+
+def _arm_body(plant: Any, instance: Any, info: Any) -> Any:
+    """The arm's body of a point pair contact (the other is the plate)."""
+    b = plant.get_body(info.bodyB_index())
+    return b if b.model_instance() == instance else plant.get_body(info.bodyA_index())
 
 
 def _normal_forces(

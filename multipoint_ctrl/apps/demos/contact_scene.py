@@ -29,7 +29,7 @@ sensors (an assumption, see docs/contact.md).
 Scored against Drake's ``ContactResults`` at the end (trials where the plate touches the chosen
 link alone): the status of the last estimate per link, the localization error of what was located
 (the force-weighted mean of Drake's contact points), the detection delay (``detect_delay_ms``:
-first tick with 1 N of true force to the first estimate that says a contact, located or not: the
+first tick with 1 N of true force on the link pressed to the first estimate that says a contact, located or not: the
 collision detection of the observers' literature), the localization delay (``delay_ms``: to the
 first located estimate; also from the first tick with 5 N, ContactPoints' default
 ``contact_force``, counted 0 where it was located before), the normal contact force against what the compliance
@@ -278,6 +278,7 @@ def _press(
     n_W: np.ndarray,
     config: ContactSceneConfig,
     seed: int,
+    link: str,
 ) -> dict[str, Any]:
     from ...drake.contact_press import press_into_plate
 
@@ -296,6 +297,7 @@ def _press(
         hold=arm.hold,
         tail=TAIL,
         gap=GAP,
+        link=link,
     )
 
 
@@ -425,7 +427,7 @@ def run_trial(
         "set_point_end_move_m": round(float(np.linalg.norm(J_E @ dq)), 4),
         "set_point_end_fixed": end_fixed,
     }
-    multi = _press(arm, robot, "multi-point", q0, dq, p_W, n_W, config, seed)
+    multi = _press(arm, robot, "multi-point", q0, dq, p_W, n_W, config, seed, link)
     if multi["overlap"]:
         row["why"] = "the plate overlaps the arm at the start"
         return row
@@ -481,7 +483,7 @@ def run_trial(
             total = asked + damped
             row["force_ratio_with_damping"] = round(measured / total, 4) if total > 0 else None
     if config.baseline:
-        base = _press(arm, robot, "end-point only", q0, dq, p_W, n_W, config, seed)
+        base = _press(arm, robot, "end-point only", q0, dq, p_W, n_W, config, seed, link)
         row["baseline_end_displacement_m"] = round(base["end_displacement_m"], 5)
         row["baseline_bodies"] = base.get("bodies")
     return row

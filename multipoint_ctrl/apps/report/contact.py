@@ -185,8 +185,9 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
             rows,
             note="Targets: error median <= 20 mm, p90 <= 50 mm; delay <= 20 ms; force within 15 %. Detected: the "
             "trials whose sensor said a contact (any status but no_contact), and the slowest, from the first tick "
-            "with 1 N of true contact force. Located, delay: from that tick (or the first with 5 N) to the first "
-            "located estimate, over the trials located at the end. Force ratio: Drake's "
+            "with 1 N of true contact force on the link pressed (a graze before the press left out). Located, "
+            "delay: from that tick (or the first with 5 N) to the first located estimate, over the trials located "
+            "at the end. Force ratio: Drake's "
             "normal force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms; "
             "with the damping's share: over that plus the force the law's damping takes at the point while the arm "
             "still moves, -n . J_P C_j B_j v / c_n (v: the last 100 ms' mean joint velocity).",

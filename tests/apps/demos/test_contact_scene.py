@@ -186,3 +186,20 @@ def test_a_trial_run_twice_in_one_process_gives_the_same_row():
     again = run_one(config, "iiwa14", 66)
     for key in ("status", "statuses", "point_state", "force_ratio", "error_m", "delay_ms"):
         assert again.get(key) == first.get(key), key
+
+
+def test_a_graze_before_the_press_does_not_start_the_delays_clock():
+    """The Panda's trial 33 of the full scene (seed 1): link 5 grazes the plate in the first ticks
+    (over 5 N, which the sensor saw: "unobservable", the best fit on link 4), leaves it for 49 ms,
+    then presses it and is located at the press's first tick. Clocked from the graze the delay read
+    56 ms; a contact that ends within 20 ticks of its first and is followed by 20 without 1 N of
+    force is a graze, and the clock starts at the press: 0 ms. A contact that lasts, leaves and
+    comes back keeps its first clock (the Panda's trial 18: link 6 from tick 67, located at 99, off
+    the plate from 110 to 136): 32 ms.
+    """
+    row = run_one(ContactSceneConfig(arms=("panda",), baseline=False), "panda", 33)
+    assert row["link"] == "panda_link5" and row["status"] == "located"
+    assert row["delay_ms"] <= 2.0 and row["detect_delay_ms"] <= 2.0  # measured 0 and 0
+    row = run_one(ContactSceneConfig(arms=("panda",), baseline=False), "panda", 18)
+    assert row["link"] == "panda_link6" and row["status"] == "located"
+    assert row["delay_ms"] > 20.0  # the first contact's clock: measured 32 ms (from the re-contact, 6)
