@@ -14,7 +14,9 @@ time less what other processes took); the inputs are made before each timed call
 
 A contact the localizer cannot locate follows: a 30 N push held on the Panda's link 3 (fewer than
 5 joints before it), the sensor's tick (``ContactSensor.tick``) timed for ``search_interval`` 1, 2
-and 5: what a full search on every tick would cost a 1 kHz loop.
+and 5: what a full search on every tick would cost a 1 kHz loop. Then the sensor's tick on a held,
+located contact (links 7 and 5, 0.3 N m of noise on the measured torque), where the ticks whose
+warm-started search is "ambiguous" run the pooled full search.
 
 The impact's ticks follow: the iiwa's impact recorded in ``tests/kinematics/iiwa14_impact.npz``
 (the contact scene's trial 21, up to 800 N), its 10 ticks replayed through the localizer of the scene
@@ -345,6 +347,66 @@ def unlocated(ticks: int) -> dict:
     return {"ticks": ticks, "link": "panda_link3", "force_N": 30.0, "by_search_interval": out}
 
 
+def held(ticks: int) -> dict:
+    """The sensor's cost on a held contact at rest: 30 N on the Panda's link 7, 15 N on link 5 (a quarter across).
+
+    ``ContactSensor.tick`` (observer + localizer + the sensor's choice of search) on the measured
+    torque ``g(q) - J_P^T f`` plus white noise of 0.3 N m per tick, once located: where the
+    warm-started search finds its neighbourhood "ambiguous" the sensor runs the full search, pooled
+    (every ``search_interval`` ticks), so that such ticks cost a full search, or a budget's share of one.
+    """
+    from multipoint_ctrl import CompliancePoint, MultiPointCompliance
+    from multipoint_ctrl.kinematics.contact_points import ContactPoints
+    from multipoint_ctrl.kinematics.contact_sensing import contact_sensors
+    from multipoint_ctrl.kinematics.robot_model import RobotModel
+
+    collision_urdf, _ = ARMS["panda"]
+    robot = RobotModel.from_urdf(
+        collision_urdf, [robots.example_robot_data_root()], name="panda", joints=robots.ARMS["panda"].joints
+    )
+    end = CompliancePoint("end", frame="panda_hand_tcp", axes="spatial", compliance=[0.002] * 3 + [0.5] * 3)
+    q = np.array(robots.ARMS["panda"].q_home)
+    v = np.zeros(robot.nv)
+    out = {}
+    for link, force in (("panda_link7", 30.0), ("panda_link5", 15.0)):
+        rng = np.random.default_rng(5)
+        for budget in (None, 2000):
+            spec = ContactPoints(torque_noise=0.1, collision_urdf=str(collision_urdf), search_budget=budget)
+            mp = MultiPointCompliance(robot, [end, spec], null_compliance=0.01)
+            (sensor,) = contact_sensors(mp, PERIOD)
+            loc = sensor.localizer
+            robot.update(q)
+            fid = robot.frame_id(link)
+            X = robot.data.oMi[robot.model.frames[fid].parentJoint]
+            members = np.flatnonzero(loc.link_of == loc.links.index(link))
+            for k in rng.permutation(members)[:300]:  # a point whose noise-free torque the full search locates
+                p_W, n_W = loc.world_points(q)[k], X.rotation @ loc.normals_J[k]
+                t = np.cross(n_W, rng.normal(size=3))
+                f_W = -force * n_W + 0.25 * force * t / np.linalg.norm(t)
+                tau_ext = robot.point_jacobian(fid, p_W)[:3].T @ f_W
+                if loc.locate(q, tau_ext).located:
+                    break
+            else:
+                raise RuntimeError(f"{link}: no located contact found")
+            u = robot.gravity(q) - tau_ext
+            noise = rng.normal(0.0, 0.3, (ticks + 200, robot.nv))
+            for i in range(200):  # the residual up to the force, the contact located and held
+                sensor.tick(q, v, u + noise[i])
+            full0, statuses0 = loc.searches["full"], dict(sensor.statuses)
+            wall = []
+            for i in range(200, ticks + 200):
+                w0 = time.perf_counter_ns()
+                sensor.tick(q, v, u + noise[i])
+                wall.append(time.perf_counter_ns() - w0)
+            statuses = {k: n - statuses0.get(k, 0) for k, n in sensor.statuses.items() if n - statuses0.get(k, 0)}
+            out[f"{link}, {force:g} N" + ("" if budget is None else f", search_budget {budget}")] = {
+                "tick_wall": stats(wall),
+                "full_searches": loc.searches["full"] - full0,
+                "statuses": statuses,
+            }
+    return {"ticks": ticks, "sensor_noise_Nm": 0.3, "by_contact": out}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2,000 ticks per arm")
@@ -371,6 +433,7 @@ def main() -> None:
         "arms": {name: run_arm(name, ticks) for name in ARMS},
         "impact": impact(20 if args.quick else 100),
         "unlocated": unlocated(500 if args.quick else 3000),
+        "held": held(500 if args.quick else 3000),
         "load_average_after": list(os.getloadavg()),
     }
     if not args.no_accuracy:
@@ -412,6 +475,13 @@ def main() -> None:
             f"unlocated contact (panda_link3), search_interval {interval}: tick p50/p99/max/mean "
             f"{w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['max_us']:.0f}/{w['mean_us']:.0f} us, "
             f"{r['full_searches']} full searches in {result['unlocated']['ticks']} ticks"
+        )
+    for contact, r in result["held"]["by_contact"].items():
+        w = r["tick_wall"]
+        print(
+            f"held contact ({contact}): tick p50/p99/max/mean {w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['max_us']:.0f}/"
+            f"{w['mean_us']:.0f} us, {r['full_searches']} full searches in {result['held']['ticks']} ticks; "
+            f"statuses {r['statuses']}"
         )
     for name, levels in result.get("accuracy", {}).get("arms", {}).items():
         for sigma, a in levels.items():
