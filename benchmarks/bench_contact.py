@@ -469,19 +469,15 @@ def main() -> None:
         f"iiwa impact (refined full search): localizer p50/p99 {im['p50_us'] / 1e3:.2f}/{im['p99_us'] / 1e3:.2f} ms "
         f"over {result['impact']['ticks']} ticks; statuses {result['impact']['statuses']}"
     )
-    for interval, r in result["unlocated"]["by_search_interval"].items():
+    sensor_runs = [
+        (f"unlocated contact (panda_link3), search_interval {k}", r, result["unlocated"]["ticks"])
+        for k, r in result["unlocated"]["by_search_interval"].items()
+    ] + [(f"held contact ({k})", r, result["held"]["ticks"]) for k, r in result["held"]["by_contact"].items()]
+    for label, r, n in sensor_runs:
         w = r["tick_wall"]
         print(
-            f"unlocated contact (panda_link3), search_interval {interval}: tick p50/p99/max/mean "
-            f"{w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['max_us']:.0f}/{w['mean_us']:.0f} us, "
-            f"{r['full_searches']} full searches in {result['unlocated']['ticks']} ticks"
-        )
-    for contact, r in result["held"]["by_contact"].items():
-        w = r["tick_wall"]
-        print(
-            f"held contact ({contact}): tick p50/p99/max/mean {w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['max_us']:.0f}/"
-            f"{w['mean_us']:.0f} us, {r['full_searches']} full searches in {result['held']['ticks']} ticks; "
-            f"statuses {r['statuses']}"
+            f"{label}: tick p50/p99/max/mean {w['p50_us']:.0f}/{w['p99_us']:.0f}/{w['max_us']:.0f}/{w['mean_us']:.0f}"
+            f" us, {r['full_searches']} full searches in {n} ticks; statuses {r['statuses']}"
         )
     for name, levels in result.get("accuracy", {}).get("arms", {}).items():
         for sigma, a in levels.items():
