@@ -128,7 +128,8 @@ def press_into_plate(
 
     Returns:
         ``overlap`` (the plate touched the arm at the start: nothing else), ``bodies`` touching at
-        the end, ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total force on the arm
+        the end, ``contact_pairs`` (Drake's point pairs then: more than one is a force and a moment,
+        not one point force), ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total force on the arm
         and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (the
         first tick with 1 N of true force, grazes left out), ``press_force_tick`` (``press_force``),
         ``tail_speed_max`` [rad/s], ``q_end`` [rad] and ``v_tail_mean`` [rad/s] (the joint velocity
@@ -234,6 +235,7 @@ def press_into_plate(
     out: dict[str, Any] = {
         "overlap": False,
         "bodies": sorted(bodies),
+        "contact_pairs": results.num_point_pair_contacts(),
         "end_displacement_m": float(np.linalg.norm(e - e_d)),
         "first_force_tick": first,
         "press_force_tick": pressing,

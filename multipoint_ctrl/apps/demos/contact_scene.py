@@ -438,6 +438,7 @@ def run_trial(
     row.update(
         kept=True,
         force_N=round(float(np.linalg.norm(f_arm)), 2),
+        contact_pairs=multi["contact_pairs"],
         status=multi["status"],
         located_link=multi["located_link"],
         point_state=multi["point_state"],
@@ -524,6 +525,9 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "left_out": {r["why"]: sum(x.get("why") == r["why"] for x in rows) for r in rows if not r["kept"]},
         "located": len(located),
         "located_share": round(len(located) / max(len(kept), 1), 3),
+        # trials whose plate touched the link at more than one point at the end (a force and a moment)
+        "several_points": sum(r.get("contact_pairs", 1) > 1 for r in kept),
+        "several_points_located": sum(r.get("contact_pairs", 1) > 1 for r in located),
         "error_median_m": _pct(errors, 50),
         "error_p90_m": _pct(errors, 90),
         "detected": len(detect),

@@ -64,7 +64,13 @@ def test_cli_demo_contact_writes_json_and_report(tmp_path, capsys):
     assert "panda: located" in capsys.readouterr().out
     data = json.loads((out / "contact.json").read_text())
     summary = data["arms"]["panda"]["summary"]
-    assert summary["trials"] == 2 and set(summary) >= {"error_median_m", "delay_p90_ms", "force_within_15pct"}
+    assert summary["trials"] == 2 and set(summary) >= {
+        "error_median_m",
+        "delay_p90_ms",
+        "detect_delay_max_ms",
+        "force_within_15pct",
+        "several_points",
+    }
     html = (out / "report.html").read_text()
     assert "compliance at a measured contact" in html and "unobservable" in html
     assert (out / "contact_errors.png").is_file() and (out / "contact_forces.png").is_file()
