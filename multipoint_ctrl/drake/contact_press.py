@@ -129,9 +129,10 @@ def press_into_plate(
     Returns:
         ``overlap`` (the plate touched the arm at the start: nothing else), ``bodies`` touching at
         the end, ``contact_pairs`` (Drake's point pairs then: more than one is a force and a moment,
-        not one point force), ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total force on the arm
-        and the force-weighted contact point), ``end_displacement_m``, ``first_force_tick`` (the
-        first tick with 1 N of true force, grazes left out), ``press_force_tick`` (``press_force``),
+        not one point force), ``force_W`` and ``p_contact_W`` (Drake's ContactResults: the total
+        force on the arm and the force-weighted contact point), ``end_displacement_m``,
+        ``first_force_tick`` (the first tick with 1 N of true force, grazes left out),
+        ``press_force_tick`` (``press_force``),
         ``tail_speed_max`` [rad/s], ``q_end`` [rad] and ``v_tail_mean`` [rad/s] (the joint velocity
         averaged over the tail), ``tank_J``; with a contact sensor also ``status``,
         ``located_link``, ``detected_at`` (the first tick from ``first_force_tick`` on whose

@@ -190,8 +190,10 @@ def test_a_trial_run_twice_in_one_process_gives_the_same_row():
     config = ContactSceneConfig(arms=("iiwa14",), baseline=False, singular_band=None)
     first = run_one(config, "iiwa14", 66)
     again = run_one(config, "iiwa14", 66)
-    for key in ("status", "statuses", "point_state", "force_ratio", "error_m", "delay_ms"):
-        assert again.get(key) == first.get(key), key
+    for key in ("status", "statuses", "point_state"):
+        assert again[key] == first[key], key
+    for key in ("force_ratio", "error_m", "delay_ms"):  # the same computation: equal but for rounding
+        assert again.get(key) == pytest.approx(first.get(key), abs=1e-9), key
 
 
 def test_a_graze_before_the_press_does_not_start_the_delays_clock():
