@@ -301,6 +301,7 @@ def contact() -> Table:
         row(
             "localization delay (located) from 1 N, median / p90 / max [ms]",
             lambda s: f"{s['delay_median_ms']:.0f} / {s['delay_p90_ms']:.0f} / {s['delay_max_ms']:.0f}",
+            "≤ 20",
         ),
         row(
             "localization delay from 5 N, median / p90 [ms]",
