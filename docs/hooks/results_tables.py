@@ -291,6 +291,13 @@ def contact() -> Table:
         row("localization error, median [mm]", lambda s: f"{1000 * s['error_median_m']:.1f}", "≤ 20"),
         row("localization error, p90 [mm]", lambda s: f"{1000 * s['error_p90_m']:.1f}", "≤ 50"),
         row(
+            "the compliance point standing at the end: trials, error median / p90 / max [mm]",
+            lambda s: (
+                f"{s['point_stood']}: {mm(s['point_error_median_m'])} / {mm(s['point_error_p90_m'])} / "
+                f"{mm(s['point_error_max_m'])}"
+            ),
+        ),
+        row(
             "detection delay (a contact said) from 1 N, trials / median / p90 / max [ms]",
             lambda s: (
                 f"{s['detected']} / {s['detect_delay_median_ms']:.0f} / {s['detect_delay_p90_ms']:.0f} / "
@@ -310,6 +317,11 @@ def contact() -> Table:
         row(
             "normal force within 15 % of the compliance's (trials where the point stood)",
             lambda s: f"{s['force_within_15pct']} of {s['force_scored']} (median ratio {s['force_ratio_median']:.3f})",
+            "within 15 %",
+        ),
+        row(
+            "the same, over the contacts at one point that do not slide",
+            lambda s: f"{s['force_single_within_15pct']} of {s['force_single_scored']}",
             "within 15 %",
         ),
         row(

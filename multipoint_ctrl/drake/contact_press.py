@@ -38,6 +38,9 @@ __all__ = ["press_into_plate", "arm_and_plate"]
 #: [ticks] a contact that ends within this many ticks of its first and is followed by as many without
 #: 1 N of true force is a graze, not the press: the delays' clocks start again at the next contact
 SEPARATE = 20
+#: [m] a standing point's move in one tick from which it counts as a jump (``point_jumps``): a move to
+#: another sample (1 cm apart), not ContactPoints' drift of ``1 / follow_ticks`` of the way
+JUMP = 0.002
 #: the estimates that say no contact is there
 _QUIET = (ContactStatus.NO_CONTACT, ContactStatus.FAULT)
 
@@ -139,6 +142,12 @@ def press_into_plate(
         estimate says a contact: not "no_contact", not "fault"), ``located_at`` and
         ``appeared_at`` (ticks), ``statuses``, ``point_state``, ``alpha``, ``point`` (where the
         compliance point stood at the end: ``(frame, p_LP, normal_L)``, or None),
+        ``point_releases`` (how often the point was released while the link was pressed with
+        ``press_force`` or more), ``point_jumps`` (how often the standing point moved by
+        :data:`JUMP` or more in one tick, or to another link), ``tail_slip_max`` [m/s] (Drake's
+        slip speed at the contact, force-weighted, the most over the tail), ``friction_use``
+        (``|f_t| / f_n`` at the end against Drake's normal: at the friction coefficient the
+        contact slides),
         ``p_located_W``, and where the point stood over the whole tail ``normal_force_N`` and
         ``asked_normal_force_N`` (averages).
     """
@@ -179,9 +188,12 @@ def press_into_plate(
     sensor = ctrl.contact_sensors[0] if ctrl.contact_sensors else None
     first = pressing = detected_at = located_at = appeared_at = None
     free = touched = 0  # ticks since the true force was last 1 N or more; the last tick it was
+    releases, was = 0, "free"  # how often the compliance point was released while the link was pressed
+    jumps, where = 0, None  # how often the standing point jumped (JUMP or more in a tick, or to another link)
     ticks = int(round((ramp + hold) / T))
     q_d = q0 + dq
     speeds: list[float] = []
+    slips: list[float] = []
     velocities: list[np.ndarray] = []
     tails: list[tuple[float, float] | None] = []
     for k in range(1, ticks + 1):
@@ -210,9 +222,19 @@ def press_into_plate(
                 located_at = k
             if appeared_at is None and sensor.source.alpha > 0.0:
                 appeared_at = k
+            state = sensor.source.state
+            if was == "contact" and state == "releasing" and force >= press_force:
+                releases += 1
+            was = state
+            if state == "contact" and sensor.source.p_LP is not None:
+                now_at = (sensor.source.frame, sensor.source.p_LP)
+                if where is not None and (now_at[0] != where[0] or np.linalg.norm(now_at[1] - where[1]) >= JUMP):
+                    jumps += 1
+                where = (now_at[0], now_at[1].copy())
         if k > ticks - tail:
             velocities.append(plant.GetVelocities(pctx).copy())
             speeds.append(float(np.linalg.norm(velocities[-1])))
+            slips.append(_slip_speed(now))
             if sensor is not None:
                 tails.append(
                     _normal_forces(
@@ -241,6 +263,7 @@ def press_into_plate(
         "first_force_tick": first,
         "press_force_tick": pressing,
         "tail_speed_max": max(speeds),
+        "tail_slip_max": max(slips),
         "q_end": q.copy(),
         "v_tail_mean": np.mean(velocities, axis=0),
         "tank_J": float(ctrl.memory(ctrl.GetMyContextFromRoot(root)).tank_level),
@@ -249,6 +272,7 @@ def press_into_plate(
         f_arm = np.sum(forces, axis=0)
         w = np.linalg.norm(forces, axis=1)
         out["force_W"] = f_arm
+        out["friction_use"] = _friction_use(plant, instance, results)
         out["p_contact_W"] = np.average(points, axis=0, weights=w) if w.sum() > 0 else points[0]
     if sensor is not None:
         est = sensor.estimate
@@ -260,6 +284,8 @@ def press_into_plate(
             located_at=located_at,
             appeared_at=appeared_at,
             statuses=dict(sensor.statuses),
+            point_releases=releases,
+            point_jumps=jumps,
             point_state=src.state,
             alpha=src.alpha,
             point=(
@@ -276,6 +302,37 @@ def press_into_plate(
             out["normal_force_N"] = float(np.mean([x[0] for x in pairs]))
             out["asked_normal_force_N"] = float(np.mean([x[1] for x in pairs]))
     return out
+
+
+def _slip_speed(results: Any) -> float:
+    """Drake's slip speed [m/s] of the point pairs, weighted by their force's magnitude (0 without contact)."""
+    w = s = 0.0
+    for c in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(c)
+        f = float(np.linalg.norm(info.contact_force()))
+        w, s = w + f, s + f * float(info.slip_speed())
+    return s / w if w > 0.0 else 0.0
+
+
+def _friction_use(plant: Any, instance: Any, results: Any) -> float:
+    """``|f_t| / f_n`` of the total contact force on the arm, against Drake's contact normal (force-weighted).
+
+    At the friction coefficient (0.5) the contact slides: the tangential force is as large as
+    friction lets it be, whatever the compliance asks.
+    """
+    f = np.zeros(3)
+    n = np.zeros(3)
+    for c in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(c)
+        arm_is_b = plant.get_body(info.bodyB_index()).model_instance() == instance
+        f_c = info.contact_force() if arm_is_b else -info.contact_force()
+        nhat = info.point_pair().nhat_BA_W  # from geometry B into A: A's push on B is along -nhat
+        n_arm = -nhat if arm_is_b else nhat  # the direction the plate pushes the arm
+        f += f_c
+        n += float(np.linalg.norm(f_c)) * n_arm
+    n /= max(float(np.linalg.norm(n)), 1e-12)
+    f_n = float(f @ n)
+    return float(np.linalg.norm(f - f_n * n)) / f_n if f_n > 0.0 else float("inf")
 
 
 def _arm_body(plant: Any, instance: Any, info: Any) -> Any:

@@ -193,7 +193,8 @@ class ContactLocalizer:
             if upstream.sum() <= 2:
                 self._after[j] = np.flatnonzero(~upstream)
         self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
-        self._q_last = self.robot.configuration(self.robot.neutral())  # the last q the Jacobians were computed at
+        self._q_last = self.robot.configuration(self.robot.neutral())  # the configuration of the last call
+        self._jac_q: np.ndarray | None = None  # the configuration the data's Jacobians are at (None: unknown)
         #: The full search's fits as (joint, first sample, end) runs, in order (``advance`` goes through them).
         self._work: list[tuple[int, int, int]] = [(j, *self._ranges[j]) for j in self._joints if j not in self._after]
         # per-sample lookups of the per-tick path as Python objects (a numpy scalar's arithmetic is slow)
@@ -210,6 +211,12 @@ class ContactLocalizer:
         k = np.linspace(-0.5, 0.5, REFINE) * surfaces.spacing
         self._offsets = np.array([(u, v) for u in k for v in k])  # (REFINE^2, 2) [m]
         self._refine_ratio = 1.0 / (REFINE - 1) ** 2
+
+    def _jacobians(self, q_conf: np.ndarray) -> None:
+        """The joints' Jacobians and placements at configuration vector ``q_conf``, unless the data has them."""
+        if self._jac_q is None or not np.array_equal(self._jac_q, q_conf):
+            pin.computeJointJacobians(self._model, self._data, q_conf)
+            self._jac_q = q_conf.copy()
 
     def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
         """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
@@ -233,6 +240,7 @@ class ContactLocalizer:
         """Every sample's position in the world at ``q`` [m] (N x 3, the order of ``points_J``)."""
         qa = self.robot.check_q(q)
         pin.forwardKinematics(self._model, self._data, self.robot.configuration(qa))
+        self._jac_q = None  # the placements moved, the Jacobians did not
         return self._world(np.arange(self.size))
 
     def observable(self, link: str) -> bool:
@@ -342,13 +350,64 @@ class ContactLocalizer:
             )
             return quiet, qa, ta, tau_s, tau_w
         self._q_last = self.robot.configuration(qa)
-        pin.computeJointJacobians(self._model, self._data, self._q_last)
+        self._jacobians(self._q_last)
         if near is not None and near.located and near.force_W is not None and 0 <= near.sample < self.size:
             est = self._track(near, ta, tau_s, tau_w)
             if est is not None:
                 self.searches["tracked"] += 1
                 return est, qa, ta, tau_s, tau_w
         return None, qa, ta, tau_s, tau_w
+
+    def standing_force(
+        self,
+        q: npt.ArrayLike,
+        tau_ext: npt.ArrayLike,
+        estimate: ContactEstimate,
+        frame: str,
+        p_LP: npt.ArrayLike,
+        normal_L: npt.ArrayLike,
+    ) -> float | None:
+        """The force [N] of a pushing force at one given point, where it fits as well as ``estimate``'s best; else None.
+
+        The point: ``p_LP`` [m] on link ``frame``, in the link's frame, with outward normal
+        ``normal_L`` (a compliance point standing there, e.g.
+        :class:`~multipoint_ctrl.kinematics.contact_points.ContactPointSource`'s). Its fit is the
+        search's (the force in the friction cone, ``chi2`` weighted by the noise) at that exact
+        point, at ``q`` [rad] for ``tau_ext`` [N m]; it fits as well where its ``chi2`` is within
+        the band of ``estimate.chi2`` (``estimate``: this residual's, e.g. "ambiguous" or
+        "unobservable": the point's fit against the best's, as the search judges its samples).
+        None where it does not, where ``estimate`` has no finite fit, where ``q`` or ``tau_ext``
+        is not finite, and where ``frame`` is a link torques cannot place a contact on.
+
+        Raises:
+            ShapeError: ``q``, ``tau_ext``, ``p_LP`` or ``normal_L`` of the wrong shape.
+            InputError: ``frame`` is not among the candidate :attr:`links`.
+        """
+        qa, ta = self._vector(q, "q"), self._vector(tau_ext, "tau_ext")
+        p = V.vector(p_LP, "p_LP", 3)
+        n = V.vector(normal_L, "normal_L", 3)
+        if frame not in self.links:
+            raise InputError(f"frame: expected one of the candidate links {list(self.links)}, got {frame!r}")
+        if not math.isfinite(estimate.chi2):
+            return None
+        li = self.links.index(frame)
+        joint = self.surfaces.link_joint[li]
+        if self._rank[joint] < 5 or joint in self._after or not np.linalg.norm(n) > 0.0:
+            return None
+        if not (math.isfinite(sum(qa.tolist())) and math.isfinite(sum(ta.tolist()))):
+            return None
+        R_LJ, t_LJ = self._X_LJ[li]  # the link's frame from its joint's: p_L = R_LJ p_J + t_LJ
+        p_J = R_LJ.T @ (p - t_LJ)
+        n_J = R_LJ.T @ (n / np.linalg.norm(n))
+        tau_s = self._sqrt_w * ta
+        self._jacobians(self.robot.configuration(qa))
+        _, coef, h = self._joint_terms(joint, ta)
+        monoT, mT = monomials(p_J[None, :])
+        chi, f = self._pf.fit(monoT, mT, np.ascontiguousarray(n_J[:, None]), coef, h, float(tau_s @ tau_s))
+        f_s = f[:, 0]
+        if float(chi[0]) <= estimate.chi2 + self._band(self._grid_scale(f_s)):
+            return float(np.linalg.norm(f_s))
+        return None
 
     def begin_search(
         self, q: npt.ArrayLike, tau_ext: npt.ArrayLike, near: ContactEstimate | None = None
@@ -387,7 +446,7 @@ class ContactLocalizer:
         if not self._fit(search, self.size if budget is None else budget):
             return None
         # the world quantities at the search's configuration (the calls in between may have moved the data)
-        pin.computeJointJacobians(self._model, self._data, search.q)
+        self._jacobians(search.q)
         return self._decide(search, evidence)
 
     def _full(

@@ -11,12 +11,16 @@ frame: task axis y along the surface's outward normal, x and z tangent
 Hysteresis: a contact is declared after ``contact_ticks`` consecutive located estimates whose
 force is at least ``contact_force`` ("pressing"); it is released after ``release_ticks``
 consecutive estimates that are not located (no contact, ambiguous, ...) or whose force is below
-``release_force``. A located estimate with a force in between keeps the state. The point fades in
+``release_force``. A located estimate with a force in between keeps the state, and so does one
+that does not locate the contact where the point standing still fits the torques
+(:meth:`ContactPointSource.observe`'s ``standing_force``, which the sensor checks). The point fades in
 over ``fade_ticks`` after contact and out over as many after release (``alpha`` of
 :mod:`~multipoint_ctrl.core.blend`), so that the stiffness it adds changes gradually; a controller
 with an energy tank pays for those changes like any other gain change. While in contact the point
-follows each located estimate on its link, and moves to another link after ``contact_ticks``
-consecutive pressing estimates there.
+jumps to a located estimate on its link where it no longer fits the torques as well as it does,
+and otherwise drifts towards it (``follow_ticks``: a held contact's estimates scatter within the
+noise, and the point follows their running mean), and moves to another link after
+``contact_ticks`` consecutive pressing estimates there.
 
 Sensing: the fields ``observer_gain``, ``torque_noise``, ``collision_urdf``, ``links`` and
 ``spacing`` say how a controller that drives the arm senses the contact: a
@@ -66,6 +70,10 @@ class ContactPoints(PointSource):
         contact_ticks: consecutive counting estimates that declare a contact.
         release_ticks: consecutive counting estimates that release it.
         fade_ticks: estimates over which the point fades in after contact and out after release.
+        follow_ticks: a located estimate on the point's link that the standing point still fits
+            (``ContactPointSource.observe``'s ``standing_force``) moves it ``1 / follow_ticks`` of
+            the way there: the point follows the running mean of the located points (a held
+            contact's scatter by 1-2 cm within the noise) rather than each of them.
         reference: the preferred direction of the task z axis (``normal_task_frame``).
         name: the point's name (``"<name>:<link>"``) and the source's.
         observer_gain: ``K_O`` [1/s] of the momentum observer a controller runs for this source.
@@ -104,6 +112,7 @@ class ContactPoints(PointSource):
     contact_ticks: int = 3
     release_ticks: int = 20
     fade_ticks: int = 50
+    follow_ticks: int = 50
     reference: Sequence[float] = (0.0, 0.0, 1.0)
     name: str = "contact"
     observer_gain: float = 250.0
@@ -133,7 +142,14 @@ class ContactPoints(PointSource):
                 f"release_force: expected a force below contact_force = {self.contact_force:g} N (the "
                 f"hysteresis band), got {self.release_force:g} N"
             )
-        for attr in ("contact_ticks", "release_ticks", "fade_ticks", "search_interval", "evidence_window"):
+        for attr in (
+            "contact_ticks",
+            "release_ticks",
+            "fade_ticks",
+            "follow_ticks",
+            "search_interval",
+            "evidence_window",
+        ):
             set_(self, attr, _count(getattr(self, attr), attr))
         budget = self.search_budget
         if budget is not None:
@@ -224,26 +240,55 @@ class ContactPointSource(BoundPointSource):
         self._run = 0  # consecutive estimates counting towards the next transition
         self._other = 0  # consecutive pressing estimates on another link than the point's
 
-    def observe(self, estimate: ContactEstimate) -> None:
+    def observe(self, estimate: ContactEstimate, standing_force: float | None = None) -> None:
         """Take one tick's estimate: the hysteresis, the fade, and the point's place.
 
+        Args:
+            estimate: the tick's estimate.
+            standing_force: the force [N] with which a pushing force at the point standing now
+                fits the torques as well as ``estimate``'s best point does; None where it does not
+                (or nobody checked). A point that still fits is not moved to a located estimate's
+                point on its link but ``1 / follow_ticks`` of the way there: the located points of
+                a held contact scatter over the well-fitting set (a centimetre or two) from tick to
+                tick, and a point that jumped to each would change the gains, and the arm's
+                equilibrium, with each. Where
+                ``estimate`` does not locate the contact ("ambiguous", "unobservable") a point that
+                still fits is not released either: the torques no longer single it out, but they do
+                not rule it out, and a point released while its contact is still pressed fades the
+                compliance out under load. Its force below ``release_force`` then counts towards
+                release, as a located estimate's does.
+
         Raises:
-            InputError: ``estimate`` is not a ContactEstimate, or names a link the robot lacks.
+            InputError: ``estimate`` is not a ContactEstimate, or names a link the robot lacks;
+                ``standing_force`` not None or a finite non-negative number.
         """
         if not isinstance(estimate, ContactEstimate):
             raise InputError(f"estimate: expected a ContactEstimate, got {type(estimate).__name__}")
+        if standing_force is not None and not (
+            isinstance(standing_force, int | float | np.floating)
+            and math.isfinite(standing_force)
+            and standing_force >= 0.0
+        ):
+            raise InputError(f"standing_force: expected None or a finite force >= 0 [N], got {standing_force!r}")
         spec = self.spec
         force = math.inf if estimate.force_W is None else float(np.linalg.norm(estimate.force_W))
         pressing = estimate.located and force >= spec.contact_force
-        weak = not estimate.located or force < spec.release_force
+        if estimate.located or standing_force is None:
+            weak = not estimate.located or force < spec.release_force
+        else:
+            weak = float(standing_force) < spec.release_force
         step = 1.0 / spec.fade_ticks
         if self.state == "contact":
             self._run = self._run + 1 if weak else 0
             self._other = self._other + 1 if pressing and estimate.frame != self.frame else 0
             if self._run >= spec.release_ticks:
                 self.state, self._run = "releasing", 0
-            elif not weak and (estimate.frame == self.frame or self._other >= spec.contact_ticks):
-                self._place(estimate)  # follow the contact on its link, or to another after a while
+            elif estimate.located and not weak and (estimate.frame == self.frame or self._other >= spec.contact_ticks):
+                # follow the contact on its link where the point standing no longer fits, or to another after a while
+                if estimate.frame != self.frame or standing_force is None:
+                    self._place(estimate)
+                else:  # it still fits: it drifts towards the located points, their running mean
+                    self._drift(estimate)
                 self._other = 0
             if self.state == "contact":
                 self.alpha = min(1.0, self.alpha + step)
@@ -271,6 +316,15 @@ class ContactPointSource(BoundPointSource):
         self.frame = estimate.frame
         self.p_LP = np.array(estimate.p_LP, dtype=float)
         self.normal_L = np.asarray(estimate.normal_L, dtype=float) / np.linalg.norm(estimate.normal_L)
+
+    def _drift(self, estimate: ContactEstimate) -> None:
+        """The point a ``1 / follow_ticks`` share of the way to ``estimate``'s (on the same link)."""
+        assert self.p_LP is not None and self.normal_L is not None
+        assert estimate.p_LP is not None and estimate.normal_L is not None
+        k = 1.0 / self.spec.follow_ticks
+        self.p_LP = self.p_LP + k * (np.asarray(estimate.p_LP, dtype=float) - self.p_LP)
+        n = self.normal_L + k * (np.asarray(estimate.normal_L, dtype=float) - self.normal_L)
+        self.normal_L = n / np.linalg.norm(n)
 
     def active_points(self, q: np.ndarray) -> list[ContactPointRows]:
         """The contact point at ``q`` (validated) while ``alpha > 0``; none otherwise."""

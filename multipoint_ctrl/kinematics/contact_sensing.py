@@ -19,7 +19,11 @@ over the tick that ends (the measured joint torque, or the command held over it)
    runs every ``search_interval`` ticks and its answer is held in between) until the warm-started
    search places the contact from one residual, or the contact is gone or inconsistent,
 3. hands the estimate to the source (:meth:`~multipoint_ctrl.kinematics.contact_points.ContactPointSource.observe`),
-   whose hysteresis and fade decide whether a compliance point stands at the contact.
+   whose hysteresis and fade decide whether a compliance point stands at the contact; while a
+   point stands, with whether it still fits the torques as well as the estimate's best
+   (:meth:`~multipoint_ctrl.kinematics.contact_localizer.ContactLocalizer.standing_force`, on a
+   located estimate on its link, or an "ambiguous" or "unobservable" one): a point that still
+   fits is neither moved to the located point's scatter nor released.
 
 The law then solves its gains at the measured ``q`` with that point among the others; an energy
 tank pays for every change the point makes to them (the controllers refuse a contact source
@@ -51,6 +55,8 @@ __all__ = ["ContactSensor", "contact_sensors", "shared_localizer", "require_tank
 _LOCALIZERS: dict[tuple[Any, ...], ContactLocalizer] = {}
 #: Statuses after which the searches' pool is emptied (the contact gone, or not one point force).
 _UNPOOLED = frozenset({ContactStatus.NO_CONTACT, ContactStatus.FAULT, ContactStatus.INCONSISTENT})
+#: Statuses that do not locate the contact but leave the point standing where it still fits the torques.
+_HOLDABLE = frozenset({ContactStatus.AMBIGUOUS, ContactStatus.UNOBSERVABLE})
 #: One residual's answers that end a full search spread over ticks (the contact found, or gone, or a bad reading).
 _SETTLED = frozenset({ContactStatus.LOCATED, ContactStatus.NO_CONTACT, ContactStatus.FAULT})
 
@@ -211,7 +217,12 @@ class ContactSensor:
             self.evidence.reset()  # gone, or not one point force: later searches start afresh
         self.estimate = est
         self.statuses[est.status.value] += 1
-        self.source.observe(est)
+        src = self.source
+        standing = None
+        if src.state == "contact" and src.frame is not None and (est.status in _HOLDABLE or est.frame == src.frame):
+            assert src.p_LP is not None and src.normal_L is not None
+            standing = loc.standing_force(q, r, est, src.frame, src.p_LP, src.normal_L)
+        src.observe(est, standing)
         return est
 
     def __repr__(self) -> str:

@@ -125,10 +125,16 @@ _COF = np.array([(3, 5, 4, 4), (2, 4, 1, 5), (1, 4, 2, 3), (0, 5, 2, 2), (1, 2, 
 _ROWS = np.array(_ENTRIES).T
 
 
+#: ``_PAIRS`` as two index rows
+_PA, _PB = np.array(_PAIRS).T
+
+
 def monomials(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``G``'s monomials (10, N) and ``(1, p)`` (4, N) of points ``p`` (N x 3), as :meth:`PointForceFit.fit` takes."""
-    m = np.column_stack([np.ones(len(points)), points])
-    return np.array([m[:, a] * m[:, b] for a, b in _PAIRS]), np.ascontiguousarray(m.T)
+    m = np.empty((4, len(points)))
+    m[0] = 1.0
+    m[1:] = np.asarray(points).T
+    return m[_PA] * m[_PB], m
 
 
 class PointForceFit:

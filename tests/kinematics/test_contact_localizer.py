@@ -351,20 +351,30 @@ def scene_panda():
     return robot, ContactLocalizer(robot, collision_urdf=PANDA_COLLISION, torque_noise=0.1)
 
 
-def _far_excess(loc, q, tau, p_W):
-    """chi2 of the best sample farther than ``tolerance`` from ``p_W``, less the best sample's."""
+def _sample_fits(loc, q, tau):
+    """Every sample's chi2 and force (joint frame) for ``tau`` at ``q``; inf on links 1-2 (the after-torques' fit)."""
     q = np.asarray(q)
+    tau = np.asarray(tau, dtype=float)
     pin.computeJointJacobians(loc._model, loc._data, loc.robot.configuration(q))
+    loc._jac_q = None  # the localizer's data moved under it: its next call computes its own
     tau_w = float(np.sum((loc._sqrt_w * tau) ** 2))
-    chis = []
+    chis, forces = [], []
     for j in loc._joints:
         sl = slice(*loc._ranges[j])
         if j in loc._after:
             chis.append(np.full(sl.stop - sl.start, np.inf))
+            forces.append(np.zeros((3, sl.stop - sl.start)))
             continue
         _, coef, h = loc._joint_terms(j, tau)
-        chis.append(loc._pf.fit(loc._monoT[:, sl], loc._mT[:, sl], loc._nT[:, sl], coef, h, tau_w)[0])
-    chi = np.concatenate(chis)
+        c, f = loc._pf.fit(loc._monoT[:, sl], loc._mT[:, sl], loc._nT[:, sl], coef, h, tau_w)
+        chis.append(c)
+        forces.append(f)
+    return np.concatenate(chis), np.hstack(forces)
+
+
+def _far_excess(loc, q, tau, p_W):
+    """chi2 of the best sample farther than ``tolerance`` from ``p_W``, less the best sample's."""
+    chi, _ = _sample_fits(loc, q, tau)
     far = np.linalg.norm(loc.world_points(q) - p_W, axis=1) > loc.tolerance
     return float(chi[far].min() - chi.min())
 
@@ -391,6 +401,61 @@ def test_two_points_that_fit_as_well_stay_ambiguous(scene_panda):
     est = loc.locate(TWIN_Q, TWIN_R)
     assert est.status is ContactStatus.AMBIGUOUS and est.p_W is None, est
     assert "panda_link5" in est.message and "panda_link6" in est.message
+
+
+def test_a_standing_point_fits_where_its_chi2_is_within_the_band_of_the_best(scene_panda):
+    """standing_force: the fit at one given point, judged against the estimate's best as the search judges samples.
+
+    On the twin contact (ambiguous: link 6 pressed, a point 7 cm away on link 5 fitting as well)
+    the best samples of both links still fit; a sample whose chi2 lies beyond the band does not.
+    At a point given exactly, the force is the least-squares one (Pinocchio's point Jacobian).
+    """
+    robot, loc = scene_panda
+    est = loc.locate(TWIN_Q, TWIN_R)
+    assert est.status is ContactStatus.AMBIGUOUS
+    chi, f = _sample_fits(loc, TWIN_Q, TWIN_R)
+    robot.update(np.asarray(TWIN_Q))
+    on_link = {name: np.flatnonzero(loc.link_of == loc.links.index(name)) for name in ("panda_link5", "panda_link6")}
+
+    def standing(s):
+        link = loc.links[int(loc.link_of[s])]
+        R, p = robot.frame_pose(robot.frame_id(link))
+        p_W = loc.world_points(TWIN_Q)[s]
+        n_W = robot.data.oMi[int(loc._joint_of[s])].rotation @ loc.normals_J[s]
+        return link, R.T @ (p_W - p), R.T @ n_W
+
+    for name, idx in on_link.items():
+        s = int(idx[np.argmin(chi[idx])])
+        link, p_LP, n_L = standing(s)
+        force = loc.standing_force(TWIN_Q, TWIN_R, est, link, p_LP, n_L)
+        assert force == pytest.approx(float(np.linalg.norm(f[:, s])), rel=1e-9), name  # the sample's own fit
+        assert chi[s] <= est.chi2 + loc._band(loc._grid_scale(f[:, s]))
+    # a link-6 sample beyond the band: no
+    idx = on_link["panda_link6"]
+    bands = np.array([loc._band(loc._grid_scale(f[:, s])) for s in idx])
+    beyond = idx[chi[idx] > est.chi2 + bands]
+    s = int(beyond[np.argmin(chi[beyond])])
+    assert loc.standing_force(TWIN_Q, TWIN_R, est, *standing(s)) is None
+    # the exact point of a synthetic contact: the force that made the torques
+    q = np.asarray(HELD_Q)
+    robot.update(q)
+    fid = robot.frame_id("panda_link7")
+    R, p = robot.frame_pose(fid)
+    p_LP, n_L = np.array([0.0, 0.06, 0.05]), np.array([0.0, 1.0, 0.0])
+    f_W = -25.0 * (R @ n_L)
+    tau = robot.point_jacobian(fid, p + R @ p_LP)[:3].T @ f_W
+    located = loc.locate(q, tau)
+    assert loc.standing_force(q, tau, located, "panda_link7", p_LP, n_L) == pytest.approx(25.0, rel=1e-9)
+    # a pull (the force out of the surface) is no pushing fit there: projected onto the cone, it fits far worse
+    assert loc.standing_force(q, -tau, located, "panda_link7", p_LP, n_L) is None
+    # links torques cannot place a contact on, no finite fit, non-finite input; unknown names raise
+    assert loc.standing_force(q, tau, located, "panda_link3", [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]) is None
+    assert loc.standing_force(q, tau, ContactEstimate(ContactStatus.NO_CONTACT), "panda_link7", p_LP, n_L) is None
+    assert loc.standing_force(q, np.full(7, np.nan), located, "panda_link7", p_LP, n_L) is None
+    with pytest.raises(InputError, match="frame: expected one of the candidate links"):
+        loc.standing_force(q, tau, located, "elbow", p_LP, n_L)
+    with pytest.raises(ShapeError, match="p_LP"):
+        loc.standing_force(q, tau, located, "panda_link7", [0.0, 0.0], n_L)
 
 
 def test_the_band_is_the_margin_without_force_and_counts_the_grid_error_once(scene_panda):

@@ -84,6 +84,61 @@ def test_release_needs_consecutive_weak_estimates_and_fades_out(panda):
     assert src.state == "free" and src.frame is None and src.active_points(robots.PANDA_Q_READY) == []
 
 
+def test_a_point_that_still_fits_is_neither_released_nor_moved(panda):
+    """An estimate that does not locate the contact holds the point where the point still fits the torques."""
+    src = ContactPoints(contact_ticks=1, release_ticks=5, fade_ticks=4, release_force=2.0).bind(panda)
+    for _ in range(4):
+        src.observe(located())
+    unobservable = ContactEstimate(ContactStatus.UNOBSERVABLE, frame="panda_link4", spread=0.3)
+    for est in [AMBIGUOUS, unobservable] * 10:  # far longer than release_ticks
+        src.observe(est, standing_force=12.0)
+        assert src.state == "contact" and src.alpha == 1.0 and np.allclose(src.p_LP, P_LP)
+    for _ in range(4):  # the point still fits, but with a force below release_force: weak
+        src.observe(AMBIGUOUS, standing_force=1.0)
+    assert src.state == "contact"
+    src.observe(AMBIGUOUS, standing_force=1.0)
+    assert src.state == "releasing"
+    # without the check (or where the point does not fit) the same estimates release it
+    src = ContactPoints(contact_ticks=1, release_ticks=5, fade_ticks=4).bind(panda)
+    for _ in range(4):
+        src.observe(located())
+    for _ in range(5):
+        src.observe(AMBIGUOUS, standing_force=None)
+    assert src.state == "releasing"
+    for bad in (-1.0, float("nan"), float("inf"), "12"):
+        with pytest.raises(InputError, match="standing_force"):
+            src.observe(AMBIGUOUS, standing_force=bad)  # type: ignore[arg-type]
+
+
+def test_a_point_that_still_fits_drifts_towards_the_located_points_on_its_link(panda):
+    """A located estimate nearby moves the point there only where the point standing no longer fits; else a drift."""
+    src = ContactPoints(contact_ticks=2).bind(panda)
+    for _ in range(2):
+        src.observe(located())
+    moved = P_LP + np.array([0.0, 0.0, 0.015])
+    turned = np.array([0.0, 0.8, 0.6])
+    src.observe(located(p_LP=moved, normal_L=turned), standing_force=10.0)  # it fits as well: a 1/50 drift
+    assert np.allclose(src.p_LP, P_LP + (moved - P_LP) / 50)
+    n = N_L + (turned - N_L) / 50
+    assert np.allclose(src.normal_L, n / np.linalg.norm(n))
+    for _ in range(400):  # the running mean of a steady estimate: there, geometrically
+        src.observe(located(p_LP=moved, normal_L=turned), standing_force=10.0)
+    k = 1.0 / 50
+    assert np.linalg.norm(src.p_LP - moved) == pytest.approx(0.015 * (1.0 - k) ** 401, rel=1e-6)
+    # the normal, renormalized after each blend, by the angle to the target: tan t' = (1-k) sin t / ((1-k) cos t + k)
+    angle = np.arccos(N_L @ turned)
+    for _ in range(401):
+        angle = np.arctan2((1.0 - k) * np.sin(angle), (1.0 - k) * np.cos(angle) + k)
+    got = np.arctan2(np.linalg.norm(np.cross(src.normal_L, turned)), src.normal_L @ turned)
+    assert got == pytest.approx(angle, rel=1e-6)
+    src.observe(located(p_LP=P_LP), standing_force=None)  # it no longer fits: the point jumps there
+    assert np.allclose(src.p_LP, P_LP)
+    other = {"frame": "panda_link6", "p_LP": [0.0, 0.0, 0.09], "normal_L": [0.0, 0.0, 1.0]}
+    for _ in range(2):  # another link: the standing point's fit does not hold it there
+        src.observe(located(**other), standing_force=10.0)
+    assert src.frame == "panda_link6" and np.allclose(src.p_LP, [0.0, 0.0, 0.09])
+
+
 def test_the_point_follows_the_contact_and_moves_link_only_after_a_while(panda):
     src = ContactPoints(contact_ticks=2).bind(panda)
     for _ in range(2):
@@ -165,6 +220,7 @@ def test_from_the_localizer(panda):
         ({"release_force": 6.0}, "release_force: expected a force below contact_force"),
         ({"contact_ticks": 0}, "contact_ticks: expected a positive integer"),
         ({"fade_ticks": 1.5}, "fade_ticks"),
+        ({"follow_ticks": 0}, "follow_ticks: expected a positive integer"),
         ({"reference": (0, 0, 0)}, "reference"),
         ({"name": ""}, "name"),
     ],

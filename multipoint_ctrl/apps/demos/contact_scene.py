@@ -38,7 +38,12 @@ spring answers; both averaged over the last ``TAIL`` ticks), with the normal com
 gains realise there against the asked (``realised_normal_compliance``: what eq. (11) could meet
 beside the end-point's rows) and the share of the force the damping carries while the arm still
 moves (``damping_share``), and the end-point's displacement from its desired position, against the
-end-point-only controller's in the same trial.
+end-point-only controller's in the same trial. Where the compliance point stood at the end (located
+then or not), its distance from Drake's contact (``point_error_m``); how often it was released
+while the link was pressed (``point_releases``) and jumped (``point_jumps``); Drake's slip speed
+(``tail_slip_max``: over :data:`SLIDING` the contact slides, friction at its limit) and contact
+point pairs (``contact_pairs``), by which the force figure is also given over the contacts at one
+point that do not slide (``force_single_*``).
 
 ``run_contact_scene(config)`` gives the rows and the summary; ``contact_scene(out_dir, config)``
 writes ``contact.json`` and a report page.
@@ -112,6 +117,9 @@ TANK = 2.0  #: [J] the energy tank's capacity
 #: direction takes the self-motion's compliance and the point's is met by the other directions.
 SINGULAR_BAND = (0.05, 0.15)
 MAX_DQ = 0.25  #: [rad] the desired state's largest move
+#: [m/s] Drake's slip speed at the contact over which a trial's contact slides (``sliding``): friction
+#: then holds the tangential force at its limit, whatever the compliance asks across the normal.
+SLIDING = 1e-3
 CONTROLLERS = ("multi-point", "end-point only")
 
 
@@ -443,6 +451,10 @@ def run_trial(
         located_link=multi["located_link"],
         point_state=multi["point_state"],
         statuses=multi["statuses"],
+        point_releases=multi["point_releases"],
+        point_jumps=multi["point_jumps"],
+        tail_slip_max=round(multi["tail_slip_max"], 5),
+        friction_use=round(multi["friction_use"], 3) if np.isfinite(multi.get("friction_use", np.inf)) else None,
         end_displacement_m=round(multi["end_displacement_m"], 5),
         tank_J=round(multi["tank_J"], 4),
     )
@@ -460,6 +472,14 @@ def run_trial(
         row["error_m"] = round(float(np.linalg.norm(multi["p_located_W"] - p_true)), 4)
         row["p_true_W"] = np.round(p_true, 4).tolist()
         row["p_located_W"] = np.round(multi["p_located_W"], 4).tolist()
+    if multi.get("point") is not None and multi["point_state"] == "contact":  # the compliance point standing
+        frame, p_LP, _ = multi["point"]
+        robot.update(multi["q_end"])
+        R_WL, p_WL = robot.frame_pose(robot.frame_id(frame))
+        p_point = p_WL + R_WL @ p_LP
+        row["point_error_m"] = round(float(np.linalg.norm(p_point - p_true)), 4)
+        row["p_point_W"] = np.round(p_point, 4).tolist()
+        row["p_true_W"] = np.round(p_true, 4).tolist()
     row["tail_speed_max"] = round(multi["tail_speed_max"], 4)
     if "asked_normal_force_N" in multi:
         measured, asked = multi["normal_force_N"], multi["asked_normal_force_N"]
@@ -499,10 +519,14 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
     kept = [r for r in rows if r["kept"]]
     located = [r for r in kept if r["status"] == "located"]
     errors = [r["error_m"] for r in located]
+    standing = [r["point_error_m"] for r in kept if "point_error_m" in r]
     delays = [r["delay_ms"] for r in located if "delay_ms" in r]
     detect = [r["detect_delay_ms"] for r in kept if "detect_delay_ms" in r]
     delays_5 = [r["delay_5N_ms"] for r in located if "delay_5N_ms" in r]
-    ratios = [r["force_ratio"] for r in kept if r.get("force_ratio") is not None and r["point_state"] == "contact"]
+    scored = [r for r in kept if r.get("force_ratio") is not None and r["point_state"] == "contact"]
+    ratios = [r["force_ratio"] for r in scored]
+    # one point pair, not sliding: the contact the one-force model and the compliance's statics describe
+    single = [r for r in scored if r.get("contact_pairs", 1) == 1 and r.get("tail_slip_max", 0.0) <= SLIDING]
     damped = [
         r["force_ratio_with_damping"]
         for r in kept
@@ -530,6 +554,14 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "several_points_located": sum(r.get("contact_pairs", 1) > 1 for r in located),
         "error_median_m": _pct(errors, 50),
         "error_p90_m": _pct(errors, 90),
+        # where the compliance point stood at the end (located then or not), against Drake's contact
+        "point_stood": len(standing),
+        "point_error_median_m": _pct(standing, 50),
+        "point_error_p90_m": _pct(standing, 90),
+        "point_error_max_m": max(standing) if standing else None,
+        "point_releases": sum(r.get("point_releases", 0) for r in kept),
+        "point_jumps": sum(r.get("point_jumps", 0) for r in kept),
+        "sliding": sum(r.get("tail_slip_max", 0.0) > SLIDING for r in kept),
         "detected": len(detect),
         "detect_delay_median_ms": _pct(detect, 50),
         "detect_delay_p90_ms": _pct(detect, 90),
@@ -544,6 +576,11 @@ def summarise(rows: Sequence[dict[str, Any]], links: Sequence[str]) -> dict[str,
         "force_scored": len(ratios),
         "force_ratio_with_damping_median": _pct(damped, 50),
         "force_with_damping_within_15pct": sum(abs(x - 1.0) <= 0.15 for x in damped),
+        "force_single_scored": len(single),
+        "force_single_within_15pct": sum(abs(r["force_ratio"] - 1.0) <= 0.15 for r in single),
+        "force_single_with_damping_within_15pct": sum(
+            abs((r.get("force_ratio_with_damping") or 0.0) - 1.0) <= 0.15 for r in single
+        ),
         "realised_normal_compliance_min": round(min(realised), 4) if realised else None,
         "realised_normal_compliance_max": round(max(realised), 4) if realised else None,
         "end_scored": len(with_base),

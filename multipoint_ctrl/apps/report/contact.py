@@ -138,12 +138,14 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
         "located [1]",
         "error median [mm]",
         "error p90 [mm]",
+        "point standing at the end: trials, error median / p90 / max [mm]",
         "detected, delay max [ms]",
         "located, delay median [ms]",
         "located, delay p90 [ms]",
         "located, delay max [ms]",
         "located, delay from 5 N, p90 [ms]",
         "force within 15 % [1]",
+        "force within 15 %, one point pair, not sliding [1]",
         "force ratio median [1]",
         "realised / asked normal compliance, min - max [1]",
         "with the damping's share: within 15 % [1]",
@@ -161,12 +163,15 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
                 f"{sm['located']} ({sm['located_share']:.0%})",
                 _m(sm["error_median_m"]),
                 _m(sm["error_p90_m"]),
+                f"{sm.get('point_stood', '-')}: {_m(sm.get('point_error_median_m'))} / "
+                f"{_m(sm.get('point_error_p90_m'))} / {_m(sm.get('point_error_max_m'))}",
                 f"{sm.get('detected', '-')}, {_m(sm.get('detect_delay_max_ms'), 1.0, '.0f')}",
                 _m(sm["delay_median_ms"], 1.0, ".0f"),
                 _m(sm["delay_p90_ms"], 1.0, ".0f"),
                 _m(sm.get("delay_max_ms"), 1.0, ".0f"),
                 _m(sm["delay_5N_p90_ms"], 1.0, ".0f"),
                 f"{sm['force_within_15pct']} of {sm['force_scored']}",
+                f"{sm.get('force_single_within_15pct', '-')} of {sm.get('force_single_scored', '-')}",
                 _m(sm["force_ratio_median"], 1.0, ".3f"),
                 f"{_m(sm.get('realised_normal_compliance_min'), 1.0, '.3f')} - "
                 f"{_m(sm.get('realised_normal_compliance_max'), 1.0, '.3f')}",
@@ -190,7 +195,10 @@ def contact_report(out: Path, result: Mapping[str, Any], paths: Mapping[str, Pat
             "at the end. Force ratio: Drake's "
             "normal force over n . J_P(q) (q_d - q) / c_n at the located point, both averaged over the last 100 ms; "
             "with the damping's share: over that plus the force the law's damping takes at the point while the arm "
-            "still moves, -n . J_P C_j B_j v / c_n (v: the last 100 ms' mean joint velocity).",
+            "still moves, -n . J_P C_j B_j v / c_n (v: the last 100 ms' mean joint velocity). One point pair, not "
+            "sliding: the trials whose plate touched the link at one point at the end (Drake's point pairs) and "
+            "did not slip (Drake's slip speed under 1 mm/s over the last 100 ms). Point standing: where the "
+            "compliance point stood at the end (located then or not), against Drake's contact point.",
         ),
         Table(
             "links",
