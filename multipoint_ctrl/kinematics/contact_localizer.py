@@ -195,6 +195,9 @@ class ContactLocalizer:
         self._observable = np.array([self._rank[int(j)] >= 5 for j in self._joint_of], dtype=bool)
         self._q_last = self.robot.configuration(self.robot.neutral())  # the configuration of the last call
         self._jac_q: np.ndarray | None = None  # the configuration the data's Jacobians are at (None: unknown)
+        self._jac_version = 0  # counts the Jacobians' computations (the joint terms' cache key)
+        self._terms_key: tuple[Any, ...] | None = None
+        self._terms: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
         #: The full search's fits as (joint, first sample, end) runs, in order (``advance`` goes through them).
         self._work: list[tuple[int, int, int]] = [(j, *self._ranges[j]) for j in self._joints if j not in self._after]
         # per-sample lookups of the per-tick path as Python objects (a numpy scalar's arithmetic is slow)
@@ -217,6 +220,7 @@ class ContactLocalizer:
         if self._jac_q is None or not np.array_equal(self._jac_q, q_conf):
             pin.computeJointJacobians(self._model, self._data, q_conf)
             self._jac_q = q_conf.copy()
+            self._jac_version += 1
 
     def _generic_ranks(self, trials: int = 5) -> dict[int, int]:
         """Rank of each candidate joint's 6 x n Jacobian: the largest over seeded random configurations."""
@@ -252,9 +256,17 @@ class ContactLocalizer:
 
     # ------------------------------------------------------------------ the search
     def _joint_terms(self, joint: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One joint's ``LOCAL`` Jacobian at the last q and the fit's coefficients for ``tau``."""
+        """One joint's ``LOCAL`` Jacobian at the data's q and the fit's coefficients for ``tau``.
+
+        The last call's are kept: a tick's warm-started search and its check of the point standing
+        (:meth:`standing_force`) ask for the same joint and residual.
+        """
+        key = (joint, self._jac_version, tau.tobytes())
+        if self._terms_key == key:
+            return self._terms
         J = pin.getJointJacobian(self._model, self._data, joint, pin.LOCAL)
         coef, h = self._pf.coefficients(J, tau)
+        self._terms_key, self._terms = key, (J, coef, h)
         return J, coef, h
 
     def _grid_scale(self, f: np.ndarray) -> float:

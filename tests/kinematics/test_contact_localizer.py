@@ -9,7 +9,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 from drake_box_contact import run_box_contact
 from pydrake.multibody.math import SpatialForce
@@ -355,8 +354,7 @@ def _sample_fits(loc, q, tau):
     """Every sample's chi2 and force (joint frame) for ``tau`` at ``q``; inf on links 1-2 (the after-torques' fit)."""
     q = np.asarray(q)
     tau = np.asarray(tau, dtype=float)
-    pin.computeJointJacobians(loc._model, loc._data, loc.robot.configuration(q))
-    loc._jac_q = None  # the localizer's data moved under it: its next call computes its own
+    loc._jacobians(loc.robot.configuration(q))
     tau_w = float(np.sum((loc._sqrt_w * tau) ** 2))
     chis, forces = [], []
     for j in loc._joints:
