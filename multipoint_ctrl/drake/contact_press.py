@@ -105,6 +105,8 @@ def press_into_plate(
     gap: float = 0.005,
     press_force: float = 5.0,
     link: str | None = None,
+    settle_speed: float | None = None,
+    settle_max: float = 1.0,
 ) -> dict[str, Any]:
     """One closed-loop run of the controller pressing a link into a plate; what it measured.
 
@@ -128,6 +130,12 @@ def press_into_plate(
             the delays' clocks); None: on the whole arm. Either way a graze (:data:`SEPARATE`)
             does not: the clocks start at the first contact that is not one.
         tail: the last ticks over which the normal forces are averaged.
+        settle_speed: [rad/s] where given, the hold goes on, ``tail`` ticks at a time, while the
+            joint speed (the norm of ``v``) exceeded it over the last ``tail`` ticks and (with a
+            contact sensor) a compliance point stands, up to ``settle_max`` [s] more: the forces
+            are then measured with the arm at rest, or as near it as ``settle_max`` allows
+            (``settle_s``: how much longer it was held).
+        settle_max: [s] the most the hold goes on for ``settle_speed``.
 
     Returns:
         ``overlap`` (the plate touched the arm at the start: nothing else), ``bodies`` touching at
@@ -196,7 +204,10 @@ def press_into_plate(
     slips: list[float] = []
     velocities: list[np.ndarray] = []
     tails: list[tuple[float, float] | None] = []
-    for k in range(1, ticks + 1):
+    end, most = ticks, ticks + (0 if settle_speed is None else int(round(settle_max / T)))
+    k = 0
+    while k < end:
+        k += 1
         sim.AdvanceTo(k * T)
         now = results_port.Eval(pctx)
         force = sum(
@@ -231,7 +242,7 @@ def press_into_plate(
                 if where is not None and (now_at[0] != where[0] or np.linalg.norm(now_at[1] - where[1]) >= JUMP):
                     jumps += 1
                 where = (now_at[0], now_at[1].copy())
-        if k > ticks - tail:
+        if k > end - tail:
             velocities.append(plant.GetVelocities(pctx).copy())
             speeds.append(float(np.linalg.norm(velocities[-1])))
             slips.append(_slip_speed(now))
@@ -241,6 +252,13 @@ def press_into_plate(
                         robot, plant, instance, now, sensor.source, plant.GetPositions(pctx), q_d, normal_compliance
                     )
                 )
+        standing = sensor is None or sensor.source.state == "contact"
+        if k == end and settle_speed is not None and standing and max(speeds) > settle_speed and end < most:
+            end = min(end + tail, most)  # not at rest: hold on, the tail measured anew
+            speeds.clear()
+            slips.clear()
+            velocities.clear()
+            tails.clear()
     q = plant.GetPositions(pctx)
     results = results_port.Eval(pctx)
     bodies: set[str] = set()
@@ -263,6 +281,7 @@ def press_into_plate(
         "first_force_tick": first,
         "press_force_tick": pressing,
         "tail_speed_max": max(speeds),
+        "settle_s": (end - ticks) * T,
         "tail_slip_max": max(slips),
         "q_end": q.copy(),
         "v_tail_mean": np.mean(velocities, axis=0),

@@ -18,7 +18,8 @@ geometry of our own (``urdf/iiwa14_cylinder_collision.urdf``: a cylinder and a s
   measured joint torque in each tick, and a compliance point appears where the contact is located;
 * ``end-point only``: the end-point alone (Salisbury's active stiffness), the baseline.
 
-The desired state moves (over ``RAMP`` s, then held) so that the chosen point would go ``PUSH``
+The desired state moves (over ``RAMP`` s, then held for the arm's ``hold``, and on while the arm
+still moves: ``rest_speed``, up to ``SETTLE_MAX`` more) so that the chosen point would go ``PUSH``
 along its outward normal, into the plate, while the end-point's desired position stays (where that
 takes a joint more than ``MAX_DQ``, the point's rows and the end-point's being near singular, the
 point alone is moved, and the end-point's desired position with it: ``set_point_end_fixed``). The
@@ -120,6 +121,10 @@ MAX_DQ = 0.25  #: [rad] the desired state's largest move
 #: [m/s] Drake's slip speed at the contact over which a trial's contact slides (``sliding``): friction
 #: then holds the tangential force at its limit, whatever the compliance asks across the normal.
 SLIDING = 1e-3
+#: [s] the hold goes on, 100 ms at a time, while the joint speed exceeded the arm's ``rest_speed``
+#: over the last 100 ms, up to this much more: the compliance's force is a statics figure, measured
+#: at rest where the arm comes to rest within it.
+SETTLE_MAX = 1.5
 CONTROLLERS = ("multi-point", "end-point only")
 
 
@@ -130,7 +135,9 @@ class ContactArm:
     ``null_compliance`` [rad/(N m)] (the self-motion's), ``damping`` [N m s/rad] (``B_j``'s
     diagonal) and ``hold`` [s] (how long the desired state is held after its move) suit the arm's
     inertia: the iiwa's reflected rotor inertia (3.4 kg m^2 on joints 1-4) asks for stiffer, more
-    damped joints and a longer hold than the Panda's.
+    damped joints and a longer hold than the Panda's. ``rest_speed`` [rad/s]: the joint speed (the
+    norm of ``v``) under which the arm counts as at rest, above its jitter there (the Panda's light
+    wrist some 0.05 rad/s under the 1 kHz law, the iiwa's 0.003-0.01).
     """
 
     name: str
@@ -141,6 +148,7 @@ class ContactArm:
     null_compliance: float
     damping: tuple[float, ...]
     hold: float
+    rest_speed: float
 
     def load(self) -> RobotModel:
         """The arm from its collision URDF (the geometry Drake's contact and the localizer see)."""
@@ -160,6 +168,7 @@ CONTACT_ARMS: dict[str, ContactArm] = {
         0.01,
         (10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0),
         0.3,
+        0.06,
     ),
     # Drake's iiwa 14 with cylinders and spheres of our own as collision geometry (the bundled URDF has none)
     "iiwa14": ContactArm(
@@ -171,6 +180,7 @@ CONTACT_ARMS: dict[str, ContactArm] = {
         0.002,
         (60.0, 60.0, 60.0, 60.0, 20.0, 20.0, 10.0),
         0.5,
+        0.02,
     ),
 }
 
@@ -194,6 +204,7 @@ class ContactSceneConfig:
         baseline: also run the end-point-only controller in each trial.
         singular_band: the continuous solver's band (:data:`SINGULAR_BAND`) for both controllers
             and the figures, or None: the exact solver (eq. 7-16).
+        settle: hold on while the arm still moves (its ``rest_speed``, up to :data:`SETTLE_MAX`).
     """
 
     trials: int = 75
@@ -202,6 +213,7 @@ class ContactSceneConfig:
     sensor_noise: float = SENSOR_NOISE
     baseline: bool = True
     singular_band: tuple[float, float] | None = SINGULAR_BAND
+    settle: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
@@ -287,7 +299,9 @@ def _press(
     config: ContactSceneConfig,
     seed: int,
     link: str,
+    hold: float | None = None,
 ) -> dict[str, Any]:
+    """One run of ``controller``: held for the arm's ``hold`` and on to rest (``config.settle``), or for ``hold``."""
     from ...drake.contact_press import press_into_plate
 
     return press_into_plate(
@@ -302,10 +316,12 @@ def _press(
         seed=seed,
         normal_compliance=NORMAL_COMPLIANCE,
         ramp=RAMP,
-        hold=arm.hold,
+        hold=arm.hold if hold is None else hold,
         tail=TAIL,
         gap=GAP,
         link=link,
+        settle_speed=arm.rest_speed if config.settle and hold is None else None,
+        settle_max=SETTLE_MAX,
     )
 
 
@@ -481,6 +497,7 @@ def run_trial(
         row["p_point_W"] = np.round(p_point, 4).tolist()
         row["p_true_W"] = np.round(p_true, 4).tolist()
     row["tail_speed_max"] = round(multi["tail_speed_max"], 4)
+    row["settle_s"] = round(multi["settle_s"], 3)
     if "asked_normal_force_N" in multi:
         measured, asked = multi["normal_force_N"], multi["asked_normal_force_N"]
         row["normal_force_N"] = round(measured, 3)
@@ -504,7 +521,8 @@ def run_trial(
             total = asked + damped
             row["force_ratio_with_damping"] = round(measured / total, 4) if total > 0 else None
     if config.baseline:
-        base = _press(arm, robot, "end-point only", q0, dq, p_W, n_W, config, seed, link)
+        # held as long as the multi-point run was: the end-points compared at the same time
+        base = _press(arm, robot, "end-point only", q0, dq, p_W, n_W, config, seed, link, arm.hold + multi["settle_s"])
         row["baseline_end_displacement_m"] = round(base["end_displacement_m"], 5)
         row["baseline_bodies"] = base.get("bodies")
     return row
@@ -642,10 +660,12 @@ def _settings(config: ContactSceneConfig) -> dict[str, Any]:
                 "null_compliance": contact_arm(a).null_compliance,
                 "damping": contact_arm(a).damping,
                 "hold_s": contact_arm(a).hold,
+                "rest_speed_rad_per_s": contact_arm(a).rest_speed,
             }
             for a in config.arms
         },
         "tank_J": TANK,
+        "settle_max_s": SETTLE_MAX,
         "contact_model": "Drake point contact, discrete plant (1 ms), friction 0.5, self-collisions filtered",
     }
 
