@@ -153,9 +153,8 @@ def press_into_plate(
         ``point_releases`` (how often the point was released while the link was pressed with
         ``press_force`` or more), ``point_jumps`` (how often the standing point moved by
         :data:`JUMP` or more in one tick, or to another link), ``tail_slip_max`` [m/s] (Drake's
-        slip speed at the contact, force-weighted, the most over the tail), ``friction_use``
-        (``|f_t| / f_n`` at the end against Drake's normal: at the friction coefficient the
-        contact slides),
+        slip speed at the contact, force-weighted, the most over the tail: a contact that slides
+        has friction at its limit),
         ``p_located_W``, and where the point stood over the whole tail ``normal_force_N`` and
         ``asked_normal_force_N`` (averages).
     """
@@ -291,7 +290,6 @@ def press_into_plate(
         f_arm = np.sum(forces, axis=0)
         w = np.linalg.norm(forces, axis=1)
         out["force_W"] = f_arm
-        out["friction_use"] = _friction_use(plant, instance, results)
         out["p_contact_W"] = np.average(points, axis=0, weights=w) if w.sum() > 0 else points[0]
     if sensor is not None:
         est = sensor.estimate
@@ -331,27 +329,6 @@ def _slip_speed(results: Any) -> float:
         f = float(np.linalg.norm(info.contact_force()))
         w, s = w + f, s + f * float(info.slip_speed())
     return s / w if w > 0.0 else 0.0
-
-
-def _friction_use(plant: Any, instance: Any, results: Any) -> float:
-    """``|f_t| / f_n`` of the total contact force on the arm, against Drake's contact normal (force-weighted).
-
-    At the friction coefficient (0.5) the contact slides: the tangential force is as large as
-    friction lets it be, whatever the compliance asks.
-    """
-    f = np.zeros(3)
-    n = np.zeros(3)
-    for c in range(results.num_point_pair_contacts()):
-        info = results.point_pair_contact_info(c)
-        arm_is_b = plant.get_body(info.bodyB_index()).model_instance() == instance
-        f_c = info.contact_force() if arm_is_b else -info.contact_force()
-        nhat = info.point_pair().nhat_BA_W  # from geometry B into A: A's push on B is along -nhat
-        n_arm = -nhat if arm_is_b else nhat  # the direction the plate pushes the arm
-        f += f_c
-        n += float(np.linalg.norm(f_c)) * n_arm
-    n /= max(float(np.linalg.norm(n)), 1e-12)
-    f_n = float(f @ n)
-    return float(np.linalg.norm(f - f_n * n)) / f_n if f_n > 0.0 else float("inf")
 
 
 def _arm_body(plant: Any, instance: Any, info: Any) -> Any:

@@ -13,8 +13,8 @@ force is at least ``contact_force`` ("pressing"); it is released after ``release
 consecutive estimates that are not located (no contact, ambiguous, ...) or whose force is below
 ``release_force``. A located estimate with a force in between keeps the state, and so does one
 that does not locate the contact where the point standing still fits the torques
-(:meth:`ContactPointSource.observe`'s ``standing_force``, which the sensor checks). The point fades in
-over ``fade_ticks`` after contact and out over as many after release (``alpha`` of
+(:meth:`ContactPointSource.observe`'s ``standing_force``, which the sensor checks). The point
+fades in over ``fade_ticks`` after contact and out over as many after release (``alpha`` of
 :mod:`~multipoint_ctrl.core.blend`), so that the stiffness it adds changes gradually; a controller
 with an energy tank pays for those changes like any other gain change. While in contact the point
 jumps to a located estimate on its link where it no longer fits the torques as well as it does,
@@ -251,12 +251,11 @@ class ContactPointSource(BoundPointSource):
                 point on its link but ``1 / follow_ticks`` of the way there: the located points of
                 a held contact scatter over the well-fitting set (a centimetre or two) from tick to
                 tick, and a point that jumped to each would change the gains, and the arm's
-                equilibrium, with each. Where
-                ``estimate`` does not locate the contact ("ambiguous", "unobservable") a point that
-                still fits is not released either: the torques no longer single it out, but they do
-                not rule it out, and a point released while its contact is still pressed fades the
-                compliance out under load. Its force below ``release_force`` then counts towards
-                release, as a located estimate's does.
+                equilibrium, with each. Where ``estimate`` does not locate the contact
+                ("ambiguous", "unobservable") a point that still fits is not released either: the
+                torques no longer single it out, but they do not rule it out, and a point released
+                while its contact is still pressed fades the compliance out under load. Its force
+                below ``release_force`` then counts towards release, as a located estimate's does.
 
         Raises:
             InputError: ``estimate`` is not a ContactEstimate, or names a link the robot lacks;

@@ -23,7 +23,7 @@ over the tick that ends (the measured joint torque, or the command held over it)
    point stands, with whether it still fits the torques as well as the estimate's best
    (:meth:`~multipoint_ctrl.kinematics.contact_localizer.ContactLocalizer.standing_force`, on a
    located estimate on its link, or an "ambiguous" or "unobservable" one): a point that still
-   fits is neither moved to the located point's scatter nor released.
+   fits drifts towards the located points rather than jumping to each, and is not released.
 
 The law then solves its gains at the measured ``q`` with that point among the others; an energy
 tank pays for every change the point makes to them (the controllers refuse a contact source

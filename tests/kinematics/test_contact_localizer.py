@@ -443,7 +443,8 @@ def test_a_standing_point_fits_where_its_chi2_is_within_the_band_of_the_best(sce
     f_W = -25.0 * (R @ n_L)
     tau = robot.point_jacobian(fid, p + R @ p_LP)[:3].T @ f_W
     located = loc.locate(q, tau)
-    assert loc.standing_force(q, tau, located, "panda_link7", p_LP, n_L) == pytest.approx(25.0, rel=1e-9)
+    # (the fit's ridge, 1e-12 of the weights' sum against G's ~1e-2 of it, moves it by ~1e-10)
+    assert loc.standing_force(q, tau, located, "panda_link7", p_LP, n_L) == pytest.approx(25.0, rel=1e-7)
     # a pull (the force out of the surface) is no pushing fit there: projected onto the cone, it fits far worse
     assert loc.standing_force(q, -tau, located, "panda_link7", p_LP, n_L) is None
     # links torques cannot place a contact on, no finite fit, non-finite input; unknown names raise

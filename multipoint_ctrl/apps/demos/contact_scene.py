@@ -470,7 +470,6 @@ def run_trial(
         point_releases=multi["point_releases"],
         point_jumps=multi["point_jumps"],
         tail_slip_max=round(multi["tail_slip_max"], 5),
-        friction_use=round(multi["friction_use"], 3) if np.isfinite(multi.get("friction_use", np.inf)) else None,
         end_displacement_m=round(multi["end_displacement_m"], 5),
         tank_J=round(multi["tank_J"], 4),
     )
