@@ -330,7 +330,7 @@ def contact() -> Table:
             "1",
         ),
         row(
-            "the same, with the force the law's damping takes while the arm still moves",
+            "normal force within 15 %, with the force the law's damping takes while the arm still moves",
             lambda s: (
                 f"{s['force_with_damping_within_15pct']} of {s['force_scored']} "
                 f"(median ratio {s['force_ratio_with_damping_median']:.3f})"
