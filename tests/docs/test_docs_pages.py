@@ -313,7 +313,7 @@ def test_contact_table_is_the_json(site):
         assert value(detected) == s["detected"]
         delay = rows["localization delay (located) from 1 N, median / p90 / max [ms]"][k]
         assert value(delay) == pytest.approx(s["delay_median_ms"], abs=0.5)
-        damped = rows["the same, with the force the law's damping takes while the arm still moves"][k]
+        damped = rows["normal force within 15 %, with the force the law's damping takes while the arm still moves"][k]
         assert value(damped) == s["force_with_damping_within_15pct"]
         realised = rows["normal compliance the gains realise at the point / the asked, min - max"][k]
         assert value(realised) == pytest.approx(s["realised_normal_compliance_min"], abs=5e-4)
