@@ -348,7 +348,7 @@ class ContactLocalizer:
         Where it gives no estimate, the Jacobians at ``q`` are computed for the full search.
         """
         qa, ta = self._vector(q, "q"), self._vector(tau_ext, "tau_ext")
-        if not (math.isfinite(sum(qa.tolist())) and math.isfinite(sum(ta.tolist()))):
+        if not _finite(qa, ta):
             fault = ContactEstimate(ContactStatus.FAULT, message="q or tau_ext has NaN or infinite entries")
             return fault, qa, ta, ta, 0.0
         tau_s = self._sqrt_w * ta
@@ -406,7 +406,7 @@ class ContactLocalizer:
         joint = self.surfaces.link_joint[li]
         if self._rank[joint] < 5 or joint in self._after or not np.linalg.norm(n) > 0.0:
             return None
-        if not (math.isfinite(sum(qa.tolist())) and math.isfinite(sum(ta.tolist()))):
+        if not _finite(qa, ta):
             return None
         R_LJ, t_LJ = self._X_LJ[li]  # the link's frame from its joint's: p_L = R_LJ p_J + t_LJ
         p_J = R_LJ.T @ (p - t_LJ)
@@ -861,6 +861,11 @@ class ContactLocalizer:
             f"ContactLocalizer({self.robot.name!r}, links={list(self.links)}, samples={self.size}, "
             f"spacing={self.surfaces.spacing:g} m)"
         )
+
+
+def _finite(*arrays: np.ndarray) -> bool:
+    """Whether every entry of the small vectors ``arrays`` is finite (a sum of Python floats, one call each)."""
+    return all(math.isfinite(sum(a.tolist())) for a in arrays)
 
 
 def _dist2(a: Sequence[float], b: Sequence[float]) -> float:
